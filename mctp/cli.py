@@ -1,0 +1,283 @@
+"""The ``mctp`` command line.
+
+Bad input prints one line on stderr (``mctp: error: ...`` naming the file, field or
+entity) and exits with code 2; it never shows a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from mctp.errors import InputError
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line and exit code 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        sys.stderr.write(f"mctp: error: {message} (see '{self.prog} --help')\n")
+        raise SystemExit(2)
+
+
+def _console():
+    from rich.console import Console
+
+    return Console()
+
+
+def _dump_json(obj: object) -> None:
+    sys.stdout.write(json.dumps(obj) + "\n")
+
+
+# ------------------------------------------------------------------------- commands
+
+
+def cmd_city_generate(args: argparse.Namespace) -> int:
+    from mctp.geometry.city_presets import city_preset
+
+    city = city_preset(args.preset, seed=args.seed)
+    city.save(args.output)
+    _console().print(f"{args.preset} city: {len(city)} buildings over {city.area_km2:.2f} km2, "
+                     f"heights {city.heights_m.min():.1f}-{city.heights_m.max():.1f} m "
+                     f"-> {args.output}")
+    return 0
+
+
+def cmd_city_import(args: argparse.Namespace) -> int:
+    from mctp.geometry.importers import import_city
+
+    kwargs = {} if args.default_height is None else {"default_height_m": args.default_height}
+    city = import_city(args.file, **kwargs)
+    city.save(args.output)
+    _console().print(f"imported {len(city)} buildings from {Path(args.file).name} "
+                     f"({city.area_km2:.2f} km2 bounds, heights {city.heights_m.min():.1f}-"
+                     f"{city.heights_m.max():.1f} m) -> {args.output}")
+    return 0
+
+
+def cmd_scenario_generate(args: argparse.Namespace) -> int:
+    from mctp.scenario import save_scenario
+    from mctp.scenario_presets import scenario_preset
+
+    scenario = scenario_preset(args.preset, seed=args.seed)
+    path = save_scenario(scenario, args.output)
+    _console().print(f"{scenario.name}: {len(scenario.city)} buildings, "
+                     f"{len(scenario.tasks)} tasks, {len(scenario.stations)} stations -> {path} "
+                     f"(city: {path.parent / scenario.city_file})")
+    return 0
+
+
+def cmd_network_build(args: argparse.Namespace) -> int:
+    from mctp.geometry.network import network_for
+    from mctp.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    network = network_for(scenario, progress=not args.json)
+    if args.output:
+        network.save(args.output)
+    if args.json:
+        _dump_json({"nodes": network.n_nodes, "links": network.n_links,
+                    "build_s": round(network.build_s, 3)})
+    else:
+        _console().print(f"network: {network.n_nodes} nodes, {network.n_links} links, "
+                         f"built in {network.build_s:.2f} s"
+                         + (f" -> {args.output}" if args.output else ""))
+    return 0
+
+
+def cmd_route(args: argparse.Namespace) -> int:
+    from mctp.geometry.flight_data import leg_trajectory
+    from mctp.geometry.kinematics import KinematicLimits
+    from mctp.geometry.network import ControlNetwork, network_for
+    from mctp.geometry.routing import RouteTable
+    from mctp.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    ids = scenario.terminal_ids
+    for flag, ident in (("--from", args.source), ("--to", args.target)):
+        if ident not in ids:
+            from mctp.errors import closest_hint
+
+            raise InputError(f"{flag}: unknown terminal '{ident}' in {scenario.source}"
+                             + closest_hint(ident, ids))
+    network = ControlNetwork.load(args.network) if args.network else network_for(scenario)
+    routes = RouteTable.compute(network)
+    k, j = ids.index(args.source), ids.index(args.target)
+    import numpy as np
+
+    if not np.isfinite(routes.time_s[k, j]):
+        raise InputError(f"no collision-free route from '{args.source}' to '{args.target}'")
+    xyz = routes.route_xyz(k, j)
+    traj = leg_trajectory(routes, scenario.city, KinematicLimits.from_uav(scenario.uav), k, j)
+    if args.json:
+        _dump_json({"time_s": round(traj.duration_s, 4), "length_m": round(traj.length_m, 4),
+                    "route_time_s": round(float(routes.time_s[k, j]), 4),
+                    "route_xyz_m": np.round(xyz, 3).tolist(), "trajectory": traj.to_json()})
+    else:
+        _console().print(f"{args.source} -> {args.target}: {traj.duration_s:.2f} s, "
+                         f"{traj.length_m:.1f} m flown ({len(xyz)} route points, "
+                         f"route bound {routes.time_s[k, j]:.2f} s)")
+    if args.output:
+        traj.save(args.output)
+    return 0
+
+
+def cmd_flight_data(args: argparse.Namespace) -> int:
+    from mctp.geometry.flight_data import FlightData
+    from mctp.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    data = FlightData.compute(scenario, progress=not args.json)
+    summary = _flight_summary(data)
+    if args.output:
+        import numpy as np
+
+        np.savez_compressed(args.output, terminal_ids=np.array(data.terminal_ids),
+                            distance_m=data.distance_m, time_s=data.time_s,
+                            route_time_s=data.route_time_s)
+    if args.json:
+        _dump_json(summary)
+    else:
+        _console().print_json(json.dumps(summary))
+    return 0
+
+
+def _flight_summary(data) -> dict:
+    import numpy as np
+
+    off = ~np.eye(data.n_terminals, dtype=bool)
+    return {"terminals": data.n_terminals, "legs": int(off.sum()),
+            "time_s": {"min": round(float(data.time_s[off].min()), 2),
+                       "mean": round(float(data.time_s[off].mean()), 2),
+                       "max": round(float(data.time_s[off].max()), 2)},
+            "distance_m": {"min": round(float(data.distance_m[off].min()), 1),
+                           "mean": round(float(data.distance_m[off].mean()), 1),
+                           "max": round(float(data.distance_m[off].max()), 1)},
+            "compute_s": round(data.compute_s, 3)}
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from rich.table import Table
+
+    from mctp.geometry.flight_data import FlightData
+    from mctp.geometry.network import network_for
+    from mctp.plotting import plot_city_map
+    from mctp.scenario import save_scenario
+    from mctp.scenario_presets import paper_virtual
+
+    console = _console()
+    out = Path(args.output)
+    t0 = time.perf_counter()
+    scenario = paper_virtual(seed=args.seed)
+    path = save_scenario(scenario, out / "scenario.toml")
+    console.print(f"[bold]{scenario.name}[/]: {len(scenario.city)} buildings, "
+                  f"{len(scenario.tasks)} tasks, {len(scenario.stations)} stations (p-median) "
+                  f"-> {path}")
+    network = network_for(scenario, progress=True)
+    network.save(out / "network.npz")
+    data = FlightData.compute(scenario, network, progress=True)
+    summary = _flight_summary(data)
+    table = Table(title="paper-virtual geometry")
+    table.add_column("quantity")
+    table.add_column("value", justify="right")
+    table.add_row("control points (nodes)", f"{network.n_nodes:,}")
+    table.add_row("links (directed)", f"{network.n_links:,}")
+    table.add_row("network build", f"{network.build_s:.2f} s")
+    table.add_row("legs (trajectories)", f"{summary['legs']:,}")
+    table.add_row("leg time min / mean / max",
+                  "{min} / {mean} / {max} s".format(**summary["time_s"]))
+    table.add_row("leg distance min / mean / max",
+                  "{min} / {mean} / {max} m".format(**summary["distance_m"]))
+    table.add_row("flight data", f"{data.compute_s:.2f} s")
+    console.print(table)
+    example = [data.leg(0, len(scenario.stations) + k).xyz_m for k in range(3)]
+    fig = plot_city_map(scenario.city, out / "city.png", scenario.stations, scenario.tasks,
+                        example, title="paper-virtual: tasks, stations and three legs")
+    console.print(f"figure -> {fig}; total {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+# ------------------------------------------------------------------------- parser
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``mctp`` argument parser with all its subcommands."""
+    parser = _Parser(prog="mctp", description="Multi-UAV cooperative trajectory planning.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = sub.add_parser("demo", help="the main job on the built-in paper-virtual scenario")
+    p.add_argument("-o", "--output", default="out/demo", help="output folder")
+    p.add_argument("--seed", type=int, default=7)
+    p.set_defaults(func=cmd_demo)
+
+    city = sub.add_parser("city", help="generate or import a city").add_subparsers(
+        dest="city_command", required=True, parser_class=_Parser)
+    p = city.add_parser("generate", help="a seeded preset city")
+    p.add_argument("--preset", choices=("virtual", "real-scale"), default="virtual")
+    p.add_argument("--seed", type=int, default=7)
+    p.add_argument("-o", "--output", required=True, help="CITY.geojson")
+    p.set_defaults(func=cmd_city_generate)
+    p = city.add_parser("import", help="import .osm.pbf, .geojson or .obj/.stl/.glb")
+    p.add_argument("file")
+    p.add_argument("-o", "--output", required=True, help="CITY.geojson")
+    p.add_argument("--default-height", type=float, default=None,
+                   help="height (m) of buildings without height data")
+    p.set_defaults(func=cmd_city_import)
+
+    scen = sub.add_parser("scenario", help="generate scenarios").add_subparsers(
+        dest="scenario_command", required=True, parser_class=_Parser)
+    p = scen.add_parser("generate", help="a built-in scenario (writes its city beside it)")
+    p.add_argument("--preset", choices=("paper-virtual", "real-scale"), default="paper-virtual")
+    p.add_argument("--seed", type=int, default=7)
+    p.add_argument("-o", "--output", required=True, help="SCENARIO.toml")
+    p.set_defaults(func=cmd_scenario_generate)
+
+    net = sub.add_parser("network", help="the control network").add_subparsers(
+        dest="network_command", required=True, parser_class=_Parser)
+    p = net.add_parser("build", help="build a scenario's control network")
+    p.add_argument("scenario")
+    p.add_argument("-o", "--output", help="NET.npz")
+    p.add_argument("--json", action="store_true", help='print {"nodes", "links", "build_s"}')
+    p.set_defaults(func=cmd_network_build)
+
+    p = sub.add_parser("route", help="the shortest-time route and trajectory between terminals")
+    p.add_argument("scenario")
+    p.add_argument("--from", dest="source", required=True, help="terminal id")
+    p.add_argument("--to", dest="target", required=True, help="terminal id")
+    p.add_argument("--network", help="a NET.npz built for this scenario (else built now)")
+    p.add_argument("-o", "--output", help="write the trajectory JSON here")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_route)
+
+    p = sub.add_parser("flight-data", help="distance and time matrices of a scenario")
+    p.add_argument("scenario")
+    p.add_argument("-o", "--output", help="write the matrices as .npz")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_flight_data)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the ``mctp`` command; return its exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except InputError as exc:
+        sys.stderr.write(f"mctp: error: {exc}\n")
+        return 2
+    except OSError as exc:
+        where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        sys.stderr.write(f"mctp: error: {where}{exc.strerror or exc}\n")
+        return 2
+    except KeyboardInterrupt:
+        sys.stderr.write("mctp: interrupted\n")
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

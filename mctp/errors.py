@@ -1,0 +1,28 @@
+"""Errors that mctp raises for bad input, with messages meant for the user."""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Iterable
+
+
+class InputError(ValueError):
+    """Bad user input: a file, field or entity is wrong.
+
+    The message is one line that names the file, the field and the entity, so that the
+    command line can print it as it is and exit with code 2.
+    """
+
+
+def closest_hint(name: str, choices: Iterable[str]) -> str:
+    """Return ``"; did you mean 'x'?"`` for the closest known name, or ``""``.
+
+    Parameters
+    ----------
+    name
+        The unknown name the user gave.
+    choices
+        The names that are known.
+    """
+    match = difflib.get_close_matches(name, list(choices), n=1, cutoff=0.6)
+    return f"; did you mean '{match[0]}'?" if match else ""

@@ -1,0 +1,275 @@
+"""The city: building footprints with heights, in a local metric frame; GeoJSON io.
+
+Buildings are vertical prisms (a footprint polygon from the ground to ``height_m``).
+Collision tests inflate every prism by a safety margin: the footprint is buffered by the
+margin (a true distance, round corners) and the roof raised by it.
+
+The city file is a GeoJSON FeatureCollection in metres (x east, y north), one Polygon per
+building with properties ``height_m`` (required) and ``id`` (optional), and an optional
+``bbox`` giving the city's bounds.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+import shapely
+from shapely.geometry import MultiPolygon, Polygon, mapping, shape
+
+from mctp.errors import InputError
+
+#: How far the bounds reach past the buildings when a city file gives no ``bbox``.
+DEFAULT_BOUNDS_PAD_M = 100.0
+
+
+@dataclass(frozen=True)
+class City:
+    """Buildings as prisms: ``footprints[k]`` from the ground up to ``heights_m[k]``.
+
+    Parameters
+    ----------
+    footprints
+        One valid shapely Polygon per building, in metres.
+    heights_m
+        Roof heights, positive and finite.
+    ids
+        Building ids, unique.
+    bounds
+        ``(xmin, ymin, xmax, ymax)`` of the city area.
+    name
+        A label for messages.
+    """
+
+    footprints: tuple[Polygon, ...]
+    heights_m: np.ndarray
+    ids: tuple[str, ...]
+    bounds: tuple[float, float, float, float]
+    name: str = "city"
+
+    def __post_init__(self) -> None:
+        heights = np.array(self.heights_m, dtype=float)
+        heights.setflags(write=False)
+        object.__setattr__(self, "heights_m", heights)
+        object.__setattr__(self, "footprints", tuple(self.footprints))
+        object.__setattr__(self, "ids", tuple(str(i) for i in self.ids))
+        object.__setattr__(self, "bounds", tuple(float(b) for b in self.bounds))
+        n = len(self.footprints)
+        if n == 0:
+            raise InputError(f"{self.name}: the city has no buildings")
+        if len(heights) != n or len(self.ids) != n:
+            raise InputError(f"{self.name}: footprints, heights and ids differ in length")
+        if len(set(self.ids)) != n:
+            raise InputError(f"{self.name}: building ids are not unique")
+        for k, (poly, h) in enumerate(zip(self.footprints, heights, strict=True)):
+            where = f"{self.name}: building {k} (id '{self.ids[k]}')"
+            if not math.isfinite(h) or h <= 0:
+                raise InputError(f"{where}: height_m must be a finite number > 0, got {h}")
+            if not isinstance(poly, Polygon) or poly.is_empty or not poly.is_valid:
+                raise InputError(f"{where}: footprint must be a valid, non-empty polygon")
+        x0, y0, x1, y1 = self.bounds
+        if not (x1 > x0 and y1 > y0) or not all(map(math.isfinite, self.bounds)):
+            raise InputError(f"{self.name}: bounds must be [xmin, ymin, xmax, ymax], got "
+                             f"{list(self.bounds)}")
+
+    # ------------------------------------------------------------------ construction
+
+    @classmethod
+    def from_footprints(cls, footprints, heights_m, ids=None, bounds=None,
+                        name: str = "city") -> City:
+        """Build a city, defaulting ids to ``b1..bn`` and bounds to the footprints padded."""
+        footprints = tuple(footprints)
+        if ids is None:
+            ids = [f"b{k + 1}" for k in range(len(footprints))]
+        if bounds is None:
+            if not footprints:
+                raise InputError(f"{name}: the city has no buildings")
+            x0, y0, x1, y1 = shapely.total_bounds(np.array(footprints, dtype=object))
+            pad = DEFAULT_BOUNDS_PAD_M
+            bounds = (x0 - pad, y0 - pad, x1 + pad, y1 + pad)
+        return cls(footprints, np.asarray(heights_m, dtype=float), tuple(ids), bounds, name)
+
+    # ------------------------------------------------------------------ properties
+
+    def __len__(self) -> int:
+        return len(self.footprints)
+
+    @property
+    def area_km2(self) -> float:
+        """Area of the city's bounds in square kilometres."""
+        x0, y0, x1, y1 = self.bounds
+        return (x1 - x0) * (y1 - y0) / 1e6
+
+    @cached_property
+    def _footprint_array(self) -> np.ndarray:
+        return np.array(self.footprints, dtype=object)
+
+    def inflated(self, margin_m: float) -> tuple[np.ndarray, np.ndarray, shapely.STRtree]:
+        """Footprints buffered by ``margin_m``, raised roofs, and an STRtree over them."""
+        cache = self.__dict__.setdefault("_inflated_cache", {})
+        key = round(float(margin_m), 9)
+        if key not in cache:
+            polys = shapely.buffer(self._footprint_array, margin_m, quad_segs=4) if margin_m > 0 \
+                else self._footprint_array
+            shapely.prepare(polys)
+            cache[key] = (polys, self.heights_m + margin_m, shapely.STRtree(polys))
+        return cache[key]
+
+    # ------------------------------------------------------------------ collision tests
+
+    def building_at(self, xyz, margin_m: float = 0.0) -> str | None:
+        """Id of the (inflated) building that contains point ``xyz``, or ``None``."""
+        polys, roofs, tree = self.inflated(margin_m)
+        point = shapely.points(xyz[0], xyz[1])
+        for j in tree.query(point, predicate="intersects"):
+            if xyz[2] <= roofs[j]:
+                return self.ids[j]
+        return None
+
+    def points_clear(self, xyz: np.ndarray, margin_m: float) -> np.ndarray:
+        """True for each point (n, 3) at least ``margin_m`` from every building."""
+        xyz = np.asarray(xyz, dtype=float).reshape(-1, 3)
+        polys, roofs, tree = self.inflated(margin_m)
+        pts, blds = tree.query(shapely.points(xyz[:, :2]), predicate="intersects")
+        clear = np.ones(len(xyz), dtype=bool)
+        hit = xyz[pts, 2] <= roofs[blds]
+        clear[pts[hit]] = False
+        return clear
+
+    def segments_clear(self, a: np.ndarray, b: np.ndarray, margin_m: float,
+                       chunk: int = 200_000) -> np.ndarray:
+        """True for each straight segment ``a[k] -> b[k]`` that keeps ``margin_m`` clearance.
+
+        Exact for prisms: each segment is clipped to the part below the inflated roof,
+        whose ground projection is then tested against the inflated footprint.
+        """
+        a = np.asarray(a, dtype=float).reshape(-1, 3)
+        b = np.asarray(b, dtype=float).reshape(-1, 3)
+        clear = np.ones(len(a), dtype=bool)
+        for start in range(0, len(a), chunk):
+            stop = min(start + chunk, len(a))
+            clear[start:stop] = self._segments_clear_chunk(a[start:stop], b[start:stop], margin_m)
+        return clear
+
+    def _segments_clear_chunk(self, a: np.ndarray, b: np.ndarray, margin_m: float) -> np.ndarray:
+        polys, roofs, tree = self.inflated(margin_m)
+        lines = shapely.linestrings(np.stack([a[:, :2], b[:, :2]], axis=1))
+        seg, bld = tree.query(lines)
+        clear = np.ones(len(a), dtype=bool)
+        if len(seg) == 0:
+            return clear
+        za, zb, top = a[seg, 2], b[seg, 2], roofs[bld]
+        below = np.minimum(za, zb) <= top
+        seg, bld, za, zb, top = seg[below], bld[below], za[below], zb[below], top[below]
+        dz = zb - za
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t_cross = np.where(np.abs(dz) > 1e-12, (top - za) / dz, np.inf)
+        # the part of [0, 1] where z(t) <= top
+        t0 = np.where(za <= top, 0.0, np.clip(t_cross, 0.0, 1.0))
+        t1 = np.where(zb <= top, 1.0, np.clip(t_cross, 0.0, 1.0))
+        pa = a[seg, :2] + t0[:, None] * (b[seg, :2] - a[seg, :2])
+        pb = a[seg, :2] + t1[:, None] * (b[seg, :2] - a[seg, :2])
+        degenerate = np.hypot(*(pb - pa).T) < 1e-9
+        geoms = np.empty(len(seg), dtype=object)
+        if (~degenerate).any():
+            geoms[~degenerate] = shapely.linestrings(
+                np.stack([pa[~degenerate], pb[~degenerate]], axis=1))
+        if degenerate.any():
+            geoms[degenerate] = shapely.points(pa[degenerate])
+        hits = shapely.intersects(geoms, polys[bld])
+        clear[seg[hits]] = False
+        return clear
+
+    def polyline_clear(self, xyz: np.ndarray, margin_m: float) -> bool:
+        """True when the polyline through the points ``xyz`` (n, 3) keeps the clearance."""
+        xyz = np.asarray(xyz, dtype=float).reshape(-1, 3)
+        if len(xyz) < 2:
+            return bool(self.points_clear(xyz, margin_m).all())
+        return bool(self.segments_clear(xyz[:-1], xyz[1:], margin_m).all())
+
+    # ------------------------------------------------------------------ GeoJSON io
+
+    def to_geojson(self) -> dict:
+        """The city as a GeoJSON FeatureCollection dict (local metres)."""
+        features = [
+            {"type": "Feature",
+             "properties": {"id": i, "height_m": round(float(h), 3)},
+             "geometry": mapping(shapely.set_precision(p, 0.001))}
+            for p, h, i in zip(self.footprints, self.heights_m, self.ids, strict=True)
+        ]
+        return {"type": "FeatureCollection", "name": self.name, "bbox": list(self.bounds),
+                "features": features}
+
+    def save(self, path: str | Path) -> Path:
+        """Write the city GeoJSON to ``path``."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(self.to_geojson()), encoding="utf-8")
+        return path
+
+    @classmethod
+    def from_geojson(cls, doc: object, source: str = "city.geojson") -> City:
+        """Read a city FeatureCollection in local metres; errors name ``source``."""
+        if not isinstance(doc, dict) or doc.get("type") != "FeatureCollection":
+            raise InputError(f"{source}: must be a GeoJSON FeatureCollection")
+        features = doc.get("features")
+        if not isinstance(features, list):
+            raise InputError(f"{source}: features must be a list")
+        footprints, heights, ids = [], [], []
+        for k, feature in enumerate(features):
+            props = (feature or {}).get("properties") or {}
+            fid = props.get("id", f"b{k + 1}")
+            where = f"{source}: features[{k}] (id '{fid}')"
+            height = props.get("height_m")
+            if isinstance(height, bool) or not isinstance(height, int | float):
+                raise InputError(f"{where}: height_m is required and must be a number, "
+                                 f"got {height!r}")
+            if not math.isfinite(height) or height <= 0:
+                raise InputError(f"{where}: height_m must be a finite number > 0, got {height}")
+            try:
+                geom = shape(feature["geometry"])
+            except Exception as exc:  # noqa: BLE001 - shapely raises many kinds
+                raise InputError(f"{where}: geometry is not a valid GeoJSON geometry ({exc})") \
+                    from None
+            parts = list(geom.geoms) if isinstance(geom, MultiPolygon) else [geom]
+            for p, part in enumerate(parts):
+                if not isinstance(part, Polygon) or part.is_empty:
+                    raise InputError(f"{where}: geometry must be a Polygon or MultiPolygon, "
+                                     f"got {geom.geom_type}")
+                if not part.is_valid:
+                    part = shapely.make_valid(part).buffer(0)
+                    if not isinstance(part, Polygon) or part.is_empty:
+                        raise InputError(f"{where}: footprint is not a valid polygon")
+                footprints.append(part)
+                heights.append(float(height))
+                ids.append(str(fid) if len(parts) == 1 else f"{fid}.{p + 1}")
+        if not footprints:
+            raise InputError(f"{source}: the city has no buildings")
+        if len(set(ids)) != len(ids):
+            dup = next(i for i in ids if ids.count(i) > 1)
+            raise InputError(f"{source}: building id '{dup}' is used twice")
+        bbox = doc.get("bbox")
+        if bbox is not None:
+            if (not isinstance(bbox, list) or len(bbox) != 4
+                    or not all(isinstance(v, int | float) for v in bbox)):
+                raise InputError(f"{source}: bbox must be [xmin, ymin, xmax, ymax]")
+            bbox = tuple(bbox)
+        return cls.from_footprints(footprints, heights, ids, bbox, name=source)
+
+    @classmethod
+    def load(cls, path: str | Path) -> City:
+        """Read a city GeoJSON file (local metres)."""
+        path = Path(path)
+        try:
+            doc = json.loads(path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise InputError(f"{path}: no such file") from None
+        except json.JSONDecodeError as exc:
+            raise InputError(f"{path.name}: malformed JSON: {exc}") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise InputError(f"{path}: cannot read: {exc}") from None
+        return cls.from_geojson(doc, source=path.name)

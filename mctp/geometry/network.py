@@ -1,0 +1,295 @@
+"""The control network: control points around the buildings and collision-free links.
+
+Control points sit at every building's corners pushed out by the safety margin plus a
+small offset (the vertices of the footprint's mitred offset polygon), on altitude layers
+from ``min_altitude_m`` up to the roof, plus a roof-clearance point above each corner;
+every terminal (station or task) is a node too. Links are straight segments between
+nearby points: each control point links to its ``neighbours`` nearest points in a
+metric that stretches height by :data:`LAYER_STRETCH` (so neighbours lie on the same or
+adjacent layers), each terminal to its ``terminal_neighbours`` nearest points and to
+every other terminal within ``radius_m``. A KD-tree and an STRtree give the broad phase,
+then an exact segment-versus-prism test with the margin keeps the collision-free links.
+
+Link cost is the minimum flight time under the horizontal, climb and descent speed
+limits (:func:`mctp.geometry.kinematics.min_link_time`); links store length and time,
+both directions, as CSR arrays.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import scipy.sparse as sp
+import shapely
+from scipy.spatial import cKDTree
+
+from mctp.errors import InputError
+from mctp.geometry.city import City
+from mctp.geometry.kinematics import KinematicLimits, min_link_time
+from mctp.progress import progress_steps
+
+#: Height is stretched by this factor when looking for a point's nearest neighbours.
+LAYER_STRETCH = 4.0
+
+
+@dataclass(frozen=True)
+class ControlNetwork:
+    """A directed graph of control points; the first ``len(terminal_ids)`` are terminals.
+
+    Parameters
+    ----------
+    nodes_xyz
+        ``(n, 3)`` positions in metres.
+    indptr, indices
+        CSR structure of the directed links.
+    length_m, time_s
+        Per link: length and minimum flight time.
+    terminal_ids
+        Ids of the terminal nodes ``0 .. len(terminal_ids) - 1``.
+    margin_m
+        Clearance that every link keeps from every building.
+    build_s
+        Wall time of the build.
+    """
+
+    nodes_xyz: np.ndarray
+    indptr: np.ndarray
+    indices: np.ndarray
+    length_m: np.ndarray
+    time_s: np.ndarray
+    terminal_ids: tuple[str, ...]
+    margin_m: float
+    build_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("nodes_xyz", "indptr", "indices", "length_m", "time_s"):
+            arr = np.array(getattr(self, name))
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+        object.__setattr__(self, "terminal_ids", tuple(self.terminal_ids))
+        if len(self.indptr) != len(self.nodes_xyz) + 1:
+            raise InputError("network: indptr must have one entry per node plus one")
+
+    @property
+    def n_nodes(self) -> int:
+        """Number of nodes."""
+        return len(self.nodes_xyz)
+
+    @property
+    def n_links(self) -> int:
+        """Number of directed links."""
+        return len(self.indices)
+
+    @property
+    def n_terminals(self) -> int:
+        """Number of terminal nodes (they come first)."""
+        return len(self.terminal_ids)
+
+    def matrix(self, weight: str = "time_s") -> sp.csr_matrix:
+        """The links as a sparse matrix weighted by ``time_s`` or ``length_m``."""
+        data = getattr(self, weight)
+        return sp.csr_matrix((data, self.indices, self.indptr), shape=(self.n_nodes,) * 2)
+
+    def link_endpoints(self) -> tuple[np.ndarray, np.ndarray]:
+        """Source and target node of every directed link."""
+        src = np.repeat(np.arange(self.n_nodes), np.diff(self.indptr))
+        return src, self.indices
+
+    def to_networkx(self):
+        """A ``networkx.DiGraph`` with node ``xyz`` and link ``length_m``/``time_s``."""
+        import networkx as nx
+
+        graph = nx.DiGraph()
+        for k, xyz in enumerate(self.nodes_xyz):
+            attrs = {"xyz": tuple(map(float, xyz))}
+            if k < self.n_terminals:
+                attrs["terminal"] = self.terminal_ids[k]
+            graph.add_node(k, **attrs)
+        src, dst = self.link_endpoints()
+        graph.add_edges_from(
+            (int(a), int(b), {"length_m": float(length), "time_s": float(t)})
+            for a, b, length, t in zip(src, dst, self.length_m, self.time_s, strict=True))
+        return graph
+
+    def save(self, path: str | Path) -> Path:
+        """Write the ``.npz`` cache (``nodes_xyz``, CSR ``indptr``/``indices``, ...)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with path.open("wb") as fh:
+            np.savez_compressed(
+                fh, nodes_xyz=self.nodes_xyz, indptr=self.indptr, indices=self.indices,
+                length_m=self.length_m, time_s=self.time_s,
+                terminal_ids=np.array(self.terminal_ids, dtype=str),
+                margin_m=np.array(self.margin_m), build_s=np.array(self.build_s))
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> ControlNetwork:
+        """Read a network saved by :meth:`save`."""
+        path = Path(path)
+        try:
+            with np.load(path, allow_pickle=False) as npz:
+                return cls(npz["nodes_xyz"], npz["indptr"], npz["indices"], npz["length_m"],
+                           npz["time_s"], tuple(str(t) for t in npz["terminal_ids"]),
+                           float(npz["margin_m"]), float(npz["build_s"]))
+        except FileNotFoundError:
+            raise InputError(f"{path}: no such file") from None
+        except (KeyError, ValueError, OSError) as exc:
+            raise InputError(f"{path.name}: not a mctp network file ({exc})") from None
+
+
+def corner_points(city: City, offset_m: float, edge_spacing_m: float = 0.0) -> list[np.ndarray]:
+    """Per building, the 2D vertices of its footprint offset outwards by ``offset_m``.
+
+    Footprints are simplified by 0.5 m first; ``edge_spacing_m > 0`` adds points along
+    the offset edges at most that far apart.
+    """
+    polys = shapely.simplify(np.array(city.footprints, dtype=object), 0.5)
+    offset = shapely.buffer(polys, offset_m, join_style="mitre", mitre_limit=2.0)
+    if edge_spacing_m > 0:
+        offset = shapely.segmentize(offset, edge_spacing_m)
+    out = []
+    for poly in offset:
+        ring = np.asarray(poly.exterior.coords)[:-1] if poly.geom_type == "Polygon" else \
+            np.concatenate([np.asarray(g.exterior.coords)[:-1] for g in poly.geoms])
+        out.append(ring)
+    return out
+
+
+def control_points(city: City, margin_m: float, corner_offset_m: float, layer_step_m: float,
+                   min_altitude_m: float, edge_spacing_m: float = 0.0) -> np.ndarray:
+    """All control points (n, 3): corners on layers below each roof, and above each roof."""
+    layers = np.arange(min_altitude_m, city.heights_m.max() + margin_m, layer_step_m)
+    chunks = []
+    for ring, h in zip(corner_points(city, margin_m + corner_offset_m, edge_spacing_m),
+                       city.heights_m, strict=True):
+        zs = layers[layers < h + margin_m]
+        roof = h + margin_m + corner_offset_m
+        zs = np.append(zs, roof)
+        chunks.append(np.column_stack([np.tile(ring, (len(zs), 1)), np.repeat(zs, len(ring))]))
+    pts = np.concatenate(chunks)
+    x0, y0, x1, y1 = city.bounds
+    inside = (pts[:, 0] >= x0) & (pts[:, 0] <= x1) & (pts[:, 1] >= y0) & (pts[:, 1] <= y1)
+    pts = pts[inside]
+    return pts[city.points_clear(pts, margin_m)]
+
+
+def layer_index(z: np.ndarray, min_altitude_m: float, layer_step_m: float) -> np.ndarray:
+    """The altitude layer nearest to each height ``z``."""
+    return np.maximum(0, np.rint((np.asarray(z) - min_altitude_m) / layer_step_m)).astype(int)
+
+
+def _candidate_links(nodes: np.ndarray, layers: np.ndarray, n_terminals: int, neighbours: int,
+                     terminal_neighbours: int, radius_m: float) -> np.ndarray:
+    """Undirected candidate pairs (m, 2) with ``i < j``, before the collision test.
+
+    Every node pairs with its ``neighbours`` nearest nodes (horizontal distance, within
+    ``radius_m``) on its own layer and on the layer above; every terminal also pairs with
+    its ``terminal_neighbours`` nearest nodes and with all terminals within ``radius_m``.
+    """
+    pairs = []
+    by_layer = {int(lv): np.flatnonzero(layers == lv) for lv in np.unique(layers)}
+    trees = {lv: cKDTree(nodes[idx, :2]) for lv, idx in by_layer.items()}
+    for lv, idx in by_layer.items():
+        for other in (lv, lv + 1):
+            if other not in trees:
+                continue
+            k = min(neighbours + (other == lv), len(by_layer[other]))
+            dist, hit = trees[other].query(nodes[idx, :2], k=k, distance_upper_bound=radius_m)
+            dist, hit = dist.reshape(len(idx), k), hit.reshape(len(idx), k)
+            ok = np.isfinite(dist)
+            rows = np.broadcast_to(idx[:, None], ok.shape)[ok]
+            pairs.append(np.column_stack([rows, by_layer[other][hit[ok]]]))
+    stretched = nodes * np.array([1.0, 1.0, LAYER_STRETCH])
+    kt = min(terminal_neighbours + 1, len(nodes))
+    dist, hit = cKDTree(stretched).query(stretched[:n_terminals], k=kt,
+                                         distance_upper_bound=radius_m)
+    dist, hit = dist.reshape(n_terminals, kt), hit.reshape(n_terminals, kt)
+    ok = np.isfinite(dist)
+    rows = np.broadcast_to(np.arange(n_terminals)[:, None], ok.shape)[ok]
+    pairs.append(np.column_stack([rows, hit[ok]]))
+    tt = cKDTree(nodes[:n_terminals]).query_pairs(radius_m, output_type="ndarray")
+    if len(tt):
+        pairs.append(tt)
+    pairs = np.sort(np.concatenate(pairs), axis=1)
+    pairs = pairs[pairs[:, 0] != pairs[:, 1]]
+    return np.unique(pairs, axis=0)
+
+
+def build_network(city: City, terminals_xyz: np.ndarray, terminal_ids, limits: KinematicLimits,
+                  margin_m: float = 5.0, corner_offset_m: float = 2.0,
+                  layer_step_m: float = 10.0, min_altitude_m: float = 10.0,
+                  edge_spacing_m: float = 0.0, neighbours: int = 40,
+                  terminal_neighbours: int = 120, radius_m: float = 300.0,
+                  progress: bool = False) -> ControlNetwork:
+    """Build the control network of ``city`` with the given terminals.
+
+    Parameters
+    ----------
+    city
+        The buildings.
+    terminals_xyz, terminal_ids
+        Stations and tasks, ``(t, 3)`` and their ids; they become nodes ``0 .. t-1``.
+    limits
+        Speed limits for the link times.
+    margin_m, corner_offset_m, layer_step_m, min_altitude_m, edge_spacing_m, neighbours, \
+terminal_neighbours, radius_m
+        See :class:`mctp.scenario.NetworkSettings`.
+    progress
+        Show a progress bar on the collision tests.
+
+    Raises
+    ------
+    InputError
+        When a terminal is inside a building's margin.
+    """
+    start = time.perf_counter()
+    terminals_xyz = np.asarray(terminals_xyz, dtype=float).reshape(-1, 3)
+    terminal_ids = tuple(terminal_ids)
+    blocked = ~city.points_clear(terminals_xyz, margin_m)
+    if blocked.any():
+        k = int(np.flatnonzero(blocked)[0])
+        bld = city.building_at(terminals_xyz[k], margin_m)
+        raise InputError(f"terminal '{terminal_ids[k]}' at {terminals_xyz[k].round(2).tolist()} "
+                         f"is within the {margin_m:g} m safety margin of building '{bld}'")
+    points = control_points(city, margin_m, corner_offset_m, layer_step_m, min_altitude_m,
+                            edge_spacing_m)
+    nodes = np.concatenate([terminals_xyz, points])
+    layers = layer_index(nodes[:, 2], min_altitude_m, layer_step_m)
+    pairs = _candidate_links(nodes, layers, len(terminals_xyz), neighbours, terminal_neighbours,
+                             radius_m)
+    keep = np.zeros(len(pairs), dtype=bool)
+    chunk = 100_000
+    for lo in progress_steps(range(0, len(pairs), chunk), "collision-testing links",
+                             enabled=progress):
+        hi = min(lo + chunk, len(pairs))
+        keep[lo:hi] = city.segments_clear(nodes[pairs[lo:hi, 0]], nodes[pairs[lo:hi, 1]],
+                                          margin_m)
+    pairs = pairs[keep]
+    src = np.concatenate([pairs[:, 0], pairs[:, 1]])
+    dst = np.concatenate([pairs[:, 1], pairs[:, 0]])
+    delta = nodes[dst] - nodes[src]
+    length = np.linalg.norm(delta, axis=1)
+    times = min_link_time(np.hypot(delta[:, 0], delta[:, 1]), delta[:, 2], limits)
+    order = np.lexsort((dst, src))
+    src, dst, length, times = src[order], dst[order], length[order], times[order]
+    indptr = np.zeros(len(nodes) + 1, dtype=np.int64)
+    np.add.at(indptr, src + 1, 1)
+    indptr = np.cumsum(indptr)
+    return ControlNetwork(nodes, indptr, dst.astype(np.int32), length, times, terminal_ids,
+                          margin_m, time.perf_counter() - start)
+
+
+def network_for(scenario, progress: bool = False) -> ControlNetwork:
+    """The control network of a :class:`mctp.scenario.Scenario`."""
+    s = scenario.network
+    return build_network(
+        scenario.city, np.array([t.xyz for t in scenario.terminals]), scenario.terminal_ids,
+        KinematicLimits.from_uav(scenario.uav), margin_m=s.margin_m,
+        corner_offset_m=s.corner_offset_m, layer_step_m=s.layer_step_m,
+        min_altitude_m=s.min_altitude_m, edge_spacing_m=s.edge_spacing_m,
+        neighbours=s.neighbours, terminal_neighbours=s.terminal_neighbours,
+        radius_m=s.radius_m, progress=progress)
