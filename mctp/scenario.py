@@ -363,12 +363,34 @@ def scenario_to_dict(scenario: Scenario) -> dict:
     }
 
 
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, int | float):
+        return repr(float(value)) if isinstance(value, float) else str(value)
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    raise TypeError(f"cannot write {value!r} as TOML")  # pragma: no cover
+
+
+def scenario_to_toml(scenario: Scenario) -> str:
+    """The scenario as TOML text, one line per value and ``xyz`` arrays inline."""
+    doc = scenario_to_dict(scenario)
+    lines = [f"{k} = {_toml_value(doc[k])}" for k in ("format", "name")]
+    for table in ("city", "uav", "objective", "conflicts", "network"):
+        lines += ["", f"[{table}]"] + [f"{k} = {_toml_value(v)}" for k, v in doc[table].items()]
+    for array in ("stations", "tasks"):
+        for item in doc[array]:
+            lines += ["", f"[[{array}]]"] + [f"{k} = {_toml_value(v)}" for k, v in item.items()]
+    return "\n".join(lines) + "\n"
+
+
 def save_scenario(scenario: Scenario, path: str | Path) -> Path:
     """Write ``scenario`` as TOML and its city as GeoJSON beside it; return the path."""
-    import tomli_w
-
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     scenario.city.save(path.parent / scenario.city_file)
-    path.write_text(tomli_w.dumps(scenario_to_dict(scenario)), encoding="utf-8")
+    path.write_text(scenario_to_toml(scenario), encoding="utf-8")
     return path

@@ -1,0 +1,65 @@
+"""The control network: collision-free links, reachability, link times, io."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.sparse.csgraph import connected_components
+
+from mctp.geometry.network import ControlNetwork
+
+from .test_city import sampled_clear
+
+
+def test_sampled_links_are_collision_free(virtual_scenario, virtual_network):
+    """A random sample of links keeps the margin under an independent sampled test."""
+    net = virtual_network
+    src, dst = net.link_endpoints()
+    rng = np.random.default_rng(1)
+    pick = rng.choice(net.n_links, size=300, replace=False)
+    for k in pick:
+        a, b = net.nodes_xyz[src[k]], net.nodes_xyz[dst[k]]
+        assert sampled_clear(virtual_scenario.city, a, b, net.margin_m - 1e-6), (a, b)
+
+
+def test_terminals_mutually_reachable(virtual_network):
+    """Every terminal reaches every other (one strongly connected component)."""
+    n_comp, labels = connected_components(virtual_network.matrix(), directed=True,
+                                          connection="strong")
+    t = virtual_network.n_terminals
+    assert len(set(labels[:t].tolist())) == 1
+
+
+def test_link_times_respect_speed_limits(virtual_scenario, virtual_network):
+    """No link time is below its length over the speed limits, per direction."""
+    net = virtual_network
+    uav = virtual_scenario.uav
+    src, dst = net.link_endpoints()
+    d = net.nodes_xyz[dst] - net.nodes_xyz[src]
+    horizontal = np.hypot(d[:, 0], d[:, 1]) / uav.v_horizontal
+    vertical = np.where(d[:, 2] > 0, d[:, 2] / uav.v_up, -d[:, 2] / uav.v_down)
+    assert (net.time_s >= np.maximum(horizontal, vertical) - 1e-9).all()
+    assert np.allclose(net.length_m, np.linalg.norm(d, axis=1))
+    # descending is slower than climbing: the directed times differ
+    assert (net.time_s != net.matrix().T.tocsr()[src, dst].A1).any()
+
+
+def test_network_size_and_terminals(virtual_scenario, virtual_network):
+    """The terminals come first, in scenario order, and the network is of sensible size."""
+    net = virtual_network
+    assert net.terminal_ids == virtual_scenario.terminal_ids
+    xyz = np.array([t.xyz for t in virtual_scenario.terminals])
+    assert np.allclose(net.nodes_xyz[: net.n_terminals], xyz)
+    assert 1_000 < net.n_nodes < 50_000
+    assert net.n_links > 10 * net.n_nodes
+
+
+def test_npz_round_trip_and_networkx(virtual_network, tmp_path):
+    """The .npz cache and the networkx export keep every node and link."""
+    net = virtual_network
+    loaded = ControlNetwork.load(net.save(tmp_path / "net.npz"))
+    assert loaded.terminal_ids == net.terminal_ids
+    for name in ("nodes_xyz", "indptr", "indices", "length_m", "time_s"):
+        assert np.array_equal(getattr(loaded, name), getattr(net, name))
+    graph = net.to_networkx()
+    assert graph.number_of_nodes() == net.n_nodes
+    assert graph.number_of_edges() == net.n_links
