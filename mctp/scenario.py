@@ -164,10 +164,10 @@ class NetworkSettings:
     corner_offset_m: float = 2.0
     layer_step_m: float = 10.0
     min_altitude_m: float = 10.0
-    edge_spacing_m: float = 0.0
+    edge_spacing_m: float = 30.0
     neighbours: int = 40
     radius_m: float = 300.0
-    terminal_neighbours: int = 120
+    terminal_neighbours: int = 250
 
     def __post_init__(self) -> None:
         _positive(self, "margin_m", "layer_step_m", "min_altitude_m", "radius_m")
@@ -201,7 +201,8 @@ class Scenario:
         for kind, items in (("stations", self.stations), ("tasks", self.tasks)):
             for k, item in enumerate(items):
                 where = f"{self.source}: {kind}[{k}] (id '{item.id}')"
-                _require(item.id not in seen, f"{where}: id is used twice (also {seen.get(item.id)})")
+                _require(item.id not in seen,
+                         f"{where}: id is used twice (also {seen.get(item.id)})")
                 seen[item.id] = f"{kind}[{k}]"
 
     @property

@@ -79,7 +79,8 @@ def paper_virtual(seed: int = 7) -> Scenario:
 
 def real_scale(seed: int = 7, n_tasks: int = 20, n_stations: int = 5) -> Scenario:
     """The real-city-scale scenario: 1,500 buildings, ``n_tasks`` tasks, p-median stations."""
-    settings = NetworkSettings(layer_step_m=20.0, neighbours=24, radius_m=300.0)
+    settings = NetworkSettings(layer_step_m=20.0, edge_spacing_m=0.0, neighbours=24,
+                               terminal_neighbours=120, radius_m=300.0)
     return _build("real-scale", real_scale_city(seed), n_tasks, n_stations, seed, 30.0,
                   settings)
 

@@ -7,8 +7,14 @@ import math
 import pytest
 
 from mctp.errors import InputError
-from mctp.scenario import (ConflictRules, Task, UavModel, load_scenario, save_scenario,
-                           scenario_to_dict)
+from mctp.scenario import (
+    ConflictRules,
+    Task,
+    UavModel,
+    load_scenario,
+    save_scenario,
+    scenario_to_dict,
+)
 
 
 def _rewrite(path, old, new):

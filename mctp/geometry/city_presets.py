@@ -39,7 +39,8 @@ def virtual_city(seed: int = 7, n_buildings: int = 67, size_m: float = 1000.0,
         so a 60 m building leaves streets of at least 50 m.
     """
     if n_buildings > blocks * blocks:
-        raise InputError(f"virtual city: {n_buildings} buildings do not fit {blocks}x{blocks} blocks")
+        raise InputError(f"virtual city: {n_buildings} buildings do not fit "
+                         f"{blocks}x{blocks} blocks")
     rng = np.random.default_rng(seed)
     pitch = size_m / blocks
     cells = rng.choice(blocks * blocks, size=n_buildings, replace=False)

@@ -293,3 +293,53 @@ def network_for(scenario, progress: bool = False) -> ControlNetwork:
         min_altitude_m=s.min_altitude_m, edge_spacing_m=s.edge_spacing_m,
         neighbours=s.neighbours, terminal_neighbours=s.terminal_neighbours,
         radius_m=s.radius_m, progress=progress)
+
+
+def denser_settings(settings):
+    """Settings for a reference network about 4x denser than ``settings``.
+
+    Half the layer step (2x the layers), points along every offset edge at most 12 m
+    apart (or half the given spacing; about 2x the points per layer) and twice the
+    neighbours, so that links reach as far as before.
+    """
+    import dataclasses
+
+    spacing = settings.edge_spacing_m / 2 if settings.edge_spacing_m > 0 else 12.0
+    return dataclasses.replace(settings, layer_step_m=settings.layer_step_m / 2,
+                               edge_spacing_m=spacing, neighbours=2 * settings.neighbours,
+                               terminal_neighbours=4 * settings.terminal_neighbours)
+
+
+def merge_networks(a: ControlNetwork, b: ControlNetwork) -> ControlNetwork:
+    """The union of two networks on the same terminals: nodes matched by position.
+
+    Used to make a reference network that contains every route of ``a``: routes on the
+    union are never slower than on either.
+    """
+    if a.terminal_ids != b.terminal_ids:
+        raise ValueError("networks have different terminals")
+    nodes = np.concatenate([a.nodes_xyz, b.nodes_xyz])
+    _, first, inverse = np.unique(np.round(nodes, 3), axis=0, return_index=True,
+                                  return_inverse=True)
+    # keep terminals first: order unique nodes by first occurrence
+    order = np.argsort(first)
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    new_index = rank[inverse.ravel()]
+    merged_xyz = nodes[first[order]]
+    src_a, dst_a = a.link_endpoints()
+    src_b, dst_b = b.link_endpoints()
+    offset = a.n_nodes
+    src = np.concatenate([new_index[src_a], new_index[src_b + offset]])
+    dst = np.concatenate([new_index[dst_a], new_index[dst_b + offset]])
+    matrix = sp.coo_matrix((np.concatenate([a.time_s, b.time_s]), (src, dst)),
+                           shape=(len(merged_xyz),) * 2).tocsr()
+    matrix.sum_duplicates()  # same link twice has the same time; halve below
+    counts = sp.coo_matrix((np.ones(len(src)), (src, dst)), shape=matrix.shape).tocsr()
+    matrix.data /= counts.data
+    matrix.sort_indices()
+    s, d = np.repeat(np.arange(matrix.shape[0]), np.diff(matrix.indptr)), matrix.indices
+    length = np.linalg.norm(merged_xyz[d] - merged_xyz[s], axis=1)
+    return ControlNetwork(merged_xyz, matrix.indptr.astype(np.int64), d.astype(np.int32),
+                          length, matrix.data, a.terminal_ids, min(a.margin_m, b.margin_m),
+                          a.build_s + b.build_s)

@@ -90,66 +90,61 @@ class SmoothPath:
             raise ValueError("smooth path: xyz, s, tangents, curvature and normals must "
                              "describe the same samples")
 
+    @classmethod
+    def _trusted(cls, xyz: np.ndarray, s: np.ndarray, tangents: np.ndarray,
+                 curvature: np.ndarray, normals: np.ndarray, length_m: float,
+                 route_xyz: np.ndarray, tangent_lengths_m: np.ndarray) -> SmoothPath:
+        """Wrap fresh arrays known to be consistent, without copies or checks."""
+        path = object.__new__(cls)
+        for name, value in (("xyz", xyz), ("s", s), ("tangents", tangents),
+                            ("curvature", curvature), ("normals", normals),
+                            ("route_xyz", route_xyz), ("tangent_lengths_m", tangent_lengths_m)):
+            value.setflags(write=False)
+            object.__setattr__(path, name, value)
+        object.__setattr__(path, "length_m", length_m)
+        return path
+
     @property
     def sharp_corner_count(self) -> int:
         """Number of interior route points kept as sharp corners."""
         return int(np.count_nonzero(self.tangent_lengths_m[1:-1] == 0.0))
 
 
-@njit(cache=True)
 def _clean_route(route: np.ndarray) -> np.ndarray:
     """Drop repeated points, then interior points on a straight continuation."""
-    k = route.shape[0]
-    distinct = np.empty((k, 3))
-    count = 0
-    for i in range(k):
-        if count > 0:
-            dx = route[i, 0] - distinct[count - 1, 0]
-            dy = route[i, 1] - distinct[count - 1, 1]
-            dz = route[i, 2] - distinct[count - 1, 2]
-            if math.sqrt(dx * dx + dy * dy + dz * dz) <= _SAME_POINT_M:
-                continue
-        distinct[count] = route[i]
-        count += 1
-    kept = np.empty((count, 3))
-    kept_count = 0
-    for i in range(count):
-        if 0 < i < count - 1 and kept_count > 0:
-            a = distinct[i] - kept[kept_count - 1]
-            b = distinct[i + 1] - distinct[i]
-            cross_x = a[1] * b[2] - a[2] * b[1]
-            cross_y = a[2] * b[0] - a[0] * b[2]
-            cross_z = a[0] * b[1] - a[1] * b[0]
-            cross = math.sqrt(cross_x * cross_x + cross_y * cross_y + cross_z * cross_z)
-            norms = math.sqrt(np.dot(a, a) * np.dot(b, b))
-            if cross <= _COLLINEAR_SINE * norms and np.dot(a, b) > 0.0:
-                continue
-        kept[kept_count] = distinct[i]
-        kept_count += 1
-    return kept[:kept_count].copy()
+    distinct = [route[0].tolist()]
+    for point in route[1:].tolist():
+        if math.dist(point, distinct[-1]) > _SAME_POINT_M:
+            distinct.append(point)
+    kept = [distinct[0]]
+    for here, ahead in zip(distinct[1:-1], distinct[2:], strict=True):
+        before = kept[-1]
+        ax, ay, az = here[0] - before[0], here[1] - before[1], here[2] - before[2]
+        bx, by, bz = ahead[0] - here[0], ahead[1] - here[1], ahead[2] - here[2]
+        cross = math.hypot(ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx)
+        norms = math.hypot(ax, ay, az) * math.hypot(bx, by, bz)
+        if cross > _COLLINEAR_SINE * norms or ax * bx + ay * by + az * bz <= 0.0:
+            kept.append(here)
+    if len(distinct) > 1:
+        kept.append(distinct[-1])
+    return np.array(kept, dtype=float)
 
 
-@njit(cache=True)
-def _inward_offsets(length: float, first_step: float, growth: float,
-                    max_step: float) -> np.ndarray:
-    """Distances from one end of a straight of this length, below half of it."""
-    offsets = np.empty(64)
+@njit(cache=True, error_model="numpy")
+def _inward_offset_count(length: float, first_step: float, growth: float,
+                         max_step: float) -> int:
+    """Number of samples spaced inwards from one end of a straight, below its middle."""
     count = 0
-    distance = 0.0
+    distance = first_step
     step = first_step
-    while True:
-        distance += step
-        if distance >= 0.5 * length:
-            break
-        if count == offsets.shape[0]:
-            offsets = np.concatenate((offsets, np.empty(offsets.shape[0])))
-        offsets[count] = distance
+    while distance < 0.5 * length:
         count += 1
         step = min(step * growth, max_step)
-    return offsets[:count]
+        distance += step
+    return count
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _assemble_path(points: np.ndarray, tangent_request: np.ndarray, arc_step: float,
                    first_step: float, growth: float, max_step: float) -> tuple:
     """Sample the route with an arc of the requested tangent length at each corner.
@@ -160,132 +155,142 @@ def _assemble_path(points: np.ndarray, tangent_request: np.ndarray, arc_step: fl
     """
     k = points.shape[0]
     segments = max(k - 1, 0)
-    directions = np.zeros((segments, 3))
-    lengths = np.zeros(segments)
+    directions = np.empty((segments, 3))
+    lengths = np.empty(segments)
     for j in range(segments):
-        delta = points[j + 1] - points[j]
-        lengths[j] = math.sqrt(np.dot(delta, delta))
-        directions[j] = delta / lengths[j]
-    tangent_lengths = np.zeros(k)
-    turn = np.zeros(k)
-    radius = np.zeros(k)
-    inward = np.zeros((k, 3))  # unit normal at the start of the arc, towards its centre
+        dx = points[j + 1, 0] - points[j, 0]
+        dy = points[j + 1, 1] - points[j, 1]
+        dz = points[j + 1, 2] - points[j, 2]
+        lengths[j] = math.sqrt(dx * dx + dy * dy + dz * dz)
+        directions[j, 0] = dx / lengths[j]
+        directions[j, 1] = dy / lengths[j]
+        directions[j, 2] = dz / lengths[j]
+    tangent_lengths = np.empty(k)
+    turn = np.empty(k)
+    radius = np.empty(k)
+    inward = np.empty((k, 3))  # unit normal where the arc starts, towards its centre
+    arc_pieces = np.empty(k, dtype=np.int64)
+    arc_first = np.empty(k, dtype=np.int64)
+    arc_last = np.empty(k, dtype=np.int64)
+    for c in range(k):
+        tangent_lengths[c] = turn[c] = radius[c] = 0.0
+        arc_pieces[c] = arc_first[c] = arc_last[c] = -1
     for c in range(1, k - 1):
-        incoming = directions[c - 1]
-        outgoing = directions[c]
-        cosine = min(1.0, max(-1.0, np.dot(incoming, outgoing)))
+        cosine = 0.0
+        for axis in range(3):
+            cosine += directions[c - 1, axis] * directions[c, axis]
+        cosine = min(1.0, max(-1.0, cosine))
         turn[c] = math.acos(cosine)
         if tangent_request[c] > 0.0 and turn[c] < math.pi - _U_TURN_MARGIN_RAD:
             tangent_lengths[c] = min(tangent_request[c], 0.5 * lengths[c - 1],
                                      0.5 * lengths[c])
             radius[c] = tangent_lengths[c] / math.tan(0.5 * turn[c])
-            across = outgoing - cosine * incoming
-            inward[c] = across / math.sqrt(np.dot(across, across))
+            across = 0.0
+            for axis in range(3):
+                inward[c, axis] = directions[c, axis] - cosine * directions[c - 1, axis]
+                across += inward[c, axis] * inward[c, axis]
+            across = math.sqrt(across)
+            for axis in range(3):
+                inward[c, axis] /= across
 
     # Count the samples.
     n = 0 if k > 1 else 1
-    arc_pieces = np.zeros(k, dtype=np.int64)
+    inward_counts = np.empty(segments, dtype=np.int64)
+    straights = np.empty(segments)
     for j in range(segments):
-        straight = lengths[j] - tangent_lengths[j] - tangent_lengths[j + 1]
-        if straight <= 1e-9 * max(1.0, lengths[j]):
+        straights[j] = max(lengths[j] - tangent_lengths[j] - tangent_lengths[j + 1], 0.0)
+        if straights[j] <= 1e-9 * max(1.0, lengths[j]):
+            inward_counts[j] = -1  # a single sample: arcs meet there
             n += 1
         else:
-            n += 2 + 2 * _inward_offsets(straight, first_step, growth, max_step).shape[0]
+            inward_counts[j] = _inward_offset_count(straights[j], first_step, growth, max_step)
+            n += 2 + 2 * inward_counts[j]
         c = j + 1
         if c < k - 1 and tangent_lengths[c] > 0.0:
-            arc_length = radius[c] * turn[c]
-            arc_pieces[c] = max(2, math.ceil(arc_length / arc_step),
-                                math.ceil(turn[c] / MAX_ARC_ANGLE_STEP_RAD))
+            arc_pieces[c] = math.ceil(max(2.0, radius[c] * turn[c] / arc_step,
+                                          turn[c] / MAX_ARC_ANGLE_STEP_RAD))
             n += arc_pieces[c] - 1
 
-    xyz = np.zeros((n, 3))
-    s = np.zeros(n)
-    tangents = np.zeros((n, 3))
-    curvature = np.zeros(n)
-    normals = np.zeros((n, 3))
-    arc_first = np.full(k, -1, dtype=np.int64)
-    arc_last = np.full(k, -1, dtype=np.int64)
+    xyz = np.empty((n, 3))
+    s = np.empty(n)
+    tangents = np.empty((n, 3))
+    curvature = np.empty(n)
+    normals = np.empty((n, 3))
+    for i in range(n):
+        curvature[i] = 0.0
+        for axis in range(3):
+            normals[i, axis] = 0.0
     if k == 1:
-        xyz[0] = points[0]
-        tangents[0, 0] = 1.0
+        s[0] = 0.0
+        for axis in range(3):
+            xyz[0, axis] = points[0, axis]
+            tangents[0, axis] = 1.0 if axis == 0 else 0.0
         return xyz, s, tangents, curvature, normals, tangent_lengths, arc_first, arc_last
 
     index = 0
     s_now = 0.0
     for j in range(segments):
-        direction = directions[j]
-        start = points[j] + tangent_lengths[j] * direction
-        straight = max(lengths[j] - tangent_lengths[j] - tangent_lengths[j + 1], 0.0)
-        # Curvature and normal where the straight meets the corner before and after it.
-        start_curvature = 0.0
-        start_normal = np.zeros(3)
+        straight = straights[j]
+        m = inward_counts[j]
+        count = 1 if m < 0 else 2 * m + 2
+        along = 0.0
+        step = first_step
+        for q in range(count // 2):
+            # Sample q from the start and its mirror image, q from the end.
+            if q > 0:
+                along += step
+                step = min(step * growth, max_step)
+            for side in range(2):
+                sample = index + q if side == 0 else index + count - 1 - q
+                distance = along if side == 0 else straight - along
+                s[sample] = s_now + distance
+                for axis in range(3):
+                    xyz[sample, axis] = (points[j, axis] + (tangent_lengths[j] + distance)
+                                         * directions[j, axis])
+                    tangents[sample, axis] = directions[j, axis]
+        if count == 1:
+            s[index] = s_now
+            for axis in range(3):
+                xyz[index, axis] = points[j, axis] + tangent_lengths[j] * directions[j, axis]
+                tangents[index, axis] = directions[j, axis]
+        # Where the straight meets the corner before it and the one after it.
+        last = index + count - 1
         if j > 0:
             if tangent_lengths[j] > 0.0:
-                start_curvature = 1.0 / radius[j]
-                start_normal = (math.cos(turn[j]) * inward[j]
-                                - math.sin(turn[j]) * directions[j - 1])
-            else:
-                start_curvature = math.inf
-        end_curvature = 0.0
-        end_normal = np.zeros(3)
-        if j + 1 < k - 1:
-            if tangent_lengths[j + 1] > 0.0:
-                end_curvature = 1.0 / radius[j + 1]
-                end_normal = inward[j + 1]
-            else:
-                end_curvature = math.inf
-        if straight <= 1e-9 * max(1.0, lengths[j]):
-            xyz[index] = start
-            s[index] = s_now
-            tangents[index] = direction
-            if start_curvature >= end_curvature:
-                curvature[index] = start_curvature
-                normals[index] = start_normal
-            else:
-                curvature[index] = end_curvature
-                normals[index] = end_normal
-            if j > 0 and tangent_lengths[j] > 0.0:
+                curvature[index] = 1.0 / radius[j]
+                for axis in range(3):
+                    normals[index, axis] = (math.cos(turn[j]) * inward[j, axis]
+                                            - math.sin(turn[j]) * directions[j - 1, axis])
                 arc_last[j] = index
-            index += 1
-        else:
-            offsets = _inward_offsets(straight, first_step, growth, max_step)
-            m = offsets.shape[0]
-            for q in range(2 * m + 2):
-                if q == 0:
-                    along = 0.0
-                elif q <= m:
-                    along = offsets[q - 1]
-                elif q <= 2 * m:
-                    along = straight - offsets[2 * m - q]
-                else:
-                    along = straight
-                xyz[index + q] = start + along * direction
-                s[index + q] = s_now + along
-                tangents[index + q] = direction
-            curvature[index] = start_curvature
-            normals[index] = start_normal
-            curvature[index + 2 * m + 1] = end_curvature
-            normals[index + 2 * m + 1] = end_normal
-            if j > 0 and tangent_lengths[j] > 0.0:
-                arc_last[j] = index
-            index += 2 * m + 2
-        s_now += straight
+            else:
+                curvature[index] = math.inf
         c = j + 1
+        if c < k - 1:
+            if tangent_lengths[c] > 0.0:
+                if 1.0 / radius[c] > curvature[last]:
+                    curvature[last] = 1.0 / radius[c]
+                    for axis in range(3):
+                        normals[last, axis] = inward[c, axis]
+            else:
+                curvature[last] = math.inf
+        index += count
+        s_now += straight
         if c < k - 1 and tangent_lengths[c] > 0.0:
-            arc_first[c] = index - 1
-            incoming = directions[j]
-            corner_start = points[c] - tangent_lengths[c] * incoming
-            centre = corner_start + radius[c] * inward[c]
+            arc_first[c] = last
             pieces = arc_pieces[c]
             for q in range(1, pieces):
                 angle = turn[c] * q / pieces
                 cosine = math.cos(angle)
                 sine = math.sin(angle)
-                xyz[index] = centre - radius[c] * (cosine * inward[c] - sine * incoming)
                 s[index] = s_now + radius[c] * angle
-                tangents[index] = sine * inward[c] + cosine * incoming
                 curvature[index] = 1.0 / radius[c]
-                normals[index] = cosine * inward[c] - sine * incoming
+                for axis in range(3):
+                    incoming = directions[j, axis]
+                    normal = cosine * inward[c, axis] - sine * incoming
+                    corner_start = points[c, axis] - tangent_lengths[c] * incoming
+                    xyz[index, axis] = corner_start + radius[c] * (inward[c, axis] - normal)
+                    tangents[index, axis] = sine * inward[c, axis] + cosine * incoming
+                    normals[index, axis] = normal
                 index += 1
             s_now += radius[c] * turn[c]
     return xyz, s, tangents, curvature, normals, tangent_lengths, arc_first, arc_last
@@ -296,6 +301,46 @@ def _positive(name: str, value: float) -> float:
     if not (math.isfinite(value) and value > 0.0):
         raise ValueError(f"smooth corners: {name} must be a positive number, got {value!r}")
     return value
+
+
+def _smooth_samples(route_xyz: np.ndarray, is_clear: ClearanceTest | None,
+                    max_tangent_m: float, arc_step_m: float, max_halvings: int,
+                    straight_max_step_m: float) -> tuple[np.ndarray, ...]:
+    """Do the work of :func:`smooth_corners`, returning fresh writable arrays.
+
+    Returns ``xyz, s, tangents, curvature, normals, route_xyz, tangent_lengths_m``.
+    """
+    route = np.ascontiguousarray(route_xyz, dtype=float)
+    if route.ndim != 2 or route.shape[0] < 1 or route.shape[1] != 3:
+        raise ValueError(f"smooth corners: route_xyz must have shape (k, 3) with k >= 1, "
+                         f"got {route.shape}")
+    if not np.isfinite(route).all():
+        raise ValueError("smooth corners: route_xyz must be finite")
+    max_tangent = _positive("max_tangent_m", max_tangent_m)
+    arc_step = _positive("arc_step_m", arc_step_m)
+    max_step = _positive("straight_max_step_m", straight_max_step_m)
+    if int(max_halvings) != max_halvings or max_halvings < 0:
+        raise ValueError(f"smooth corners: max_halvings must be a non-negative integer, "
+                         f"got {max_halvings!r}")
+    points = _clean_route(route)
+    k = points.shape[0]
+    request = np.full(k, max_tangent)
+    request[[0, -1]] = 0.0
+    unchecked = list(range(1, k - 1)) if is_clear is not None else []
+    halvings = 0
+    while True:
+        (xyz, s, tangents, curvature, normals, tangent_lengths, arc_first,
+         arc_last) = _assemble_path(points, request, arc_step, STRAIGHT_FIRST_STEP_M,
+                                    STRAIGHT_STEP_GROWTH, max_step)
+        blocked = [corner for corner in unchecked if tangent_lengths[corner] > 0.0
+                   and not is_clear(xyz[arc_first[corner]:arc_last[corner] + 1].copy())]
+        if not blocked:
+            return xyz, s, tangents, curvature, normals, points, tangent_lengths
+        halvings += 1
+        for corner in blocked:
+            request[corner] = (0.5 * tangent_lengths[corner] if halvings <= max_halvings
+                               else 0.0)
+        unchecked = blocked
 
 
 def smooth_corners(route_xyz: np.ndarray, is_clear: ClearanceTest | None,
@@ -330,38 +375,7 @@ def smooth_corners(route_xyz: np.ndarray, is_clear: ClearanceTest | None,
     SmoothPath
         The sampled path.
     """
-    route = np.ascontiguousarray(route_xyz, dtype=float)
-    if route.ndim != 2 or route.shape[0] < 1 or route.shape[1] != 3:
-        raise ValueError(f"smooth corners: route_xyz must have shape (k, 3) with k >= 1, "
-                         f"got {route.shape}")
-    if not np.all(np.isfinite(route)):
-        raise ValueError("smooth corners: route_xyz must be finite")
-    max_tangent = _positive("max_tangent_m", max_tangent_m)
-    arc_step = _positive("arc_step_m", arc_step_m)
-    max_step = _positive("straight_max_step_m", straight_max_step_m)
-    points = _clean_route(route)
-    k = points.shape[0]
-    request = np.full(k, max_tangent)
-    request[0] = request[-1] = 0.0
-    unchecked = list(range(1, k - 1)) if is_clear is not None else []
-    halvings = 0
-    while True:
-        (xyz, s, tangents, curvature, normals, tangent_lengths, arc_first,
-         arc_last) = _assemble_path(points, request, arc_step, STRAIGHT_FIRST_STEP_M,
-                                    STRAIGHT_STEP_GROWTH, max_step)
-        blocked = []
-        for corner in unchecked:
-            if tangent_lengths[corner] <= 0.0:
-                continue
-            arc_xyz = xyz[arc_first[corner]:arc_last[corner] + 1].copy()
-            if not is_clear(arc_xyz):
-                blocked.append(corner)
-        if not blocked:
-            break
-        halvings += 1
-        for corner in blocked:
-            request[corner] = (0.5 * tangent_lengths[corner] if halvings <= max_halvings
-                               else 0.0)
-        unchecked = blocked
-    length = float(s[-1])
-    return SmoothPath(xyz, s, tangents, curvature, normals, length, points, tangent_lengths)
+    xyz, s, tangents, curvature, normals, points, tangent_lengths = _smooth_samples(
+        route_xyz, is_clear, max_tangent_m, arc_step_m, max_halvings, straight_max_step_m)
+    return SmoothPath._trusted(xyz, s, tangents, curvature, normals, float(s[-1]), points,
+                               tangent_lengths)
