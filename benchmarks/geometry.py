@@ -71,13 +71,13 @@ def _quality(queue) -> None:
 
 
 def _scaling(queue) -> None:
+    import numpy as np
+
     from mctp.geometry.city_presets import real_scale_city
     from mctp.geometry.kinematics import KinematicLimits
     from mctp.geometry.network import build_network
     from mctp.scenario import NetworkSettings, UavModel
     from mctp.scenario_presets import free_space_points
-
-    import numpy as np
 
     settings = NetworkSettings(layer_step_m=20.0, edge_spacing_m=0.0, neighbours=24,
                                terminal_neighbours=120, radius_m=300.0)

@@ -90,10 +90,10 @@ def cmd_network_build(args: argparse.Namespace) -> int:
 
 
 def cmd_route(args: argparse.Namespace) -> int:
-    from mctp.geometry.flight_data import leg_trajectory
     from mctp.geometry.kinematics import KinematicLimits
     from mctp.geometry.network import ControlNetwork, network_for
-    from mctp.geometry.routing import RouteTable
+    from mctp.geometry.routing import RouteTable, best_route
+    from mctp.geometry.trajectory import time_optimal_trajectory
     from mctp.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
@@ -111,16 +111,21 @@ def cmd_route(args: argparse.Namespace) -> int:
 
     if not np.isfinite(routes.time_s[k, j]):
         raise InputError(f"no collision-free route from '{args.source}' to '{args.target}'")
-    xyz = routes.route_xyz(k, j)
-    traj = leg_trajectory(routes, scenario.city, KinematicLimits.from_uav(scenario.uav), k, j)
+    limits = KinematicLimits.from_uav(scenario.uav)
+
+    def is_clear(points):
+        return scenario.city.polyline_clear(points, network.margin_m)
+
+    xyz, route_time = best_route(routes, k, j, is_clear, limits)
+    traj = time_optimal_trajectory(xyz, is_clear, limits)
     if args.json:
         _dump_json({"time_s": round(traj.duration_s, 4), "length_m": round(traj.length_m, 4),
-                    "route_time_s": round(float(routes.time_s[k, j]), 4),
+                    "route_time_s": round(route_time, 4),
                     "route_xyz_m": np.round(xyz, 3).tolist(), "trajectory": traj.to_json()})
     else:
         _console().print(f"{args.source} -> {args.target}: {traj.duration_s:.2f} s, "
                          f"{traj.length_m:.1f} m flown ({len(xyz)} route points, "
-                         f"route bound {routes.time_s[k, j]:.2f} s)")
+                         f"speed-limit bound of the route {route_time:.2f} s)")
     if args.output:
         traj.save(args.output)
     return 0

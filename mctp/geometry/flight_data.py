@@ -20,7 +20,7 @@ from mctp.errors import InputError
 from mctp.geometry.city import City
 from mctp.geometry.kinematics import KinematicLimits
 from mctp.geometry.network import ControlNetwork, network_for
-from mctp.geometry.routing import RouteTable
+from mctp.geometry.routing import RouteTable, best_route
 from mctp.geometry.trajectory import Trajectory, time_optimal_trajectory
 from mctp.progress import progress_steps
 
@@ -50,6 +50,7 @@ class FlightData:
     limits: KinematicLimits = field(repr=False)
     compute_s: float = 0.0
     _legs: dict = field(default_factory=dict, repr=False, compare=False)
+    routes_xyz: dict = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("distance_m", "time_s", "route_time_s"):
@@ -70,15 +71,23 @@ class FlightData:
         return int(terminal)
 
     def route_xyz(self, k: int | str, j: int | str) -> np.ndarray:
-        """The network route from terminal ``k`` to terminal ``j`` as an (m, 3) polyline."""
-        return self.routes.route_xyz(self.index(k), self.index(j))
+        """The route from terminal ``k`` to ``j`` as an (m, 3) polyline (relevelled)."""
+        k, j = self.index(k), self.index(j)
+        if (k, j) not in self.routes_xyz:
+            self.routes_xyz[(k, j)] = best_route(self.routes, k, j, self._is_clear,
+                                                 self.limits)[0]
+        return self.routes_xyz[(k, j)]
+
+    def _is_clear(self, points: np.ndarray) -> bool:
+        return self.city.polyline_clear(points, self.routes.network.margin_m)
 
     def leg(self, k: int | str, j: int | str) -> Trajectory:
         """The trajectory from terminal ``k`` to terminal ``j``, built once and cached."""
         k, j = self.index(k), self.index(j)
         key = (k, j)
         if key not in self._legs:
-            self._legs[key] = leg_trajectory(self.routes, self.city, self.limits, k, j)
+            self._legs[key] = time_optimal_trajectory(self.route_xyz(k, j), self._is_clear,
+                                                      self.limits)
         return self._legs[key]
 
     @classmethod
@@ -103,7 +112,7 @@ class FlightData:
             distance[k, j] = leg.length_m
             times[k, j] = leg.duration_s
         out = cls(data.terminal_ids, distance, times, data.route_time_s, data.routes, data.city,
-                  data.limits, time.perf_counter() - start, data._legs)
+                  data.limits, time.perf_counter() - start, data._legs, data.routes_xyz)
         check_servable(scenario, out)
         return out
 
@@ -118,22 +127,21 @@ class FlightData:
         routes = RouteTable.compute(network)
         route_time = np.array(routes.terminal_time_s)
         _check_reachable(scenario, route_time)
+        limits = KinematicLimits.from_uav(scenario.uav)
         t = network.n_terminals
         lengths = np.zeros_like(route_time)
+        paths: dict = {}
+        margin = network.margin_m
         for k in range(t):
             for j in range(t):
                 if k != j:
-                    lengths[k, j] = routes.route_length_m(k, j)
+                    xyz, route_time[k, j] = best_route(
+                        routes, k, j, lambda pts: scenario.city.polyline_clear(pts, margin),
+                        limits)
+                    paths[(k, j)] = xyz
+                    lengths[k, j] = float(np.linalg.norm(np.diff(xyz, axis=0), axis=1).sum())
         return cls(scenario.terminal_ids, lengths, route_time.copy(), route_time, routes,
-                   scenario.city, KinematicLimits.from_uav(scenario.uav),
-                   time.perf_counter() - start)
-
-
-def leg_trajectory(routes: RouteTable, city: City, limits: KinematicLimits, k: int,
-                    j: int) -> Trajectory:
-    margin = routes.network.margin_m
-    route = routes.route_xyz(k, j)
-    return time_optimal_trajectory(route, lambda pts: city.polyline_clear(pts, margin), limits)
+                   scenario.city, limits, time.perf_counter() - start, routes_xyz=paths)
 
 
 def _check_reachable(scenario, route_time: np.ndarray) -> None:

@@ -330,60 +330,125 @@ def _max_lateral(tangent_z: float, normal_z: float, thrust: float, gravity: floa
 
 
 @njit(cache=True, error_model="numpy")
+def _reach(value: float, i: int, forward: bool, ds: np.ndarray, tangent_z: np.ndarray,
+           normal_z: np.ndarray, curvature: np.ndarray, thrust: float, gravity: float,
+           max_down: float) -> float:
+    """Largest squared speed at one end of interval ``i`` given ``value`` at the other.
+
+    Forward: ``value`` is ``b_i`` and the result bounds ``b_{i+1}``; backward: the other
+    way round.  The interval's acceleration must be feasible at both of its ends.
+    """
+    double_ds = 2.0 * ds[i]
+    near = i if forward else i + 1
+    far = i + 1 if forward else i
+    sign = 1.0 if forward else -1.0
+    # The acceleration allowed at the known end (empty only by rounding: then coast) ...
+    lo, hi = _feasible_interval(0.0, curvature[near] * value, 1.0, 0.0, tangent_z[near],
+                                normal_z[near], thrust, gravity, max_down)
+    extreme = 0.0
+    if lo <= hi:
+        extreme = hi if forward else lo
+    best = value + sign * double_ds * extreme
+    # ... and at the other end, where a = sign (b - value) / (2 ds) and y = kappa b.
+    lo, hi = _feasible_interval(-sign * value / double_ds, 0.0, sign / double_ds,
+                                curvature[far], tangent_z[far], normal_z[far], thrust,
+                                gravity, max_down)
+    if lo <= hi:
+        best = min(best, hi)
+    return best
+
+
+@njit(cache=True, error_model="numpy")
+def _settle(top: float, target: float, i: int, forward: bool, ds: np.ndarray,
+            tangent_z: np.ndarray, normal_z: np.ndarray, curvature: np.ndarray,
+            thrust: float, gravity: float, max_down: float) -> tuple[float, float]:
+    """Pick the known end's squared speed in ``[0, top]`` and the other end's, at most
+    ``target``.
+
+    Usually the known end stays at ``top``.  Where a lower speed there lets the other end
+    be faster (near the lateral limit, where a higher speed forces braking), the known end
+    is lowered just enough to reach ``target``, or to where the reach is largest.
+    """
+    args = (ds, tangent_z, normal_z, curvature, thrust, gravity, max_down)
+    reached = _reach(top, i, forward, *args)
+    if reached >= target:
+        return top, target
+    nudge = 1e-7 * (1.0 + top)
+    if top <= nudge or _reach(top - nudge, i, forward, *args) <= reached:
+        return top, max(reached, 0.0)
+    # The reach is unimodal in the known value: golden-section search for its maximum.
+    ratio = 0.6180339887498949
+    left, right = 0.0, top
+    inner_left = right - ratio * (right - left)
+    inner_right = left + ratio * (right - left)
+    reach_left = _reach(inner_left, i, forward, *args)
+    reach_right = _reach(inner_right, i, forward, *args)
+    for _ in range(40):
+        if reach_left < reach_right:
+            left, inner_left, reach_left = inner_left, inner_right, reach_right
+            inner_right = left + ratio * (right - left)
+            reach_right = _reach(inner_right, i, forward, *args)
+        else:
+            right, inner_right, reach_right = inner_right, inner_left, reach_left
+            inner_left = right - ratio * (right - left)
+            reach_left = _reach(inner_left, i, forward, *args)
+    best = 0.5 * (left + right)
+    reached = _reach(best, i, forward, *args)
+    if reached < target:
+        return best, max(reached, 0.0)
+    # Lower the known end only as far as needed: the reach falls from best to top.
+    low, high = best, top
+    for _ in range(40):
+        middle = 0.5 * (low + high)
+        if _reach(middle, i, forward, *args) >= target:
+            low = middle
+        else:
+            high = middle
+    return low, target
+
+
+@njit(cache=True, error_model="numpy")
 def _forward_backward(ds: np.ndarray, tangent_z: np.ndarray, normal_z: np.ndarray,
                       curvature: np.ndarray, cap_sq: np.ndarray, thrust: float,
                       gravity: float, max_down: float, start_sq: float,
                       end_sq: float) -> tuple[np.ndarray, np.ndarray]:
-    """Time-optimal squared speeds and sample times (see the module docstring)."""
+    """Time-optimal squared speeds and sample times (see the module docstring).
+
+    Starting from the limit curve, forward and backward passes lower the squared speeds
+    until every interval is feasible; they repeat while a pass lowered a known end.
+    """
     n = cap_sq.shape[0]
-    limit = np.empty(n)
+    squared = np.empty(n)
     for i in range(n):
-        limit[i] = cap_sq[i]
+        squared[i] = cap_sq[i]
         if curvature[i] > 0.0:
             lateral = _max_lateral(tangent_z[i], normal_z[i], thrust, gravity, max_down)
-            limit[i] = min(limit[i], max(lateral, 0.0) / curvature[i])
-    squared = np.empty(n)
-    squared[0] = min(start_sq, limit[0])
-    for i in range(n - 1):
-        current = squared[i]
-        double_ds = 2.0 * ds[i]
-        best = limit[i + 1]
-        if double_ds > 0.0:
-            # Largest acceleration allowed at the start of the interval ...
-            lo, hi = _feasible_interval(0.0, curvature[i] * current, 1.0, 0.0, tangent_z[i],
-                                        normal_z[i], thrust, gravity, max_down)
-            # (empty only by rounding, b being at most the lateral limit: then coast)
-            best = min(best, current + double_ds * (hi if lo <= hi else 0.0))
-            # ... and at its end, where y = kappa b grows with the new b.
-            lo, hi = _feasible_interval(-current / double_ds, 0.0, 1.0 / double_ds,
-                                        curvature[i + 1], tangent_z[i + 1], normal_z[i + 1],
-                                        thrust, gravity, max_down)
-            if lo <= hi:
-                best = min(best, hi)
-        else:
-            best = min(best, current)
-        squared[i + 1] = max(best, 0.0)
+            squared[i] = min(squared[i], max(lateral, 0.0) / curvature[i])
+    squared[0] = min(squared[0], start_sq)
     squared[n - 1] = min(squared[n - 1], end_sq)
-    for i in range(n - 2, -1, -1):
-        current = squared[i + 1]
-        double_ds = 2.0 * ds[i]
-        best = squared[i]
-        if double_ds > 0.0:
-            # Strongest deceleration allowed at the end of the interval ...
-            lo, hi = _feasible_interval(0.0, curvature[i + 1] * current, 1.0, 0.0,
-                                        tangent_z[i + 1], normal_z[i + 1], thrust, gravity,
-                                        max_down)
-            best = min(best, current - double_ds * (lo if lo <= hi else 0.0))
-            # ... and at its start, where a = (current - b) / (2 ds).
-            lo, hi = _feasible_interval(current / double_ds, 0.0, -1.0 / double_ds,
-                                        curvature[i], tangent_z[i], normal_z[i], thrust,
-                                        gravity, max_down)
-            if lo <= hi:
-                best = min(best, hi)
-        else:
-            best = min(best, current)
-        squared[i] = max(best, 0.0)
-    times = np.zeros(n)
+    for _ in range(20):
+        lowered = False
+        for forward in (True, False):
+            for step in range(n - 1):
+                i = step if forward else n - 2 - step
+                known = i if forward else i + 1
+                other = i + 1 if forward else i
+                if ds[i] <= 0.0:
+                    value = min(squared[i], squared[i + 1])
+                    lowered = lowered or value < squared[known]
+                    squared[i] = squared[i + 1] = value
+                    continue
+                value, reached = _settle(squared[known], squared[other], i, forward, ds,
+                                         tangent_z, normal_z, curvature, thrust, gravity,
+                                         max_down)
+                if value < squared[known] - 1e-9 * (1.0 + squared[known]):
+                    lowered = True
+                squared[known] = value
+                squared[other] = min(squared[other], reached)
+        if not lowered:
+            break
+    times = np.empty(n)
+    times[0] = 0.0
     for i in range(n - 1):
         if ds[i] > 0.0:
             times[i + 1] = times[i] + 2.0 * ds[i] / (math.sqrt(squared[i])
