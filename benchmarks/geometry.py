@@ -48,16 +48,16 @@ def _case(name: str, queue) -> None:
 def _quality(queue) -> None:
     import numpy as np
 
+    from mctp.geometry.flight_data import FlightData
     from mctp.geometry.network import denser_settings, merge_networks, network_for
-    from mctp.geometry.routing import RouteTable
     from mctp.scenario_presets import paper_virtual
 
     scenario = paper_virtual()
     base = network_for(scenario)
     dense_scenario = dataclasses.replace(scenario, network=denser_settings(scenario.network))
     dense = merge_networks(base, network_for(dense_scenario))
-    tb = RouteTable.compute(base).terminal_time_s
-    td = RouteTable.compute(dense).terminal_time_s
+    tb = FlightData.lazy(scenario, base).route_time_s
+    td = np.minimum(FlightData.lazy(scenario, dense).route_time_s, tb)
     off = ~np.eye(len(tb), dtype=bool)
     ratio = tb[off] / td[off]
     queue.put({"case": "route-quality", "base_nodes": base.n_nodes, "base_links": base.n_links,

@@ -264,45 +264,6 @@ def _path_constraints(s: np.ndarray, tangents: np.ndarray, curvature: np.ndarray
 
 
 @njit(cache=True, error_model="numpy")
-def _feasible_interval(point_a: float, point_y: float, step_a: float, step_y: float,
-                       tangent_z: float, normal_z: float, thrust: float, gravity: float,
-                       max_down: float) -> tuple[float, float]:
-    """Parameters ``t`` where ``(point_a, point_y) + t (step_a, step_y)`` is feasible.
-
-    Feasible means inside the thrust disk and the vertical half-plane (module docstring).
-    Returns ``(lo, hi)``; ``lo > hi`` when the line misses the feasible set.
-    """
-    centre_a = -gravity * tangent_z
-    centre_y = -gravity * normal_z
-    radius_sq = thrust * thrust - gravity * gravity * (1.0 - tangent_z * tangent_z
-                                                       - normal_z * normal_z)
-    rel_a = point_a - centre_a
-    rel_y = point_y - centre_y
-    quad_a = step_a * step_a + step_y * step_y
-    quad_b = rel_a * step_a + rel_y * step_y
-    quad_c = rel_a * rel_a + rel_y * rel_y - radius_sq
-    disc = quad_b * quad_b - quad_a * quad_c
-    if disc < 0.0:
-        if disc < -1e-9 * (quad_b * quad_b + abs(quad_a * quad_c)) - 1e-12:
-            return 1.0, 0.0
-        disc = 0.0
-    root = math.sqrt(disc)
-    lo = (-quad_b - root) / quad_a
-    hi = (-quad_b + root) / quad_a
-    slope = tangent_z * step_a + normal_z * step_y
-    rhs = -max_down - (tangent_z * point_a + normal_z * point_y)
-    if abs(slope) > 1e-12:
-        bound = rhs / slope
-        if slope > 0.0:
-            lo = max(lo, bound)
-        else:
-            hi = min(hi, bound)
-    elif rhs > 1e-9:
-        return 1.0, 0.0
-    return lo, hi
-
-
-@njit(cache=True, error_model="numpy")
 def _max_lateral(tangent_z: float, normal_z: float, thrust: float, gravity: float,
                  max_down: float) -> float:
     """Largest ``y = b kappa`` for which some tangential acceleration is feasible."""
@@ -330,81 +291,41 @@ def _max_lateral(tangent_z: float, normal_z: float, thrust: float, gravity: floa
 
 
 @njit(cache=True, error_model="numpy")
-def _reach(value: float, i: int, forward: bool, ds: np.ndarray, tangent_z: np.ndarray,
-           normal_z: np.ndarray, curvature: np.ndarray, thrust: float, gravity: float,
+def _reach(known: float, double_ds: float, curvature: float, tangent_z: float,
+           normal_z: float, limit: float, thrust: float, gravity: float,
            max_down: float) -> float:
-    """Largest squared speed at one end of interval ``i`` given ``value`` at the other.
+    """Largest squared speed ``b`` at the far end of an interval, given ``known`` at the other.
 
-    Forward: ``value`` is ``b_i`` and the result bounds ``b_{i+1}``; backward: the other
-    way round.  The interval's acceleration must be feasible at both of its ends.
+    Forward, the interval's acceleration ``a = (b - known) / (2 ds)`` may not exceed the
+    largest one feasible at the far sample at squared speed ``b``.  Backward, pass
+    ``-tangent_z``: in the mirrored coordinate ``-a`` the condition reads the same, and
+    says the acceleration may not fall below the smallest one feasible at the far sample.
+    In the ``(a, y = kappa b)`` plane the point moves right and up as ``b`` grows; the
+    answer is where it leaves the part of the plane left of the feasible set (the thrust
+    disk and the vertical half-plane), capped at ``limit``, the lateral and speed limit.
     """
-    double_ds = 2.0 * ds[i]
-    near = i if forward else i + 1
-    far = i + 1 if forward else i
-    sign = 1.0 if forward else -1.0
-    # The acceleration allowed at the known end (empty only by rounding: then coast) ...
-    lo, hi = _feasible_interval(0.0, curvature[near] * value, 1.0, 0.0, tangent_z[near],
-                                normal_z[near], thrust, gravity, max_down)
-    extreme = 0.0
-    if lo <= hi:
-        extreme = hi if forward else lo
-    best = value + sign * double_ds * extreme
-    # ... and at the other end, where a = sign (b - value) / (2 ds) and y = kappa b.
-    lo, hi = _feasible_interval(-sign * value / double_ds, 0.0, sign / double_ds,
-                                curvature[far], tangent_z[far], normal_z[far], thrust,
-                                gravity, max_down)
-    if lo <= hi:
-        best = min(best, hi)
-    return best
-
-
-@njit(cache=True, error_model="numpy")
-def _settle(top: float, target: float, i: int, forward: bool, ds: np.ndarray,
-            tangent_z: np.ndarray, normal_z: np.ndarray, curvature: np.ndarray,
-            thrust: float, gravity: float, max_down: float) -> tuple[float, float]:
-    """Pick the known end's squared speed in ``[0, top]`` and the other end's, at most
-    ``target``.
-
-    Usually the known end stays at ``top``.  Where a lower speed there lets the other end
-    be faster (near the lateral limit, where a higher speed forces braking), the known end
-    is lowered just enough to reach ``target``, or to where the reach is largest.
-    """
-    args = (ds, tangent_z, normal_z, curvature, thrust, gravity, max_down)
-    reached = _reach(top, i, forward, *args)
-    if reached >= target:
-        return top, target
-    nudge = 1e-7 * (1.0 + top)
-    if top <= nudge or _reach(top - nudge, i, forward, *args) <= reached:
-        return top, max(reached, 0.0)
-    # The reach is unimodal in the known value: golden-section search for its maximum.
-    ratio = 0.6180339887498949
-    left, right = 0.0, top
-    inner_left = right - ratio * (right - left)
-    inner_right = left + ratio * (right - left)
-    reach_left = _reach(inner_left, i, forward, *args)
-    reach_right = _reach(inner_right, i, forward, *args)
-    for _ in range(40):
-        if reach_left < reach_right:
-            left, inner_left, reach_left = inner_left, inner_right, reach_right
-            inner_right = left + ratio * (right - left)
-            reach_right = _reach(inner_right, i, forward, *args)
-        else:
-            right, inner_right, reach_right = inner_right, inner_left, reach_left
-            inner_left = right - ratio * (right - left)
-            reach_left = _reach(inner_left, i, forward, *args)
-    best = 0.5 * (left + right)
-    reached = _reach(best, i, forward, *args)
-    if reached < target:
-        return best, max(reached, 0.0)
-    # Lower the known end only as far as needed: the reach falls from best to top.
-    low, high = best, top
-    for _ in range(40):
-        middle = 0.5 * (low + high)
-        if _reach(middle, i, forward, *args) >= target:
-            low = middle
-        else:
-            high = middle
-    return low, target
+    best = limit
+    centre_a = -gravity * tangent_z
+    centre_y = -gravity * normal_z
+    radius_sq = thrust * thrust - gravity * gravity * (1.0 - tangent_z * tangent_z
+                                                       - normal_z * normal_z)
+    # Where the line a = (b - known) / (2 ds), y = kappa b leaves the disk, if that is
+    # on its right half (leaving on the left half, it stays left of the disk).
+    start_a = -known / double_ds - centre_a
+    quad_a = 1.0 / (double_ds * double_ds) + curvature * curvature
+    quad_b = start_a / double_ds - curvature * centre_y
+    quad_c = start_a * start_a + centre_y * centre_y - radius_sq
+    disc = quad_b * quad_b - quad_a * quad_c
+    if disc > 0.0:
+        leaving = (-quad_b + math.sqrt(disc)) / quad_a
+        if (leaving - known) / double_ds >= centre_a:
+            best = min(best, leaving)
+    # A descending tangent turns the vertical bound into an upper bound on a.
+    if tangent_z < 0.0:
+        slope = tangent_z / double_ds + normal_z * curvature
+        if slope < 0.0:
+            best = min(best, (tangent_z * known / double_ds - max_down) / slope)
+    return max(best, 0.0)
 
 
 @njit(cache=True, error_model="numpy")
@@ -414,8 +335,10 @@ def _forward_backward(ds: np.ndarray, tangent_z: np.ndarray, normal_z: np.ndarra
                       end_sq: float) -> tuple[np.ndarray, np.ndarray]:
     """Time-optimal squared speeds and sample times (see the module docstring).
 
-    Starting from the limit curve, forward and backward passes lower the squared speeds
-    until every interval is feasible; they repeat while a pass lowered a known end.
+    From the limit curve, a forward pass lowers each squared speed to what the one before
+    can reach, a backward pass to what the one after can be reached from.  Every step
+    keeps a bound that the optimum obeys, so the passes end at the optimum; another
+    sweep runs only if the backward pass broke an interval's forward condition.
     """
     n = cap_sq.shape[0]
     squared = np.empty(n)
@@ -426,26 +349,27 @@ def _forward_backward(ds: np.ndarray, tangent_z: np.ndarray, normal_z: np.ndarra
             squared[i] = min(squared[i], max(lateral, 0.0) / curvature[i])
     squared[0] = min(squared[0], start_sq)
     squared[n - 1] = min(squared[n - 1], end_sq)
-    for _ in range(20):
-        lowered = False
-        for forward in (True, False):
-            for step in range(n - 1):
-                i = step if forward else n - 2 - step
-                known = i if forward else i + 1
-                other = i + 1 if forward else i
-                if ds[i] <= 0.0:
-                    value = min(squared[i], squared[i + 1])
-                    lowered = lowered or value < squared[known]
-                    squared[i] = squared[i + 1] = value
-                    continue
-                value, reached = _settle(squared[known], squared[other], i, forward, ds,
-                                         tangent_z, normal_z, curvature, thrust, gravity,
-                                         max_down)
-                if value < squared[known] - 1e-9 * (1.0 + squared[known]):
-                    lowered = True
-                squared[known] = value
-                squared[other] = min(squared[other], reached)
-        if not lowered:
+    for _ in range(50):
+        for i in range(n - 1):
+            if ds[i] > 0.0:
+                squared[i + 1] = _reach(squared[i], 2.0 * ds[i], curvature[i + 1],
+                                        tangent_z[i + 1], normal_z[i + 1], squared[i + 1],
+                                        thrust, gravity, max_down)
+            else:
+                squared[i + 1] = min(squared[i + 1], squared[i])
+        broken = False
+        for i in range(n - 2, -1, -1):
+            if ds[i] <= 0.0:
+                squared[i] = min(squared[i], squared[i + 1])
+                continue
+            lowered = _reach(squared[i + 1], 2.0 * ds[i], curvature[i], -tangent_z[i],
+                             normal_z[i], squared[i], thrust, gravity, max_down)
+            if lowered < squared[i]:
+                squared[i] = lowered
+                forward = _reach(lowered, 2.0 * ds[i], curvature[i + 1], tangent_z[i + 1],
+                                 normal_z[i + 1], squared[i + 1], thrust, gravity, max_down)
+                broken = broken or forward < squared[i + 1] * (1.0 - 1e-12) - 1e-12
+        if not broken:
             break
     times = np.empty(n)
     times[0] = 0.0
