@@ -116,7 +116,8 @@ def cmd_route(args: argparse.Namespace) -> int:
     def is_clear(points):
         return scenario.city.polyline_clear(points, network.margin_m)
 
-    xyz, route_time = best_route(routes, k, j, is_clear, limits)
+    xyz, route_time = best_route(
+        routes, k, j, lambda a, b: scenario.city.segments_clear(a, b, network.margin_m), limits)
     traj = time_optimal_trajectory(xyz, is_clear, limits)
     if args.json:
         _dump_json({"time_s": round(traj.duration_s, 4), "length_m": round(traj.length_m, 4),

@@ -74,12 +74,15 @@ class FlightData:
         """The route from terminal ``k`` to ``j`` as an (m, 3) polyline (relevelled)."""
         k, j = self.index(k), self.index(j)
         if (k, j) not in self.routes_xyz:
-            self.routes_xyz[(k, j)] = best_route(self.routes, k, j, self._is_clear,
+            self.routes_xyz[(k, j)] = best_route(self.routes, k, j, self._segments_clear,
                                                  self.limits)[0]
         return self.routes_xyz[(k, j)]
 
     def _is_clear(self, points: np.ndarray) -> bool:
         return self.city.polyline_clear(points, self.routes.network.margin_m)
+
+    def _segments_clear(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return self.city.segments_clear(a, b, self.routes.network.margin_m)
 
     def leg(self, k: int | str, j: int | str) -> Trajectory:
         """The trajectory from terminal ``k`` to terminal ``j``, built once and cached."""
@@ -136,7 +139,7 @@ class FlightData:
             for j in range(t):
                 if k != j:
                     xyz, route_time[k, j] = best_route(
-                        routes, k, j, lambda pts: scenario.city.polyline_clear(pts, margin),
+                        routes, k, j, lambda a, b: scenario.city.segments_clear(a, b, margin),
                         limits)
                     paths[(k, j)] = xyz
                     lengths[k, j] = float(np.linalg.norm(np.diff(xyz, axis=0), axis=1).sum())

@@ -329,6 +329,70 @@ def _reach(known: float, double_ds: float, curvature: float, tangent_z: float,
 
 
 @njit(cache=True, error_model="numpy")
+def _step_from(known: float, double_ds: float, curvature: float, tangent_z: float,
+               normal_z: float, thrust: float, gravity: float, max_down: float) -> float:
+    """Squared speed after an interval at the largest acceleration feasible at its start.
+
+    ``known + 2 ds a_max(known)``; pass ``-tangent_z`` for the backward direction (then
+    the result is ``known - 2 ds a_min(known)``).
+    """
+    lateral = curvature * known + gravity * normal_z
+    room = (thrust * thrust - gravity * gravity * (1.0 - tangent_z * tangent_z
+                                                   - normal_z * normal_z)
+            - lateral * lateral)
+    accel = -gravity * tangent_z + math.sqrt(max(room, 0.0))
+    if tangent_z < 0.0:
+        accel = min(accel, (max_down + normal_z * curvature * known) / -tangent_z)
+    return known + double_ds * accel
+
+
+@njit(cache=True, error_model="numpy")
+def _explicit_reach(known: float, double_ds: float, curvature: float, tangent_z: float,
+                    normal_z: float, thrust: float, gravity: float, max_down: float) -> float:
+    """Largest :func:`_step_from` over starting values up to ``known``.
+
+    Where a higher speed at the start forces a smaller acceleration (a limit that depends
+    steeply on the speed), starting slower can end faster; bounding the far end by the
+    best start keeps the bound monotone in ``known``, so the passes stay exact and
+    stable.  The step is concave in the start value: golden-section search.
+    """
+    args = (double_ds, curvature, tangent_z, normal_z, thrust, gravity, max_down)
+    reached = _step_from(known, *args)
+    nudge = 1e-7 * (1.0 + known)
+    if known <= nudge or _step_from(known - nudge, *args) <= reached:
+        return reached
+    ratio = 0.6180339887498949
+    left, right = 0.0, known
+    inner_left = right - ratio * right
+    inner_right = ratio * right
+    value_left = _step_from(inner_left, *args)
+    value_right = _step_from(inner_right, *args)
+    for _ in range(40):
+        if value_left < value_right:
+            left, inner_left, value_left = inner_left, inner_right, value_right
+            inner_right = left + ratio * (right - left)
+            value_right = _step_from(inner_right, *args)
+        else:
+            right, inner_right, value_right = inner_right, inner_left, value_left
+            inner_left = right - ratio * (right - left)
+            value_left = _step_from(inner_left, *args)
+    return max(reached, value_left, value_right)
+
+
+@njit(cache=True, error_model="numpy")
+def _forward_bound(known: float, limit: float, i: int, ds: np.ndarray, tangent_z: np.ndarray,
+                   normal_z: np.ndarray, curvature: np.ndarray, thrust: float,
+                   gravity: float, max_down: float) -> float:
+    """Bound on ``b_{i+1}`` given ``b_i = known``: both ends of interval ``i`` checked."""
+    double_ds = 2.0 * ds[i]
+    bound = min(_reach(known, double_ds, curvature[i + 1], tangent_z[i + 1],
+                       normal_z[i + 1], limit, thrust, gravity, max_down),
+                _explicit_reach(known, double_ds, curvature[i], tangent_z[i], normal_z[i],
+                                thrust, gravity, max_down))
+    return max(bound, 0.0)
+
+
+@njit(cache=True, error_model="numpy")
 def _forward_backward(ds: np.ndarray, tangent_z: np.ndarray, normal_z: np.ndarray,
                       curvature: np.ndarray, cap_sq: np.ndarray, thrust: float,
                       gravity: float, max_down: float, start_sq: float,
@@ -352,9 +416,9 @@ def _forward_backward(ds: np.ndarray, tangent_z: np.ndarray, normal_z: np.ndarra
     for _ in range(50):
         for i in range(n - 1):
             if ds[i] > 0.0:
-                squared[i + 1] = _reach(squared[i], 2.0 * ds[i], curvature[i + 1],
-                                        tangent_z[i + 1], normal_z[i + 1], squared[i + 1],
-                                        thrust, gravity, max_down)
+                squared[i + 1] = _forward_bound(squared[i], squared[i + 1], i, ds,
+                                                tangent_z, normal_z, curvature, thrust,
+                                                gravity, max_down)
             else:
                 squared[i + 1] = min(squared[i + 1], squared[i])
         broken = False
@@ -362,12 +426,16 @@ def _forward_backward(ds: np.ndarray, tangent_z: np.ndarray, normal_z: np.ndarra
             if ds[i] <= 0.0:
                 squared[i] = min(squared[i], squared[i + 1])
                 continue
-            lowered = _reach(squared[i + 1], 2.0 * ds[i], curvature[i], -tangent_z[i],
-                             normal_z[i], squared[i], thrust, gravity, max_down)
+            double_ds = 2.0 * ds[i]
+            lowered = min(_reach(squared[i + 1], double_ds, curvature[i], -tangent_z[i],
+                                 normal_z[i], squared[i], thrust, gravity, max_down),
+                          _explicit_reach(squared[i + 1], double_ds, curvature[i + 1],
+                                          -tangent_z[i + 1], normal_z[i + 1], thrust,
+                                          gravity, max_down))
             if lowered < squared[i]:
-                squared[i] = lowered
-                forward = _reach(lowered, 2.0 * ds[i], curvature[i + 1], tangent_z[i + 1],
-                                 normal_z[i + 1], squared[i + 1], thrust, gravity, max_down)
+                squared[i] = max(lowered, 0.0)
+                forward = _forward_bound(squared[i], squared[i + 1], i, ds, tangent_z,
+                                         normal_z, curvature, thrust, gravity, max_down)
                 broken = broken or forward < squared[i + 1] * (1.0 - 1e-12) - 1e-12
         if not broken:
             break
@@ -547,9 +615,11 @@ def time_optimal_profile_convex(s: np.ndarray, tangents: np.ndarray, curvature: 
 
     Reference implementation for tests on small paths (it is slow).  Variables are the
     squared speeds ``b_i >= 0`` and the interval accelerations ``a_i`` with
-    ``b_{i+1} - b_i = 2 a_i ds_i``; ``a_i`` must satisfy the thrust ball (a second-order
-    cone) and the vertical bound at both ends of its interval, and ``b_i`` the squared
-    speed limit.  The travel time ``sum 2 ds_i / (sqrt(b_i) + sqrt(b_{i+1}))`` is made a
+    ``b_{i+1} - b_i = 2 a_i ds_i``, and ``b_i`` is at most the squared speed limit.  The
+    thrust ball (a second-order cone ``|a u + b kappa n + g z_hat| <= Tmax / m``) and the
+    vertical bound hold for a ceiling ``a_i^+ >= a_i`` at the end of the interval
+    (``b_{i+1}``, sample ``i + 1``) and for a floor ``a_i^- <= a_i`` at its start
+    (``b_i``, sample ``i``).  The travel time ``sum 2 ds_i / (sqrt(b_i) + sqrt(b_{i+1}))`` is made a
     second-order cone program as in Verscheure et al. (2009): ``c_i^2 <= b_i`` and
     ``e_i (c_i + c_{i+1}) >= 1``, minimising ``sum 2 ds_i e_i``.
 
@@ -575,6 +645,8 @@ def time_optimal_profile_convex(s: np.ndarray, tangents: np.ndarray, curvature: 
         return SpeedProfile(np.asarray(s, dtype=float), np.zeros(n), np.zeros(n))
     squared = cp.Variable(n, nonneg=True)
     accel = cp.Variable(n - 1)
+    accel_floor = cp.Variable(n - 1)
+    accel_ceiling = cp.Variable(n - 1)
     root = cp.Variable(n)
     inverse = cp.Variable(n - 1, nonneg=True)
     finite_cap = np.flatnonzero(np.isfinite(path.speed_cap_sq))
@@ -589,9 +661,12 @@ def time_optimal_profile_convex(s: np.ndarray, tangents: np.ndarray, curvature: 
         constraints.append(squared[still + 1] == squared[still])
     centripetal = path.curvature[:, None] * path.normals
     gravity_z = (0.0, 0.0, limits.gravity)
-    for end_offset in (0, 1):
+    # The interval's acceleration is at least one feasible at its start and at most one
+    # feasible at its end.
+    for end_offset, bound, sign in ((0, accel_floor, 1.0), (1, accel_ceiling, -1.0)):
         ends = moving + end_offset
-        thrust_per_mass = [cp.multiply(path.tangents[ends, axis], accel[moving])
+        constraints.append(sign * (accel[moving] - bound[moving]) >= 0.0)
+        thrust_per_mass = [cp.multiply(path.tangents[ends, axis], bound[moving])
                            + cp.multiply(centripetal[ends, axis], squared[ends])
                            + gravity_z[axis] for axis in range(3)]
         constraints.append(cp.SOC(np.full(moving.size, limits.max_specific_thrust),

@@ -65,19 +65,18 @@ class RouteTable:
 
 
 def relevelled(route_xyz: np.ndarray) -> np.ndarray:
-    """The route with its altitude interpolated linearly along the horizontal distance.
+    """The route with its altitude spread evenly along the ground track.
 
-    On a route whose ends differ in height, spreading the climb or descent evenly over
-    the horizontal path is time-optimal among all altitude profiles over the same ground
-    track (each link's time is ``max(dxy / v_h, dz / v_up, -dz / v_down)``, and the even
-    spread keeps every link's vertical rate equal), so it removes the detours that
-    discrete altitude layers force. The caller must check that it is collision-free.
+    Over a fixed ground track, spreading a climb or descent evenly over the horizontal
+    distance is time-optimal (each link's time is ``max(dxy / v_h, dz / v_up,
+    -dz / v_down)`` and the even spread gives every link the same vertical rate), so it
+    removes the steps that discrete altitude layers force. The caller checks that the
+    result keeps the margin.
     """
     xyz = np.array(route_xyz, dtype=float)
-    horizontal = np.r_[0.0, np.cumsum(np.hypot(*np.diff(xyz[:, :2], axis=0).T))]
-    if len(xyz) < 3 or horizontal[-1] <= 0:
-        return xyz
-    xyz[:, 2] = xyz[0, 2] + (xyz[-1, 2] - xyz[0, 2]) * horizontal / horizontal[-1]
+    ground = np.r_[0.0, np.cumsum(np.hypot(*np.diff(xyz[:, :2], axis=0).T))]
+    if len(xyz) > 2 and ground[-1] > 0:
+        xyz[:, 2] = xyz[0, 2] + (xyz[-1, 2] - xyz[0, 2]) * ground / ground[-1]
     return xyz
 
 
@@ -89,18 +88,19 @@ def polyline_time_s(xyz: np.ndarray, limits) -> float:
     return float(min_link_time(np.hypot(d[:, 0], d[:, 1]), d[:, 2], limits).sum())
 
 
-def best_route(routes: RouteTable, source: int, target: int, is_clear, limits
+def best_route(routes: RouteTable, source: int, target: int, segments_clear, limits
                ) -> tuple[np.ndarray, float]:
     """The network route from ``source`` to ``target``, relevelled where that is faster.
 
-    Returns the polyline and its speed-limit time. ``is_clear(points)`` tells whether a
-    polyline keeps the safety margin.
+    Returns the polyline and its speed-limit time, never slower than the network route.
+    ``segments_clear(a, b)`` tells which straight segments keep the safety margin.
     """
     xyz = routes.route_xyz(source, target)
     t = float(routes.time_s[source, target])
-    flat = relevelled(xyz)
-    if flat is not xyz and len(xyz) > 2:
-        t_flat = polyline_time_s(flat, limits)
-        if t_flat < t - 1e-9 and is_clear(flat):
-            return flat, t_flat
+    if len(xyz) <= 2:
+        return xyz, t
+    better = relevelled(xyz)
+    t_better = polyline_time_s(better, limits)
+    if t_better < t - 1e-9 and segments_clear(better[:-1], better[1:]).all():
+        return better, t_better
     return xyz, t

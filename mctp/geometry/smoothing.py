@@ -11,8 +11,10 @@ The samples are what :func:`mctp.geometry.kinematics.time_optimal_profile` needs
 every ``arc_step_m``; straights at their two ends and then at spacings growing
 geometrically from each end (from ``STRAIGHT_FIRST_STEP_M`` by ``STRAIGHT_STEP_GROWTH``
 up to ``straight_max_step_m``), since the speed on a straight changes only near its ends.
-A sharp corner is two samples at the same place and arc length, with the incoming and the
-outgoing tangent.
+Where a straight meets an arc there are two samples at the same place and arc length, the
+straight's (zero curvature) and the arc's, so that the curvature jumps between them; a
+sharp corner is likewise two samples, with the incoming and the outgoing tangent and
+infinite curvature.
 """
 
 from __future__ import annotations
@@ -55,8 +57,8 @@ class SmoothPath:
     tangents
         Unit tangents (n, 3).
     curvature
-        Curvature (1/m), shape (n,): 0 on straights, ``1 / radius`` on arcs and at their
-        ends, ``inf`` at a sharp corner (a stop).
+        Curvature (1/m), shape (n,): 0 on straights, ``1 / radius`` on arcs, ``inf`` at
+        a sharp corner (a stop).
     normals
         Unit normals towards the centre of the arc (n, 3); zero where not on an arc.
     length_m
@@ -193,15 +195,15 @@ def _assemble_path(points: np.ndarray, tangent_request: np.ndarray, arc_step: fl
             for axis in range(3):
                 inward[c, axis] /= across
 
-    # Count the samples.
+    # Count the samples: a straight has none when arcs meet on it, else both ends and
+    # the samples spaced inwards from each; an arc has both ends and those in between.
     n = 0 if k > 1 else 1
     inward_counts = np.empty(segments, dtype=np.int64)
     straights = np.empty(segments)
     for j in range(segments):
         straights[j] = max(lengths[j] - tangent_lengths[j] - tangent_lengths[j + 1], 0.0)
         if straights[j] <= 1e-9 * max(1.0, lengths[j]):
-            inward_counts[j] = -1  # a single sample: arcs meet there
-            n += 1
+            inward_counts[j] = -1
         else:
             inward_counts[j] = _inward_offset_count(straights[j], first_step, growth, max_step)
             n += 2 + 2 * inward_counts[j]
@@ -209,7 +211,7 @@ def _assemble_path(points: np.ndarray, tangent_request: np.ndarray, arc_step: fl
         if c < k - 1 and tangent_lengths[c] > 0.0:
             arc_pieces[c] = math.ceil(max(2.0, radius[c] * turn[c] / arc_step,
                                           turn[c] / MAX_ARC_ANGLE_STEP_RAD))
-            n += arc_pieces[c] - 1
+            n += arc_pieces[c] + 1
 
     xyz = np.empty((n, 3))
     s = np.empty(n)
@@ -230,59 +232,43 @@ def _assemble_path(points: np.ndarray, tangent_request: np.ndarray, arc_step: fl
     index = 0
     s_now = 0.0
     for j in range(segments):
-        straight = straights[j]
         m = inward_counts[j]
-        count = 1 if m < 0 else 2 * m + 2
-        along = 0.0
-        step = first_step
-        for q in range(count // 2):
-            # Sample q from the start and its mirror image, q from the end.
-            if q > 0:
-                along += step
-                step = min(step * growth, max_step)
-            for side in range(2):
-                sample = index + q if side == 0 else index + count - 1 - q
-                distance = along if side == 0 else straight - along
-                s[sample] = s_now + distance
-                for axis in range(3):
-                    xyz[sample, axis] = (points[j, axis] + (tangent_lengths[j] + distance)
-                                         * directions[j, axis])
-                    tangents[sample, axis] = directions[j, axis]
-        if count == 1:
-            s[index] = s_now
-            for axis in range(3):
-                xyz[index, axis] = points[j, axis] + tangent_lengths[j] * directions[j, axis]
-                tangents[index, axis] = directions[j, axis]
-        # Where the straight meets the corner before it and the one after it.
-        last = index + count - 1
-        if j > 0:
-            if tangent_lengths[j] > 0.0:
-                curvature[index] = 1.0 / radius[j]
-                for axis in range(3):
-                    normals[index, axis] = (math.cos(turn[j]) * inward[j, axis]
-                                            - math.sin(turn[j]) * directions[j - 1, axis])
-                arc_last[j] = index
-            else:
-                curvature[index] = math.inf
-        c = j + 1
-        if c < k - 1:
-            if tangent_lengths[c] > 0.0:
-                if 1.0 / radius[c] > curvature[last]:
-                    curvature[last] = 1.0 / radius[c]
+        if m >= 0:
+            straight = straights[j]
+            count = 2 * m + 2
+            along = 0.0
+            step = first_step
+            for q in range(m + 1):
+                # Sample q from the start and its mirror image, q from the end.
+                if q > 0:
+                    along += step
+                    step = min(step * growth, max_step)
+                for side in range(2):
+                    sample = index + q if side == 0 else index + count - 1 - q
+                    distance = along if side == 0 else straight - along
+                    s[sample] = s_now + distance
                     for axis in range(3):
-                        normals[last, axis] = inward[c, axis]
-            else:
-                curvature[last] = math.inf
-        index += count
-        s_now += straight
+                        xyz[sample, axis] = (points[j, axis] + (tangent_lengths[j] + distance)
+                                             * directions[j, axis])
+                        tangents[sample, axis] = directions[j, axis]
+            # A sharp corner at either end is a stop.
+            if j > 0 and tangent_lengths[j] == 0.0:
+                curvature[index] = math.inf
+            if j + 1 < k - 1 and tangent_lengths[j + 1] == 0.0:
+                curvature[index + count - 1] = math.inf
+            index += count
+            s_now += straight
+        c = j + 1
         if c < k - 1 and tangent_lengths[c] > 0.0:
-            arc_first[c] = last
+            arc_first[c] = index
             pieces = arc_pieces[c]
-            for q in range(1, pieces):
-                angle = turn[c] * q / pieces
+            arc_length = radius[c] * turn[c]
+            for q in range(pieces + 1):
+                fraction = q / pieces  # exactly 1 at the end, so s matches s_now below
+                angle = turn[c] * fraction
                 cosine = math.cos(angle)
                 sine = math.sin(angle)
-                s[index] = s_now + radius[c] * angle
+                s[index] = s_now + arc_length * fraction
                 curvature[index] = 1.0 / radius[c]
                 for axis in range(3):
                     incoming = directions[j, axis]
@@ -292,7 +278,8 @@ def _assemble_path(points: np.ndarray, tangent_request: np.ndarray, arc_step: fl
                     tangents[index, axis] = sine * inward[c, axis] + cosine * incoming
                     normals[index, axis] = normal
                 index += 1
-            s_now += radius[c] * turn[c]
+            arc_last[c] = index - 1
+            s_now += arc_length
     return xyz, s, tangents, curvature, normals, tangent_lengths, arc_first, arc_last
 
 
