@@ -207,6 +207,99 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _params(pairs: list[str] | None) -> dict:
+    """``key=value`` options as a dict, values parsed as JSON where they parse."""
+    out: dict = {}
+    for pair in pairs or []:
+        key, sep, value = pair.partition("=")
+        if not sep or not key:
+            raise InputError(f"--param: expected key=value, got '{pair}'")
+        try:
+            out[key] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key] = value
+    return out
+
+
+def cmd_solve(args: argparse.Namespace) -> int:
+    from rich.table import Table
+
+    from mctp.bilevel import solve
+    from mctp.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    schedule = solve(scenario, upper=args.upper, lower=args.lower, seed=args.seed,
+                     time_limit_s=args.time_limit, params=_params(args.param),
+                     progress=True)
+    schedule.save(args.output)
+    console = _console()
+    table = Table(title=f"{scenario.name}: {args.upper} / {args.lower} (seed {args.seed})")
+    for col in ("UAV", "flight time (s)", "work time (s)", "distance (m)", "tasks",
+                "sequence"):
+        table.add_column(col, justify="left" if col in ("UAV", "sequence") else "right")
+    for uav in schedule.uavs:
+        work = sum(v.work_s for v in uav.visits if v.kind == "task")
+        flight = uav.end_s - sum(v.work_s + v.hold_s for v in uav.visits[:-1])
+        tasks = sum(v.kind == "task" for v in uav.visits)
+        table.add_row(uav.id, f"{flight:.2f}", f"{work:.0f}", f"{uav.trajectory.length_m:.1f}",
+                      str(tasks), " ".join(v.node for v in uav.visits))
+    console.print(table)
+    o = schedule.objective
+    console.print(f"F = {o['F']:.4f}: f1 {o['f1_uavs']} drones, f2 {o['f2_distance_m']:.1f} m, "
+                  f"f3 {o['f3_makespan_s']:.1f} s makespan, f4 {o['f4_hold_s']:.1f} s holding; "
+                  f"status {schedule.stats['status']}, upper level "
+                  f"{schedule.stats['upper_runtime_s']:.2f} s -> {args.output}")
+    if not schedule.stats["feasible"]:
+        console.print("[red]infeasible:[/] " + "; ".join(schedule.stats["violations"]))
+        return 1
+    return 0
+
+
+def cmd_solvers(args: argparse.Namespace) -> int:
+    from rich.table import Table
+
+    from mctp.solvers.registry import all_backends
+
+    table = Table(title="solver backends")
+    for col in ("level", "name", "available", "what it is"):
+        table.add_column(col)
+    rows = []
+    for backend in all_backends():
+        status = backend.available()
+        rows.append({"level": backend.level, "name": backend.name, "available": status.ok,
+                     "reason": status.reason, "description": backend.description})
+        table.add_row(backend.level, backend.name,
+                      "yes" if status else f"no: {status.reason}", backend.description)
+    if args.json:
+        _dump_json(rows)
+    else:
+        _console().print(table)
+    return 0
+
+
+def cmd_bench_tsplib(args: argparse.Namespace) -> int:
+    from mctp.models.tsplib import read_tsplib, tsplib_answer, tsplib_problem
+    from mctp.solvers.registry import get_upper
+
+    solve_upper = get_upper(args.upper).load()
+    instance = read_tsplib(args.file)
+    problem = tsplib_problem(instance, args.uavs, args.objective, args.distances)
+    result = solve_upper(problem, seed=args.seed, time_limit_s=args.time_limit,
+                         params=_params(args.param), progress=not args.json)
+    if result.plan is None or not result.evaluation.feasible:
+        raise InputError(f"{args.upper} found no feasible plan for {instance.name} "
+                         f"({result.status})")
+    answer = tsplib_answer(problem, result.plan, args.objective)
+    answer.update({"instance": instance.name, "upper": args.upper, "status": result.status,
+                   "runtime_s": round(result.runtime_s, 3)})
+    if args.json:
+        _dump_json(answer)
+    else:
+        _console().print(f"{instance.name}, {args.uavs} drone(s), {args.objective}: "
+                         f"{answer['objective']:.2f} by {args.upper} in {result.runtime_s:.1f} s")
+    return 0
+
+
 # ------------------------------------------------------------------------- parser
 
 
@@ -264,6 +357,37 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", help="write the matrices as .npz")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_flight_data)
+
+    from mctp.solvers.registry import UPPER_BACKENDS
+
+    p = sub.add_parser("solve", help="plan a scenario: allocation, routes, trajectories")
+    p.add_argument("scenario")
+    p.add_argument("--upper", default="deap", help=f"one of {', '.join(UPPER_BACKENDS)}")
+    p.add_argument("--lower", default="none", help="lower-level backend (only 'none' yet)")
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--time-limit", type=float, default=None, help="seconds")
+    p.add_argument("--param", action="append", metavar="KEY=VALUE",
+                   help="backend parameter, e.g. population=200 (repeatable)")
+    p.add_argument("-o", "--output", required=True, help="PLAN.json")
+    p.set_defaults(func=cmd_solve)
+
+    p = sub.add_parser("solvers", help="the solver backends and whether they can run here")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_solvers)
+
+    bench = sub.add_parser("bench", help="public benchmark instances").add_subparsers(
+        dest="bench_command", required=True, parser_class=_Parser)
+    p = bench.add_parser("tsplib", help="a TSPLIB instance as the degenerate upper level")
+    p.add_argument("file", help="a TSPLIB .tsp file (EUC_2D)")
+    p.add_argument("--uavs", type=int, default=1)
+    p.add_argument("--objective", choices=("minsum", "minmax"), default="minsum")
+    p.add_argument("--distances", choices=("tsplib", "euclidean"), default="tsplib")
+    p.add_argument("--upper", default="deap")
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--time-limit", type=float, default=None)
+    p.add_argument("--param", action="append", metavar="KEY=VALUE")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_bench_tsplib)
     return parser
 
 

@@ -11,15 +11,25 @@ Along a path sampled at arc lengths ``s_i`` with unit tangent ``u_i``, curvature
 ``kappa_i`` and unit normal ``n_i`` (towards the centre of curvature) the acceleration at
 squared speed ``b = v^2`` and tangential acceleration ``a_t`` is ``a_t u + b kappa n``.
 Because ``u`` and ``n`` are orthogonal unit vectors, in the plane of ``(a_t, y = b kappa)``
-the thrust ball becomes the disk
+the thrust ball is the disk
 
     (a_t + g u_z)^2 + (y + g n_z)^2 <= (Tmax/m)^2 - g^2 (1 - u_z^2 - n_z^2)
 
-and the vertical bound the half-plane ``u_z a_t + n_z y >= -(g - Tmin/m)``.  The
-time-optimal profile is found with the classic forward-backward pass on ``b`` with a
-constant tangential acceleration ``a_i = (b_{i+1} - b_i) / (2 ds_i)`` on each interval;
-``a_i`` must be feasible at both ends of its interval.  A sample with infinite curvature
-is a stop point (a sharp corner): the speed there is zero.
+and the vertical bound the half-plane ``u_z a_t + n_z y >= -(g - Tmin/m)``; every bound
+below is where a line meets a circle (a quadratic) or a line.
+
+Discretisation: the tangential acceleration is constant on each interval,
+``a_i = (b_{i+1} - b_i) / (2 ds_i)``, and must be feasible at both ends of its interval.
+At the far end of the direction of travel of a pass the condition is implicit (it
+involves the unknown ``b``) and is solved exactly, which keeps the passes stable where a
+limit depends steeply on the speed, as over a crest where the vertical bound binds.  At
+the near end the condition is replaced by its monotone hull: the far ``b`` may be as high
+as from any lower start; this equals the plain condition except where a higher speed
+forces a smaller acceleration, and there the speed hardly changes between samples.  With
+these bounds, each monotone in its argument, the forward-backward pass on ``b`` finds the
+exact optimum of the discretised problem (``time_optimal_profile_convex`` solves the
+same problem with cvxpy).  A sample with infinite curvature is a stop point (a sharp
+corner): the speed there is zero.
 """
 
 from __future__ import annotations
@@ -217,7 +227,6 @@ class _PathConstraints:
     tangents: np.ndarray    # (n, 3) unit tangents
     curvature: np.ndarray   # (n,) curvature, 0 at stops
     normals: np.ndarray     # (n, 3) unit normals orthogonal to the tangents, 0 where straight
-    is_stop: np.ndarray     # (n,) True at stop points
     speed_cap_sq: np.ndarray  # (n,) squared speed limit from the speed limits and stops
 
 
@@ -260,7 +269,7 @@ def _path_constraints(s: np.ndarray, tangents: np.ndarray, curvature: np.ndarray
                          np.where(vertical > 0.0, limits.v_up / vertical,
                                   np.where(vertical < 0.0, limits.v_down / -vertical, np.inf)))
     cap_sq = np.where(is_stop, 0.0, cap * cap)
-    return _PathConstraints(ds, unit_tangents, effective_curvature, unit_normals, is_stop, cap_sq)
+    return _PathConstraints(ds, unit_tangents, effective_curvature, unit_normals, cap_sq)
 
 
 @njit(cache=True, error_model="numpy")
@@ -614,14 +623,21 @@ def time_optimal_profile_convex(s: np.ndarray, tangents: np.ndarray, curvature: 
     """Solve the discretised problem of :func:`time_optimal_profile` as a convex program.
 
     Reference implementation for tests on small paths (it is slow).  Variables are the
-    squared speeds ``b_i >= 0`` and the interval accelerations ``a_i`` with
-    ``b_{i+1} - b_i = 2 a_i ds_i``, and ``b_i`` is at most the squared speed limit.  The
-    thrust ball (a second-order cone ``|a u + b kappa n + g z_hat| <= Tmax / m``) and the
-    vertical bound hold for a ceiling ``a_i^+ >= a_i`` at the end of the interval
-    (``b_{i+1}``, sample ``i + 1``) and for a floor ``a_i^- <= a_i`` at its start
-    (``b_i``, sample ``i``).  The travel time ``sum 2 ds_i / (sqrt(b_i) + sqrt(b_{i+1}))`` is made a
-    second-order cone program as in Verscheure et al. (2009): ``c_i^2 <= b_i`` and
-    ``e_i (c_i + c_{i+1}) >= 1``, minimising ``sum 2 ds_i e_i``.
+    squared speeds ``b_i >= 0`` (at most the squared speed limit) and the interval
+    accelerations ``a_i`` with ``b_{i+1} - b_i = 2 a_i ds_i``.  With ``C_j(b)`` the
+    accelerations feasible at sample ``j`` at squared speed ``b`` (the thrust ball, a
+    second-order cone ``|a u + b kappa n + g z_hat| <= Tmax / m``, and the vertical
+    bound), each interval needs
+
+    - ``a_i <= c`` for some ``c`` in ``C_{i+1}(b_{i+1})`` and ``a_i >= c`` for some ``c``
+      in ``C_i(b_i)`` (the implicit conditions);
+    - ``b_{i+1} <= x + 2 ds_i c`` for some ``x`` in ``[0, b_i]`` and ``c`` in
+      ``C_i(x)``, and ``b_i <= y - 2 ds_i c`` for some ``y`` in ``[0, b_{i+1}]`` and
+      ``c`` in ``C_{i+1}(y)`` (the explicit conditions, in their monotone hull).
+
+    The travel time ``sum 2 ds_i / (sqrt(b_i) + sqrt(b_{i+1}))`` is made a second-order
+    cone program as in Verscheure et al. (2009): ``r_i^2 <= b_i`` and
+    ``e_i (r_i + r_{i+1}) >= 1``, minimising ``sum 2 ds_i e_i``.
 
     Parameters
     ----------
@@ -643,43 +659,53 @@ def time_optimal_profile_convex(s: np.ndarray, tangents: np.ndarray, curvature: 
     n = path.speed_cap_sq.shape[0]
     if n < 2:
         return SpeedProfile(np.asarray(s, dtype=float), np.zeros(n), np.zeros(n))
+    moving = np.flatnonzero(path.ds > 0.0)
+    still = np.flatnonzero(path.ds <= 0.0)
+    m = moving.size
     squared = cp.Variable(n, nonneg=True)
-    accel = cp.Variable(n - 1)
-    accel_floor = cp.Variable(n - 1)
-    accel_ceiling = cp.Variable(n - 1)
+    accel = cp.Variable(m)
     root = cp.Variable(n)
-    inverse = cp.Variable(n - 1, nonneg=True)
+    inverse = cp.Variable(m, nonneg=True)
     finite_cap = np.flatnonzero(np.isfinite(path.speed_cap_sq))
     constraints = [squared[0] <= start * start, squared[n - 1] <= end * end]
     if finite_cap.size:
         constraints.append(squared[finite_cap] <= path.speed_cap_sq[finite_cap])
-    moving = np.flatnonzero(path.ds > 0.0)
-    still = np.flatnonzero(path.ds <= 0.0)
+    double_ds = 2.0 * path.ds[moving]
     constraints.append(squared[moving + 1] - squared[moving]
-                       == cp.multiply(2.0 * path.ds[moving], accel[moving]))
+                       == cp.multiply(double_ds, accel))
     if still.size:
         constraints.append(squared[still + 1] == squared[still])
     centripetal = path.curvature[:, None] * path.normals
-    gravity_z = (0.0, 0.0, limits.gravity)
-    # The interval's acceleration is at least one feasible at its start and at most one
-    # feasible at its end.
-    for end_offset, bound, sign in ((0, accel_floor, 1.0), (1, accel_ceiling, -1.0)):
-        ends = moving + end_offset
-        constraints.append(sign * (accel[moving] - bound[moving]) >= 0.0)
-        thrust_per_mass = [cp.multiply(path.tangents[ends, axis], bound[moving])
-                           + cp.multiply(centripetal[ends, axis], squared[ends])
-                           + gravity_z[axis] for axis in range(3)]
-        constraints.append(cp.SOC(np.full(moving.size, limits.max_specific_thrust),
-                                  cp.vstack(thrust_per_mass), axis=0))
-        constraints.append(thrust_per_mass[2] >= limits.min_specific_thrust)
-    # c_i^2 <= b_i  as  |(2 c_i, b_i - 1)| <= b_i + 1.
+
+    def feasible(samples: np.ndarray, acceleration: cp.Expression,
+                 speed_sq: cp.Expression) -> list:
+        """Constraints saying ``acceleration`` is in ``C_j(speed_sq)`` for these samples."""
+        thrust_per_mass = [cp.multiply(path.tangents[samples, axis], acceleration)
+                           + cp.multiply(centripetal[samples, axis], speed_sq)
+                           + (limits.gravity if axis == 2 else 0.0) for axis in range(3)]
+        return [cp.SOC(np.full(samples.size, limits.max_specific_thrust),
+                       cp.vstack(thrust_per_mass), axis=0),
+                thrust_per_mass[2] >= limits.min_specific_thrust]
+
+    ceiling, floor = cp.Variable(m), cp.Variable(m)
+    constraints += [accel <= ceiling, accel >= floor]
+    constraints += feasible(moving + 1, ceiling, squared[moving + 1])
+    constraints += feasible(moving, floor, squared[moving])
+    start_hull, start_accel = cp.Variable(m, nonneg=True), cp.Variable(m)
+    constraints += [start_hull <= squared[moving],
+                    squared[moving + 1] <= start_hull + cp.multiply(double_ds, start_accel)]
+    constraints += feasible(moving, start_accel, start_hull)
+    end_hull, end_accel = cp.Variable(m, nonneg=True), cp.Variable(m)
+    constraints += [end_hull <= squared[moving + 1],
+                    squared[moving] <= end_hull - cp.multiply(double_ds, end_accel)]
+    constraints += feasible(moving + 1, end_accel, end_hull)
+    # r_i^2 <= b_i  as  |(2 r_i, b_i - 1)| <= b_i + 1.
     constraints.append(cp.SOC(squared + 1.0, cp.vstack([2.0 * root, squared - 1.0]), axis=0))
     pair_sum = root[moving] + root[moving + 1]
-    # e (c_i + c_{i+1}) >= 1  as  |(2, c_i + c_{i+1} - e)| <= c_i + c_{i+1} + e.
-    constraints.append(cp.SOC(pair_sum + inverse[moving],
-                              cp.vstack([np.full(moving.size, 2.0),
-                                         pair_sum - inverse[moving]]), axis=0))
-    problem = cp.Problem(cp.Minimize(2.0 * path.ds[moving] @ inverse[moving]), constraints)
+    # e (r_i + r_{i+1}) >= 1  as  |(2, r_i + r_{i+1} - e)| <= r_i + r_{i+1} + e.
+    constraints.append(cp.SOC(pair_sum + inverse, cp.vstack([np.full(m, 2.0),
+                                                              pair_sum - inverse]), axis=0))
+    problem = cp.Problem(cp.Minimize(double_ds @ inverse), constraints)
     problem.solve(solver=solver)
     if problem.status not in ("optimal", "optimal_inaccurate"):
         raise ValueError(f"speed profile: the convex program is {problem.status}")

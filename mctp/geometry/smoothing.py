@@ -32,7 +32,7 @@ STRAIGHT_FIRST_STEP_M = 0.1
 STRAIGHT_STEP_GROWTH = 1.3
 """Ratio of consecutive sample spacings on a straight, going inwards from an end."""
 
-MAX_ARC_ANGLE_STEP_RAD = 0.15
+MAX_ARC_ANGLE_STEP_RAD = 0.05
 """Largest turn of the tangent between consecutive arc samples (rad)."""
 
 _SAME_POINT_M = 1e-6
@@ -133,17 +133,42 @@ def _clean_route(route: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True, error_model="numpy")
-def _inward_offset_count(length: float, first_step: float, growth: float,
-                         max_step: float) -> int:
-    """Number of samples spaced inwards from one end of a straight, below its middle."""
-    count = 0
+def _spaced_count(length: float, first_step: float, growth: float, max_step: float) -> int:
+    """Number of positions :func:`_spaced_positions` puts on a piece of this length."""
+    inward = 0
+    last = 0.0
     distance = first_step
     step = first_step
     while distance < 0.5 * length:
-        count += 1
+        inward += 1
+        last = distance
         step = min(step * growth, max_step)
         distance += step
-    return count
+    return 2 + 2 * inward + (1 if length - 2.0 * last > max_step else 0)
+
+
+@njit(cache=True, error_model="numpy")
+def _spaced_positions(length: float, first_step: float, growth: float, max_step: float,
+                      count: int) -> np.ndarray:
+    """Positions along a piece: both ends, then spacings growing inwards from each end.
+
+    The spacing starts at ``first_step`` and grows by ``growth`` up to ``max_step``; a
+    middle position is added when the two innermost are more than ``max_step`` apart.
+    """
+    positions = np.empty(count)
+    positions[0] = 0.0
+    positions[count - 1] = length
+    inward = (count - 2) // 2
+    distance = first_step
+    step = first_step
+    for q in range(1, inward + 1):
+        positions[q] = distance
+        positions[count - 1 - q] = length - distance
+        step = min(step * growth, max_step)
+        distance += step
+    if count % 2 == 1:
+        positions[inward + 1] = 0.5 * length
+    return positions
 
 
 @njit(cache=True, error_model="numpy")
@@ -171,12 +196,12 @@ def _assemble_path(points: np.ndarray, tangent_request: np.ndarray, arc_step: fl
     turn = np.empty(k)
     radius = np.empty(k)
     inward = np.empty((k, 3))  # unit normal where the arc starts, towards its centre
-    arc_pieces = np.empty(k, dtype=np.int64)
+    arc_counts = np.empty(k, dtype=np.int64)
     arc_first = np.empty(k, dtype=np.int64)
     arc_last = np.empty(k, dtype=np.int64)
     for c in range(k):
         tangent_lengths[c] = turn[c] = radius[c] = 0.0
-        arc_pieces[c] = arc_first[c] = arc_last[c] = -1
+        arc_counts[c] = arc_first[c] = arc_last[c] = -1
     for c in range(1, k - 1):
         cosine = 0.0
         for axis in range(3):
@@ -196,22 +221,25 @@ def _assemble_path(points: np.ndarray, tangent_request: np.ndarray, arc_step: fl
                 inward[c, axis] /= across
 
     # Count the samples: a straight has none when arcs meet on it, else both ends and
-    # the samples spaced inwards from each; an arc has both ends and those in between.
+    # positions spaced inwards from each; an arc likewise, its spacing capped by the
+    # largest turn of the tangent.
     n = 0 if k > 1 else 1
-    inward_counts = np.empty(segments, dtype=np.int64)
+    straight_counts = np.empty(segments, dtype=np.int64)
     straights = np.empty(segments)
+    arc_max_step = np.empty(k)
     for j in range(segments):
         straights[j] = max(lengths[j] - tangent_lengths[j] - tangent_lengths[j + 1], 0.0)
-        if straights[j] <= 1e-9 * max(1.0, lengths[j]):
-            inward_counts[j] = -1
-        else:
-            inward_counts[j] = _inward_offset_count(straights[j], first_step, growth, max_step)
-            n += 2 + 2 * inward_counts[j]
+        straight_counts[j] = 0
+        if straights[j] > 1e-9 * max(1.0, lengths[j]):
+            straight_counts[j] = _spaced_count(straights[j], first_step, growth, max_step)
+            n += straight_counts[j]
         c = j + 1
         if c < k - 1 and tangent_lengths[c] > 0.0:
-            arc_pieces[c] = math.ceil(max(2.0, radius[c] * turn[c] / arc_step,
-                                          turn[c] / MAX_ARC_ANGLE_STEP_RAD))
-            n += arc_pieces[c] + 1
+            arc_max_step[c] = min(arc_step, radius[c] * MAX_ARC_ANGLE_STEP_RAD)
+            arc_counts[c] = _spaced_count(radius[c] * turn[c], min(first_step,
+                                                                   arc_max_step[c]),
+                                          growth, arc_max_step[c])
+            n += arc_counts[c]
 
     xyz = np.empty((n, 3))
     s = np.empty(n)
@@ -232,25 +260,17 @@ def _assemble_path(points: np.ndarray, tangent_request: np.ndarray, arc_step: fl
     index = 0
     s_now = 0.0
     for j in range(segments):
-        m = inward_counts[j]
-        if m >= 0:
+        count = straight_counts[j]
+        if count > 0:
             straight = straights[j]
-            count = 2 * m + 2
-            along = 0.0
-            step = first_step
-            for q in range(m + 1):
-                # Sample q from the start and its mirror image, q from the end.
-                if q > 0:
-                    along += step
-                    step = min(step * growth, max_step)
-                for side in range(2):
-                    sample = index + q if side == 0 else index + count - 1 - q
-                    distance = along if side == 0 else straight - along
-                    s[sample] = s_now + distance
-                    for axis in range(3):
-                        xyz[sample, axis] = (points[j, axis] + (tangent_lengths[j] + distance)
-                                             * directions[j, axis])
-                        tangents[sample, axis] = directions[j, axis]
+            positions = _spaced_positions(straight, first_step, growth, max_step, count)
+            for q in range(count):
+                s[index + q] = s_now + positions[q]
+                for axis in range(3):
+                    xyz[index + q, axis] = (points[j, axis] + (tangent_lengths[j]
+                                                               + positions[q])
+                                            * directions[j, axis])
+                    tangents[index + q, axis] = directions[j, axis]
             # A sharp corner at either end is a stop.
             if j > 0 and tangent_lengths[j] == 0.0:
                 curvature[index] = math.inf
@@ -261,14 +281,16 @@ def _assemble_path(points: np.ndarray, tangent_request: np.ndarray, arc_step: fl
         c = j + 1
         if c < k - 1 and tangent_lengths[c] > 0.0:
             arc_first[c] = index
-            pieces = arc_pieces[c]
+            count = arc_counts[c]
             arc_length = radius[c] * turn[c]
-            for q in range(pieces + 1):
-                fraction = q / pieces  # exactly 1 at the end, so s matches s_now below
-                angle = turn[c] * fraction
+            positions = _spaced_positions(arc_length, min(first_step, arc_max_step[c]),
+                                          growth, arc_max_step[c], count)
+            for q in range(count):
+                # The last position is exactly arc_length, so s matches s_now below.
+                angle = turn[c] * (positions[q] / arc_length)
                 cosine = math.cos(angle)
                 sine = math.sin(angle)
-                s[index] = s_now + arc_length * fraction
+                s[index] = s_now + positions[q]
                 curvature[index] = 1.0 / radius[c]
                 for axis in range(3):
                     incoming = directions[j, axis]

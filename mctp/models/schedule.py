@@ -1,0 +1,185 @@
+"""Timed plans (schedules) and the ``mctp.plan/1`` JSON file.
+
+A schedule gives each flying drone its visits in order (its start station, tasks,
+recharge stations, its end station) with arrive, work, hold and depart times, and its
+whole trajectory, hovering included. Times follow the state-time recursion of the
+paper's eq. 7: depart = arrive + work + hold, and the next arrive = depart + the leg's
+flight time. A recharge stop is a station visit in the middle with ``work_s = swap_s``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from mctp.errors import InputError
+from mctp.geometry.trajectory import Trajectory, concatenate_trajectories, hover
+from mctp.models.upper import AllocationPlan, AllocationProblem
+
+PLAN_FORMAT = "mctp.plan/1"
+
+
+@dataclass(frozen=True)
+class Visit:
+    """One stop of a drone: a station (start, recharge, end) or a task."""
+
+    node: str
+    kind: str
+    arrive_s: float
+    work_s: float
+    hold_s: float
+    depart_s: float | None
+
+    def to_json(self) -> dict:
+        """The visit as a plan-file dict."""
+        return {"node": self.node, "kind": self.kind, "arrive_s": round(self.arrive_s, 6),
+                "work_s": round(self.work_s, 6), "hold_s": round(self.hold_s, 6),
+                "depart_s": None if self.depart_s is None else round(self.depart_s, 6)}
+
+
+@dataclass(frozen=True)
+class UavSchedule:
+    """A flying drone's visits and its whole-timeline trajectory."""
+
+    id: str
+    visits: tuple[Visit, ...]
+    trajectory: Trajectory
+
+    @property
+    def end_s(self) -> float:
+        """When it lands at its end station."""
+        return self.visits[-1].arrive_s
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """A timed plan: every flying drone's visits and trajectory, with its scores."""
+
+    scenario: str
+    upper: str
+    lower: str
+    seed: int | None
+    objective: dict
+    conflicts: dict
+    uavs: tuple[UavSchedule, ...]
+    stats: dict = field(default_factory=dict)
+
+    def to_json(self) -> dict:
+        """The ``mctp.plan/1`` document."""
+        return {"format": PLAN_FORMAT, "scenario": self.scenario, "upper": self.upper,
+                "lower": self.lower, "seed": self.seed, "objective": self.objective,
+                "conflicts": self.conflicts,
+                "uavs": [{"id": u.id, "visits": [v.to_json() for v in u.visits],
+                          "trajectory": u.trajectory.to_json()} for u in self.uavs],
+                "stats": self.stats}
+
+    def save(self, path: str | Path) -> Path:
+        """Write the plan file."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(self.to_json(), indent=1), encoding="utf-8")
+        return path
+
+
+def build_schedule(problem: AllocationProblem, plan: AllocationPlan, legs,
+                   terminal_xyz: np.ndarray, holds_s: dict[tuple[int, int], float] | None = None,
+                   **meta) -> Schedule:
+    """Time a plan by eq. 7 and join its legs and hovers into trajectories.
+
+    Parameters
+    ----------
+    problem, plan
+        The upper level and its plan.
+    legs
+        ``legs(k, j) -> Trajectory`` from terminal ``k`` to ``j`` (times from departure).
+    terminal_xyz
+        ``(m + n, 3)`` positions of the terminals.
+    holds_s
+        Hold per (route index, stop position); position -1 is before take-off.
+    meta
+        ``scenario``, ``upper``, ``lower``, ``seed``, ``objective``, ``conflicts``, ``stats``.
+    """
+    holds_s = holds_s or {}
+    m = problem.n_stations
+    ids = problem.station_ids + problem.task_ids
+    uavs = []
+    for r, route in enumerate(plan.routes):
+        nodes = [route.start, *route.stops, route.end]
+        visits, parts = [], []
+        hold0 = float(holds_s.get((r, -1), 0.0))
+        t = 0.0
+        depart = t + hold0
+        visits.append(Visit(ids[route.start], "station", 0.0, 0.0, hold0, depart))
+        parts.append(hover(terminal_xyz[route.start], 0.0, hold0))
+        for pos, (a, b) in enumerate(zip(nodes[:-1], nodes[1:], strict=True)):
+            leg = legs(a, b).shifted(depart)
+            parts.append(leg)
+            arrive = leg.end_s
+            if pos == len(nodes) - 2:
+                visits.append(Visit(ids[b], "station", arrive, 0.0, 0.0, None))
+                break
+            work = float(problem.work_s[b - m]) if b >= m else float(problem.swap_s)
+            hold = float(holds_s.get((r, pos), 0.0))
+            depart = arrive + work + hold
+            visits.append(Visit(ids[b], "task" if b >= m else "station", arrive, work, hold,
+                                depart))
+            parts.append(hover(terminal_xyz[b], arrive, work + hold))
+        uavs.append(UavSchedule(f"u{route.start + 1}", tuple(visits),
+                                concatenate_trajectories(parts)))
+    return Schedule(meta.get("scenario", ""), meta.get("upper", ""), meta.get("lower", "none"),
+                    meta.get("seed"), meta.get("objective", {}), meta.get("conflicts", {}),
+                    tuple(uavs), meta.get("stats", {}))
+
+
+def load_schedule(path: str | Path) -> Schedule:
+    """Read a ``mctp.plan/1`` file; errors name the file and the entity."""
+    path = Path(path)
+    where = path.name
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such file") from None
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{where}: malformed JSON: {exc}") from None
+    if not isinstance(doc, dict) or doc.get("format") != PLAN_FORMAT:
+        raise InputError(f"{where}: format must be '{PLAN_FORMAT}'")
+    uavs_doc = doc.get("uavs")
+    if not isinstance(uavs_doc, list):
+        raise InputError(f"{where}: uavs must be a list")
+    uavs = []
+    for k, u in enumerate(uavs_doc):
+        label = f"{where}: uavs[{k}]" + (f" (id '{u.get('id')}')" if isinstance(u, dict) else "")
+        if not isinstance(u, dict) or not isinstance(u.get("id"), str):
+            raise InputError(f"{label}: must be an object with a string id")
+        visits_doc = u.get("visits")
+        if not isinstance(visits_doc, list) or len(visits_doc) < 2:
+            raise InputError(f"{label}: visits must list at least a start and an end")
+        visits = []
+        for v_k, v in enumerate(visits_doc):
+            vl = f"{label}: visits[{v_k}]"
+            if not isinstance(v, dict):
+                raise InputError(f"{vl}: must be an object")
+            try:
+                node, kind = str(v["node"]), str(v["kind"])
+                numbers = [float(v[key]) for key in ("arrive_s", "work_s", "hold_s")]
+                depart = None if v.get("depart_s") is None else float(v["depart_s"])
+            except (KeyError, TypeError, ValueError) as exc:
+                raise InputError(f"{vl}: missing or bad field {exc}") from None
+            if kind not in ("station", "task"):
+                raise InputError(f"{vl}: kind must be 'station' or 'task', got '{kind}'")
+            if not all(math.isfinite(x) for x in numbers) or (
+                    depart is not None and not math.isfinite(depart)):
+                raise InputError(f"{vl}: times must be finite numbers")
+            visits.append(Visit(node, kind, *numbers, depart))
+        try:
+            traj = Trajectory.from_json(u.get("trajectory"), source=f"{label}: trajectory")
+        except (ValueError, InputError) as exc:
+            raise InputError(str(exc)) from None
+        uavs.append(UavSchedule(u["id"], tuple(visits), traj))
+    return Schedule(str(doc.get("scenario", "")), str(doc.get("upper", "")),
+                    str(doc.get("lower", "")), doc.get("seed"), doc.get("objective") or {},
+                    doc.get("conflicts") or {}, tuple(uavs), doc.get("stats") or {})

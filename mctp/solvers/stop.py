@@ -1,0 +1,95 @@
+"""Stop criteria shared by all backends: small callables, combinable with ``|``."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+
+class StoppingCriterion:
+    """Called once per iteration with the best objective so far; true means stop."""
+
+    def start(self) -> None:
+        """Reset before a run."""
+
+    def __call__(self, best: float) -> bool:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def __or__(self, other: StoppingCriterion) -> StoppingCriterion:
+        return AnyOf((self, other))
+
+    @property
+    def time_limit_s(self) -> float | None:
+        """The wall-clock limit this criterion enforces, if any."""
+        return None
+
+
+@dataclass
+class MaxRuntime(StoppingCriterion):
+    """Stop after ``seconds`` of wall time."""
+
+    seconds: float
+    _t0: float = field(default=0.0, repr=False)
+
+    def start(self) -> None:
+        self._t0 = time.perf_counter()
+
+    def __call__(self, best: float) -> bool:
+        return time.perf_counter() - self._t0 >= self.seconds
+
+    @property
+    def time_limit_s(self) -> float | None:
+        return self.seconds
+
+
+@dataclass
+class MaxIterations(StoppingCriterion):
+    """Stop after ``iterations`` calls (generations, for the GA)."""
+
+    iterations: int
+    _count: int = field(default=0, repr=False)
+
+    def start(self) -> None:
+        self._count = 0
+
+    def __call__(self, best: float) -> bool:
+        self._count += 1
+        return self._count > self.iterations
+
+
+@dataclass
+class NoImprovement(StoppingCriterion):
+    """Stop after ``iterations`` calls without the best improving."""
+
+    iterations: int
+    _best: float = field(default=float("inf"), repr=False)
+    _stale: int = field(default=0, repr=False)
+
+    def start(self) -> None:
+        self._best, self._stale = float("inf"), 0
+
+    def __call__(self, best: float) -> bool:
+        if best < self._best - 1e-12:
+            self._best, self._stale = best, 0
+        else:
+            self._stale += 1
+        return self._stale >= self.iterations
+
+
+@dataclass
+class AnyOf(StoppingCriterion):
+    """Stop when any of ``criteria`` says so."""
+
+    criteria: tuple[StoppingCriterion, ...]
+
+    def start(self) -> None:
+        for c in self.criteria:
+            c.start()
+
+    def __call__(self, best: float) -> bool:
+        return any([c(best) for c in self.criteria])
+
+    @property
+    def time_limit_s(self) -> float | None:
+        limits = [c.time_limit_s for c in self.criteria if c.time_limit_s is not None]
+        return min(limits) if limits else None

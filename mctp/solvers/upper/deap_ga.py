@@ -1,0 +1,195 @@
+"""The paper's genetic algorithm (section 3.3.1) on DEAP, with a numba decoder.
+
+Chromosome: two layers over the tasks, the visiting ``order`` (a permutation) and the
+``alloc`` layer (the station whose drone serves the task at each position). Operators
+(paper, Figs. 7-8): two-point crossover with duplicate repair on the order (DEAP's
+partially matched crossover, a two-point crossover that repairs duplicates) and
+two-point crossover on the allocation; two-point swap mutation of the order and
+allocation mutation (a gene set to another drone). Tournament selection with elitism.
+The whole population is decoded in one numba call (:mod:`.decoder`). The optional
+memetic step applies 2-opt to each drone's order of the best individuals every
+generation (``memetic``: how many; 0 turns it off).
+
+Parameters (``params``): ``population`` (200), ``generations`` (200), ``cx_prob``
+(0.8), ``mut_prob`` (0.3), ``alloc_mut_prob`` (0.2), ``tournament`` (3), ``elite`` (2),
+``memetic`` (4), ``stall_generations`` (none: stop after that many without improvement).
+"""
+
+from __future__ import annotations
+
+import random
+import time
+
+import numpy as np
+
+from mctp.errors import InputError, closest_hint
+from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute, evaluate
+from mctp.progress import progress_steps
+from mctp.solvers.results import UpperResult
+from mctp.solvers.upper import decoder
+
+DEFAULTS = {"population": 200, "generations": 200, "cx_prob": 0.8, "mut_prob": 0.3,
+            "alloc_mut_prob": 0.2, "tournament": 3, "elite": 2, "memetic": 4,
+            "stall_generations": None}
+
+
+def _settings(params: dict | None) -> dict:
+    params = dict(params or {})
+    for key in params:
+        if key not in DEFAULTS:
+            raise InputError(f"deap: unknown parameter '{key}'" + closest_hint(key, DEFAULTS)
+                             + f"; known: {', '.join(DEFAULTS)}")
+    return {**DEFAULTS, **params}
+
+
+class _Data:
+    """The problem's arrays in the decoder's layout."""
+
+    def __init__(self, problem: AllocationProblem) -> None:
+        m = problem.n_stations
+        self.m = m
+        self.time = np.ascontiguousarray(problem.time_s, dtype=np.float64)
+        self.dist = np.ascontiguousarray(problem.distance_m, dtype=np.float64)
+        self.work = np.ascontiguousarray(problem.work_s, dtype=np.float64)
+        to_station = self.time[:, :m]
+        self.back_s = np.argmin(to_station, axis=1).astype(np.int64)
+        self.back_t = to_station[np.arange(len(self.time)), self.back_s].copy()
+        self.endurance = float(min(problem.endurance_s, 1e300))
+        self.swap = float(problem.swap_s)
+        self.closed = bool(problem.closed)
+        self.min_uavs, self.max_uavs = int(problem.min_uavs), int(problem.max_uavs)
+        w = problem.weights
+        self.q = np.array([w.q1, w.q2, w.q3], dtype=np.float64)
+        self.scales = np.array([1.0, problem.distance_scale, problem.time_scale],
+                               dtype=np.float64)
+
+    def args(self):
+        return (self.time, self.dist, self.work, self.back_t, self.back_s, self.endurance,
+                self.swap, self.m, self.closed, self.min_uavs, self.max_uavs, self.q,
+                self.scales)
+
+    def fitness(self, orders: np.ndarray, allocs: np.ndarray) -> np.ndarray:
+        return decoder.decode_population(orders, allocs, *self.args())
+
+    def plan(self, order: np.ndarray, alloc: np.ndarray) -> AllocationPlan:
+        _, stops, n_stops, ends = decoder.decode_one(order, alloc, *self.args())
+        routes = [UavRoute(d, tuple(int(v) for v in stops[d, :n_stops[d]]), int(ends[d]))
+                  for d in range(self.m) if n_stops[d] > 0]
+        return AllocationPlan(tuple(routes))
+
+
+def _initial_alloc(rng: random.Random, n: int, m: int, k: int) -> list[int]:
+    """An allocation over ``k`` random drones, every one of them with a task."""
+    drones = rng.sample(range(m), k)
+    alloc = [drones[i % k] for i in range(n)]
+    rng.shuffle(alloc)
+    return alloc
+
+
+def solve(problem: AllocationProblem, *, seed: int = 0, time_limit_s: float | None = None,
+          params: dict | None = None, progress: bool = False) -> UpperResult:
+    """Run the GA; return the best plan re-scored by :func:`evaluate`.
+
+    Parameters
+    ----------
+    problem
+        The upper level.
+    seed
+        Seed of every random choice; the same seed gives the same plan.
+    time_limit_s
+        Wall-clock limit; the best plan so far is returned with status ``timeout``.
+    params
+        See the module docstring.
+    progress
+        Show a progress bar over the generations.
+    """
+    from deap import tools
+
+    cfg = _settings(params)
+    start = time.perf_counter()
+    rng = random.Random(seed)
+    random.seed(seed)  # DEAP's operators use the module-level generator
+    data = _Data(problem)
+    n, m = problem.n_tasks, problem.n_stations
+    pop_size, generations = int(cfg["population"]), int(cfg["generations"])
+    if pop_size < 2 or generations < 0:
+        raise InputError("deap: population must be >= 2 and generations >= 0")
+    lo, hi = problem.min_uavs, min(problem.max_uavs, n)
+
+    def new_individual() -> list:
+        order = list(range(n))
+        rng.shuffle(order)
+        return [order, _initial_alloc(rng, n, m, rng.randint(lo, hi))]
+
+    def crossover(a: list, b: list) -> None:
+        tools.cxPartialyMatched(a[0], b[0])
+        tools.cxTwoPoint(a[1], b[1])
+
+    def mutate(ind: list) -> None:
+        if n >= 2 and rng.random() < cfg["mut_prob"]:
+            i, j = rng.sample(range(n), 2)
+            ind[0][i], ind[0][j] = ind[0][j], ind[0][i]
+        if rng.random() < cfg["alloc_mut_prob"]:
+            ind[1][rng.randrange(n)] = rng.randrange(m)
+
+    def score(pop: list) -> np.ndarray:
+        orders = np.array([ind[0] for ind in pop], dtype=np.int64)
+        allocs = np.array([ind[1] for ind in pop], dtype=np.int64)
+        return data.fitness(orders, allocs)
+
+    def improve(ind: list) -> list:
+        order = np.array(ind[0], dtype=np.int64)
+        decoder.two_opt_routes(order, np.array(ind[1], dtype=np.int64), data.time, m)
+        return [order.tolist(), list(ind[1])]
+
+    pop = [new_individual() for _ in range(pop_size)]
+    fit = score(pop)
+    best_i = int(np.argmin(fit))
+    best, best_f = [list(pop[best_i][0]), list(pop[best_i][1])], float(fit[best_i])
+    history = [(time.perf_counter() - start, 0, best_f)]
+    status, gen, stall = "feasible", 0, 0
+    elite_n, memetic = int(cfg["elite"]), int(cfg["memetic"])
+    for gen in progress_steps(range(1, generations + 1), "GA generations", enabled=progress):
+        if time_limit_s is not None and time.perf_counter() - start >= time_limit_s:
+            status = "timeout"
+            gen -= 1
+            break
+        ranked = np.argsort(fit)
+        elite = [[list(pop[i][0]), list(pop[i][1])] for i in ranked[:elite_n]]
+        if memetic:
+            elite += [improve(pop[i]) for i in ranked[:memetic]]
+        chosen = _tournament(pop, fit, pop_size - len(elite), int(cfg["tournament"]), rng)
+        offspring = [[list(ind[0]), list(ind[1])] for ind in chosen]
+        for a, b in zip(offspring[::2], offspring[1::2], strict=False):
+            if rng.random() < cfg["cx_prob"]:
+                crossover(a, b)
+        for ind in offspring:
+            mutate(ind)
+        pop = elite + offspring
+        fit = score(pop)
+        i = int(np.argmin(fit))
+        if fit[i] < best_f - 1e-12:
+            best, best_f = [list(pop[i][0]), list(pop[i][1])], float(fit[i])
+            stall = 0
+        else:
+            stall += 1
+        history.append((time.perf_counter() - start, gen, best_f))
+        if cfg["stall_generations"] is not None and stall >= int(cfg["stall_generations"]):
+            break
+    plan = data.plan(np.array(best[0], dtype=np.int64), np.array(best[1], dtype=np.int64))
+    evaluation = evaluate(problem, plan)
+    if not evaluation.feasible and status != "timeout":
+        status = "infeasible" if best_f >= decoder.PENALTY else "feasible"
+    return UpperResult("deap", plan, evaluation, status, time.perf_counter() - start, gen,
+                       history=tuple(history),
+                       message="" if evaluation.feasible else "; ".join(evaluation.violations))
+
+
+def _tournament(pop: list, fit: np.ndarray, k: int, size: int, rng: random.Random) -> list:
+    """``k`` tournament winners (lower F wins), drawn with ``rng``."""
+    n = len(pop)
+    out = []
+    for _ in range(k):
+        picks = [rng.randrange(n) for _ in range(size)]
+        out.append(pop[min(picks, key=lambda i: fit[i])])
+    return out

@@ -1,0 +1,248 @@
+"""The GA's decoder, compiled with numba: chromosome -> routes, recharge stops, end stations.
+
+A chromosome has two layers over the n tasks (paper, Fig. 6): ``order`` (the visiting
+sequence, a permutation) and ``alloc`` (for each position, the station whose drone
+serves that task). Each drone serves its tasks in sequence order. Before flying to a
+task the decoder checks that the drone can serve it and still reach the nearest
+station within the sortie's endurance; if not it first lands at the station that adds
+the least time, swaps the battery and flies on. The end stations of the drones that fly
+are then assigned, optimally, as a permutation of their start stations (a linear
+assignment problem, solved by the Hungarian method on the small flyer x station
+matrix; a drone whose direct final leg would break the endurance gets there through its
+nearest station). Plans that break a hard rule (a task no sortie can hold, fleet bounds)
+get a large penalty so that the GA selects against them.
+
+All of it runs in numba over a whole population at once; a decoded route can be read
+back with :func:`decode_routes`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+#: Added to F for every violated hard rule.
+PENALTY = 1e6
+
+
+@njit(cache=True)
+def _hungarian(cost: np.ndarray) -> np.ndarray:
+    """Row -> column of a minimum-cost perfect matching of a square matrix."""
+    n = cost.shape[0]
+    inf = 1e300
+    u = np.zeros(n + 1)
+    v = np.zeros(n + 1)
+    p = np.zeros(n + 1, dtype=np.int64)  # p[j]: row matched to column j (1-based)
+    way = np.zeros(n + 1, dtype=np.int64)
+    for i in range(1, n + 1):
+        p[0] = i
+        j0 = 0
+        minv = np.full(n + 1, inf)
+        used = np.zeros(n + 1, dtype=np.bool_)
+        while True:
+            used[j0] = True
+            i0 = p[j0]
+            delta = inf
+            j1 = 0
+            for j in range(1, n + 1):
+                if not used[j]:
+                    cur = cost[i0 - 1, j - 1] - u[i0] - v[j]
+                    if cur < minv[j]:
+                        minv[j] = cur
+                        way[j] = j0
+                    if minv[j] < delta:
+                        delta = minv[j]
+                        j1 = j
+            for j in range(n + 1):
+                if used[j]:
+                    u[p[j]] += delta
+                    v[j] -= delta
+                else:
+                    minv[j] -= delta
+            j0 = j1
+            if p[j0] == 0:
+                break
+        while True:
+            j1 = way[j0]
+            p[j0] = p[j1]
+            j0 = j1
+            if j0 == 0:
+                break
+    match = np.empty(n, dtype=np.int64)
+    for j in range(1, n + 1):
+        match[p[j] - 1] = j - 1
+    return match
+
+
+@njit(cache=True)
+def _decode(order, alloc, time, dist, work, back_t, back_s, endurance, swap, m, closed,
+            min_uavs, max_uavs, q, scales, stops, n_stops, ends):
+    """Decode one chromosome; fill ``stops``/``n_stops``/``ends`` per station; return F."""
+    n = order.shape[0]
+    penalty = 0.0
+    total = np.zeros(m)
+    distance = np.zeros(m)
+    sortie = np.zeros(m)
+    cur = np.arange(m)
+    n_stops[:] = 0
+    for pos in range(n):
+        d = alloc[pos]
+        task = m + order[pos]
+        w = work[order[pos]]
+        if sortie[d] > 0.0 and (sortie[d] + time[cur[d], task] + w + back_t[task]
+                                > endurance):
+            best, best_s = 1e300, -1
+            for s in range(m):
+                if sortie[d] + time[cur[d], s] <= endurance:
+                    extra = time[cur[d], s] + time[s, task]
+                    if extra < best:
+                        best, best_s = extra, s
+            if best_s < 0:
+                penalty += PENALTY
+            else:
+                distance[d] += dist[cur[d], best_s]
+                total[d] += time[cur[d], best_s] + swap
+                cur[d] = best_s
+                sortie[d] = 0.0
+                stops[d, n_stops[d]] = best_s
+                n_stops[d] += 1
+        if time[cur[d], task] + w + back_t[task] > endurance:
+            penalty += PENALTY
+        distance[d] += dist[cur[d], task]
+        sortie[d] += time[cur[d], task] + w
+        total[d] += time[cur[d], task] + w
+        cur[d] = task
+        stops[d, n_stops[d]] = task
+        n_stops[d] += 1
+    flyers = np.empty(m, dtype=np.int64)
+    k = 0
+    for d in range(m):
+        ends[d] = d
+        if n_stops[d] > 0:
+            flyers[k] = d
+            k += 1
+    if k < min_uavs or k > max_uavs:
+        penalty += PENALTY * (max(min_uavs - k, 0) + max(k - max_uavs, 0))
+    # cost of ending drone a at station s, directly or through its nearest station
+    if closed:
+        for i in range(k):
+            a = flyers[i]
+            c = cur[a]
+            if sortie[a] + time[c, a] <= endurance:
+                distance[a] += dist[c, a]
+                total[a] += time[c, a]
+            else:
+                ns = back_s[c]
+                distance[a] += dist[c, ns] + dist[ns, a]
+                total[a] += time[c, ns] + swap + time[ns, a]
+                stops[a, n_stops[a]] = ns
+                n_stops[a] += 1
+    elif k > 0:
+        cost = np.empty((k, k))
+        for i in range(k):
+            a = flyers[i]
+            c = cur[a]
+            for j in range(k):
+                s = flyers[j]
+                if sortie[a] + time[c, s] <= endurance:
+                    cost[i, j] = q[1] * dist[c, s] / scales[1] + q[2] * time[c, s] / scales[2]
+                else:
+                    ns = back_s[c]
+                    cost[i, j] = (q[1] * (dist[c, ns] + dist[ns, s]) / scales[1]
+                                  + q[2] * (time[c, ns] + swap + time[ns, s]) / scales[2]
+                                  + 1e-3)
+        match = _hungarian(cost)
+        for i in range(k):
+            a = flyers[i]
+            c = cur[a]
+            s = flyers[match[i]]
+            ends[a] = s
+            if sortie[a] + time[c, s] <= endurance:
+                distance[a] += dist[c, s]
+                total[a] += time[c, s]
+            else:
+                ns = back_s[c]
+                distance[a] += dist[c, ns] + dist[ns, s]
+                total[a] += time[c, ns] + swap + time[ns, s]
+                stops[a, n_stops[a]] = ns
+                n_stops[a] += 1
+    f2 = distance.sum()
+    f3 = total.max()
+    return (q[0] * k / scales[0] + q[1] * f2 / scales[1] + q[2] * f3 / scales[2] + penalty)
+
+
+@njit(cache=True)
+def decode_population(orders, allocs, time, dist, work, back_t, back_s, endurance, swap,
+                      m, closed, min_uavs, max_uavs, q, scales):
+    """F of every chromosome (rows of ``orders`` and ``allocs``)."""
+    pop, n = orders.shape
+    out = np.empty(pop)
+    stops = np.empty((m, 2 * n + 2), dtype=np.int64)
+    n_stops = np.zeros(m, dtype=np.int64)
+    ends = np.zeros(m, dtype=np.int64)
+    for p in range(pop):
+        out[p] = _decode(orders[p], allocs[p], time, dist, work, back_t, back_s, endurance,
+                         swap, m, closed, min_uavs, max_uavs, q, scales, stops, n_stops, ends)
+    return out
+
+
+@njit(cache=True)
+def decode_one(order, alloc, time, dist, work, back_t, back_s, endurance, swap, m, closed,
+               min_uavs, max_uavs, q, scales):
+    """F, stops (m, 2n+2), stop counts and end station per station of one chromosome."""
+    n = order.shape[0]
+    stops = np.full((m, 2 * n + 2), -1, dtype=np.int64)
+    n_stops = np.zeros(m, dtype=np.int64)
+    ends = np.zeros(m, dtype=np.int64)
+    f = _decode(order, alloc, time, dist, work, back_t, back_s, endurance, swap, m, closed,
+                min_uavs, max_uavs, q, scales, stops, n_stops, ends)
+    return f, stops, n_stops, ends
+
+
+@njit(cache=True)
+def two_opt_routes(order, alloc, time, m):
+    """Improve each drone's task order by 2-opt on its flight time; in place on ``order``.
+
+    Only the positions of one drone's tasks are permuted among themselves, so the
+    allocation layer stays valid. Open path from the drone's station (ends ignored).
+    """
+    n = order.shape[0]
+    for d in range(m):
+        idx = np.empty(n, dtype=np.int64)
+        k = 0
+        for pos in range(n):
+            if alloc[pos] == d:
+                idx[k] = pos
+                k += 1
+        if k < 3:
+            continue
+        seq = np.empty(k + 1, dtype=np.int64)
+        seq[0] = d
+        for i in range(k):
+            seq[i + 1] = m + order[idx[i]]
+        improved = True
+        while improved:
+            improved = False
+            for i in range(0, k - 1):
+                for j in range(i + 2, k + 1):
+                    a, b = seq[i], seq[i + 1]
+                    c = seq[j]
+                    delta = time[a, c] - time[a, b]
+                    if j < k:
+                        e = seq[j + 1]
+                        delta += time[b, e] - time[c, e]
+                    # reversing b..c also reverses the inner legs (asymmetric times)
+                    for t in range(i + 1, j):
+                        delta += time[seq[t + 1], seq[t]] - time[seq[t], seq[t + 1]]
+                    if delta < -1e-9:
+                        lo, hi = i + 1, j
+                        while lo < hi:
+                            tmp = seq[lo]
+                            seq[lo] = seq[hi]
+                            seq[hi] = tmp
+                            lo += 1
+                            hi -= 1
+                        improved = True
+        for i in range(k):
+            order[idx[i]] = seq[i + 1] - m
+    return order
