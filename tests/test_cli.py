@@ -135,3 +135,58 @@ def test_console_script_no_traceback(tmp_path):
                           capture_output=True, text=True, check=False)
     assert proc.returncode == 2
     assert proc.stderr.strip() == f"mctp: error: {tmp_path / 'nope.toml'}: no such file"
+
+
+def test_solve_upper_only_writes_plan(capsys, virtual_scenario_file, tmp_path):
+    """`solve --upper deap --lower none` writes a mctp.plan/1 file that reads back."""
+    from mctp.models.schedule import load_schedule
+
+    out = tmp_path / "plan.json"
+    code, text, err = run(capsys, "solve", virtual_scenario_file, "--upper", "deap", "--lower",
+                          "none", "--seed", "3", "--param", "generations=40", "-o", out)
+    assert code == 0, err
+    assert "sequence" in text
+    plan = load_schedule(out)
+    doc = json.loads(out.read_text())
+    assert doc["format"] == "mctp.plan/1" and doc["objective"]["f1_uavs"] == len(plan.uavs)
+    served = [v.node for u in plan.uavs for v in u.visits if v.kind == "task"]
+    assert sorted(served) == sorted(f"i{k}" for k in range(1, 51))
+    for uav in plan.uavs:
+        for a, b in zip(uav.visits[:-1], uav.visits[1:], strict=True):
+            assert a.depart_s == pytest.approx(a.arrive_s + a.work_s + a.hold_s)
+            assert b.arrive_s > a.depart_s
+            assert np.allclose(uav.trajectory.position_at(b.arrive_s), uav.trajectory.position_at(
+                b.arrive_s + b.work_s / 2), atol=1e-6)
+    # same seed, same plan (ignoring wall-clock statistics)
+    code, _, err = run(capsys, "solve", virtual_scenario_file, "--upper", "deap", "--seed", "3",
+                       "--param", "generations=40", "-o", tmp_path / "again.json")
+    again = json.loads((tmp_path / "again.json").read_text())
+    doc.pop("stats")
+    again.pop("stats")
+    assert doc == again
+
+
+def test_solvers_and_unknown_solver(capsys, virtual_scenario_file, tmp_path):
+    """`solvers --json` lists the backends; an unknown one gives the choices and exit 2."""
+    code, out, _ = run(capsys, "solvers", "--json")
+    names = {row["name"] for row in json.loads(out)}
+    assert {"deap", "ortools", "milp"} <= names
+    code, _, err = run(capsys, "solve", virtual_scenario_file, "--upper", "deep", "-o",
+                       tmp_path / "p.json")
+    assert_one_line_error(code, err, "unknown upper solver 'deep'; choose from: deap, milp, "
+                                     "ortools")
+
+
+def test_bench_tsplib_json(capsys):
+    """`bench tsplib --json` prints the objective and closed routes from depot 1."""
+    path = Path("/work/shared/benchmarks/tsplib/eil51.tsp")
+    if not path.exists():
+        path = Path(__file__).resolve().parents[2] / "shared/benchmarks/tsplib/eil51.tsp"
+    code, out, err = run(capsys, "bench", "tsplib", path, "--uavs", "2", "--objective",
+                         "minmax", "--distances", "euclidean", "--upper", "deap", "--param",
+                         "generations=50", "--json")
+    assert code == 0, err
+    answer = json.loads(out)
+    assert len(answer["routes"]) == 2
+    assert all(r[0] == 1 and r[-1] == 1 and len(r) > 2 for r in answer["routes"])
+    assert sorted(v for r in answer["routes"] for v in r[1:-1]) == list(range(2, 52))
