@@ -160,7 +160,7 @@ def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.einsum("ij,ij->i", a, b)
 
 
-def _quadric_range(p: np.ndarray, q: np.ndarray, r2: float) -> tuple[np.ndarray, np.ndarray]:
+def quadric_range(p: np.ndarray, q: np.ndarray, r2: float) -> tuple[np.ndarray, np.ndarray]:
     """Range of ``s`` with ``|p + q s|^2 <= r2``, row-wise; ``lo > hi`` when empty.
 
     Rows with (almost) no ``q`` give ``(-inf, inf)`` when ``|p|^2 <= r2``, else empty.
@@ -180,7 +180,7 @@ def _quadric_range(p: np.ndarray, q: np.ndarray, r2: float) -> tuple[np.ndarray,
     return lo, hi
 
 
-def _slab_range(pz: np.ndarray, qz: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+def slab_range(pz: np.ndarray, qz: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
     """Range of ``s`` with ``|pz + qz s| <= h``, row-wise; ``lo > hi`` when empty."""
     moving = np.abs(qz) > math.sqrt(_STILL_M2)
     safe = np.where(moving, qz, 1.0)
@@ -192,7 +192,7 @@ def _slab_range(pz: np.ndarray, qz: np.ndarray, h: float) -> tuple[np.ndarray, n
     return lo, hi
 
 
-def _box_range(start: np.ndarray, step: np.ndarray, size: np.ndarray
+def box_range(start: np.ndarray, step: np.ndarray, size: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray]:
     """Range of ``s`` with ``0 <= start + step s <= size``, row-wise (1D arrays)."""
     moving = np.abs(step) > 0.0
@@ -251,11 +251,11 @@ def segment_pair_offsets(a: np.ndarray, b: np.ndarray, rules: ConflictRules
     edge_q = np.concatenate((move_a, move_a, move_b, move_b))
     f_at_0 = np.concatenate((np.zeros(n), -dur_b, np.zeros(n), dur_a))
     f_slope = np.concatenate((dur_a, dur_a, -dur_b, -dur_b))
-    lo, hi = _quadric_range(edge_p[:, ring], edge_q[:, ring], r2)
+    lo, hi = quadric_range(edge_p[:, ring], edge_q[:, ring], r2)
     lo = np.maximum(lo, 0.0)
     hi = np.minimum(hi, 1.0)
     if cylinder:
-        z_lo, z_hi = _slab_range(edge_p[:, 2], edge_q[:, 2], h)
+        z_lo, z_hi = slab_range(edge_p[:, 2], edge_q[:, 2], h)
         lo = np.maximum(lo, z_lo)
         hi = np.minimum(hi, z_hi)
     for k in range(4):
@@ -270,7 +270,7 @@ def segment_pair_offsets(a: np.ndarray, b: np.ndarray, rules: ConflictRules
     safe = np.where(turning, rr, 1.0)[:, None]
     c_perp = c_r - rel * (_dot(c_r, rel)[:, None] / safe)
     va_perp = va_r - rel * (_dot(va_r, rel)[:, None] / safe)
-    f_lo, f_hi = _quadric_range(c_perp, va_perp, r2)
+    f_lo, f_hi = quadric_range(c_perp, va_perp, r2)
     for f in (f_lo, f_hi):
         finite = turning & np.isfinite(f)
         f_safe = np.where(finite, f, 0.0)
@@ -293,11 +293,11 @@ def segment_pair_offsets(a: np.ndarray, b: np.ndarray, rules: ConflictRules
         for level in (h, -h):
             scale = (level - c[:, 2]) / gg_safe
             u0, w0 = g_u * scale, g_w * scale
-            lo_u, hi_u = _box_range(u0, e_u, dur_a)
-            lo_w, hi_w = _box_range(w0, e_w, dur_b)
+            lo_u, hi_u = box_range(u0, e_u, dur_a)
+            lo_w, hi_w = box_range(w0, e_w, dur_b)
             p = c_r + va_r * u0[:, None] - vb_r * w0[:, None]
             q = va_r * e_u[:, None] - vb_r * e_w[:, None]
-            lo_q, hi_q = _quadric_range(p, q, r2)
+            lo_q, hi_q = quadric_range(p, q, r2)
             lo = np.maximum(np.maximum(lo_u, lo_w), lo_q)
             hi = np.minimum(np.minimum(hi_u, hi_w), hi_q)
             hi = np.where(sloped, hi, -np.inf)
@@ -541,10 +541,10 @@ def leg_hover_window(leg: Trajectory, point: Sequence[float] | np.ndarray,
     p = start - target
     q = velocity * duration[:, None]
     ring = slice(0, 2) if rules.shape == "cylinder" else slice(0, 3)
-    lo, hi = _quadric_range(p[:, ring], q[:, ring], rules.separation_m ** 2)
+    lo, hi = quadric_range(p[:, ring], q[:, ring], rules.separation_m ** 2)
     lo, hi = np.maximum(lo, 0.0), np.minimum(hi, 1.0)
     if rules.shape == "cylinder":
-        z_lo, z_hi = _slab_range(p[:, 2], q[:, 2], rules.vertical_separation_m)
+        z_lo, z_hi = slab_range(p[:, 2], q[:, 2], rules.vertical_separation_m)
         lo, hi = np.maximum(lo, z_lo), np.minimum(hi, z_hi)
     found = lo <= hi
     base = t0[found] - leg.start_s

@@ -36,8 +36,8 @@ MAX_ARC_ANGLE_STEP_RAD = 0.05
 """Largest turn of the tangent between consecutive arc samples (rad)."""
 
 _SAME_POINT_M = 1e-6
-_COLLINEAR_SINE = 1e-9
-_U_TURN_MARGIN_RAD = 1e-6
+_COLLINEAR_SINE = 1e-6  # a turn below about a microradian is no corner
+_U_TURN_MARGIN_RAD = 1e-3  # a near reversal is a sharp corner, not a tiny arc
 
 ClearanceTest = Callable[[np.ndarray], bool]
 """Says whether the polyline through points (m, 3) is collision-free."""
@@ -290,15 +290,18 @@ def _assemble_path(points: np.ndarray, tangent_request: np.ndarray, arc_step: fl
                 angle = turn[c] * (positions[q] / arc_length)
                 cosine = math.cos(angle)
                 sine = math.sin(angle)
+                # The offset from the arc start along it and towards the centre, with
+                # 1 - cos written as 2 sin^2(angle / 2) to stay exact on huge radii.
+                along = radius[c] * sine
+                across = 2.0 * radius[c] * math.sin(0.5 * angle) ** 2
                 s[index] = s_now + positions[q]
                 curvature[index] = 1.0 / radius[c]
                 for axis in range(3):
                     incoming = directions[j, axis]
-                    normal = cosine * inward[c, axis] - sine * incoming
                     corner_start = points[c, axis] - tangent_lengths[c] * incoming
-                    xyz[index, axis] = corner_start + radius[c] * (inward[c, axis] - normal)
+                    xyz[index, axis] = corner_start + along * incoming + across * inward[c, axis]
                     tangents[index, axis] = sine * inward[c, axis] + cosine * incoming
-                    normals[index, axis] = normal
+                    normals[index, axis] = cosine * inward[c, axis] - sine * incoming
                 index += 1
             arc_last[c] = index - 1
             s_now += arc_length

@@ -56,7 +56,7 @@ def test_evaluator_by_hand():
     assert ev.f1_uavs == 2
     assert ev.f2_distance_m == pytest.approx(d[0, 2] + d[2, 3] + d[3, 1] + d[1, 4] + d[4, 0])
     assert ev.f3_makespan_s == pytest.approx(max(t0, t1))
-    assert ev.F == pytest.approx(problem.objective(2, ev.f2_distance_m, max(t0, t1), 0.0))
+    assert pytest.approx(problem.objective(2, ev.f2_distance_m, max(t0, t1), 0.0)) == ev.F
     assert m == problem.n_stations
 
 
