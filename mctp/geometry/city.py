@@ -140,48 +140,38 @@ class City:
         clear[pts[hit]] = False
         return clear
 
+    @cached_property
+    def _edges(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        from mctp.geometry.prism_clearance import polygon_edges
+
+        return polygon_edges(self.footprints)
+
     def segments_clear(self, a: np.ndarray, b: np.ndarray, margin_m: float,
                        chunk: int = 200_000) -> np.ndarray:
         """True for each straight segment ``a[k] -> b[k]`` that keeps ``margin_m`` clearance.
 
-        Exact for prisms: each segment is clipped to the part below the inflated roof,
-        whose ground projection is then tested against the inflated footprint.
+        Exact for prisms (:mod:`mctp.geometry.prism_clearance`): each segment is clipped
+        to the part below the raised roof, whose ground projection must stay ``margin_m``
+        from the footprint. Small batches test every building's box; large ones take the
+        candidate pairs from an STRtree first.
         """
-        a = np.asarray(a, dtype=float).reshape(-1, 3)
-        b = np.asarray(b, dtype=float).reshape(-1, 3)
+        from mctp.geometry.prism_clearance import pairs_hit, segments_clear_brute
+
+        a = np.ascontiguousarray(np.asarray(a, dtype=float).reshape(-1, 3))
+        b = np.ascontiguousarray(np.asarray(b, dtype=float).reshape(-1, 3))
+        edges, offsets, boxes = self._edges
+        roofs = np.asarray(self.heights_m, dtype=np.float64)
+        if len(a) * len(self) <= 20_000:
+            return segments_clear_brute(a, b, boxes, edges, offsets, roofs, float(margin_m))
         clear = np.ones(len(a), dtype=bool)
+        _, _, tree = self.inflated(margin_m)
         for start in range(0, len(a), chunk):
             stop = min(start + chunk, len(a))
-            clear[start:stop] = self._segments_clear_chunk(a[start:stop], b[start:stop], margin_m)
-        return clear
-
-    def _segments_clear_chunk(self, a: np.ndarray, b: np.ndarray, margin_m: float) -> np.ndarray:
-        polys, roofs, tree = self.inflated(margin_m)
-        lines = shapely.linestrings(np.stack([a[:, :2], b[:, :2]], axis=1))
-        seg, bld = tree.query(lines)
-        clear = np.ones(len(a), dtype=bool)
-        if len(seg) == 0:
-            return clear
-        za, zb, top = a[seg, 2], b[seg, 2], roofs[bld]
-        below = np.minimum(za, zb) <= top
-        seg, bld, za, zb, top = seg[below], bld[below], za[below], zb[below], top[below]
-        dz = zb - za
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t_cross = np.where(np.abs(dz) > 1e-12, (top - za) / dz, np.inf)
-        # the part of [0, 1] where z(t) <= top
-        t0 = np.where(za <= top, 0.0, np.clip(t_cross, 0.0, 1.0))
-        t1 = np.where(zb <= top, 1.0, np.clip(t_cross, 0.0, 1.0))
-        pa = a[seg, :2] + t0[:, None] * (b[seg, :2] - a[seg, :2])
-        pb = a[seg, :2] + t1[:, None] * (b[seg, :2] - a[seg, :2])
-        degenerate = np.hypot(*(pb - pa).T) < 1e-9
-        geoms = np.empty(len(seg), dtype=object)
-        if (~degenerate).any():
-            geoms[~degenerate] = shapely.linestrings(
-                np.stack([pa[~degenerate], pb[~degenerate]], axis=1))
-        if degenerate.any():
-            geoms[degenerate] = shapely.points(pa[degenerate])
-        hits = shapely.intersects(geoms, polys[bld])
-        clear[seg[hits]] = False
+            lines = shapely.linestrings(np.stack([a[start:stop, :2], b[start:stop, :2]], axis=1))
+            seg, bld = tree.query(lines)
+            hit = pairs_hit(a[start:stop], b[start:stop], seg.astype(np.int64),
+                            bld.astype(np.int64), edges, offsets, roofs, float(margin_m))
+            clear[start + seg[hit]] = False
         return clear
 
     def polyline_clear(self, xyz: np.ndarray, margin_m: float) -> bool:

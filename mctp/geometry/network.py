@@ -177,18 +177,45 @@ def control_points(city: City, margin_m: float, corner_offset_m: float, layer_st
     return pts[city.points_clear(pts, margin_m)]
 
 
+#: Spacing of the exit points around the roof of a building that holds a terminal.
+ROOF_EXIT_SPACING_M = 8.0
+
+
+def rooftop_exit_points(city: City, terminals_xyz: np.ndarray, offset_m: float) -> np.ndarray:
+    """Points around the roof edge of every building with a terminal on top (a station).
+
+    A drone leaving a rooftop station crosses the roof's edge somewhere; with the corners
+    alone it detours, so the roof's offset outline gets points every
+    :data:`ROOF_EXIT_SPACING_M`, at the terminal's height.
+    """
+    polys, roofs, tree = city.inflated(0.0)
+    term, bld = tree.query(shapely.points(terminals_xyz[:, :2]), predicate="intersects")
+    above = terminals_xyz[term, 2] > roofs[bld]
+    chunks = [np.empty((0, 3))]
+    for t, b in zip(term[above], bld[above], strict=True):
+        outline = shapely.buffer(polys[b], offset_m, join_style="mitre", mitre_limit=2.0)
+        xy = np.asarray(shapely.segmentize(outline, ROOF_EXIT_SPACING_M).exterior.coords)[:-1]
+        chunks.append(np.column_stack([xy, np.full(len(xy), terminals_xyz[t, 2])]))
+    pts = np.concatenate(chunks)
+    return pts[city.points_clear(pts, offset_m / 2)]
+
+
 def layer_index(z: np.ndarray, min_altitude_m: float, layer_step_m: float) -> np.ndarray:
     """The altitude layer nearest to each height ``z``."""
     return np.maximum(0, np.rint((np.asarray(z) - min_altitude_m) / layer_step_m)).astype(int)
 
 
 def _candidate_links(nodes: np.ndarray, layers: np.ndarray, n_terminals: int, neighbours: int,
-                     terminal_neighbours: int, radius_m: float) -> np.ndarray:
+                     terminal_neighbours: int, radius_m: float,
+                     free_slope: float = 0.0) -> np.ndarray:
     """Undirected candidate pairs (m, 2) with ``i < j``, before the collision test.
 
     Every node pairs with its ``neighbours`` nearest nodes (horizontal distance, within
     ``radius_m``) on its own layer and on the layer above; every terminal also pairs with
-    its ``terminal_neighbours`` nearest nodes and with all terminals within ``radius_m``.
+    its ``terminal_neighbours`` nearest nodes, with the nodes among its ``4 x
+    terminal_neighbours`` horizontally nearest that it can climb or descend to at no cost
+    in time (``|dz| <= free_slope * dxy``, the free slope being the slower vertical speed
+    over the horizontal one), and with all terminals within ``radius_m``.
     """
     pairs = []
     by_layer = {int(lv): np.flatnonzero(layers == lv) for lv in np.unique(layers)}
@@ -209,6 +236,16 @@ def _candidate_links(nodes: np.ndarray, layers: np.ndarray, n_terminals: int, ne
                                          distance_upper_bound=radius_m)
     dist, hit = dist.reshape(n_terminals, kt), hit.reshape(n_terminals, kt)
     ok = np.isfinite(dist)
+    rows = np.broadcast_to(np.arange(n_terminals)[:, None], ok.shape)[ok]
+    pairs.append(np.column_stack([rows, hit[ok]]))
+    # links along which a climb or descent costs no time: |dz| within the free slope
+    kc = min(4 * terminal_neighbours, len(nodes))
+    dist, hit = cKDTree(nodes[:, :2]).query(nodes[:n_terminals, :2], k=kc,
+                                            distance_upper_bound=radius_m)
+    dist, hit = dist.reshape(n_terminals, kc), hit.reshape(n_terminals, kc)
+    ok = np.isfinite(dist)
+    dz = np.abs(nodes[np.where(ok, hit, 0), 2] - nodes[:n_terminals, None, 2])
+    ok &= dz <= free_slope * dist
     rows = np.broadcast_to(np.arange(n_terminals)[:, None], ok.shape)[ok]
     pairs.append(np.column_stack([rows, hit[ok]]))
     tt = cKDTree(nodes[:n_terminals]).query_pairs(radius_m, output_type="ndarray")
@@ -257,10 +294,11 @@ terminal_neighbours, radius_m
                          f"is within the {margin_m:g} m safety margin of building '{bld}'")
     points = control_points(city, margin_m, corner_offset_m, layer_step_m, min_altitude_m,
                             edge_spacing_m)
-    nodes = np.concatenate([terminals_xyz, points])
+    exits = rooftop_exit_points(city, terminals_xyz, margin_m + corner_offset_m)
+    nodes = np.concatenate([terminals_xyz, points, exits])
     layers = layer_index(nodes[:, 2], min_altitude_m, layer_step_m)
     pairs = _candidate_links(nodes, layers, len(terminals_xyz), neighbours, terminal_neighbours,
-                             radius_m)
+                             radius_m, min(limits.v_down, limits.v_up) / limits.v_horizontal)
     keep = np.zeros(len(pairs), dtype=bool)
     chunk = 100_000
     for lo in progress_steps(range(0, len(pairs), chunk), "collision-testing links",

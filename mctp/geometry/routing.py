@@ -64,19 +64,42 @@ class RouteTable:
         return float(np.linalg.norm(np.diff(xyz, axis=0), axis=1).sum())
 
 
-def relevelled(route_xyz: np.ndarray) -> np.ndarray:
-    """The route with its altitude spread evenly along the ground track.
+def relevelled(route_xyz: np.ndarray, segments_clear) -> np.ndarray:
+    """The route with its altitude spread evenly along the ground track where that is clear.
 
     Over a fixed ground track, spreading a climb or descent evenly over the horizontal
     distance is time-optimal (each link's time is ``max(dxy / v_h, dz / v_up,
     -dz / v_down)`` and the even spread gives every link the same vertical rate), so it
-    removes the steps that discrete altitude layers force. The caller checks that the
-    result keeps the margin.
+    removes the steps that discrete altitude layers force. Where the even spread would
+    break the margin, the vertex that moved most on the first offending link is pinned at
+    its network altitude and the two halves are relevelled on their own.
+
+    Parameters
+    ----------
+    route_xyz
+        ``(m, 3)`` route polyline; its ends stay where they are.
+    segments_clear
+        ``segments_clear(a, b) -> bool array``: which segments keep the margin.
     """
-    xyz = np.array(route_xyz, dtype=float)
-    ground = np.r_[0.0, np.cumsum(np.hypot(*np.diff(xyz[:, :2], axis=0).T))]
-    if len(xyz) > 2 and ground[-1] > 0:
-        xyz[:, 2] = xyz[0, 2] + (xyz[-1, 2] - xyz[0, 2]) * ground / ground[-1]
+    original = np.asarray(route_xyz, dtype=float)
+    xyz = original.copy()
+    ground = np.r_[0.0, np.cumsum(np.hypot(*np.diff(original[:, :2], axis=0).T))]
+    stack = [(0, len(xyz) - 1)]
+    while stack:
+        lo, hi = stack.pop()
+        if hi - lo < 2 or ground[hi] - ground[lo] <= 0:
+            continue
+        inner = slice(lo + 1, hi)
+        share = (ground[inner] - ground[lo]) / (ground[hi] - ground[lo])
+        xyz[inner, 2] = xyz[lo, 2] + (xyz[hi, 2] - xyz[lo, 2]) * share
+        ok = segments_clear(xyz[lo:hi], xyz[lo + 1:hi + 1])
+        if ok.all():
+            continue
+        bad = lo + int(np.flatnonzero(~ok)[0])
+        ends = [v for v in (bad, bad + 1) if lo < v < hi]
+        pin = max(ends, key=lambda v: abs(xyz[v, 2] - original[v, 2]))
+        xyz[inner, 2] = original[inner, 2]
+        stack += [(lo, pin), (pin, hi)]
     return xyz
 
 
@@ -99,8 +122,8 @@ def best_route(routes: RouteTable, source: int, target: int, segments_clear, lim
     t = float(routes.time_s[source, target])
     if len(xyz) <= 2:
         return xyz, t
-    better = relevelled(xyz)
+    better = relevelled(xyz, segments_clear)
     t_better = polyline_time_s(better, limits)
-    if t_better < t - 1e-9 and segments_clear(better[:-1], better[1:]).all():
+    if t_better < t - 1e-9:
         return better, t_better
     return xyz, t
