@@ -84,6 +84,8 @@ class SegmentTable:
         ``(n, 3)`` corners of each segment's bounding box.
     chunk_lo_m, chunk_hi_m
         ``(c, 3)`` bounding boxes of chunks of :data:`CHUNK_SEGMENTS` segments.
+    lo_m, hi_m
+        ``(3,)`` corners of the whole trajectory's bounding box.
     """
 
     packed: np.ndarray
@@ -91,9 +93,12 @@ class SegmentTable:
     box_hi_m: np.ndarray
     chunk_lo_m: np.ndarray
     chunk_hi_m: np.ndarray
+    lo_m: np.ndarray
+    hi_m: np.ndarray
 
     def __post_init__(self) -> None:
-        for name in ("packed", "box_lo_m", "box_hi_m", "chunk_lo_m", "chunk_hi_m"):
+        for name in ("packed", "box_lo_m", "box_hi_m", "chunk_lo_m", "chunk_hi_m", "lo_m",
+                     "hi_m"):
             getattr(self, name).setflags(write=False)
 
     @classmethod
@@ -112,22 +117,12 @@ class SegmentTable:
             hi = np.maximum(xyz[:-1], xyz[1:])
         starts = np.arange(0, lo.shape[0], CHUNK_SEGMENTS)
         return cls(packed, lo, hi, np.minimum.reduceat(lo, starts, axis=0),
-                   np.maximum.reduceat(hi, starts, axis=0))
+                   np.maximum.reduceat(hi, starts, axis=0), lo.min(axis=0), hi.max(axis=0))
 
     @property
     def n_segments(self) -> int:
         """Number of segments."""
         return self.packed.shape[0]
-
-    @property
-    def box_lo(self) -> np.ndarray:
-        """Lower corner of the whole trajectory's bounding box (m)."""
-        return self.chunk_lo_m.min(axis=0)
-
-    @property
-    def box_hi(self) -> np.ndarray:
-        """Upper corner of the whole trajectory's bounding box (m)."""
-        return self.chunk_hi_m.max(axis=0)
 
 
 def check_rules(rules: ConflictRules) -> None:
@@ -300,7 +295,7 @@ def segment_pair_offsets(a: np.ndarray, b: np.ndarray, rules: ConflictRules
             lo_q, hi_q = quadric_range(p, q, r2)
             lo = np.maximum(np.maximum(lo_u, lo_w), lo_q)
             hi = np.minimum(np.minimum(hi_u, hi_w), hi_q)
-            hi = np.where(sloped, hi, -np.inf)
+            lo, hi = np.where(sloped, lo, np.inf), np.where(sloped, hi, -np.inf)
             _extend(f_min, f_max, lo, hi, u0 - w0, e_u - e_w)
 
     base = t_a - t_b
@@ -327,7 +322,7 @@ def candidate_segment_pairs(a: SegmentTable, b: SegmentTable, margin: np.ndarray
         Segment indices into ``a`` and ``b``.
     """
     empty = np.zeros(0, dtype=np.int64)
-    if not _boxes_overlap(a.box_lo, a.box_hi, b.box_lo, b.box_hi, margin):
+    if not _boxes_overlap(a.lo_m, a.hi_m, b.lo_m, b.hi_m, margin):
         return empty, empty
     chunk_hit = _boxes_overlap(a.chunk_lo_m[:, None, :], a.chunk_hi_m[:, None, :],
                                b.chunk_lo_m[None, :, :], b.chunk_hi_m[None, :, :], margin)
@@ -453,7 +448,14 @@ def forbidden_offsets_from_tables(pairs: Sequence[tuple[SegmentTable, SegmentTab
         groups.clear()
         pending = 0
 
-    for number, (a, b) in enumerate(pairs):
+    near = np.ones(len(pairs), dtype=bool)
+    if pairs:  # the whole trajectories' boxes first, for all pairs at once
+        lo_a, hi_a, lo_b, hi_b = (np.array([getattr(pair[side], name) for pair in pairs])
+                                  for side, name in ((0, "lo_m"), (0, "hi_m"), (1, "lo_m"),
+                                                     (1, "hi_m")))
+        near = _boxes_overlap(lo_a, hi_a, lo_b, hi_b, margin)
+    for number in np.flatnonzero(near):
+        a, b = pairs[number]
         ia, ib = candidate_segment_pairs(a, b, margin)
         if ia.size == 0:
             continue
@@ -557,7 +559,8 @@ def points_conflict(p: np.ndarray, q: np.ndarray, rules: ConflictRules) -> bool:
     delta = p - q
     horizontal = float(np.hypot(delta[0], delta[1]))
     if rules.shape == "cylinder":
-        return horizontal <= rules.separation_m and abs(delta[2]) <= rules.vertical_separation_m
+        return bool(horizontal <= rules.separation_m
+                    and abs(delta[2]) <= rules.vertical_separation_m)
     return float(np.linalg.norm(delta)) <= rules.separation_m
 
 

@@ -167,7 +167,7 @@ def min_link_time(dxy: np.ndarray | float, dz: np.ndarray | float,
     return float(time) if time.ndim == 0 else time
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SpeedProfile:
     """Speed along a path as a function of arc length, with the times at the samples.
 
@@ -180,6 +180,10 @@ class SpeedProfile:
     t
         Time at the samples (s), starting at 0, shape (n,); the tangential acceleration
         is constant between samples, so an interval takes ``2 ds / (v_i + v_{i+1})``.
+
+    Notes
+    -----
+    The arrays are read-only; profiles compare by identity.
     """
 
     s: np.ndarray
@@ -219,7 +223,7 @@ class SpeedProfile:
         return np.divide(db, 2.0 * ds, out=np.zeros_like(ds), where=ds > 0.0)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class _PathConstraints:
     """Per-sample quantities that the constraints depend on (see the module docstring)."""
 
@@ -402,6 +406,19 @@ def _forward_bound(known: float, limit: float, i: int, ds: np.ndarray, tangent_z
 
 
 @njit(cache=True, error_model="numpy")
+def _backward_bound(known: float, limit: float, i: int, ds: np.ndarray,
+                    tangent_z: np.ndarray, normal_z: np.ndarray, curvature: np.ndarray,
+                    thrust: float, gravity: float, max_down: float) -> float:
+    """Bound on ``b_i`` given ``b_{i+1} = known``: both ends of interval ``i`` checked."""
+    double_ds = 2.0 * ds[i]
+    bound = min(_reach(known, double_ds, curvature[i], -tangent_z[i], normal_z[i], limit,
+                       thrust, gravity, max_down),
+                _explicit_reach(known, double_ds, curvature[i + 1], -tangent_z[i + 1],
+                                normal_z[i + 1], thrust, gravity, max_down))
+    return max(bound, 0.0)
+
+
+@njit(cache=True, error_model="numpy")
 def _forward_backward(ds: np.ndarray, tangent_z: np.ndarray, normal_z: np.ndarray,
                       curvature: np.ndarray, cap_sq: np.ndarray, thrust: float,
                       gravity: float, max_down: float, start_sq: float,
@@ -435,17 +452,33 @@ def _forward_backward(ds: np.ndarray, tangent_z: np.ndarray, normal_z: np.ndarra
             if ds[i] <= 0.0:
                 squared[i] = min(squared[i], squared[i + 1])
                 continue
-            double_ds = 2.0 * ds[i]
-            lowered = min(_reach(squared[i + 1], double_ds, curvature[i], -tangent_z[i],
-                                 normal_z[i], squared[i], thrust, gravity, max_down),
-                          _explicit_reach(squared[i + 1], double_ds, curvature[i + 1],
-                                          -tangent_z[i + 1], normal_z[i + 1], thrust,
-                                          gravity, max_down))
-            if lowered < squared[i]:
-                squared[i] = max(lowered, 0.0)
-                forward = _forward_bound(squared[i], squared[i + 1], i, ds, tangent_z,
-                                         normal_z, curvature, thrust, gravity, max_down)
-                broken = broken or forward < squared[i + 1] * (1.0 - 1e-12) - 1e-12
+            top = squared[i]
+            lowered = _backward_bound(squared[i + 1], top, i, ds, tangent_z, normal_z,
+                                      curvature, thrust, gravity, max_down)
+            if lowered >= top:
+                continue
+            squared[i] = lowered
+            end = squared[i + 1]
+            if _forward_bound(lowered, end, i, ds, tangent_z, normal_z, curvature, thrust,
+                              gravity, max_down) >= end * (1.0 - 1e-12) - 1e-12:
+                continue
+            # Slowing at the start makes the end too fast to reach: alternating the two
+            # bounds would creep down to where they agree, so bisect for that end speed.
+            low, high = 0.0, end
+            for _ in range(60):
+                middle = 0.5 * (low + high)
+                start = _backward_bound(middle, top, i, ds, tangent_z, normal_z, curvature,
+                                        thrust, gravity, max_down)
+                if _forward_bound(start, middle, i, ds, tangent_z, normal_z, curvature,
+                                  thrust, gravity, max_down) >= middle * (1.0 - 1e-12):
+                    low = middle
+                else:
+                    high = middle
+            squared[i + 1] = low
+            squared[i] = _backward_bound(low, top, i, ds, tangent_z, normal_z, curvature,
+                                         thrust, gravity, max_down)
+            # The slower end may break the next interval's forward condition.
+            broken = True
         if not broken:
             break
     times = np.empty(n)
@@ -481,8 +514,8 @@ def _solve_profile(s: np.ndarray, tangents: np.ndarray, curvature: np.ndarray,
     n = s.shape[0]
     ds = np.empty(max(n - 1, 0))
     tangent_z = np.empty(n)
-    normal_z = np.zeros(n)
-    lateral_curvature = np.zeros(n)
+    normal_z = np.empty(n)
+    lateral_curvature = np.empty(n)
     cap_sq = np.empty(n)
     empty = np.empty(0)
     for i in range(n):
@@ -496,6 +529,7 @@ def _solve_profile(s: np.ndarray, tangents: np.ndarray, curvature: np.ndarray,
             return empty, empty, 2
         ux, uy, uz = ux / length, uy / length, uz / length
         tangent_z[i] = uz
+        normal_z[i] = lateral_curvature[i] = 0.0
         kappa = curvature[i]
         if not kappa >= 0.0:
             return empty, empty, 3
@@ -561,7 +595,8 @@ def time_optimal_profile(s: np.ndarray, tangents: np.ndarray, curvature: np.ndar
     between samples; at each sample the allowed acceleration comes from intersecting the
     acceleration line ``a_t u + v^2 kappa n`` with the thrust ball and the vertical bound,
     and the speed is capped by the speed limits and by lateral feasibility.  The
-    acceleration of an interval must be feasible at both of its ends.
+    acceleration of an interval must be feasible at both of its ends (the module
+    docstring says exactly how); the result is the optimum of that discretised problem.
 
     Parameters
     ----------

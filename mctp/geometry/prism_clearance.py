@@ -67,9 +67,8 @@ def _hits(ax, ay, az, bx, by, bz, k, edges, offsets, roofs, margin):
     inside = False
     for e in range(offsets[k], offsets[k + 1]):
         x0, y0, x1, y1 = edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]
-        if (y0 > py) != (y1 > py):
-            if px < x0 + (py - y0) * (x1 - x0) / (y1 - y0):
-                inside = not inside
+        if (y0 > py) != (y1 > py) and px < x0 + (py - y0) * (x1 - x0) / (y1 - y0):
+            inside = not inside
         if _segments_cross(px, py, qx, qy, x0, y0, x1, y1):
             return True
         if (_point_segment_d2(px, py, x0, y0, x1, y1) < m2

@@ -7,10 +7,13 @@ each adjacent segment, so consecutive arcs never overlap.  Every arc is checked 
 caller's collision test and its tangent length halved until it is clear; a corner that
 stays blocked is kept sharp, and the path stops there (infinite curvature).
 
-The samples are what :func:`mctp.geometry.kinematics.time_optimal_profile` needs: arcs
-every ``arc_step_m``; straights at their two ends and then at spacings growing
-geometrically from each end (from ``STRAIGHT_FIRST_STEP_M`` by ``STRAIGHT_STEP_GROWTH``
-up to ``straight_max_step_m``), since the speed on a straight changes only near its ends.
+The samples are what :func:`mctp.geometry.kinematics.time_optimal_profile` needs.  Each
+straight and each arc is sampled at its two ends and then at spacings growing
+geometrically inwards from each end (from ``STRAIGHT_FIRST_STEP_M`` by
+``STRAIGHT_STEP_GROWTH``), up to ``straight_max_step_m`` on straights and up to
+``arc_step_m`` on arcs, where the tangent also turns by at most
+``MAX_ARC_ANGLE_STEP_RAD`` between samples.  The speed on a straight changes only near its
+ends, and near the ends of pieces the acceleration changes fastest.
 Where a straight meets an arc there are two samples at the same place and arc length, the
 straight's (zero curvature) and the arc's, so that the curvature jumps between them; a
 sharp corner is likewise two samples, with the incoming and the outgoing tangent and
@@ -43,7 +46,7 @@ ClearanceTest = Callable[[np.ndarray], bool]
 """Says whether the polyline through points (m, 3) is collision-free."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SmoothPath:
     """A route with rounded corners, sampled for speed planning.
 
@@ -52,8 +55,8 @@ class SmoothPath:
     xyz
         Sample positions (m), shape (n, 3).
     s
-        Arc length at the samples (m), non-decreasing, shape (n,); repeated at a sharp
-        corner.
+        Arc length at the samples (m), non-decreasing, shape (n,); repeated where a
+        straight meets an arc and at a sharp corner.
     tangents
         Unit tangents (n, 3).
     curvature
@@ -68,6 +71,10 @@ class SmoothPath:
     tangent_lengths_m
         Tangent length used at each route point (k,); 0 at the two ends and at sharp
         corners.
+
+    Notes
+    -----
+    The arrays are read-only; paths compare by identity.
     """
 
     xyz: np.ndarray
@@ -271,6 +278,9 @@ def _assemble_path(points: np.ndarray, tangent_request: np.ndarray, arc_step: fl
                                                                + positions[q])
                                             * directions[j, axis])
                     tangents[index + q, axis] = directions[j, axis]
+            if tangent_lengths[j + 1] == 0.0:  # ends on a route point: hit it exactly
+                for axis in range(3):
+                    xyz[index + count - 1, axis] = points[j + 1, axis]
             # A sharp corner at either end is a stop.
             if j > 0 and tangent_lengths[j] == 0.0:
                 curvature[index] = math.inf
@@ -374,7 +384,7 @@ def smooth_corners(route_xyz: np.ndarray, is_clear: ClearanceTest | None,
         Largest tangent length (m), the distance from a corner to where its arc starts;
         it is also at most half of each adjacent segment.
     arc_step_m
-        Arc length between arc samples (m); the tangent also turns by at most
+        Largest arc length between arc samples (m); the tangent also turns by at most
         ``MAX_ARC_ANGLE_STEP_RAD`` between samples.
     max_halvings
         How many times a blocked arc's tangent length is halved before the corner is kept

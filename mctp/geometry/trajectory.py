@@ -49,7 +49,7 @@ def _check_samples(t_s: np.ndarray, xyz_m: np.ndarray, source: str) -> None:
                          f"{int(np.argmin(increasing)) + 1}")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Trajectory:
     """Positions sampled at strictly increasing times, linear in time in between.
 
@@ -64,6 +64,10 @@ class Trajectory:
     ------
     InputError
         (a ``ValueError``) when the samples are not a trajectory.
+
+    Notes
+    -----
+    The arrays are read-only copies; trajectories compare by identity.
     """
 
     t_s: np.ndarray
