@@ -300,6 +300,26 @@ def cmd_bench_tsplib(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_validate(args: argparse.Namespace) -> int:
+    from mctp.models.schedule import load_schedule
+    from mctp.scenario import load_scenario
+    from mctp.validate import validate
+
+    scenario = load_scenario(args.scenario)
+    report = validate(scenario, load_schedule(args.plan), dt_s=args.dt)
+    if args.json:
+        _dump_json(report.to_json())
+    elif report.valid:
+        _console().print(f"valid: {Path(args.plan).name} passes every check "
+                         f"({report.checked['uavs']} drones, separation sampled every "
+                         f"{args.dt:g} s)")
+    else:
+        for v in report.violations:
+            sys.stdout.write(f"{v.rule}: {v.message}\n")
+        sys.stdout.write(f"{len(report.violations)} violation(s)\n")
+    return 0 if report.valid else 1
+
+
 # ------------------------------------------------------------------------- parser
 
 
@@ -370,6 +390,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="backend parameter, e.g. population=200 (repeatable)")
     p.add_argument("-o", "--output", required=True, help="PLAN.json")
     p.set_defaults(func=cmd_solve)
+
+    p = sub.add_parser("validate", help="check a plan independently of the solvers")
+    p.add_argument("scenario")
+    p.add_argument("plan", help="PLAN.json (mctp.plan/1)")
+    p.add_argument("--dt", type=float, default=0.1, help="separation sampling step (s)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_validate)
 
     p = sub.add_parser("solvers", help="the solver backends and whether they can run here")
     p.add_argument("--json", action="store_true")

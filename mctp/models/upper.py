@@ -256,6 +256,11 @@ def evaluate(problem: AllocationProblem, plan: AllocationPlan,
         uav_times.append(total)
         uav_dists.append(distance)
         sorties.append(tuple(route_sorties))
+    for r, route in enumerate(plan.routes):
+        for v in route.stops:
+            if 0 <= v < m and v not in starts:
+                violations.append(f"route {r}: recharge at station '{problem.station_ids[v]}' "
+                                  "where an idle drone is parked")
     if len(set(starts)) != len(starts):
         violations.append("two drones start at the same station")
     if sorted(ends) != sorted(starts):

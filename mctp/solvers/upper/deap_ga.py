@@ -51,9 +51,6 @@ class _Data:
         self.time = np.ascontiguousarray(problem.time_s, dtype=np.float64)
         self.dist = np.ascontiguousarray(problem.distance_m, dtype=np.float64)
         self.work = np.ascontiguousarray(problem.work_s, dtype=np.float64)
-        to_station = self.time[:, :m]
-        self.back_s = np.argmin(to_station, axis=1).astype(np.int64)
-        self.back_t = to_station[np.arange(len(self.time)), self.back_s].copy()
         self.endurance = float(min(problem.endurance_s, 1e300))
         self.swap = float(problem.swap_s)
         self.closed = bool(problem.closed)
@@ -64,7 +61,7 @@ class _Data:
                                dtype=np.float64)
 
     def args(self):
-        return (self.time, self.dist, self.work, self.back_t, self.back_s, self.endurance,
+        return (self.time, self.dist, self.work, self.endurance,
                 self.swap, self.m, self.closed, self.min_uavs, self.max_uavs, self.q,
                 self.scales)
 

@@ -75,7 +75,17 @@ def _hungarian(cost: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def _decode(order, alloc, time, dist, work, back_t, back_s, endurance, swap, m, closed,
+def _nearest_vacant(time, node, vacant, m):
+    """The vacant station nearest (in flight time) from ``node``."""
+    best, best_s = 1e300, 0
+    for s in range(m):
+        if vacant[s] and time[node, s] < best:
+            best, best_s = time[node, s], s
+    return best_s
+
+
+@njit(cache=True)
+def _decode(order, alloc, time, dist, work, endurance, swap, m, closed,
             min_uavs, max_uavs, q, scales, stops, n_stops, ends):
     """Decode one chromosome; fill ``stops``/``n_stops``/``ends`` per station; return F."""
     n = order.shape[0]
@@ -85,15 +95,20 @@ def _decode(order, alloc, time, dist, work, back_t, back_s, endurance, swap, m, 
     sortie = np.zeros(m)
     cur = np.arange(m)
     n_stops[:] = 0
+    # only stations vacated by drones that fly can take a landing; idle drones stay parked
+    vacant = np.zeros(m, dtype=np.bool_)
+    for pos in range(n):
+        vacant[alloc[pos]] = True
     for pos in range(n):
         d = alloc[pos]
         task = m + order[pos]
         w = work[order[pos]]
-        if sortie[d] > 0.0 and (sortie[d] + time[cur[d], task] + w + back_t[task]
+        back = _nearest_vacant(time, task, vacant, m)
+        if sortie[d] > 0.0 and (sortie[d] + time[cur[d], task] + w + time[task, back]
                                 > endurance):
             best, best_s = 1e300, -1
             for s in range(m):
-                if sortie[d] + time[cur[d], s] <= endurance:
+                if vacant[s] and sortie[d] + time[cur[d], s] <= endurance:
                     extra = time[cur[d], s] + time[s, task]
                     if extra < best:
                         best, best_s = extra, s
@@ -106,7 +121,7 @@ def _decode(order, alloc, time, dist, work, back_t, back_s, endurance, swap, m, 
                 sortie[d] = 0.0
                 stops[d, n_stops[d]] = best_s
                 n_stops[d] += 1
-        if time[cur[d], task] + w + back_t[task] > endurance:
+        if time[cur[d], task] + w + time[task, back] > endurance:
             penalty += PENALTY
         distance[d] += dist[cur[d], task]
         sortie[d] += time[cur[d], task] + w
@@ -132,7 +147,7 @@ def _decode(order, alloc, time, dist, work, back_t, back_s, endurance, swap, m, 
                 distance[a] += dist[c, a]
                 total[a] += time[c, a]
             else:
-                ns = back_s[c]
+                ns = _nearest_vacant(time, c, vacant, m)
                 distance[a] += dist[c, ns] + dist[ns, a]
                 total[a] += time[c, ns] + swap + time[ns, a]
                 stops[a, n_stops[a]] = ns
@@ -147,7 +162,7 @@ def _decode(order, alloc, time, dist, work, back_t, back_s, endurance, swap, m, 
                 if sortie[a] + time[c, s] <= endurance:
                     cost[i, j] = q[1] * dist[c, s] / scales[1] + q[2] * time[c, s] / scales[2]
                 else:
-                    ns = back_s[c]
+                    ns = _nearest_vacant(time, c, vacant, m)
                     cost[i, j] = (q[1] * (dist[c, ns] + dist[ns, s]) / scales[1]
                                   + q[2] * (time[c, ns] + swap + time[ns, s]) / scales[2]
                                   + 1e-3)
@@ -161,7 +176,7 @@ def _decode(order, alloc, time, dist, work, back_t, back_s, endurance, swap, m, 
                 distance[a] += dist[c, s]
                 total[a] += time[c, s]
             else:
-                ns = back_s[c]
+                ns = _nearest_vacant(time, c, vacant, m)
                 distance[a] += dist[c, ns] + dist[ns, s]
                 total[a] += time[c, ns] + swap + time[ns, s]
                 stops[a, n_stops[a]] = ns
@@ -172,7 +187,7 @@ def _decode(order, alloc, time, dist, work, back_t, back_s, endurance, swap, m, 
 
 
 @njit(cache=True)
-def decode_population(orders, allocs, time, dist, work, back_t, back_s, endurance, swap,
+def decode_population(orders, allocs, time, dist, work, endurance, swap,
                       m, closed, min_uavs, max_uavs, q, scales):
     """F of every chromosome (rows of ``orders`` and ``allocs``)."""
     pop, n = orders.shape
@@ -181,20 +196,20 @@ def decode_population(orders, allocs, time, dist, work, back_t, back_s, enduranc
     n_stops = np.zeros(m, dtype=np.int64)
     ends = np.zeros(m, dtype=np.int64)
     for p in range(pop):
-        out[p] = _decode(orders[p], allocs[p], time, dist, work, back_t, back_s, endurance,
+        out[p] = _decode(orders[p], allocs[p], time, dist, work, endurance,
                          swap, m, closed, min_uavs, max_uavs, q, scales, stops, n_stops, ends)
     return out
 
 
 @njit(cache=True)
-def decode_one(order, alloc, time, dist, work, back_t, back_s, endurance, swap, m, closed,
+def decode_one(order, alloc, time, dist, work, endurance, swap, m, closed,
                min_uavs, max_uavs, q, scales):
     """F, stops (m, 2n+2), stop counts and end station per station of one chromosome."""
     n = order.shape[0]
     stops = np.full((m, 2 * n + 2), -1, dtype=np.int64)
     n_stops = np.zeros(m, dtype=np.int64)
     ends = np.zeros(m, dtype=np.int64)
-    f = _decode(order, alloc, time, dist, work, back_t, back_s, endurance, swap, m, closed,
+    f = _decode(order, alloc, time, dist, work, endurance, swap, m, closed,
                 min_uavs, max_uavs, q, scales, stops, n_stops, ends)
     return f, stops, n_stops, ends
 

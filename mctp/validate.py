@@ -1,0 +1,273 @@
+"""An independent check of a timed plan against its scenario.
+
+It shares nothing with the solvers or the conflict-set code: from the scenario and the
+plan's own visits and trajectories it re-derives every rule by direct computation and
+dense sampling (shapely for the buildings, numpy for the rest):
+
+- every task served exactly once, with its work time;
+- consistent times (depart = arrive + work + hold, holds >= 0, time moving forward);
+- the trajectory at each node while the drone is there;
+- every sortie (take-off to landing) within the endurance; recharge stops >= swap_s;
+- start and end stations distinct across drones, ends not held by idle drones, and one
+  drone per station at a time;
+- no trajectory point inside a building (the path sampled every ``step_m`` metres);
+- speed limits between samples;
+- separation between every pair of drones, sampled every ``dt_s`` (0.1 s) while both fly
+  or hover at tasks (rule (b) with the scenario's sphere or cylinder);
+- the reported f1..f4 against what the plan itself adds up to.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+
+#: Allowed slack on times (s), positions (m) and speeds (relative).
+TIME_TOL_S = 1e-3
+POS_TOL_M = 1e-3
+SPEED_TOL = 0.02
+
+
+@dataclass(frozen=True)
+class Violation:
+    """One broken rule, naming the drones, the node and the time where it applies."""
+
+    rule: str
+    message: str
+    uavs: tuple[str, ...] = ()
+    node: str | None = None
+    time_s: float | None = None
+
+    def to_json(self) -> dict:
+        """A JSON-ready dict."""
+        return {"rule": self.rule, "message": self.message, "uavs": list(self.uavs),
+                "node": self.node, "time_s": self.time_s}
+
+
+@dataclass(frozen=True)
+class ValidationReport:
+    """The verdict: valid when there is no violation."""
+
+    violations: tuple[Violation, ...]
+    checked: dict
+
+    @property
+    def valid(self) -> bool:
+        """True when no rule is broken."""
+        return not self.violations
+
+    def to_json(self) -> dict:
+        """``{"valid", "count", "violations", "checked"}``."""
+        return {"valid": self.valid, "count": len(self.violations),
+                "violations": [v.to_json() for v in self.violations], "checked": self.checked}
+
+
+def _flying_intervals(uav) -> list[tuple[float, float]]:
+    """When the drone is airborne or hovering at tasks: departures to station landings."""
+    out = []
+    start = None
+    for v in uav.visits:
+        if v.kind == "station":
+            if start is not None:
+                out.append((start, v.arrive_s))
+            start = v.depart_s
+    return out
+
+
+def validate(scenario, schedule, dt_s: float = 0.1, step_m: float = 0.5) -> ValidationReport:
+    """Check ``schedule`` (a :class:`mctp.models.schedule.Schedule`) against ``scenario``."""
+    found: list[Violation] = []
+    add = found.append
+    tasks = {t.id: t for t in scenario.tasks}
+    stations = {s.id: s for s in scenario.stations}
+    uav = scenario.uav
+    served: dict[str, list[str]] = {}
+    starts, ends = [], []
+    station_use: dict[str, list[tuple[float, float, str]]] = {}
+    total_hold = 0.0
+    for u in schedule.uavs:
+        visits = u.visits
+        first, last = visits[0], visits[-1]
+        for end_visit, label in ((first, "start"), (last, "end")):
+            if end_visit.kind != "station" or end_visit.node not in stations:
+                add(Violation("stations", f"{u.id}: {label} '{end_visit.node}' is not a station",
+                              (u.id,), end_visit.node))
+        starts.append(first.node)
+        ends.append(last.node)
+        if last.depart_s is not None:
+            add(Violation("times", f"{u.id}: the end visit must have depart_s null", (u.id,),
+                          last.node))
+        prev_depart = None
+        sortie_start = None
+        for k, v in enumerate(visits):
+            where = f"{u.id}: visits[{k}] '{v.node}'"
+            total_hold += v.hold_s
+            if v.hold_s < -TIME_TOL_S:
+                add(Violation("times", f"{where}: hold_s is negative ({v.hold_s:g})", (u.id,),
+                              v.node, v.arrive_s))
+            if v.work_s < -TIME_TOL_S:
+                add(Violation("times", f"{where}: work_s is negative ({v.work_s:g})", (u.id,),
+                              v.node, v.arrive_s))
+            if v.depart_s is not None and abs(v.depart_s - (v.arrive_s + v.work_s + v.hold_s)) \
+                    > TIME_TOL_S:
+                add(Violation("times", f"{where}: depart_s {v.depart_s:.3f} != arrive + work + "
+                                       f"hold = {v.arrive_s + v.work_s + v.hold_s:.3f}",
+                              (u.id,), v.node, v.arrive_s))
+            if prev_depart is not None and v.arrive_s < prev_depart - TIME_TOL_S:
+                add(Violation("times", f"{where}: arrives at {v.arrive_s:.3f} s before leaving "
+                                       f"the previous node at {prev_depart:.3f} s", (u.id,),
+                              v.node, v.arrive_s))
+            if v.kind == "task":
+                if v.node not in tasks:
+                    add(Violation("tasks", f"{where}: unknown task", (u.id,), v.node))
+                else:
+                    served.setdefault(v.node, []).append(u.id)
+                    if abs(v.work_s - tasks[v.node].work_s) > TIME_TOL_S:
+                        add(Violation("tasks", f"{where}: work_s {v.work_s:g} differs from the "
+                                               f"task's {tasks[v.node].work_s:g}", (u.id,),
+                                      v.node, v.arrive_s))
+            elif v.node in stations:
+                leave = np.inf if v.depart_s is None else v.depart_s
+                station_use.setdefault(v.node, []).append((v.arrive_s, leave, u.id))
+                if 0 < k < len(visits) - 1 and v.work_s < uav.swap_s - TIME_TOL_S:
+                    add(Violation("recharge", f"{where}: recharge stop of {v.work_s:g} s, under "
+                                              f"swap_s = {uav.swap_s:g} s", (u.id,), v.node,
+                                  v.arrive_s))
+                if sortie_start is not None and k > 0:
+                    length = v.arrive_s - sortie_start
+                    if length > uav.endurance_s + TIME_TOL_S:
+                        add(Violation("endurance", f"{where}: sortie of {length:.1f} s, over "
+                                                   f"endurance_s = {uav.endurance_s:g} s",
+                                      (u.id,), v.node, v.arrive_s))
+                sortie_start = v.depart_s
+            # the trajectory is at the node while the drone is there
+            point = (tasks.get(v.node) or stations.get(v.node))
+            if point is not None:
+                stay_end = v.arrive_s if v.depart_s is None else v.depart_s
+                ts = np.linspace(v.arrive_s, stay_end, 5)
+                off = np.linalg.norm(u.trajectory.position_at(ts) - np.array(point.xyz), axis=1)
+                if off.max() > 0.5:
+                    add(Violation("trajectory", f"{where}: the trajectory is {off.max():.2f} m "
+                                                f"from the node while the drone is there",
+                                  (u.id,), v.node, float(ts[np.argmax(off)])))
+            prev_depart = v.depart_s
+        _check_path(scenario, u, step_m, add)
+    # tasks once
+    for tid in tasks:
+        count = len(served.get(tid, []))
+        if count != 1:
+            add(Violation("tasks", f"task '{tid}' is served {count} times, not once",
+                          tuple(served.get(tid, [])), tid))
+    # stations: distinct starts and ends; idle drones hold their stations
+    for label, ids in (("start", starts), ("end", ends)):
+        for sid in {s for s in ids if ids.count(s) > 1}:
+            add(Violation("stations", f"two drones share the {label} station '{sid}'", (), sid))
+    idle = set(stations) - set(starts)
+    for sid in idle:
+        station_use.setdefault(sid, []).append((0.0, np.inf, "(parked)"))
+    for sid, uses in station_use.items():
+        uses.sort()
+        for (a0, a1, ua), (b0, b1, ub) in zip(uses[:-1], uses[1:], strict=True):
+            if b0 < a1 - TIME_TOL_S and ua != ub:
+                add(Violation("stations", f"station '{sid}' holds {ua} and {ub} at once from "
+                                          f"{b0:.1f} s", tuple(u for u in (ua, ub)
+                                                               if u != "(parked)"), sid, b0))
+    _check_separation(scenario, schedule, dt_s, add)
+    _check_objective(schedule, total_hold, add)
+    checked = {"uavs": len(schedule.uavs), "tasks": len(tasks), "dt_s": dt_s,
+               "step_m": step_m}
+    return ValidationReport(tuple(found), checked)
+
+
+def _check_path(scenario, u, step_m: float, add) -> None:
+    """Speeds between samples, and points along the path outside every building."""
+    t, xyz = u.trajectory.t_s, u.trajectory.xyz_m
+    lim = scenario.uav
+    dt = np.diff(t)
+    d = np.diff(xyz, axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        vh = np.hypot(d[:, 0], d[:, 1]) / dt
+        vz = d[:, 2] / dt
+    fast = (vh > lim.v_horizontal * (1 + SPEED_TOL)) | (vz > lim.v_up * (1 + SPEED_TOL)) | (
+        vz < -lim.v_down * (1 + SPEED_TOL))
+    for k in np.flatnonzero(fast)[:3]:
+        add(Violation("speed", f"{u.id}: between {t[k]:.2f} s and {t[k + 1]:.2f} s it flies "
+                               f"{vh[k]:.2f} m/s horizontally and {vz[k]:.2f} m/s vertically",
+                      (u.id,), None, float(t[k])))
+    # points every step_m along the path
+    length = np.linalg.norm(d, axis=1)
+    counts = np.maximum(1, np.ceil(length / step_m).astype(int))
+    frac = np.concatenate([np.arange(c) / c for c in counts])
+    seg = np.repeat(np.arange(len(d)), counts)
+    pts = np.vstack([xyz[seg] + frac[:, None] * d[seg], xyz[-1:]])
+    times = np.concatenate([t[seg] + frac * dt[seg], t[-1:]])
+    city = scenario.city
+    polys = np.array(city.footprints, dtype=object)
+    tree = shapely.STRtree(polys)
+    ip, ib = tree.query(shapely.points(pts[:, :2]), predicate="within")
+    inside = np.flatnonzero(pts[ip, 2] < city.heights_m[ib])
+    # one violation per building entered, at the first sample inside it
+    order = inside[np.argsort(times[ip[inside]], kind="stable")]
+    _, first = np.unique(ib[order], return_index=True)
+    for k in order[np.sort(first)]:
+        p = ip[k]
+        add(Violation("buildings", f"{u.id}: at {times[p]:.2f} s the trajectory is inside "
+                                   f"building '{city.ids[ib[k]]}' at {np.round(pts[p], 2).tolist()}",
+                      (u.id,), None, float(times[p])))
+
+
+def _check_separation(scenario, schedule, dt_s: float, add) -> None:
+    """Pairwise separation at common sample times while both drones are airborne."""
+    rules = scenario.conflicts
+    uavs = list(schedule.uavs)
+    if len(uavs) < 2:
+        return
+    horizon = max(u.end_s for u in uavs)
+    times = np.arange(0.0, horizon + dt_s, dt_s)
+    pos = np.stack([u.trajectory.position_at(times) for u in uavs])  # (u, t, 3)
+    active = np.zeros((len(uavs), len(times)), dtype=bool)
+    for i, u in enumerate(uavs):
+        for a, b in _flying_intervals(u):
+            active[i] |= (times > a + TIME_TOL_S) & (times < b - TIME_TOL_S)
+    reported = 0
+    for i in range(len(uavs)):
+        for j in range(i + 1, len(uavs)):
+            both = active[i] & active[j]
+            if not both.any():
+                continue
+            d = pos[i, both] - pos[j, both]
+            if rules.shape == "cylinder":
+                close = (np.hypot(d[:, 0], d[:, 1]) < rules.separation_m) & (
+                    np.abs(d[:, 2]) < rules.vertical_separation_m)
+            else:
+                close = np.linalg.norm(d, axis=1) < rules.separation_m
+            if close.any():
+                k = np.flatnonzero(close)
+                ts = times[both][k]
+                dist = np.linalg.norm(d[k], axis=1)
+                worst = int(np.argmin(dist))
+                add(Violation("separation", f"{uavs[i].id} and {uavs[j].id} are "
+                                            f"{dist[worst]:.2f} m apart at {ts[worst]:.1f} s "
+                                            f"(closer than {rules.separation_m:g} m from "
+                                            f"{ts[0]:.1f} s)", (uavs[i].id, uavs[j].id), None,
+                              float(ts[worst])))
+                reported += 1
+
+
+def _check_objective(schedule, total_hold: float, add) -> None:
+    """The reported objective block against the plan's own sums."""
+    obj = schedule.objective or {}
+    own = {"f1_uavs": float(len(schedule.uavs)),
+           "f2_distance_m": float(sum(u.trajectory.length_m for u in schedule.uavs)),
+           "f3_makespan_s": float(max((u.end_s for u in schedule.uavs), default=0.0)),
+           "f4_hold_s": float(total_hold)}
+    for key, value in own.items():
+        if key not in obj:
+            add(Violation("objective", f"objective.{key} is missing"))
+            continue
+        reported = float(obj[key])
+        if abs(reported - value) > max(1e-3, 1e-4 * abs(value)):
+            add(Violation("objective", f"objective.{key} is {reported:g} but the plan adds up "
+                                       f"to {value:g}"))

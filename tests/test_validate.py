@@ -1,0 +1,136 @@
+"""The independent validator: a valid plan passes, each corruption is named exactly."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from mctp.bilevel import solve
+from mctp.geometry.trajectory import Trajectory
+from mctp.validate import validate
+
+
+@pytest.fixture(scope="module")
+def single(virtual_scenario, virtual_flight_data):
+    """A one-drone plan of paper-virtual (q1 high), so that no separation rule applies."""
+    scenario = dataclasses.replace(virtual_scenario, objective=dataclasses.replace(
+        virtual_scenario.objective, q1=50.0))
+    return scenario, solve(scenario, "deap", seed=2, params={"generations": 60},
+                           flight_data=virtual_flight_data)
+
+
+@pytest.fixture(scope="module")
+def fleet(virtual_scenario, virtual_flight_data):
+    """A several-drone plan of paper-virtual."""
+    scenario = dataclasses.replace(virtual_scenario, objective=dataclasses.replace(
+        virtual_scenario.objective, q1=0.5))
+    return scenario, solve(scenario, "deap", seed=2, params={"generations": 60},
+                           flight_data=virtual_flight_data)
+
+
+def rules(report):
+    """The set of (rule, message) pairs of a report."""
+    return {v.rule for v in report.violations}
+
+
+def test_valid_plan_passes(single):
+    """The solver's one-drone plan passes every check."""
+    scenario, plan = single
+    assert len(plan.uavs) == 1
+    report = validate(scenario, plan)
+    assert report.valid, [v.message for v in report.violations]
+
+
+def _replace_uav(plan, k, **changes):
+    uavs = list(plan.uavs)
+    uavs[k] = dataclasses.replace(uavs[k], **changes)
+    return dataclasses.replace(plan, uavs=tuple(uavs))
+
+
+def test_sample_inside_building(single):
+    """A trajectory sample moved inside a building is named with the building."""
+    scenario, plan = single
+    traj = plan.uavs[0].trajectory
+    xyz = np.array(traj.xyz_m)
+    mid = len(xyz) // 2
+    c = scenario.city.footprints[10].centroid
+    xyz[mid] = [c.x, c.y, 10.0]
+    bad = _replace_uav(plan, 0, trajectory=Trajectory(traj.t_s, xyz))
+    report = validate(scenario, bad)
+    assert any(v.rule == "buildings" and f"building '{scenario.city.ids[10]}'" in v.message
+               for v in report.violations)
+
+
+def test_task_dropped(single):
+    """A task dropped from the visits is reported as served 0 times."""
+    scenario, plan = single
+    visits = plan.uavs[0].visits
+    k = next(i for i, v in enumerate(visits) if v.kind == "task")
+    dropped = visits[k].node
+    bad = _replace_uav(plan, 0, visits=visits[:k] + visits[k + 1:])
+    report = validate(scenario, bad)
+    assert any(v.rule == "tasks" and f"task '{dropped}' is served 0 times" in v.message
+               for v in report.violations)
+
+
+def test_negative_hold(single):
+    """A hold made negative is named with the drone and node."""
+    scenario, plan = single
+    visits = list(plan.uavs[0].visits)
+    v = visits[2]
+    visits[2] = dataclasses.replace(v, hold_s=-5.0, depart_s=v.depart_s - 5.0)
+    report = validate(scenario, _replace_uav(plan, 0, visits=tuple(visits)))
+    assert any(x.rule == "times" and "hold_s is negative" in x.message and x.node == v.node
+               for x in report.violations)
+
+
+def test_objective_misreported(single):
+    """A misreported objective is caught."""
+    scenario, plan = single
+    objective = dict(plan.objective, f2_distance_m=plan.objective["f2_distance_m"] + 100.0)
+    report = validate(scenario, dataclasses.replace(plan, objective=objective))
+    assert [v.rule for v in report.violations] == ["objective"]
+    assert "f2_distance_m" in report.violations[0].message
+
+
+def test_time_shift_into_conflict(fleet):
+    """Delaying one drone so it meets another gives a separation violation naming both."""
+    scenario, plan = fleet
+    base = validate(scenario, plan)
+    before = {v.uavs for v in base.violations if v.rule == "separation"}
+    a, b = plan.uavs[0], plan.uavs[1]
+    # find a delay of b that brings it within the separation of a at some sampled time
+    t = np.arange(0.0, a.end_s, 0.5)
+    pa = a.trajectory.position_at(t)
+    for delay in np.arange(0.5, 300.0, 0.5):
+        pb = b.trajectory.position_at(t - delay)
+        airborne = (t - delay > b.visits[0].depart_s + 1) & (t - delay < b.end_s - 1) & (
+            t > a.visits[0].depart_s + 1) & (t < a.end_s - 1)
+        if (airborne & (np.linalg.norm(pa - pb, axis=1) < 5.0)).any():
+            break
+    else:
+        pytest.skip("no delay brings these two drones together")
+    visits = tuple(dataclasses.replace(
+        v, arrive_s=v.arrive_s + (delay if k else 0.0),
+        hold_s=v.hold_s + (delay if k == 0 else 0.0),
+        depart_s=None if v.depart_s is None else v.depart_s + delay)
+        for k, v in enumerate(b.visits))
+    shifted = _replace_uav(plan, 1, visits=visits, trajectory=b.trajectory.shifted(delay))
+    report = validate(scenario, shifted)
+    after = {v.uavs for v in report.violations if v.rule == "separation"}
+    assert (a.id, b.id) in after - before
+
+
+def test_validator_cli(capsys, single, tmp_path, virtual_scenario_file):
+    """`mctp validate` exits 0 on a valid plan and 1 with the list on a broken one."""
+    from mctp.cli import main
+
+    scenario, plan = single
+    good = plan.save(tmp_path / "good.json")
+    assert main(["validate", str(virtual_scenario_file), str(good)]) == 0
+    objective = dict(plan.objective, f4_hold_s=12.0)
+    bad = dataclasses.replace(plan, objective=objective).save(tmp_path / "bad.json")
+    assert main(["validate", str(virtual_scenario_file), str(bad)]) == 1
+    assert "objective.f4_hold_s is 12" in capsys.readouterr().out
