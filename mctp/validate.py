@@ -169,7 +169,7 @@ def validate(scenario, schedule, dt_s: float = 0.1, step_m: float = 0.5) -> Vali
         station_use.setdefault(sid, []).append((0.0, np.inf, "(parked)"))
     for sid, uses in station_use.items():
         uses.sort()
-        for (a0, a1, ua), (b0, b1, ub) in zip(uses[:-1], uses[1:], strict=True):
+        for (_, a1, ua), (b0, _, ub) in zip(uses[:-1], uses[1:], strict=True):
             if b0 < a1 - TIME_TOL_S and ua != ub:
                 add(Violation("stations", f"station '{sid}' holds {ua} and {ub} at once from "
                                           f"{b0:.1f} s", tuple(u for u in (ua, ub)
@@ -214,8 +214,9 @@ def _check_path(scenario, u, step_m: float, add) -> None:
     for k in order[np.sort(first)]:
         p = ip[k]
         add(Violation("buildings", f"{u.id}: at {times[p]:.2f} s the trajectory is inside "
-                                   f"building '{city.ids[ib[k]]}' at {np.round(pts[p], 2).tolist()}",
-                      (u.id,), None, float(times[p])))
+                                   f"building '{city.ids[ib[k]]}' at "
+                                   f"{np.round(pts[p], 2).tolist()}", (u.id,), None,
+                      float(times[p])))
 
 
 def _check_separation(scenario, schedule, dt_s: float, add) -> None:
@@ -231,7 +232,6 @@ def _check_separation(scenario, schedule, dt_s: float, add) -> None:
     for i, u in enumerate(uavs):
         for a, b in _flying_intervals(u):
             active[i] |= (times > a + TIME_TOL_S) & (times < b - TIME_TOL_S)
-    reported = 0
     for i in range(len(uavs)):
         for j in range(i + 1, len(uavs)):
             both = active[i] & active[j]
@@ -253,7 +253,6 @@ def _check_separation(scenario, schedule, dt_s: float, add) -> None:
                                             f"(closer than {rules.separation_m:g} m from "
                                             f"{ts[0]:.1f} s)", (uavs[i].id, uavs[j].id), None,
                               float(ts[worst])))
-                reported += 1
 
 
 def _check_objective(schedule, total_hold: float, add) -> None:

@@ -66,6 +66,11 @@ _STILL_M2 = 1e-18
 #: A squared speed below this ((m/s)^2) counts as none.
 _STILL_MPS2 = 1e-18
 
+#: Relative motion over a segment pair shorter than this (m) counts as none: the set of
+#: the pair is then a strip, whose extremes the rectangle's edges give, and the
+#: direction of a relative velocity that small would be mostly rounding.
+_STILL_RELATIVE_M = 1e-6
+
 _COLUMNS = 8  # packed segment columns: t0, duration, start xyz, velocity xyz
 
 
@@ -188,7 +193,7 @@ def slab_range(pz: np.ndarray, qz: np.ndarray, h: float) -> tuple[np.ndarray, np
 
 
 def box_range(start: np.ndarray, step: np.ndarray, size: np.ndarray
-               ) -> tuple[np.ndarray, np.ndarray]:
+              ) -> tuple[np.ndarray, np.ndarray]:
     """Range of ``s`` with ``0 <= start + step s <= size``, row-wise (1D arrays)."""
     moving = np.abs(step) > 0.0
     safe = np.where(moving, step, 1.0)
@@ -261,7 +266,7 @@ def segment_pair_offsets(a: np.ndarray, b: np.ndarray, rules: ConflictRules
     c_r, va_r, vb_r = c[:, ring], vel_a[:, ring], vel_b[:, ring]
     rel = va_r - vb_r
     rr = _dot(rel, rel)
-    turning = rr > _STILL_MPS2
+    turning = rr * np.maximum(dur_a, dur_b) ** 2 > _STILL_RELATIVE_M ** 2
     safe = np.where(turning, rr, 1.0)[:, None]
     c_perp = c_r - rel * (_dot(c_r, rel)[:, None] / safe)
     va_perp = va_r - rel * (_dot(va_r, rel)[:, None] / safe)
@@ -381,19 +386,21 @@ def merge_grouped_intervals(group: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     Returns
     -------
     list of numpy.ndarray
-        Per group, ``(k, 2)`` sorted disjoint intervals, read-only.
+        Per group, ``(k, 2)`` sorted disjoint intervals, read-only (views of one array).
     """
     order = np.lexsort((lo, group))
     merged_group, merged_lo, merged_hi = _merge_sorted(
         np.ascontiguousarray(group[order], dtype=np.int64), np.ascontiguousarray(lo[order]),
         np.ascontiguousarray(hi[order]), float(gap_s))
-    bounds = np.searchsorted(merged_group, np.arange(n_groups + 1))
     pairs = np.column_stack((merged_lo, merged_hi))
-    out = []
-    for g in range(n_groups):
-        part = pairs[bounds[g]:bounds[g + 1]].copy()
-        part.setflags(write=False)
-        out.append(part)
+    pairs.setflags(write=False)
+    empty = pairs[:0]
+    out = [empty] * n_groups
+    starts = np.flatnonzero(np.r_[True, merged_group[1:] != merged_group[:-1]]) \
+        if merged_group.size else np.zeros(0, dtype=np.int64)
+    stops = np.r_[starts[1:], merged_group.size].astype(np.int64)
+    for start, stop in zip(starts.tolist(), stops.tolist(), strict=True):
+        out[int(merged_group[start])] = pairs[start:stop]
     return out
 
 
