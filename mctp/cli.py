@@ -203,7 +203,19 @@ def cmd_demo(args: argparse.Namespace) -> int:
     example = [data.leg(0, len(scenario.stations) + k).xyz_m for k in range(3)]
     fig = plot_city_map(scenario.city, out / "city.png", scenario.stations, scenario.tasks,
                         example, title="paper-virtual: tasks, stations and three legs")
-    console.print(f"figure -> {fig}; total {time.perf_counter() - t0:.1f} s")
+    console.print(f"figure -> {fig}")
+    from mctp.bilevel import solve
+
+    schedule = solve(scenario, upper="deap", lower="none", seed=args.seed, flight_data=data)
+    plan_path = schedule.save(out / "plan.json")
+    o = schedule.objective
+    console.print(f"upper level (deap, 200 x 200): {o['f1_uavs']} drones, "
+                  f"{o['f2_distance_m']:.0f} m flown, makespan {o['f3_makespan_s']:.1f} s, "
+                  f"F = {o['F']:.4f} in {schedule.stats['upper_runtime_s']:.2f} s -> {plan_path}")
+    plan_fig = plot_city_map(scenario.city, out / "plan.png", scenario.stations, scenario.tasks,
+                             [u.trajectory.xyz_m for u in schedule.uavs],
+                             title=f"paper-virtual: {o['f1_uavs']} drones (not yet deconflicted)")
+    console.print(f"figure -> {plan_fig}; total {time.perf_counter() - t0:.1f} s")
     return 0
 
 
