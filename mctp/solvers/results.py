@@ -52,3 +52,31 @@ class UpperResult:
             out.update(self.evaluation.as_dict())
             out["feasible"] = self.evaluation.feasible
         return out
+
+
+@dataclass(frozen=True)
+class LowerResult:
+    """What a lower-level backend returns: the holds and why it stopped.
+
+    ``holds_s`` is ``None`` when no feasible assignment was found; ``objective`` is the
+    total hold (f4) re-scored by :func:`mctp.models.lower.check_holds`'s problem.
+    """
+
+    solver: str
+    holds_s: tuple[float, ...] | None
+    status: str
+    runtime_s: float
+    objective: float | None = None
+    bound: float | None = None
+    message: str = ""
+
+    def __post_init__(self) -> None:
+        if self.status not in STATUSES:
+            raise ValueError(f"unknown status '{self.status}'")
+
+    @property
+    def gap(self) -> float | None:
+        """Relative gap between the objective and the bound, where both are known."""
+        if self.objective is None or self.bound is None:
+            return None
+        return max(0.0, (self.objective - self.bound) / max(abs(self.objective), 1e-9))

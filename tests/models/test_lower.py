@@ -1,0 +1,57 @@
+"""The holding-time assignment: MILP backends agree and their holds remove the conflicts."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from mctp.geometry.conflicts import ForbiddenOffsetCache
+from mctp.models.lower import build_holding_problem, check_holds
+from mctp.models.schedule import build_schedule
+from mctp.models.upper import AllocationProblem
+from mctp.solvers.lower.pyomo_milp import solve as solve_milp
+from mctp.solvers.upper.deap_ga import solve as solve_deap
+from mctp.validate import validate
+
+
+@pytest.fixture(scope="module")
+def conflicting(virtual_scenario, virtual_flight_data):
+    """An upper-level plan of paper-virtual (q1 = 0.5) with conflicts at zero holds."""
+    scenario = dataclasses.replace(virtual_scenario, objective=dataclasses.replace(
+        virtual_scenario.objective, q1=0.5))
+    problem = AllocationProblem.from_flight_data(scenario, virtual_flight_data)
+    xyz = np.array([t.xyz for t in scenario.terminals])
+    cache = ForbiddenOffsetCache(lambda key: virtual_flight_data.leg(*key))
+    for seed in range(1, 30):
+        plan = solve_deap(problem, seed=seed, params={"generations": 80}).plan
+        holding = build_holding_problem(problem, plan, cache, xyz, scenario.conflicts)
+        if not check_holds(holding, np.zeros(holding.n_holds))[0]:
+            return scenario, problem, plan, holding, xyz
+    pytest.skip("no seed gave a conflicting plan")
+
+
+def test_highs_and_cbc_agree_and_deconflict(conflicting, virtual_flight_data):
+    """HiGHS and CBC find the same optimal total hold; the validator finds no conflict left."""
+    scenario, problem, plan, holding, xyz = conflicting
+    highs = solve_milp(holding, solver="highs")
+    cbc = solve_milp(holding, solver="cbc")
+    assert highs.status == cbc.status == "optimal"
+    assert highs.objective == pytest.approx(cbc.objective, abs=1e-4)
+    assert highs.objective > 0
+    assert check_holds(holding, np.array(highs.holds_s))[0]
+    holds = {tuple(map(int, holding.hold_owner[i])): v for i, v in enumerate(highs.holds_s)
+             if v > 0}
+    schedule = build_schedule(problem, plan, virtual_flight_data.leg, xyz, holds_s=holds)
+    report = validate(scenario, schedule)
+    assert not [v for v in report.violations if v.rule in ("separation", "stations")]
+
+
+def test_hold_cap_too_small_is_infeasible(conflicting):
+    """A hold cap below what the conflicts need makes the lower level infeasible, reported."""
+    *_, holding, _ = conflicting
+    need = solve_milp(holding, solver="highs").objective
+    capped = dataclasses.replace(holding, hold_cap_s=0.0)
+    result = solve_milp(capped, solver="highs")
+    assert need > 0 and result.status == "infeasible" and result.holds_s is None
