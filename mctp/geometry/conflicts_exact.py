@@ -30,11 +30,16 @@ of ``u - w`` over it, found in closed form among
   relative velocity: for fixed ``d`` the closest approach on the infinite lines is a
   quadratic in ``d``), when they lie in the rectangle and the slab.
 
-A broad phase keeps only the segment pairs whose bounding boxes, one inflated by the
-separation, overlap (first between chunks of :data:`CHUNK_SEGMENTS` consecutive
-segments, then between segments). The pair's offset window ``[ta - tb - Tb, ta + Ta -
-tb]`` is built in (the rectangle). The union of the pairs' intervals, with gaps shorter
-than :data:`MERGE_GAP_S` closed, is the forbidden set.
+A broad phase keeps only the segment pairs whose bounding boxes come within the
+separation (per axis; the vertical separation for the cylinder): first the whole
+trajectories, for all pairs at once, then chunks of :data:`CHUNK_SEGMENTS` consecutive
+segments, then segments. The offset is free, so any two segments can be flown at the
+same time for some offset; each pair's offset window ``[ta - tb - Tb, ta + Ta - tb]``
+is the rectangle above. The chunk and segment levels are one compiled (numba) loop over
+the trajectory pairs: done with numpy, one call per trajectory pair, they took 2.5 s of
+the 100-drone benchmark (``benchmarks/conflicts.py``), compiled 0.17 s. The exact step
+is vectorised with numpy over batches of segment pairs. The union of the pairs'
+intervals, with gaps shorter than :data:`MERGE_GAP_S` closed, is the forbidden set.
 """
 
 from __future__ import annotations
@@ -59,6 +64,9 @@ CHUNK_SEGMENTS = 16
 
 #: Segment pairs sent to the exact step at once (bounds the temporary memory).
 BATCH_PAIRS = 1 << 17
+
+#: Trajectory pairs sent to the broad phase at once (bounds its output).
+BATCH_TRAJECTORY_PAIRS = 4096
 
 #: A squared displacement below this (m^2) along an edge counts as none.
 _STILL_M2 = 1e-18
@@ -194,8 +202,11 @@ def slab_range(pz: np.ndarray, qz: np.ndarray, h: float) -> tuple[np.ndarray, np
 
 def box_range(start: np.ndarray, step: np.ndarray, size: np.ndarray
               ) -> tuple[np.ndarray, np.ndarray]:
-    """Range of ``s`` with ``0 <= start + step s <= size``, row-wise (1D arrays)."""
-    moving = np.abs(step) > 0.0
+    """Range of ``s`` with ``0 <= start + step s <= size``, row-wise (1D arrays).
+
+    A ``step`` under ``1e-12`` counts as none.
+    """
+    moving = np.abs(step) > 1e-12
     safe = np.where(moving, step, 1.0)
     first = -start / safe
     second = (size - start) / safe
@@ -317,33 +328,85 @@ def _boxes_overlap(lo_a: np.ndarray, hi_a: np.ndarray, lo_b: np.ndarray, hi_b: n
     return ((lo_a <= hi_b + margin) & (lo_b <= hi_a + margin)).all(axis=-1)
 
 
-def candidate_segment_pairs(a: SegmentTable, b: SegmentTable, margin: np.ndarray
-                            ) -> tuple[np.ndarray, np.ndarray]:
-    """Segment pairs of ``a`` and ``b`` whose boxes come within ``margin`` (broad phase).
+@njit(cache=True)
+def _candidate_segment_pairs(table_a: np.ndarray, table_b: np.ndarray,
+                             chunk_start: np.ndarray, chunk_lo: np.ndarray,
+                             chunk_hi: np.ndarray, segment_start: np.ndarray,
+                             box_lo: np.ndarray, box_hi: np.ndarray, margin: np.ndarray,
+                             chunk: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Segment pairs whose boxes come within ``margin``, over stacked tables.
 
-    Returns
-    -------
-    ia, ib
-        Segment indices into ``a`` and ``b``.
+    For each pair ``p`` of tables ``(table_a[p], table_b[p])``: the chunk pairs whose
+    boxes are within ``margin``, then the segment pairs within those. Returns the pair
+    number and the stacked segment indices of each candidate.
     """
-    empty = np.zeros(0, dtype=np.int64)
-    if not _boxes_overlap(a.lo_m, a.hi_m, b.lo_m, b.hi_m, margin):
-        return empty, empty
-    chunk_hit = _boxes_overlap(a.chunk_lo_m[:, None, :], a.chunk_hi_m[:, None, :],
-                               b.chunk_lo_m[None, :, :], b.chunk_hi_m[None, :, :], margin)
-    ka, kb = np.nonzero(chunk_hit)
-    if ka.size == 0:
-        return empty, empty
-    within = np.arange(CHUNK_SEGMENTS)
-    ia = (ka[:, None, None] * CHUNK_SEGMENTS + within[None, :, None]).repeat(
-        CHUNK_SEGMENTS, axis=2)
-    ib = (kb[:, None, None] * CHUNK_SEGMENTS + within[None, None, :]).repeat(
-        CHUNK_SEGMENTS, axis=1)
-    keep = (ia < a.n_segments) & (ib < b.n_segments)
-    ia, ib = ia[keep], ib[keep]
-    hit = _boxes_overlap(a.box_lo_m[ia], a.box_hi_m[ia], b.box_lo_m[ib], b.box_hi_m[ib],
-                         margin)
-    return ia[hit], ib[hit]
+    capacity = 1024
+    out_pair = np.empty(capacity, dtype=np.int64)
+    out_a = np.empty(capacity, dtype=np.int64)
+    out_b = np.empty(capacity, dtype=np.int64)
+    count = 0
+    for p in range(table_a.shape[0]):
+        ta, tb = table_a[p], table_b[p]
+        for ka in range(chunk_start[ta], chunk_start[ta + 1]):
+            for kb in range(chunk_start[tb], chunk_start[tb + 1]):
+                near = True
+                for axis in range(3):
+                    if (chunk_lo[ka, axis] > chunk_hi[kb, axis] + margin[axis]
+                            or chunk_lo[kb, axis] > chunk_hi[ka, axis] + margin[axis]):
+                        near = False
+                        break
+                if not near:
+                    continue
+                first_a = segment_start[ta] + (ka - chunk_start[ta]) * chunk
+                first_b = segment_start[tb] + (kb - chunk_start[tb]) * chunk
+                for ia in range(first_a, min(first_a + chunk, segment_start[ta + 1])):
+                    for ib in range(first_b, min(first_b + chunk, segment_start[tb + 1])):
+                        near = True
+                        for axis in range(3):
+                            if (box_lo[ia, axis] > box_hi[ib, axis] + margin[axis]
+                                    or box_lo[ib, axis] > box_hi[ia, axis] + margin[axis]):
+                                near = False
+                                break
+                        if not near:
+                            continue
+                        if count == capacity:
+                            capacity *= 2
+                            out_pair = np.concatenate((out_pair, np.empty_like(out_pair)))
+                            out_a = np.concatenate((out_a, np.empty_like(out_a)))
+                            out_b = np.concatenate((out_b, np.empty_like(out_b)))
+                        out_pair[count] = p
+                        out_a[count] = ia
+                        out_b[count] = ib
+                        count += 1
+    return out_pair[:count], out_a[:count], out_b[:count]
+
+
+@dataclass(frozen=True)
+class _StackedTables:
+    """Segment tables stacked into shared arrays, indexed by table number."""
+
+    packed: np.ndarray
+    box_lo_m: np.ndarray
+    box_hi_m: np.ndarray
+    segment_start: np.ndarray
+    chunk_lo_m: np.ndarray
+    chunk_hi_m: np.ndarray
+    chunk_start: np.ndarray
+    lo_m: np.ndarray
+    hi_m: np.ndarray
+
+    @classmethod
+    def of(cls, tables: Sequence[SegmentTable]) -> _StackedTables:
+        segments = np.array([t.n_segments for t in tables], dtype=np.int64)
+        chunks = np.array([t.chunk_lo_m.shape[0] for t in tables], dtype=np.int64)
+        return cls(np.concatenate([t.packed for t in tables]),
+                   np.concatenate([t.box_lo_m for t in tables]),
+                   np.concatenate([t.box_hi_m for t in tables]),
+                   np.r_[0, np.cumsum(segments)],
+                   np.concatenate([t.chunk_lo_m for t in tables]),
+                   np.concatenate([t.chunk_hi_m for t in tables]),
+                   np.r_[0, np.cumsum(chunks)],
+                   np.array([t.lo_m for t in tables]), np.array([t.hi_m for t in tables]))
 
 
 # --- unions of intervals ---------------------------------------------------------------------
@@ -396,9 +459,10 @@ def merge_grouped_intervals(group: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     pairs.setflags(write=False)
     empty = pairs[:0]
     out = [empty] * n_groups
-    starts = np.flatnonzero(np.r_[True, merged_group[1:] != merged_group[:-1]]) \
-        if merged_group.size else np.zeros(0, dtype=np.int64)
-    stops = np.r_[starts[1:], merged_group.size].astype(np.int64)
+    if merged_group.size == 0:
+        return out
+    starts = np.flatnonzero(np.r_[True, merged_group[1:] != merged_group[:-1]])
+    stops = np.r_[starts[1:], merged_group.size]
     for start, stop in zip(starts.tolist(), stops.tolist(), strict=True):
         out[int(merged_group[start])] = pairs[start:stop]
     return out
@@ -430,53 +494,71 @@ def forbidden_offsets_from_tables(pairs: Sequence[tuple[SegmentTable, SegmentTab
     list of numpy.ndarray
         Per pair, ``(k, 2)`` sorted disjoint closed intervals of offsets (s), read-only.
     """
+    numbers: dict[int, int] = {}
+    tables: list[SegmentTable] = []
+    for pair in pairs:
+        for table in pair:
+            if id(table) not in numbers:
+                numbers[id(table)] = len(tables)
+                tables.append(table)
+    index_a = np.array([numbers[id(a)] for a, _ in pairs], dtype=np.int64)
+    index_b = np.array([numbers[id(b)] for _, b in pairs], dtype=np.int64)
+    return forbidden_offsets_indexed(tables, index_a, index_b, rules)
+
+
+def forbidden_offsets_indexed(tables: Sequence[SegmentTable], index_a: np.ndarray,
+                              index_b: np.ndarray, rules: ConflictRules) -> list[np.ndarray]:
+    """Forbidden offsets of the pairs ``(tables[index_a[p]], tables[index_b[p]])``.
+
+    The fastest entry for many pairs: the whole trajectories' boxes are tested for all
+    pairs at once, the broad phase (compiled) runs over blocks of pairs and the exact
+    step over batches of segment pairs.
+
+    Parameters
+    ----------
+    tables
+        Segment tables.
+    index_a, index_b
+        ``(P,)`` table numbers of each pair's A and B.
+    rules
+        Separation rules.
+
+    Returns
+    -------
+    list of numpy.ndarray
+        Per pair, ``(k, 2)`` sorted disjoint closed intervals of offsets (s), read-only.
+    """
     check_rules(rules)
     margin = box_margin_m(rules)
-    rows_a: list[np.ndarray] = []
-    rows_b: list[np.ndarray] = []
-    groups: list[np.ndarray] = []
-    lo_parts: list[np.ndarray] = []
-    hi_parts: list[np.ndarray] = []
-    group_parts: list[np.ndarray] = []
-    pending = 0
-
-    def flush() -> None:
-        nonlocal pending
-        if pending == 0:
-            return
-        lo, hi = segment_pair_offsets(np.concatenate(rows_a), np.concatenate(rows_b), rules)
-        group = np.concatenate(groups)
-        found = lo <= hi
-        lo_parts.append(lo[found])
-        hi_parts.append(hi[found])
-        group_parts.append(group[found])
-        rows_a.clear()
-        rows_b.clear()
-        groups.clear()
-        pending = 0
-
-    near = np.ones(len(pairs), dtype=bool)
-    if pairs:  # the whole trajectories' boxes first, for all pairs at once
-        lo_a, hi_a, lo_b, hi_b = (np.array([getattr(pair[side], name) for pair in pairs])
-                                  for side, name in ((0, "lo_m"), (0, "hi_m"), (1, "lo_m"),
-                                                     (1, "hi_m")))
-        near = _boxes_overlap(lo_a, hi_a, lo_b, hi_b, margin)
-    for number in np.flatnonzero(near):
-        a, b = pairs[number]
-        ia, ib = candidate_segment_pairs(a, b, margin)
-        if ia.size == 0:
-            continue
-        rows_a.append(a.packed[ia])
-        rows_b.append(b.packed[ib])
-        groups.append(np.full(ia.size, number, dtype=np.int64))
-        pending += ia.size
-        if pending >= BATCH_PAIRS:
-            flush()
-    flush()
-    if not lo_parts:
-        lo_parts, hi_parts, group_parts = [np.zeros(0)], [np.zeros(0)], [np.zeros(0, np.int64)]
+    index_a = np.asarray(index_a, dtype=np.int64)
+    index_b = np.asarray(index_b, dtype=np.int64)
+    if index_a.shape != index_b.shape or index_a.ndim != 1:
+        raise ValueError("forbidden offsets: index_a and index_b must be equal-length 1D")
+    if index_a.size == 0:
+        return []
+    stack = _StackedTables.of(tables)
+    near = np.flatnonzero(_boxes_overlap(stack.lo_m[index_a], stack.hi_m[index_a],
+                                         stack.lo_m[index_b], stack.hi_m[index_b], margin))
+    lo_parts = [np.zeros(0)]
+    hi_parts = [np.zeros(0)]
+    group_parts = [np.zeros(0, dtype=np.int64)]
+    for first in range(0, near.size, BATCH_TRAJECTORY_PAIRS):
+        block = near[first:first + BATCH_TRAJECTORY_PAIRS]
+        local, seg_a, seg_b = _candidate_segment_pairs(
+            index_a[block], index_b[block], stack.chunk_start, stack.chunk_lo_m,
+            stack.chunk_hi_m, stack.segment_start, stack.box_lo_m, stack.box_hi_m, margin,
+            CHUNK_SEGMENTS)
+        group = block[local]
+        for start in range(0, group.size, BATCH_PAIRS):
+            part = slice(start, start + BATCH_PAIRS)
+            lo, hi = segment_pair_offsets(stack.packed[seg_a[part]], stack.packed[seg_b[part]],
+                                          rules)
+            found = lo <= hi
+            lo_parts.append(lo[found])
+            hi_parts.append(hi[found])
+            group_parts.append(group[part][found])
     return merge_grouped_intervals(np.concatenate(group_parts), np.concatenate(lo_parts),
-                                   np.concatenate(hi_parts), len(pairs))
+                                   np.concatenate(hi_parts), index_a.size)
 
 
 def forbidden_offsets_many(pairs: Sequence[tuple[Trajectory, Trajectory]],

@@ -1,0 +1,231 @@
+"""Conflicts between drones: forbidden departure offsets, hovers, stations, the grid, reports.
+
+The rules (:class:`~mctp.scenario.ConflictRules`): two drones conflict when closer than
+``separation_m`` in 3D (``shape = "sphere"``, the paper's rule b), or closer than
+``separation_m`` horizontally and ``vertical_separation_m`` vertically (``shape =
+"cylinder"``). Tangential contact (exactly at the separation) counts as a conflict, so
+every forbidden set is a union of closed intervals.
+
+What the lower level uses:
+
+* :func:`forbidden_offsets` (``exact`` mode): the departure offsets ``d`` (B departs
+  ``d`` s after A) at which two legs come within the separation, as sorted disjoint
+  closed intervals, exact for piecewise-linear trajectories
+  (:mod:`mctp.geometry.conflicts_exact` explains the method).
+* :func:`leg_hover_window`: when a leg is within separation of a hover point, relative
+  to its departure; the hover ``[s, s + L]`` and the leg departing at ``D`` are apart when
+  ``D + v <= s`` or ``D + u >= s + L`` for each window ``[u, v]``.
+* :func:`hovers_conflict`: two hovers that must not overlap in time (rule a is the
+  same point); :func:`station_occupancy_conflict`: two drones that must not be on a
+  station at the same time (the same station).
+* :func:`grid_forbidden_offsets` (``grid`` mode, the paper's eq. 8): conflicting
+  departure differences in whole ``dt_s`` steps; :func:`compare_grid_to_exact` counts
+  what the grid misses.
+* :class:`ForbiddenOffsetCache`: all of these per leg key, computed once.
+
+:func:`conflict_report` checks a timed plan and lists every conflict exactly.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Hashable, Iterable, Sequence
+
+import numpy as np
+
+from mctp.geometry.conflict_report import (
+    Conflict,
+    ConflictReport,
+    TimedUav,
+    TimelineInterval,
+    UavTimeline,
+    conflict_report,
+)
+from mctp.geometry.conflicts_exact import (
+    MERGE_GAP_S,
+    SegmentTable,
+    check_point,
+    check_rules,
+    forbidden_offsets,
+    forbidden_offsets_from_tables,
+    forbidden_offsets_indexed,
+    forbidden_offsets_many,
+    hovers_conflict,
+    leg_hover_window,
+    station_occupancy_conflict,
+    union_of_intervals,
+)
+from mctp.geometry.conflicts_grid import (
+    GridComparison,
+    compare_grid_to_exact,
+    grid_forbidden_offsets,
+    grid_leg_hover_steps,
+    offset_steps,
+)
+from mctp.geometry.trajectory import Trajectory
+from mctp.scenario import ConflictRules
+
+__all__ = [
+    "MERGE_GAP_S", "Conflict", "ConflictReport", "ForbiddenOffsetCache", "GridComparison",
+    "SegmentTable", "TimedUav", "TimelineInterval", "UavTimeline", "compare_grid_to_exact",
+    "conflict_report", "forbidden_offsets", "forbidden_offsets_from_tables",
+    "forbidden_offsets_indexed", "forbidden_offsets_many", "grid_forbidden_offsets",
+    "grid_leg_hover_steps", "hovers_conflict", "leg_hover_window", "offset_steps",
+    "reversed_offsets", "station_occupancy_conflict", "union_of_intervals",
+]
+
+
+def reversed_offsets(intervals: np.ndarray) -> np.ndarray:
+    """The forbidden set of ``(b, a)`` from that of ``(a, b)``: ``-intervals[::-1, ::-1]``.
+
+    B departing ``d`` after A is A departing ``-d`` after B. Works for whole steps
+    (a 1D array of grid offsets) too.
+    """
+    array = np.asarray(intervals)
+    flipped = np.ascontiguousarray(-array[::-1, ::-1] if array.ndim == 2 else -array[::-1])
+    flipped.setflags(write=False)
+    return flipped
+
+
+def _exact_key(rules: ConflictRules) -> tuple:
+    """The part of ``rules`` that exact forbidden sets depend on."""
+    check_rules(rules)
+    vertical = rules.vertical_separation_m if rules.shape == "cylinder" else None
+    return ("exact", rules.separation_m, rules.shape, vertical)
+
+
+def _grid_key(rules: ConflictRules) -> tuple:
+    """The part of ``rules`` that grid forbidden steps depend on."""
+    return (*_exact_key(rules)[1:], "grid", rules.dt_s)
+
+
+class ForbiddenOffsetCache:
+    """Forbidden sets of legs, computed once per ``(leg key a, leg key b, rules)``.
+
+    Legs are reused across thousands of plans, so each leg pair's set is computed the
+    first time it is asked for and kept. The set of ``(b, a)`` is derived from that of
+    ``(a, b)`` (:func:`reversed_offsets`), so only one orientation is computed. Only the
+    fields of the rules that a set depends on are part of its key (``dt_s`` and ``mode``
+    do not change exact sets).
+
+    Parameters
+    ----------
+    leg_trajectory
+        Returns the leg trajectory of a key, e.g. ``lambda key: flight_data.leg(*key)``
+        with keys ``(k, j)``. Each key's trajectory is fetched and cut into segments once.
+
+    Examples
+    --------
+    >>> cache = ForbiddenOffsetCache(lambda key: flight_data.leg(*key))  # doctest: +SKIP
+    >>> cache.offsets((0, 12), (3, 40), rules)  # doctest: +SKIP
+    """
+
+    def __init__(self, leg_trajectory: Callable[[Hashable], Trajectory]) -> None:
+        self._leg_trajectory = leg_trajectory
+        self._legs: dict[Hashable, Trajectory] = {}
+        self._tables: dict[Hashable, SegmentTable] = {}
+        self._sets: dict[tuple, np.ndarray] = {}
+        self.hits = 0
+        self.misses = 0
+
+    def __len__(self) -> int:
+        return len(self._sets)
+
+    def leg(self, key: Hashable) -> Trajectory:
+        """The trajectory of leg ``key`` (fetched once)."""
+        if key not in self._legs:
+            trajectory = self._leg_trajectory(key)
+            if not isinstance(trajectory, Trajectory):
+                raise TypeError(f"forbidden-offset cache: leg {key!r} is a "
+                                f"{type(trajectory).__name__}, not a Trajectory")
+            self._legs[key] = trajectory
+        return self._legs[key]
+
+    def _table(self, key: Hashable) -> SegmentTable:
+        if key not in self._tables:
+            self._tables[key] = SegmentTable.from_trajectory(self.leg(key))
+        return self._tables[key]
+
+    def _lookup(self, key: tuple) -> np.ndarray | None:
+        """The cached set of ``key``, or of its reverse turned round, else ``None``."""
+        found = self._sets.get(key)
+        if found is not None:
+            self.hits += 1
+            return found
+        kind, a, b, rules_key = key
+        found = self._sets.get((kind, b, a, rules_key))
+        if found is not None:
+            self.hits += 1
+            return reversed_offsets(found)
+        return None
+
+    def offsets(self, key_a: Hashable, key_b: Hashable, rules: ConflictRules) -> np.ndarray:
+        """:func:`forbidden_offsets` of legs ``key_a`` and ``key_b`` (B departs ``d`` later)."""
+        return self.offsets_many([(key_a, key_b)], rules)[0]
+
+    def offsets_many(self, pairs: Iterable[tuple[Hashable, Hashable]], rules: ConflictRules
+                     ) -> list[np.ndarray]:
+        """:meth:`offsets` of many leg-key pairs; the missing ones computed in one batch."""
+        rules_key = _exact_key(rules)
+        pairs = list(pairs)
+        out: list[np.ndarray | None] = []
+        todo: dict[tuple, list[int]] = {}
+        for number, (key_a, key_b) in enumerate(pairs):
+            key = ("offsets", key_a, key_b, rules_key)
+            found = self._lookup(key)
+            if found is None and ("offsets", key_b, key_a, rules_key) in todo:
+                todo[("offsets", key_b, key_a, rules_key)].append(~number)
+            elif found is None:
+                todo.setdefault(key, []).append(number)
+            out.append(found)
+        if todo:
+            keys = list(todo)
+            self.misses += len(keys)
+            computed = forbidden_offsets_from_tables(
+                [(self._table(k[1]), self._table(k[2])) for k in keys], rules)
+            for key, intervals in zip(keys, computed, strict=True):
+                self._sets[key] = intervals
+                for number in todo[key]:
+                    if number >= 0:
+                        out[number] = intervals
+                    else:
+                        out[~number] = reversed_offsets(intervals)
+        return out  # type: ignore[return-value]
+
+    def grid_steps(self, key_a: Hashable, key_b: Hashable, rules: ConflictRules
+                   ) -> np.ndarray:
+        """:func:`grid_forbidden_offsets` of legs ``key_a`` and ``key_b``."""
+        key = ("grid", key_a, key_b, _grid_key(rules))
+        found = self._lookup(key)
+        if found is None:
+            self.misses += 1
+            found = grid_forbidden_offsets(self.leg(key_a), self.leg(key_b), rules)
+            self._sets[key] = found
+        return found
+
+    def hover_window(self, key: Hashable, point: Sequence[float] | np.ndarray,
+                     rules: ConflictRules) -> np.ndarray:
+        """:func:`leg_hover_window` of leg ``key`` against a hover at ``point``."""
+        xyz = tuple(float(v) for v in check_point(point, "point"))
+        cache_key = ("hover", key, xyz, _exact_key(rules))
+        found = self._sets.get(cache_key)
+        if found is not None:
+            self.hits += 1
+            return found
+        self.misses += 1
+        found = leg_hover_window(self.leg(key), xyz, rules)
+        self._sets[cache_key] = found
+        return found
+
+    def grid_hover_steps(self, key: Hashable, point: Sequence[float] | np.ndarray,
+                         rules: ConflictRules) -> np.ndarray:
+        """:func:`grid_leg_hover_steps` of leg ``key`` against a hover at ``point``."""
+        xyz = tuple(float(v) for v in check_point(point, "point"))
+        cache_key = ("grid-hover", key, xyz, _grid_key(rules))
+        found = self._sets.get(cache_key)
+        if found is not None:
+            self.hits += 1
+            return found
+        self.misses += 1
+        found = grid_leg_hover_steps(self.leg(key), xyz, rules)
+        self._sets[cache_key] = found
+        return found
