@@ -15,7 +15,8 @@ import numpy as np
 from mctp.errors import InputError
 from mctp.geometry.flight_data import FlightData
 from mctp.geometry.network import network_for
-from mctp.models.schedule import Schedule, build_schedule
+from mctp.geometry.conflicts import conflict_report
+from mctp.models.schedule import Schedule, build_schedule, timelines
 from mctp.models.upper import AllocationProblem
 from mctp.solvers.registry import get_upper
 
@@ -61,9 +62,12 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
         raise InputError(f"upper solver '{upper}' found no plan ({result.status}: "
                          f"{result.message})")
     xyz = np.array([t.xyz for t in scenario.terminals])
+    schedule = build_schedule(problem, result.plan, flight_data.leg, xyz)
+    before = conflict_report(timelines(schedule), scenario.conflicts).count
     return build_schedule(
         problem, result.plan, flight_data.leg, xyz, scenario=scenario.name, upper=upper,
-        lower=lower, seed=seed, objective=result.evaluation.as_dict(), conflicts={},
+        lower=lower, seed=seed, objective=result.evaluation.as_dict(),
+        conflicts={"before": before, "after": before},
         stats={"status": result.status, "feasible": result.evaluation.feasible,
                "violations": list(result.evaluation.violations),
                "upper_runtime_s": round(result.runtime_s, 3), "iterations": result.iterations,

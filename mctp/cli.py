@@ -257,6 +257,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
                       str(tasks), " ".join(v.node for v in uav.visits))
     console.print(table)
     o = schedule.objective
+    console.print(f"conflicts before holding: {schedule.conflicts['before']}, after: "
+                  f"{schedule.conflicts['after']}")
     console.print(f"F = {o['F']:.4f}: f1 {o['f1_uavs']} drones, f2 {o['f2_distance_m']:.1f} m, "
                   f"f3 {o['f3_makespan_s']:.1f} s makespan, f4 {o['f4_hold_s']:.1f} s holding; "
                   f"status {schedule.stats['status']}, upper level "
@@ -309,6 +311,40 @@ def cmd_bench_tsplib(args: argparse.Namespace) -> int:
     else:
         _console().print(f"{instance.name}, {args.uavs} drone(s), {args.objective}: "
                          f"{answer['objective']:.2f} by {args.upper} in {result.runtime_s:.1f} s")
+    return 0
+
+
+def cmd_conflicts(args: argparse.Namespace) -> int:
+    from mctp.geometry.conflicts import conflict_report, forbidden_offsets
+    from mctp.geometry.trajectory import Trajectory
+    from mctp.scenario import ConflictRules
+
+    if args.first == "pair":
+        if args.separation is None:
+            raise InputError("conflicts pair: --separation R is required")
+        a, b = Trajectory.load(args.second), Trajectory.load(args.third)
+        rules = ConflictRules(separation_m=args.separation)
+        intervals = forbidden_offsets(a, b, rules)
+        if args.json:
+            _dump_json({"forbidden_offsets_s": [[round(float(lo), 6), round(float(hi), 6)]
+                                                for lo, hi in intervals]})
+        else:
+            _console().print(f"{len(intervals)} forbidden interval(s) of B's departure minus "
+                             f"A's: " + ", ".join(f"[{lo:.3f}, {hi:.3f}]" for lo, hi in intervals))
+        return 0
+    if args.third is not None:
+        raise InputError("conflicts: give SCENARIO.toml PLAN.json, or pair A.json B.json")
+    from mctp.models.schedule import load_schedule, timelines
+    from mctp.scenario import load_scenario
+
+    scenario = load_scenario(args.first)
+    report = conflict_report(timelines(load_schedule(args.second)), scenario.conflicts)
+    if args.json:
+        _dump_json(report.to_json())
+    else:
+        for c in report.to_json()["conflicts"]:
+            _console().print(c)
+        _console().print(f"{report.count} conflict(s)")
     return 0
 
 
@@ -402,6 +438,17 @@ def build_parser() -> argparse.ArgumentParser:
                    help="backend parameter, e.g. population=200 (repeatable)")
     p.add_argument("-o", "--output", required=True, help="PLAN.json")
     p.set_defaults(func=cmd_solve)
+
+    p = sub.add_parser("conflicts", help="forbidden offsets of two trajectories, or a plan's "
+                                         "conflict report",
+                       description="mctp conflicts pair A.json B.json --separation R [--json]  "
+                                   "|  mctp conflicts SCENARIO.toml PLAN.json [--json]")
+    p.add_argument("first", help="'pair', or SCENARIO.toml")
+    p.add_argument("second", help="A.json (pair) or PLAN.json")
+    p.add_argument("third", nargs="?", help="B.json (pair)")
+    p.add_argument("--separation", type=float, help="separation (m), for pair")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_conflicts)
 
     p = sub.add_parser("validate", help="check a plan independently of the solvers")
     p.add_argument("scenario")

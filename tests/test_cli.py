@@ -190,3 +190,26 @@ def test_bench_tsplib_json(capsys):
     assert len(answer["routes"]) == 2
     assert all(r[0] == 1 and r[-1] == 1 and len(r) > 2 for r in answer["routes"])
     assert sorted(v for r in answer["routes"] for v in r[1:-1]) == list(range(2, 52))
+
+
+def test_conflicts_pair_and_plan(capsys, virtual_scenario_file, tmp_path):
+    """`conflicts pair` prints the offsets; `conflicts SCENARIO PLAN` agrees with validate."""
+    for a, b, name in (("s1", "i7", "a"), ("i7", "s1", "b")):
+        code, _, err = run(capsys, "route", virtual_scenario_file, "--from", a, "--to", b, "-o",
+                           tmp_path / f"{name}.json")
+        assert code == 0, err
+    code, out, err = run(capsys, "conflicts", "pair", tmp_path / "a.json", tmp_path / "b.json",
+                         "--separation", "20", "--json")
+    assert code == 0, err
+    offsets = json.loads(out)["forbidden_offsets_s"]
+    assert len(offsets) >= 1 and offsets[0][0] < 0 < offsets[0][1]  # same path, opposite ways
+    plan = tmp_path / "plan.json"
+    code, _, err = run(capsys, "solve", virtual_scenario_file, "--seed", "5", "--param",
+                       "generations=30", "-o", plan)
+    code, out, err = run(capsys, "conflicts", virtual_scenario_file, plan, "--json")
+    assert code == 0, err
+    report = json.loads(out)
+    assert report["count"] == json.loads(plan.read_text())["conflicts"]["before"]
+    code, out, _ = run(capsys, "validate", virtual_scenario_file, plan, "--json")
+    pairs = {tuple(v["uavs"]) for v in json.loads(out)["violations"] if v["rule"] == "separation"}
+    assert pairs == {(c["uav_a"], c["uav_b"]) for c in report["conflicts"]}

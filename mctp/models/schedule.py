@@ -183,3 +183,27 @@ def load_schedule(path: str | Path) -> Schedule:
     return Schedule(str(doc.get("scenario", "")), str(doc.get("upper", "")),
                     str(doc.get("lower", "")), doc.get("seed"), doc.get("objective") or {},
                     doc.get("conflicts") or {}, tuple(uavs), doc.get("stats") or {})
+
+
+def timelines(schedule: Schedule) -> list:
+    """Each drone's :class:`mctp.geometry.conflicts.UavTimeline`: legs, hovers, stations.
+
+    A drone is on a station from time 0 until it takes off, during a recharge stop, and
+    from its landing at the end station to the end of the plan; it hovers at a task from
+    arrival to departure; it flies a leg from one departure to the next arrival.
+    """
+    from mctp.geometry.conflicts import UavTimeline
+
+    horizon = max((u.end_s for u in schedule.uavs), default=0.0)
+    out = []
+    for u in schedule.uavs:
+        intervals = []
+        for k, v in enumerate(u.visits):
+            leave = horizon if v.depart_s is None else v.depart_s
+            kind = "hover" if v.kind == "task" else "station"
+            intervals.append((kind, v.node, v.arrive_s, leave))
+            if v.depart_s is not None and k + 1 < len(u.visits):
+                nxt = u.visits[k + 1]
+                intervals.append(("leg", f"{v.node}->{nxt.node}", v.depart_s, nxt.arrive_s))
+        out.append(UavTimeline(u.id, u.trajectory, tuple(intervals)))
+    return out
