@@ -100,27 +100,35 @@ def test_time_shift_into_conflict(fleet):
     scenario, plan = fleet
     base = validate(scenario, plan)
     before = {v.uavs for v in base.violations if v.rule == "separation"}
-    a, b = plan.uavs[0], plan.uavs[1]
-    # find a delay of b that brings it within the separation of a at some sampled time
-    t = np.arange(0.0, a.end_s, 0.5)
-    pa = a.trajectory.position_at(t)
-    for delay in np.arange(0.5, 300.0, 0.5):
-        pb = b.trajectory.position_at(t - delay)
-        airborne = (t - delay > b.visits[0].depart_s + 1) & (t - delay < b.end_s - 1) & (
-            t > a.visits[0].depart_s + 1) & (t < a.end_s - 1)
-        if (airborne & (np.linalg.norm(pa - pb, axis=1) < 5.0)).any():
+    # find two drones and a delay of the second that brings it within 5 m of the first
+    found = None
+    for ia, a in enumerate(plan.uavs):
+        t = np.arange(0.0, a.end_s, 0.5)
+        pa = a.trajectory.position_at(t)
+        for ib, b in enumerate(plan.uavs):
+            if ib == ia or found:
+                continue
+            for delay in np.arange(0.5, 300.0, 0.5):
+                pb = b.trajectory.position_at(t - delay)
+                airborne = (t - delay > b.visits[0].depart_s + 1) & (t - delay < b.end_s - 1) & (
+                    t > a.visits[0].depart_s + 1) & (t < a.end_s - 1)
+                if (airborne & (np.linalg.norm(pa - pb, axis=1) < 5.0)).any():
+                    found = (ia, ib, delay)
+                    break
+        if found:
             break
-    else:
-        pytest.skip("no delay brings these two drones together")
+    assert found, "no delay brings two of these drones together"
+    ia, ib, delay = found
+    a, b = plan.uavs[ia], plan.uavs[ib]
     visits = tuple(dataclasses.replace(
         v, arrive_s=v.arrive_s + (delay if k else 0.0),
         hold_s=v.hold_s + (delay if k == 0 else 0.0),
         depart_s=None if v.depart_s is None else v.depart_s + delay)
         for k, v in enumerate(b.visits))
-    shifted = _replace_uav(plan, 1, visits=visits, trajectory=b.trajectory.shifted(delay))
+    shifted = _replace_uav(plan, ib, visits=visits, trajectory=b.trajectory.shifted(delay))
     report = validate(scenario, shifted)
     after = {v.uavs for v in report.violations if v.rule == "separation"}
-    assert (a.id, b.id) in after - before
+    assert tuple(sorted((a.id, b.id), key=[u.id for u in plan.uavs].index)) in after - before
 
 
 def test_validator_cli(capsys, single, tmp_path, virtual_scenario_file):

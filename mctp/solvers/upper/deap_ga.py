@@ -8,11 +8,15 @@ two-point crossover on the allocation; two-point swap mutation of the order and
 allocation mutation (a gene set to another drone). Tournament selection with elitism.
 The whole population is decoded in one numba call (:mod:`.decoder`). The optional
 memetic step applies 2-opt to each drone's order of the best individuals every
-generation (``memetic``: how many; 0 turns it off).
+generation (``memetic``: how many; 0 turns it off) by iterated local search
+(:mod:`.local_search`: 2-opt, Or-opt, swaps and 2-opt* between the drones' routes, then
+``ils_iterations`` rounds of perturbation and descent), kept only when the decoded F
+does not get worse (Lamarckian: the improved chromosome replaces the individual).
 
 Parameters (``params``): ``population`` (200), ``generations`` (200), ``cx_prob``
 (0.8), ``mut_prob`` (0.3), ``alloc_mut_prob`` (0.2), ``tournament`` (3), ``elite`` (2),
-``memetic`` (4), ``stall_generations`` (none: stop after that many without improvement).
+``memetic`` (2), ``ils_iterations`` (10; 0 is a plain descent), ``stall_generations``
+(none: stop after that many generations without improvement).
 """
 
 from __future__ import annotations
@@ -26,11 +30,11 @@ from mctp.errors import InputError, closest_hint
 from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute, evaluate
 from mctp.progress import progress_steps
 from mctp.solvers.results import UpperResult
-from mctp.solvers.upper import decoder
+from mctp.solvers.upper import decoder, local_search
 
 DEFAULTS = {"population": 200, "generations": 200, "cx_prob": 0.8, "mut_prob": 0.3,
-            "alloc_mut_prob": 0.2, "tournament": 3, "elite": 2, "memetic": 4,
-            "stall_generations": None}
+            "alloc_mut_prob": 0.2, "tournament": 3, "elite": 2, "memetic": 2,
+            "ils_iterations": 10, "stall_generations": None}
 
 
 def _settings(params: dict | None) -> dict:
@@ -136,8 +140,10 @@ def solve(problem: AllocationProblem, *, seed: int = 0, time_limit_s: float | No
 
     def improve(ind: list) -> list:
         order = np.array(ind[0], dtype=np.int64)
-        decoder.two_opt_routes(order, np.array(ind[1], dtype=np.int64), data.time, m)
-        return [order.tolist(), list(ind[1])]
+        alloc = np.array(ind[1], dtype=np.int64)
+        local_search.improve_chromosome(order, alloc, *data.args(), int(cfg["ils_iterations"]),
+                                        rng.randrange(1 << 62))
+        return [order.tolist(), alloc.tolist()]
 
     pop = [new_individual() for _ in range(pop_size)]
     fit = score(pop)

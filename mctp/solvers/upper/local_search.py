@@ -1,0 +1,819 @@
+"""Numba local search over the routes a GA chromosome encodes (the GA's memetic step).
+
+A chromosome (:mod:`.decoder`) is ``order`` (a permutation of the tasks ``0..n-1``) and
+``alloc`` (the drone, i.e. station index, serving the task at each position); a drone
+serves its tasks in sequence order. Here each drone's route is
+
+    start station ``d`` -> its tasks in order -> end station,
+
+the end station being ``d`` itself when ``closed`` and ``fixed_end[d]`` otherwise (kept
+fixed). A route's distance is the sum of its legs, its time the sum of its leg times plus
+the work of its tasks; a drone without tasks does not fly and counts zero. The local
+objective is
+
+    q2/D * (sum of route distances) + q3/T * (max over drones of route time),
+
+endurance and recharge stops being ignored (the decoder inserts those afterwards).
+
+Neighbourhoods, scanned per anchor with best improvement for that anchor:
+
+- 2-opt inside a route (reversing a segment also reverses its inner legs, so asymmetric
+  matrices are handled exactly, through forward and backward prefix sums);
+- Or-opt: a segment of 1-3 consecutive tasks moves to any other place of the same or
+  another route, optionally reversed;
+- swap of two single tasks between two routes;
+- 2-opt* between two routes, both variants (exchange the tails; or join head with
+  reversed head and reversed tail with tail).
+
+Every move's change of the objective is exact in O(1) (prefix sums; the max term from
+the longest time among the routes the move leaves alone). A move is taken when it
+lowers the objective, or leaves it unchanged and lowers the tie-break (the same sum with
+the max replaced by the sum of route times), so that in min-max problems the routes off
+the critical one keep improving; the objective never increases. No move empties a
+drone, and an idle drone only gets tasks when ``allow_new``, so the number of drones
+that fly stays fixed (the GA explores the fleet size).
+
+:func:`improve_routes` is the descent, :func:`iterated_local_search` repeats
+perturbation (double bridge inside a route, segment relocation between routes) and
+descent, and :func:`improve_chromosome` is the GA's entry point: it takes the decoder's
+arguments, scores with the decoder before and after, and keeps the change only when the
+decoded F does not get worse.
+
+Inputs are trusted (this is a hot path): int64 chromosomes with ``alloc`` in
+``0..m-1``, float64 ``(m+n, m+n)`` matrices. On eil51 (50 tasks) a descent from a GA
+individual takes about 0.2 ms with one drone and 0.6-1 ms with two (min-max), an ILS
+round about 0.2 and 0.35 ms; the first call compiles for 10-20 s (then cached on disk).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from mctp.solvers.upper.decoder import decode_one
+
+#: The iterated local search accepts a trial within this fraction above the best so far.
+ACCEPT_SLACK = 0.005
+
+#: "No route" as a typed value (an untyped ``-1`` makes numba compile literal variants).
+_NONE = np.int64(-1)
+
+# ----------------------------------------------------------------------------- route state
+#
+# R[d, 0] = d, R[d, 1..K[d]] = task terminals, R[d, K[d] + 1] = end station.
+# PF[0|1|2|3, d, p]: prefix sums up to position p of forward distance, backward distance
+# (each leg taken the other way), forward time, backward time. WK[d, p]: work of the
+# tasks at positions 1..p. TOT[0|1, d]: raw distance and time of the route (an empty
+# route counts its start -> end leg), TOT[2|3, d]: effective ones (0 when empty).
+
+
+@njit(cache=True)
+def _load(order, alloc, m, fixed_end, closed, R, K):
+    """Routes of a chromosome into ``R``/``K``."""
+    for d in range(m):
+        K[d] = 0
+        R[d, 0] = d
+    for pos in range(order.shape[0]):
+        d = alloc[pos]
+        K[d] += 1
+        R[d, K[d]] = m + order[pos]
+    for d in range(m):
+        R[d, K[d] + 1] = d if closed else fixed_end[d]
+
+
+@njit(cache=True)
+def _store(R, K, m, order, alloc):
+    """Routes back into the chromosome: each drone's tasks in route order."""
+    pos = 0
+    for d in range(m):
+        for p in range(1, K[d] + 1):
+            order[pos] = R[d, p] - m
+            alloc[pos] = d
+            pos += 1
+
+
+@njit(cache=True)
+def _copy_routes(R, K, R_to, K_to):
+    """Copy the routes ``R``/``K`` into ``R_to``/``K_to`` (same shapes)."""
+    for d in range(K.shape[0]):
+        K_to[d] = K[d]
+        for p in range(K[d] + 2):
+            R_to[d, p] = R[d, p]
+
+
+@njit(cache=True)
+def _prefix(r, R, K, PF, WK, TOT, dist, time, work, m):
+    """Recompute the prefix sums and totals of route ``r``."""
+    k = K[r]
+    PF[0, r, 0] = 0.0
+    PF[1, r, 0] = 0.0
+    PF[2, r, 0] = 0.0
+    PF[3, r, 0] = 0.0
+    WK[r, 0] = 0.0
+    for p in range(1, k + 2):
+        a = R[r, p - 1]
+        b = R[r, p]
+        PF[0, r, p] = PF[0, r, p - 1] + dist[a, b]
+        PF[1, r, p] = PF[1, r, p - 1] + dist[b, a]
+        PF[2, r, p] = PF[2, r, p - 1] + time[a, b]
+        PF[3, r, p] = PF[3, r, p - 1] + time[b, a]
+        WK[r, p] = WK[r, p - 1] + (work[b - m] if p <= k else 0.0)
+    TOT[0, r] = PF[0, r, k + 1]
+    TOT[1, r] = PF[2, r, k + 1] + WK[r, k + 1]
+    if k > 0:
+        TOT[2, r] = TOT[0, r]
+        TOT[3, r] = TOT[1, r]
+    else:
+        TOT[2, r] = 0.0
+        TOT[3, r] = 0.0
+
+
+@njit(cache=True)
+def _objective(TOT, m, wd, wt):
+    """Local objective of the current routes."""
+    s = 0.0
+    mx = 0.0
+    for d in range(m):
+        s += TOT[2, d]
+        if TOT[3, d] > mx:
+            mx = TOT[3, d]
+    return wd * s + wt * mx
+
+
+@njit(cache=True)
+def _max_time(TOT, m, skip1, skip2):
+    """Longest effective route time over the routes other than ``skip1`` and ``skip2``."""
+    mx = 0.0
+    for d in range(m):
+        if d != skip1 and d != skip2 and TOT[3, d] > mx:
+            mx = TOT[3, d]
+    return mx
+
+
+@njit(cache=True)
+def _gain(wd, wt, dd, dt, t1, t2, omax, curmax):
+    """Change of (objective, tie-break) of a move.
+
+    ``dd``/``dt`` change the sums of route distances/times, ``t1``/``t2`` are the new
+    times of the routes it touches, ``omax`` the longest of the others, ``curmax`` the
+    longest now.
+    """
+    mx = omax
+    if t1 > mx:
+        mx = t1
+    if t2 > mx:
+        mx = t2
+    return wd * dd + wt * (mx - curmax), wd * dd + wt * dt
+
+
+@njit(cache=True)
+def _better(dp, ds, bdp, bds, tol):
+    """Whether (dp, ds) beats the best so far (lexicographic, objective first)."""
+    if dp < bdp - tol:
+        return True
+    return dp <= bdp + tol and ds < bds - tol
+
+
+@njit(cache=True)
+def _acceptable(dp, ds, tol):
+    """Whether a move improves: the objective drops, or stays and the tie-break drops."""
+    return dp < -tol or (dp <= 0.0 and ds < -tol)
+
+
+@njit(cache=True)
+def _new_state(m, n):
+    """Empty route state: R, K, PF, WK, TOT (see the comment above)."""
+    R = np.zeros((m, n + 2), dtype=np.int64)
+    K = np.zeros(m, dtype=np.int64)
+    PF = np.zeros((4, m, n + 2))
+    WK = np.zeros((m, n + 2))
+    TOT = np.zeros((4, m))
+    return R, K, PF, WK, TOT
+
+
+@njit(cache=True)
+def _refresh(R, K, PF, WK, TOT, dist, time, work, m):
+    """Prefix sums and totals of every route."""
+    for d in range(m):
+        _prefix(d, R, K, PF, WK, TOT, dist, time, work, m)
+
+
+# ------------------------------------------------------------------------------- 2-opt
+
+
+@njit(cache=True)
+def _two_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
+                  budget):
+    """2-opt inside every route, best reversal per first edge; returns moves applied."""
+    moves = 0
+    for r in range(m):
+        i = np.int64(0)
+        while i < K[r] - 1 and moves < budget:
+            k = K[r]
+            a = R[r, i]
+            b = R[r, i + 1]
+            omax = _max_time(TOT, m, r, _NONE)
+            curmax = max(omax, TOT[3, r])
+            bdp, bds, bj = 0.0, 0.0, np.int64(-1)
+            for j in range(i + 2, k + 1):
+                c = R[r, j]
+                e = R[r, j + 1]
+                dd = (dist[a, c] + dist[b, e] - dist[a, b] - dist[c, e]
+                      + (PF[1, r, j] - PF[1, r, i + 1]) - (PF[0, r, j] - PF[0, r, i + 1]))
+                dt = (time[a, c] + time[b, e] - time[a, b] - time[c, e]
+                      + (PF[3, r, j] - PF[3, r, i + 1]) - (PF[2, r, j] - PF[2, r, i + 1]))
+                t1 = TOT[3, r] + dt
+                dp, ds = _gain(wd, wt, dd, dt, t1, t1, omax, curmax)
+                if _acceptable(dp, ds, tol) and _better(dp, ds, bdp, bds, tol):
+                    bdp, bds, bj = dp, ds, j
+            if bj < 0:
+                i += 1
+                continue
+            lo, hi = i + 1, bj
+            while lo < hi:
+                tmp = R[r, lo]
+                R[r, lo] = R[r, hi]
+                R[r, hi] = tmp
+                lo += 1
+                hi -= 1
+            _prefix(r, R, K, PF, WK, TOT, dist, time, work, m)
+            moves += 1
+    return moves
+
+
+# ------------------------------------------------------------------------------ Or-opt
+
+
+@njit(cache=True)
+def _move_segment(R, K, r1, i, L, r2, p, rev, buf):
+    """Move tasks at positions i..i+L-1 of r1 after position p of r2 (p before removal)."""
+    for t in range(L):
+        buf[t] = R[r1, i + L - 1 - t] if rev else R[r1, i + t]
+    k1 = K[r1]
+    for t in range(i, k1 + 2 - L):
+        R[r1, t] = R[r1, t + L]
+    K[r1] = k1 - L
+    if r2 == r1 and p >= i + L:
+        p -= L
+    k2 = K[r2]
+    for t in range(k2 + 1, p, -1):
+        R[r2, t + L] = R[r2, t]
+    for t in range(L):
+        R[r2, p + 1 + t] = buf[t]
+    K[r2] = k2 + L
+
+
+@njit(cache=True)
+def _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
+                 budget, allow_new, buf):
+    """Or-opt of segments of 1-3 tasks, best insertion per segment start; moves applied."""
+    moves = 0
+    for r1 in range(m):
+        i = np.int64(1)
+        while i <= K[r1] and moves < budget:
+            k1 = K[r1]
+            curmax = _max_time(TOT, m, _NONE, _NONE)
+            bdp, bds = 0.0, 0.0
+            bL, br2, bp, brev = np.int64(-1), np.int64(-1), np.int64(-1), np.int64(0)
+            for L in range(1, 4):
+                if i + L - 1 > k1:
+                    break
+                prev = R[r1, i - 1]
+                s0 = R[r1, i]
+                sl = R[r1, i + L - 1]
+                nxt = R[r1, i + L]
+                rem_d = dist[prev, nxt] - dist[prev, s0] - dist[sl, nxt]
+                rem_t = time[prev, nxt] - time[prev, s0] - time[sl, nxt]
+                in_fd = PF[0, r1, i + L - 1] - PF[0, r1, i]
+                in_bd = PF[1, r1, i + L - 1] - PF[1, r1, i]
+                in_ft = PF[2, r1, i + L - 1] - PF[2, r1, i]
+                in_bt = PF[3, r1, i + L - 1] - PF[3, r1, i]
+                w = WK[r1, i + L - 1] - WK[r1, i - 1]
+                for r2 in range(m):
+                    k2 = K[r2]
+                    if r2 != r1 and (k1 == L or (k2 == 0 and not allow_new)):
+                        continue
+                    omax = _max_time(TOT, m, r1, r2)
+                    # an idle route's raw totals are its start -> end leg, its effective 0
+                    base_d = TOT[0, r2] - TOT[2, r2]
+                    base_t = TOT[1, r2] - TOT[3, r2]
+                    t1_out = TOT[3, r1] + rem_t - in_ft - w
+                    t2_in = TOT[1, r2] + w
+                    for p in range(k2 + 1):
+                        if r2 == r1 and i - 1 <= p <= i + L - 1:
+                            continue
+                        u = R[r2, p]
+                        v = R[r2, p + 1]
+                        for rev in range(2):
+                            if rev == 1 and L == 1:
+                                break
+                            if rev == 0:
+                                e_d = dist[u, s0] + dist[sl, v] - dist[u, v]
+                                e_t = time[u, s0] + time[sl, v] - time[u, v]
+                                sd, st = in_fd, in_ft
+                            else:
+                                e_d = dist[u, sl] + dist[s0, v] - dist[u, v]
+                                e_t = time[u, sl] + time[s0, v] - time[u, v]
+                                sd, st = in_bd, in_bt
+                            if r2 == r1:
+                                dd = rem_d + e_d + sd - in_fd
+                                dt = rem_t + e_t + st - in_ft
+                                t1 = TOT[3, r1] + dt
+                                dp, ds = _gain(wd, wt, dd, dt, t1, t1, omax, curmax)
+                            else:
+                                dd = rem_d - in_fd + base_d + e_d + sd
+                                dt = rem_t - in_ft + base_t + e_t + st
+                                dp, ds = _gain(wd, wt, dd, dt, t1_out, t2_in + e_t + st,
+                                               omax, curmax)
+                            if _acceptable(dp, ds, tol) and _better(dp, ds, bdp, bds, tol):
+                                bdp, bds = dp, ds
+                                bL, br2, bp, brev = L, r2, p, rev
+            if bL < 0:
+                i += 1
+                continue
+            _move_segment(R, K, r1, i, bL, br2, bp, brev == 1, buf)
+            _prefix(r1, R, K, PF, WK, TOT, dist, time, work, m)
+            if br2 != r1:
+                _prefix(br2, R, K, PF, WK, TOT, dist, time, work, m)
+            moves += 1
+    return moves
+
+
+# ------------------------------------------------------------------- swap between routes
+
+
+@njit(cache=True)
+def _swap_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
+               budget):
+    """Exchange two single tasks of different routes, best partner per task."""
+    moves = 0
+    for r1 in range(m):
+        i = np.int64(1)
+        while i <= K[r1] and moves < budget:
+            x = R[r1, i]
+            p1 = R[r1, i - 1]
+            n1 = R[r1, i + 1]
+            wx = work[x - m]
+            curmax = _max_time(TOT, m, _NONE, _NONE)
+            bdp, bds, br2, bj = 0.0, 0.0, np.int64(-1), np.int64(-1)
+            for r2 in range(m):
+                if r2 == r1:
+                    continue
+                omax = _max_time(TOT, m, r1, r2)
+                for j in range(1, K[r2] + 1):
+                    y = R[r2, j]
+                    p2 = R[r2, j - 1]
+                    n2 = R[r2, j + 1]
+                    wy = work[y - m]
+                    dd1 = dist[p1, y] + dist[y, n1] - dist[p1, x] - dist[x, n1]
+                    dt1 = time[p1, y] + time[y, n1] - time[p1, x] - time[x, n1] + wy - wx
+                    dd2 = dist[p2, x] + dist[x, n2] - dist[p2, y] - dist[y, n2]
+                    dt2 = time[p2, x] + time[x, n2] - time[p2, y] - time[y, n2] + wx - wy
+                    dp, ds = _gain(wd, wt, dd1 + dd2, dt1 + dt2, TOT[3, r1] + dt1,
+                                   TOT[3, r2] + dt2, omax, curmax)
+                    if _acceptable(dp, ds, tol) and _better(dp, ds, bdp, bds, tol):
+                        bdp, bds, br2, bj = dp, ds, r2, j
+            if br2 < 0:
+                i += 1
+                continue
+            R[r1, i] = R[br2, bj]
+            R[br2, bj] = x
+            _prefix(r1, R, K, PF, WK, TOT, dist, time, work, m)
+            _prefix(br2, R, K, PF, WK, TOT, dist, time, work, m)
+            moves += 1
+    return moves
+
+
+# --------------------------------------------------------------------------------- 2-opt*
+
+
+@njit(cache=True)
+def _apply_star(R, K, r1, i, r2, j, variant, buf1, buf2):
+    """Rebuild routes r1 and r2 after a 2-opt* move cutting r1 after i and r2 after j.
+
+    variant 0: r1 head (0..i) + r2 tail (j+1..K2) + end1; r2 head (0..j) + r1 tail + end2.
+    variant 1: r1 head + reversed r2 tasks 1..j + end1; start2 + reversed r1 tasks
+    i+1..K1 + r2 tail (j+1..K2) + end2.
+    """
+    k1 = K[r1]
+    k2 = K[r2]
+    end1 = R[r1, k1 + 1]
+    end2 = R[r2, k2 + 1]
+    n1 = 0
+    n2 = 0
+    if variant == 0:
+        for t in range(j + 1, k2 + 1):
+            buf1[n1] = R[r2, t]
+            n1 += 1
+        for t in range(i + 1, k1 + 1):
+            buf2[n2] = R[r1, t]
+            n2 += 1
+        for t in range(n1):
+            R[r1, i + 1 + t] = buf1[t]
+        R[r1, i + 1 + n1] = end1
+        K[r1] = i + n1
+        for t in range(n2):
+            R[r2, j + 1 + t] = buf2[t]
+        R[r2, j + 1 + n2] = end2
+        K[r2] = j + n2
+    else:
+        for t in range(j, 0, -1):
+            buf1[n1] = R[r2, t]
+            n1 += 1
+        for t in range(k1, i, -1):
+            buf2[n2] = R[r1, t]
+            n2 += 1
+        for t in range(j + 1, k2 + 1):
+            buf2[n2] = R[r2, t]
+            n2 += 1
+        for t in range(n1):
+            R[r1, i + 1 + t] = buf1[t]
+        R[r1, i + 1 + n1] = end1
+        K[r1] = i + n1
+        for t in range(n2):
+            R[r2, 1 + t] = buf2[t]
+        R[r2, 1 + n2] = end2
+        K[r2] = n2
+
+
+@njit(cache=True)
+def _two_opt_star_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
+                       budget, allow_new, buf1, buf2):
+    """2-opt* between routes (see :func:`_apply_star`); returns the moves applied.
+
+    For each cut of the first route the best cut of another route is taken.
+    """
+    moves = 0
+    for r1 in range(m):
+        if K[r1] == 0:
+            continue
+        i = np.int64(0)
+        while i <= K[r1] and moves < budget:
+            k1 = K[r1]
+            a1 = R[r1, i]
+            end1 = R[r1, k1 + 1]
+            hd_d = PF[0, r1, i]
+            hd_t = PF[2, r1, i] + WK[r1, i]
+            w_tail1 = WK[r1, k1] - WK[r1, i]
+            curmax = _max_time(TOT, m, _NONE, _NONE)
+            bdp, bds, br2, bj, bv = 0.0, 0.0, np.int64(-1), np.int64(-1), np.int64(-1)
+            for r2 in range(m):
+                k2 = K[r2]
+                if r2 == r1 or (k2 == 0 and not allow_new):
+                    continue
+                omax = _max_time(TOT, m, r1, r2)
+                start2 = R[r2, 0]
+                end2 = R[r2, k2 + 1]
+                base_d = TOT[2, r1] + TOT[2, r2]
+                base_t = TOT[3, r1] + TOT[3, r2]
+                # r1's tail: forward after r2's head (x0, entered at tgt0) or reversed
+                # before r2's tail (y1, left from src1)
+                if i < k1:
+                    b1 = R[r1, i + 1]
+                    z1 = R[r1, k1]
+                    x0_d = PF[0, r1, k1] - PF[0, r1, i + 1] + dist[z1, end2]
+                    x0_t = PF[2, r1, k1] - PF[2, r1, i + 1] + time[z1, end2] + w_tail1
+                    y1_d = dist[start2, z1] + PF[1, r1, k1] - PF[1, r1, i + 1]
+                    y1_t = time[start2, z1] + PF[3, r1, k1] - PF[3, r1, i + 1] + w_tail1
+                    tgt0 = b1
+                    src1 = b1
+                else:
+                    x0_d, x0_t, y1_d, y1_t = 0.0, 0.0, 0.0, 0.0
+                    tgt0 = end2
+                    src1 = start2
+                sym = r2 > r1 or k2 == 0  # variant 0 is symmetric in (r1, i), (r2, j)
+                for j in range(k2 + 1):
+                    c2 = R[r2, j]
+                    nx2 = R[r2, j + 1]
+                    if sym and not (i == k1 and j == k2) and i + k2 - j > 0 \
+                            and j + k1 - i > 0:
+                        if j < k2:
+                            z2 = R[r2, k2]
+                            d1 = hd_d + dist[a1, nx2] + PF[0, r2, k2] - PF[0, r2, j + 1] \
+                                + dist[z2, end1]
+                            t1 = hd_t + time[a1, nx2] + PF[2, r2, k2] - PF[2, r2, j + 1] \
+                                + time[z2, end1] + WK[r2, k2] - WK[r2, j]
+                        else:
+                            d1 = hd_d + dist[a1, end1]
+                            t1 = hd_t + time[a1, end1]
+                        d2 = PF[0, r2, j] + dist[c2, tgt0] + x0_d
+                        t2 = PF[2, r2, j] + WK[r2, j] + time[c2, tgt0] + x0_t
+                        dp, ds = _gain(wd, wt, d1 + d2 - base_d, t1 + t2 - base_t, t1, t2,
+                                       omax, curmax)
+                        if _acceptable(dp, ds, tol) and _better(dp, ds, bdp, bds, tol):
+                            bdp, bds, br2, bj, bv = dp, ds, r2, j, np.int64(0)
+                    if not (i == k1 and j == 0) and i + j > 0 and k1 - i + k2 - j > 0:
+                        if j >= 1:
+                            f2 = R[r2, 1]
+                            d1 = hd_d + dist[a1, c2] + PF[1, r2, j] - PF[1, r2, 1] \
+                                + dist[f2, end1]
+                            t1 = hd_t + time[a1, c2] + PF[3, r2, j] - PF[3, r2, 1] \
+                                + time[f2, end1] + WK[r2, j]
+                        else:
+                            d1 = hd_d + dist[a1, end1]
+                            t1 = hd_t + time[a1, end1]
+                        d2 = y1_d + dist[src1, nx2] + PF[0, r2, k2 + 1] - PF[0, r2, j + 1]
+                        t2 = y1_t + time[src1, nx2] + PF[2, r2, k2 + 1] - PF[2, r2, j + 1] \
+                            + WK[r2, k2] - WK[r2, j]
+                        dp, ds = _gain(wd, wt, d1 + d2 - base_d, t1 + t2 - base_t, t1, t2,
+                                       omax, curmax)
+                        if _acceptable(dp, ds, tol) and _better(dp, ds, bdp, bds, tol):
+                            bdp, bds, br2, bj, bv = dp, ds, r2, j, np.int64(1)
+            if br2 < 0:
+                i += 1
+                continue
+            _apply_star(R, K, r1, i, br2, bj, bv, buf1, buf2)
+            _prefix(r1, R, K, PF, WK, TOT, dist, time, work, m)
+            _prefix(br2, R, K, PF, WK, TOT, dist, time, work, m)
+            moves += 1
+    return moves
+
+
+# ------------------------------------------------------------------------------- descent
+
+
+@njit(cache=True)
+def _descend(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
+             max_moves, allow_new, buf1, buf2):
+    """Apply the neighbourhoods in turn until none improves or ``max_moves`` are made."""
+    moves = 0
+    while moves < max_moves:
+        before = moves
+        moves += _two_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd,
+                               wt, tol, max_moves - moves)
+        moves += _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd,
+                              wt, tol, max_moves - moves, allow_new, buf1)
+        flying = 0
+        for d in range(m):
+            if K[d] > 0:
+                flying += 1
+        if flying >= 2:
+            moves += _swap_pass(R, K, PF, WK, TOT, dist, time, work, m, wd,
+                                wt, tol, max_moves - moves)
+        if flying >= 2 or (allow_new and flying < m):
+            moves += _two_opt_star_pass(R, K, PF, WK, TOT, dist, time, work,
+                                        m, wd, wt, tol, max_moves - moves, allow_new, buf1,
+                                        buf2)
+        if moves == before:
+            break
+    return moves
+
+
+@njit(cache=True)
+def improve_routes(order, alloc, time, dist, work, fixed_end, m, q2_over_D, q3_over_T, closed,
+                   max_moves, allow_new):
+    """Improve the routes of a chromosome by local search; in place; return the objective.
+
+    Parameters
+    ----------
+    order, alloc
+        The chromosome (int64, length n), overwritten with the improved routes: each
+        drone's tasks in route order, drones in increasing index, ``alloc`` the drone.
+    time, dist
+        ``(m+n, m+n)`` leg times and distances; stations ``0..m-1``, task k is ``m+k``.
+    work
+        ``(n,)`` work time of each task.
+    fixed_end
+        ``(m,)`` end station of each drone (int64); ignored when ``closed``.
+    m
+        Number of stations (= drones).
+    q2_over_D, q3_over_T
+        Weights of the total distance and of the longest route time.
+    closed
+        Every drone returns to its own start station.
+    max_moves
+        Most improving moves to apply.
+    allow_new
+        Let idle drones receive tasks (the fleet can then grow; it never shrinks).
+
+    Returns
+    -------
+    float
+        The local objective of the improved routes (never more than before).
+    """
+    n = order.shape[0]
+    R, K, PF, WK, TOT = _new_state(m, n)
+    _load(order, alloc, m, fixed_end, closed, R, K)
+    _refresh(R, K, PF, WK, TOT, dist, time, work, m)
+    tol = 1e-11 * (1.0 + abs(_objective(TOT, m, q2_over_D, q3_over_T)))
+    buf1 = np.empty(n + 2, dtype=np.int64)
+    buf2 = np.empty(n + 2, dtype=np.int64)
+    _descend(R, K, PF, WK, TOT, dist, time, work, m, q2_over_D, q3_over_T,
+             tol, max_moves, allow_new, buf1, buf2)
+    _store(R, K, m, order, alloc)
+    _refresh(R, K, PF, WK, TOT, dist, time, work, m)
+    return _objective(TOT, m, q2_over_D, q3_over_T)
+
+
+# ----------------------------------------------------------------- iterated local search
+
+
+@njit(cache=True)
+def _next_u64(rng):
+    """One splitmix64 step on the state ``rng`` (a (1,) uint64 array)."""
+    rng[0] += np.uint64(0x9E3779B97F4A7C15)
+    z = rng[0]
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31))
+
+
+@njit(cache=True)
+def _rand_int(rng, n):
+    """Uniform integer in ``0..n-1``."""
+    return np.int64(_next_u64(rng) >> np.uint64(11)) % n
+
+
+@njit(cache=True)
+def _rand_unit(rng):
+    """Uniform float in [0, 1)."""
+    return np.float64(_next_u64(rng) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@njit(cache=True)
+def _double_bridge(R, K, r, buf, rng):
+    """A B C D -> A C B D on the tasks of route r (B, C non-empty, at most ~K/3 long)."""
+    k = K[r]
+    span = max(2, min(k // 3, 30))
+    c1 = _rand_int(rng, k - 1)
+    c2 = min(c1 + 1 + _rand_int(rng, span), k - 1)
+    c3 = min(c2 + 1 + _rand_int(rng, span), k)
+    # tasks at positions c1+1..c2 (B) and c2+1..c3 (C)
+    n = 0
+    for t in range(c2 + 1, c3 + 1):
+        buf[n] = R[r, t]
+        n += 1
+    for t in range(c1 + 1, c2 + 1):
+        buf[n] = R[r, t]
+        n += 1
+    for t in range(n):
+        R[r, c1 + 1 + t] = buf[t]
+
+
+@njit(cache=True)
+def _perturb(R, K, m, allow_new, buf, rng):
+    """Random kick: a double bridge inside a route or a segment moved to another route."""
+    n_fly = np.int64(0)
+    n_big = np.int64(0)
+    for d in range(m):
+        if K[d] > 0:
+            n_fly += 1
+        if K[d] >= 4:
+            n_big += 1
+    if n_big > 0 and (n_fly < 2 or _rand_unit(rng) < 0.5):
+        pick = _rand_int(rng, n_big)
+        for d in range(m):
+            if K[d] >= 4:
+                if pick == 0:
+                    _double_bridge(R, K, d, buf, rng)
+                    return
+                pick -= 1
+    # segment relocations between routes, never emptying one
+    for _ in range(2):
+        n_src = np.int64(0)
+        for d in range(m):
+            if K[d] >= 2:
+                n_src += 1
+        if n_src == 0:
+            return
+        pick = _rand_int(rng, n_src)
+        r1 = np.int64(-1)
+        for d in range(m):
+            if K[d] >= 2:
+                if pick == 0:
+                    r1 = d
+                    break
+                pick -= 1
+        n_dst = np.int64(0)
+        for d in range(m):
+            if d != r1 and (K[d] > 0 or allow_new):
+                n_dst += 1
+        if n_dst == 0:
+            return
+        pick = _rand_int(rng, n_dst)
+        r2 = np.int64(-1)
+        for d in range(m):
+            if d != r1 and (K[d] > 0 or allow_new):
+                if pick == 0:
+                    r2 = d
+                    break
+                pick -= 1
+        L = 1 + _rand_int(rng, min(3, K[r1] - 1))
+        i = 1 + _rand_int(rng, K[r1] - L + 1)
+        p = _rand_int(rng, K[r2] + 1)
+        _move_segment(R, K, r1, i, L, r2, p, _rand_unit(rng) < 0.5, buf)
+
+
+@njit(cache=True)
+def iterated_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_D, q3_over_T,
+                          closed, iterations, seed, allow_new):
+    """Descent, then ``iterations`` rounds of perturbation and descent; keep the best.
+
+    A perturbation is a double bridge inside a route (segments of at most 30 tasks) or,
+    with several drones flying, two random segment relocations between routes. A trial
+    replaces the current routes when it is no worse than them or within
+    :data:`ACCEPT_SLACK` of the best so far. The best routes are written back into the
+    chromosome as in :func:`improve_routes`.
+
+    Parameters
+    ----------
+    order, alloc, time, dist, work, fixed_end, m, q2_over_D, q3_over_T, closed, allow_new
+        As in :func:`improve_routes`.
+    iterations
+        Perturbation rounds (0: a plain descent).
+    seed
+        Seed of the perturbations' own generator; the same seed gives the same result.
+
+    Returns
+    -------
+    float
+        The local objective of the best routes (never more than before).
+    """
+    rng = np.empty(1, dtype=np.uint64)
+    rng[0] = np.uint64(seed)
+    n = order.shape[0]
+    wd, wt = q2_over_D, q3_over_T
+    R, K, PF, WK, TOT = _new_state(m, n)
+    _load(order, alloc, m, fixed_end, closed, R, K)
+    _refresh(R, K, PF, WK, TOT, dist, time, work, m)
+    tol = 1e-11 * (1.0 + abs(_objective(TOT, m, wd, wt)))
+    buf1 = np.empty(n + 2, dtype=np.int64)
+    buf2 = np.empty(n + 2, dtype=np.int64)
+    big = np.int64(1 << 40)
+    _descend(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol, big,
+             allow_new, buf1, buf2)
+    cur = _objective(TOT, m, wd, wt)
+    cur_R = R.copy()
+    cur_K = K.copy()
+    best = cur
+    best_R = R.copy()
+    best_K = K.copy()
+    for _ in range(iterations):
+        _perturb(R, K, m, allow_new, buf1, rng)
+        _refresh(R, K, PF, WK, TOT, dist, time, work, m)
+        _descend(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol, big,
+                 allow_new, buf1, buf2)
+        f = _objective(TOT, m, wd, wt)
+        if f <= cur + tol or f < best * (1.0 + ACCEPT_SLACK):
+            cur = f
+            _copy_routes(R, K, cur_R, cur_K)
+            if f < best - tol:
+                best = f
+                _copy_routes(R, K, best_R, best_K)
+        else:
+            _copy_routes(cur_R, cur_K, R, K)
+    _store(best_R, best_K, m, order, alloc)
+    _refresh(best_R, best_K, PF, WK, TOT, dist, time, work, m)
+    return _objective(TOT, m, wd, wt)
+
+
+# ------------------------------------------------------------------------ the GA's entry
+
+
+@njit(cache=True)
+def improve_chromosome(order, alloc, time, dist, work, endurance, swap, m, closed, min_uavs,
+                       max_uavs, q, scales, iterations, seed):
+    """The GA's memetic step: descent or ILS on one chromosome; return its decoded F.
+
+    The end stations are the decoder's for the chromosome as given, kept fixed during the
+    search; the local objective weighs distance by ``q[1] / scales[1]`` and the longest
+    route time by ``q[2] / scales[2]``. The chromosome changes, in place, only when its
+    decoded F (recharge stops and end assignment included) does not get worse.
+
+    Parameters
+    ----------
+    order, alloc
+        The chromosome (int64), improved in place.
+    time, dist, work, endurance, swap, m, closed, min_uavs, max_uavs, q, scales
+        The decoder's arguments, in its order (``_Data.args()`` in :mod:`.deap_ga`).
+    iterations
+        0 for a plain descent (:func:`improve_routes`), else the rounds of
+        :func:`iterated_local_search`.
+    seed
+        Seed of the perturbations.
+
+    Returns
+    -------
+    float
+        The decoded F of the chromosome on return.
+    """
+    f0, _, _, ends = decode_one(order, alloc, time, dist, work, endurance, swap, m, closed,
+                                min_uavs, max_uavs, q, scales)
+    new_order = order.copy()
+    new_alloc = alloc.copy()
+    wd = q[1] / scales[1]
+    wt = q[2] / scales[2]
+    if iterations > 0:
+        iterated_local_search(new_order, new_alloc, time, dist, work, ends, m, wd, wt, closed,
+                              iterations, seed, np.bool_(False))
+    else:
+        improve_routes(new_order, new_alloc, time, dist, work, ends, m, wd, wt, closed,
+                       np.int64(1 << 40), np.bool_(False))
+    f1, _, _, _ = decode_one(new_order, new_alloc, time, dist, work, endurance, swap, m,
+                             closed, min_uavs, max_uavs, q, scales)
+    if f1 <= f0:
+        for pos in range(order.shape[0]):
+            order[pos] = new_order[pos]
+            alloc[pos] = new_alloc[pos]
+        return f1
+    return f0
