@@ -13,9 +13,9 @@ import time
 import numpy as np
 
 from mctp.errors import InputError
+from mctp.geometry.conflicts import conflict_report
 from mctp.geometry.flight_data import FlightData
 from mctp.geometry.network import network_for
-from mctp.geometry.conflicts import conflict_report
 from mctp.models.schedule import Schedule, build_schedule, timelines
 from mctp.models.upper import AllocationProblem
 from mctp.solvers.registry import get_upper
