@@ -30,6 +30,7 @@ from mctp.errors import InputError, closest_hint
 from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute, evaluate
 from mctp.progress import progress_steps
 from mctp.solvers.results import UpperResult
+from mctp.solvers.stop import MaxIterations, MaxRuntime, NoImprovement
 from mctp.solvers.upper import decoder, local_search
 
 DEFAULTS = {"population": 200, "generations": 200, "cx_prob": 0.8, "mut_prob": 0.3,
@@ -150,10 +151,20 @@ def solve(problem: AllocationProblem, *, seed: int = 0, time_limit_s: float | No
     best_i = int(np.argmin(fit))
     best, best_f = [list(pop[best_i][0]), list(pop[best_i][1])], float(fit[best_i])
     history = [(time.perf_counter() - start, 0, best_f)]
-    status, gen, stall = "feasible", 0, 0
+    status, gen = "feasible", 0
     elite_n, memetic = int(cfg["elite"]), int(cfg["memetic"])
+    stop = MaxIterations(generations)
+    if cfg["stall_generations"] is not None:
+        stop = stop | NoImprovement(int(cfg["stall_generations"]))
+    timer = MaxRuntime(time_limit_s) if time_limit_s is not None else None
+    stop.start()
+    if timer is not None:
+        timer.start()
     for gen in progress_steps(range(1, generations + 1), "GA generations", enabled=progress):
-        if time_limit_s is not None and time.perf_counter() - start >= time_limit_s:
+        if stop(best_f):
+            gen -= 1
+            break
+        if timer is not None and timer(best_f):
             status = "timeout"
             gen -= 1
             break
@@ -173,12 +184,7 @@ def solve(problem: AllocationProblem, *, seed: int = 0, time_limit_s: float | No
         i = int(np.argmin(fit))
         if fit[i] < best_f - 1e-12:
             best, best_f = [list(pop[i][0]), list(pop[i][1])], float(fit[i])
-            stall = 0
-        else:
-            stall += 1
         history.append((time.perf_counter() - start, gen, best_f))
-        if cfg["stall_generations"] is not None and stall >= int(cfg["stall_generations"]):
-            break
     plan = data.plan(np.array(best[0], dtype=np.int64), np.array(best[1], dtype=np.int64))
     evaluation = evaluate(problem, plan)
     if not evaluation.feasible and status != "timeout":
