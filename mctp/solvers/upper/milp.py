@@ -1,0 +1,494 @@
+"""The upper level as an exact MILP (Pyomo), solved by HiGHS or CBC; for small instances.
+
+Formulation: vehicle-indexed arcs, recharge stops as "via" arcs, MTZ subtour elimination.
+
+*Nodes.* The start ``o_v`` of each drone (station ``v``), the tasks, and an end node
+``e_s`` per station.
+
+*Arcs of drone v.* ``(a, b, s)``: from ``a`` (``o_v`` or a task) to ``b`` (a task or an
+end node), either direct (``s = -1``) or through a recharge stop at station ``s`` (fly
+``a -> s``, swap, fly ``s -> b``). Via arcs exist only with a finite endurance; for each
+``(a, b)`` only the stations not dominated in (distance, time, landing leg, fresh leg)
+are kept; a swap at the start station before take-off or just before landing at the
+same station for good is never useful and left out; arcs that no sortie can contain are
+removed.
+
+*Variables.* ``x[v, a, b, s]`` binary; ``y[v]`` drone ``v`` flies; ``u[j]`` the MTZ
+position of task ``j``; ``b[j]`` the sortie time when leaving task ``j``; ``Z`` the
+makespan.
+
+*Constraints.* ``y[v]`` arcs leave ``o_v``; every task is entered once and, per drone,
+left as often as entered; each flying drone enters one end node, and the end node of
+station ``s`` is entered iff ``y[s]`` (so the ends are a permutation of the flying
+starts; closed: drone ``v`` may only enter ``e_v``); ``x <= y`` for the drone and, on a
+via arc, for the drone of the swap station (no swap where an idle drone is parked);
+``min_uavs <= sum y <= max_uavs``. Makespan: ``Z >= sum (time of arc) x[v, ...]`` per
+drone (flight + work at the task entered + swap on a via arc), exact as arcs are per
+drone. Subtours: lifted MTZ (Desrochers-Laporte) on the arcs between tasks aggregated
+over drones and stations.
+Battery: ``b[j] >= (fresh leg + w_j) x`` over the arcs that enter ``j`` on a fresh
+battery (from a start or through a swap), ``b[k] >= b[j] + t_jk + w_k`` under big-M on
+the direct arcs, and ``b[j] + (landing leg) x <= endurance`` over the arcs that leave
+``j`` for a landing (a swap or the end).
+
+*Objective.* Exactly F: ``c1 sum y + c2 sum d x + c3 Z`` with ``c1, c2, c3`` read off
+``problem.objective`` (f4 = 0 here).
+
+*Solve.* HiGHS through Pyomo's appsi interface (the solver behind
+``SolverFactory("appsi_highs")``), one thread, MIP gap 1e-7, started from greedy closed
+tours (the least busy drone takes its nearest task, with a swap where needed); CBC
+through ``SolverFactory("cbc")`` on request. ``bound`` is the solver's lower bound on F.
+
+Limits: at most one recharge stop between two consecutive tasks (and between the start
+and the first task, and the last task and the end): chains of swaps from station to
+station are not modelled, so "optimal" and "infeasible" hold for plans under that rule
+(params ``max_recharges`` further caps the swaps per drone). The model has about
+``m n (n + m)`` binaries and its LP bound is weak on the makespan: meant for up to about
+8-10 tasks and a few stations (8 tasks and 3 stations take seconds to a minute).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import shutil
+import time
+from pathlib import Path
+
+from mctp.errors import InputError
+from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute, evaluate
+from mctp.solvers.results import UpperResult
+
+log = logging.getLogger(__name__)
+
+#: Accepted ``params`` keys and what they mean.
+PARAMS = {
+    "solver": "'highs' (default, Pyomo appsi) or 'cbc' (on PATH or PuLP's bundled binary)",
+    "max_recharges": "recharge stops allowed per drone (default: no limit)",
+    "mip_gap": "relative MIP gap (default 1e-7)",
+}
+
+
+def _check_params(params: dict | None) -> dict:
+    params = dict(params or {})
+    unknown = sorted(set(params) - set(PARAMS))
+    if unknown:
+        raise InputError(f"milp: unknown parameter '{unknown[0]}'; valid ones: "
+                         f"{', '.join(PARAMS)}")
+    if params.get("solver", "highs") not in ("highs", "cbc"):
+        raise InputError(f"milp: parameter 'solver' must be 'highs' or 'cbc', got "
+                         f"'{params['solver']}'")
+    if params.get("max_recharges") is not None and int(params["max_recharges"]) < 0:
+        raise InputError(f"milp: parameter 'max_recharges' must be >= 0, got "
+                         f"{params['max_recharges']}")
+    return params
+
+
+def _cbc_executable() -> str | None:
+    found = shutil.which("cbc")
+    if found:
+        return found
+    try:  # PuLP's wheel bundles a CBC binary
+        from pulp.apis import coin_api
+    except ImportError:
+        return None
+    path = Path(getattr(coin_api, "pulp_cbc_path", ""))
+    return str(path.resolve()) if path.is_file() and os.access(path, os.X_OK) else None
+
+
+class _Graph:
+    """Nodes, per-drone arcs and their data (distance, time, landing and fresh legs)."""
+
+    def __init__(self, problem: AllocationProblem):
+        m, n = problem.n_stations, problem.n_tasks
+        t, d, w = problem.time_s, problem.distance_m, problem.work_s
+        E, swap = problem.endurance_s, problem.swap_s
+        self.m, self.n = m, n
+        self.tasks = list(range(m, m + n))
+        self.ends = [m + n + s for s in range(m)]
+        tol = 1e-9 * max(1.0, E if math.isfinite(E) else 1.0)
+        into = {j: t[:m, j].min() for j in self.tasks}  # cheapest take-off into j
+        out = {j: t[j, :m].min() for j in self.tasks}  # cheapest landing from j
+
+        def place(i: int) -> int:
+            return i if i < m + n else i - m - n
+
+        def opens(s: int, b: int) -> bool:  # a fresh sortie from station s to b fits
+            if b < m + n:
+                return t[s, b] + w[b - m] + out[b] <= E + tol
+            return t[s, place(b)] <= E + tol
+
+        def continues(a: int, b: int) -> bool:  # task a then b in one sortie fits
+            head = into[a] + w[a - m]
+            if b < m + n:
+                return head + t[a, b] + w[b - m] + out[b] <= E + tol
+            return head + t[a, place(b)] <= E + tol
+
+        def lands(a: int, s: int, v: int) -> bool:  # leaving a, landing at s fits
+            return (t[v, s] if a < m else into[a] + w[a - m] + t[a, s]) <= E + tol
+
+        self.place = place
+        self.arcs: list[tuple[int, int, int, int]] = []
+        self.dist: dict[tuple, float] = {}
+        self.time: dict[tuple, float] = {}
+        self.landing: dict[tuple, float] = {}  # flight leg into a landing (swap or end)
+        self.fresh: dict[tuple, float] = {}  # sortie time on reaching task b, fresh battery
+        for v in range(m):
+            ends = [self.ends[v]] if problem.closed else self.ends
+            for a in [v, *self.tasks]:
+                for b in self.tasks + ends:
+                    if a == b or (a < m and b in self.ends):
+                        continue
+                    la, lb = place(a), place(b)
+                    work = w[b - m] if b < m + n else 0.0
+                    if opens(v, b) if a < m else continues(a, b):
+                        key = (v, a, b, -1)
+                        self._add(key, d[la, lb], t[la, lb] + work,
+                                  t[la, lb] if b in self.ends else None,
+                                  t[la, lb] + work if a < m and b < m + n else None)
+                    if not math.isfinite(E):
+                        continue
+                    options = []
+                    for s in range(m):
+                        if (a < m and s == v) or (b in self.ends and s == lb):
+                            continue
+                        if lands(a, s, v) and opens(s, b):
+                            options.append((d[la, s] + d[s, lb], t[la, s] + swap + t[s, lb],
+                                            t[la, s], t[s, lb], s))
+                    for o in options:
+                        if any(p[:4] != o[:4] and all(p[i] <= o[i] for i in range(4))
+                               or (p[:4] == o[:4] and p[4] < o[4]) for p in options):
+                            continue
+                        key = (v, a, b, o[4])
+                        self._add(key, o[0], o[1] + work, t[la, o[4]],
+                                  t[o[4], lb] + work if b < m + n else None)
+
+    def _add(self, key, dist, time_s, landing, fresh) -> None:
+        self.arcs.append(key)
+        self.dist[key] = float(dist)
+        self.time[key] = float(time_s)
+        if landing is not None:
+            self.landing[key] = float(landing)
+        if fresh is not None:
+            self.fresh[key] = float(fresh)
+
+
+def _build(problem: AllocationProblem, g: _Graph, max_recharges: int | None):
+    import pyomo.environ as pyo
+
+    m, n = problem.n_stations, problem.n_tasks
+    t, w, E = problem.time_s, problem.work_s, problem.endurance_s
+    model = pyo.ConcreteModel()
+    model.x = pyo.Var(g.arcs, domain=pyo.Binary)
+    model.y = pyo.Var(range(m), domain=pyo.Binary)
+    model.Z = pyo.Var(bounds=(0.0, None))
+    x, y = model.x, model.y
+    into: dict[tuple[int, int], list] = {}
+    out: dict[tuple[int, int], list] = {}
+    pair: dict[tuple[int, int], list] = {}
+    for key in g.arcs:
+        v, a, b, _ = key
+        into.setdefault((v, b), []).append(x[key])
+        out.setdefault((v, a), []).append(x[key])
+        pair.setdefault((a, b), []).append(key)
+    cons = model.cons = pyo.ConstraintList()
+
+    def total(terms) -> object:
+        return sum(terms) if terms else 0.0
+
+    for v in range(m):
+        cons.add(total(out.get((v, v))) == y[v])
+        for j in g.tasks:
+            if into.get((v, j)) or out.get((v, j)):
+                cons.add(total(into.get((v, j))) == total(out.get((v, j))))
+        cons.add(sum(total(into.get((v, e))) for e in g.ends) == y[v])
+        mine = [key for key in g.arcs if key[0] == v]
+        cons.add(sum(g.time[key] * x[key] for key in mine) <= model.Z)
+        if max_recharges is not None:
+            swaps = [x[key] for key in mine if key[3] >= 0]
+            if swaps:
+                cons.add(sum(swaps) <= max_recharges)
+    for key in g.arcs:
+        cons.add(x[key] <= y[key[0]])
+        if key[3] >= 0 and key[3] != key[0]:  # no swap where an idle drone is parked
+            cons.add(x[key] <= y[key[3]])
+    for j in g.tasks:
+        cons.add(sum(total(into.get((v, j))) for v in range(m)) == 1)
+    for s in range(m):
+        cons.add(sum(total(into.get((v, g.ends[s]))) for v in range(m)) == y[s])
+    flying = sum(y[v] for v in range(m))
+    if problem.min_uavs > 1:
+        cons.add(flying >= problem.min_uavs)
+    if problem.max_uavs < m:
+        cons.add(flying <= problem.max_uavs)
+
+    # subtours: lifted MTZ on task-to-task arcs aggregated over drones and stations
+    model.u = pyo.Var(g.tasks, bounds=(1, n))
+    for (a, b), keys in pair.items():
+        if a < m or b >= m + n:
+            continue
+        back = sum(x[k] for k in pair.get((b, a), [])) if n > 2 else 0
+        cons.add(model.u[b] >= model.u[a] + 1 - n * (1 - sum(x[k] for k in keys))
+                 + (n - 2) * back)
+
+    # battery: the sortie time when leaving each task
+    if math.isfinite(E):
+        low = {j: min(float(t[:m, j].min() + w[j - m]), E) for j in g.tasks}
+        model.b = pyo.Var(g.tasks, bounds=lambda _, j: (low[j], E))
+        fresh: dict[int, list] = {}
+        landing: dict[int, list] = {}
+        for key in g.arcs:
+            if key in g.fresh:
+                fresh.setdefault(key[2], []).append(g.fresh[key] * x[key])
+            if key in g.landing and key[1] >= m:
+                landing.setdefault(key[1], []).append(g.landing[key] * x[key])
+        for j in g.tasks:
+            if fresh.get(j):
+                cons.add(sum(fresh[j]) <= model.b[j])
+            if landing.get(j):
+                cons.add(model.b[j] + sum(landing[j]) <= E)
+        for (a, b), keys in pair.items():
+            direct = [x[k] for k in keys if k[3] < 0]
+            if a < m or b >= m + n or not direct:
+                continue
+            big = E + t[a, b]
+            cons.add(model.b[b] >= model.b[a] + t[a, b] + w[b - m] - big * (1 - sum(direct)))
+
+    c1 = problem.objective(1.0, 0.0, 0.0, 0.0)
+    c2 = problem.objective(0.0, 1.0, 0.0, 0.0)
+    c3 = problem.objective(0.0, 0.0, 1.0, 0.0)
+    distance = sum(g.dist[key] * x[key] for key in g.arcs)
+    model.obj = pyo.Objective(expr=c1 * flying + c2 * distance + c3 * model.Z,
+                              sense=pyo.minimize)
+    return model
+
+
+def _greedy_tours(problem: AllocationProblem, g: _Graph, by_pair: dict,
+                  fleet: list[int]) -> dict | None:
+    """Closed tours of ``fleet`` on the model's arcs, or None; see :func:`_greedy_start`."""
+    m, n = problem.n_stations, problem.n_tasks
+    t, w, E = problem.time_s, problem.work_s, problem.endurance_s
+    land = {j: float(t[j, fleet].min()) for j in g.tasks}
+    state = {v: [v, 0.0, 0.0, []] for v in fleet}  # node, sortie, busy, arcs
+    sorties: dict[int, float] = {}
+
+    def step(v: int, b: int) -> bool:
+        a, sortie, busy, keys = state[v]
+        la, lb = g.place(a), g.place(b)
+        work = w[b - m] if b < m + n else 0.0
+        tail = work + land[b] if b < m + n else 0.0
+        best = None
+        for key in by_pair.get((v, a, b), []):
+            s = key[3]
+            if s < 0:
+                ok, after = sortie + t[la, lb] + tail <= E, sortie + t[la, lb] + work
+            elif s in fleet:
+                ok, after = sortie + t[la, s] <= E and t[s, lb] + tail <= E, t[s, lb] + work
+            else:
+                continue
+            if ok and (best is None or g.time[key] < g.time[best[0]]):
+                best = (key, after)
+        if best is None:
+            return False
+        keys.append(best[0])
+        state[v] = [b, best[1], busy + g.time[best[0]], keys]
+        if b < m + n:
+            sorties[b] = best[1]
+        return True
+
+    left = set(g.tasks)
+    while left:
+        v = min(fleet, key=lambda u: state[u][2] if state[u][3] else -1.0)
+        here = g.place(state[v][0])
+        for j in sorted(left, key=lambda j: t[here, j]):
+            if step(v, j):
+                left.discard(j)
+                break
+        else:
+            return None
+    if any(not state[v][3] for v in fleet) or not all(step(v, g.ends[v]) for v in fleet):
+        return None
+    values = {"x": dict.fromkeys(g.arcs, 0.0), "y": {v: float(v in fleet) for v in range(m)},
+              "Z": max(state[v][2] for v in fleet), "u": {}, "b": sorties}
+    for v in fleet:
+        for pos, key in enumerate(state[v][3]):
+            values["x"][key] = 1.0
+            if key[2] < m + n:
+                values["u"][key[2]] = float(pos + 1)
+    return values
+
+
+def _greedy_start(problem: AllocationProblem, g: _Graph) -> dict | None:
+    """A feasible MIP start: closed tours, the least busy drone takes its nearest task.
+
+    Uses only the model's arcs (so one swap per gap, at the fleet's stations) and tries
+    fleets of the stations nearest the tasks, largest first. Returns variable values,
+    or None when no fleet works.
+    """
+    import numpy as np
+
+    m = problem.n_stations
+    by_pair: dict[tuple[int, int, int], list] = {}
+    for key in g.arcs:
+        by_pair.setdefault(key[:3], []).append(key)
+    order = [int(v) for v in np.argsort(problem.distance_m[:m, m:].sum(axis=1))]
+    for k in range(min(problem.max_uavs, problem.n_tasks), problem.min_uavs - 1, -1):
+        values = _greedy_tours(problem, g, by_pair, sorted(order[:k]))
+        if values is not None:
+            return values
+    return None
+
+
+def _decode(problem: AllocationProblem, g: _Graph, model) -> AllocationPlan:
+    import pyomo.environ as pyo
+
+    m, n = problem.n_stations, problem.n_tasks
+    routes = []
+    for v in range(m):
+        if pyo.value(model.y[v]) < 0.5:
+            continue
+        succ = {key[1]: key for key in g.arcs
+                if key[0] == v and pyo.value(model.x[key]) > 0.5}
+        node, stops, end = v, [], v
+        for _ in range(n + 1):
+            key = succ.get(node)
+            if key is None:
+                break
+            _, _, b, s = key
+            if s >= 0:
+                stops.append(s)
+            if b >= m + n:
+                end = g.place(b)
+                break
+            stops.append(b)
+            node = b
+        routes.append(UavRoute(v, tuple(stops), end))
+    return AllocationPlan(tuple(routes))
+
+
+def solve(problem: AllocationProblem, *, seed: int = 0, time_limit_s: float | None = None,
+          params: dict | None = None, progress: bool = False) -> UpperResult:
+    """Solve the upper level exactly (under the one-swap-per-gap rule) as a MILP.
+
+    Parameters
+    ----------
+    problem
+        The upper level; meant for up to about 10 tasks.
+    seed
+        The MIP solver's random seed.
+    time_limit_s
+        Wall-clock limit of the MIP solver (default 60 s).
+    params
+        ``solver`` ('highs' or 'cbc'), ``max_recharges``, ``mip_gap`` (see :data:`PARAMS`).
+    progress
+        Stream the solver's log (through logging for HiGHS, to stdout for CBC).
+
+    Returns
+    -------
+    UpperResult
+        The plan re-scored by :func:`mctp.models.upper.evaluate`, with the solver's lower
+        bound on F as ``bound`` (``iterations`` is HiGHS's branch-and-bound node count).
+    """
+    import pyomo.environ as pyo
+
+    t0 = time.perf_counter()
+    params = _check_params(params)
+    limit = 60.0 if time_limit_s is None else float(time_limit_s)
+    backend = params.get("solver", "highs")
+    cap = params.get("max_recharges")
+    cap = None if cap is None else int(cap)
+    gap = float(params.get("mip_gap", 1e-7))
+
+    def result(status, plan=None, bound=None, nodes=0, message=""):
+        ev = evaluate(problem, plan) if plan is not None else None
+        elapsed = time.perf_counter() - t0
+        history = ((elapsed, nodes, ev.F),) if ev is not None else ()
+        if ev is not None and not ev.feasible:
+            message += f"; evaluate rejects the plan: {ev.violations[0]}"
+        return UpperResult(solver="milp", plan=plan, evaluation=ev, status=status,
+                           runtime_s=elapsed, iterations=nodes, bound=bound,
+                           history=history, message=f"{backend}: {message}")
+
+    m, t = problem.n_stations, problem.time_s
+    for j in range(problem.n_tasks):
+        if t[:m, m + j].min() + problem.work_s[j] + t[m + j, :m].min() > \
+                problem.endurance_s + 1e-6:
+            return result("infeasible", message=f"task '{problem.task_ids[j]}' fits no "
+                          "sortie from a station to a station")
+    g = _Graph(problem)
+    model = _build(problem, g, cap)
+    start = _greedy_start(problem, g)
+    if start is not None and cap is not None and any(
+            sum(1 for key, on in start["x"].items() if on and key[0] == v and key[3] >= 0) > cap
+            for v in range(m)):
+        start = None
+    if start is not None:
+        for key, value in start["x"].items():
+            model.x[key].value = value
+        for v, value in start["y"].items():
+            model.y[v].value = value
+        model.Z.value = start["Z"]
+        for j, value in start["u"].items():
+            model.u[j].value = value
+        if hasattr(model, "b"):
+            for j, value in start["b"].items():
+                model.b[j].value = value
+    remaining = max(0.1, limit - (time.perf_counter() - t0))
+    if backend == "highs":
+        from pyomo.contrib.appsi.base import TerminationCondition as Cond
+        from pyomo.contrib.appsi.solvers import Highs
+
+        opt = Highs()  # the solver behind SolverFactory("appsi_highs")
+        opt.config.time_limit = remaining
+        opt.config.load_solution = False
+        opt.config.stream_solver = progress
+        opt.config.warmstart = start is not None
+        opt.highs_options = {"mip_rel_gap": gap, "mip_abs_gap": 1e-9,
+                             "mip_feasibility_tolerance": 1e-9,
+                             "random_seed": int(seed), "threads": 1}
+        res = opt.solve(model)
+        cond = res.termination_condition
+        try:
+            nodes = int(opt._solver_model.getInfo().mip_node_count)
+        except Exception:  # noqa: BLE001 - statistics only
+            nodes = 0
+        has_plan = res.best_feasible_objective is not None
+        bound = res.best_objective_bound
+        if has_plan:
+            res.solution_loader.load_vars()
+        optimal, timeout = cond == Cond.optimal, cond == Cond.maxTimeLimit
+        infeasible = cond in (Cond.infeasible, Cond.infeasibleOrUnbounded)
+        message = str(cond.name)
+    else:
+        from pyomo.opt import TerminationCondition as Cond
+
+        exe = _cbc_executable()
+        if exe is None:
+            raise InputError("milp: CBC is not available; put cbc on PATH or "
+                             "pip install pulp, or use params={'solver': 'highs'}")
+        opt = pyo.SolverFactory("cbc", executable=exe)
+        opt.options["ratioGap"] = gap
+        opt.options["randomCbcSeed"] = int(seed) + 1
+        res = opt.solve(model, timelimit=remaining, load_solutions=False, tee=progress,
+                        warmstart=start is not None)
+        cond = res.solver.termination_condition
+        has_plan = len(res.solution) > 0 and cond != Cond.infeasible
+        if has_plan:
+            model.solutions.load_from(res)
+            has_plan = all(v.value is not None for v in model.y.values())
+        bound = res.problem.lower_bound
+        nodes = 0
+        optimal = cond == Cond.optimal
+        timeout = cond in (Cond.maxTimeLimit, Cond.maxEvaluations,
+                           Cond.intermediateNonInteger)
+        infeasible = cond == Cond.infeasible
+        message = str(cond)
+    bound = float(bound) if bound is not None and math.isfinite(float(bound)) else None
+    if has_plan:
+        plan = _decode(problem, g, model)
+        status = "optimal" if optimal else "timeout" if timeout else "feasible"
+        return result(status, plan, bound, nodes, message)
+    if infeasible:
+        return result("infeasible", nodes=nodes, message=f"{message} (one swap per gap)")
+    return result("error", bound=bound, nodes=nodes, message=f"{message}; no plan found")
