@@ -89,8 +89,9 @@ def main() -> None:
             for backend in ("deap", "ortools"):
                 solve = UPPER_BACKENDS[backend].load()
                 t0 = time.perf_counter()
-                result = solve(problem, seed=1, time_limit_s=60.0,
-                               params={"generations": 100000} if backend == "deap" else None)
+                params = {"generations": 100000, "memetic": 4, "ils_iterations": 20,
+                          "stall_generations": 100} if backend == "deap" else None
+                result = solve(problem, seed=1, time_limit_s=60.0, params=params)
                 value = tsplib_answer(problem, result.plan, objective)["objective"]
                 rows.append({"instance": name, "uavs": uavs, "objective": objective,
                              "backend": backend, "value": value, "reference": reference,
