@@ -88,3 +88,13 @@ def get_lower(name: str) -> Backend:
 def all_backends() -> list[Backend]:
     """Every registered backend, upper first."""
     return list(UPPER_BACKENDS.values()) + list(LOWER_BACKENDS.values())
+
+
+def check_params(solver: str, params: dict | None, known) -> dict:
+    """A copy of ``params``; an unknown key raises InputError naming the closest known one."""
+    params = dict(params or {})
+    for key in params:
+        if key not in known:
+            raise InputError(f"{solver}: unknown parameter '{key}'" + closest_hint(key, known)
+                             + f"; known: {', '.join(known)}")
+    return params

@@ -26,9 +26,10 @@ import time
 
 import numpy as np
 
-from mctp.errors import InputError, closest_hint
+from mctp.errors import InputError
 from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute, evaluate
 from mctp.progress import progress_steps
+from mctp.solvers.registry import check_params
 from mctp.solvers.results import UpperResult
 from mctp.solvers.stop import MaxIterations, MaxRuntime, NoImprovement
 from mctp.solvers.upper import decoder, local_search
@@ -39,12 +40,7 @@ DEFAULTS = {"population": 200, "generations": 200, "cx_prob": 0.8, "mut_prob": 0
 
 
 def _settings(params: dict | None) -> dict:
-    params = dict(params or {})
-    for key in params:
-        if key not in DEFAULTS:
-            raise InputError(f"deap: unknown parameter '{key}'" + closest_hint(key, DEFAULTS)
-                             + f"; known: {', '.join(DEFAULTS)}")
-    return {**DEFAULTS, **params}
+    return {**DEFAULTS, **check_params("deap", params, DEFAULTS)}
 
 
 class _Data:

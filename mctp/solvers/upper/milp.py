@@ -58,6 +58,7 @@ from pathlib import Path
 
 from mctp.errors import InputError
 from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute, evaluate
+from mctp.solvers.registry import check_params
 from mctp.solvers.results import UpperResult
 
 log = logging.getLogger(__name__)
@@ -71,11 +72,7 @@ PARAMS = {
 
 
 def _check_params(params: dict | None) -> dict:
-    params = dict(params or {})
-    unknown = sorted(set(params) - set(PARAMS))
-    if unknown:
-        raise InputError(f"milp: unknown parameter '{unknown[0]}'; valid ones: "
-                         f"{', '.join(PARAMS)}")
+    params = check_params("milp", params, PARAMS)
     if params.get("solver", "highs") not in ("highs", "cbc"):
         raise InputError(f"milp: parameter 'solver' must be 'highs' or 'cbc', got "
                          f"'{params['solver']}'")

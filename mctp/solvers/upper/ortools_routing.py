@@ -60,6 +60,7 @@ import numpy as np
 
 from mctp.errors import InputError
 from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute, evaluate
+from mctp.solvers.registry import check_params
 from mctp.solvers.results import UpperResult
 
 log = logging.getLogger(__name__)
@@ -83,11 +84,7 @@ TIE_BREAK = 1e-6
 
 
 def _check_params(params: dict | None) -> dict:
-    params = dict(params or {})
-    unknown = sorted(set(params) - set(PARAMS))
-    if unknown:
-        raise InputError(f"ortools: unknown parameter '{unknown[0]}'; valid ones: "
-                         f"{', '.join(PARAMS)}")
+    params = check_params("ortools", params, PARAMS)
     return params
 
 
