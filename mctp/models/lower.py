@@ -28,15 +28,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mctp.frozen_arrays import read_only
+
 #: Strictness of every disjunction: a forbidden interval is closed, so the offset must
 #: stay this far outside it.
 EPS_S = 1e-3
-
-
-def _ro(arr, dtype=float) -> np.ndarray:
-    out = np.array(arr, dtype=dtype)
-    out.setflags(write=False)
-    return out
 
 
 @dataclass(frozen=True)
@@ -80,13 +76,14 @@ class HoldingProblem:
     dt_s: float = 10.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "hold_owner", _ro(self.hold_owner, np.int64).reshape(-1, 2))
+        object.__setattr__(self, "hold_owner", read_only(self.hold_owner, np.int64).reshape(-1, 2))
         for name in ("event_const",):
-            object.__setattr__(self, name, _ro(getattr(self, name)))
+            object.__setattr__(self, name, read_only(getattr(self, name)))
         for name in ("event_first", "event_last"):
-            object.__setattr__(self, name, _ro(getattr(self, name), np.int64))
-        object.__setattr__(self, "disjunctions", _ro(self.disjunctions, np.int64).reshape(-1, 4))
-        object.__setattr__(self, "bounds", _ro(self.bounds).reshape(-1, 2))
+            object.__setattr__(self, name, read_only(getattr(self, name), np.int64))
+        object.__setattr__(self, "disjunctions",
+                           read_only(self.disjunctions, np.int64).reshape(-1, 4))
+        object.__setattr__(self, "bounds", read_only(self.bounds).reshape(-1, 2))
         if self.mode not in ("exact", "grid"):
             raise ValueError(f"mode must be exact or grid, got {self.mode}")
 

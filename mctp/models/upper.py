@@ -26,13 +26,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mctp.errors import InputError
+from mctp.frozen_arrays import read_only
 from mctp.scenario import ObjectiveWeights
-
-
-def _frozen(arr, dtype=float) -> np.ndarray:
-    out = np.array(arr, dtype=dtype)
-    out.setflags(write=False)
-    return out
 
 
 @dataclass(frozen=True)
@@ -75,9 +70,9 @@ class AllocationProblem:
         m, n = len(self.station_ids), len(self.task_ids)
         object.__setattr__(self, "station_ids", tuple(self.station_ids))
         object.__setattr__(self, "task_ids", tuple(self.task_ids))
-        object.__setattr__(self, "distance_m", _frozen(self.distance_m))
-        object.__setattr__(self, "time_s", _frozen(self.time_s))
-        object.__setattr__(self, "work_s", _frozen(self.work_s))
+        object.__setattr__(self, "distance_m", read_only(self.distance_m))
+        object.__setattr__(self, "time_s", read_only(self.time_s))
+        object.__setattr__(self, "work_s", read_only(self.work_s))
         if m == 0:
             raise InputError("upper level: at least one station is needed")
         if n == 0:
