@@ -6,6 +6,8 @@ import dataclasses
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from mctp.bilevel import solve
 from mctp.geometry.trajectory import Trajectory
@@ -142,3 +144,28 @@ def test_validator_cli(capsys, single, tmp_path, virtual_scenario_file):
     bad = dataclasses.replace(plan, objective=objective).save(tmp_path / "bad.json")
     assert main(["validate", str(virtual_scenario_file), str(bad)]) == 1
     assert "objective.f4_hold_s is 12" in capsys.readouterr().out
+
+
+@settings(max_examples=40, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_fuzzed_plans_never_crash_the_validator(data, single):
+    """Random corruptions of a plan's times and positions are reported, never raised."""
+    scenario, plan = single
+    uav = plan.uavs[0]
+    visits = list(uav.visits)
+    k = data.draw(st.integers(0, len(visits) - 1))
+    field = data.draw(st.sampled_from(["arrive_s", "work_s", "hold_s", "node", "kind"]))
+    value = data.draw(st.one_of(st.floats(-1e4, 1e4), st.sampled_from(["i1", "s1", "zz"])))
+    if field in ("node", "kind"):
+        value = str(value) if field == "node" else data.draw(st.sampled_from(["task", "station"]))
+    elif isinstance(value, str):
+        value = 0.0
+    visits[k] = dataclasses.replace(visits[k], **{field: value})
+    xyz = np.array(uav.trajectory.xyz_m)
+    j = data.draw(st.integers(0, len(xyz) - 1))
+    xyz[j] += data.draw(st.floats(-500, 500))
+    bad = _replace_uav(plan, 0, visits=tuple(visits),
+                       trajectory=Trajectory(uav.trajectory.t_s, xyz))
+    report = validate(scenario, bad)
+    assert isinstance(report.valid, bool)
