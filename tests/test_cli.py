@@ -213,3 +213,21 @@ def test_conflicts_pair_and_plan(capsys, virtual_scenario_file, tmp_path):
     code, out, _ = run(capsys, "validate", virtual_scenario_file, plan, "--json")
     pairs = {tuple(v["uavs"]) for v in json.loads(out)["violations"] if v["rule"] == "separation"}
     assert pairs == {(c["uav_a"], c["uav_b"]) for c in report["conflicts"]}
+
+
+def test_solve_with_lower_level_is_conflict_free(capsys, virtual_scenario_file, tmp_path):
+    """`solve --lower highs` writes plans with no conflict left, valid under `validate`."""
+    seen_conflicts = 0
+    for seed in (6, 1, 2):
+        plan = tmp_path / f"plan{seed}.json"
+        code, _, err = run(capsys, "solve", virtual_scenario_file, "--upper", "deap", "--lower",
+                           "highs", "--seed", str(seed), "--param", "generations=60", "-o", plan)
+        assert code == 0, err
+        doc = json.loads(plan.read_text())
+        assert doc["conflicts"]["after"] == 0
+        seen_conflicts += doc["conflicts"]["before"]
+        holds = sum(v["hold_s"] for u in doc["uavs"] for v in u["visits"])
+        assert doc["objective"]["f4_hold_s"] == pytest.approx(holds, abs=1e-4)
+        assert (holds > 0) == (doc["conflicts"]["before"] > 0)
+        code, out, _ = run(capsys, "validate", virtual_scenario_file, plan, "--json")
+        assert code == 0, out

@@ -32,6 +32,7 @@ class Backend:
     description: str
     requires: tuple[str, ...] = ()
     install: str = ""
+    function: str = "solve"
 
     def available(self) -> Availability:
         """Check that the libraries it needs import (without running anything)."""
@@ -48,7 +49,7 @@ class Backend:
         status = self.available()
         if not status:
             raise InputError(f"{self.level} solver '{self.name}' is unavailable: {status.reason}")
-        return importlib.import_module(self.module).solve
+        return getattr(importlib.import_module(self.module), self.function)
 
 
 UPPER_BACKENDS: dict[str, Backend] = {
@@ -65,7 +66,16 @@ UPPER_BACKENDS: dict[str, Backend] = {
     )
 }
 
-LOWER_BACKENDS: dict[str, Backend] = {}
+LOWER_BACKENDS: dict[str, Backend] = {
+    b.name: b for b in (
+        Backend("highs", "lower", "mctp.solvers.lower.pyomo_milp",
+                "holding-time MILP (Pyomo) solved by HiGHS", ("pyomo", "highspy"),
+                "pip install pyomo highspy", "solve_highs"),
+        Backend("cbc", "lower", "mctp.solvers.lower.pyomo_milp",
+                "holding-time MILP (Pyomo) solved by CBC (PATH or PuLP's executable)",
+                ("pyomo", "pulp"), "pip install pyomo pulp", "solve_cbc"),
+    )
+}
 
 
 def _get(table: dict[str, Backend], level: str, name: str) -> Backend:

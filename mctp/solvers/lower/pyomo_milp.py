@@ -115,3 +115,13 @@ def solve(problem: HoldingProblem, *, solver: str = "highs", time_limit_s: float
     return LowerResult(solver, tuple(holds.tolist()), status, runtime, float(holds.sum()),
                        float(holds.sum()) if optimal else bound_f,
                        "" if ok else f"{len(broken)} disjunctions broken by the solution")
+
+
+def solve_highs(problem: HoldingProblem, *, time_limit_s: float | None = 60.0) -> LowerResult:
+    """The holding MILP solved by HiGHS."""
+    return solve(problem, solver="highs", time_limit_s=time_limit_s)
+
+
+def solve_cbc(problem: HoldingProblem, *, time_limit_s: float | None = 60.0) -> LowerResult:
+    """The holding MILP solved by CBC."""
+    return solve(problem, solver="cbc", time_limit_s=time_limit_s)
