@@ -206,15 +206,16 @@ def cmd_demo(args: argparse.Namespace) -> int:
     console.print(f"figure -> {fig}")
     from mctp.bilevel import solve
 
-    schedule = solve(scenario, upper="deap", lower="none", seed=args.seed, flight_data=data)
+    schedule = solve(scenario, upper="deap", lower="highs", seed=args.seed, flight_data=data)
     plan_path = schedule.save(out / "plan.json")
-    o = schedule.objective
-    console.print(f"upper level (deap, 200 x 200): {o['f1_uavs']} drones, "
+    o, c = schedule.objective, schedule.conflicts
+    console.print(f"deap (200 x 200) + highs: {o['f1_uavs']} drones, "
                   f"{o['f2_distance_m']:.0f} m flown, makespan {o['f3_makespan_s']:.1f} s, "
-                  f"F = {o['F']:.4f} in {schedule.stats['upper_runtime_s']:.2f} s -> {plan_path}")
+                  f"{c['before']} conflict(s) before holding, {c['after']} after, "
+                  f"{o['f4_hold_s']:.1f} s of holding, F = {o['F']:.4f} -> {plan_path}")
     plan_fig = plot_city_map(scenario.city, out / "plan.png", scenario.stations, scenario.tasks,
                              [u.trajectory.xyz_m for u in schedule.uavs],
-                             title=f"paper-virtual: {o['f1_uavs']} drones (not yet deconflicted)")
+                             title=f"paper-virtual: {o['f1_uavs']} drones, conflict-free")
     console.print(f"figure -> {plan_fig}; total {time.perf_counter() - t0:.1f} s")
     return 0
 
