@@ -433,7 +433,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scenario")
     p.add_argument("--upper", default="deap", help=f"one of {', '.join(UPPER_BACKENDS)}")
     p.add_argument("--lower", default="none",
-                   help="holding backend: highs, cbc, or none (no deconfliction)")
+                   help="holding backend: highs, cbc, cpsat, or none (no deconfliction)")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--time-limit", type=float, default=None, help="seconds")
     p.add_argument("--param", action="append", metavar="KEY=VALUE",

@@ -74,6 +74,9 @@ LOWER_BACKENDS: dict[str, Backend] = {
         Backend("cbc", "lower", "mctp.solvers.lower.pyomo_milp",
                 "holding-time MILP (Pyomo) solved by CBC (PATH or PuLP's executable)",
                 ("pyomo", "pulp"), "pip install pyomo pulp", "solve_cbc"),
+        Backend("cpsat", "lower", "mctp.solvers.lower.cpsat",
+                "holding-time assignment on OR-Tools CP-SAT (1 ms time units)", ("ortools",),
+                "pip install ortools"),
     )
 }
 

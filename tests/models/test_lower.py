@@ -11,6 +11,7 @@ from mctp.geometry.conflicts import ForbiddenOffsetCache
 from mctp.models.lower import build_holding_problem, check_holds
 from mctp.models.schedule import build_schedule
 from mctp.models.upper import AllocationProblem
+from mctp.solvers.lower.cpsat import solve as solve_cpsat
 from mctp.solvers.lower.pyomo_milp import solve as solve_milp
 from mctp.solvers.upper.deap_ga import solve as solve_deap
 from mctp.validate import validate
@@ -37,8 +38,12 @@ def test_highs_and_cbc_agree_and_deconflict(conflicting, virtual_flight_data):
     scenario, problem, plan, holding, xyz = conflicting
     highs = solve_milp(holding, solver="highs")
     cbc = solve_milp(holding, solver="cbc")
-    assert highs.status == cbc.status == "optimal"
+    cpsat = solve_cpsat(holding)
+    assert highs.status == cbc.status == cpsat.status == "optimal"
     assert highs.objective == pytest.approx(cbc.objective, abs=1e-4)
+    # CP-SAT works in 1 ms units with conservative rounding: never better, ~1 ms per hold
+    assert highs.objective - 1e-6 <= cpsat.objective <= highs.objective + 2e-3 * holding.n_holds
+    assert check_holds(holding, np.array(cpsat.holds_s))[0]
     assert highs.objective > 0
     assert check_holds(holding, np.array(highs.holds_s))[0]
     holds = {tuple(map(int, holding.hold_owner[i])): v for i, v in enumerate(highs.holds_s)
@@ -53,5 +58,5 @@ def test_hold_cap_too_small_is_infeasible(conflicting):
     *_, holding, _ = conflicting
     need = solve_milp(holding, solver="highs").objective
     capped = dataclasses.replace(holding, hold_cap_s=0.0)
-    result = solve_milp(capped, solver="highs")
-    assert need > 0 and result.status == "infeasible" and result.holds_s is None
+    for result in (solve_milp(capped, solver="highs"), solve_cpsat(capped)):
+        assert need > 0 and result.status == "infeasible" and result.holds_s is None
