@@ -202,30 +202,27 @@ class ForbiddenOffsetCache:
             self._sets[key] = found
         return found
 
-    def hover_window(self, key: Hashable, point: Sequence[float] | np.ndarray,
-                     rules: ConflictRules) -> np.ndarray:
-        """:func:`leg_hover_window` of leg ``key`` against a hover at ``point``."""
+    def _hover(self, kind: str, key: Hashable, point, rules: ConflictRules, rules_key: tuple,
+               compute: Callable) -> np.ndarray:
+        """The cached ``compute(leg, point, rules)`` of leg ``key`` against ``point``."""
         xyz = tuple(float(v) for v in check_point(point, "point"))
-        cache_key = ("hover", key, xyz, _exact_key(rules))
+        cache_key = (kind, key, xyz, rules_key)
         found = self._sets.get(cache_key)
         if found is not None:
             self.hits += 1
             return found
         self.misses += 1
-        found = leg_hover_window(self.leg(key), xyz, rules)
+        found = compute(self.leg(key), xyz, rules)
         self._sets[cache_key] = found
         return found
+
+    def hover_window(self, key: Hashable, point: Sequence[float] | np.ndarray,
+                     rules: ConflictRules) -> np.ndarray:
+        """:func:`leg_hover_window` of leg ``key`` against a hover at ``point``."""
+        return self._hover("hover", key, point, rules, _exact_key(rules), leg_hover_window)
 
     def grid_hover_steps(self, key: Hashable, point: Sequence[float] | np.ndarray,
                          rules: ConflictRules) -> np.ndarray:
         """:func:`grid_leg_hover_steps` of leg ``key`` against a hover at ``point``."""
-        xyz = tuple(float(v) for v in check_point(point, "point"))
-        cache_key = ("grid-hover", key, xyz, _grid_key(rules))
-        found = self._sets.get(cache_key)
-        if found is not None:
-            self.hits += 1
-            return found
-        self.misses += 1
-        found = grid_leg_hover_steps(self.leg(key), xyz, rules)
-        self._sets[cache_key] = found
-        return found
+        return self._hover("grid-hover", key, point, rules, _grid_key(rules),
+                           grid_leg_hover_steps)

@@ -85,6 +85,23 @@ def _nearest_vacant(time, node, vacant, m):
 
 
 @njit(cache=True)
+def _finish(a, s, cur, sortie, distance, total, stops, n_stops, time, dist, vacant,
+            endurance, swap, m):
+    """Fly drone ``a`` to its end station ``s``, through its nearest vacant station if the
+    direct leg would break the endurance (a recharge stop)."""
+    c = cur[a]
+    if sortie[a] + time[c, s] <= endurance:
+        distance[a] += dist[c, s]
+        total[a] += time[c, s]
+    else:
+        ns = _nearest_vacant(time, c, vacant, m)
+        distance[a] += dist[c, ns] + dist[ns, s]
+        total[a] += time[c, ns] + swap + time[ns, s]
+        stops[a, n_stops[a]] = ns
+        n_stops[a] += 1
+
+
+@njit(cache=True)
 def _decode(order, alloc, time, dist, work, endurance, swap, m, closed,
             min_uavs, max_uavs, q, scales, stops, n_stops, ends):
     """Decode one chromosome; fill ``stops``/``n_stops``/``ends`` per station; return F."""
@@ -142,16 +159,8 @@ def _decode(order, alloc, time, dist, work, endurance, swap, m, closed,
     if closed:
         for i in range(k):
             a = flyers[i]
-            c = cur[a]
-            if sortie[a] + time[c, a] <= endurance:
-                distance[a] += dist[c, a]
-                total[a] += time[c, a]
-            else:
-                ns = _nearest_vacant(time, c, vacant, m)
-                distance[a] += dist[c, ns] + dist[ns, a]
-                total[a] += time[c, ns] + swap + time[ns, a]
-                stops[a, n_stops[a]] = ns
-                n_stops[a] += 1
+            _finish(a, a, cur, sortie, distance, total, stops, n_stops, time, dist, vacant,
+                    endurance, swap, m)
     elif k > 0:
         cost = np.empty((k, k))
         for i in range(k):
@@ -169,18 +178,9 @@ def _decode(order, alloc, time, dist, work, endurance, swap, m, closed,
         match = _hungarian(cost)
         for i in range(k):
             a = flyers[i]
-            c = cur[a]
-            s = flyers[match[i]]
-            ends[a] = s
-            if sortie[a] + time[c, s] <= endurance:
-                distance[a] += dist[c, s]
-                total[a] += time[c, s]
-            else:
-                ns = _nearest_vacant(time, c, vacant, m)
-                distance[a] += dist[c, ns] + dist[ns, s]
-                total[a] += time[c, ns] + swap + time[ns, s]
-                stops[a, n_stops[a]] = ns
-                n_stops[a] += 1
+            ends[a] = flyers[match[i]]
+            _finish(a, ends[a], cur, sortie, distance, total, stops, n_stops, time, dist,
+                    vacant, endurance, swap, m)
     f2 = distance.sum()
     f3 = total.max()
     return (q[0] * k / scales[0] + q[1] * f2 / scales[1] + q[2] * f3 / scales[2] + penalty)
