@@ -463,6 +463,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_solvers)
 
+    from mctp.experiments.commands import register as register_experiment
+    from mctp.figures.commands import register as register_plot
+
+    register_experiment(sub)
+    register_plot(sub)
+
     bench = sub.add_parser("bench", help="public benchmark instances").add_subparsers(
         dest="bench_command", required=True, parser_class=_Parser)
     p = bench.add_parser("tsplib", help="a TSPLIB instance as the degenerate upper level")

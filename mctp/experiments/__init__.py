@@ -1,0 +1,1 @@
+"""Experiments: configs that compare solvers, a resumable runner, and reports."""

@@ -1,0 +1,1 @@
+"""Figures of cities, plans, state-time graphs, convergence and solver comparisons."""
