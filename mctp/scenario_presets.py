@@ -39,7 +39,8 @@ def free_space_points(city: City, n: int, rng: np.random.Generator, clearance_m:
     """``n`` random points in free space, ``clearance_m`` from buildings, spaced apart."""
     x0, y0, x1, y1 = city.bounds
     edge = clearance_m + 20.0
-    points: list[np.ndarray] = []
+    points = np.empty((n, 3))
+    count = 0
     for _ in range(200):
         cand = np.column_stack([
             rng.uniform(x0 + edge, x1 - edge, 4 * n),
@@ -48,10 +49,11 @@ def free_space_points(city: City, n: int, rng: np.random.Generator, clearance_m:
         ])
         cand = cand[city.points_clear(cand, clearance_m)]
         for p in cand:
-            if all(np.linalg.norm(p - q) >= min_spacing_m for q in points):
-                points.append(p)
-                if len(points) == n:
-                    return np.array(points)
+            if count == 0 or np.linalg.norm(points[:count] - p, axis=1).min() >= min_spacing_m:
+                points[count] = p
+                count += 1
+                if count == n:
+                    return points
     raise InputError(f"{city.name}: cannot place {n} points in free space")
 
 

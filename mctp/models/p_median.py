@@ -1,17 +1,68 @@
 """The p-median problem: choose ``p`` sites minimising the total distance to demands.
 
 Used to place charging stations among rooftop candidate sites (paper, section 4.1.1).
-Solved exactly as a MILP with Pyomo and HiGHS.
+Small instances are solved as the classic dense MILP with Pyomo and HiGHS; large ones
+as a sparse MILP in which each demand may only be assigned to its ``K`` nearest
+candidates, plus a catch-all variable priced at its ``(K+1)``-th nearest distance. That
+sparse problem is a relaxation of the full one, so its optimum is a lower bound; when
+the opened sites' true total distance equals it, the answer is proven optimal for the
+full problem, else ``K`` is doubled and the MILP solved again.
 """
 
 from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
 
 import numpy as np
 
 from mctp.errors import InputError
 
+logger = logging.getLogger(__name__)
 
-def solve_p_median(distance: np.ndarray, p: int, time_limit_s: float = 60.0) -> np.ndarray:
+#: ``auto`` uses the dense Pyomo MILP up to this many demand-candidate pairs.
+DENSE_MAX_PAIRS = 20_000
+
+P_MEDIAN_METHODS = ("auto", "dense", "sparse")
+
+
+@dataclass(frozen=True)
+class PMedianSolution:
+    """An answer of :func:`p_median`.
+
+    Attributes
+    ----------
+    sites
+        Sorted indices of the opened candidates.
+    objective
+        Total distance from every demand to its nearest opened site.
+    lower_bound
+        A proven lower bound on the optimum (equal to ``objective`` when optimal).
+    method
+        ``dense`` or ``sparse``: the formulation that produced the answer.
+    neighbours
+        Candidates per demand in the last sparse MILP (``n_candidates`` when dense).
+    """
+
+    sites: np.ndarray
+    objective: float
+    lower_bound: float
+    method: str
+    neighbours: int
+
+    @property
+    def gap(self) -> float:
+        """Relative gap ``(objective - lower_bound) / objective`` (0 when optimal)."""
+        return (self.objective - self.lower_bound) / max(abs(self.objective), 1e-12)
+
+
+def total_distance(distance: np.ndarray, sites: np.ndarray) -> float:
+    """Sum over demands of the distance to the nearest of ``sites``."""
+    return float(np.asarray(distance)[:, np.asarray(sites, dtype=int)].min(axis=1).sum())
+
+
+def solve_p_median(distance: np.ndarray, p: int, time_limit_s: float = 60.0,
+                   method: str = "auto") -> np.ndarray:
     """Indices of the ``p`` candidate sites that minimise the sum of demand distances.
 
     Parameters
@@ -21,7 +72,11 @@ def solve_p_median(distance: np.ndarray, p: int, time_limit_s: float = 60.0) -> 
     p
         Number of sites to open, ``1 <= p <= n_candidates``.
     time_limit_s
-        HiGHS time limit.
+        HiGHS time limit (per MILP solve).
+    method
+        ``dense`` (Pyomo MILP over every pair), ``sparse`` (nearest-candidate MILP,
+        proven optimal a posteriori) or ``auto`` (dense up to
+        :data:`DENSE_MAX_PAIRS` pairs, else sparse).
 
     Returns
     -------
@@ -32,13 +87,81 @@ def solve_p_median(distance: np.ndarray, p: int, time_limit_s: float = 60.0) -> 
     -----
     The classic formulation (ReVelle and Swain, 1970): y_j opens site j, x_ij assigns
     demand i to site j; min sum d_ij x_ij s.t. sum_j x_ij = 1, x_ij <= y_j, sum y_j = p.
+    See :func:`p_median` for the sparse variant and the optimality certificate.
     """
-    import pyomo.environ as pyo
+    return p_median(distance, p, time_limit_s=time_limit_s, method=method).sites
 
+
+def p_median(distance: np.ndarray, p: int, time_limit_s: float = 60.0,
+             method: str = "auto", neighbours: int | None = None) -> PMedianSolution:
+    """Solve the p-median problem; the sites with their objective and proven bound.
+
+    Parameters
+    ----------
+    distance
+        ``(n_demands, n_candidates)`` distances from each demand point to each site.
+    p
+        Number of sites to open, ``1 <= p <= n_candidates``.
+    time_limit_s
+        HiGHS time limit (per MILP solve).
+    method
+        ``dense``, ``sparse`` or ``auto`` (see :func:`solve_p_median`).
+    neighbours
+        First ``K`` of the sparse MILP; default ``max(16, ceil(3 n_candidates / p))``.
+
+    Returns
+    -------
+    PMedianSolution
+        The opened sites, their total distance and a lower bound on the optimum.
+
+    Notes
+    -----
+    Sparse formulation: for demand i let N_i be its K nearest candidates and c_i the
+    distance to its (K+1)-th nearest. Variables y_j (binary), x_ij for j in N_i and a
+    catch-all z_i (continuous in [0, 1]); min sum d_ij x_ij + sum c_i z_i s.t.
+    sum_{j in N_i} x_ij + z_i = 1, x_ij <= y_j, sum y_j = p. Every full solution maps to
+    one of no greater cost (a demand served beyond N_i costs at least c_i), so the
+    sparse optimum bounds the full optimum from below; the opened sites' true total
+    distance bounds it from above. Equal bounds prove optimality; otherwise K doubles
+    (at ``K = n_candidates`` the sparse MILP is the full one). With a time limit hit,
+    the best incumbent is returned with HiGHS's dual bound.
+    """
     distance = np.asarray(distance, dtype=float)
+    if distance.ndim != 2:
+        raise InputError(f"p-median: distance must be 2-D, got shape {distance.shape}")
     n_dem, n_cand = distance.shape
     if not 1 <= p <= n_cand:
         raise InputError(f"p-median: p must be in 1..{n_cand}, got {p}")
+    if method not in P_MEDIAN_METHODS:
+        raise InputError(f"p-median: unknown method '{method}'; choose from: "
+                         f"{', '.join(P_MEDIAN_METHODS)}")
+    if method == "dense" or (method == "auto" and n_dem * n_cand <= DENSE_MAX_PAIRS):
+        sites = _dense_milp(distance, p, time_limit_s)
+        value = total_distance(distance, sites)
+        return PMedianSolution(sites, value, value, "dense", n_cand)
+    order = np.argsort(distance, axis=1, kind="stable")
+    sorted_d = np.take_along_axis(distance, order, axis=1)
+    if neighbours is None:
+        neighbours = max(16, int(np.ceil(3.0 * n_cand / p)))
+    if neighbours < 1:
+        raise InputError(f"p-median: neighbours must be >= 1, got {neighbours}")
+    k = min(n_cand, neighbours)
+    while True:
+        sites, bound, solved = _sparse_milp(distance, order, sorted_d, p, k, time_limit_s)
+        value = total_distance(distance, sites)
+        if value <= bound + 1e-9 * max(value, 1.0) or not solved or k == n_cand:
+            break
+        logger.info("p-median: %d nearest candidates give %.6g > %.6g; doubling", k,
+                    value, bound)
+        k = min(n_cand, 2 * k)
+    return PMedianSolution(sites, value, min(bound, value), "sparse", k)
+
+
+def _dense_milp(distance: np.ndarray, p: int, time_limit_s: float) -> np.ndarray:
+    """The classic dense MILP with Pyomo and HiGHS (the reference formulation)."""
+    import pyomo.environ as pyo
+
+    n_dem, n_cand = distance.shape
     m = pyo.ConcreteModel()
     m.I = pyo.RangeSet(0, n_dem - 1)
     m.J = pyo.RangeSet(0, n_cand - 1)
@@ -53,4 +176,75 @@ def solve_p_median(distance: np.ndarray, p: int, time_limit_s: float = 60.0) -> 
     solver.config.load_solution = True
     solver.solve(m)
     opened = [j for j in range(n_cand) if pyo.value(m.y[j]) > 0.5]
+    return np.array(sorted(opened), dtype=int)
+
+
+def _sparse_milp(distance: np.ndarray, order: np.ndarray, sorted_d: np.ndarray, p: int,
+                 k: int, time_limit_s: float) -> tuple[np.ndarray, float, bool]:
+    """Sites, lower bound and whether solved to optimality: the K-nearest MILP."""
+    import scipy.sparse as sp
+    from scipy.optimize import Bounds, LinearConstraint, milp
+
+    n_dem, n_cand = distance.shape
+    near = order[:, :k]
+    n_x = n_dem * k
+    has_far = k < n_cand
+    n_z = n_dem if has_far else 0
+    far_cost = sorted_d[:, k] if has_far else np.zeros(0)
+    cost = np.concatenate([np.zeros(n_cand), sorted_d[:, :k].ravel(), far_cost])
+    x_cols = n_cand + np.arange(n_x)
+    rows_assign = np.concatenate([np.repeat(np.arange(n_dem), k), np.arange(n_z)])
+    cols_assign = np.concatenate([x_cols, n_cand + n_x + np.arange(n_z)])
+    # rows: n_dem assignment rows, n_x linking rows x_ij - y_j <= 0, one count row
+    link_rows = n_dem + np.arange(n_x)
+    rows = np.concatenate([rows_assign, link_rows, link_rows,
+                           np.full(n_cand, n_dem + n_x)])
+    cols = np.concatenate([cols_assign, x_cols, near.ravel(), np.arange(n_cand)])
+    vals = np.concatenate([np.ones(rows_assign.size), np.ones(n_x), -np.ones(n_x),
+                           np.ones(n_cand)])
+    n_vars = n_cand + n_x + n_z
+    a = sp.csr_matrix((vals, (rows, cols)), shape=(n_dem + n_x + 1, n_vars))
+    lower = np.concatenate([np.ones(n_dem), np.full(n_x, -np.inf), [p]])
+    upper = np.concatenate([np.ones(n_dem), np.zeros(n_x), [p]])
+    integrality = np.concatenate([np.ones(n_cand), np.zeros(n_x + n_z)])
+    res = milp(cost, constraints=LinearConstraint(a, lower, upper), integrality=integrality,
+               bounds=Bounds(0.0, 1.0),
+               options={"mip_rel_gap": 0.0, "time_limit": time_limit_s, "disp": False})
+    if res.x is None:
+        logger.warning("p-median: HiGHS found no incumbent in %.0f s (%s); greedy sites",
+                       time_limit_s, res.message)
+        return greedy_sites(distance, p), -np.inf, False
+    if res.status != 0:
+        logger.warning("p-median: %s; returning the incumbent", res.message)
+    sites = np.flatnonzero(res.x[:n_cand] > 0.5)
+    if res.status == 0:
+        return sites.astype(int), float(res.fun), True
+    bound = getattr(res, "mip_dual_bound", None)
+    return sites.astype(int), float(-np.inf if bound is None else bound), False
+
+
+def greedy_sites(distance: np.ndarray, p: int) -> np.ndarray:
+    """Greedy-add heuristic: open, one at a time, the site that lowers the total most.
+
+    Parameters
+    ----------
+    distance
+        ``(n_demands, n_candidates)`` distances.
+    p
+        Number of sites to open.
+
+    Returns
+    -------
+    numpy.ndarray
+        Sorted indices of the opened candidates (a feasible, not optimal, answer).
+    """
+    distance = np.asarray(distance, dtype=float)
+    best = np.full(distance.shape[0], np.inf)
+    opened: list[int] = []
+    for _ in range(p):
+        totals = np.minimum(best[:, None], distance).sum(axis=0)
+        totals[opened] = np.inf
+        j = int(np.argmin(totals))
+        opened.append(j)
+        best = np.minimum(best, distance[:, j])
     return np.array(sorted(opened), dtype=int)

@@ -1,4 +1,4 @@
-"""The p-median MILP against brute force."""
+"""The p-median MILPs (dense and nearest-candidate) against brute force and each other."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from mctp.errors import InputError
-from mctp.models.p_median import solve_p_median
+from mctp.models.p_median import greedy_sites, p_median, solve_p_median, total_distance
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -29,3 +29,45 @@ def test_p_median_bad_p():
     """Asking for more sites than candidates is refused."""
     with pytest.raises(InputError, match="p must be in 1..3"):
         solve_p_median(np.ones((4, 3)), 5)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_sparse_p_median_equals_dense_milp(seed):
+    """The nearest-candidate MILP proves the dense MILP's optimum (120 x 150, p = 12)."""
+    rng = np.random.default_rng(seed)
+    demands, sites = rng.uniform(0, 1000, (120, 3)), rng.uniform(0, 1000, (150, 3))
+    dist = np.linalg.norm(demands[:, None] - sites[None], axis=2)
+    dense = p_median(dist, 12, method="dense")
+    sparse = p_median(dist, 12, method="sparse")
+    assert sparse.method == "sparse" and sparse.neighbours < 150
+    assert sparse.objective == pytest.approx(dense.objective, rel=1e-9)
+    assert sparse.lower_bound == pytest.approx(sparse.objective, rel=1e-9)
+    assert sparse.objective == pytest.approx(total_distance(dist, sparse.sites), rel=1e-12)
+
+
+def test_sparse_p_median_widens_until_proven():
+    """Starting from 1 nearest candidate, K doubles until the bound meets the objective."""
+    rng = np.random.default_rng(3)
+    demands = rng.normal(0, 30, (40, 2))
+    sites = np.vstack([rng.uniform(-300, 300, (60, 2)), [[0.0, 0.0], [5.0, 5.0]]])
+    dist = np.linalg.norm(demands[:, None] - sites[None], axis=2)
+    sparse = p_median(dist, 3, method="sparse", neighbours=1)
+    assert sparse.neighbours > 1 and sparse.gap == pytest.approx(0.0, abs=1e-9)
+    best = min(dist[:, list(c)].min(axis=1).sum()
+               for c in itertools.combinations(range(62), 3))
+    assert sparse.objective == pytest.approx(best, rel=1e-9)
+
+
+def test_greedy_sites_bounds_the_optimum():
+    """Greedy-add opens p distinct sites and is never better than the MILP."""
+    rng = np.random.default_rng(5)
+    dist = rng.uniform(0, 100, (30, 20))
+    greedy = greedy_sites(dist, 4)
+    assert len(set(greedy.tolist())) == 4
+    assert total_distance(dist, greedy) >= p_median(dist, 4).objective - 1e-9
+
+
+def test_p_median_bad_method():
+    """An unknown method is refused, naming the choices."""
+    with pytest.raises(InputError, match="choose from: auto, dense, sparse"):
+        solve_p_median(np.ones((4, 3)), 2, method="fast")
