@@ -16,6 +16,10 @@ which covers every kind:
 * hover against hover at points closer than the separation, and two drones on one
   station: the two stays do not overlap, ``D1 - A2 <= -eps`` or ``D2 - A1 <= -eps``.
 
+Each sortie stays within the endurance, holds included: a linear row
+``E[landing] - E[take-off] <= endurance``. In ``grid`` mode (the paper's 10 s state-time
+graph) the same rows hold with ``eps = dt`` and every event and hold in whole steps.
+
 Event 0 is the time origin (always 0). Holds are indexed globally; ``hold_owner`` names
 the drone and node of each. The objective is the total hold (f4); ``hold_cap_s`` bounds
 any single hold. Backends in :mod:`mctp.solvers.lower` solve it; :func:`check_holds`
@@ -24,7 +28,8 @@ is its single evaluator.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -53,12 +58,26 @@ class HoldingProblem:
     kinds
         Per disjunction, what it keeps apart (``leg-leg``, ``leg-hover``, ...), and
         ``labels`` naming the two movements.
+    linear, linear_bounds
+        ``(L, 2)`` event pairs ``x, y`` and ``(L,)`` bounds ``c``: every row asks
+        ``E[x] - E[y] <= c`` (each sortie within the endurance, holds included).
+    end_events
+        Per drone, the event of its arrival at its end station (for the makespan).
+    hold_offset_s
+        ``(H,)`` time the drone also spends at each hold's node beyond the decision ``h``
+        (in grid mode, the rounding of flight and work times up to whole steps); the
+        schedule's hold is ``h + hold_offset_s``.
     hold_cap_s
         Upper bound of any single hold (``inf``: none).
     horizon_s
         A bound on every event time used for big-M constants.
     mode, dt_s
-        ``exact`` or ``grid``; in ``grid`` mode holds are whole multiples of ``dt_s``.
+        ``exact`` or ``grid``; in ``grid`` mode every event is a whole multiple of
+        ``dt_s`` and so is every hold.
+    makespan_weight
+        Weight of the makespan (the latest end-station arrival) added to the total hold
+        in the objective; 0 (default) minimises the total hold alone, a small value
+        breaks ties towards the earliest finish.
     """
 
     uav_ids: tuple[str, ...]
@@ -74,18 +93,30 @@ class HoldingProblem:
     horizon_s: float = 0.0
     mode: str = "exact"
     dt_s: float = 10.0
+    linear: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=np.int64))
+    linear_bounds: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    end_events: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    hold_offset_s: np.ndarray | None = None
+    makespan_weight: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "hold_owner", read_only(self.hold_owner, np.int64).reshape(-1, 2))
         for name in ("event_const",):
             object.__setattr__(self, name, read_only(getattr(self, name)))
-        for name in ("event_first", "event_last"):
+        for name in ("event_first", "event_last", "end_events"):
             object.__setattr__(self, name, read_only(getattr(self, name), np.int64))
         object.__setattr__(self, "disjunctions",
                            read_only(self.disjunctions, np.int64).reshape(-1, 4))
         object.__setattr__(self, "bounds", read_only(self.bounds).reshape(-1, 2))
+        object.__setattr__(self, "linear", read_only(self.linear, np.int64).reshape(-1, 2))
+        object.__setattr__(self, "linear_bounds", read_only(self.linear_bounds).reshape(-1))
+        offset = np.zeros(len(self.hold_owner)) if self.hold_offset_s is None else \
+            self.hold_offset_s
+        object.__setattr__(self, "hold_offset_s", read_only(offset).reshape(-1))
         if self.mode not in ("exact", "grid"):
             raise ValueError(f"mode must be exact or grid, got {self.mode}")
+        if self.mode == "grid" and not self.dt_s > 0:
+            raise ValueError(f"dt_s must be > 0 in grid mode, got {self.dt_s}")
 
     @property
     def n_holds(self) -> int:
@@ -97,21 +128,45 @@ class HoldingProblem:
         """Number of conflict disjunctions."""
         return len(self.disjunctions)
 
+    @property
+    def n_uavs(self) -> int:
+        """Number of drones (routes)."""
+        return len(self.uav_ids)
+
+    @property
+    def step_s(self) -> float:
+        """The hold quantum: ``dt_s`` in grid mode, 0 (continuous) in exact mode."""
+        return self.dt_s if self.mode == "grid" else 0.0
+
     def event_matrix(self):
         """Sparse ``(events, holds)`` 0/1 matrix ``S`` with ``E = const + S h``."""
         import scipy.sparse as sp
 
-        rows, cols = [], []
-        for e, (a, b) in enumerate(zip(self.event_first, self.event_last, strict=True)):
-            rows.extend([e] * (b - a))
-            cols.extend(range(a, b))
-        return sp.csr_matrix((np.ones(len(rows)), (rows, cols)),
+        lengths = self.event_last - self.event_first
+        rows = np.repeat(np.arange(len(lengths)), lengths)
+        cols = np.concatenate([np.arange(a, b) for a, b in
+                               zip(self.event_first, self.event_last, strict=True)] or [[]])
+        return sp.csr_matrix((np.ones(len(rows)), (rows, cols.astype(np.int64))),
                              shape=(len(self.event_const), self.n_holds))
 
     def events(self, holds: np.ndarray) -> np.ndarray:
         """Every event time for the given holds."""
         csum = np.r_[0.0, np.cumsum(np.asarray(holds, dtype=float))]
         return self.event_const + csum[self.event_last] - csum[self.event_first]
+
+    def objective(self, holds: np.ndarray) -> float:
+        """Total hold plus ``makespan_weight`` times the latest end arrival."""
+        holds = np.asarray(holds, dtype=float)
+        value = float(holds.sum())
+        if self.makespan_weight and len(self.end_events):
+            value += self.makespan_weight * float(self.events(holds)[self.end_events].max())
+        return value
+
+    def plan_holds(self, holds) -> dict[tuple[int, int], float]:
+        """The schedule's holds ``{(route, position): seconds}`` (offsets included)."""
+        total = np.asarray(holds, dtype=float) + self.hold_offset_s
+        return {(int(r), int(p)): float(v) for (r, p), v in zip(self.hold_owner, total,
+                                                               strict=True) if v > 1e-9}
 
     def big_m(self) -> float:
         """A constant larger than any difference of event times that matters."""
@@ -121,7 +176,12 @@ class HoldingProblem:
 
 def check_holds(problem: HoldingProblem, holds: np.ndarray, tol: float = 1e-6
                 ) -> tuple[bool, list[int]]:
-    """Whether ``holds`` satisfy every disjunction; the indices of those broken."""
+    """Whether ``holds`` satisfy every constraint; the indices of the disjunctions broken.
+
+    The constraints: holds within ``[0, hold_cap_s]`` (whole steps in grid mode), every
+    disjunction, every linear row (sortie endurance). A broken linear row or a hold out
+    of range makes the answer ``False`` even when no disjunction is broken.
+    """
     holds = np.asarray(holds, dtype=float)
     if holds.shape != (problem.n_holds,) or (holds < -tol).any() or (
             holds > problem.hold_cap_s + tol).any():
@@ -130,7 +190,13 @@ def check_holds(problem: HoldingProblem, holds: np.ndarray, tol: float = 1e-6
     x1, y1, x2, y2 = problem.disjunctions.T
     c1, c2 = problem.bounds.T
     ok = (e[x1] - e[y1] <= c1 + tol) | (e[x2] - e[y2] <= c2 + tol)
-    return bool(ok.all()), np.flatnonzero(~ok).tolist()
+    x, y = problem.linear.T
+    linear_ok = bool((e[x] - e[y] <= problem.linear_bounds + tol).all())
+    if problem.mode == "grid":
+        steps = holds / problem.dt_s
+        linear_ok &= bool((np.abs(steps - np.rint(steps)) <= tol).all())
+    broken = np.flatnonzero(~ok).tolist()
+    return bool(ok.all()) and linear_ok, broken
 
 
 @dataclass(frozen=True)
@@ -144,9 +210,29 @@ class Stay:
     kind: str
 
 
+def _runs(steps: np.ndarray) -> list[tuple[int, int]]:
+    """Maximal runs ``(first, last)`` of consecutive integers in sorted ``steps``."""
+    if len(steps) == 0:
+        return []
+    breaks = np.flatnonzero(np.diff(steps) != 1)
+    firsts = np.r_[steps[0], steps[breaks + 1]]
+    lasts = np.r_[steps[breaks], steps[-1]]
+    return list(zip(firsts.tolist(), lasts.tolist(), strict=True))
+
+
 def build_holding_problem(problem, plan, cache, terminal_xyz: np.ndarray, rules,
-                          hold_cap_s: float | None = None) -> HoldingProblem:
-    """The holding-time assignment of an upper-level plan (exact mode).
+                          hold_cap_s: float | None = None, makespan_weight: float = 0.0
+                          ) -> HoldingProblem:
+    """The holding-time assignment of an upper-level plan, in ``rules.mode``.
+
+    In ``exact`` mode, event times are the plan's own and conflicts are the continuous
+    forbidden intervals of :mod:`mctp.geometry.conflicts`. In ``grid`` mode (the paper's
+    state-time graph) every flight, work and swap time is rounded up to whole
+    ``rules.dt_s`` steps (the drone hovers at the node for the rest, recorded as
+    ``hold_offset_s``), holds are whole steps, and two movements conflict when the grid
+    sees them within the separation at one step: leg pairs by
+    :func:`~mctp.geometry.conflicts_grid.grid_forbidden_offsets`, leg against hover by
+    :func:`~mctp.geometry.conflicts_grid.grid_leg_hover_steps`, and stays at one step.
 
     Parameters
     ----------
@@ -161,8 +247,17 @@ def build_holding_problem(problem, plan, cache, terminal_xyz: np.ndarray, rules,
         The scenario's :class:`mctp.scenario.ConflictRules`.
     hold_cap_s
         Bound on any single hold; default twice the longest drone timeline.
+    makespan_weight
+        See :class:`HoldingProblem`.
     """
     from mctp.geometry.conflicts import hovers_conflict
+
+    grid = rules.mode == "grid"
+    dt = float(rules.dt_s)
+    eps = dt if grid else EPS_S
+
+    def span(seconds: float) -> float:
+        return math.ceil(seconds / dt - 1e-9) * dt if grid else seconds
 
     m = problem.n_stations
     ids = problem.station_ids + problem.task_ids
@@ -170,8 +265,13 @@ def build_holding_problem(problem, plan, cache, terminal_xyz: np.ndarray, rules,
     first: list[int] = [0]
     last: list[int] = [0]
     owner: list[tuple[int, int]] = []
+    offsets: list[float] = []
     legs: list[tuple[int, int, tuple[int, int]]] = []  # (uav, depart event, leg key)
     stays: list[Stay] = []
+    linear: list[tuple[int, int]] = []
+    linear_bounds: list[float] = []
+    end_events: list[int] = []
+    endurance = float(problem.endurance_s)
 
     def event(c: float, a: int, b: int) -> int:
         const.append(c)
@@ -184,20 +284,36 @@ def build_holding_problem(problem, plan, cache, terminal_xyz: np.ndarray, rules,
         g0 = len(owner)
         t = 0.0
         arrive = 0  # the origin: parked at the start from time 0
+        slack = 0.0  # rounding spent at the current node (grid mode)
+        sortie_start = None
         for p, (a, b) in enumerate(zip(nodes[:-1], nodes[1:], strict=True)):
             owner.append((r, p - 1))  # the hold at node p: -1 before take-off
+            offsets.append(slack)
             dep = event(t, g0, g0 + p + 1)
             kind = "start" if p == 0 else ("task" if a >= m else "recharge")
             stays.append(Stay(r, a, arrive, dep, kind))
+            if a < m:
+                sortie_start = dep
             key = (a, b)
             legs.append((r, dep, key))
-            t += cache.leg(key).duration_s
+            flight = cache.leg(key).duration_s
+            t += span(flight)
             arrive = event(t, g0, g0 + p + 1)
+            if b < m and np.isfinite(endurance):
+                # the sortie ends on landing: real landing = the event minus the rounding
+                linear.append((arrive, sortie_start))
+                linear_bounds.append(endurance + span(flight) - flight)
+            slack = span(flight) - flight
             if p < len(nodes) - 2:
-                t += float(problem.work_s[b - m]) if b >= m else float(problem.swap_s)
+                stay = float(problem.work_s[b - m]) if b >= m else float(problem.swap_s)
+                t += span(stay)
+                slack += span(stay) - stay
         stays.append(Stay(r, nodes[-1], arrive, None, "end"))
+        end_events.append(arrive)
     horizon = max(const)
-    cap = 2.0 * horizon if hold_cap_s is None else float(hold_cap_s)
+    cap = 2.0 * horizon + 2.0 * eps if hold_cap_s is None else float(hold_cap_s)
+    if grid:
+        cap = math.floor(cap / dt + 1e-9) * dt
     rows: list[tuple[int, int, int, int]] = []
     bounds: list[tuple[float, float]] = []
     kinds: list[str] = []
@@ -212,23 +328,33 @@ def build_holding_problem(problem, plan, cache, terminal_xyz: np.ndarray, rules,
     def name(key):
         return f"{ids[key[0]]}->{ids[key[1]]}"
 
-    # leg against leg
+    # leg against leg: the offset D_b - D_a outside every forbidden interval [lo, hi]
     pairs = [(i, j) for i in range(len(legs)) for j in range(i + 1, len(legs))
              if legs[i][0] != legs[j][0]]
-    sets = cache.offsets_many([(legs[i][2], legs[j][2]) for i, j in pairs], rules)
+    if grid:
+        sets = [[(lo * dt, hi * dt) for lo, hi in
+                 _runs(cache.grid_steps(legs[i][2], legs[j][2], rules))] for i, j in pairs]
+    else:
+        sets = cache.offsets_many([(legs[i][2], legs[j][2]) for i, j in pairs], rules)
     for (i, j), intervals in zip(pairs, sets, strict=True):
         (ua, da, ka), (ub, db, kb) = legs[i], legs[j]
         for lo, hi in intervals:
-            add((db, da, da, db), (lo - EPS_S, -(hi + EPS_S)), "leg-leg",
+            add((db, da, da, db), (lo - eps, -(hi + eps)), "leg-leg",
                 f"u{ua}:{name(ka)} / u{ub}:{name(kb)}")
-    # leg against a hover at a task
+    # leg against a hover at a task: the leg near the point during [D + u, D + v]
     hovers = [s for s in stays if s.kind == "task"]
     for r, dep, key in legs:
         for s in hovers:
             if s.uav == r:
                 continue
-            for u, v in cache.hover_window(key, terminal_xyz[s.node], rules):
-                add((dep, s.arrive, s.depart, dep), (-v - EPS_S, u - EPS_S), "leg-hover",
+            point = terminal_xyz[s.node]
+            if grid:
+                windows = [(u * dt, v * dt) for u, v in
+                           _runs(cache.grid_hover_steps(key, point, rules))]
+            else:
+                windows = cache.hover_window(key, point, rules)
+            for u, v in windows:
+                add((dep, s.arrive, s.depart, dep), (-v - eps, u - eps), "leg-hover",
                     f"u{r}:{name(key)} / u{s.uav}:{ids[s.node]}")
     # hover against hover (rule a), and one drone per station at a time
     for i, a in enumerate(stays):
@@ -250,13 +376,16 @@ def build_holding_problem(problem, plan, cache, terminal_xyz: np.ndarray, rules,
                 a, b = b, a  # now b ends there or a is the parked start: a must leave first
             if a.kind == "start" or b.depart is None:
                 row = (a.depart, b.arrive, a.depart, b.arrive)
-                add(row, (-EPS_S, -EPS_S), kind, label)
+                add(row, (-eps, -eps), kind, label)
             else:
-                add((a.depart, b.arrive, b.depart, a.arrive), (-EPS_S, -EPS_S), kind, label)
+                add((a.depart, b.arrive, b.depart, a.arrive), (-eps, -eps), kind, label)
     return HoldingProblem(
         uav_ids=tuple(f"u{route.start + 1}" for route in plan.routes),
         hold_owner=np.array(owner, dtype=np.int64).reshape(-1, 2),
         event_const=np.array(const), event_first=np.array(first), event_last=np.array(last),
         disjunctions=np.array(rows, dtype=np.int64).reshape(-1, 4),
         bounds=np.array(bounds).reshape(-1, 2), kinds=tuple(kinds), labels=tuple(labels),
-        hold_cap_s=cap, horizon_s=horizon)
+        hold_cap_s=cap, horizon_s=horizon, mode=rules.mode, dt_s=dt,
+        linear=np.array(linear, dtype=np.int64).reshape(-1, 2),
+        linear_bounds=np.array(linear_bounds), end_events=np.array(end_events, dtype=np.int64),
+        hold_offset_s=np.array(offsets), makespan_weight=float(makespan_weight))

@@ -77,6 +77,8 @@ LOWER_BACKENDS: dict[str, Backend] = {
         Backend("cpsat", "lower", "mctp.solvers.lower.cpsat",
                 "holding-time assignment on OR-Tools CP-SAT (1 ms time units)", ("ortools",),
                 "pip install ortools"),
+        Backend("greedy", "lower", "mctp.solvers.lower.greedy",
+                "priority planning (first come, first served): a fast baseline, no bound"),
     )
 }
 

@@ -3,8 +3,10 @@
 Times become integers in :data:`UNITS_PER_S` units (1 ms). Every difference bound is
 rounded down by one unit more than the rounding of the two event constants can cost, so
 that an assignment CP-SAT accepts keeps every conflict apart in real time too; the total
-hold then matches the MILP's to within about a millisecond per hold. One Boolean per
-disjunction chooses its side (``OnlyEnforceIf``).
+hold then matches the MILP's to within about a millisecond per hold. In grid mode one
+unit is one ``dt_s`` step and nothing is rounded. One Boolean per disjunction chooses
+its side (``OnlyEnforceIf``); sortie rows are plain linear constraints. A makespan
+weight ``w`` becomes the objective ``round(1/w) * total hold + makespan``.
 """
 
 from __future__ import annotations
@@ -22,36 +24,60 @@ UNITS_PER_S = 1000
 
 
 def solve(problem: HoldingProblem, *, time_limit_s: float | None = 60.0,
-          workers: int = 2) -> LowerResult:
-    """Solve the holding problem with CP-SAT; holds are returned in seconds."""
+          workers: int = 1) -> LowerResult:
+    """Solve the holding problem with CP-SAT; holds are returned in seconds.
+
+    One worker with the full LP relaxation (``linearization_level = 2``) proves these
+    models fastest: the disjunctions' big-M relaxation gives the bound that the default
+    2-worker portfolio lacks (measured: 0.02 s against 16 s on a 46-disjunction case).
+    """
     from ortools.sat.python import cp_model
 
     start = time.perf_counter()
     if problem.n_holds == 0:
         return LowerResult("cpsat", (), "optimal", 0.0, 0.0, 0.0)
-    scale = UNITS_PER_S
+    grid = problem.mode == "grid"
+    # grid mode: one unit is one step and every constant is whole; else 1 ms units
+    scale = 1.0 / problem.dt_s if grid else UNITS_PER_S
+    margin = 0 if grid else 1
+
+    def units_down(seconds: float) -> int:
+        return int(math.floor(seconds * scale + (1e-6 if grid else 0.0))) - margin
+
     cap_s = problem.hold_cap_s if math.isfinite(problem.hold_cap_s) else problem.horizon_s * 2
-    cap = int(math.floor(cap_s * scale))
+    cap = int(math.floor(cap_s * scale + 1e-9))
     model = cp_model.CpModel()
     h = [model.NewIntVar(0, cap, f"h{i}") for i in range(problem.n_holds)]
     const = np.rint(problem.event_const * scale).astype(np.int64)
+    first, last = problem.event_first, problem.event_last
 
     def diff(x: int, y: int):
-        return (int(const[x] - const[y]) + sum(h[i] for i in range(problem.event_first[x],
-                                                                    problem.event_last[x]))
-                - sum(h[i] for i in range(problem.event_first[y], problem.event_last[y])))
+        lo, hi = max(first[x], first[y]), min(last[x], last[y])
+        xs = [i for i in range(first[x], last[x]) if not lo <= i < hi]
+        ys = [i for i in range(first[y], last[y]) if not lo <= i < hi]
+        return int(const[x] - const[y]) + sum(h[i] for i in xs) - sum(h[i] for i in ys)
 
     for k, (x1, y1, x2, y2) in enumerate(problem.disjunctions):
-        c1 = int(math.floor(problem.bounds[k, 0] * scale)) - 1
-        c2 = int(math.floor(problem.bounds[k, 1] * scale)) - 1
         side = model.NewBoolVar(f"z{k}")
-        model.Add(diff(x1, y1) <= c1).OnlyEnforceIf(side)
-        model.Add(diff(x2, y2) <= c2).OnlyEnforceIf(side.Not())
-    model.Minimize(sum(h))
+        model.Add(diff(x1, y1) <= units_down(problem.bounds[k, 0])).OnlyEnforceIf(side)
+        model.Add(diff(x2, y2) <= units_down(problem.bounds[k, 1])).OnlyEnforceIf(side.Not())
+    for (x, y), c in zip(problem.linear, problem.linear_bounds, strict=True):
+        model.Add(diff(x, y) <= units_down(c))
+    objective = sum(h)
+    weight = problem.makespan_weight
+    if weight and len(problem.end_events):
+        # the weight is applied in whole units: scale the hold sum to keep it exact
+        finish = model.NewIntVar(0, int(const.max()) + cap * problem.n_holds, "makespan")
+        for e in problem.end_events:
+            model.Add(diff(int(e), 0) <= finish)
+        ratio = max(1, round(1.0 / weight))
+        objective = ratio * sum(h) + finish
+    model.Minimize(objective)
     solver = cp_model.CpSolver()
     if time_limit_s is not None:
         solver.parameters.max_time_in_seconds = float(time_limit_s)
     solver.parameters.num_workers = workers
+    solver.parameters.linearization_level = 2
     code = solver.Solve(model)
     runtime = time.perf_counter() - start
     if code == cp_model.INFEASIBLE:
@@ -64,6 +90,9 @@ def solve(problem: HoldingProblem, *, time_limit_s: float | None = 60.0,
     status = "optimal" if code == cp_model.OPTIMAL else "timeout"
     if not ok:
         status = "error"
-    return LowerResult("cpsat", tuple(holds.tolist()), status, runtime, float(holds.sum()),
-                       solver.BestObjectiveBound() / scale,
+    bound = solver.BestObjectiveBound() / scale
+    if weight and len(problem.end_events):
+        bound = solver.BestObjectiveBound() / scale / max(1, round(1.0 / weight))
+    return LowerResult("cpsat", tuple(holds.tolist()), status, runtime,
+                       problem.objective(holds), bound,
                        "" if ok else f"{len(broken)} disjunctions broken by the solution")

@@ -2,7 +2,10 @@
 
 One binary per disjunction (per forbidden interval, leg-hover window, hover pair or
 station pair) chooses which of its two difference constraints holds; big-M constants
-come from the problem's horizon and hold cap. Objective: the total hold (f4).
+come from the problem's horizon and hold cap. Each sortie's landing minus its take-off
+is at most the endurance. In grid mode the holds are integer multiples of ``dt_s``.
+Objective: the total hold (f4), plus the problem's makespan weight times the latest
+end-station arrival.
 """
 
 from __future__ import annotations
@@ -46,22 +49,39 @@ def _model(problem: HoldingProblem):
     H = range(problem.n_holds)
     K = range(problem.n_disjunctions)
     cap = problem.hold_cap_s if math.isfinite(problem.hold_cap_s) else None
-    m.h = pyo.Var(H, bounds=(0.0, cap))
+    if problem.mode == "grid":
+        # holds in whole steps: h = dt * n with n integer
+        steps_cap = None if cap is None else math.floor(cap / problem.dt_s + 1e-9)
+        m.n = pyo.Var(H, domain=pyo.NonNegativeIntegers, bounds=(0, steps_cap))
+        hold = {i: problem.dt_s * m.n[i] for i in H}
+    else:
+        m.h = pyo.Var(H, bounds=(0.0, cap))
+        hold = m.h
     m.z = pyo.Var(K, domain=pyo.Binary)
     big = problem.big_m()
     const, first, last = problem.event_const, problem.event_first, problem.event_last
 
     def diff(x: int, y: int):
-        expr = const[x] - const[y]
-        return (expr + sum(m.h[i] for i in range(first[x], last[x]))
-                - sum(m.h[i] for i in range(first[y], last[y])))
+        lo, hi = max(first[x], first[y]), min(last[x], last[y])
+        shared = range(lo, hi) if lo < hi else range(0)
+        return (const[x] - const[y] + sum(hold[i] for i in range(first[x], last[x])
+                                          if i not in shared)
+                - sum(hold[i] for i in range(first[y], last[y]) if i not in shared))
 
     m.left = pyo.Constraint(K, rule=lambda mm, k: diff(*problem.disjunctions[k, :2])
                             <= problem.bounds[k, 0] + big * mm.z[k])
     m.right = pyo.Constraint(K, rule=lambda mm, k: diff(*problem.disjunctions[k, 2:])
                              <= problem.bounds[k, 1] + big * (1 - mm.z[k]))
-    m.obj = pyo.Objective(expr=sum(m.h[i] for i in H))
-    return m
+    m.sortie = pyo.Constraint(range(len(problem.linear)), rule=lambda mm, k: diff(
+        *problem.linear[k]) <= problem.linear_bounds[k])
+    total = sum(hold[i] for i in H)
+    if problem.makespan_weight and len(problem.end_events):
+        m.makespan = pyo.Var(bounds=(0.0, None))
+        m.finish = pyo.Constraint(range(len(problem.end_events)), rule=lambda mm, r: diff(
+            int(problem.end_events[r]), 0) <= mm.makespan)
+        total = total + problem.makespan_weight * m.makespan
+    m.obj = pyo.Objective(expr=total)
+    return m, hold
 
 
 def solve(problem: HoldingProblem, *, solver: str = "highs", time_limit_s: float | None = 60.0,
@@ -73,7 +93,7 @@ def solve(problem: HoldingProblem, *, solver: str = "highs", time_limit_s: float
     start = time.perf_counter()
     if problem.n_holds == 0:
         return LowerResult(solver, (), "optimal", 0.0, 0.0, 0.0)
-    model = _model(problem)
+    model, hold = _model(problem)
     if solver == "highs":
         opt = pyo.SolverFactory("appsi_highs")
         if time_limit_s is not None:
@@ -106,14 +126,17 @@ def solve(problem: HoldingProblem, *, solver: str = "highs", time_limit_s: float
                            "avoids every conflict within the hold cap")
     if not has:
         return LowerResult(solver, None, "timeout", runtime, message="no feasible hold found")
-    holds = np.array([max(0.0, pyo.value(model.h[i])) for i in range(problem.n_holds)])
+    holds = np.array([max(0.0, pyo.value(hold[i])) for i in range(problem.n_holds)])
+    if problem.mode == "grid":
+        holds = np.rint(holds / problem.dt_s) * problem.dt_s
     ok, broken = check_holds(problem, holds, tol=1e-5)
     status = "optimal" if optimal else "timeout"
     if not ok:
         status = "error"
     bound_f = float(bound) if bound is not None and math.isfinite(float(bound)) else None
-    return LowerResult(solver, tuple(holds.tolist()), status, runtime, float(holds.sum()),
-                       float(holds.sum()) if optimal else bound_f,
+    value = problem.objective(holds)
+    return LowerResult(solver, tuple(holds.tolist()), status, runtime, value,
+                       value if optimal else bound_f,
                        "" if ok else f"{len(broken)} disjunctions broken by the solution")
 
 

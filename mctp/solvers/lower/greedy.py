@@ -1,0 +1,163 @@
+"""Priority planning: the first-come-first-served baseline of air traffic management.
+
+Drones are planned one at a time in a priority order; each keeps the holds it gets, and
+every later drone works around all earlier ones (it yields to whoever was there first).
+Within a drone, holds are fixed in the order they occur, each at the smallest value
+that keeps the drone apart from every drone already planned, given its earlier holds:
+every disjunction of :class:`~mctp.models.lower.HoldingProblem` is decided at the hold
+of the later-planned drone that its last event depends on, where each of its sides is a
+bound ``h <= a`` or ``h >= b`` on that hold (or a constant). The smallest feasible value
+is found by jumping from violated lower bounds to the next side that opens. Sortie
+endurance rows bound every hold of their sortie from above.
+
+The order tried first is by decreasing route duration (long routes first, a common
+priority rule), then the plan's own order, then increasing duration. Should a drone find
+no feasible hold (an upper bound it cannot stay under) in every order, the result says
+so with status ``error``; the exact backends have no such failure. The answer is
+feasible, never better than the optimum, and has no bound.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from mctp.models.lower import HoldingProblem, check_holds
+from mctp.solvers.results import LowerResult
+
+#: Feasibility tolerance (s) of each difference constraint.
+TOL_S = 1e-9
+
+
+class _StuckError(Exception):
+    """No hold value keeps the current drone apart from the drones planned before it."""
+
+
+def _owners(problem: HoldingProblem) -> tuple[np.ndarray, np.ndarray]:
+    """Per event: the drone whose holds it sums (-1: none) and its last hold index."""
+    last_hold = problem.event_last - 1
+    has = problem.event_last > problem.event_first
+    uav = np.where(has, problem.hold_owner[np.maximum(last_hold, 0), 0], -1)
+    return uav, np.where(has, last_hold, -1)
+
+
+def _plan(problem: HoldingProblem, order: list[int], deadline: float) -> np.ndarray:
+    """Holds of priority planning in ``order``; raises :class:`_StuckError` if it gets stuck."""
+    n_holds = problem.n_holds
+    first, last = problem.event_first, problem.event_last
+    uav, step = _owners(problem)
+    rank = np.empty(problem.n_uavs, dtype=np.int64)
+    rank[np.asarray(order, dtype=np.int64)] = np.arange(len(order))
+    ev = problem.disjunctions
+    # each disjunction is decided by its latest-planned drone at that drone's last hold
+    ranks = np.where(uav[ev] >= 0, rank[np.maximum(uav[ev], 0)], -1)
+    decider = ranks.argmax(axis=1)
+    rows = np.arange(len(ev))
+    decider_uav = uav[ev[rows, decider]]
+    mine = uav[ev] == decider_uav[:, None]
+    trigger = np.where(mine, step[ev], -1).max(axis=1) if len(ev) else np.zeros(0, int)
+    by_hold: dict[int, np.ndarray] = {}
+    if len(ev):
+        sorted_rows = np.argsort(trigger, kind="stable")
+        keys, starts = np.unique(trigger[sorted_rows], return_index=True)
+        for key, chunk in zip(keys, np.split(sorted_rows, starts[1:]), strict=True):
+            by_hold[int(key)] = chunk
+    lin_x, lin_y = problem.linear.T if len(problem.linear) else (np.zeros(0, int),) * 2
+    cap = problem.hold_cap_s
+    quantum = problem.step_s
+    holds = np.zeros(n_holds)
+    route_holds = [np.flatnonzero(problem.hold_owner[:, 0] == r) for r in range(problem.n_uavs)]
+    for r in order:
+        for g in route_holds[r]:
+            if time.perf_counter() > deadline:
+                raise TimeoutError
+            holds[g] = 0.0
+            e = problem.events(holds)
+            # sortie rows: any row whose landing sums this hold and take-off does not
+            live = (first[lin_x] <= g) & (g < last[lin_x]) & ~(
+                (first[lin_y] <= g) & (g < last[lin_y]))
+            upper = float(cap)
+            if live.any():
+                slack = problem.linear_bounds[live] - (e[lin_x[live]] - e[lin_y[live]])
+                upper = min(upper, float(slack.min()))
+            k = by_hold.get(int(g))
+            value = 0.0 if k is None else _smallest(problem, k, e, g, upper, quantum)
+            if value is None or value > upper + TOL_S:
+                raise _StuckError
+            holds[g] = value
+    return holds
+
+
+def _smallest(problem: HoldingProblem, k: np.ndarray, e: np.ndarray, g: int, upper: float,
+              quantum: float) -> float | None:
+    """The smallest ``h >= 0`` (a multiple of ``quantum`` if set) meeting disjunctions ``k``.
+
+    Side ``s`` of disjunction ``k`` reads ``v + a h <= c`` with ``v`` its value at
+    ``h = 0`` and ``a`` in {-1, 0, 1} (whether each event sums hold ``g``).
+    """
+    first, last = problem.event_first, problem.event_last
+    x = problem.disjunctions[k]
+    sums = ((first[x] <= g) & (g < last[x])).astype(float)
+    a = np.stack([sums[:, 0] - sums[:, 1], sums[:, 2] - sums[:, 3]], axis=1)
+    v = np.stack([e[x[:, 0]] - e[x[:, 1]], e[x[:, 2]] - e[x[:, 3]]], axis=1)
+    c = problem.bounds[k]
+    # a side with a = -1 opens at h >= v - c and stays open
+    opens = np.where(a < 0, v - c, np.inf)
+    h = 0.0
+    while True:
+        ok = (v + a * h <= c + TOL_S).any(axis=1)
+        if ok.all():
+            return h
+        nxt = opens[~ok].min(axis=1)
+        target = float(nxt.max())
+        if not math.isfinite(target) or target > upper + TOL_S:
+            return None
+        if quantum:
+            target = math.ceil(target / quantum - 1e-9) * quantum
+        if target <= h:  # rounding landed back; step one quantum on
+            target = h + (quantum or TOL_S)
+        h = target
+
+
+def _orders(problem: HoldingProblem) -> list[list[int]]:
+    """Priority orders to try: by decreasing duration, the plan's order, increasing."""
+    durations = problem.events(np.zeros(problem.n_holds))[problem.end_events] \
+        if len(problem.end_events) else np.zeros(problem.n_uavs)
+    longest = [int(i) for i in np.argsort(-durations, kind="stable")]
+    natural = list(range(problem.n_uavs))
+    shortest = longest[::-1]
+    out: list[list[int]] = []
+    for order in (longest, natural, shortest):
+        if order not in out:
+            out.append(order)
+    return out
+
+
+def solve(problem: HoldingProblem, *, time_limit_s: float | None = 60.0) -> LowerResult:
+    """Priority planning of the holds; see the module docstring."""
+    start = time.perf_counter()
+    if problem.n_holds == 0:
+        return LowerResult("greedy", (), "feasible", 0.0, 0.0)
+    deadline = start + (time_limit_s if time_limit_s is not None else math.inf)
+    for order in _orders(problem):
+        try:
+            holds = _plan(problem, order, deadline)
+        except _StuckError:
+            continue
+        except TimeoutError:
+            return LowerResult("greedy", None, "timeout", time.perf_counter() - start,
+                               message="time limit reached before every drone was planned")
+        ok, broken = check_holds(problem, holds, tol=1e-6)
+        runtime = time.perf_counter() - start
+        if not ok:
+            return LowerResult("greedy", tuple(holds.tolist()), "error", runtime,
+                               problem.objective(holds),
+                               message=f"{len(broken)} disjunctions broken by the solution")
+        return LowerResult("greedy", tuple(holds.tolist()), "feasible", runtime,
+                           problem.objective(holds))
+    return LowerResult("greedy", None, "error", time.perf_counter() - start,
+                       message="priority planning got stuck in every order tried (a drone "
+                               "could not wait without breaking a conflict or its sortie "
+                               "endurance); use an exact backend (highs, cbc, cpsat)")
