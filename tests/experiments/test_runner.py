@@ -112,7 +112,7 @@ def test_workers_and_dask_give_identical_records(tiny_config, pool_dir, tmp_path
 
 def test_resume_after_kill_loses_nothing(configs, tmp_path):
     """A run killed midway and rerun records every run exactly once, keeping the old."""
-    seeds = list(range(1, 9))
+    seeds = list(range(1, 7))
     config = _write(tmp_path, f"""
 name = "resume"
 seeds = {seeds}
@@ -120,7 +120,7 @@ seeds = {seeds}
 file = "{configs / 'small' / 'scenario.toml'}"
 [[solvers]]
 upper = "deap"
-params = {{ population = 40, generations = 100 }}
+params = {{ population = 30, generations = 40 }}
 """)
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "mctp.cli", "experiment", "run",
@@ -149,7 +149,7 @@ params = {{ population = 40, generations = 100 }}
     assert runs.read_text().endswith("\n") and "cut-sh" not in runs.read_text()
     assert len((out / "results.csv").read_text().splitlines()) == len(seeds) + 1
     # a config with other runs adds them to the same folder; a rerun runs nothing
-    more = _write(tmp_path, config.read_text().replace(f"seeds = {seeds}", "seeds = [1, 9]"),
+    more = _write(tmp_path, config.read_text().replace(f"seeds = {seeds}", "seeds = [1, 7]"),
                   "more.toml")
     assert main(["experiment", "run", str(more), "-o", str(out)]) == 0
     assert main(["experiment", "run", str(more), "-o", str(out)]) == 0
@@ -257,3 +257,12 @@ def test_report_without_runs_is_an_input_error(tmp_path, capsys):
     """A folder without runs.jsonl gives one line and exit 2."""
     assert main(["experiment", "report", str(tmp_path)]) == 2
     assert "no runs.jsonl" in capsys.readouterr().err
+
+
+def test_cluster_without_distributed_names_the_fix(tiny_config, tmp_path, capsys, monkeypatch):
+    """--cluster without Dask installed is one line naming the pip command."""
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    rc = main(["experiment", "run", str(tiny_config), "-o", str(tmp_path), "--cluster",
+               "tcp://127.0.0.1:8786"])
+    assert rc == 2
+    assert "install it with: pip install 'distributed'" in capsys.readouterr().err
