@@ -5,7 +5,9 @@ memory (``ru_maxrss``) is its own. Usage::
 
     .venv/bin/python benchmarks/geometry.py [--quality] [--scaling]
 
-``--quality`` adds route quality on paper-virtual against a 4x denser reference network;
+``--quality`` adds route quality on paper-virtual against a 4x denser reference network
+(ratios of route times, base over reference, over all 3,540 terminal pairs; issue 2 asks
+for every pair within 2%);
 ``--scaling`` adds network build time against the number of buildings.
 """
 
@@ -60,6 +62,8 @@ def _quality(queue) -> None:
     td = np.minimum(FlightData.lazy(scenario, dense).route_time_s, tb)
     off = ~np.eye(len(tb), dtype=bool)
     ratio = tb[off] / td[off]
+    full = np.where(off, tb / np.where(off, td, 1.0), 0.0)
+    worst = np.unravel_index(np.argmax(full), full.shape)
     queue.put({"case": "route-quality", "base_nodes": base.n_nodes, "base_links": base.n_links,
                "dense_nodes": dense.n_nodes, "dense_links": dense.n_links,
                "dense_build_s": round(dense.build_s, 2), "pairs": int(off.sum()),
@@ -67,7 +71,10 @@ def _quality(queue) -> None:
                "ratio_p95": round(float(np.percentile(ratio, 95)), 5),
                "ratio_p99": round(float(np.percentile(ratio, 99)), 5),
                "ratio_max": round(float(ratio.max()), 5),
-               "share_within_2pct": round(float((ratio <= 1.02).mean()), 5)})
+               "share_within_2pct": round(float((ratio <= 1.02).mean()), 5),
+               "pairs_over_2pct": int((ratio > 1.02).sum()),
+               "worst_pair": [scenario.terminal_ids[k] for k in worst],
+               "base_route_s": round(FlightData.lazy(scenario, base).compute_s, 3)})
 
 
 def _scaling(queue) -> None:

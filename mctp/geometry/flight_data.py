@@ -20,7 +20,7 @@ from mctp.errors import InputError
 from mctp.geometry.city import City
 from mctp.geometry.kinematics import KinematicLimits
 from mctp.geometry.network import ControlNetwork, network_for
-from mctp.geometry.routing import RouteTable, best_route
+from mctp.geometry.routing import RouteRefiner, RouteTable, best_route
 from mctp.geometry.trajectory import Trajectory, time_optimal_trajectory
 from mctp.progress import progress_steps
 
@@ -39,6 +39,9 @@ class FlightData:
         ``(t, t)`` shortest route time on the network, the speed-limit lower bound.
     routes, city, limits
         What legs are built from.
+    refiner
+        Refines the network routes into the polylines legs follow
+        (:func:`mctp.geometry.routing.best_route`); ``None``: relevelling only.
     """
 
     terminal_ids: tuple[str, ...]
@@ -51,6 +54,7 @@ class FlightData:
     compute_s: float = 0.0
     _legs: dict = field(default_factory=dict, repr=False, compare=False)
     routes_xyz: dict = field(default_factory=dict, repr=False, compare=False)
+    refiner: RouteRefiner | None = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("distance_m", "time_s", "route_time_s"):
@@ -75,7 +79,7 @@ class FlightData:
         k, j = self.index(k), self.index(j)
         if (k, j) not in self.routes_xyz:
             self.routes_xyz[(k, j)] = best_route(self.routes, k, j, self._segments_clear,
-                                                 self.limits)[0]
+                                                 self.limits, self.refiner)[0]
         return self.routes_xyz[(k, j)]
 
     def _is_clear(self, points: np.ndarray) -> bool:
@@ -115,7 +119,8 @@ class FlightData:
             distance[k, j] = leg.length_m
             times[k, j] = leg.duration_s
         out = cls(data.terminal_ids, distance, times, data.route_time_s, data.routes, data.city,
-                  data.limits, time.perf_counter() - start, data._legs, data.routes_xyz)
+                  data.limits, time.perf_counter() - start, data._legs, data.routes_xyz,
+                  data.refiner)
         check_servable(scenario, out)
         return out
 
@@ -135,16 +140,22 @@ class FlightData:
         lengths = np.zeros_like(route_time)
         paths: dict = {}
         margin = network.margin_m
+
+        def segments_clear(a, b):
+            return scenario.city.segments_clear(a, b, margin)
+
+        refiner = RouteRefiner.for_city(scenario.city, margin, scenario.network.corner_offset_m,
+                                        limits)
         for k in range(t):
             for j in range(t):
                 if k != j:
-                    xyz, route_time[k, j] = best_route(
-                        routes, k, j, lambda a, b: scenario.city.segments_clear(a, b, margin),
-                        limits)
+                    xyz, route_time[k, j] = best_route(routes, k, j, segments_clear, limits,
+                                                       refiner)
                     paths[(k, j)] = xyz
                     lengths[k, j] = float(np.linalg.norm(np.diff(xyz, axis=0), axis=1).sum())
         return cls(scenario.terminal_ids, lengths, route_time.copy(), route_time, routes,
-                   scenario.city, limits, time.perf_counter() - start, routes_xyz=paths)
+                   scenario.city, limits, time.perf_counter() - start, routes_xyz=paths,
+                   refiner=refiner)
 
 
 def _check_reachable(scenario, route_time: np.ndarray) -> None:

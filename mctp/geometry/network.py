@@ -6,7 +6,10 @@ from ``min_altitude_m`` up to the roof, plus a roof-clearance point above each c
 every terminal (station or task) is a node too. Links are straight segments between
 nearby points: each control point links to its ``neighbours`` nearest points in a
 metric that stretches height by :data:`LAYER_STRETCH` (so neighbours lie on the same or
-adjacent layers), each terminal to its ``terminal_neighbours`` nearest points and to
+adjacent layers) and, on its own layer and the one above, to the nearest point in each of
+:data:`LINK_SECTORS` angular sectors (long sight lines that the nearest neighbours,
+clustered around the point, miss), each terminal to its ``terminal_neighbours`` nearest
+points and to
 every other terminal within ``radius_m``. A KD-tree and an STRtree give the broad phase,
 then an exact segment-versus-prism test with the margin keeps the collision-free links.
 
@@ -205,9 +208,31 @@ def layer_index(z: np.ndarray, min_altitude_m: float, layer_step_m: float) -> np
     return np.maximum(0, np.rint((np.asarray(z) - min_altitude_m) / layer_step_m)).astype(int)
 
 
+#: Angular sectors of the direction links (see :func:`_candidate_links`).
+LINK_SECTORS = 16
+
+
+def _sector_links(nodes: np.ndarray, rows: np.ndarray, tree: cKDTree, targets: np.ndarray,
+                  k: int, sectors: int, radius_m: float) -> np.ndarray:
+    """Pairs from each node of ``rows`` to its horizontally nearest ``targets`` node in
+    each of ``sectors`` equal angular sectors, among its ``k`` nearest within ``radius_m``.
+    """
+    k = min(k, len(targets))
+    dist, hit = tree.query(nodes[rows, :2], k=k, distance_upper_bound=radius_m)
+    dist, hit = dist.reshape(len(rows), k), hit.reshape(len(rows), k)
+    ok = np.isfinite(dist) & (dist > 1e-9)
+    r, c = np.nonzero(ok)  # row-major: per row, nearest first
+    other = targets[hit[r, c]]
+    delta = nodes[other, :2] - nodes[rows[r], :2]
+    sector = ((np.arctan2(delta[:, 1], delta[:, 0]) + np.pi) / (2 * np.pi) * sectors)
+    key = r.astype(np.int64) * sectors + np.minimum(sector.astype(np.int64), sectors - 1)
+    _, first = np.unique(key, return_index=True)
+    return np.column_stack([rows[r[first]], other[first]])
+
+
 def _candidate_links(nodes: np.ndarray, layers: np.ndarray, n_terminals: int, neighbours: int,
                      terminal_neighbours: int, radius_m: float,
-                     free_slope: float = 0.0) -> np.ndarray:
+                     free_slope: float = 0.0, sectors: int = LINK_SECTORS) -> np.ndarray:
     """Undirected candidate pairs (m, 2) with ``i < j``, before the collision test.
 
     Every node pairs with its ``neighbours`` nearest nodes (horizontal distance, within
@@ -215,7 +240,11 @@ def _candidate_links(nodes: np.ndarray, layers: np.ndarray, n_terminals: int, ne
     its ``terminal_neighbours`` nearest nodes, with the nodes among its ``4 x
     terminal_neighbours`` horizontally nearest that it can climb or descend to at no cost
     in time (``|dz| <= free_slope * dxy``, the free slope being the slower vertical speed
-    over the horizontal one), and with all terminals within ``radius_m``.
+    over the horizontal one), and with all terminals within ``radius_m``. Nearest
+    neighbours cluster around a point, so every node also pairs, on its own layer and on
+    the layer above, with the nearest node in each of ``sectors`` angular sectors among
+    its ``4 x neighbours`` nearest (direction links: long sight lines along streets,
+    which the nearest neighbours alone miss).
     """
     pairs = []
     by_layer = {int(lv): np.flatnonzero(layers == lv) for lv in np.unique(layers)}
@@ -230,6 +259,9 @@ def _candidate_links(nodes: np.ndarray, layers: np.ndarray, n_terminals: int, ne
             ok = np.isfinite(dist)
             rows = np.broadcast_to(idx[:, None], ok.shape)[ok]
             pairs.append(np.column_stack([rows, by_layer[other][hit[ok]]]))
+            if sectors > 0:
+                pairs.append(_sector_links(nodes, idx, trees[other], by_layer[other],
+                                           4 * neighbours, sectors, radius_m))
     stretched = nodes * np.array([1.0, 1.0, LAYER_STRETCH])
     kt = min(terminal_neighbours + 1, len(nodes))
     dist, hit = cKDTree(stretched).query(stretched[:n_terminals], k=kt,
@@ -251,9 +283,10 @@ def _candidate_links(nodes: np.ndarray, layers: np.ndarray, n_terminals: int, ne
     tt = cKDTree(nodes[:n_terminals]).query_pairs(radius_m, output_type="ndarray")
     if len(tt):
         pairs.append(tt)
-    pairs = np.sort(np.concatenate(pairs), axis=1)
+    pairs = np.sort(np.concatenate(pairs), axis=1).astype(np.int64)
     pairs = pairs[pairs[:, 0] != pairs[:, 1]]
-    return np.unique(pairs, axis=0)
+    key = np.unique(pairs[:, 0] * len(nodes) + pairs[:, 1])  # lexicographic order
+    return np.column_stack([key // len(nodes), key % len(nodes)])
 
 
 def build_network(city: City, terminals_xyz: np.ndarray, terminal_ids, limits: KinematicLimits,

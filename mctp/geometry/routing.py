@@ -1,4 +1,13 @@
-"""Shortest-time routes on the control network (one Dijkstra per source, scipy)."""
+"""Shortest-time routes on the control network (one Dijkstra per source, scipy).
+
+A network route visits control points on discrete altitude layers and at discrete points
+along the buildings' offset outlines. :func:`best_route` turns it into the polyline a
+drone flies: it also considers the route that a Dijkstra with discounted vertical costs
+finds (its climbs and descents are then spread along the ground track, see
+:func:`relevelled`), and refines the faster one with a :class:`RouteRefiner`, which drops
+vertices that a straight collision-free segment can skip and slides the others along the
+offset outline they lie on.
+"""
 
 from __future__ import annotations
 
@@ -8,6 +17,13 @@ import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
 from mctp.geometry.network import ControlNetwork
+
+#: Vertical costs are multiplied by this in the alternative Dijkstra of :class:`RouteTable`.
+ALTERNATIVE_VERTICAL_WEIGHT = 0.6
+
+#: :func:`best_route` leaves a network route alone when its time is within this factor
+#: of the straight-line bound (no route can then be faster by more than the factor).
+REFINE_ABOVE_BOUND = 1.01
 
 
 @dataclass(frozen=True)
@@ -22,33 +38,56 @@ class RouteTable:
         ``(t, n)`` shortest route time from terminal ``k`` to node ``v``.
     predecessors
         ``(t, n)`` predecessor of ``v`` on the route from terminal ``k`` (-9999: none).
+    alternative_predecessors
+        ``(t, n)`` predecessors of the routes that minimise link times with the vertical
+        part weighted by :data:`ALTERNATIVE_VERTICAL_WEIGHT` (``None``: not computed).
+        Layers force steps that relevelling later removes, so these routes, which
+        care less about height changes, are often faster once relevelled.
     """
 
     network: ControlNetwork
     time_s: np.ndarray
     predecessors: np.ndarray
+    alternative_predecessors: np.ndarray | None = None
 
     def __post_init__(self) -> None:
-        for name in ("time_s", "predecessors"):
-            getattr(self, name).setflags(write=False)
+        for name in ("time_s", "predecessors", "alternative_predecessors"):
+            if getattr(self, name) is not None:
+                getattr(self, name).setflags(write=False)
 
     @classmethod
-    def compute(cls, network: ControlNetwork) -> RouteTable:
-        """Run Dijkstra from every terminal on the link times."""
-        times, pred = dijkstra(network.matrix("time_s"), directed=True,
-                               indices=np.arange(network.n_terminals), return_predecessors=True)
-        return cls(network, times, pred.astype(np.int32))
+    def compute(cls, network: ControlNetwork, alternatives: bool = True) -> RouteTable:
+        """Run Dijkstra from every terminal on the link times (and on discounted ones)."""
+        sources = np.arange(network.n_terminals)
+        times, pred = dijkstra(network.matrix("time_s"), directed=True, indices=sources,
+                               return_predecessors=True)
+        alt = None
+        if alternatives:
+            src, dst = network.link_endpoints()
+            delta = network.nodes_xyz[dst] - network.nodes_xyz[src]
+            ground = np.hypot(delta[:, 0], delta[:, 1])
+            # link time = max(ground / v_h, vertical time); recover both parts from it
+            horizontal = _horizontal_time(network, ground)
+            weight = np.maximum(horizontal, ALTERNATIVE_VERTICAL_WEIGHT * network.time_s)
+            matrix = network.matrix("time_s").copy()
+            matrix.data = np.maximum(weight, 1e-9)
+            _, alt = dijkstra(matrix, directed=True, indices=sources, return_predecessors=True)
+            alt = alt.astype(np.int32)
+        return cls(network, times, pred.astype(np.int32), alt)
 
     @property
     def terminal_time_s(self) -> np.ndarray:
         """``(t, t)`` route times between terminals (``inf`` where unreachable)."""
         return self.time_s[:, : self.network.n_terminals]
 
-    def node_path(self, source: int, target: int) -> np.ndarray:
-        """Node indices of the route from terminal ``source`` to node ``target``."""
+    def node_path(self, source: int, target: int, alternative: bool = False) -> np.ndarray:
+        """Node indices of the route from terminal ``source`` to node ``target``.
+
+        ``alternative=True`` follows :attr:`alternative_predecessors` instead.
+        """
         if not np.isfinite(self.time_s[source, target]):
             raise ValueError(f"no route from terminal {source} to node {target}")
-        pred = self.predecessors[source]
+        pred = (self.alternative_predecessors if alternative else self.predecessors)[source]
         path = [target]
         while path[-1] != source:
             path.append(int(pred[path[-1]]))
@@ -62,6 +101,18 @@ class RouteTable:
         """Length of the route polyline."""
         xyz = self.route_xyz(source, target)
         return float(np.linalg.norm(np.diff(xyz, axis=0), axis=1).sum())
+
+
+def _horizontal_time(network: ControlNetwork, ground: np.ndarray) -> np.ndarray:
+    """Per link, the horizontal part ``ground / v_h`` of its time.
+
+    The network does not store the speed limits; ``v_h`` is the largest ground speed
+    that any link's time implies (links whose time is horizontal-bound have it).
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        speed = np.where(network.time_s > 0, ground / network.time_s, 0.0)
+    v_h = float(speed.max()) if len(speed) else 1.0
+    return ground / max(v_h, 1e-9)
 
 
 def relevelled(route_xyz: np.ndarray, segments_clear) -> np.ndarray:
@@ -111,19 +162,140 @@ def polyline_time_s(xyz: np.ndarray, limits) -> float:
     return float(min_link_time(np.hypot(d[:, 0], d[:, 1]), d[:, 2], limits).sum())
 
 
-def best_route(routes: RouteTable, source: int, target: int, segments_clear, limits
-               ) -> tuple[np.ndarray, float]:
-    """The network route from ``source`` to ``target``, relevelled where that is faster.
+class RouteRefiner:
+    """Local improvement of a route polyline: skip vertices, slide them along outlines.
 
-    Returns the polyline and its speed-limit time, never slower than the network route.
-    ``segments_clear(a, b)`` tells which straight segments keep the safety margin.
+    Control points lie on the buildings' offset outlines (the footprints buffered by the
+    margin plus the corner offset, mitred): at their corners, at points along their
+    edges, and above their corners on the roofs. A route through them is refined by
+    repeating, until nothing changes or ``rounds`` passes are done:
+
+    - *skip*: drop an inner vertex when the route without it is faster;
+    - *slide*: move an inner vertex that lies on an outline edge to the point of that
+      edge that minimises the ground length to its two neighbours (closed form, by
+      reflection), or a half or a quarter of the way there;
+
+    each move relevelled (as :func:`relevelled`) and kept only when every segment keeps
+    the margin (exact prism test) and the speed-limit time (:func:`polyline_time_s`)
+    drops. The work is done by the compiled kernels of :mod:`mctp.geometry.route_refine`.
+
+    Parameters
+    ----------
+    outline_edges
+        ``(e, 4)`` outline edges ``x0 y0 x1 y1``.
+    city
+        The buildings (:class:`mctp.geometry.city.City`).
+    margin_m
+        Clearance every segment keeps.
+    limits
+        Speed limits (:class:`mctp.geometry.kinematics.KinematicLimits`).
+    rounds
+        Passes over the route at most.
+    """
+
+    #: A vertex this close (m, horizontally) to an outline edge lies on it.
+    ON_EDGE_M = 1e-3
+
+    def __init__(self, outline_edges: np.ndarray, city, margin_m: float, limits,
+                 rounds: int = 3):
+        from mctp.geometry.prism_clearance import polygon_edges
+
+        self.outline_edges = np.ascontiguousarray(outline_edges, dtype=float).reshape(-1, 4)
+        self.margin_m = float(margin_m)
+        self.limits = limits
+        self.rounds = int(rounds)
+        edges, offsets, boxes = polygon_edges(city.footprints)
+        self._prisms = (boxes, edges, offsets, np.asarray(city.heights_m, dtype=np.float64))
+
+    @classmethod
+    def for_city(cls, city, margin_m: float, corner_offset_m: float, limits,
+                 rounds: int = 3) -> RouteRefiner:
+        """The refiner for the outlines the control points of
+        :func:`mctp.geometry.network.build_network` lie on (margin plus corner offset)."""
+        import shapely
+
+        from mctp.geometry.network import corner_points
+
+        offset = margin_m + corner_offset_m
+        rings = corner_points(city, offset)
+        # rooftop exit points lie on the outline of the unsimplified footprint
+        polys = shapely.buffer(np.array(city.footprints, dtype=object), offset,
+                               join_style="mitre", mitre_limit=2.0)
+        for poly in polys:
+            parts = poly.geoms if poly.geom_type == "MultiPolygon" else [poly]
+            rings += [np.asarray(p.exterior.coords)[:-1] for p in parts]
+        edges = [np.column_stack([r, np.roll(r, -1, axis=0)]) for r in rings if len(r) > 1]
+        return cls(np.concatenate(edges) if edges else np.zeros((0, 4)), city, margin_m,
+                   limits, rounds)
+
+    def relevel(self, xyz: np.ndarray) -> np.ndarray:
+        """:func:`relevelled` with the compiled exact clearance test."""
+        from mctp.geometry.route_refine import relevel
+
+        return relevel(np.ascontiguousarray(xyz, dtype=np.float64), *self._prisms,
+                       self.margin_m)
+
+    def refine(self, xyz: np.ndarray) -> tuple[np.ndarray, float]:
+        """The refined polyline and its speed-limit time (never slower than ``xyz``).
+
+        Parameters
+        ----------
+        xyz
+            ``(m, 3)`` collision-free route polyline; its ends stay where they are.
+        """
+        from mctp.geometry.route_refine import refine
+
+        xyz = np.ascontiguousarray(xyz, dtype=np.float64)
+        lim = self.limits
+        out, t = refine(xyz, self.outline_edges, *self._prisms, self.margin_m,
+                        float(lim.v_horizontal), float(lim.v_up), float(lim.v_down),
+                        self.rounds, self.ON_EDGE_M)
+        return out, float(t)
+
+
+def best_route(routes: RouteTable, source: int, target: int, segments_clear, limits,
+               refiner: RouteRefiner | None = None) -> tuple[np.ndarray, float]:
+    """The polyline to fly from ``source`` to ``target`` and its speed-limit time.
+
+    The network route is relevelled (:func:`relevelled`). When its time exceeds the
+    straight-line bound by more than :data:`REFINE_ABOVE_BOUND`, the alternative route
+    of :class:`RouteTable` (when computed) is relevelled too, and the faster of the two
+    is refined by ``refiner`` (when given). The answer is never slower than the network
+    route.
+
+    Parameters
+    ----------
+    routes
+        The route table.
+    source, target
+        Terminal indices.
+    segments_clear
+        ``segments_clear(a, b) -> bool array``: which segments keep the margin.
+    limits
+        Speed limits.
+    refiner
+        Refines the chosen polyline (``None``: no refinement).
     """
     xyz = routes.route_xyz(source, target)
     t = float(routes.time_s[source, target])
     if len(xyz) <= 2:
         return xyz, t
-    better = relevelled(xyz, segments_clear)
-    t_better = polyline_time_s(better, limits)
-    if t_better < t - 1e-9:
-        return better, t_better
-    return xyz, t
+    straight = polyline_time_s(xyz[[0, -1]], limits)
+    candidates = [xyz]
+    polish = t > REFINE_ABOVE_BOUND * straight
+    if polish and routes.alternative_predecessors is not None:
+        path = routes.network.nodes_xyz[routes.node_path(source, target, alternative=True)]
+        if path.shape != xyz.shape or not np.array_equal(path, xyz):
+            candidates.append(path)
+    best, best_t = xyz, t
+    for cand in candidates:
+        if len(cand) > 2:
+            cand = relevelled(cand, segments_clear) if refiner is None else refiner.relevel(cand)
+        t_cand = polyline_time_s(cand, limits)
+        if t_cand < best_t - 1e-9:
+            best, best_t = cand, t_cand
+    if polish and refiner is not None and len(best) > 2:
+        refined, t_refined = refiner.refine(best)
+        if t_refined < best_t - 1e-9:
+            best, best_t = refined, t_refined
+    return best, best_t

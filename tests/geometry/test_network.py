@@ -63,3 +63,23 @@ def test_npz_round_trip_and_networkx(virtual_network, tmp_path):
     graph = net.to_networkx()
     assert graph.number_of_nodes() == net.n_nodes
     assert graph.number_of_edges() == net.n_links
+
+
+def test_sector_links_are_nearest_per_direction():
+    """Direction links join each point to its nearest neighbour in every angular sector."""
+    from scipy.spatial import cKDTree
+
+    from mctp.geometry.network import _sector_links
+
+    rng = np.random.default_rng(0)
+    nodes = np.column_stack([rng.uniform(0, 200, (120, 2)), np.zeros(120)])
+    rows = np.arange(120)
+    pairs = _sector_links(nodes, rows, cKDTree(nodes[:, :2]), rows, 119, 8, 1e9)
+    for p in range(0, 120, 7):
+        delta = nodes[:, :2] - nodes[p, :2]
+        dist = np.hypot(*delta.T)
+        sector = np.minimum(((np.arctan2(delta[:, 1], delta[:, 0]) + np.pi)
+                             / (2 * np.pi) * 8).astype(int), 7)
+        expect = {int(np.flatnonzero(others)[np.argmin(dist[others])])
+                  for s in range(8) if (others := (sector == s) & (dist > 0)).any()}
+        assert set(pairs[pairs[:, 0] == p, 1].tolist()) == expect
