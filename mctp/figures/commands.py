@@ -2,6 +2,84 @@
 
 from __future__ import annotations
 
+import argparse
+
+#: Figure kinds of ``mctp plot --kind``.
+PLOT_KINDS = ("map", "map3d", "state-time", "convergence")
+
 
 def register(sub) -> None:
     """Add the ``plot`` subcommand to the ``mctp`` parser's ``sub``."""
+    p = sub.add_parser(
+        "plot", help="a figure of a plan: map, map3d, state-time or convergence",
+        description="mctp plot PLAN.json --scenario SCENARIO.toml --kind "
+                    "map|map3d|state-time|convergence -o FIG.png|FIG.svg  (convergence "
+                    "takes one or more plans and no scenario)")
+    p.add_argument("plans", nargs="+", metavar="PLAN.json", help="mctp.plan/1 file(s)")
+    p.add_argument("--scenario", help="SCENARIO.toml the plan was made for "
+                                      "(map, map3d, state-time)")
+    p.add_argument("--kind", default="map", help=f"one of {', '.join(PLOT_KINDS)}")
+    p.add_argument("--before", action="store_true",
+                   help="state-time: also draw the plan without its holds, above")
+    p.add_argument("--title", help="figure title")
+    p.add_argument("-o", "--output", required=True, help="FIG.png, FIG.svg or FIG.pdf")
+    p.set_defaults(func=cmd_plot)
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    """Draw one figure of the given plan(s) and print where it went."""
+    from mctp.errors import InputError, closest_hint
+    from mctp.figures.canvas import check_figure_path
+    from mctp.models.schedule import load_schedule
+
+    if args.kind not in PLOT_KINDS:
+        raise InputError(f"--kind: unknown figure kind '{args.kind}'; choose from: "
+                         f"{', '.join(PLOT_KINDS)}" + closest_hint(args.kind, PLOT_KINDS))
+    check_figure_path(args.output)
+    if args.kind != "convergence" and len(args.plans) != 1:
+        raise InputError(f"--kind {args.kind}: give one PLAN.json, got {len(args.plans)}")
+    if args.before and args.kind != "state-time":
+        raise InputError("--before: only with --kind state-time")
+    schedules = [load_schedule(p) for p in args.plans]
+    if args.kind == "convergence":
+        from mctp.figures.convergence import plot_convergence
+
+        labels = [f"{s.upper}/{s.lower} seed {s.seed}" for s in schedules]
+        histories = [s.stats.get("history") or [] for s in schedules]
+        path = plot_convergence(histories, args.output, labels,
+                                title=args.title or "convergence of the upper level")
+        return _done(path, f"{sum(map(len, histories))} history rows")
+    if not args.scenario:
+        raise InputError(f"--kind {args.kind}: --scenario SCENARIO.toml is required")
+    from mctp.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    schedule = schedules[0]
+    known = set(scenario.terminal_ids)
+    for uav in schedule.uavs:
+        for v in uav.visits:
+            if v.node not in known:
+                raise InputError(f"{args.plans[0]}: uav '{uav.id}' visits '{v.node}', which "
+                                 f"is not in {args.scenario}" + closest_hint(v.node, known))
+    if args.kind == "map":
+        from mctp.figures.plan_map import plot_plan_map
+
+        return _done(plot_plan_map(scenario, schedule, args.output, args.title),
+                     f"{len(schedule.uavs)} drones")
+    if args.kind == "map3d":
+        from mctp.figures.plan_3d import plot_plan_3d
+
+        return _done(plot_plan_3d(scenario, schedule, args.output, args.title),
+                     f"{len(schedule.uavs)} drones")
+    from mctp.figures.state_time import plot_state_time, schedule_without_holds
+
+    before = schedule_without_holds(schedule) if args.before else None
+    return _done(plot_state_time(scenario, schedule, args.output, before=before,
+                                 title=args.title), f"{len(schedule.uavs)} drones")
+
+
+def _done(path, what: str) -> int:
+    from rich.console import Console
+
+    Console().print(f"figure ({what}) -> {path}")
+    return 0
