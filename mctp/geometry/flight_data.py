@@ -132,7 +132,7 @@ class FlightData:
         network = network if network is not None else network_for(scenario, progress=progress)
         if network.terminal_ids != scenario.terminal_ids:
             raise InputError("network: its terminals differ from the scenario's; rebuild it")
-        routes = RouteTable.compute(network)
+        routes = RouteTable.compute(network, alternatives=True)
         route_time = np.array(routes.terminal_time_s)
         _check_reachable(scenario, route_time)
         limits = KinematicLimits.from_uav(scenario.uav)

@@ -11,7 +11,7 @@ offset outline they lie on.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
@@ -39,16 +39,22 @@ class RouteTable:
     predecessors
         ``(t, n)`` predecessor of ``v`` on the route from terminal ``k`` (-9999: none).
     alternative_predecessors
-        ``(t, n)`` predecessors of the routes that minimise link times with the vertical
-        part weighted by :data:`ALTERNATIVE_VERTICAL_WEIGHT` (``None``: not computed).
-        Layers force steps that relevelling later removes, so these routes, which
-        care less about height changes, are often faster once relevelled.
+        ``(t, n)`` predecessors of the *alternative* routes (``None``: searched per
+        source when first asked, as far as needed, see :meth:`alternative_node_path`).
+
+    Notes
+    -----
+    Alternative routes minimise link times with the vertical part weighted by
+    :data:`ALTERNATIVE_VERTICAL_WEIGHT`. Layers force height steps that relevelling
+    later removes, so these routes, which care less about height changes, are often
+    faster once relevelled.
     """
 
     network: ControlNetwork
     time_s: np.ndarray
     predecessors: np.ndarray
     alternative_predecessors: np.ndarray | None = None
+    _alternative_rows: dict = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("time_s", "predecessors", "alternative_predecessors"):
@@ -56,38 +62,53 @@ class RouteTable:
                 getattr(self, name).setflags(write=False)
 
     @classmethod
-    def compute(cls, network: ControlNetwork, alternatives: bool = True) -> RouteTable:
-        """Run Dijkstra from every terminal on the link times (and on discounted ones)."""
+    def compute(cls, network: ControlNetwork, alternatives: bool = False) -> RouteTable:
+        """Run Dijkstra from every terminal on the link times.
+
+        ``alternatives=True`` also computes every alternative route now (else each
+        source's when first asked).
+        """
         sources = np.arange(network.n_terminals)
         times, pred = dijkstra(network.matrix("time_s"), directed=True, indices=sources,
                                return_predecessors=True)
         alt = None
         if alternatives:
-            src, dst = network.link_endpoints()
-            delta = network.nodes_xyz[dst] - network.nodes_xyz[src]
-            ground = np.hypot(delta[:, 0], delta[:, 1])
-            # link time = max(ground / v_h, vertical time); recover both parts from it
-            horizontal = _horizontal_time(network, ground)
-            weight = np.maximum(horizontal, ALTERNATIVE_VERTICAL_WEIGHT * network.time_s)
-            matrix = network.matrix("time_s").copy()
-            matrix.data = np.maximum(weight, 1e-9)
-            _, alt = dijkstra(matrix, directed=True, indices=sources, return_predecessors=True)
+            _, alt = dijkstra(_alternative_matrix(network), directed=True, indices=sources,
+                              return_predecessors=True)
             alt = alt.astype(np.int32)
         return cls(network, times, pred.astype(np.int32), alt)
+
+    def alternative_node_path(self, source: int, target: int) -> np.ndarray:
+        """Node indices of the alternative route from terminal ``source`` to ``target``."""
+        if self.alternative_predecessors is not None:
+            return self._walk(self.alternative_predecessors[source], source, target)
+        # alternative weights never exceed link times, so the search can stop at the
+        # network route's time: short legs explore a small ball only
+        need = float(self.time_s[source, target]) * (1.0 + 1e-9) + 1e-9
+        cache = self._alternative_rows
+        if "matrix" not in cache:
+            cache["matrix"] = _alternative_matrix(self.network)
+        limit, pred = cache.get(source, (-1.0, None))
+        if limit < need:
+            limit = max(need, 2.0 * limit)
+            _, pred = dijkstra(cache["matrix"], directed=True, indices=source,
+                               return_predecessors=True, limit=limit)
+            cache[source] = (limit, pred.astype(np.int32))
+            pred = cache[source][1]
+        return self._walk(pred, source, target)
 
     @property
     def terminal_time_s(self) -> np.ndarray:
         """``(t, t)`` route times between terminals (``inf`` where unreachable)."""
         return self.time_s[:, : self.network.n_terminals]
 
-    def node_path(self, source: int, target: int, alternative: bool = False) -> np.ndarray:
-        """Node indices of the route from terminal ``source`` to node ``target``.
+    def node_path(self, source: int, target: int) -> np.ndarray:
+        """Node indices of the route from terminal ``source`` to node ``target``."""
+        return self._walk(self.predecessors[source], source, target)
 
-        ``alternative=True`` follows :attr:`alternative_predecessors` instead.
-        """
+    def _walk(self, pred: np.ndarray, source: int, target: int) -> np.ndarray:
         if not np.isfinite(self.time_s[source, target]):
             raise ValueError(f"no route from terminal {source} to node {target}")
-        pred = (self.alternative_predecessors if alternative else self.predecessors)[source]
         path = [target]
         while path[-1] != source:
             path.append(int(pred[path[-1]]))
@@ -101,6 +122,21 @@ class RouteTable:
         """Length of the route polyline."""
         xyz = self.route_xyz(source, target)
         return float(np.linalg.norm(np.diff(xyz, axis=0), axis=1).sum())
+
+
+def _alternative_matrix(network: ControlNetwork):
+    """The links weighted by ``max(ground / v_h, w * time)``, ``w`` the vertical weight.
+
+    A link's time is ``max(ground / v_h, vertical time)``, so this is the time with its
+    vertical part alone scaled by :data:`ALTERNATIVE_VERTICAL_WEIGHT`.
+    """
+    src, dst = network.link_endpoints()
+    delta = network.nodes_xyz[dst] - network.nodes_xyz[src]
+    horizontal = _horizontal_time(network, np.hypot(delta[:, 0], delta[:, 1]))
+    matrix = network.matrix("time_s").copy()
+    matrix.data = np.maximum(np.maximum(horizontal, ALTERNATIVE_VERTICAL_WEIGHT
+                                        * network.time_s), 1e-9)
+    return matrix
 
 
 def _horizontal_time(network: ControlNetwork, ground: np.ndarray) -> np.ndarray:
@@ -254,14 +290,15 @@ class RouteRefiner:
 
 
 def best_route(routes: RouteTable, source: int, target: int, segments_clear, limits,
-               refiner: RouteRefiner | None = None) -> tuple[np.ndarray, float]:
+               refiner: RouteRefiner | None = None, alternative: bool = True
+               ) -> tuple[np.ndarray, float]:
     """The polyline to fly from ``source`` to ``target`` and its speed-limit time.
 
     The network route is relevelled (:func:`relevelled`). When its time exceeds the
     straight-line bound by more than :data:`REFINE_ABOVE_BOUND`, the alternative route
-    of :class:`RouteTable` (when computed) is relevelled too, and the faster of the two
-    is refined by ``refiner`` (when given). The answer is never slower than the network
-    route.
+    of :class:`RouteTable` is relevelled too (unless ``alternative`` is false), and the
+    faster of the two is refined by ``refiner`` (when given). The answer is never
+    slower than the network route.
 
     Parameters
     ----------
@@ -275,6 +312,8 @@ def best_route(routes: RouteTable, source: int, target: int, segments_clear, lim
         Speed limits.
     refiner
         Refines the chosen polyline (``None``: no refinement).
+    alternative
+        Consider the alternative route too.
     """
     xyz = routes.route_xyz(source, target)
     t = float(routes.time_s[source, target])
@@ -283,8 +322,8 @@ def best_route(routes: RouteTable, source: int, target: int, segments_clear, lim
     straight = polyline_time_s(xyz[[0, -1]], limits)
     candidates = [xyz]
     polish = t > REFINE_ABOVE_BOUND * straight
-    if polish and routes.alternative_predecessors is not None:
-        path = routes.network.nodes_xyz[routes.node_path(source, target, alternative=True)]
+    if polish and alternative:
+        path = routes.network.nodes_xyz[routes.alternative_node_path(source, target)]
         if path.shape != xyz.shape or not np.array_equal(path, xyz):
             candidates.append(path)
     best, best_t = xyz, t
