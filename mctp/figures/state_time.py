@@ -18,6 +18,8 @@ from mctp.figures.canvas import new_figure, save_figure, uav_colours
 STATE_COLOURS = {"flying": "#4c8fd6", "working": "#3aa655", "holding": "#f39c12",
                  "recharging": "#9b59b6"}
 CONFLICT_COLOUR = "#d62728"
+#: The thin line after a drone has landed at its end station.
+PARKED_COLOUR = "0.75"
 
 #: Times closer than this (s) are one sample.
 _SAME_TIME_S = 1e-9
@@ -128,6 +130,8 @@ def _draw_panel(ax, schedule, conflicts, title: str, horizon: float) -> None:
                                       linewidth=0.4)
                 coll.set_gid(f"{uav.id}:{state}")
         ax.plot([uav.end_s], [y], marker="|", color="k", ms=9)
+        ax.broken_barh([(uav.end_s, max(horizon - uav.end_s, 0.0))], (y - 0.06, 0.12),
+                       facecolors=PARKED_COLOUR, linewidth=0)
         short = [t0 + h / 2 for t0, h in state_spans(uav)["holding"] if h < min_width]
         if short:
             ax.plot(short, [y + height / 2 + 0.12] * len(short), "v", ms=6,
@@ -171,6 +175,9 @@ def state_time_figure(scenario, schedule, conflicts=None, before=None, before_co
                       title: str | None = None):
     """Per drone a bar over time: flying, working, holding, recharging; conflicts in red.
 
+    After its landing at the end station a drone's bar goes on as a thin grey line (it
+    still occupies the station).
+
     With ``before`` (the plan without holds, see :func:`schedule_without_holds`) the
     figure has two panels, before and after holding, on one time axis (the paper's
     Figs. 14 and 15, 17 and 18). Each conflict is a red box on both drones' bars over its
@@ -211,6 +218,7 @@ def state_time_figure(scenario, schedule, conflicts=None, before=None, before_co
     handles = [Patch(facecolor=c, label=s) for s, c in STATE_COLOURS.items()]
     handles.append(Line2D([], [], ls="", marker="v", color=STATE_COLOURS["holding"], mec="k",
                           mew=0.5, label="short hold"))
+    handles.append(Line2D([], [], color=PARKED_COLOUR, lw=3, label="landed"))
     handles.append(Patch(facecolor=(0.84, 0.15, 0.16, 0.25), edgecolor=CONFLICT_COLOUR,
                          label="conflict"))
     fig.legend(handles=handles, loc="outside upper right", ncol=len(handles), fontsize=8,
