@@ -22,7 +22,9 @@ def register(sub) -> None:
     p.add_argument("--before", action="store_true",
                    help="state-time: also draw the plan without its holds, above")
     p.add_argument("--title", help="figure title")
-    p.add_argument("-o", "--output", required=True, help="FIG.png, FIG.svg or FIG.pdf")
+    p.add_argument("-o", "--output", required=True,
+                   help="FIG.png, FIG.svg or FIG.pdf; FIG.html for an interactive map3d "
+                        "(needs plotly)")
     p.set_defaults(func=cmd_plot)
 
 
@@ -35,7 +37,11 @@ def cmd_plot(args: argparse.Namespace) -> int:
     if args.kind not in PLOT_KINDS:
         raise InputError(f"--kind: unknown figure kind '{args.kind}'; choose from: "
                          f"{', '.join(PLOT_KINDS)}" + closest_hint(args.kind, PLOT_KINDS))
-    check_figure_path(args.output)
+    html = args.output.lower().endswith(".html")
+    if html and args.kind != "map3d":
+        raise InputError(f"-o {args.output}: an HTML page is made for --kind map3d only")
+    if not html:
+        check_figure_path(args.output)
     if args.kind != "convergence" and len(args.plans) != 1:
         raise InputError(f"--kind {args.kind}: give one PLAN.json, got {len(args.plans)}")
     if args.before and args.kind != "state-time":
@@ -66,6 +72,11 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
         return _done(plot_plan_map(scenario, schedule, args.output, args.title),
                      f"{len(schedule.uavs)} drones")
+    if args.kind == "map3d" and html:
+        from mctp.figures.plan_html import plan_3d_html
+
+        return _done(plan_3d_html(scenario, schedule, args.output, args.title),
+                     f"{len(schedule.uavs)} drones, interactive")
     if args.kind == "map3d":
         from mctp.figures.plan_3d import plot_plan_3d
 

@@ -164,3 +164,34 @@ def test_without_holds_matches_a_schedule_built_without(virtual_scenario, virtua
         t = np.linspace(0.0, a.end_s, 2001)
         np.testing.assert_allclose(b.trajectory.position_at(t), a.trajectory.position_at(t),
                                    atol=1e-6)
+
+
+def test_prism_mesh(virtual_scenario):
+    """The HTML view's mesh: valid indices, roofs covering every footprint once."""
+    from mctp.figures.plan_html import prism_mesh
+
+    city = virtual_scenario.city
+    xyz, tri = prism_mesh(city)
+    assert tri.min() >= 0 and tri.max() < len(xyz)
+    corners = xyz[tri]
+    roofs = corners[(corners[:, :, 2] > 0).all(axis=1) & (np.ptp(corners[:, :, 2], axis=1)
+                                                          == 0)]
+    u, v = roofs[:, 1, :2] - roofs[:, 0, :2], roofs[:, 2, :2] - roofs[:, 0, :2]
+    area = 0.5 * np.abs(u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0])
+    assert area.sum() == pytest.approx(sum(p.area for p in city.footprints))
+
+
+def test_plan_3d_html(tmp_path, conflicted_run):
+    """The interactive page holds the buildings, a trace per drone, tasks and stations."""
+    pytest.importorskip("plotly")
+    from mctp.figures import plan_3d_html
+
+    scenario, schedule = conflicted_run
+    path = plan_3d_html(scenario, schedule, tmp_path / "plan.html", include_plotlyjs="cdn")
+    text = path.read_text(encoding="utf-8")
+    for uav in schedule.uavs:
+        assert f'"name":"{uav.id} (' in text
+    for name in ("buildings", "tasks", "stations"):
+        assert f'"name":"{name} (' in text
+    with pytest.raises(InputError, match=".html"):
+        plan_3d_html(scenario, schedule, tmp_path / "plan.png")

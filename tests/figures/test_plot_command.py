@@ -40,6 +40,17 @@ def test_plot_kinds(capsys, tmp_path, plan_and_scenario, kind, suffix):
     assert str(out.name) in stdout
 
 
+def test_plot_html(capsys, tmp_path, plan_and_scenario):
+    """map3d to .html writes the interactive page."""
+    pytest.importorskip("plotly")
+    plan, scenario = plan_and_scenario
+    out = tmp_path / "plan.html"
+    code, _, err = run(capsys, "plot", plan, "--scenario", scenario, "--kind", "map3d",
+                       "-o", out)
+    assert code == 0, err
+    assert out.stat().st_size > 1_000_000  # plotly.js embedded: works offline
+
+
 def test_convergence_of_several_plans(capsys, tmp_path, results_dir, records):
     """Convergence takes several plans and no scenario."""
     from mctp.figures.records import plan_path
@@ -57,12 +68,16 @@ def test_convergence_of_several_plans(capsys, tmp_path, results_dir, records):
     (["{plan}", "--kind", "state-time"], ["--scenario SCENARIO.toml is required"]),
     (["{plan}", "{plan}", "--scenario", "{scenario}", "--kind", "map"], ["give one PLAN"]),
     (["{plan}", "--scenario", "{scenario}", "--kind", "map", "--before"], ["--before"]),
+    (["{plan}", "--scenario", "{scenario}", "--kind", "map", "-o", "{tmp}/f.html"],
+     ["map3d only"]),
 ])
 def test_plot_errors(capsys, tmp_path, plan_and_scenario, args, fragments):
     """Missing files, bad kinds and bad combinations: one line on stderr, exit code 2."""
     plan, scenario = plan_and_scenario
-    argv = [a.format(plan=plan, scenario=scenario) for a in args]
-    code, _, err = run(capsys, "plot", *argv, "-o", tmp_path / "f.png")
+    argv = [a.format(plan=plan, scenario=scenario, tmp=tmp_path) for a in args]
+    if "-o" not in argv:
+        argv += ["-o", str(tmp_path / "f.png")]
+    code, _, err = run(capsys, "plot", *argv)
     assert code == 2, err
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in err
