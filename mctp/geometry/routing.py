@@ -5,8 +5,8 @@ along the buildings' offset outlines. :func:`best_route` turns it into the polyl
 drone flies: it also considers the route that a Dijkstra with discounted vertical costs
 finds (its climbs and descents are then spread along the ground track, see
 :func:`relevelled`), and refines the faster one with a :class:`RouteRefiner`, which drops
-vertices that a straight collision-free segment can skip and slides the others along the
-offset outline they lie on.
+vertices that a straight collision-free segment can skip, slides the others along the
+offset outline they lie on and moves them to their best clear heights.
 """
 
 from __future__ import annotations
@@ -210,10 +210,15 @@ class RouteRefiner:
     - *slide*: move an inner vertex that lies on an outline edge to the point of that
       edge that minimises the ground length to its two neighbours (closed form, by
       reflection), or a half or a quarter of the way there;
+    - *polish*: move each inner vertex up or down towards the height that is best for
+      its two segments, as far as they stay clear (relevelling pins a vertex at its
+      layer height when the even spread is blocked; the best clear height is often
+      between).
 
-    each move relevelled (as :func:`relevelled`) and kept only when every segment keeps
-    the margin (exact prism test) and the speed-limit time (:func:`polyline_time_s`)
-    drops. The work is done by the compiled kernels of :mod:`mctp.geometry.route_refine`.
+    Skips and slides are relevelled (as :func:`relevelled`); every move is kept only
+    when every segment keeps the margin (exact prism test) and the speed-limit time
+    (:func:`polyline_time_s`) drops. The work is done by the compiled kernels of
+    :mod:`mctp.geometry.route_refine`.
 
     Parameters
     ----------
@@ -263,6 +268,15 @@ class RouteRefiner:
         edges = [np.column_stack([r, np.roll(r, -1, axis=0)]) for r in rings if len(r) > 1]
         return cls(np.concatenate(edges) if edges else np.zeros((0, 4)), city, margin_m,
                    limits, rounds)
+
+    @staticmethod
+    def time(xyz: np.ndarray, limits) -> float:
+        """:func:`polyline_time_s`, compiled."""
+        from mctp.geometry.route_refine import polyline_time
+
+        return float(polyline_time(np.ascontiguousarray(xyz, dtype=np.float64),
+                                   float(limits.v_horizontal), float(limits.v_up),
+                                   float(limits.v_down)))
 
     def relevel(self, xyz: np.ndarray) -> np.ndarray:
         """:func:`relevelled` with the compiled exact clearance test."""
@@ -319,7 +333,8 @@ def best_route(routes: RouteTable, source: int, target: int, segments_clear, lim
     t = float(routes.time_s[source, target])
     if len(xyz) <= 2:
         return xyz, t
-    straight = polyline_time_s(xyz[[0, -1]], limits)
+    timed = polyline_time_s if refiner is None else refiner.time
+    straight = timed(xyz[[0, -1]], limits)
     candidates = [xyz]
     polish = t > REFINE_ABOVE_BOUND * straight
     if polish and alternative:
@@ -330,7 +345,7 @@ def best_route(routes: RouteTable, source: int, target: int, segments_clear, lim
     for cand in candidates:
         if len(cand) > 2:
             cand = relevelled(cand, segments_clear) if refiner is None else refiner.relevel(cand)
-        t_cand = polyline_time_s(cand, limits)
+        t_cand = timed(cand, limits)
         if t_cand < best_t - 1e-9:
             best, best_t = cand, t_cand
     if polish and refiner is not None and len(best) > 2:
