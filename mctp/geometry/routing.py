@@ -247,6 +247,14 @@ class RouteRefiner:
         self.rounds = int(rounds)
         edges, offsets, boxes = polygon_edges(city.footprints)
         self._prisms = (boxes, edges, offsets, np.asarray(city.heights_m, dtype=np.float64))
+        self._edge_building = np.repeat(np.arange(len(boxes)), np.diff(offsets))
+        e = self.outline_edges
+        self._outline_box = np.column_stack([np.minimum(e[:, 0], e[:, 2]),
+                                             np.minimum(e[:, 1], e[:, 3]),
+                                             np.maximum(e[:, 0], e[:, 2]),
+                                             np.maximum(e[:, 1], e[:, 3])])
+        self._reach = float(np.hypot(e[:, 2] - e[:, 0], e[:, 3] - e[:, 1]).max()) \
+            if len(e) else 0.0
 
     @classmethod
     def for_city(cls, city, margin_m: float, corner_offset_m: float, limits,
@@ -293,14 +301,47 @@ class RouteRefiner:
         xyz
             ``(m, 3)`` collision-free route polyline; its ends stay where they are.
         """
-        from mctp.geometry.route_refine import refine
+        from mctp.geometry.route_refine import first_blocked, refine
 
         xyz = np.ascontiguousarray(xyz, dtype=np.float64)
         lim = self.limits
-        out, t = refine(xyz, self.outline_edges, *self._prisms, self.margin_m,
-                        float(lim.v_horizontal), float(lim.v_up), float(lim.v_down),
-                        self.rounds, self.ON_EDGE_M)
+        speeds = (float(lim.v_horizontal), float(lim.v_up), float(lim.v_down))
+        outline, prisms = self._near(xyz)
+        out, t = refine(xyz, outline, *prisms, self.margin_m, *speeds, self.rounds,
+                        self.ON_EDGE_M)
+        if prisms is not self._prisms and first_blocked(out, 0, len(out) - 1, *self._prisms,
+                                                        self.margin_m) >= 0:
+            # moved beyond the buildings near the route: redo against all of them
+            out, t = refine(xyz, self.outline_edges, *self._prisms, self.margin_m, *speeds,
+                            self.rounds, self.ON_EDGE_M)
         return out, float(t)
+
+    #: Above this many buildings, :meth:`refine` passes its kernel only those near the route.
+    NEAR_FILTER_BUILDINGS = 200
+
+    def _near(self, xyz: np.ndarray) -> tuple[np.ndarray, tuple]:
+        """Outline edges and prisms that a refinement of ``xyz`` can touch.
+
+        Skips stay within the route's vertices' bounding box and a slide moves a vertex
+        along an outline edge, so that box grown by the longest edge and the margin holds
+        nearly every segment tried; :meth:`refine` checks its answer against every
+        building and redoes the work unfiltered when it is not clear.
+        """
+        boxes, edges, offsets, roofs = self._prisms
+        if len(boxes) <= self.NEAR_FILTER_BUILDINGS:
+            return self.outline_edges, self._prisms
+        grow = self._reach + self.margin_m + 1.0
+        lo, hi = xyz[:, :2].min(axis=0) - grow, xyz[:, :2].max(axis=0) + grow
+        near = ((boxes[:, 0] <= hi[0]) & (boxes[:, 2] >= lo[0])
+                & (boxes[:, 1] <= hi[1]) & (boxes[:, 3] >= lo[1]))
+        keep = near[self._edge_building]
+        counts = np.diff(offsets)[near]
+        prisms = (np.ascontiguousarray(boxes[near]), np.ascontiguousarray(edges[keep]),
+                  np.r_[0, np.cumsum(counts)].astype(np.int64), np.ascontiguousarray(roofs[near]))
+        ob = self._outline_box
+        close = ((ob[:, 0] <= hi[0]) & (ob[:, 2] >= lo[0])
+                 & (ob[:, 1] <= hi[1]) & (ob[:, 3] >= lo[1]))
+        return np.ascontiguousarray(self.outline_edges[close]), prisms
 
 
 def best_route(routes: RouteTable, source: int, target: int, segments_clear, limits,

@@ -95,3 +95,23 @@ def test_polish_altitudes_lowers_time_and_stays_clear(virtual_scenario):
     assert after < before - 1.0
     assert after == pytest.approx(max(90.0 / lim[0], 40.0 / lim[2]), rel=1e-6)
     assert (polished[[0, -1]] == route[[0, -1]]).all()
+
+
+def test_refiner_near_filter_changes_nothing(virtual_scenario, virtual_network):
+    """Refining against the buildings near the route gives the whole city's answer."""
+    from mctp.geometry.routing import RouteRefiner
+
+    data = FlightData.lazy(virtual_scenario, virtual_network)
+    near = RouteRefiner.for_city(virtual_scenario.city, virtual_network.margin_m,
+                                 virtual_scenario.network.corner_offset_m, data.limits)
+    near.NEAR_FILTER_BUILDINGS = 0
+    rng = np.random.default_rng(5)
+    for k, j in rng.integers(0, data.n_terminals, (80, 2)):
+        if k == j:
+            continue
+        start = data.refiner.relevel(data.routes.route_xyz(k, j))
+        assert near._near(start)[1] is not near._prisms
+        full_xyz, full_t = data.refiner.refine(start)
+        near_xyz, near_t = near.refine(start)
+        assert near_t == pytest.approx(full_t, abs=1e-9)
+        assert np.allclose(near_xyz, full_xyz)
