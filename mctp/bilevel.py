@@ -1,11 +1,17 @@
-"""The whole pipeline: geometry, the upper level, the lower level, a timed plan.
+"""The whole pipeline: geometry, the upper level with the lower level in its loop, a plan.
 
 ``solve(scenario, upper=..., lower=...)`` builds the control network and flight data,
-solves the upper level with the named backend, then (unless ``lower="none"``) assigns
-the holds that remove every conflict of the final plan with the named lower backend, and
-returns a :class:`Schedule` whose objective block is the evaluator's verdict with the
-holds counted. Holding inside the upper search (the paper's loop) is not in yet: the
-lower level deconflicts the upper level's best plan.
+then solves the upper level with the named backend. With a lower backend named, the
+paper's bilevel loop runs (section 4.2): for ``deap`` the best individuals of every
+generation are deconflicted by the lower level (``loop_lower``, by default the same
+backend) and their holding time joins the fitness as f4, with the longer makespan in f3;
+the other upper backends search on hold-free F and only their final plan is deconflicted.
+The final plan's holds come from ``lower`` and the returned :class:`Schedule`'s objective
+block is the evaluator's verdict with the holds counted. ``lower="none"`` skips it all.
+
+In grid mode (``scenario.conflicts.mode == "grid"``, the paper's reproduction mode)
+the lower level sees the 10 s state-time graph; the schedule reports the exact
+(continuous) conflicts before and after as always, and the grid's own count beside them.
 """
 
 from __future__ import annotations
@@ -18,15 +24,70 @@ from mctp.errors import InputError
 from mctp.geometry.conflicts import ForbiddenOffsetCache, conflict_report
 from mctp.geometry.flight_data import FlightData
 from mctp.geometry.network import network_for
-from mctp.models.lower import build_holding_problem
-from mctp.models.schedule import Schedule, build_schedule, timelines
+from mctp.models.lower import build_holding_problem, check_holds
+from mctp.models.schedule import Schedule, build_schedule, state_time_graph, timelines
 from mctp.models.upper import AllocationProblem, evaluate
 from mctp.solvers.registry import get_lower, get_upper
+
+#: Upper backends that take the lower level into their search.
+LOOP_BACKENDS = ("deap",)
+
+
+class HoldOracle:
+    """The lower level as a function of an upper-level plan: its holds, memoised.
+
+    Parameters
+    ----------
+    problem
+        The upper level.
+    cache
+        Forbidden-offset cache over the scenario's legs.
+    terminal_xyz
+        Terminal positions.
+    rules
+        The scenario's conflict rules (their ``mode`` picks exact or grid).
+    solve_lower
+        A lower backend's ``solve`` function.
+    time_limit_s
+        Limit of each lower solve.
+    """
+
+    def __init__(self, problem, cache, terminal_xyz, rules, solve_lower,
+                 time_limit_s: float = 10.0) -> None:
+        self.problem, self.cache, self.xyz, self.rules = problem, cache, terminal_xyz, rules
+        self.solve_lower, self.time_limit_s = solve_lower, time_limit_s
+        self.memo: dict = {}
+        self.calls = self.solves = 0
+        self.seconds = 0.0
+
+    def holding(self, plan):
+        """The :class:`~mctp.models.lower.HoldingProblem` of ``plan``."""
+        return build_holding_problem(self.problem, plan, self.cache, self.xyz, self.rules)
+
+    def __call__(self, plan) -> dict | None:
+        """``{(route, position): seconds}`` of ``plan``, or ``None`` if none is found."""
+        self.calls += 1
+        if plan in self.memo:
+            return self.memo[plan]
+        t0 = time.perf_counter()
+        holding = self.holding(plan)
+        zero = np.zeros(holding.n_holds)
+        if check_holds(holding, zero)[0]:
+            out = holding.plan_holds(zero)
+        else:
+            self.solves += 1
+            result = self.solve_lower(holding, time_limit_s=self.time_limit_s)
+            out = None if result.holds_s is None else holding.plan_holds(result.holds_s)
+        self.seconds += time.perf_counter() - t0
+        self.memo[plan] = out
+        return out
 
 
 def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
           time_limit_s: float | None = None, params: dict | None = None,
-          progress: bool = False, flight_data: FlightData | None = None) -> Schedule:
+          progress: bool = False, flight_data: FlightData | None = None,
+          loop_lower: str | None = None, lower_time_limit_s: float | None = None
+          ) -> Schedule:
     """Plan ``scenario`` end to end; see the module docstring.
 
     Parameters
@@ -40,50 +101,74 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
     time_limit_s
         Wall-clock limit of the upper level's search.
     params
-        Backend parameters (for ``deap``: population, generations, ...).
+        Backend parameters (for ``deap``: population, generations, hold_elite, ...).
     progress
         Show progress bars.
     flight_data
         Precomputed flight data of this scenario (else built here).
+    loop_lower
+        Lower backend inside the upper search (default: ``lower``; ``"none"``: no
+        holds in the loop, the final plan is still deconflicted by ``lower``).
+    lower_time_limit_s
+        Limit of the final lower solve (default: ``time_limit_s``, else 60 s).
     """
     solve_upper = get_upper(upper).load()
     solve_lower = None if lower == "none" else get_lower(lower).load()
+    loop_name = lower if loop_lower is None else loop_lower
+    if solve_lower is None:
+        loop_name = "none"
+    solve_loop = None if loop_name == "none" else get_lower(loop_name).load()
     t0 = time.perf_counter()
     if flight_data is None:
         network = network_for(scenario, progress=progress)
         flight_data = FlightData.compute(scenario, network, progress=progress)
     geometry_s = time.perf_counter() - t0
     problem = AllocationProblem.from_flight_data(scenario, flight_data)
+    xyz = np.array([t.xyz for t in scenario.terminals])
+    cache = ForbiddenOffsetCache(lambda key: flight_data.leg(*key))
+    rules = scenario.conflicts
+    extra = {}
+    oracle = None
+    if solve_loop is not None and upper in LOOP_BACKENDS:
+        oracle = HoldOracle(problem, cache, xyz, rules, solve_loop)
+        extra["hold_oracle"] = oracle
     result = solve_upper(problem, seed=seed, time_limit_s=time_limit_s, params=params,
-                         progress=progress)
+                         progress=progress, **extra)
     if result.plan is None or result.evaluation is None:
         raise InputError(f"upper solver '{upper}' found no plan ({result.status}: "
                          f"{result.message})")
-    xyz = np.array([t.xyz for t in scenario.terminals])
-    schedule = build_schedule(problem, result.plan, flight_data.leg, xyz)
-    before = conflict_report(timelines(schedule), scenario.conflicts).count
+    plan = result.plan
+    schedule = build_schedule(problem, plan, flight_data.leg, xyz)
+    before = conflict_report(timelines(schedule), rules).count
+    counts = {"before": before}
+    if rules.mode == "grid":
+        counts["grid_before"] = len(state_time_graph(schedule, rules.dt_s).grid_conflicts(rules))
     holds: dict = {}
     evaluation = result.evaluation
     lower_stats: dict = {}
+    if oracle is not None:
+        lower_stats.update(loop_lower=loop_name, loop_plans=len(oracle.memo),
+                           loop_solves=oracle.solves, loop_s=round(oracle.seconds, 3))
     if solve_lower is not None:
-        cache = ForbiddenOffsetCache(lambda key: flight_data.leg(*key))
-        holding = build_holding_problem(problem, result.plan, cache, xyz, scenario.conflicts)
-        low = solve_lower(holding, time_limit_s=time_limit_s if time_limit_s else 60.0)
-        lower_stats = {"lower_status": low.status, "lower_runtime_s": round(low.runtime_s, 3),
-                       "lower_bound": low.bound, "lower_gap": low.gap,
-                       "disjunctions": holding.n_disjunctions}
+        holding = build_holding_problem(problem, plan, cache, xyz, rules)
+        limit = lower_time_limit_s or time_limit_s or 60.0
+        low = solve_lower(holding, time_limit_s=limit)
+        lower_stats.update(lower_status=low.status, lower_runtime_s=round(low.runtime_s, 3),
+                           lower_objective=low.objective, lower_bound=low.bound,
+                           lower_gap=low.gap, disjunctions=holding.n_disjunctions)
         if low.holds_s is None:
             raise InputError(f"lower solver '{lower}' found no conflict-free holds "
                              f"({low.status}: {low.message})")
-        holds = {tuple(map(int, holding.hold_owner[i])): float(h)
-                 for i, h in enumerate(low.holds_s) if h > 1e-9}
-        evaluation = evaluate(problem, result.plan, holds)
-        schedule = build_schedule(problem, result.plan, flight_data.leg, xyz, holds_s=holds)
-    after = conflict_report(timelines(schedule), scenario.conflicts).count
+        holds = holding.plan_holds(low.holds_s)
+        evaluation = evaluate(problem, plan, holds)
+        schedule = build_schedule(problem, plan, flight_data.leg, xyz, holds_s=holds)
+    counts["after"] = conflict_report(timelines(schedule), rules).count
+    if rules.mode == "grid":
+        counts["grid_after"] = len(state_time_graph(schedule, rules.dt_s).grid_conflicts(rules))
     return build_schedule(
-        problem, result.plan, flight_data.leg, xyz, holds_s=holds, scenario=scenario.name,
+        problem, plan, flight_data.leg, xyz, holds_s=holds, scenario=scenario.name,
         upper=upper, lower=lower, seed=seed, objective=evaluation.as_dict(),
-        conflicts={"before": before, "after": after},
+        conflicts=counts,
         stats={"status": result.status, "feasible": evaluation.feasible,
                "violations": list(evaluation.violations),
                "upper_runtime_s": round(result.runtime_s, 3), "iterations": result.iterations,

@@ -43,6 +43,7 @@ from mctp.geometry.conflict_report import (
 from mctp.geometry.conflicts_exact import (
     MERGE_GAP_S,
     SegmentTable,
+    box_margin_m,
     check_point,
     check_rules,
     forbidden_offsets,
@@ -51,6 +52,7 @@ from mctp.geometry.conflicts_exact import (
     forbidden_offsets_many,
     hovers_conflict,
     leg_hover_window,
+    points_conflict_matrix,
     station_occupancy_conflict,
     union_of_intervals,
 )
@@ -70,6 +72,7 @@ __all__ = [
     "conflict_report", "forbidden_offsets", "forbidden_offsets_from_tables",
     "forbidden_offsets_indexed", "forbidden_offsets_many", "grid_forbidden_offsets",
     "grid_leg_hover_steps", "hovers_conflict", "leg_hover_window", "offset_steps",
+    "points_conflict_matrix",
     "reversed_offsets", "station_occupancy_conflict", "union_of_intervals",
 ]
 
@@ -124,6 +127,7 @@ class ForbiddenOffsetCache:
         self._legs: dict[Hashable, Trajectory] = {}
         self._tables: dict[Hashable, SegmentTable] = {}
         self._sets: dict[tuple, np.ndarray] = {}
+        self._boxes: dict[Hashable, tuple[np.ndarray, np.ndarray]] = {}
         self.hits = 0
         self.misses = 0
 
@@ -215,6 +219,23 @@ class ForbiddenOffsetCache:
         found = compute(self.leg(key), xyz, rules)
         self._sets[cache_key] = found
         return found
+
+    def leg_box(self, key: Hashable) -> tuple[np.ndarray, np.ndarray]:
+        """The axis-aligned bounding box ``(lo, hi)`` of leg ``key``'s samples."""
+        found = self._boxes.get(key)
+        if found is None:
+            xyz = self.leg(key).xyz_m
+            found = self._boxes[key] = (xyz.min(axis=0), xyz.max(axis=0))
+        return found
+
+    def near_points(self, key: Hashable, points: np.ndarray, rules: ConflictRules
+                    ) -> np.ndarray:
+        """Bool mask of ``points`` ``(n, 3)`` that leg ``key`` may come within the separation
+        of (its bounding box grown by the separation: a broad phase, never a false no)."""
+        lo, hi = self.leg_box(key)
+        margin = box_margin_m(rules)
+        pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        return ((pts >= lo - margin) & (pts <= hi + margin)).all(axis=1)
 
     def hover_window(self, key: Hashable, point: Sequence[float] | np.ndarray,
                      rules: ConflictRules) -> np.ndarray:

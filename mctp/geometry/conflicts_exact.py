@@ -653,6 +653,21 @@ def points_conflict(p: np.ndarray, q: np.ndarray, rules: ConflictRules) -> bool:
     return float(np.linalg.norm(delta)) <= rules.separation_m
 
 
+def points_conflict_matrix(points: np.ndarray, rules: ConflictRules) -> np.ndarray:
+    """``(n, n)`` bool: which pairs of ``points`` are within the separation.
+
+    The vectorised :func:`points_conflict` (tangential contact included).
+    """
+    check_rules(rules)
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    delta = pts[:, None, :] - pts[None, :, :]
+    horizontal = np.hypot(delta[..., 0], delta[..., 1])
+    if rules.shape == "cylinder":
+        return (horizontal <= rules.separation_m) & (
+            np.abs(delta[..., 2]) <= rules.vertical_separation_m)
+    return np.sqrt(horizontal ** 2 + delta[..., 2] ** 2) <= rules.separation_m
+
+
 def hovers_conflict(p: Sequence[float] | np.ndarray, q: Sequence[float] | np.ndarray,
                     rules: ConflictRules) -> bool:
     """Whether hovers at points ``p`` and ``q`` must not overlap in time.

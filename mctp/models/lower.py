@@ -250,7 +250,7 @@ def build_holding_problem(problem, plan, cache, terminal_xyz: np.ndarray, rules,
     makespan_weight
         See :class:`HoldingProblem`.
     """
-    from mctp.geometry.conflicts import hovers_conflict
+    from mctp.geometry.conflicts import points_conflict_matrix
 
     grid = rules.mode == "grid"
     dt = float(rules.dt_s)
@@ -343,10 +343,12 @@ def build_holding_problem(problem, plan, cache, terminal_xyz: np.ndarray, rules,
                 f"u{ua}:{name(ka)} / u{ub}:{name(kb)}")
     # leg against a hover at a task: the leg near the point during [D + u, D + v]
     hovers = [s for s in stays if s.kind == "task"]
+    hover_xyz = np.array([terminal_xyz[s.node] for s in hovers]).reshape(-1, 3)
+    hover_uav = np.array([s.uav for s in hovers], dtype=np.int64)
     for r, dep, key in legs:
-        for s in hovers:
-            if s.uav == r:
-                continue
+        near = cache.near_points(key, hover_xyz, rules) & (hover_uav != r)
+        for h in np.flatnonzero(near):
+            s = hovers[h]
             point = terminal_xyz[s.node]
             if grid:
                 windows = [(u * dt, v * dt) for u, v in
@@ -357,21 +359,23 @@ def build_holding_problem(problem, plan, cache, terminal_xyz: np.ndarray, rules,
                 add((dep, s.arrive, s.depart, dep), (-v - eps, u - eps), "leg-hover",
                     f"u{r}:{name(key)} / u{s.uav}:{ids[s.node]}")
     # hover against hover (rule a), and one drone per station at a time
-    for i, a in enumerate(stays):
-        for b in stays[i + 1:]:
-            if a.uav == b.uav:
+    close = points_conflict_matrix(terminal_xyz, rules)
+    for i, one in enumerate(stays):
+        for other in stays[i + 1:]:
+            if one.uav == other.uav:
                 continue
-            if a.kind == "task" and b.kind == "task":
-                if not hovers_conflict(terminal_xyz[a.node], terminal_xyz[b.node], rules):
+            if one.kind == "task" and other.kind == "task":
+                if not close[one.node, other.node]:
                     continue
                 kind = "hover-hover"
-            elif a.kind != "task" and b.kind != "task" and a.node == b.node:
+            elif one.kind != "task" and other.kind != "task" and one.node == other.node:
                 kind = "station"
             else:
                 continue
-            label = f"u{a.uav}:{ids[a.node]} / u{b.uav}:{ids[b.node]}"
-            if a.depart is None and b.depart is None:
-                raise ValueError(f"two drones end at station '{ids[a.node]}'")
+            label = f"u{one.uav}:{ids[one.node]} / u{other.uav}:{ids[other.node]}"
+            if one.depart is None and other.depart is None:
+                raise ValueError(f"two drones end at station '{ids[one.node]}'")
+            a, b = one, other
             if a.depart is None or b.kind == "start":
                 a, b = b, a  # now b ends there or a is the parked start: a must leave first
             if a.kind == "start" or b.depart is None:

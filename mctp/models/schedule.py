@@ -127,7 +127,7 @@ def build_schedule(problem: AllocationProblem, plan: AllocationPlan, legs,
             depart = arrive + work + hold
             visits.append(Visit(ids[b], "task" if b >= m else "station", arrive, work, hold,
                                 depart))
-            parts.append(hover(terminal_xyz[b], arrive, work + hold))
+            parts.append(hover(terminal_xyz[b], arrive, depart - arrive))
         uavs.append(UavSchedule(f"u{route.start + 1}", tuple(visits),
                                 concatenate_trajectories(parts)))
     return Schedule(meta.get("scenario", ""), meta.get("upper", ""), meta.get("lower", "none"),

@@ -8,7 +8,9 @@ every disjunction of :class:`~mctp.models.lower.HoldingProblem` is decided at th
 of the later-planned drone that its last event depends on, where each of its sides is a
 bound ``h <= a`` or ``h >= b`` on that hold (or a constant). The smallest feasible value
 is found by jumping from violated lower bounds to the next side that opens. Sortie
-endurance rows bound every hold of their sortie from above.
+endurance rows bound every hold of their sortie from above. A drone that gets stuck (a
+hold it needs would break an upper bound) is planned again with a longer wait before
+take-off, one second (one step in grid mode) at a time.
 
 The order tried first is by decreasing route duration (long routes first, a common
 priority rule), then the plan's own order, then increasing duration. Should a drone find
@@ -69,30 +71,43 @@ def _plan(problem: HoldingProblem, order: list[int], deadline: float) -> np.ndar
     quantum = problem.step_s
     holds = np.zeros(n_holds)
     route_holds = [np.flatnonzero(problem.hold_owner[:, 0] == r) for r in range(problem.n_uavs)]
+    bump = quantum or 1.0
     for r in order:
-        for g in route_holds[r]:
-            if time.perf_counter() > deadline:
-                raise TimeoutError
-            holds[g] = 0.0
-            e = problem.events(holds)
-            # sortie rows: any row whose landing sums this hold and take-off does not
-            live = (first[lin_x] <= g) & (g < last[lin_x]) & ~(
-                (first[lin_y] <= g) & (g < last[lin_y]))
-            upper = float(cap)
-            if live.any():
-                slack = problem.linear_bounds[live] - (e[lin_x[live]] - e[lin_y[live]])
-                upper = min(upper, float(slack.min()))
-            k = by_hold.get(int(g))
-            value = 0.0 if k is None else _smallest(problem, k, e, g, upper, quantum)
-            if value is None or value > upper + TOL_S:
-                raise _StuckError
-            holds[g] = value
+        delay = 0.0  # the least take-off hold tried; raised when the drone gets stuck
+        while True:
+            try:
+                for g in route_holds[r]:
+                    if time.perf_counter() > deadline:
+                        raise TimeoutError
+                    holds[g] = 0.0
+                    e = problem.events(holds)
+                    # sortie rows whose landing sums this hold and whose take-off does not
+                    live = (first[lin_x] <= g) & (g < last[lin_x]) & ~(
+                        (first[lin_y] <= g) & (g < last[lin_y]))
+                    upper = float(cap)
+                    if live.any():
+                        slack = problem.linear_bounds[live] - (e[lin_x[live]] - e[lin_y[live]])
+                        upper = min(upper, float(slack.min()))
+                    least = delay if g == route_holds[r][0] else 0.0
+                    k = by_hold.get(int(g))
+                    value = least if k is None else _smallest(problem, k, e, g, upper,
+                                                              quantum, least)
+                    if value is None or value > upper + TOL_S:
+                        raise _StuckError
+                    holds[g] = value
+                break
+            except _StuckError:
+                # wait longer on the ground before take-off and plan the drone again
+                holds[route_holds[r]] = 0.0
+                delay = max(delay + bump, holds[route_holds[r][0]])
+                if delay > max(problem.horizon_s, 1.0) * 2 or delay > cap:
+                    raise
     return holds
 
 
 def _smallest(problem: HoldingProblem, k: np.ndarray, e: np.ndarray, g: int, upper: float,
-              quantum: float) -> float | None:
-    """The smallest ``h >= 0`` (a multiple of ``quantum`` if set) meeting disjunctions ``k``.
+              quantum: float, least: float = 0.0) -> float | None:
+    """The smallest ``h >= least`` (a multiple of ``quantum`` if set) meeting disjunctions ``k``.
 
     Side ``s`` of disjunction ``k`` reads ``v + a h <= c`` with ``v`` its value at
     ``h = 0`` and ``a`` in {-1, 0, 1} (whether each event sums hold ``g``).
@@ -105,7 +120,7 @@ def _smallest(problem: HoldingProblem, k: np.ndarray, e: np.ndarray, g: int, upp
     c = problem.bounds[k]
     # a side with a = -1 opens at h >= v - c and stays open
     opens = np.where(a < 0, v - c, np.inf)
-    h = 0.0
+    h = math.ceil(least / quantum - 1e-9) * quantum if quantum else least
     while True:
         ok = (v + a * h <= c + TOL_S).any(axis=1)
         if ok.all():

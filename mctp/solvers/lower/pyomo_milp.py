@@ -72,8 +72,13 @@ def _model(problem: HoldingProblem):
                             <= problem.bounds[k, 0] + big * mm.z[k])
     m.right = pyo.Constraint(K, rule=lambda mm, k: diff(*problem.disjunctions[k, 2:])
                              <= problem.bounds[k, 1] + big * (1 - mm.z[k]))
-    m.sortie = pyo.Constraint(range(len(problem.linear)), rule=lambda mm, k: diff(
-        *problem.linear[k]) <= problem.linear_bounds[k])
+    def at_most(expr, bound: float):
+        if isinstance(expr, int | float):  # no hold in it: settled now
+            return pyo.Constraint.Feasible if expr <= bound + 1e-9 else pyo.Constraint.Infeasible
+        return expr <= bound
+
+    m.sortie = pyo.Constraint(range(len(problem.linear)), rule=lambda mm, k: at_most(
+        diff(*problem.linear[k]), problem.linear_bounds[k]))
     total = sum(hold[i] for i in H)
     if problem.makespan_weight and len(problem.end_events):
         m.makespan = pyo.Var(bounds=(0.0, None))

@@ -16,7 +16,17 @@ does not get worse (Lamarckian: the improved chromosome replaces the individual)
 Parameters (``params``): ``population`` (200), ``generations`` (200), ``cx_prob``
 (0.8), ``mut_prob`` (0.3), ``alloc_mut_prob`` (0.2), ``tournament`` (3), ``elite`` (2),
 ``memetic`` (2), ``ils_iterations`` (10; 0 is a plain descent), ``stall_generations``
-(none: stop after that many generations without improvement).
+(none: stop after that many generations without improvement), ``hold_elite`` (2).
+
+The bilevel loop (paper section 4.2): given a ``hold_oracle`` (a callable from an
+:class:`~mctp.models.upper.AllocationPlan` to its holds ``{(route, position): s}``, or
+``None`` when no conflict-free holds exist; :func:`mctp.bilevel.solve` builds it from the
+lower level), the ``hold_elite`` best individuals of the initial population and of every
+generation are re-scored with their holds (f4 and the longer makespan f3) before
+selection and elitism; the others keep the hold-free F, a lower bound of their true F. Beyond the
+``hold_elite``, up to as many again are re-scored while a hold-free F is still the best
+of the generation.
+The best plan is chosen by the true F. Without an oracle holds are not considered.
 """
 
 from __future__ import annotations
@@ -36,7 +46,7 @@ from mctp.solvers.upper import decoder, local_search
 
 DEFAULTS = {"population": 200, "generations": 200, "cx_prob": 0.8, "mut_prob": 0.3,
             "alloc_mut_prob": 0.2, "tournament": 3, "elite": 2, "memetic": 2,
-            "ils_iterations": 10, "stall_generations": None}
+            "ils_iterations": 10, "stall_generations": None, "hold_elite": 2}
 
 
 def _settings(params: dict | None) -> dict:
@@ -85,7 +95,8 @@ def _initial_alloc(rng: random.Random, n: int, m: int, k: int) -> list[int]:
 
 
 def solve(problem: AllocationProblem, *, seed: int = 0, time_limit_s: float | None = None,
-          params: dict | None = None, progress: bool = False) -> UpperResult:
+          params: dict | None = None, progress: bool = False, hold_oracle=None
+          ) -> UpperResult:
     """Run the GA; return the best plan re-scored by :func:`evaluate`.
 
     Parameters
@@ -100,6 +111,8 @@ def solve(problem: AllocationProblem, *, seed: int = 0, time_limit_s: float | No
         See the module docstring.
     progress
         Show a progress bar over the generations.
+    hold_oracle
+        The lower level in the loop (see the module docstring); ``None``: no holds.
     """
     from deap import tools
 
@@ -130,10 +143,40 @@ def solve(problem: AllocationProblem, *, seed: int = 0, time_limit_s: float | No
         if rng.random() < cfg["alloc_mut_prob"]:
             ind[1][rng.randrange(n)] = rng.randrange(m)
 
-    def score(pop: list) -> np.ndarray:
+    true_f: dict[tuple, float] = {}  # the oracle's verdicts, by chromosome
+    hold_elite = int(cfg["hold_elite"]) if hold_oracle is not None else 0
+
+    def with_holds(ind: list) -> float:
+        key = (tuple(ind[0]), tuple(ind[1]))
+        if key not in true_f:
+            plan = data.plan(np.array(ind[0], dtype=np.int64), np.array(ind[1], dtype=np.int64))
+            holds = hold_oracle(plan)
+            true_f[key] = decoder.PENALTY if holds is None else evaluate(problem, plan,
+                                                                         holds).F
+        return true_f[key]
+
+    def score(pop: list) -> tuple[np.ndarray, np.ndarray]:
+        """F of every individual, and which of them are true (holds counted)."""
         orders = np.array([ind[0] for ind in pop], dtype=np.int64)
         allocs = np.array([ind[1] for ind in pop], dtype=np.int64)
-        return data.fitness(orders, allocs)
+        fit = data.fitness(orders, allocs)
+        exact = np.ones(len(pop), dtype=bool)
+        if hold_elite:
+            # the best hold_elite with their holds, then on (at most as many again) until
+            # the best F is a true one
+            exact[:] = False
+            for count, i in enumerate(np.argsort(fit, kind="stable")):
+                if count >= 2 * hold_elite or fit[i] >= decoder.PENALTY:
+                    break
+                if count >= hold_elite and (exact & (fit <= fit[i])).any():
+                    break
+                fit[i], exact[i] = with_holds(pop[i]), True
+        return fit, exact
+
+    def best_of(fit: np.ndarray, exact: np.ndarray) -> int:
+        """Index of the best individual whose F is true."""
+        return int(np.flatnonzero(exact)[np.argmin(fit[exact])]) if exact.any() else \
+            int(np.argmin(fit))
 
     def improve(ind: list) -> list:
         order = np.array(ind[0], dtype=np.int64)
@@ -143,8 +186,8 @@ def solve(problem: AllocationProblem, *, seed: int = 0, time_limit_s: float | No
         return [order.tolist(), alloc.tolist()]
 
     pop = [new_individual() for _ in range(pop_size)]
-    fit = score(pop)
-    best_i = int(np.argmin(fit))
+    fit, exact = score(pop)
+    best_i = best_of(fit, exact)
     best, best_f = [list(pop[best_i][0]), list(pop[best_i][1])], float(fit[best_i])
     history = [(time.perf_counter() - start, 0, best_f)]
     status, gen = "feasible", 0
@@ -176,13 +219,15 @@ def solve(problem: AllocationProblem, *, seed: int = 0, time_limit_s: float | No
         for ind in offspring:
             mutate(ind)
         pop = elite + offspring
-        fit = score(pop)
-        i = int(np.argmin(fit))
+        fit, exact = score(pop)
+        i = best_of(fit, exact)
         if fit[i] < best_f - 1e-12:
             best, best_f = [list(pop[i][0]), list(pop[i][1])], float(fit[i])
         history.append((time.perf_counter() - start, gen, best_f))
     plan = data.plan(np.array(best[0], dtype=np.int64), np.array(best[1], dtype=np.int64))
     evaluation = evaluate(problem, plan)
+    if hold_elite and best_f >= decoder.PENALTY:
+        status = "infeasible"
     if not evaluation.feasible and status != "timeout":
         status = "infeasible" if best_f >= decoder.PENALTY else "feasible"
     return UpperResult("deap", plan, evaluation, status, time.perf_counter() - start, gen,

@@ -441,9 +441,12 @@ def solve(problem: AllocationProblem, *, seed: int = 0, time_limit_s: float | No
         opt.config.load_solution = False
         opt.config.stream_solver = progress
         opt.config.warmstart = start is not None
+        # no "threads" option: HiGHS refuses to change it once any HiGHS instance in the
+        # process has started its scheduler (the lower level's may have), and answers
+        # "unknown"
         opt.highs_options = {"mip_rel_gap": gap, "mip_abs_gap": 1e-9,
                              "mip_feasibility_tolerance": 1e-9,
-                             "random_seed": int(seed), "threads": 1}
+                             "random_seed": int(seed)}
         res = opt.solve(model)
         cond = res.termination_condition
         try:
