@@ -25,7 +25,13 @@ from mctp.geometry.conflicts import ForbiddenOffsetCache, conflict_report
 from mctp.geometry.flight_data import FlightData
 from mctp.geometry.network import network_for
 from mctp.models.lower import build_holding_problem, check_holds
-from mctp.models.schedule import Schedule, build_schedule, state_time_graph, timelines
+from mctp.models.schedule import (
+    Schedule,
+    allocation_plan,
+    build_schedule,
+    state_time_graph,
+    timelines,
+)
 from mctp.models.upper import AllocationProblem, evaluate
 from mctp.solvers.registry import get_lower, get_upper
 
@@ -137,22 +143,31 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
     if result.plan is None or result.evaluation is None:
         raise InputError(f"upper solver '{upper}' found no plan ({result.status}: "
                          f"{result.message})")
-    plan = result.plan
+    stats = {"status": result.status, "upper_runtime_s": round(result.runtime_s, 3),
+             "iterations": result.iterations, "geometry_s": round(geometry_s, 3)}
+    if oracle is not None:
+        stats.update(loop_lower=loop_name, loop_plans=len(oracle.memo),
+                     loop_solves=oracle.solves, loop_s=round(oracle.seconds, 3))
+    stats["history"] = [list(h) for h in result.history[-200:]]
+    return _timed_plan(scenario, problem, result.plan, flight_data, cache, lower, solve_lower,
+                       lower_time_limit_s or time_limit_s or 60.0, upper=upper, seed=seed,
+                       stats=stats)
+
+
+def _timed_plan(scenario, problem, plan, flight_data, cache, lower, solve_lower, limit_s,
+                *, upper: str, seed, stats: dict) -> Schedule:
+    """Deconflict ``plan`` with ``solve_lower`` (None: not at all) into a Schedule."""
+    xyz = np.array([t.xyz for t in scenario.terminals])
+    rules = scenario.conflicts
     schedule = build_schedule(problem, plan, flight_data.leg, xyz)
-    before = conflict_report(timelines(schedule), rules).count
-    counts = {"before": before}
+    counts = {"before": conflict_report(timelines(schedule), rules).count}
     if rules.mode == "grid":
         counts["grid_before"] = len(state_time_graph(schedule, rules.dt_s).grid_conflicts(rules))
     holds: dict = {}
-    evaluation = result.evaluation
     lower_stats: dict = {}
-    if oracle is not None:
-        lower_stats.update(loop_lower=loop_name, loop_plans=len(oracle.memo),
-                           loop_solves=oracle.solves, loop_s=round(oracle.seconds, 3))
     if solve_lower is not None:
         holding = build_holding_problem(problem, plan, cache, xyz, rules)
-        limit = lower_time_limit_s or time_limit_s or 60.0
-        low = solve_lower(holding, time_limit_s=limit)
+        low = solve_lower(holding, time_limit_s=limit_s)
         lower_stats.update(lower_status=low.status, lower_runtime_s=round(low.runtime_s, 3),
                            lower_objective=low.objective, lower_bound=low.bound,
                            lower_gap=low.gap, disjunctions=holding.n_disjunctions)
@@ -160,17 +175,53 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
             raise InputError(f"lower solver '{lower}' found no conflict-free holds "
                              f"({low.status}: {low.message})")
         holds = holding.plan_holds(low.holds_s)
-        evaluation = evaluate(problem, plan, holds)
         schedule = build_schedule(problem, plan, flight_data.leg, xyz, holds_s=holds)
+    evaluation = evaluate(problem, plan, holds)
     counts["after"] = conflict_report(timelines(schedule), rules).count
     if rules.mode == "grid":
         counts["grid_after"] = len(state_time_graph(schedule, rules.dt_s).grid_conflicts(rules))
+    history = stats.pop("history", [])
     return build_schedule(
         problem, plan, flight_data.leg, xyz, holds_s=holds, scenario=scenario.name,
         upper=upper, lower=lower, seed=seed, objective=evaluation.as_dict(),
         conflicts=counts,
-        stats={"status": result.status, "feasible": evaluation.feasible,
-               "violations": list(evaluation.violations),
-               "upper_runtime_s": round(result.runtime_s, 3), "iterations": result.iterations,
-               "geometry_s": round(geometry_s, 3), **lower_stats,
-               "history": [list(h) for h in result.history[-200:]]})
+        stats={**stats, "feasible": evaluation.feasible,
+               "violations": list(evaluation.violations), **lower_stats,
+               "history": history})
+
+
+def hold(scenario, schedule: Schedule, lower: str, time_limit_s: float | None = None,
+         flight_data: FlightData | None = None, progress: bool = False) -> Schedule:
+    """Re-solve the lower level for a plan's routes, discarding its holds.
+
+    Parameters
+    ----------
+    scenario
+        The scenario the plan was made for.
+    schedule
+        The plan (its routes are kept; its holds and timings are recomputed).
+    lower
+        Lower backend name.
+    time_limit_s
+        Limit of the lower solve (default 60 s).
+    flight_data
+        Precomputed flight data of this scenario (else computed here, as ``solve`` does,
+        so that the scores match those of the plan's own solve).
+    progress
+        Show progress bars while building the geometry.
+    """
+    solve_lower = get_lower(lower).load()
+    t0 = time.perf_counter()
+    if flight_data is None:
+        network = network_for(scenario, progress=progress)
+        flight_data = FlightData.compute(scenario, network, progress=progress)
+    geometry_s = time.perf_counter() - t0
+    problem = AllocationProblem.from_flight_data(scenario, flight_data)
+    plan = allocation_plan(schedule, problem)
+    cache = ForbiddenOffsetCache(lambda key: flight_data.leg(*key))
+    stats = {"status": schedule.stats.get("status", "feasible"), "geometry_s":
+             round(geometry_s, 3), "held_from": schedule.lower,
+             "history": schedule.stats.get("history", [])}
+    return _timed_plan(scenario, problem, plan, flight_data, cache, lower, solve_lower,
+                       time_limit_s or 60.0, upper=schedule.upper, seed=schedule.seed,
+                       stats=stats)

@@ -92,7 +92,7 @@ def cmd_network_build(args: argparse.Namespace) -> int:
 def cmd_route(args: argparse.Namespace) -> int:
     from mctp.geometry.kinematics import KinematicLimits
     from mctp.geometry.network import ControlNetwork, network_for
-    from mctp.geometry.routing import RouteTable, best_route
+    from mctp.geometry.routing import RouteRefiner, RouteTable, best_route
     from mctp.geometry.trajectory import time_optimal_trajectory
     from mctp.scenario import load_scenario
 
@@ -105,7 +105,7 @@ def cmd_route(args: argparse.Namespace) -> int:
             raise InputError(f"{flag}: unknown terminal '{ident}' in {scenario.source}"
                              + closest_hint(ident, ids))
     network = ControlNetwork.load(args.network) if args.network else network_for(scenario)
-    routes = RouteTable.compute(network)
+    routes = RouteTable.compute(network, alternatives=True)
     k, j = ids.index(args.source), ids.index(args.target)
     import numpy as np
 
@@ -116,8 +116,11 @@ def cmd_route(args: argparse.Namespace) -> int:
     def is_clear(points):
         return scenario.city.polyline_clear(points, network.margin_m)
 
+    refiner = RouteRefiner.for_city(scenario.city, network.margin_m,
+                                    scenario.network.corner_offset_m, limits)
     xyz, route_time = best_route(
-        routes, k, j, lambda a, b: scenario.city.segments_clear(a, b, network.margin_m), limits)
+        routes, k, j, lambda a, b: scenario.city.segments_clear(a, b, network.margin_m), limits,
+        refiner)
     traj = time_optimal_trajectory(xyz, is_clear, limits)
     if args.json:
         _dump_json({"time_s": round(traj.duration_s, 4), "length_m": round(traj.length_m, 4),
@@ -213,10 +216,17 @@ def cmd_demo(args: argparse.Namespace) -> int:
                   f"{o['f2_distance_m']:.0f} m flown, makespan {o['f3_makespan_s']:.1f} s, "
                   f"{c['before']} conflict(s) before holding, {c['after']} after, "
                   f"{o['f4_hold_s']:.1f} s of holding, F = {o['F']:.4f} -> {plan_path}")
-    plan_fig = plot_city_map(scenario.city, out / "plan.png", scenario.stations, scenario.tasks,
-                             [u.trajectory.xyz_m for u in schedule.uavs],
-                             title=f"paper-virtual: {o['f1_uavs']} drones, conflict-free")
-    console.print(f"figure -> {plan_fig}; total {time.perf_counter() - t0:.1f} s")
+    from mctp.figures.plan_3d import plot_plan_3d
+    from mctp.figures.plan_map import plot_plan_map
+    from mctp.figures.state_time import plot_state_time, schedule_without_holds
+
+    figures = [plot_plan_map(scenario, schedule, out / "plan.png"),
+               plot_plan_3d(scenario, schedule, out / "plan_3d.png"),
+               plot_state_time(scenario, schedule, out / "state_time.png",
+                               before=schedule_without_holds(schedule))]
+    console.print(f"figures -> {', '.join(str(f) for f in figures)}")
+    console.print(f"check it: mctp validate {path} {plan_path}; total "
+                  f"{time.perf_counter() - t0:.1f} s")
     return 0
 
 
@@ -235,37 +245,61 @@ def _params(pairs: list[str] | None) -> dict:
 
 
 def cmd_solve(args: argparse.Namespace) -> int:
-    from rich.table import Table
-
     from mctp.bilevel import solve
     from mctp.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
     schedule = solve(scenario, upper=args.upper, lower=args.lower, seed=args.seed,
                      time_limit_s=args.time_limit, params=_params(args.param),
-                     progress=True)
+                     progress=True, loop_lower=args.loop_lower,
+                     lower_time_limit_s=args.lower_time_limit)
     schedule.save(args.output)
+    return _report_plan(scenario, schedule, f"{args.upper} / {args.lower} (seed {args.seed})",
+                        args.output)
+
+
+def cmd_hold(args: argparse.Namespace) -> int:
+    from mctp.bilevel import hold
+    from mctp.models.schedule import load_schedule
+    from mctp.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    schedule = hold(scenario, load_schedule(args.plan), args.lower,
+                    time_limit_s=args.time_limit, progress=True)
+    schedule.save(args.output)
+    return _report_plan(scenario, schedule, f"routes of {Path(args.plan).name}, holds by "
+                        f"{args.lower}", args.output)
+
+
+def _report_plan(scenario, schedule, title: str, output) -> int:
+    """Print the per-drone table (paper Table 4), conflicts and scores; the exit code."""
+    from rich.table import Table
+
+    from mctp.figures.tables import uav_rows
+
     console = _console()
-    table = Table(title=f"{scenario.name}: {args.upper} / {args.lower} (seed {args.seed})")
-    for col in ("UAV", "flight time (s)", "work time (s)", "distance (m)", "tasks",
-                "sequence"):
+    table = Table(title=f"{scenario.name}: {title}")
+    rows = uav_rows(schedule)
+    for col in rows[0] if rows else ():
         table.add_column(col, justify="left" if col in ("UAV", "sequence") else "right")
-    for uav in schedule.uavs:
-        work = sum(v.work_s for v in uav.visits if v.kind == "task")
-        flight = uav.end_s - sum(v.work_s + v.hold_s for v in uav.visits[:-1])
-        tasks = sum(v.kind == "task" for v in uav.visits)
-        table.add_row(uav.id, f"{flight:.2f}", f"{work:.0f}", f"{uav.trajectory.length_m:.1f}",
-                      str(tasks), " ".join(v.node for v in uav.visits))
+    for row in rows:
+        table.add_row(*(f"{v:.1f}" if isinstance(v, float) else str(v) for v in row.values()))
     console.print(table)
-    o = schedule.objective
-    console.print(f"conflicts before holding: {schedule.conflicts['before']}, after: "
-                  f"{schedule.conflicts['after']}")
+    o, c, st = schedule.objective, schedule.conflicts, schedule.stats
+    grid = (f" (the {scenario.conflicts.dt_s:g} s grid sees {c['grid_before']} before, "
+            f"{c['grid_after']} after)" if "grid_before" in c else "")
+    console.print(f"conflicts before holding: {c['before']}, after: {c['after']}{grid}")
+    if "lower_status" in st:
+        gap = "" if st.get("lower_gap") is None else f", gap {st['lower_gap']:.2%}"
+        console.print(f"lower level: {st['lower_status']} in {st['lower_runtime_s']:.2f} s "
+                      f"({st['disjunctions']} disjunctions{gap})")
     console.print(f"F = {o['F']:.4f}: f1 {o['f1_uavs']} drones, f2 {o['f2_distance_m']:.1f} m, "
                   f"f3 {o['f3_makespan_s']:.1f} s makespan, f4 {o['f4_hold_s']:.1f} s holding; "
-                  f"status {schedule.stats['status']}, upper level "
-                  f"{schedule.stats['upper_runtime_s']:.2f} s -> {args.output}")
-    if not schedule.stats["feasible"]:
-        console.print("[red]infeasible:[/] " + "; ".join(schedule.stats["violations"]))
+                  f"status {st['status']}"
+                  + (f", upper level {st['upper_runtime_s']:.2f} s" if "upper_runtime_s" in st
+                     else "") + f" -> {output}")
+    if not st["feasible"]:
+        console.print("[red]infeasible:[/] " + "; ".join(st["violations"]))
         return 1
     return 0
 
@@ -433,13 +467,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scenario")
     p.add_argument("--upper", default="deap", help=f"one of {', '.join(UPPER_BACKENDS)}")
     p.add_argument("--lower", default="none",
-                   help="holding backend: highs, cbc, cpsat, or none (no deconfliction)")
+                   help="holding backend: highs, cbc, cpsat, greedy, or none (no "
+                        "deconfliction)")
+    p.add_argument("--loop-lower", default=None,
+                   help="holding backend inside the GA's fitness (default: --lower; none: "
+                        "only the final plan is deconflicted)")
     p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--time-limit", type=float, default=None, help="seconds")
+    p.add_argument("--time-limit", type=float, default=None, help="upper level, seconds")
+    p.add_argument("--lower-time-limit", type=float, default=None,
+                   help="final lower solve, seconds (default: --time-limit, else 60)")
     p.add_argument("--param", action="append", metavar="KEY=VALUE",
                    help="backend parameter, e.g. population=200 (repeatable)")
     p.add_argument("-o", "--output", required=True, help="PLAN.json")
     p.set_defaults(func=cmd_solve)
+
+    p = sub.add_parser("hold", help="re-solve the holding times of a plan's routes")
+    p.add_argument("scenario")
+    p.add_argument("plan", help="PLAN.json (its holds are discarded)")
+    p.add_argument("--lower", required=True, help="highs, cbc, cpsat or greedy")
+    p.add_argument("--time-limit", type=float, default=None, help="seconds (default 60)")
+    p.add_argument("-o", "--output", required=True, help="PLAN2.json")
+    p.set_defaults(func=cmd_hold)
 
     p = sub.add_parser("conflicts", help="forbidden offsets of two trajectories, or a plan's "
                                          "conflict report",

@@ -135,6 +135,33 @@ def build_schedule(problem: AllocationProblem, plan: AllocationPlan, legs,
                     tuple(uavs), meta.get("stats", {}))
 
 
+def allocation_plan(schedule: Schedule, problem: AllocationProblem) -> AllocationPlan:
+    """The routes of a timed plan as an upper-level plan of ``problem`` (holds dropped).
+
+    Raises
+    ------
+    InputError
+        When a visit names a node the problem does not have, or a route does not start and
+        end at a station.
+    """
+    from mctp.models.upper import UavRoute
+
+    index = {name: k for k, name in enumerate(problem.station_ids + problem.task_ids)}
+    m = problem.n_stations
+    routes = []
+    for u in schedule.uavs:
+        nodes = []
+        for v in u.visits:
+            if v.node not in index:
+                raise InputError(f"plan: uav '{u.id}' visits '{v.node}', which the scenario "
+                                 "does not have")
+            nodes.append(index[v.node])
+        if len(nodes) < 2 or nodes[0] >= m or nodes[-1] >= m:
+            raise InputError(f"plan: uav '{u.id}' must start and end at a station")
+        routes.append(UavRoute(nodes[0], tuple(nodes[1:-1]), nodes[-1]))
+    return AllocationPlan(tuple(routes))
+
+
 def load_schedule(path: str | Path) -> Schedule:
     """Read a ``mctp.plan/1`` file; errors name the file and the entity."""
     path = Path(path)
