@@ -38,6 +38,10 @@ the direct arcs, and ``b[j] + (landing leg) x <= endurance`` over the arcs that 
 ``SolverFactory("appsi_highs")``), one thread, MIP gap 1e-7, started from greedy closed
 tours (the least busy drone takes its nearest task, with a swap where needed); CBC
 through ``SolverFactory("cbc")`` on request. ``bound`` is the solver's lower bound on F.
+The time limit covers the whole call: listing the arcs, building the Pyomo model (both
+checked against the deadline as they go; a model too large to build or translate in the
+time left is not started) and translating it for HiGHS; the solver gets what remains.
+When time runs out first the status is ``timeout`` and the plan is the greedy start.
 
 Limits: at most one recharge stop between two consecutive tasks (and between the start
 and the first task, and the last task and the end): chains of swaps from station to
@@ -82,6 +86,15 @@ def _check_params(params: dict | None) -> dict:
     return params
 
 
+class _OutOfTimeError(Exception):
+    """The time limit ran out while the model was being built."""
+
+
+def _check(deadline: float) -> None:
+    if time.perf_counter() > deadline:
+        raise _OutOfTimeError
+
+
 def _cbc_executable() -> str | None:
     found = shutil.which("cbc")
     if found:
@@ -97,7 +110,7 @@ def _cbc_executable() -> str | None:
 class _Graph:
     """Nodes, per-drone arcs and their data (distance, time, landing and fresh legs)."""
 
-    def __init__(self, problem: AllocationProblem):
+    def __init__(self, problem: AllocationProblem, deadline: float = math.inf):
         m, n = problem.n_stations, problem.n_tasks
         t, d, w = problem.time_s, problem.distance_m, problem.work_s
         E, swap = problem.endurance_s, problem.swap_s
@@ -131,9 +144,11 @@ class _Graph:
         self.time: dict[tuple, float] = {}
         self.landing: dict[tuple, float] = {}  # flight leg into a landing (swap or end)
         self.fresh: dict[tuple, float] = {}  # sortie time on reaching task b, fresh battery
+        kept: dict[tuple[int, int], list] = {}  # (a, b) -> undominated via options, a a task
         for v in range(m):
             ends = [self.ends[v]] if problem.closed else self.ends
             for a in [v, *self.tasks]:
+                _check(deadline)
                 for b in self.tasks + ends:
                     if a == b or (a < m and b in self.ends):
                         continue
@@ -146,17 +161,22 @@ class _Graph:
                                   t[la, lb] + work if a < m and b < m + n else None)
                     if not math.isfinite(E):
                         continue
-                    options = []
-                    for s in range(m):
-                        if (a < m and s == v) or (b in self.ends and s == lb):
-                            continue
-                        if lands(a, s, v) and opens(s, b):
-                            options.append((d[la, s] + d[s, lb], t[la, s] + swap + t[s, lb],
-                                            t[la, s], t[s, lb], s))
-                    for o in options:
-                        if any(p[:4] != o[:4] and all(p[i] <= o[i] for i in range(4))
-                               or (p[:4] == o[:4] and p[4] < o[4]) for p in options):
-                            continue
+                    # a task's via options do not depend on the drone: computed once
+                    best = kept.get((a, b)) if a >= m else None
+                    if best is None:
+                        options = []
+                        for s in range(m):
+                            if (a < m and s == v) or (b in self.ends and s == lb):
+                                continue
+                            if lands(a, s, v) and opens(s, b):
+                                options.append((d[la, s] + d[s, lb], t[la, s] + swap + t[s, lb],
+                                                t[la, s], t[s, lb], s))
+                        best = [o for o in options if not any(
+                            p[:4] != o[:4] and all(p[i] <= o[i] for i in range(4))
+                            or (p[:4] == o[:4] and p[4] < o[4]) for p in options)]
+                        if a >= m:
+                            kept[(a, b)] = best
+                    for o in best:
                         key = (v, a, b, o[4])
                         self._add(key, o[0], o[1] + work, t[la, o[4]],
                                   t[o[4], lb] + work if b < m + n else None)
@@ -171,7 +191,9 @@ class _Graph:
             self.fresh[key] = float(fresh)
 
 
-def _build(problem: AllocationProblem, g: _Graph, max_recharges: int | None):
+def _build(problem: AllocationProblem, g: _Graph, max_recharges: int | None,
+           deadline: float = math.inf):
+    """The Pyomo model; raises :class:`_OutOfTimeError` once past ``deadline``."""
     import pyomo.environ as pyo
 
     m, n = problem.n_stations, problem.n_tasks
@@ -195,6 +217,7 @@ def _build(problem: AllocationProblem, g: _Graph, max_recharges: int | None):
         return sum(terms) if terms else 0.0
 
     for v in range(m):
+        _check(deadline)
         cons.add(total(out.get((v, v))) == y[v])
         for j in g.tasks:
             if into.get((v, j)) or out.get((v, j)):
@@ -207,6 +230,7 @@ def _build(problem: AllocationProblem, g: _Graph, max_recharges: int | None):
             if swaps:
                 cons.add(sum(swaps) <= max_recharges)
     for key in g.arcs:
+        _check(deadline)
         cons.add(x[key] <= y[key[0]])
         if key[3] >= 0 and key[3] != key[0]:  # no swap where an idle drone is parked
             cons.add(x[key] <= y[key[3]])
@@ -225,6 +249,7 @@ def _build(problem: AllocationProblem, g: _Graph, max_recharges: int | None):
     for (a, b), keys in pair.items():
         if a < m or b >= m + n:
             continue
+        _check(deadline)
         back = sum(x[k] for k in pair.get((b, a), [])) if n > 2 else 0
         cons.add(model.u[b] >= model.u[a] + 1 - n * (1 - sum(x[k] for k in keys))
                  + (n - 2) * back)
@@ -236,6 +261,7 @@ def _build(problem: AllocationProblem, g: _Graph, max_recharges: int | None):
         fresh: dict[int, list] = {}
         landing: dict[int, list] = {}
         for key in g.arcs:
+            _check(deadline)
             if key in g.fresh:
                 fresh.setdefault(key[2], []).append(g.fresh[key] * x[key])
             if key in g.landing and key[1] >= m:
@@ -249,9 +275,11 @@ def _build(problem: AllocationProblem, g: _Graph, max_recharges: int | None):
             direct = [x[k] for k in keys if k[3] < 0]
             if a < m or b >= m + n or not direct:
                 continue
+            _check(deadline)
             big = E + t[a, b]
             cons.add(model.b[b] >= model.b[a] + t[a, b] + w[b - m] - big * (1 - sum(direct)))
 
+    _check(deadline)
     c1 = problem.objective(1.0, 0.0, 0.0, 0.0)
     c2 = problem.objective(0.0, 1.0, 0.0, 0.0)
     c3 = problem.objective(0.0, 0.0, 1.0, 0.0)
@@ -337,19 +365,17 @@ def _greedy_start(problem: AllocationProblem, g: _Graph) -> dict | None:
     return None
 
 
-def _decode(problem: AllocationProblem, g: _Graph, model) -> AllocationPlan:
-    import pyomo.environ as pyo
-
+def _routes(problem: AllocationProblem, g: _Graph, arcs, flying) -> AllocationPlan:
+    """The plan of the chosen ``arcs`` for the drones in ``flying``."""
     m, n = problem.n_stations, problem.n_tasks
+    succ: dict[int, dict[int, tuple]] = {}
+    for key in arcs:
+        succ.setdefault(key[0], {})[key[1]] = key
     routes = []
-    for v in range(m):
-        if pyo.value(model.y[v]) < 0.5:
-            continue
-        succ = {key[1]: key for key in g.arcs
-                if key[0] == v and pyo.value(model.x[key]) > 0.5}
+    for v in sorted(flying):
         node, stops, end = v, [], v
         for _ in range(n + 1):
-            key = succ.get(node)
+            key = succ.get(v, {}).get(node)
             if key is None:
                 break
             _, _, b, s = key
@@ -364,6 +390,28 @@ def _decode(problem: AllocationProblem, g: _Graph, model) -> AllocationPlan:
     return AllocationPlan(tuple(routes))
 
 
+def _decode(problem: AllocationProblem, g: _Graph, model) -> AllocationPlan:
+    flying = [v for v in range(problem.n_stations) if (model.y[v].value or 0.0) > 0.5]
+    arcs = [key for key in g.arcs if (model.x[key].value or 0.0) > 0.5]
+    return _routes(problem, g, arcs, flying)
+
+
+def _start_plan(problem: AllocationProblem, g: _Graph, start: dict | None):
+    """The greedy MIP start as a plan (None without one)."""
+    if start is None:
+        return None
+    return _routes(problem, g, [key for key, on in start["x"].items() if on > 0.5],
+                   [v for v, on in start["y"].items() if on > 0.5])
+
+
+#: A low estimate of the seconds of model building per arc (measured 60-85 us here).
+BUILD_S_PER_ARC = 2e-5
+#: Seconds of Pyomo-to-solver translation per second of model building (measured ~2.5).
+TRANSLATE_PER_BUILD_S = 3.0
+#: Seconds kept back from the solver's own limit for loading and decoding its answer.
+RESERVE_S = 0.2
+
+
 def solve(problem: AllocationProblem, *, seed: int = 0, time_limit_s: float | None = None,
           params: dict | None = None, progress: bool = False) -> UpperResult:
     """Solve the upper level exactly (under the one-swap-per-gap rule) as a MILP.
@@ -375,7 +423,10 @@ def solve(problem: AllocationProblem, *, seed: int = 0, time_limit_s: float | No
     seed
         The MIP solver's random seed.
     time_limit_s
-        Wall-clock limit of the MIP solver (default 60 s).
+        Wall-clock limit of the whole call (default 60 s): building the arcs and the
+        Pyomo model and translating it for the solver count too. When the limit runs
+        out before the solver has a plan, the status is ``timeout`` with the greedy MIP
+        start as the plan (no plan if even the arcs were not built in time).
     params
         ``solver`` ('highs' or 'cbc'), ``max_recharges``, ``mip_gap`` (see :data:`PARAMS`).
     progress
@@ -413,13 +464,35 @@ def solve(problem: AllocationProblem, *, seed: int = 0, time_limit_s: float | No
                 problem.endurance_s + 1e-6:
             return result("infeasible", message=f"task '{problem.task_ids[j]}' fits no "
                           "sortie from a station to a station")
-    g = _Graph(problem)
-    model = _build(problem, g, cap)
+    deadline = t0 + limit
+    try:
+        g = _Graph(problem, deadline)
+    except _OutOfTimeError:
+        return result("timeout", message="time limit reached while listing the arcs; no plan")
     start = _greedy_start(problem, g)
     if start is not None and cap is not None and any(
             sum(1 for key, on in start["x"].items() if on and key[0] == v and key[3] >= 0) > cap
             for v in range(m)):
         start = None
+    fallback = _start_plan(problem, g, start)
+
+    def out_of_time(stage: str) -> UpperResult:
+        what = "the greedy start plan" if fallback is not None else "no plan"
+        return result("timeout", fallback, message=f"time limit reached {stage}; {what}")
+
+    # creating the variables cannot be interrupted: skip a model that cannot even be built
+    if time.perf_counter() + BUILD_S_PER_ARC * len(g.arcs) > deadline:
+        return out_of_time("before building the model (too many arcs for the time left)")
+    t_build = time.perf_counter()
+    try:
+        model = _build(problem, g, cap, deadline)
+    except _OutOfTimeError:
+        return out_of_time("while building the model")
+    build_s = time.perf_counter() - t_build
+    # translating the model for the solver takes a few times as long as building it, and
+    # no solver limit covers it: give up now if it would not leave the solver any time
+    if time.perf_counter() + TRANSLATE_PER_BUILD_S * build_s + RESERVE_S > deadline:
+        return out_of_time("before the solver could start (the model is too large for it)")
     if start is not None:
         for key, value in start["x"].items():
             model.x[key].value = value
@@ -431,12 +504,20 @@ def solve(problem: AllocationProblem, *, seed: int = 0, time_limit_s: float | No
         if hasattr(model, "b"):
             for j, value in start["b"].items():
                 model.b[j].value = value
-    remaining = max(0.1, limit - (time.perf_counter() - t0))
     if backend == "highs":
         from pyomo.contrib.appsi.base import TerminationCondition as Cond
         from pyomo.contrib.appsi.solvers import Highs
 
         opt = Highs()  # the solver behind SolverFactory("appsi_highs")
+        opt.set_instance(model)  # the translation, timed here rather than in solve()
+        for flag in ("check_for_new_or_removed_constraints", "check_for_new_or_removed_vars",
+                     "check_for_new_or_removed_params", "check_for_new_objective",
+                     "update_constraints", "update_vars", "update_params",
+                     "update_named_expressions", "update_objective"):
+            setattr(opt.update_config, flag, False)  # the model does not change
+        remaining = deadline - time.perf_counter() - RESERVE_S
+        if remaining <= 0:
+            return out_of_time("while translating the model for HiGHS")
         opt.config.time_limit = remaining
         opt.config.load_solution = False
         opt.config.stream_solver = progress
@@ -467,6 +548,10 @@ def solve(problem: AllocationProblem, *, seed: int = 0, time_limit_s: float | No
         if exe is None:
             raise InputError("milp: CBC is not available; put cbc on PATH or "
                              "pip install pulp, or use params={'solver': 'highs'}")
+        # the LP file is written inside solve(), before CBC's clock starts
+        remaining = deadline - time.perf_counter() - TRANSLATE_PER_BUILD_S * build_s - RESERVE_S
+        if remaining <= 0:
+            return out_of_time("before CBC could start")
         opt = pyo.SolverFactory("cbc", executable=exe)
         opt.options["ratioGap"] = gap
         opt.options["randomCbcSeed"] = int(seed) + 1
@@ -491,4 +576,7 @@ def solve(problem: AllocationProblem, *, seed: int = 0, time_limit_s: float | No
         return result(status, plan, bound, nodes, message)
     if infeasible:
         return result("infeasible", nodes=nodes, message=f"{message} (one swap per gap)")
+    if timeout and fallback is not None:
+        return result("timeout", fallback, bound, nodes,
+                      f"{message}; no better plan than the greedy start")
     return result("error", bound=bound, nodes=nodes, message=f"{message}; no plan found")
