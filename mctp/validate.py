@@ -15,19 +15,34 @@ dense sampling (shapely for the buildings, numpy for the rest):
 - separation between every pair of drones, sampled every ``dt_s`` (0.1 s) while both fly
   or hover at tasks (rule (b) with the scenario's sphere or cylinder);
 - the reported f1..f4 against what the plan itself adds up to.
+
+Any plan the reader accepts gets a report, however broken: absurd numbers (huge times
+or coordinates) become violations, and a path or a horizon too long to sample densely
+is reported as such instead of being sampled.
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from numbers import Real
 
 import numpy as np
 import shapely
+
+from mctp.errors import InputError
 
 #: Allowed slack on times (s), positions (m) and speeds (relative).
 TIME_TOL_S = 1e-3
 POS_TOL_M = 1e-3
 SPEED_TOL = 0.02
+#: Most path points sampled per drone against the buildings (beyond: vertices only).
+MAX_PATH_SAMPLES = 5_000_000
+#: Most separation sample times (beyond: not sampled, reported).
+MAX_SEPARATION_STEPS = 20_000_000
+#: Sample times per block of the separation check (bounds its memory).
+SEPARATION_CHUNK = 20_000
 
 
 @dataclass(frozen=True)
@@ -77,7 +92,21 @@ def _flying_intervals(uav) -> list[tuple[float, float]]:
 
 
 def validate(scenario, schedule, dt_s: float = 0.1, step_m: float = 0.5) -> ValidationReport:
-    """Check ``schedule`` (a :class:`mctp.models.schedule.Schedule`) against ``scenario``."""
+    """Check ``schedule`` (a :class:`mctp.models.schedule.Schedule`) against ``scenario``.
+
+    Raises
+    ------
+    InputError
+        When ``dt_s`` or ``step_m`` is not a finite number > 0.
+    """
+    for name, value in (("dt_s", dt_s), ("step_m", step_m)):
+        if not (isinstance(value, Real) and math.isfinite(value) and value > 0):
+            raise InputError(f"validate: {name} must be a finite number > 0, got {value!r}")
+    with np.errstate(all="ignore"):  # absurd numbers overflow; they are reported instead
+        return _validate(scenario, schedule, float(dt_s), float(step_m))
+
+
+def _validate(scenario, schedule, dt_s: float, step_m: float) -> ValidationReport:
     found: list[Violation] = []
     add = found.append
     tasks = {t.id: t for t in scenario.tasks}
@@ -110,6 +139,9 @@ def validate(scenario, schedule, dt_s: float = 0.1, step_m: float = 0.5) -> Vali
             if v.work_s < -TIME_TOL_S:
                 add(Violation("times", f"{where}: work_s is negative ({v.work_s:g})", (u.id,),
                               v.node, v.arrive_s))
+            if v.depart_s is None and k < len(visits) - 1:
+                add(Violation("times", f"{where}: depart_s is null before the end visit",
+                              (u.id,), v.node, v.arrive_s))
             if v.depart_s is not None and abs(v.depart_s - (v.arrive_s + v.work_s + v.hold_s)) \
                     > TIME_TOL_S:
                 add(Violation("times", f"{where}: depart_s {v.depart_s:.3f} != arrive + work + "
@@ -142,6 +174,9 @@ def validate(scenario, schedule, dt_s: float = 0.1, step_m: float = 0.5) -> Vali
                                                    f"endurance_s = {uav.endurance_s:g} s",
                                       (u.id,), v.node, v.arrive_s))
                 sortie_start = v.depart_s
+            elif 0 < k < len(visits) - 1:  # the ends are checked above
+                add(Violation("stations", f"{where}: '{v.node}' is not a station", (u.id,),
+                              v.node, v.arrive_s))
             # the trajectory is at the node while the drone is there
             point = (tasks.get(v.node) or stations.get(v.node))
             if point is not None:
@@ -187,9 +222,8 @@ def _check_path(scenario, u, step_m: float, add) -> None:
     lim = scenario.uav
     dt = np.diff(t)
     d = np.diff(xyz, axis=0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        vh = np.hypot(d[:, 0], d[:, 1]) / dt
-        vz = d[:, 2] / dt
+    vh = np.hypot(d[:, 0], d[:, 1]) / dt
+    vz = d[:, 2] / dt
     fast = (vh > lim.v_horizontal * (1 + SPEED_TOL)) | (vz > lim.v_up * (1 + SPEED_TOL)) | (
         vz < -lim.v_down * (1 + SPEED_TOL))
     for k in np.flatnonzero(fast)[:3]:
@@ -198,11 +232,20 @@ def _check_path(scenario, u, step_m: float, add) -> None:
                       (u.id,), None, float(t[k])))
     # points every step_m along the path
     length = np.linalg.norm(d, axis=1)
-    counts = np.maximum(1, np.ceil(length / step_m).astype(int))
-    frac = np.concatenate([np.arange(c) / c for c in counts])
-    seg = np.repeat(np.arange(len(d)), counts)
-    pts = np.vstack([xyz[seg] + frac[:, None] * d[seg], xyz[-1:]])
-    times = np.concatenate([t[seg] + frac * dt[seg], t[-1:]])
+    total = float(np.sum(np.ceil(length / step_m)))
+    if not math.isfinite(total) or total > MAX_PATH_SAMPLES:
+        add(Violation("trajectory", f"{u.id}: the path is {float(length.sum()):.3g} m long, too "
+                                    f"long to check every {step_m:g} m; only its samples are "
+                                    "checked against the buildings", (u.id,)))
+        pts, times = xyz, t
+    elif len(d):
+        counts = np.maximum(1, np.ceil(length / step_m).astype(int))
+        frac = np.concatenate([np.arange(c) / c for c in counts])
+        seg = np.repeat(np.arange(len(d)), counts)
+        pts = np.vstack([xyz[seg] + frac[:, None] * d[seg], xyz[-1:]])
+        times = np.concatenate([t[seg] + frac * dt[seg], t[-1:]])
+    else:  # a single sample
+        pts, times = xyz, t
     city = scenario.city
     polys = np.array(city.footprints, dtype=object)
     tree = shapely.STRtree(polys)
@@ -220,44 +263,68 @@ def _check_path(scenario, u, step_m: float, add) -> None:
 
 
 def _check_separation(scenario, schedule, dt_s: float, add) -> None:
-    """Pairwise separation at common sample times while both drones are airborne."""
+    """Pairwise separation at common sample times while both drones are airborne.
+
+    The samples are the multiples of ``dt_s`` from 0 to the last landing, taken in blocks
+    of :data:`SEPARATION_CHUNK` so that memory stays bounded on long plans.
+    """
     rules = scenario.conflicts
     uavs = list(schedule.uavs)
     if len(uavs) < 2:
         return
-    horizon = max(u.end_s for u in uavs)
-    times = np.arange(0.0, horizon + dt_s, dt_s)
-    pos = np.stack([u.trajectory.position_at(times) for u in uavs])  # (u, t, 3)
-    active = np.zeros((len(uavs), len(times)), dtype=bool)
-    for i, u in enumerate(uavs):
-        for a, b in _flying_intervals(u):
-            active[i] |= (times > a + TIME_TOL_S) & (times < b - TIME_TOL_S)
-    for i in range(len(uavs)):
-        for j in range(i + 1, len(uavs)):
-            both = active[i] & active[j]
-            if not both.any():
-                continue
-            d = pos[i, both] - pos[j, both]
-            if rules.shape == "cylinder":
-                close = (np.hypot(d[:, 0], d[:, 1]) < rules.separation_m) & (
-                    np.abs(d[:, 2]) < rules.vertical_separation_m)
-            else:
-                close = np.linalg.norm(d, axis=1) < rules.separation_m
-            if close.any():
+    flying = [_flying_intervals(u) for u in uavs]
+    ends = [b for iv in flying for _, b in iv]
+    if not ends:
+        return
+    start = max(0.0, min(a for iv in flying for a, _ in iv)) / dt_s
+    stop = max(0.0, max(ends)) / dt_s
+    if not math.isfinite(stop) or stop - start > MAX_SEPARATION_STEPS:
+        add(Violation("times", f"the drones fly until {max(ends):.6g} s: too long to check the "
+                               f"separation every {dt_s:g} s"))
+        return
+    first, last = int(math.floor(start)), int(math.ceil(stop)) + 1
+    found: dict[tuple[int, int], list] = {}  # pair -> [first time, worst distance, its time]
+    for lo in range(first, last, SEPARATION_CHUNK):
+        times = np.arange(lo, min(lo + SEPARATION_CHUNK, last)) * dt_s
+        active = np.zeros((len(uavs), len(times)), dtype=bool)
+        for i, iv in enumerate(flying):
+            for a, b in iv:
+                active[i] |= (times > a + TIME_TOL_S) & (times < b - TIME_TOL_S)
+        busy = [i for i in range(len(uavs)) if active[i].any()]
+        pos = {i: uavs[i].trajectory.position_at(times) for i in busy}
+        for x, i in enumerate(busy):
+            for j in busy[x + 1:]:
+                both = active[i] & active[j]
+                if not both.any():
+                    continue
+                d = pos[i][both] - pos[j][both]
+                if rules.shape == "cylinder":
+                    close = (np.hypot(d[:, 0], d[:, 1]) < rules.separation_m) & (
+                        np.abs(d[:, 2]) < rules.vertical_separation_m)
+                else:
+                    close = np.linalg.norm(d, axis=1) < rules.separation_m
+                if not close.any():
+                    continue
                 k = np.flatnonzero(close)
                 ts = times[both][k]
                 dist = np.linalg.norm(d[k], axis=1)
                 worst = int(np.argmin(dist))
-                add(Violation("separation", f"{uavs[i].id} and {uavs[j].id} are "
-                                            f"{dist[worst]:.2f} m apart at {ts[worst]:.1f} s "
-                                            f"(closer than {rules.separation_m:g} m from "
-                                            f"{ts[0]:.1f} s)", (uavs[i].id, uavs[j].id), None,
-                              float(ts[worst])))
+                seen = found.setdefault((i, j), [float(ts[0]), np.inf, 0.0])
+                if dist[worst] < seen[1]:
+                    seen[1], seen[2] = float(dist[worst]), float(ts[worst])
+    for (i, j), (t_first, dist, t_worst) in sorted(found.items()):
+        add(Violation("separation", f"{uavs[i].id} and {uavs[j].id} are {dist:.2f} m apart at "
+                                    f"{t_worst:.1f} s (closer than {rules.separation_m:g} m "
+                                    f"from {t_first:.1f} s)", (uavs[i].id, uavs[j].id), None,
+                      t_worst))
 
 
 def _check_objective(schedule, total_hold: float, add) -> None:
     """The reported objective block against the plan's own sums."""
     obj = schedule.objective or {}
+    if not isinstance(obj, Mapping):
+        add(Violation("objective", f"objective must be an object, got {type(obj).__name__}"))
+        return
     own = {"f1_uavs": float(len(schedule.uavs)),
            "f2_distance_m": float(sum(u.trajectory.length_m for u in schedule.uavs)),
            "f3_makespan_s": float(max((u.end_s for u in schedule.uavs), default=0.0)),
@@ -266,7 +333,16 @@ def _check_objective(schedule, total_hold: float, add) -> None:
         if key not in obj:
             add(Violation("objective", f"objective.{key} is missing"))
             continue
-        reported = float(obj[key])
+        raw = obj[key]
+        try:
+            ok = isinstance(raw, Real) and not isinstance(raw, bool)
+            reported = float(raw) if ok else math.nan
+        except OverflowError:  # an integer too large for a float
+            reported = math.nan
+        if not math.isfinite(reported):
+            add(Violation("objective", f"objective.{key} is not a finite number: "
+                                       f"{str(raw)[:40]}"))
+            continue
         if abs(reported - value) > max(1e-3, 1e-4 * abs(value)):
             add(Violation("objective", f"objective.{key} is {reported:g} but the plan adds up "
                                        f"to {value:g}"))

@@ -172,8 +172,16 @@ def load_schedule(path: str | Path) -> Schedule:
         raise InputError(f"{path}: no such file") from None
     except json.JSONDecodeError as exc:
         raise InputError(f"{where}: malformed JSON: {exc}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: cannot read: {exc}") from None
+    except RecursionError:
+        raise InputError(f"{where}: malformed JSON: nested too deeply") from None
     if not isinstance(doc, dict) or doc.get("format") != PLAN_FORMAT:
         raise InputError(f"{where}: format must be '{PLAN_FORMAT}'")
+    for key in ("objective", "conflicts", "stats"):
+        if doc.get(key) is not None and not isinstance(doc[key], dict):
+            raise InputError(f"{where}: {key} must be an object, got "
+                             f"{type(doc[key]).__name__}")
     uavs_doc = doc.get("uavs")
     if not isinstance(uavs_doc, list):
         raise InputError(f"{where}: uavs must be a list")
@@ -194,7 +202,7 @@ def load_schedule(path: str | Path) -> Schedule:
                 node, kind = str(v["node"]), str(v["kind"])
                 numbers = [float(v[key]) for key in ("arrive_s", "work_s", "hold_s")]
                 depart = None if v.get("depart_s") is None else float(v["depart_s"])
-            except (KeyError, TypeError, ValueError) as exc:
+            except (KeyError, TypeError, ValueError, OverflowError) as exc:
                 raise InputError(f"{vl}: missing or bad field {exc}") from None
             if kind not in ("station", "task"):
                 raise InputError(f"{vl}: kind must be 'station' or 'task', got '{kind}'")
@@ -206,6 +214,8 @@ def load_schedule(path: str | Path) -> Schedule:
             traj = Trajectory.from_json(u.get("trajectory"), source=f"{label}: trajectory")
         except (ValueError, InputError) as exc:
             raise InputError(str(exc)) from None
+        except (OverflowError, TypeError) as exc:  # e.g. an integer too large for a float
+            raise InputError(f"{label}: trajectory: bad number: {exc}") from None
         uavs.append(UavSchedule(u["id"], tuple(visits), traj))
     return Schedule(str(doc.get("scenario", "")), str(doc.get("upper", "")),
                     str(doc.get("lower", "")), doc.get("seed"), doc.get("objective") or {},
