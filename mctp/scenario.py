@@ -178,6 +178,23 @@ class NetworkSettings:
 
 
 @dataclass(frozen=True)
+class Fleet:
+    """How many drones may fly: ``min_uavs`` to ``max_uavs`` (``None``: one per station).
+
+    Each station holds one drone, so neither bound may exceed the stations (checked by
+    :class:`Scenario`).
+    """
+
+    min_uavs: int = 1
+    max_uavs: int | None = None
+
+    def __post_init__(self) -> None:
+        _require(self.min_uavs >= 1, f"min_uavs must be >= 1, got {self.min_uavs}")
+        _require(self.max_uavs is None or self.max_uavs >= self.min_uavs,
+                 f"max_uavs = {self.max_uavs} is below min_uavs = {self.min_uavs}")
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A whole planning problem: the city, stations, tasks, drone, weights and rules."""
 
@@ -191,12 +208,22 @@ class Scenario:
     network: NetworkSettings = field(default_factory=NetworkSettings)
     city_file: str = "city.geojson"
     source: str = "<scenario>"
+    fleet: Fleet = field(default_factory=Fleet)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "stations", tuple(self.stations))
         object.__setattr__(self, "tasks", tuple(self.tasks))
         _require(len(self.stations) > 0, f"{self.source}: stations: at least one is needed")
         _require(len(self.tasks) > 0, f"{self.source}: tasks: at least one is needed")
+        m, n = len(self.stations), len(self.tasks)
+        for name in ("min_uavs", "max_uavs"):
+            value = getattr(self.fleet, name)
+            _require(value is None or value <= m,
+                     f"{self.source}: fleet: {name} = {value} is more than the {m} stations "
+                     "(one drone each)")
+        _require(self.fleet.min_uavs <= n,
+                 f"{self.source}: fleet: min_uavs = {self.fleet.min_uavs} is more than the "
+                 f"{n} tasks (each flying drone serves one)")
         seen: dict[str, str] = {}
         for kind, items in (("stations", self.stations), ("tasks", self.tasks)):
             for k, item in enumerate(items):
@@ -283,7 +310,7 @@ def read_table(table: Any, cls: type, where: str) -> Any:
         raise InputError(f"{where}: {exc}") from None
 
 
-_TOP_KEYS = ("format", "name", "city", "uav", "objective", "conflicts", "network",
+_TOP_KEYS = ("format", "name", "city", "uav", "objective", "conflicts", "network", "fleet",
              "stations", "tasks")
 
 
@@ -344,14 +371,15 @@ def load_scenario(path: str | Path) -> Scenario:
         network=read_table(doc.get("network", {}), NetworkSettings, f"{where}: network"),
         city_file=city_table["file"],
         source=where,
+        fleet=read_table(doc.get("fleet", {}), Fleet, f"{where}: fleet"),
     )
     scenario.check_against_city()
     return scenario
 
 
 def scenario_to_dict(scenario: Scenario) -> dict:
-    """The TOML document of ``scenario`` as a plain dict."""
-    return {
+    """The TOML document of ``scenario`` as a plain dict (``fleet`` only when set)."""
+    doc = {
         "format": SCENARIO_FORMAT,
         "name": scenario.name,
         "city": {"file": scenario.city_file},
@@ -362,6 +390,10 @@ def scenario_to_dict(scenario: Scenario) -> dict:
         "stations": [{"id": s.id, "xyz": list(s.xyz)} for s in scenario.stations],
         "tasks": [{"id": t.id, "xyz": list(t.xyz), "work_s": t.work_s} for t in scenario.tasks],
     }
+    if scenario.fleet != Fleet():
+        doc["fleet"] = {k: v for k, v in dataclasses.asdict(scenario.fleet).items()
+                        if v is not None}
+    return doc
 
 
 def _toml_value(value: Any) -> str:
@@ -380,7 +412,9 @@ def scenario_to_toml(scenario: Scenario) -> str:
     """The scenario as TOML text, one line per value and ``xyz`` arrays inline."""
     doc = scenario_to_dict(scenario)
     lines = [f"{k} = {_toml_value(doc[k])}" for k in ("format", "name")]
-    for table in ("city", "uav", "objective", "conflicts", "network"):
+    for table in ("city", "uav", "objective", "conflicts", "network", "fleet"):
+        if table not in doc:
+            continue
         lines += ["", f"[{table}]"] + [f"{k} = {_toml_value(v)}" for k, v in doc[table].items()]
     for array in ("stations", "tasks"):
         for item in doc[array]:

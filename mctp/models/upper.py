@@ -86,9 +86,13 @@ class AllocationProblem:
         if self.work_s.shape != (n,) or (self.work_s < 0).any():
             raise InputError("upper level: work_s must be n values >= 0")
         max_uavs = m if self.max_uavs is None else int(self.max_uavs)
-        if not 1 <= self.min_uavs <= max_uavs <= m:
-            raise InputError(f"upper level: need 1 <= min_uavs <= max_uavs <= {m} stations, got "
-                             f"{self.min_uavs}..{max_uavs}")
+        for name, value in (("min_uavs", self.min_uavs), ("max_uavs", max_uavs)):
+            if value > m:
+                raise InputError(f"upper level: {name} = {value} is more than the {m} stations "
+                                 "(one drone each)")
+        if not 1 <= self.min_uavs <= max_uavs:
+            raise InputError(f"upper level: need 1 <= min_uavs <= max_uavs, got min_uavs = "
+                             f"{self.min_uavs}, max_uavs = {max_uavs}")
         if self.min_uavs > n:
             raise InputError(f"upper level: {self.min_uavs} drones cannot all have one of "
                              f"{n} tasks")
@@ -130,7 +134,12 @@ class AllocationProblem:
 
     @classmethod
     def from_flight_data(cls, scenario, data, **kwargs) -> AllocationProblem:
-        """The upper level of a scenario from its flight data matrices."""
+        """The upper level of a scenario from its flight data matrices (and its fleet
+        bounds, unless ``min_uavs`` / ``max_uavs`` are given)."""
+        fleet = getattr(scenario, "fleet", None)
+        if fleet is not None:
+            kwargs.setdefault("min_uavs", fleet.min_uavs)
+            kwargs.setdefault("max_uavs", fleet.max_uavs)
         return cls(
             station_ids=tuple(s.id for s in scenario.stations),
             task_ids=tuple(t.id for t in scenario.tasks),
