@@ -105,12 +105,17 @@ def test_pair_gives_a_valid_plan(upper, lower, small, plans):
 
 
 def test_some_plans_had_conflicts(plans):
-    """The scenario is hard enough: some upper plans conflict before holding."""
+    """The scenario is hard enough: some upper plans conflict before holding, and some
+    lower levels hold drones to remove conflicts."""
     before = {name: plans(name, "none").conflicts["before"]
               for name, backend in UPPER_BACKENDS.items() if backend.available()}
     if not before:
         pytest.skip("no upper backend available")
     assert any(count > 0 for count in before.values()), before
+    held = {(u, low): plans(u, low).objective["f4_hold_s"]
+            for u, ub in UPPER_BACKENDS.items() if ub.available()
+            for low, lb in LOWER_BACKENDS.items() if lb.available()}
+    assert any(hold > 0 for hold in held.values()), held
 
 
 def test_grid_mode_holds_are_whole_steps(small, plans):
