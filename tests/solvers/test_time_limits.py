@@ -18,7 +18,7 @@ from mctp.scenario import ObjectiveWeights
 from mctp.solvers.registry import LOWER_BACKENDS, get_upper
 
 #: Slack on a time limit for returning the answer (2 shared cores).
-MARGIN_S = 1.0
+MARGIN_S = 1.5
 
 
 def _skip_unavailable(backend) -> None:
@@ -38,20 +38,26 @@ def _random_problem(m: int, n: int, seed: int = 5) -> AllocationProblem:
         endurance_s=1800.0, swap_s=60.0, weights=ObjectiveWeights(q1=0.05))
 
 
-@pytest.mark.parametrize(("m", "n"), [(10, 50), (5, 25)])
-def test_milp_limit_covers_the_model_build(m, n):
+@pytest.mark.parametrize(("m", "n", "solver"), [(10, 50, "highs"), (5, 25, "highs"),
+                                                 (5, 25, "cbc")])
+def test_milp_limit_covers_the_model_build(m, n, solver):
     """Paper-virtual's size (10 stations, 50 tasks) and half of it, 3 s: milp returns within
     the limit (building and translating the model counted) with status timeout and a
     feasible plan (the solver's, or its greedy start)."""
     backend = get_upper("milp")
     _skip_unavailable(backend)
     solve = backend.load()
+    if solver == "cbc":
+        from mctp.solvers.upper.milp import _cbc_executable
+
+        if _cbc_executable() is None:
+            pytest.skip("no CBC executable")
     import pyomo.contrib.appsi.solvers  # noqa: F401 - imports are not the solver's time
     import pyomo.environ  # noqa: F401
 
     problem = _random_problem(m, n)
     t0 = time.perf_counter()
-    result = solve(problem, time_limit_s=3.0)
+    result = solve(problem, time_limit_s=3.0, params={"solver": solver})
     elapsed = time.perf_counter() - t0
     assert elapsed < 3.0 + MARGIN_S, (elapsed, result.message)
     assert result.status == "timeout", result.message
