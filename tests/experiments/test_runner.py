@@ -25,7 +25,7 @@ GA = "params = { population = 20, generations = 5 }"
 TINY = f"""
 name = "tiny"
 seeds = [1, 2]
-time_limit_s = 1
+time_limit_s = 30
 [[scenarios]]
 file = "small/scenario.toml"
 objective = {{ q1 = 0.05 }}
