@@ -237,6 +237,18 @@ class ForbiddenOffsetCache:
         pts = np.asarray(points, dtype=float).reshape(-1, 3)
         return ((pts >= lo - margin) & (pts <= hi + margin)).all(axis=1)
 
+    def near_segments(self, key: Hashable, points: np.ndarray, rules: ConflictRules
+                      ) -> np.ndarray:
+        """Bool mask of ``points`` ``(n, 3)`` within the separation, per axis, of the box of
+        one of leg ``key``'s segments: a finer broad phase than :meth:`near_points`,
+        never a false no either (the leg is on its segments)."""
+        table = self._table(key)
+        margin = box_margin_m(rules) + 1e-6  # a little wider than the exact test: rounding
+        pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        lo, hi = table.box_lo_m - margin, table.box_hi_m + margin
+        return ((pts[:, None, :] >= lo[None]) & (pts[:, None, :] <= hi[None])).all(
+            axis=2).any(axis=1)
+
     def hover_window(self, key: Hashable, point: Sequence[float] | np.ndarray,
                      rules: ConflictRules) -> np.ndarray:
         """:func:`leg_hover_window` of leg ``key`` against a hover at ``point``."""

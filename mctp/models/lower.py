@@ -23,7 +23,9 @@ graph) the same rows hold with ``eps = dt`` and every event and hold in whole st
 Event 0 is the time origin (always 0). Holds are indexed globally; ``hold_owner`` names
 the drone and node of each. The objective is the total hold (f4); ``hold_cap_s`` bounds
 any single hold. Backends in :mod:`mctp.solvers.lower` solve it; :func:`check_holds`
-is its single evaluator.
+is its single evaluator. Drones that no conflict ties together are independent, so the
+backends solve it by parts (:func:`split_components`, :func:`solve_components`: the
+exact ones by row generation from the conflicts that zero holds leave).
 """
 
 from __future__ import annotations
@@ -199,6 +201,225 @@ def check_holds(problem: HoldingProblem, holds: np.ndarray, tol: float = 1e-6
     return bool(ok.all()) and linear_ok, broken
 
 
+def _row_anchors(problem: HoldingProblem) -> tuple[np.ndarray, np.ndarray]:
+    """Per disjunction and per linear row, one hold its events sum (-1: none)."""
+    rep = np.where(problem.event_last > problem.event_first, problem.event_first, -1)
+    out = []
+    for rows in (problem.disjunctions, problem.linear):
+        out.append(rep[rows].max(axis=1) if len(rows) else np.zeros(0, dtype=np.int64))
+    return out[0], out[1]
+
+
+def _rows_hold(problem: HoldingProblem, holds: np.ndarray, tol: float = 0.0
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """Whether each disjunction and each linear row holds for ``holds`` (within ``tol``)."""
+    e = problem.events(holds)
+    d, c = problem.disjunctions, problem.bounds
+    ok_d = ((e[d[:, 0]] - e[d[:, 1]] <= c[:, 0] + tol)
+            | (e[d[:, 2]] - e[d[:, 3]] <= c[:, 1] + tol)) if len(d) else np.zeros(0, bool)
+    lin = problem.linear
+    ok_l = (e[lin[:, 0]] - e[lin[:, 1]] <= problem.linear_bounds + tol) if len(lin) else \
+        np.zeros(0, dtype=bool)
+    return ok_d, ok_l
+
+
+def _hold_labels(problem: HoldingProblem, rows: np.ndarray) -> np.ndarray:
+    """Connected parts of the holds: linked by one event's run, by one of the
+    disjunctions ``rows`` or by one linear row."""
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+
+    n_holds = problem.n_holds
+    first, last = problem.event_first, problem.event_last
+    rep = np.where(last > first, first, -1)
+    long = last - first >= 2  # the holds of one event's run are chained: i ~ i + 1
+    cover = np.zeros(n_holds + 1, dtype=np.int64)
+    np.add.at(cover, first[long], 1)
+    np.add.at(cover, last[long] - 1, -1)
+    chain = np.flatnonzero(np.cumsum(cover)[:-1] > 0)
+    src, dst = [chain], [chain + 1]
+    for events in (problem.disjunctions[rows], problem.linear):
+        if not len(events):
+            continue
+        r = rep[events]
+        anchor = r.max(axis=1)
+        for col in range(r.shape[1]):
+            use = r[:, col] >= 0
+            src.append(anchor[use])
+            dst.append(r[use, col])
+    src_a, dst_a = np.concatenate(src), np.concatenate(dst)
+    graph = sp.coo_matrix((np.ones(len(src_a)), (src_a, dst_a)), shape=(n_holds, n_holds))
+    return connected_components(graph, directed=False)[1]
+
+
+def _part(problem: HoldingProblem, holds: np.ndarray, rows: np.ndarray,
+          linear_rows: np.ndarray) -> HoldingProblem:
+    """The problem restricted to ``holds`` (sorted), disjunctions ``rows`` and linear rows
+    ``linear_rows`` (whose holds are all in ``holds``): drones and events renumbered."""
+    first, last = problem.event_first, problem.event_last
+    has = last > first
+    new_hold = np.full(problem.n_holds, -1, dtype=np.int64)
+    new_hold[holds] = np.arange(len(holds))
+    inside = np.zeros(problem.n_holds, dtype=bool)
+    inside[holds] = True
+    events = np.flatnonzero(~has | inside[np.where(has, first, 0)])
+    new_event = np.full(len(first), -1, dtype=np.int64)
+    new_event[events] = np.arange(len(events))
+    sub_has = has[events]
+    sub_first = np.where(sub_has, new_hold[first[events]], 0)
+    sub_last = np.where(sub_has, new_hold[np.maximum(last[events] - 1, 0)] + 1, 0)
+    owner = problem.hold_owner[holds]
+    uavs, owner_uav = np.unique(owner[:, 0], return_inverse=True)
+    ends = problem.end_events
+    ends = ends[has[ends] & inside[np.where(has[ends], first[ends], 0)]] if len(ends) else ends
+    return HoldingProblem(
+        uav_ids=tuple(problem.uav_ids[u] for u in uavs.tolist()),
+        hold_owner=np.column_stack([owner_uav.reshape(-1), owner[:, 1]]),
+        event_const=problem.event_const[events], event_first=sub_first,
+        event_last=sub_last, disjunctions=new_event[problem.disjunctions[rows]],
+        bounds=problem.bounds[rows], kinds=tuple(problem.kinds[i] for i in rows.tolist()),
+        labels=tuple(problem.labels[i] for i in rows.tolist()),
+        hold_cap_s=problem.hold_cap_s, horizon_s=problem.horizon_s, mode=problem.mode,
+        dt_s=problem.dt_s, linear=new_event[problem.linear[linear_rows]].reshape(-1, 2),
+        linear_bounds=problem.linear_bounds[linear_rows], end_events=new_event[ends],
+        hold_offset_s=problem.hold_offset_s[holds])
+
+
+def _parts(problem: HoldingProblem, active: np.ndarray, need: np.ndarray
+           ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """``(holds, disjunctions, linear rows)`` of each connected part under the active
+    disjunctions ``active`` (bool mask) that holds one of the rows ``need`` (bool over
+    disjunctions then linear rows)."""
+    rows = np.flatnonzero(active)
+    label = _hold_labels(problem, rows)
+    anchor_d, anchor_l = _row_anchors(problem)
+    row_label = np.where(anchor_d >= 0, label[np.maximum(anchor_d, 0)], -1)
+    lin_label = np.where(anchor_l >= 0, label[np.maximum(anchor_l, 0)], -1)
+    n_d = problem.n_disjunctions
+    wanted = np.unique(np.r_[row_label[need[:n_d]], lin_label[need[n_d:]]])
+    order = np.argsort(label, kind="stable")
+    starts = np.searchsorted(label[order], wanted)
+    stops = np.searchsorted(label[order], wanted, side="right")
+    out = []
+    for part, lo, hi in zip(wanted.tolist(), starts.tolist(), stops.tolist(), strict=True):
+        if part < 0:
+            continue
+        out.append((np.sort(order[lo:hi]), rows[row_label[rows] == part],
+                    np.flatnonzero(lin_label == part)))
+    return out
+
+
+def split_components(problem: HoldingProblem
+                     ) -> list[tuple[HoldingProblem, np.ndarray]] | None:
+    """The independent parts of ``problem`` that zero holds do not already solve.
+
+    Holds are linked when one event sums them both or one row (a disjunction or a
+    linear row) involves them both; the connected parts (in practice: groups of drones
+    tied by conflicts) share no constraint, so with the total hold as objective the
+    optimum is the sum of the parts' optima. A part whose every row zero holds satisfy
+    has zero as its optimum and is left out. Each part comes as a
+    :class:`HoldingProblem` of its own (drones renumbered in order, events renumbered,
+    the same cap, horizon, mode and step) with the indices of its holds in
+    ``problem``'s. ``None`` when the problem cannot be split this way: a makespan weight
+    ties every drone together, or a row with no hold in it is broken at zero.
+    """
+    if problem.n_holds == 0 or problem.makespan_weight:
+        return None
+    ok_d, ok_l = _rows_hold(problem, np.zeros(problem.n_holds), 1e-9)
+    anchor_d, anchor_l = _row_anchors(problem)
+    if (~ok_d & (anchor_d < 0)).any() or (~ok_l & (anchor_l < 0)).any():
+        return None  # a constant row is broken: no hold helps, let the solver say so
+    out = []
+    for holds, rows, linear_rows in _parts(problem, np.ones(len(ok_d), bool), ~np.r_[ok_d, ok_l]):
+        if len(holds) == problem.n_holds:
+            return [(problem, holds)]
+        out.append((_part(problem, holds, rows, linear_rows), holds))
+    return out
+
+
+def solve_components(problem: HoldingProblem, solve_part, solver: str,
+                     time_limit_s: float | None, exact: bool = True):
+    """Solve ``problem`` part by part with ``solve_part(part, time_limit_s)``.
+
+    ``exact`` backends (each part solved to optimality) use row generation: the parts
+    are those of the disjunctions broken so far (at first: at zero holds; parts with
+    none stay at zero), each solved on its own; a disjunction the holds put together
+    break joins them and the parts it touches are solved again, until no row is broken.
+    The relaxation's optimum then satisfies every row, so it is the optimum; the
+    bound is the sum of the parts' bounds. Otherwise (greedy) the parts are those of
+    :func:`split_components`. The parts are solved smallest first, each within what is
+    left of ``time_limit_s``; the status is the worst of the parts' (``optimal`` when
+    all are proven, for an ``exact`` backend, else ``feasible``); the objective and the
+    check are those of the whole problem. Without a split (a makespan weight, or a
+    constant row broken), the whole problem goes to ``solve_part``.
+    """
+    import time
+
+    from mctp.solvers.results import LowerResult
+
+    start = time.perf_counter()
+    if split_components(problem) is None:
+        return solve_part(problem, time_limit_s)
+
+    def left() -> float | None:
+        return None if time_limit_s is None else max(
+            time_limit_s - (time.perf_counter() - start), 1e-3)
+
+    holds = np.zeros(problem.n_holds)
+    n_d = problem.n_disjunctions
+    ok_d, ok_l = _rows_hold(problem, holds)
+    active = ~ok_d if exact else np.ones(n_d, dtype=bool)
+    need = ~np.r_[ok_d, ok_l]
+    solved: dict[tuple, object] = {}
+    results: dict[tuple, object] = {}
+    rounds = 0
+    while need.any():
+        rounds += 1
+        parts = _parts(problem, active, need if not exact else np.r_[active, ~ok_l])
+        results = {}
+        for index, rows, linear_rows in sorted(parts, key=lambda p: (len(p[1]), len(p[0]))):
+            key = (index.tobytes(), rows.tobytes())
+            if key not in solved:
+                solved[key] = solve_part(_part(problem, index, rows, linear_rows), left())
+            result = solved[key]
+            if result.holds_s is None:
+                return LowerResult(solver, None, result.status, time.perf_counter() - start,
+                                   message=result.message)
+            results[key] = (index, result)
+        holds = np.zeros(problem.n_holds)
+        for index, result in results.values():
+            holds[index] = result.holds_s
+        if not exact:
+            break
+        ok_d, ok_l = _rows_hold(problem, holds)
+        broken = ~ok_d & ~active
+        if not broken.any():
+            break
+        if time_limit_s is not None and time.perf_counter() - start > time_limit_s:
+            return LowerResult(solver, None, "timeout", time.perf_counter() - start,
+                               message="time limit reached before the holds of the parts "
+                                       "kept every conflict apart")
+        active |= broken
+        need = np.r_[active, ~ok_l]
+    statuses = [r.status for _, r in results.values()]
+    messages = [r.message for _, r in results.values() if r.message]
+    ok, broken_rows = check_holds(problem, holds, tol=1e-5)
+    status = "optimal" if exact else "feasible"
+    for worse in ("feasible", "timeout", "error"):
+        if worse in statuses:
+            status = worse
+    if not ok:
+        status = "error"
+        messages.append(f"{len(broken_rows)} disjunctions broken by the solution")
+    value = problem.objective(holds)
+    bound = None
+    if exact and all(r.bound is not None for _, r in results.values()):
+        bound = value if status == "optimal" else float(sum(r.bound for _, r in
+                                                              results.values()))
+    return LowerResult(solver, tuple(holds.tolist()), status, time.perf_counter() - start,
+                       value, bound, "; ".join(messages))
+
+
 @dataclass(frozen=True)
 class Stay:
     """A drone at a node: from arrival event ``arrive`` to departure event ``depart``."""
@@ -218,6 +439,55 @@ def _runs(steps: np.ndarray) -> list[tuple[int, int]]:
     firsts = np.r_[steps[0], steps[breaks + 1]]
     lasts = np.r_[steps[breaks], steps[-1]]
     return list(zip(firsts.tolist(), lasts.tolist(), strict=True))
+
+
+def _close_leg_pairs(legs: list, cache, rules) -> list[tuple[int, int]]:
+    """Pairs ``i < j`` of legs of different drones whose boxes come within the separation.
+
+    The same test as the exact forbidden sets' own first step
+    (:func:`~mctp.geometry.conflicts_exact.box_margin_m` per axis), so the pairs left
+    out have empty forbidden sets; in row-major order.
+    """
+    from mctp.geometry.conflicts_exact import box_margin_m
+
+    if len(legs) < 2:
+        return []
+    boxes = [cache.leg_box(key) for _, _, key in legs]
+    lo = np.array([box[0] for box in boxes])
+    hi = np.array([box[1] for box in boxes])
+    uav = np.array([leg[0] for leg in legs], dtype=np.int64)
+    margin = box_margin_m(rules) + 1e-6  # a little wider than the exact test: rounding
+    close = np.ones((len(legs), len(legs)), dtype=bool)
+    for axis in range(3):
+        close &= (lo[:, None, axis] <= hi[None, :, axis] + margin[axis]) & (
+            lo[None, :, axis] <= hi[:, None, axis] + margin[axis])
+    close &= uav[:, None] != uav[None, :]
+    i, j = np.nonzero(np.triu(close, 1))
+    return list(zip(i.tolist(), j.tolist(), strict=True))
+
+
+def _stay_pairs(stays: list[Stay], terminal_xyz: np.ndarray, rules) -> list[tuple[int, int]]:
+    """Pairs ``i < j`` of stays of different drones that must not overlap in time, sorted:
+    two hovers at task points within the separation, or two stays on one station.
+
+    Stays are grouped by node, so only the nodes close to each other are paired.
+    """
+    from mctp.geometry.conflicts import points_conflict_matrix
+
+    at_task: dict[int, list[int]] = {}
+    at_station: dict[int, list[int]] = {}
+    for i, stay in enumerate(stays):
+        (at_task if stay.kind == "task" else at_station).setdefault(stay.node, []).append(i)
+    found: list[tuple[int, int]] = []
+    nodes = sorted(at_task)
+    if nodes:
+        close = points_conflict_matrix(terminal_xyz[np.array(nodes)], rules)
+        for a, b in zip(*np.nonzero(close), strict=True):
+            for i in at_task[nodes[a]]:
+                found.extend((i, j) for j in at_task[nodes[b]] if i < j)
+    for group in at_station.values():
+        found.extend((i, j) for k, i in enumerate(group) for j in group[k + 1:])
+    return sorted((i, j) for i, j in found if stays[i].uav != stays[j].uav)
 
 
 def build_holding_problem(problem, plan, cache, terminal_xyz: np.ndarray, rules,
@@ -250,8 +520,6 @@ def build_holding_problem(problem, plan, cache, terminal_xyz: np.ndarray, rules,
     makespan_weight
         See :class:`HoldingProblem`.
     """
-    from mctp.geometry.conflicts import points_conflict_matrix
-
     grid = rules.mode == "grid"
     dt = float(rules.dt_s)
     eps = dt if grid else EPS_S
@@ -328,9 +596,9 @@ def build_holding_problem(problem, plan, cache, terminal_xyz: np.ndarray, rules,
     def name(key):
         return f"{ids[key[0]]}->{ids[key[1]]}"
 
-    # leg against leg: the offset D_b - D_a outside every forbidden interval [lo, hi]
-    pairs = [(i, j) for i in range(len(legs)) for j in range(i + 1, len(legs))
-             if legs[i][0] != legs[j][0]]
+    # leg against leg: the offset D_b - D_a outside every forbidden interval [lo, hi];
+    # legs whose boxes (grown by the separation) do not overlap never come close
+    pairs = _close_leg_pairs(legs, cache, rules)
     if grid:
         sets = [[(lo * dt, hi * dt) for lo, hi in
                  _runs(cache.grid_steps(legs[i][2], legs[j][2], rules))] for i, j in pairs]
@@ -347,6 +615,8 @@ def build_holding_problem(problem, plan, cache, terminal_xyz: np.ndarray, rules,
     hover_uav = np.array([s.uav for s in hovers], dtype=np.int64)
     for r, dep, key in legs:
         near = cache.near_points(key, hover_xyz, rules) & (hover_uav != r)
+        if near.any():  # then by the boxes of the leg's segments
+            near[near] = cache.near_segments(key, hover_xyz[near], rules)
         for h in np.flatnonzero(near):
             s = hovers[h]
             point = terminal_xyz[s.node]
@@ -359,30 +629,20 @@ def build_holding_problem(problem, plan, cache, terminal_xyz: np.ndarray, rules,
                 add((dep, s.arrive, s.depart, dep), (-v - eps, u - eps), "leg-hover",
                     f"u{r}:{name(key)} / u{s.uav}:{ids[s.node]}")
     # hover against hover (rule a), and one drone per station at a time
-    close = points_conflict_matrix(terminal_xyz, rules)
-    for i, one in enumerate(stays):
-        for other in stays[i + 1:]:
-            if one.uav == other.uav:
-                continue
-            if one.kind == "task" and other.kind == "task":
-                if not close[one.node, other.node]:
-                    continue
-                kind = "hover-hover"
-            elif one.kind != "task" and other.kind != "task" and one.node == other.node:
-                kind = "station"
-            else:
-                continue
-            label = f"u{one.uav}:{ids[one.node]} / u{other.uav}:{ids[other.node]}"
-            if one.depart is None and other.depart is None:
-                raise ValueError(f"two drones end at station '{ids[one.node]}'")
-            a, b = one, other
-            if a.depart is None or b.kind == "start":
-                a, b = b, a  # now b ends there or a is the parked start: a must leave first
-            if a.kind == "start" or b.depart is None:
-                row = (a.depart, b.arrive, a.depart, b.arrive)
-                add(row, (-eps, -eps), kind, label)
-            else:
-                add((a.depart, b.arrive, b.depart, a.arrive), (-eps, -eps), kind, label)
+    for i, j in _stay_pairs(stays, terminal_xyz, rules):
+        one, other = stays[i], stays[j]
+        kind = "hover-hover" if one.kind == "task" else "station"
+        label = f"u{one.uav}:{ids[one.node]} / u{other.uav}:{ids[other.node]}"
+        if one.depart is None and other.depart is None:
+            raise ValueError(f"two drones end at station '{ids[one.node]}'")
+        a, b = one, other
+        if a.depart is None or b.kind == "start":
+            a, b = b, a  # now b ends there or a is the parked start: a must leave first
+        if a.kind == "start" or b.depart is None:
+            row = (a.depart, b.arrive, a.depart, b.arrive)
+            add(row, (-eps, -eps), kind, label)
+        else:
+            add((a.depart, b.arrive, b.depart, a.arrive), (-eps, -eps), kind, label)
     return HoldingProblem(
         uav_ids=tuple(f"u{route.start + 1}" for route in plan.routes),
         hold_owner=np.array(owner, dtype=np.int64).reshape(-1, 2),

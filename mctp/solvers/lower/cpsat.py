@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-from mctp.models.lower import HoldingProblem, check_holds
+from mctp.models.lower import HoldingProblem, check_holds, solve_components
 from mctp.solvers.results import LowerResult
 
 #: Integer time units per second.
@@ -30,7 +30,17 @@ def solve(problem: HoldingProblem, *, time_limit_s: float | None = 60.0,
     One worker with the full LP relaxation (``linearization_level = 2``) proves these
     models fastest: the disjunctions' big-M relaxation gives the bound that the default
     2-worker portfolio lacks (measured: 0.02 s against 16 s on a 46-disjunction case).
+    The problem is split into its independent parts first
+    (:func:`~mctp.models.lower.solve_components`), one CP-SAT model per part that zero
+    holds do not solve.
     """
+    return solve_components(problem, lambda part, limit: _solve_one(part, limit, workers),
+                            "cpsat", time_limit_s)
+
+
+def _solve_one(problem: HoldingProblem, time_limit_s: float | None, workers: int
+               ) -> LowerResult:
+    """One CP-SAT model of the whole of ``problem``."""
     from ortools.sat.python import cp_model
 
     start = time.perf_counter()

@@ -26,7 +26,7 @@ import time
 
 import numpy as np
 
-from mctp.models.lower import HoldingProblem, check_holds
+from mctp.models.lower import HoldingProblem, check_holds, solve_components
 from mctp.solvers.results import LowerResult
 
 #: Feasibility tolerance (s) of each difference constraint.
@@ -151,7 +151,17 @@ def _orders(problem: HoldingProblem) -> list[list[int]]:
 
 
 def solve(problem: HoldingProblem, *, time_limit_s: float | None = 60.0) -> LowerResult:
-    """Priority planning of the holds; see the module docstring."""
+    """Priority planning of the holds; see the module docstring.
+
+    Drones tied by no conflict do not interact, so each independent part
+    (:func:`~mctp.models.lower.solve_components`) is planned on its own, in the same
+    priority orders; parts that zero holds solve keep zero holds.
+    """
+    return solve_components(problem, _solve_one, "greedy", time_limit_s, exact=False)
+
+
+def _solve_one(problem: HoldingProblem, time_limit_s: float | None) -> LowerResult:
+    """Priority planning of the whole of ``problem``."""
     start = time.perf_counter()
     if problem.n_holds == 0:
         return LowerResult("greedy", (), "feasible", 0.0, 0.0)

@@ -1,8 +1,12 @@
 """The holding-time assignment as a Pyomo MILP, solved by HiGHS or CBC.
 
 One binary per disjunction (per forbidden interval, leg-hover window, hover pair or
-station pair) chooses which of its two difference constraints holds; big-M constants
-come from the problem's horizon and hold cap. Each sortie's landing minus its take-off
+station pair) chooses which of its two difference constraints holds. Priority planning
+(:mod:`.greedy`) runs first: its total hold bounds the optimum's, so the total hold is
+capped by it and each row's big-M constant is the most its difference can exceed its
+bound under that cap (else they come from the problem's horizon and hold cap).
+The problem is solved by parts and row generation
+(:func:`~mctp.models.lower.solve_components`). Each sortie's landing minus its take-off
 is at most the endurance. In grid mode the holds are integer multiples of ``dt_s``.
 Objective: the total hold (f4), plus the problem's makespan weight times the latest
 end-station arrival.
@@ -19,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from mctp.errors import InputError
-from mctp.models.lower import HoldingProblem, check_holds
+from mctp.models.lower import HoldingProblem, check_holds, solve_components
 from mctp.solvers.results import LowerResult
 
 
@@ -42,7 +46,10 @@ def cbc_executable() -> str | None:
     return None
 
 
-def _model(problem: HoldingProblem):
+def _model(problem: HoldingProblem, total_cap: float | None = None):
+    """The MILP; with ``total_cap`` (the total hold of a known feasible assignment) the
+    total hold is bounded by it and each row's big-M is the most its difference can
+    then exceed its bound (every optimum is kept; the LP relaxation is much tighter)."""
     import pyomo.environ as pyo
 
     m = pyo.ConcreteModel()
@@ -68,10 +75,19 @@ def _model(problem: HoldingProblem):
                                           if i not in shared)
                 - sum(hold[i] for i in range(first[y], last[y]) if i not in shared))
 
-    m.left = pyo.Constraint(K, rule=lambda mm, k: diff(*problem.disjunctions[k, :2])
-                            <= problem.bounds[k, 0] + big * mm.z[k])
-    m.right = pyo.Constraint(K, rule=lambda mm, k: diff(*problem.disjunctions[k, 2:])
-                             <= problem.bounds[k, 1] + big * (1 - mm.z[k]))
+    d = problem.disjunctions
+    if total_cap is None:
+        big_1 = big_2 = np.full(len(d), big)
+    else:  # a difference of events is at most its constants' plus the total hold
+        big_1 = np.maximum(const[d[:, 0]] - const[d[:, 1]] + total_cap - problem.bounds[:, 0],
+                           0.0) + 1.0
+        big_2 = np.maximum(const[d[:, 2]] - const[d[:, 3]] + total_cap - problem.bounds[:, 1],
+                           0.0) + 1.0
+        m.total_cap = pyo.Constraint(expr=sum(hold[i] for i in H) <= total_cap + 1e-6)
+    m.left = pyo.Constraint(K, rule=lambda mm, k: diff(*d[k, :2])
+                            <= problem.bounds[k, 0] + float(big_1[k]) * mm.z[k])
+    m.right = pyo.Constraint(K, rule=lambda mm, k: diff(*d[k, 2:])
+                             <= problem.bounds[k, 1] + float(big_2[k]) * (1 - mm.z[k]))
     def at_most(expr, bound: float):
         if isinstance(expr, int | float):  # no hold in it: settled now
             return pyo.Constraint.Feasible if expr <= bound + 1e-9 else pyo.Constraint.Infeasible
@@ -91,19 +107,44 @@ def _model(problem: HoldingProblem):
 
 def solve(problem: HoldingProblem, *, solver: str = "highs", time_limit_s: float | None = 60.0,
           mip_gap: float = 1e-6) -> LowerResult:
-    """Solve the holding MILP with ``solver`` (``highs`` or ``cbc``)."""
+    """Solve the holding MILP with ``solver`` (``highs`` or ``cbc``).
+
+    The problem is split into its independent parts first
+    (:func:`~mctp.models.lower.solve_components`): parts that zero holds solve are left
+    at zero, each other part is one MILP.
+    """
+    if solver not in ("highs", "cbc"):
+        raise InputError(f"unknown MILP solver '{solver}'; choose from: highs, cbc")
+    return solve_components(problem, lambda part, limit: _solve_one(part, solver, limit,
+                                                                    mip_gap),
+                            solver, time_limit_s)
+
+
+def _solve_one(problem: HoldingProblem, solver: str, time_limit_s: float | None,
+               mip_gap: float) -> LowerResult:
+    """One MILP of the whole of ``problem``."""
     import pyomo.environ as pyo
     from pyomo.opt import TerminationCondition
 
     start = time.perf_counter()
     if problem.n_holds == 0:
         return LowerResult(solver, (), "optimal", 0.0, 0.0, 0.0)
-    model, hold = _model(problem)
+    total_cap = None
+    if not problem.makespan_weight:
+        # priority planning's total hold bounds the optimum's: tighter big-M constants
+        from mctp.solvers.lower.greedy import _solve_one as greedy_one
+
+        first = greedy_one(problem, None if time_limit_s is None else 0.2 * time_limit_s)
+        if first.status == "feasible" and first.objective is not None:
+            total_cap = float(first.objective)
+    model, hold = _model(problem, total_cap)
     if solver == "highs":
         opt = pyo.SolverFactory("appsi_highs")
         if time_limit_s is not None:
             opt.config.time_limit = float(time_limit_s)
         opt.config.mip_gap = mip_gap
+        # rows within 1e-8 s (the default 1e-6 can leave a row just outside check_holds)
+        opt.highs_options = {"mip_feasibility_tolerance": 1e-8}
         res = opt.solve(model, load_solutions=False)
     elif solver == "cbc":
         exe = cbc_executable()
@@ -135,6 +176,9 @@ def solve(problem: HoldingProblem, *, solver: str = "highs", time_limit_s: float
     if problem.mode == "grid":
         holds = np.rint(holds / problem.dt_s) * problem.dt_s
     ok, broken = check_holds(problem, holds, tol=1e-5)
+    if not ok and not optimal:  # an aborted solve (CBC) may hand back a broken point
+        return LowerResult(solver, None, "timeout", runtime, message="no feasible hold "
+                           f"found ({len(broken)} disjunctions broken by the last point)")
     status = "optimal" if optimal else "timeout"
     if not ok:
         status = "error"
