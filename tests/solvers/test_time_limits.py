@@ -93,12 +93,7 @@ def _hard_holding(n_uavs: int = 40, seed: int = 1) -> HoldingProblem:
 
 #: Known: CBC stopped by its limit before a feasible point hands back its all-zero start,
 #: which pyomo_milp reports as status "error" ("... disjunctions broken") instead of timeout.
-KNOWN = {"cbc": "CBC's aborted run is reported as 'error', not 'timeout' (pyomo_milp)"}
-
-
-@pytest.mark.parametrize("name", [
-    pytest.param(name, marks=pytest.mark.xfail(reason=KNOWN[name], strict=False))
-    if name in KNOWN else name for name in sorted(LOWER_BACKENDS)])
+@pytest.mark.parametrize("name", sorted(LOWER_BACKENDS))
 def test_lower_backend_with_a_tiny_limit(name):
     """A tiny limit on a hard holding problem: timeout (with or without holds) or a plan,
     never a crash; any holds returned remove every conflict."""
