@@ -350,7 +350,9 @@ def solve_components(problem: HoldingProblem, solve_part, solver: str,
     :func:`split_components`. The parts are solved smallest first, each within what is
     left of ``time_limit_s``; the status is the worst of the parts' (``optimal`` when
     all are proven, for an ``exact`` backend, else ``feasible``); the objective and the
-    check are those of the whole problem. Without a split (a makespan weight, or a
+    check are those of the whole problem. Should the time run out before the parts'
+    holds keep every row, priority planning's holds are returned with status
+    ``timeout`` and the parts' bounds. Without a split (a makespan weight, or a
     constant row broken), the whole problem goes to ``solve_part``.
     """
     import time
@@ -364,6 +366,26 @@ def solve_components(problem: HoldingProblem, solve_part, solver: str,
     def left() -> float | None:
         return None if time_limit_s is None else max(
             time_limit_s - (time.perf_counter() - start), 1e-3)
+
+    def fallback(result=None):
+        """Out of time without holds that keep every row: priority planning's holds,
+        with the relaxation's bound (each part's, 0 where unknown)."""
+        from mctp.solvers.lower.greedy import solve as greedy
+
+        if result is not None and result.status == "infeasible":
+            return LowerResult(solver, None, "infeasible", time.perf_counter() - start,
+                               message=result.message)
+        rescue = greedy(problem, time_limit_s=None if time_limit_s is None else
+                        max(0.25 * time_limit_s, 1.0))
+        bound = float(sum(r.bound or 0.0 for _, r in results.values()))
+        if result is not None and result.bound is not None:
+            bound += result.bound
+        if rescue.holds_s is None:
+            return LowerResult(solver, None, "timeout", time.perf_counter() - start,
+                               message="no feasible hold found within the time limit")
+        return LowerResult(solver, rescue.holds_s, "timeout", time.perf_counter() - start,
+                           rescue.objective, bound, "time limit reached: priority "
+                           "planning's holds, with the bound of the parts")
 
     holds = np.zeros(problem.n_holds)
     n_d = problem.n_disjunctions
@@ -383,8 +405,10 @@ def solve_components(problem: HoldingProblem, solve_part, solver: str,
                 solved[key] = solve_part(_part(problem, index, rows, linear_rows), left())
             result = solved[key]
             if result.holds_s is None:
-                return LowerResult(solver, None, result.status, time.perf_counter() - start,
-                                   message=result.message)
+                if not exact or result.status == "infeasible":
+                    return LowerResult(solver, None, result.status,
+                                       time.perf_counter() - start, message=result.message)
+                return fallback(result)
             results[key] = (index, result)
         holds = np.zeros(problem.n_holds)
         for index, result in results.values():
@@ -396,9 +420,7 @@ def solve_components(problem: HoldingProblem, solve_part, solver: str,
         if not broken.any():
             break
         if time_limit_s is not None and time.perf_counter() - start > time_limit_s:
-            return LowerResult(solver, None, "timeout", time.perf_counter() - start,
-                               message="time limit reached before the holds of the parts "
-                                       "kept every conflict apart")
+            return fallback()
         active |= broken
         need = np.r_[active, ~ok_l]
     statuses = [r.status for _, r in results.values()]
