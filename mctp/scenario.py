@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import UnionType
@@ -19,6 +18,7 @@ from typing import Any, Union, get_args, get_origin, get_type_hints
 
 from mctp.errors import InputError, closest_hint
 from mctp.geometry.city import City
+from mctp.toml_io import load_toml
 
 SCENARIO_FORMAT = "mctp.scenario/1"
 
@@ -336,16 +336,7 @@ def load_scenario(path: str | Path) -> Scenario:
     """
     path = Path(path)
     where = path.name
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: cannot read: {exc}") from None
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{where}: malformed TOML: {exc}") from None
+    doc = load_toml(path)
     for key in doc:
         _require(key in _TOP_KEYS, f"{where}: unknown key '{key}'" + closest_hint(key, _TOP_KEYS))
     fmt = doc.get("format")

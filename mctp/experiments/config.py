@@ -13,12 +13,12 @@ import dataclasses
 import hashlib
 import json
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from mctp.errors import InputError, closest_hint
+from mctp.toml_io import load_toml
 
 _TOP_KEYS = ("name", "seeds", "time_limit_s", "scenarios", "solvers")
 _SCENARIO_KEYS = ("preset", "file", "seed", "objective", "label")
@@ -306,16 +306,7 @@ def load_config(path: str | Path, check_backends: bool = True) -> ExperimentConf
     """
     path = Path(path)
     where = path.name
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: cannot read: {exc}") from None
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{where}: malformed TOML: {exc}") from None
+    doc = load_toml(path)
     _check_keys(doc, _TOP_KEYS, where)
     name = doc.get("name", path.stem)
     _require(isinstance(name, str) and name, f"{where}: name must be a non-empty string, "
