@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import random
 import time
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -114,12 +115,36 @@ def solve(problem: AllocationProblem, *, seed: int = 0, time_limit_s: float | No
     hold_oracle
         The lower level in the loop (see the module docstring); ``None``: no holds.
     """
-    from deap import tools
-
     cfg = _settings(params)
     start = time.perf_counter()
     rng = random.Random(seed)
-    random.seed(seed)  # DEAP's operators use the module-level generator
+    with _operator_random(random.Random(seed)):
+        return _run(problem, cfg, rng, start, time_limit_s, progress, hold_oracle)
+
+
+@contextmanager
+def _operator_random(generator: random.Random):
+    """Let DEAP's crossover operators draw from ``generator`` while the GA runs.
+
+    They call the ``random`` module's functions, the process-wide generator, which other
+    threads may draw from too (Dask workers' heartbeats do), and which seeding would
+    reset for the caller; a generator of our own keeps a seed's plan the same anywhere.
+    """
+    from deap.tools import crossover
+
+    saved = crossover.random
+    crossover.random = generator
+    try:
+        yield
+    finally:
+        crossover.random = saved
+
+
+def _run(problem, cfg: dict, rng: random.Random, start: float,
+         time_limit_s: float | None, progress: bool, hold_oracle) -> UpperResult:
+    """The GA loop of :func:`solve` (see there)."""
+    from deap import tools
+
     data = _Data(problem)
     n, m = problem.n_tasks, problem.n_stations
     pop_size, generations = int(cfg["population"]), int(cfg["generations"])
