@@ -16,6 +16,7 @@ the lower level sees the 10 s state-time graph; the schedule reports the exact
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
@@ -160,9 +161,7 @@ def _timed_plan(scenario, problem, plan, flight_data, cache, lower, solve_lower,
     xyz = np.array([t.xyz for t in scenario.terminals])
     rules = scenario.conflicts
     schedule = build_schedule(problem, plan, flight_data.leg, xyz)
-    counts = {"before": conflict_report(timelines(schedule), rules).count}
-    if rules.mode == "grid":
-        counts["grid_before"] = len(state_time_graph(schedule, rules.dt_s).grid_conflicts(rules))
+    counts = _conflict_counts(schedule, rules, "before")
     holds: dict = {}
     lower_stats: dict = {}
     if solve_lower is not None:
@@ -177,17 +176,23 @@ def _timed_plan(scenario, problem, plan, flight_data, cache, lower, solve_lower,
         holds = holding.plan_holds(low.holds_s)
         schedule = build_schedule(problem, plan, flight_data.leg, xyz, holds_s=holds)
     evaluation = evaluate(problem, plan, holds)
-    counts["after"] = conflict_report(timelines(schedule), rules).count
-    if rules.mode == "grid":
-        counts["grid_after"] = len(state_time_graph(schedule, rules.dt_s).grid_conflicts(rules))
+    counts.update(_conflict_counts(schedule, rules, "after"))
     history = stats.pop("history", [])
-    return build_schedule(
-        problem, plan, flight_data.leg, xyz, holds_s=holds, scenario=scenario.name,
-        upper=upper, lower=lower, seed=seed, objective=evaluation.as_dict(),
-        conflicts=counts,
+    return dataclasses.replace(
+        schedule, scenario=scenario.name, upper=upper, lower=lower, seed=seed,
+        objective=evaluation.as_dict(), conflicts=counts,
         stats={**stats, "feasible": evaluation.feasible,
                "violations": list(evaluation.violations), **lower_stats,
                "history": history})
+
+
+def _conflict_counts(schedule: Schedule, rules, when: str) -> dict:
+    """``{when: exact count}``, plus ``grid_<when>`` (the 10 s grid's count) in grid mode."""
+    counts = {when: conflict_report(timelines(schedule), rules).count}
+    if rules.mode == "grid":
+        counts[f"grid_{when}"] = len(state_time_graph(schedule, rules.dt_s)
+                                     .grid_conflicts(rules))
+    return counts
 
 
 def hold(scenario, schedule: Schedule, lower: str, time_limit_s: float | None = None,

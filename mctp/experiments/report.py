@@ -34,7 +34,8 @@ def load_records(folder: str | Path) -> list[dict]:
     """
     folder = Path(folder)
     if not (folder / RUNS_FILE).is_file():
-        raise InputError(f"{folder}: no {RUNS_FILE} here (run 'mctp experiment run' first)")
+        raise InputError(f"{folder}: no {RUNS_FILE} here: no such file (run 'mctp experiment "
+                         "run' first)")
     latest: dict[str, dict] = {}
     for record in read_records(folder):
         latest.pop(record["run_id"], None)

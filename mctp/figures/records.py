@@ -6,8 +6,8 @@ A results directory ``DIR`` holds ``runs.jsonl`` (one JSON object per run: ``run
 ``lower_status``, ``F``, ``f1_uavs``, ``f2_distance_m``, ``f3_makespan_s``,
 ``f4_hold_s``, ``conflicts_before``, ``conflicts_after``, ``lower_gap``, ``plan_file``,
 ``history`` and ``stats`` with ``runtime_s`` ...), ``results.csv``, the plans under
-``DIR/plans/`` and the scenarios under ``DIR/scenarios/``. This module reads the JSONL
-itself, so that figures need nothing else; :mod:`mctp.experiments.report` aggregates.
+``DIR/plans/`` and the scenarios under ``DIR/scenarios/``. Records are read by the
+runner's reader; :mod:`mctp.experiments.report` aggregates them.
 """
 
 from __future__ import annotations
@@ -22,36 +22,19 @@ RUNS_FILE = "runs.jsonl"
 
 
 def read_runs(results_dir: str | Path) -> list[dict]:
-    """The run records of ``results_dir/runs.jsonl``, in file order.
+    """The run records of ``results_dir/runs.jsonl``, one per ``run_id`` (the last one).
 
-    A later record with the same ``run_id`` replaces an earlier one (a resumed run); a
-    last line without its newline (a run killed while writing) is left out.
+    The runner's own reader, :func:`mctp.experiments.report.load_records`: a last line
+    without its newline (a run killed while writing) is left out.
 
     Raises
     ------
     InputError
-        The directory or file is missing, or a line is not a JSON object.
+        The file is missing, or a line is not a run record.
     """
-    path = Path(results_dir) / RUNS_FILE
-    try:
-        lines = path.read_text(encoding="utf-8").split("\n")
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such file (is {results_dir} a results directory?)") \
-            from None
-    records: dict[object, dict] = {}
-    for number, line in enumerate(lines[:-1], start=1):  # lines[-1]: after the last newline
-        if not line.strip():
-            continue
-        try:
-            record = json.loads(line)
-        except json.JSONDecodeError as exc:
-            raise InputError(f"{path}: line {number}: malformed JSON: {exc.msg}") from None
-        if not isinstance(record, dict):
-            raise InputError(f"{path}: line {number}: must be a JSON object")
-        key = record.get("run_id", ("line", number))
-        records.pop(key, None)
-        records[key] = record
-    return list(records.values())
+    from mctp.experiments.report import load_records
+
+    return load_records(results_dir)
 
 
 def case_key(record: dict) -> str:

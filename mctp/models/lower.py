@@ -140,17 +140,6 @@ class HoldingProblem:
         """The hold quantum: ``dt_s`` in grid mode, 0 (continuous) in exact mode."""
         return self.dt_s if self.mode == "grid" else 0.0
 
-    def event_matrix(self):
-        """Sparse ``(events, holds)`` 0/1 matrix ``S`` with ``E = const + S h``."""
-        import scipy.sparse as sp
-
-        lengths = self.event_last - self.event_first
-        rows = np.repeat(np.arange(len(lengths)), lengths)
-        cols = np.concatenate([np.arange(a, b) for a, b in
-                               zip(self.event_first, self.event_last, strict=True)] or [[]])
-        return sp.csr_matrix((np.ones(len(rows)), (rows, cols.astype(np.int64))),
-                             shape=(len(self.event_const), self.n_holds))
-
     def events(self, holds: np.ndarray) -> np.ndarray:
         """Every event time for the given holds."""
         csum = np.r_[0.0, np.cumsum(np.asarray(holds, dtype=float))]
