@@ -46,8 +46,9 @@ from mctp.solvers.stop import MaxIterations, MaxRuntime, NoImprovement
 from mctp.solvers.upper import decoder, local_search
 
 DEFAULTS = {"population": 200, "generations": 200, "cx_prob": 0.8, "mut_prob": 0.3,
-            "alloc_mut_prob": 0.2, "tournament": 3, "elite": 2, "memetic": 2,
-            "ils_iterations": 10, "stall_generations": None, "hold_elite": 2}
+            "alloc_mut_prob": 0.2, "fleet_mut_prob": 0.1, "tournament": 3, "elite": 2,
+            "memetic": 2, "ils_iterations": 10, "offspring_ls": 0.05,
+            "restart_generations": 40, "stall_generations": None, "hold_elite": 2}
 
 
 def _settings(params: dict | None) -> dict:
@@ -167,6 +168,30 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
             ind[0][i], ind[0][j] = ind[0][j], ind[0][i]
         if rng.random() < cfg["alloc_mut_prob"]:
             ind[1][rng.randrange(n)] = rng.randrange(m)
+        if rng.random() < cfg["fleet_mut_prob"]:
+            fleet_mutation(ind[1])
+
+    def fleet_mutation(alloc: list) -> None:
+        """Empty a drone (its tasks to the others that fly) or open an idle one (it takes
+        a run of another drone's tasks): the fleet-size moves one gene at a time rarely
+        makes."""
+        flying = sorted(set(alloc))
+        idle = [d for d in range(m) if d not in flying]
+        if len(flying) > max(lo, 1) and (not idle or len(flying) >= hi or rng.random() < 0.5):
+            gone = rng.choice(flying)
+            others = [d for d in flying if d != gone]
+            for pos in range(n):
+                if alloc[pos] == gone:
+                    alloc[pos] = rng.choice(others)
+        elif idle and len(flying) < hi:
+            donor = rng.choice(flying)
+            mine = [pos for pos in range(n) if alloc[pos] == donor]
+            if len(mine) >= 2:
+                a = rng.randrange(len(mine) - 1)
+                b = rng.randrange(a + 1, len(mine))
+                new = rng.choice(idle)
+                for pos in mine[a:b]:
+                    alloc[pos] = new
 
     true_f: dict[tuple, float] = {}  # the oracle's verdicts, by chromosome
     hold_elite = int(cfg["hold_elite"]) if hold_oracle is not None else 0
@@ -203,12 +228,23 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
         return int(np.flatnonzero(exact)[np.argmin(fit[exact])]) if exact.any() else \
             int(np.argmin(fit))
 
-    def improve(ind: list) -> list:
+    def improve(ind: list, iterations: int) -> list:
         order = np.array(ind[0], dtype=np.int64)
         alloc = np.array(ind[1], dtype=np.int64)
-        local_search.improve_chromosome(order, alloc, *data.args(), int(cfg["ils_iterations"]),
+        local_search.improve_chromosome(order, alloc, *data.args(), iterations,
                                         rng.randrange(1 << 62))
         return [order.tolist(), alloc.tolist()]
+
+    def distinct_best(fit: np.ndarray, count: int) -> list[int]:
+        """Indices of the ``count`` best individuals with different F."""
+        out, last = [], None
+        for i in np.argsort(fit, kind="stable"):
+            if last is None or fit[i] > last + 1e-12 * (1.0 + abs(last)):
+                out.append(int(i))
+                last = fit[i]
+                if len(out) == count:
+                    break
+        return out
 
     pop = [new_individual() for _ in range(pop_size)]
     fit, exact = score(pop)
@@ -217,6 +253,10 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
     history = [(time.perf_counter() - start, 0, best_f)]
     status, gen = "feasible", 0
     elite_n, memetic = int(cfg["elite"]), int(cfg["memetic"])
+    ils = int(cfg["ils_iterations"])
+    n_offspring_ls = int(round(float(cfg["offspring_ls"]) * pop_size))
+    restart_after = cfg["restart_generations"]
+    last_gain = 0
     stop = MaxIterations(generations)
     if cfg["stall_generations"] is not None:
         stop = stop | NoImprovement(int(cfg["stall_generations"]))
@@ -232,22 +272,30 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
             status = "timeout"
             gen -= 1
             break
-        ranked = np.argsort(fit)
+        ranked = distinct_best(fit, max(elite_n, memetic))
         elite = [[list(pop[i][0]), list(pop[i][1])] for i in ranked[:elite_n]]
         if memetic:
-            elite += [improve(pop[i]) for i in ranked[:memetic]]
-        chosen = _tournament(pop, fit, pop_size - len(elite), int(cfg["tournament"]), rng)
-        offspring = [[list(ind[0]), list(ind[1])] for ind in chosen]
-        for a, b in zip(offspring[::2], offspring[1::2], strict=False):
-            if rng.random() < cfg["cx_prob"]:
-                crossover(a, b)
-        for ind in offspring:
-            mutate(ind)
+            elite += [improve(pop[i], ils) for i in ranked[:memetic]]
+        if restart_after is not None and gen - last_gain > int(restart_after):
+            # the population has converged: keep the elite, draw the rest afresh
+            offspring = [new_individual() for _ in range(pop_size - len(elite))]
+            last_gain = gen
+        else:
+            chosen = _tournament(pop, fit, pop_size - len(elite), int(cfg["tournament"]), rng)
+            offspring = [[list(ind[0]), list(ind[1])] for ind in chosen]
+            for a, b in zip(offspring[::2], offspring[1::2], strict=False):
+                if rng.random() < cfg["cx_prob"]:
+                    crossover(a, b)
+            for ind in offspring:
+                mutate(ind)
+        for k in rng.sample(range(len(offspring)), min(n_offspring_ls, len(offspring))):
+            offspring[k] = improve(offspring[k], 0)
         pop = elite + offspring
         fit, exact = score(pop)
         i = best_of(fit, exact)
         if fit[i] < best_f - 1e-12:
             best, best_f = [list(pop[i][0]), list(pop[i][1])], float(fit[i])
+            last_gain = gen
         history.append((time.perf_counter() - start, gen, best_f))
     plan = data.plan(np.array(best[0], dtype=np.int64), np.array(best[1], dtype=np.int64))
     evaluation = evaluate(problem, plan)

@@ -9,7 +9,8 @@ the least time, swaps the battery and flies on. The end stations of the drones t
 are then assigned, optimally, as a permutation of their start stations (a linear
 assignment problem, solved by the Hungarian method on the small flyer x station
 matrix; a drone whose direct final leg would break the endurance gets there through its
-nearest station). Plans that break a hard rule (a task no sortie can hold, fleet bounds)
+nearest station), then improved on the true objective, makespan included, by exchanging
+two drones' end stations. Plans that break a hard rule (a task no sortie can hold, fleet bounds)
 get a large penalty so that the GA selects against them.
 
 All of it runs in numba over a whole population at once; a decoded route can be read
@@ -102,6 +103,75 @@ def _finish(a, s, cur, sortie, distance, total, stops, n_stops, time, dist, vaca
 
 
 @njit(cache=True)
+def _final_leg(a, s, cur, sortie, time, dist, vacant, endurance, swap, m):
+    """Distance and time of drone ``a``'s last leg to station ``s`` (through its nearest
+    vacant station when the direct leg would break the endurance)."""
+    c = cur[a]
+    if sortie[a] + time[c, s] <= endurance:
+        return dist[c, s], time[c, s]
+    ns = _nearest_vacant(time, c, vacant, m)
+    return dist[c, ns] + dist[ns, s], time[c, ns] + swap + time[ns, s]
+
+
+@njit(cache=True)
+def _exchange_ends(match, flyers, k, cur, sortie, distance, total, time, dist, vacant,
+                   endurance, swap, m, q, scales):
+    """Improve an end assignment on the true objective by exchanging two drones' ends.
+
+    The assignment minimises a sum over the final legs, but F weighs the makespan, the
+    longest drone's total: a swap that shortens the longest drone at some extra distance
+    can pay. Takes the best exchange (distance term plus makespan term, exact) until
+    none improves; ``match[i]`` is the flyer index drone ``flyers[i]`` ends at.
+    """
+    if k < 2:
+        return
+    fd = np.empty(k)
+    ft = np.empty(k)
+    for i in range(k):
+        fd[i], ft[i] = _final_leg(flyers[i], flyers[match[i]], cur, sortie, time, dist,
+                                  vacant, endurance, swap, m)
+    wd = q[1] / scales[1]
+    wt = q[2] / scales[2]
+    for _ in range(4 * k):
+        # the three longest totals, so that the max over the others is O(1)
+        t1, t2, t3 = -1.0, -1.0, -1.0
+        i1, i2 = -1, -1
+        for i in range(k):
+            v = total[flyers[i]] + ft[i]
+            if v > t1:
+                t3, t2, i2, t1, i1 = t2, t1, i1, v, i
+            elif v > t2:
+                t3, t2, i2 = t2, v, i
+            elif v > t3:
+                t3 = v
+        best, bi, bj = -1e-12 * (1.0 + wt * t1), -1, -1
+        bdi, bti, bdj, btj = 0.0, 0.0, 0.0, 0.0
+        for i in range(k):
+            for j in range(i + 1, k):
+                di, ti = _final_leg(flyers[i], flyers[match[j]], cur, sortie, time, dist,
+                                    vacant, endurance, swap, m)
+                dj, tj = _final_leg(flyers[j], flyers[match[i]], cur, sortie, time, dist,
+                                    vacant, endurance, swap, m)
+                if i != i1 and j != i1:
+                    other = t1
+                elif i != i2 and j != i2:
+                    other = t2
+                else:
+                    other = t3
+                mx = max(other, total[flyers[i]] + ti, total[flyers[j]] + tj)
+                gain = wd * (di + dj - fd[i] - fd[j]) + wt * (mx - t1)
+                if gain < best:
+                    best, bi, bj = gain, i, j
+                    bdi, bti, bdj, btj = di, ti, dj, tj
+        if bi < 0:
+            return
+        tmp = match[bi]
+        match[bi] = match[bj]
+        match[bj] = tmp
+        fd[bi], ft[bi], fd[bj], ft[bj] = bdi, bti, bdj, btj
+
+
+@njit(cache=True)
 def _decode(order, alloc, time, dist, work, endurance, swap, m, closed,
             min_uavs, max_uavs, q, scales, stops, n_stops, ends):
     """Decode one chromosome; fill ``stops``/``n_stops``/``ends`` per station; return F."""
@@ -176,6 +246,8 @@ def _decode(order, alloc, time, dist, work, endurance, swap, m, closed,
                                   + q[2] * (time[c, ns] + swap + time[ns, s]) / scales[2]
                                   + 1e-3)
         match = _hungarian(cost)
+        _exchange_ends(match, flyers, k, cur, sortie, distance, total, time, dist, vacant,
+                       endurance, swap, m, q, scales)
         for i in range(k):
             a = flyers[i]
             ends[a] = flyers[match[i]]

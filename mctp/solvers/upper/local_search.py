@@ -265,9 +265,18 @@ def _move_segment(R, K, r1, i, L, r2, p, rev, buf):
 
 @njit(cache=True)
 def _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
-                 budget, allow_new, buf):
-    """Or-opt of segments of 1-3 tasks, best insertion per segment start; moves applied."""
+                 budget, wq, lo, hi, buf):
+    """Or-opt of segments of 1-3 tasks, best insertion per segment start; moves applied.
+
+    A move may empty its route (a drone fewer, while at least ``lo`` fly) or give an
+    idle drone its first tasks (a drone more, while at most ``hi`` fly); each drone
+    costs ``wq``.
+    """
     moves = 0
+    fly = np.int64(0)
+    for d in range(m):
+        if K[d] > 0:
+            fly += 1
     for r1 in range(m):
         i = np.int64(1)
         while i <= K[r1] and moves < budget:
@@ -291,13 +300,26 @@ def _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
                 w = WK[r1, i + L - 1] - WK[r1, i - 1]
                 for r2 in range(m):
                     k2 = K[r2]
-                    if r2 != r1 and (k1 == L or (k2 == 0 and not allow_new)):
-                        continue
+                    # change of the fleet: r1 emptied (-1), r2 opened (+1)
+                    dk = np.int64(0)
+                    if r2 != r1:
+                        if k1 == L:
+                            dk -= 1
+                        if k2 == 0:
+                            dk += 1
+                        if fly + dk < lo or fly + dk > hi:
+                            continue
                     omax = _max_time(TOT, m, r1, r2)
                     # an idle route's raw totals are its start -> end leg, its effective 0
                     base_d = TOT[0, r2] - TOT[2, r2]
                     base_t = TOT[1, r2] - TOT[3, r2]
                     t1_out = TOT[3, r1] + rem_t - in_ft - w
+                    out_d = rem_d - in_fd
+                    out_t = rem_t - in_ft
+                    if k1 == L and r2 != r1:  # r1 empties: it no longer flies at all
+                        t1_out = 0.0
+                        out_d = -TOT[2, r1]
+                        out_t = -TOT[3, r1] + w
                     t2_in = TOT[1, r2] + w
                     for p in range(k2 + 1):
                         if r2 == r1 and i - 1 <= p <= i + L - 1:
@@ -321,16 +343,20 @@ def _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
                                 t1 = TOT[3, r1] + dt
                                 dp, ds = _gain(wd, wt, dd, dt, t1, t1, omax, curmax)
                             else:
-                                dd = rem_d - in_fd + base_d + e_d + sd
-                                dt = rem_t - in_ft + base_t + e_t + st
+                                dd = out_d + base_d + e_d + sd
+                                dt = out_t + base_t + e_t + st
                                 dp, ds = _gain(wd, wt, dd, dt, t1_out, t2_in + e_t + st,
                                                omax, curmax)
+                                dp += wq * dk
+                                ds += wq * dk
                             if _acceptable(dp, ds, tol) and _better(dp, ds, bdp, bds, tol):
                                 bdp, bds = dp, ds
                                 bL, br2, bp, brev = L, r2, p, rev
             if bL < 0:
                 i += 1
                 continue
+            if br2 != r1:
+                fly += (1 if K[br2] == 0 else 0) - (1 if K[r1] == bL else 0)
             _move_segment(R, K, r1, i, bL, br2, bp, brev == 1, buf)
             _prefix(r1, R, K, PF, WK, TOT, dist, time, work, m)
             if br2 != r1:
@@ -534,15 +560,19 @@ def _two_opt_star_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
 
 @njit(cache=True)
 def _descend(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
-             max_moves, allow_new, buf1, buf2):
-    """Apply the neighbourhoods in turn until none improves or ``max_moves`` are made."""
+             max_moves, allow_new, buf1, buf2, wq, lo, hi):
+    """Apply the neighbourhoods in turn until none improves or ``max_moves`` are made.
+
+    Fleet changes (Or-opt only) keep ``lo`` to ``hi`` drones flying at ``wq`` each; 2-opt*
+    gives an idle drone tasks only when ``allow_new`` (and then as if drones were free).
+    """
     moves = 0
     while moves < max_moves:
         before = moves
         moves += _two_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd,
                                wt, tol, max_moves - moves)
         moves += _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd,
-                              wt, tol, max_moves - moves, allow_new, buf1)
+                              wt, tol, max_moves - moves, wq, lo, hi, buf1)
         flying = 0
         for d in range(m):
             if K[d] > 0:
@@ -557,6 +587,22 @@ def _descend(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
         if moves == before:
             break
     return moves
+
+
+@njit(cache=True)
+def _flying(K, m):
+    """Drones with at least one task."""
+    f = np.int64(0)
+    for d in range(m):
+        if K[d] > 0:
+            f += 1
+    return f
+
+
+@njit(cache=True)
+def _full_objective(TOT, K, m, wd, wt, wq):
+    """Local objective plus ``wq`` per flying drone."""
+    return _objective(TOT, m, wd, wt) + wq * _flying(K, m)
 
 
 @njit(cache=True)
@@ -598,8 +644,9 @@ def improve_routes(order, alloc, time, dist, work, fixed_end, m, q2_over_D, q3_o
     tol = 1e-11 * (1.0 + abs(_objective(TOT, m, q2_over_D, q3_over_T)))
     buf1 = np.empty(n + 2, dtype=np.int64)
     buf2 = np.empty(n + 2, dtype=np.int64)
+    fly = _flying(K, m)
     _descend(R, K, PF, WK, TOT, dist, time, work, m, q2_over_D, q3_over_T,
-             tol, max_moves, allow_new, buf1, buf2)
+             tol, max_moves, allow_new, buf1, buf2, 0.0, fly, m if allow_new else fly)
     _store(R, K, m, order, alloc)
     _refresh(R, K, PF, WK, TOT, dist, time, work, m)
     return _objective(TOT, m, q2_over_D, q3_over_T)
@@ -729,6 +776,24 @@ def iterated_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_
     float
         The local objective of the best routes (never more than before).
     """
+    R, K, PF, WK, TOT = _new_state(m, order.shape[0])
+    _load(order, alloc, m, fixed_end, closed, R, K)
+    fly = _flying(K, m)
+    return fleet_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_D,
+                              q3_over_T, 0.0, fly, m if allow_new else fly, closed,
+                              iterations, seed, allow_new)
+
+
+@njit(cache=True)
+def fleet_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_D, q3_over_T,
+                       wq, lo, hi, closed, iterations, seed, allow_new):
+    """:func:`iterated_local_search` with the fleet size in the objective.
+
+    Each flying drone costs ``wq``; Or-opt may empty a route or open an idle drone while
+    ``lo`` to ``hi`` drones fly. ``allow_new`` lets 2-opt* and the perturbations give
+    idle drones tasks too (2-opt* then ignores ``wq``; the descent's other moves and
+    the acceptance test count it). Returns the objective with ``wq`` per flying drone.
+    """
     rng = np.empty(1, dtype=np.uint64)
     rng[0] = np.uint64(seed)
     n = order.shape[0]
@@ -736,24 +801,24 @@ def iterated_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_
     R, K, PF, WK, TOT = _new_state(m, n)
     _load(order, alloc, m, fixed_end, closed, R, K)
     _refresh(R, K, PF, WK, TOT, dist, time, work, m)
-    tol = 1e-11 * (1.0 + abs(_objective(TOT, m, wd, wt)))
+    tol = 1e-11 * (1.0 + abs(_full_objective(TOT, K, m, wd, wt, wq)))
     buf1 = np.empty(n + 2, dtype=np.int64)
     buf2 = np.empty(n + 2, dtype=np.int64)
     big = np.int64(1 << 40)
     _descend(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol, big,
-             allow_new, buf1, buf2)
-    cur = _objective(TOT, m, wd, wt)
+             allow_new, buf1, buf2, wq, lo, hi)
+    cur = _full_objective(TOT, K, m, wd, wt, wq)
     cur_R = R.copy()
     cur_K = K.copy()
     best = cur
     best_R = R.copy()
     best_K = K.copy()
     for _ in range(iterations):
-        _perturb(R, K, m, allow_new, buf1, rng)
+        _perturb(R, K, m, allow_new and _flying(K, m) < hi, buf1, rng)
         _refresh(R, K, PF, WK, TOT, dist, time, work, m)
         _descend(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol, big,
-                 allow_new, buf1, buf2)
-        f = _objective(TOT, m, wd, wt)
+                 allow_new, buf1, buf2, wq, lo, hi)
+        f = _full_objective(TOT, K, m, wd, wt, wq)
         if f <= cur + tol or f < best * (1.0 + ACCEPT_SLACK):
             cur = f
             _copy_routes(R, K, cur_R, cur_K)
@@ -764,7 +829,7 @@ def iterated_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_
             _copy_routes(cur_R, cur_K, R, K)
     _store(best_R, best_K, m, order, alloc)
     _refresh(best_R, best_K, PF, WK, TOT, dist, time, work, m)
-    return _objective(TOT, m, wd, wt)
+    return _full_objective(TOT, best_K, m, wd, wt, wq)
 
 
 # ------------------------------------------------------------------------ the GA's entry
@@ -803,17 +868,24 @@ def improve_chromosome(order, alloc, time, dist, work, endurance, swap, m, close
     new_alloc = alloc.copy()
     wd = q[1] / scales[1]
     wt = q[2] / scales[2]
-    if iterations > 0:
-        iterated_local_search(new_order, new_alloc, time, dist, work, ends, m, wd, wt, closed,
-                              iterations, seed, np.bool_(False))
-    else:
-        improve_routes(new_order, new_alloc, time, dist, work, ends, m, wd, wt, closed,
-                       np.int64(1 << 40), np.bool_(False))
-    f1, _, _, _ = decode_one(new_order, new_alloc, time, dist, work, endurance, swap, m,
-                             closed, min_uavs, max_uavs, q, scales)
-    if f1 <= f0:
+    wq = q[0] / scales[0]
+    best = f0
+    for rnd in range(3):
+        # the end stations follow the routes: search, re-decode (ends re-assigned), again
+        fleet_local_search(new_order, new_alloc, time, dist, work, ends, m, wd, wt, wq,
+                           np.int64(min_uavs), np.int64(max_uavs), closed,
+                           iterations if rnd == 0 else 0, seed + rnd, np.bool_(False))
+        f1, _, _, ends = decode_one(new_order, new_alloc, time, dist, work, endurance, swap,
+                                    m, closed, min_uavs, max_uavs, q, scales)
+        if not f1 < best - 1e-12 * (1.0 + abs(best)):
+            if f1 <= best:
+                best = f1
+                for pos in range(order.shape[0]):
+                    order[pos] = new_order[pos]
+                    alloc[pos] = new_alloc[pos]
+            break
+        best = f1
         for pos in range(order.shape[0]):
             order[pos] = new_order[pos]
             alloc[pos] = new_alloc[pos]
-        return f1
-    return f0
+    return best
