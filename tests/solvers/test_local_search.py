@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mctp.solvers.upper.local_search import (
+    granular_neighbours,
     improve_chromosome,
     improve_routes,
     iterated_local_search,
@@ -251,7 +252,8 @@ def test_improve_chromosome_never_worsens_the_decoded_objective():
             alloc = rng.integers(0, m, n).astype(np.int64)
             args = (time, dist, work, endurance, 5.0, m, False, 1, m, q, scales)
             f0 = decode_one(order, alloc, *args)[0]
-            got = improve_chromosome(order, alloc, *args, it, 1)
+            nb = granular_neighbours(time, m, 5)
+            got = improve_chromosome(order, alloc, *args, it, 1, nb)
             assert sorted(order.tolist()) == list(range(n))
             assert got == pytest.approx(decode_one(order, alloc, *args)[0])
             assert got <= f0

@@ -45,10 +45,10 @@ from mctp.solvers.results import UpperResult
 from mctp.solvers.stop import MaxIterations, MaxRuntime, NoImprovement
 from mctp.solvers.upper import decoder, local_search
 
-DEFAULTS = {"population": 200, "generations": 200, "cx_prob": 0.8, "mut_prob": 0.3,
+DEFAULTS = {"population": 100, "generations": 200, "cx_prob": 0.8, "mut_prob": 0.3,
             "alloc_mut_prob": 0.2, "fleet_mut_prob": 0.1, "tournament": 3, "elite": 2,
-            "memetic": 2, "ils_iterations": 10, "offspring_ls": 0.05,
-            "restart_generations": 40, "stall_generations": None, "hold_elite": 2}
+            "memetic": 2, "ils_iterations": 5, "offspring_ls": 0.3,
+            "restart_generations": 40, "neighbours": 20, "stall_generations": None, "hold_elite": 2}
 
 
 def _settings(params: dict | None) -> dict:
@@ -152,6 +152,7 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
     if pop_size < 2 or generations < 0:
         raise InputError("deap: population must be >= 2 and generations >= 0")
     lo, hi = problem.min_uavs, min(problem.max_uavs, n)
+    neighbours = local_search.granular_neighbours(problem.time_s, m, int(cfg["neighbours"]))
 
     def new_individual() -> list:
         order = list(range(n))
@@ -232,7 +233,7 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
         order = np.array(ind[0], dtype=np.int64)
         alloc = np.array(ind[1], dtype=np.int64)
         local_search.improve_chromosome(order, alloc, *data.args(), iterations,
-                                        rng.randrange(1 << 62))
+                                        rng.randrange(1 << 62), neighbours)
         return [order.tolist(), alloc.tolist()]
 
     def distinct_best(fit: np.ndarray, count: int) -> list[int]:

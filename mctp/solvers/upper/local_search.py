@@ -264,26 +264,86 @@ def _move_segment(R, K, r1, i, L, r2, p, rev, buf):
 
 
 @njit(cache=True)
+def _locate(R, K, m, r, RT, PS):
+    """Route and position of every task of route ``r`` into ``RT``/``PS`` (by terminal)."""
+    for p in range(1, K[r] + 1):
+        RT[R[r, p]] = r
+        PS[R[r, p]] = p
+
+
+@njit(cache=True)
+def _top3(TOT, m):
+    """The three longest effective route times and their routes (-1 where none)."""
+    v = np.full(3, -1.0)
+    ix = np.full(3, -1, dtype=np.int64)
+    for d in range(m):
+        t = TOT[3, d]
+        if t > v[0]:
+            v[2], ix[2] = v[1], ix[1]
+            v[1], ix[1] = v[0], ix[0]
+            v[0], ix[0] = t, d
+        elif t > v[1]:
+            v[2], ix[2] = v[1], ix[1]
+            v[1], ix[1] = t, d
+        elif t > v[2]:
+            v[2], ix[2] = t, d
+    return v, ix
+
+
+@njit(cache=True)
+def _max_excl(v, ix, r1, r2):
+    """Longest route time among routes other than ``r1`` and ``r2`` from :func:`_top3`."""
+    for k in range(3):
+        if ix[k] != r1 and ix[k] != r2:
+            return max(v[k], 0.0)
+    return 0.0
+
+
+@njit(cache=True)
 def _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
-                 budget, wq, lo, hi, buf):
+                 budget, wq, lo, hi, buf, NB, RT, PS, CR, CP):
     """Or-opt of segments of 1-3 tasks, best insertion per segment start; moves applied.
 
     A move may empty its route (a drone fewer, while at least ``lo`` fly) or give an
     idle drone its first tasks (a drone more, while at most ``hi`` fly); each drone
-    costs ``wq``.
+    costs ``wq``. Insertion places (granular): after or before each of the segment's
+    first task's neighbours ``NB[task - m]`` (terminals), and first in every route.
     """
     moves = 0
+    n = RT.shape[0]
     fly = np.int64(0)
     for d in range(m):
         if K[d] > 0:
             fly += 1
+        _locate(R, K, m, d, RT, PS)
+    kn = NB.shape[1]
     for r1 in range(m):
         i = np.int64(1)
         while i <= K[r1] and moves < budget:
             k1 = K[r1]
-            curmax = _max_time(TOT, m, _NONE, _NONE)
+            tv, tix = _top3(TOT, m)
+            curmax = max(tv[0], 0.0)
             bdp, bds = 0.0, 0.0
             bL, br2, bp, brev = np.int64(-1), np.int64(-1), np.int64(-1), np.int64(0)
+            # candidate places (route, position after which to insert)
+            nc = 0
+            s_first = R[r1, i]
+            for d in range(m):
+                CR[nc] = d
+                CP[nc] = 0
+                nc += 1
+            for t in range(kn):
+                u = NB[s_first - m, t]
+                if u < 0 or u >= n:
+                    continue
+                ru = RT[u]
+                CR[nc] = ru
+                CP[nc] = PS[u]
+                nc += 1
+                if PS[u] > 1:
+                    CR[nc] = ru
+                    CP[nc] = PS[u] - 1
+                    nc += 1
             for L in range(1, 4):
                 if i + L - 1 > k1:
                     break
@@ -298,60 +358,64 @@ def _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
                 in_ft = PF[2, r1, i + L - 1] - PF[2, r1, i]
                 in_bt = PF[3, r1, i + L - 1] - PF[3, r1, i]
                 w = WK[r1, i + L - 1] - WK[r1, i - 1]
-                for r2 in range(m):
+                t1_out = TOT[3, r1] + rem_t - in_ft - w
+                out_d = rem_d - in_fd
+                out_t = rem_t - in_ft
+                e_t1_out, e_out_d, e_out_t = 0.0, 0.0, 0.0
+                if k1 == L:  # r1 empties (when the segment leaves it): it no longer flies
+                    e_t1_out = 0.0
+                    e_out_d = -TOT[2, r1]
+                    e_out_t = -TOT[3, r1] + w
+                for c in range(nc):
+                    r2 = CR[c]
+                    p = CP[c]
                     k2 = K[r2]
+                    if r2 == r1 and i - 1 <= p <= i + L - 1:
+                        continue
                     # change of the fleet: r1 emptied (-1), r2 opened (+1)
                     dk = np.int64(0)
+                    o_d, o_t, o_t1 = out_d, out_t, t1_out
                     if r2 != r1:
                         if k1 == L:
                             dk -= 1
+                            o_d, o_t, o_t1 = e_out_d, e_out_t, e_t1_out
                         if k2 == 0:
                             dk += 1
                         if fly + dk < lo or fly + dk > hi:
                             continue
-                    omax = _max_time(TOT, m, r1, r2)
+                    omax = _max_excl(tv, tix, r1, r2)
                     # an idle route's raw totals are its start -> end leg, its effective 0
                     base_d = TOT[0, r2] - TOT[2, r2]
                     base_t = TOT[1, r2] - TOT[3, r2]
-                    t1_out = TOT[3, r1] + rem_t - in_ft - w
-                    out_d = rem_d - in_fd
-                    out_t = rem_t - in_ft
-                    if k1 == L and r2 != r1:  # r1 empties: it no longer flies at all
-                        t1_out = 0.0
-                        out_d = -TOT[2, r1]
-                        out_t = -TOT[3, r1] + w
                     t2_in = TOT[1, r2] + w
-                    for p in range(k2 + 1):
-                        if r2 == r1 and i - 1 <= p <= i + L - 1:
-                            continue
-                        u = R[r2, p]
-                        v = R[r2, p + 1]
-                        for rev in range(2):
-                            if rev == 1 and L == 1:
-                                break
-                            if rev == 0:
-                                e_d = dist[u, s0] + dist[sl, v] - dist[u, v]
-                                e_t = time[u, s0] + time[sl, v] - time[u, v]
-                                sd, st = in_fd, in_ft
-                            else:
-                                e_d = dist[u, sl] + dist[s0, v] - dist[u, v]
-                                e_t = time[u, sl] + time[s0, v] - time[u, v]
-                                sd, st = in_bd, in_bt
-                            if r2 == r1:
-                                dd = rem_d + e_d + sd - in_fd
-                                dt = rem_t + e_t + st - in_ft
-                                t1 = TOT[3, r1] + dt
-                                dp, ds = _gain(wd, wt, dd, dt, t1, t1, omax, curmax)
-                            else:
-                                dd = out_d + base_d + e_d + sd
-                                dt = out_t + base_t + e_t + st
-                                dp, ds = _gain(wd, wt, dd, dt, t1_out, t2_in + e_t + st,
-                                               omax, curmax)
-                                dp += wq * dk
-                                ds += wq * dk
-                            if _acceptable(dp, ds, tol) and _better(dp, ds, bdp, bds, tol):
-                                bdp, bds = dp, ds
-                                bL, br2, bp, brev = L, r2, p, rev
+                    u = R[r2, p]
+                    v = R[r2, p + 1]
+                    for rev in range(2):
+                        if rev == 1 and L == 1:
+                            break
+                        if rev == 0:
+                            e_d = dist[u, s0] + dist[sl, v] - dist[u, v]
+                            e_t = time[u, s0] + time[sl, v] - time[u, v]
+                            sd, st = in_fd, in_ft
+                        else:
+                            e_d = dist[u, sl] + dist[s0, v] - dist[u, v]
+                            e_t = time[u, sl] + time[s0, v] - time[u, v]
+                            sd, st = in_bd, in_bt
+                        if r2 == r1:
+                            dd = rem_d + e_d + sd - in_fd
+                            dt = rem_t + e_t + st - in_ft
+                            t1 = TOT[3, r1] + dt
+                            dp, ds = _gain(wd, wt, dd, dt, t1, t1, omax, curmax)
+                        else:
+                            dd = o_d + base_d + e_d + sd
+                            dt = o_t + base_t + e_t + st
+                            dp, ds = _gain(wd, wt, dd, dt, o_t1, t2_in + e_t + st,
+                                           omax, curmax)
+                            dp += wq * dk
+                            ds += wq * dk
+                        if _acceptable(dp, ds, tol) and _better(dp, ds, bdp, bds, tol):
+                            bdp, bds = dp, ds
+                            bL, br2, bp, brev = L, r2, p, rev
             if bL < 0:
                 i += 1
                 continue
@@ -359,8 +423,10 @@ def _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
                 fly += (1 if K[br2] == 0 else 0) - (1 if K[r1] == bL else 0)
             _move_segment(R, K, r1, i, bL, br2, bp, brev == 1, buf)
             _prefix(r1, R, K, PF, WK, TOT, dist, time, work, m)
+            _locate(R, K, m, r1, RT, PS)
             if br2 != r1:
                 _prefix(br2, R, K, PF, WK, TOT, dist, time, work, m)
+                _locate(R, K, m, br2, RT, PS)
             moves += 1
     return moves
 
@@ -370,9 +436,14 @@ def _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
 
 @njit(cache=True)
 def _swap_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
-               budget):
-    """Exchange two single tasks of different routes, best partner per task."""
+               budget, NB, RT, PS):
+    """Exchange two single tasks of different routes, best partner per task among the
+    task's neighbours ``NB`` (granular)."""
     moves = 0
+    n = RT.shape[0]
+    for d in range(m):
+        _locate(R, K, m, d, RT, PS)
+    kn = NB.shape[1]
     for r1 in range(m):
         i = np.int64(1)
         while i <= K[r1] and moves < budget:
@@ -380,25 +451,29 @@ def _swap_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
             p1 = R[r1, i - 1]
             n1 = R[r1, i + 1]
             wx = work[x - m]
-            curmax = _max_time(TOT, m, _NONE, _NONE)
+            tv, tix = _top3(TOT, m)
+            curmax = max(tv[0], 0.0)
             bdp, bds, br2, bj = 0.0, 0.0, np.int64(-1), np.int64(-1)
-            for r2 in range(m):
+            for t in range(kn):
+                y = NB[x - m, t]
+                if y < 0 or y >= n:
+                    continue
+                r2 = RT[y]
                 if r2 == r1:
                     continue
-                omax = _max_time(TOT, m, r1, r2)
-                for j in range(1, K[r2] + 1):
-                    y = R[r2, j]
-                    p2 = R[r2, j - 1]
-                    n2 = R[r2, j + 1]
-                    wy = work[y - m]
-                    dd1 = dist[p1, y] + dist[y, n1] - dist[p1, x] - dist[x, n1]
-                    dt1 = time[p1, y] + time[y, n1] - time[p1, x] - time[x, n1] + wy - wx
-                    dd2 = dist[p2, x] + dist[x, n2] - dist[p2, y] - dist[y, n2]
-                    dt2 = time[p2, x] + time[x, n2] - time[p2, y] - time[y, n2] + wx - wy
-                    dp, ds = _gain(wd, wt, dd1 + dd2, dt1 + dt2, TOT[3, r1] + dt1,
-                                   TOT[3, r2] + dt2, omax, curmax)
-                    if _acceptable(dp, ds, tol) and _better(dp, ds, bdp, bds, tol):
-                        bdp, bds, br2, bj = dp, ds, r2, j
+                j = PS[y]
+                omax = _max_excl(tv, tix, r1, r2)
+                p2 = R[r2, j - 1]
+                n2 = R[r2, j + 1]
+                wy = work[y - m]
+                dd1 = dist[p1, y] + dist[y, n1] - dist[p1, x] - dist[x, n1]
+                dt1 = time[p1, y] + time[y, n1] - time[p1, x] - time[x, n1] + wy - wx
+                dd2 = dist[p2, x] + dist[x, n2] - dist[p2, y] - dist[y, n2]
+                dt2 = time[p2, x] + time[x, n2] - time[p2, y] - time[y, n2] + wx - wy
+                dp, ds = _gain(wd, wt, dd1 + dd2, dt1 + dt2, TOT[3, r1] + dt1,
+                               TOT[3, r2] + dt2, omax, curmax)
+                if _acceptable(dp, ds, tol) and _better(dp, ds, bdp, bds, tol):
+                    bdp, bds, br2, bj = dp, ds, r2, j
             if br2 < 0:
                 i += 1
                 continue
@@ -406,6 +481,8 @@ def _swap_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
             R[br2, bj] = x
             _prefix(r1, R, K, PF, WK, TOT, dist, time, work, m)
             _prefix(br2, R, K, PF, WK, TOT, dist, time, work, m)
+            RT[x], PS[x] = br2, bj
+            RT[R[r1, i]], PS[R[r1, i]] = r1, i
             moves += 1
     return moves
 
@@ -560,26 +637,31 @@ def _two_opt_star_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
 
 @njit(cache=True)
 def _descend(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
-             max_moves, allow_new, buf1, buf2, wq, lo, hi):
+             max_moves, allow_new, buf1, buf2, wq, lo, hi, NB):
     """Apply the neighbourhoods in turn until none improves or ``max_moves`` are made.
 
     Fleet changes (Or-opt only) keep ``lo`` to ``hi`` drones flying at ``wq`` each; 2-opt*
     gives an idle drone tasks only when ``allow_new`` (and then as if drones were free).
     """
     moves = 0
+    RT = np.zeros(dist.shape[0], dtype=np.int64)  # route and position, by terminal
+    PS = np.zeros(RT.shape[0], dtype=np.int64)
+    CR = np.empty(m + 2 * NB.shape[1], dtype=np.int64)
+    CP = np.empty(m + 2 * NB.shape[1], dtype=np.int64)
     while moves < max_moves:
         before = moves
         moves += _two_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd,
                                wt, tol, max_moves - moves)
         moves += _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd,
-                              wt, tol, max_moves - moves, wq, lo, hi, buf1)
+                              wt, tol, max_moves - moves, wq, lo, hi, buf1, NB, RT, PS,
+                              CR, CP)
         flying = 0
         for d in range(m):
             if K[d] > 0:
                 flying += 1
         if flying >= 2:
             moves += _swap_pass(R, K, PF, WK, TOT, dist, time, work, m, wd,
-                                wt, tol, max_moves - moves)
+                                wt, tol, max_moves - moves, NB, RT, PS)
         if flying >= 2 or (allow_new and flying < m):
             moves += _two_opt_star_pass(R, K, PF, WK, TOT, dist, time, work,
                                         m, wd, wt, tol, max_moves - moves, allow_new, buf1,
@@ -587,6 +669,50 @@ def _descend(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
         if moves == before:
             break
     return moves
+
+
+@njit(cache=True)
+def _all_neighbours(m, n):
+    """Every other task as a neighbour of each task (the complete neighbourhoods)."""
+    NB = np.empty((n, max(n - 1, 1)), dtype=np.int64)
+    NB[:] = -1
+    for a in range(n):
+        c = 0
+        for b in range(n):
+            if b != a:
+                NB[a, c] = m + b
+                c += 1
+    return NB
+
+
+def granular_neighbours(time_s: np.ndarray, m: int, k: int) -> np.ndarray:
+    """The ``k`` nearest other tasks of each task, by mean flight time both ways.
+
+    Parameters
+    ----------
+    time_s
+        ``(m+n, m+n)`` leg times; stations first.
+    m
+        Number of stations.
+    k
+        Neighbours per task (all other tasks when ``k >= n - 1``).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(n, min(k, n-1))`` int64 terminal indices (``m + task``), nearest first; the
+        local search's granular neighbourhoods.
+    """
+    t = np.asarray(time_s, dtype=np.float64)[m:, m:]
+    n = t.shape[0]
+    if n == 1:
+        return np.full((1, 1), -1, dtype=np.int64)
+    sym = t + t.T
+    np.fill_diagonal(sym, np.inf)
+    k = max(1, min(int(k), n - 1))
+    near = np.argpartition(sym, k - 1, axis=1)[:, :k]
+    order = np.take_along_axis(sym, near, axis=1).argsort(axis=1, kind="stable")
+    return np.ascontiguousarray(np.take_along_axis(near, order, axis=1) + m, dtype=np.int64)
 
 
 @njit(cache=True)
@@ -646,7 +772,8 @@ def improve_routes(order, alloc, time, dist, work, fixed_end, m, q2_over_D, q3_o
     buf2 = np.empty(n + 2, dtype=np.int64)
     fly = _flying(K, m)
     _descend(R, K, PF, WK, TOT, dist, time, work, m, q2_over_D, q3_over_T,
-             tol, max_moves, allow_new, buf1, buf2, 0.0, fly, m if allow_new else fly)
+             tol, max_moves, allow_new, buf1, buf2, 0.0, fly, m if allow_new else fly,
+             _all_neighbours(m, n))
     _store(R, K, m, order, alloc)
     _refresh(R, K, PF, WK, TOT, dist, time, work, m)
     return _objective(TOT, m, q2_over_D, q3_over_T)
@@ -781,18 +908,20 @@ def iterated_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_
     fly = _flying(K, m)
     return fleet_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_D,
                               q3_over_T, 0.0, fly, m if allow_new else fly, closed,
-                              iterations, seed, allow_new)
+                              iterations, seed, allow_new,
+                              _all_neighbours(m, order.shape[0]))
 
 
 @njit(cache=True)
 def fleet_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_D, q3_over_T,
-                       wq, lo, hi, closed, iterations, seed, allow_new):
+                       wq, lo, hi, closed, iterations, seed, allow_new, NB):
     """:func:`iterated_local_search` with the fleet size in the objective.
 
     Each flying drone costs ``wq``; Or-opt may empty a route or open an idle drone while
     ``lo`` to ``hi`` drones fly. ``allow_new`` lets 2-opt* and the perturbations give
     idle drones tasks too (2-opt* then ignores ``wq``; the descent's other moves and
-    the acceptance test count it). Returns the objective with ``wq`` per flying drone.
+    the acceptance test count it). ``NB``: the granular neighbour lists
+    (:func:`granular_neighbours`). Returns the objective with ``wq`` per flying drone.
     """
     rng = np.empty(1, dtype=np.uint64)
     rng[0] = np.uint64(seed)
@@ -806,7 +935,7 @@ def fleet_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_D, 
     buf2 = np.empty(n + 2, dtype=np.int64)
     big = np.int64(1 << 40)
     _descend(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol, big,
-             allow_new, buf1, buf2, wq, lo, hi)
+             allow_new, buf1, buf2, wq, lo, hi, NB)
     cur = _full_objective(TOT, K, m, wd, wt, wq)
     cur_R = R.copy()
     cur_K = K.copy()
@@ -817,7 +946,7 @@ def fleet_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_D, 
         _perturb(R, K, m, allow_new and _flying(K, m) < hi, buf1, rng)
         _refresh(R, K, PF, WK, TOT, dist, time, work, m)
         _descend(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol, big,
-                 allow_new, buf1, buf2, wq, lo, hi)
+                 allow_new, buf1, buf2, wq, lo, hi, NB)
         f = _full_objective(TOT, K, m, wd, wt, wq)
         if f <= cur + tol or f < best * (1.0 + ACCEPT_SLACK):
             cur = f
@@ -837,7 +966,7 @@ def fleet_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_D, 
 
 @njit(cache=True)
 def improve_chromosome(order, alloc, time, dist, work, endurance, swap, m, closed, min_uavs,
-                       max_uavs, q, scales, iterations, seed):
+                       max_uavs, q, scales, iterations, seed, NB):
     """The GA's memetic step: descent or ILS on one chromosome; return its decoded F.
 
     The end stations are the decoder's for the chromosome as given, kept fixed during the
@@ -856,6 +985,8 @@ def improve_chromosome(order, alloc, time, dist, work, endurance, swap, m, close
         :func:`iterated_local_search`.
     seed
         Seed of the perturbations.
+    NB
+        Granular neighbour lists (:func:`granular_neighbours`).
 
     Returns
     -------
@@ -874,7 +1005,7 @@ def improve_chromosome(order, alloc, time, dist, work, endurance, swap, m, close
         # the end stations follow the routes: search, re-decode (ends re-assigned), again
         fleet_local_search(new_order, new_alloc, time, dist, work, ends, m, wd, wt, wq,
                            np.int64(min_uavs), np.int64(max_uavs), closed,
-                           iterations if rnd == 0 else 0, seed + rnd, np.bool_(False))
+                           iterations if rnd == 0 else 0, seed + rnd, np.bool_(False), NB)
         f1, _, _, ends = decode_one(new_order, new_alloc, time, dist, work, endurance, swap,
                                     m, closed, min_uavs, max_uavs, q, scales)
         if not f1 < best - 1e-12 * (1.0 + abs(best)):
