@@ -3,18 +3,22 @@
 Prints one JSON document::
 
     .venv/bin/python benchmarks/upper_quality.py [--instances A,B,...] [--seeds 1,2,3,4,5]
-        [--skip-ortools] [--skip-milp] [--skip-10x] [--update-best-known]
+        [--ortools-seeds S,...] [--x10-seeds S,...] [--skip-ortools] [--skip-milp]
+        [--skip-10x] [--update-best-known]
 
 Instances: :mod:`upper_instances` (paper-virtual q1 = 0.05 and 0.5, real-scale 20 and 200
 tasks, ten random 8-task instances; the scenario ones are cached under /tmp). Per
 instance: the best-known F (the best any backend ever found, kept in
 ``benchmarks/upper_best_known.json``; ``--update-best-known`` writes improvements back),
 and per backend setting over the seeds the mean, worst and best F, the mean gap to the
-best known and the mean wall time:
+best known and the mean wall and CPU time (the
+machine is shared: wall time depends on the load; the load average is reported):
 
 - ``deap``: the default settings, and ``deap-10x`` with ten times the generations (the
   same trajectory run longer, so never worse per seed);
-- ``ortools-20s`` and ``ortools-60s``;
+- ``deap-60s``: on instances of more than 100 tasks, the default settings cut at 60 s
+  (to compare with OR-Tools at the same time);
+- ``ortools-20s`` and ``ortools-60s`` (over ``--ortools-seeds``, default the seeds);
 - ``milp`` (one run, 60 s; its F counts only when proven optimal) on instances of at
   most 10 tasks.
 
@@ -42,11 +46,12 @@ BEST_KNOWN = Path(__file__).resolve().parent / "upper_best_known.json"
 
 def _run(backend: str, problem, seed: int, time_limit=None, params=None) -> dict:
     solve = UPPER_BACKENDS[backend].load()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     res = solve(problem, seed=seed, time_limit_s=time_limit, params=params)
     ev = res.evaluation
     return {"seed": seed, "F": res.objective if ev is not None and ev.feasible else None,
             "status": res.status, "s": time.perf_counter() - t0,
+            "cpu_s": time.process_time() - c0,
             "uavs": ev.f1_uavs if ev is not None else None}
 
 
@@ -55,7 +60,8 @@ def _summary(runs: list[dict], best_known: float | None) -> dict:
     out = {"runs": len(runs), "feasible": len(fs),
            "F": [round(f, 5) if f is not None else None for f in (r["F"] for r in runs)],
            "s_mean": round(sum(r["s"] for r in runs) / len(runs), 2),
-           "s_max": round(max(r["s"] for r in runs), 2)}
+           "s_max": round(max(r["s"] for r in runs), 2),
+           "cpu_s_mean": round(sum(r["cpu_s"] for r in runs) / len(runs), 2)}
     if fs:
         mean = sum(fs) / len(fs)
         out.update(mean=round(mean, 5), worst=round(max(fs), 5), best=round(min(fs), 5))
@@ -70,6 +76,8 @@ def main() -> None:
     parser.add_argument("--instances", default=",".join(INSTANCES),
                         help="comma-separated names (default: all)")
     parser.add_argument("--seeds", default="1,2,3,4,5")
+    parser.add_argument("--ortools-seeds", default=None, help="default: --seeds")
+    parser.add_argument("--x10-seeds", default=None, help="seeds of deap-10x (default: --seeds)")
     parser.add_argument("--skip-ortools", action="store_true")
     parser.add_argument("--skip-milp", action="store_true")
     parser.add_argument("--skip-10x", action="store_true")
@@ -80,12 +88,15 @@ def main() -> None:
     if unknown:
         parser.error(f"unknown instance(s) {unknown}; choose from {list(INSTANCES)}")
     seeds = [int(s) for s in args.seeds.split(",")]
+    ort_seeds = [int(s) for s in (args.ortools_seeds or args.seeds).split(",")]
+    x10_seeds = [int(s) for s in (args.x10_seeds or args.seeds).split(",")]
     best_known = json.loads(BEST_KNOWN.read_text()) if BEST_KNOWN.exists() else {}
     deap_gens = UPPER_BACKENDS["deap"].load().__globals__["DEFAULTS"]["generations"]
     # compile the numba code before anything is timed
     UPPER_BACKENDS["deap"].load()(instance("rand8-1"), params={"generations": 2})
     out = {"machine": {"cores": os.cpu_count(), "load_avg": os.getloadavg()},
-           "ran": {"instances": names, "seeds": seeds, "ortools": not args.skip_ortools,
+           "ran": {"instances": names, "seeds": seeds, "ortools_seeds": ort_seeds,
+                   "x10_seeds": x10_seeds, "ortools": not args.skip_ortools,
                    "milp": not args.skip_milp, "deap_10x": not args.skip_10x},
            "instances": []}
     reached = []
@@ -98,11 +109,13 @@ def main() -> None:
         if not args.skip_10x:
             results["deap-10x"] = [_run("deap", problem, s,
                                         params={"generations": 10 * deap_gens})
-                                   for s in seeds]
+                                   for s in x10_seeds]
+        if problem.n_tasks > 100:
+            results["deap-60s"] = [_run("deap", problem, s, time_limit=60) for s in seeds]
         if not args.skip_ortools:
             for limit in (20, 60):
                 results[f"ortools-{limit}s"] = [_run("ortools", problem, s, time_limit=limit)
-                                                for s in seeds]
+                                                for s in ort_seeds]
         if not args.skip_milp and problem.n_tasks <= 10:
             exact = _run("milp", problem, 0, time_limit=60, params={"mip_gap": 1e-6})
             results["milp"] = [exact]
@@ -123,8 +136,12 @@ def main() -> None:
         row["best_known"] = bk
         row["backends"] = {k: _summary(rs, bk) for k, rs in results.items()}
         if "deap-10x" in results:
-            d, x = row["backends"]["deap"], row["backends"]["deap-10x"]
-            row["deap_10x_no_worse"] = x.get("mean", 1e300) <= d.get("mean", 1e300) + 1e-9
+            # on the seeds both ran
+            base = {r["seed"]: r["F"] for r in results["deap"]}
+            pairs = [(base[r["seed"]], r["F"]) for r in results["deap-10x"]
+                     if r["seed"] in base and r["F"] is not None and base[r["seed"]] is not None]
+            row["deap_10x_no_worse"] = bool(pairs) and \
+                sum(x for _, x in pairs) <= sum(d for d, _ in pairs) + 1e-9
         out["instances"].append(row)
         print(json.dumps(row), file=sys.stderr, flush=True)
     if reached:

@@ -6,17 +6,27 @@ Chromosome: two layers over the tasks, the visiting ``order`` (a permutation) an
 partially matched crossover, a two-point crossover that repairs duplicates) and
 two-point crossover on the allocation; two-point swap mutation of the order and
 allocation mutation (a gene set to another drone). Tournament selection with elitism.
-The whole population is decoded in one numba call (:mod:`.decoder`). The optional
-memetic step applies 2-opt to each drone's order of the best individuals every
-generation (``memetic``: how many; 0 turns it off) by iterated local search
-(:mod:`.local_search`: 2-opt, Or-opt, swaps and 2-opt* between the drones' routes, then
-``ils_iterations`` rounds of perturbation and descent), kept only when the decoded F
-does not get worse (Lamarckian: the improved chromosome replaces the individual).
+The whole population is decoded in one numba call (:mod:`.decoder`).
 
-Parameters (``params``): ``population`` (200), ``generations`` (200), ``cx_prob``
-(0.8), ``mut_prob`` (0.3), ``alloc_mut_prob`` (0.2), ``tournament`` (3), ``elite`` (2),
-``memetic`` (2), ``ils_iterations`` (10; 0 is a plain descent), ``stall_generations``
-(none: stop after that many generations without improvement), ``hold_elite`` (2).
+Memetic additions (issue 15; the paper's GA alone stalled 3-13% above OR-Tools on the
+real-scale preset and missed MILP optima): every generation the ``memetic`` best
+*distinct* individuals get an iterated local search (:mod:`.local_search`: 2-opt,
+Or-opt that may empty or open a drone, swaps and 2-opt* between the drones' routes, on
+granular neighbourhoods of ``neighbours`` nearest tasks, then ``ils_iterations`` rounds
+of perturbation and descent) and a share ``offspring_ls`` of the offspring a descent;
+an improved chromosome replaces the individual when its decoded F is no worse
+(Lamarckian). A fleet mutation (``fleet_mut_prob``) empties a drone or gives an idle
+one a run of another's tasks. After ``restart_generations`` generations without a
+better plan the population but the elite is drawn afresh. No step depends on the
+number of generations or the time limit: with the same seed a larger budget runs the
+same trajectory further, so it never returns a worse plan.
+
+Parameters (``params``): ``population`` (100), ``generations`` (200), ``cx_prob``
+(0.8), ``mut_prob`` (0.3), ``alloc_mut_prob`` (0.2), ``fleet_mut_prob`` (0.1),
+``tournament`` (3), ``elite`` (2), ``memetic`` (2), ``ils_iterations`` (5; 0 is a plain
+descent), ``offspring_ls`` (0.3), ``neighbours`` (20), ``restart_generations`` (40; 0:
+never), ``stall_generations`` (none: stop after that many generations without
+improvement), ``hold_elite`` (2).
 
 The bilevel loop (paper section 4.2): given a ``hold_oracle`` (a callable from an
 :class:`~mctp.models.upper.AllocationPlan` to its holds ``{(route, position): s}``, or
@@ -151,6 +161,10 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
     pop_size, generations = int(cfg["population"]), int(cfg["generations"])
     if pop_size < 2 or generations < 0:
         raise InputError("deap: population must be >= 2 and generations >= 0")
+    if not 0.0 <= float(cfg["offspring_ls"]) <= 1.0:
+        raise InputError(f"deap: offspring_ls must be in [0, 1], got {cfg['offspring_ls']}")
+    if int(cfg["neighbours"]) < 1:
+        raise InputError(f"deap: neighbours must be >= 1, got {cfg['neighbours']}")
     lo, hi = problem.min_uavs, min(problem.max_uavs, n)
     neighbours = local_search.granular_neighbours(problem.time_s, m, int(cfg["neighbours"]))
 
@@ -277,7 +291,7 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
         elite = [[list(pop[i][0]), list(pop[i][1])] for i in ranked[:elite_n]]
         if memetic:
             elite += [improve(pop[i], ils) for i in ranked[:memetic]]
-        if restart_after is not None and gen - last_gain > int(restart_after):
+        if restart_after and gen - last_gain > int(restart_after):
             # the population has converged: keep the elite, draw the rest afresh
             offspring = [new_individual() for _ in range(pop_size - len(elite))]
             last_gain = gen
