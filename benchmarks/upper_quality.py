@@ -17,7 +17,8 @@ machine is shared: wall time depends on the load; the load average is reported):
 - ``deap``: the default settings, and ``deap-10x`` with ten times the generations (the
   same trajectory run longer, so never worse per seed);
 - ``deap-60s``: on instances of more than 100 tasks, the default settings cut at 60 s
-  (to compare with OR-Tools at the same time);
+  (to compare with OR-Tools at the same time); there the whole default budget and the
+  10x one run only with ``--full-large``;
 - ``ortools-20s`` and ``ortools-60s`` (over ``--ortools-seeds``, default the seeds);
 - ``milp`` (one run, 60 s; its F counts only when proven optimal) on instances of at
   most 10 tasks.
@@ -82,6 +83,9 @@ def main() -> None:
     parser.add_argument("--skip-milp", action="store_true")
     parser.add_argument("--skip-10x", action="store_true")
     parser.add_argument("--update-best-known", action="store_true")
+    parser.add_argument("--full-large", action="store_true",
+                        help="on instances of more than 100 tasks also run deap's whole "
+                             "default budget (slow); else only deap-60s")
     args = parser.parse_args()
     names = [s for s in args.instances.split(",") if s]
     unknown = sorted(set(names) - set(INSTANCES))
@@ -105,12 +109,15 @@ def main() -> None:
         bk = best_known.get(name, {}).get("F")
         row: dict = {"instance": name, "tasks": problem.n_tasks,
                      "stations": problem.n_stations, "q1": problem.weights.q1}
-        results: dict[str, list[dict]] = {"deap": [_run("deap", problem, s) for s in seeds]}
-        if not args.skip_10x:
+        results: dict[str, list[dict]] = {}
+        large = problem.n_tasks > 100
+        if not large or args.full_large:
+            results["deap"] = [_run("deap", problem, s) for s in seeds]
+        if not args.skip_10x and not large:
             results["deap-10x"] = [_run("deap", problem, s,
                                         params={"generations": 10 * deap_gens})
                                    for s in x10_seeds]
-        if problem.n_tasks > 100:
+        if large:
             results["deap-60s"] = [_run("deap", problem, s, time_limit=60) for s in seeds]
         if not args.skip_ortools:
             for limit in (20, 60):
@@ -135,7 +142,7 @@ def main() -> None:
             bk = winner[0] if bk is None else min(bk, winner[0])
         row["best_known"] = bk
         row["backends"] = {k: _summary(rs, bk) for k, rs in results.items()}
-        if "deap-10x" in results:
+        if "deap-10x" in results and "deap" in results:
             # on the seeds both ran
             base = {r["seed"]: r["F"] for r in results["deap"]}
             pairs = [(base[r["seed"]], r["F"]) for r in results["deap-10x"]

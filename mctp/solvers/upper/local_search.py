@@ -19,24 +19,29 @@ Neighbourhoods, scanned per anchor with best improvement for that anchor:
 
 - 2-opt inside a route (reversing a segment also reverses its inner legs, so asymmetric
   matrices are handled exactly, through forward and backward prefix sums);
-- Or-opt: a segment of 1-3 consecutive tasks moves to any other place of the same or
-  another route, optionally reversed;
-- swap of two single tasks between two routes;
+- Or-opt: a segment of 1-3 consecutive tasks moves to another place of the same or
+  another route, optionally reversed: after or before one of its first task's
+  ``NB`` neighbours (granular neighbour lists, :func:`granular_neighbours`; all other
+  tasks in the plain entry points), or first in any route;
+- swap of two single tasks between two routes, the partner among the task's neighbours;
 - 2-opt* between two routes, both variants (exchange the tails; or join head with
   reversed head and reversed tail with tail).
 
 Every move's change of the objective is exact in O(1) (prefix sums; the max term from
-the longest time among the routes the move leaves alone). A move is taken when it
-lowers the objective, or leaves it unchanged and lowers the tie-break (the same sum with
-the max replaced by the sum of route times), so that in min-max problems the routes off
-the critical one keep improving; the objective never increases. No move empties a
+the three longest routes, or the longest among the routes the move leaves alone). A
+move is taken when it lowers the objective, or leaves it unchanged and lowers the
+tie-break (the same sum with the max replaced by the sum of route times), so that in
+min-max problems the routes off the critical one keep improving; the objective never
+increases. In :func:`improve_routes` and :func:`iterated_local_search` no move empties a
 drone, and an idle drone only gets tasks when ``allow_new``, so the number of drones
-that fly stays fixed (the GA explores the fleet size).
+that fly stays fixed; :func:`fleet_local_search` (the GA's) prices each flying drone
+(q1) and lets Or-opt empty a route or open an idle drone within the fleet bounds.
 
 :func:`improve_routes` is the descent, :func:`iterated_local_search` repeats
 perturbation (double bridge inside a route, segment relocation between routes) and
 descent, and :func:`improve_chromosome` is the GA's entry point: it takes the decoder's
-arguments, scores with the decoder before and after, and keeps the change only when the
+arguments, scores with the decoder before and after (re-running the descent while the
+decoder's new end stations keep improving it), and keeps the change only when the
 decoded F does not get worse.
 
 Inputs are trusted (this is a hot path): int64 chromosomes with ``alloc`` in
@@ -301,13 +306,14 @@ def _max_excl(v, ix, r1, r2):
 
 @njit(cache=True)
 def _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
-                 budget, wq, lo, hi, buf, NB, RT, PS, CR, CP):
+                 budget, wq, lo, hi, open_idle, buf, NB, RT, PS, CR, CP):
     """Or-opt of segments of 1-3 tasks, best insertion per segment start; moves applied.
 
     A move may empty its route (a drone fewer, while at least ``lo`` fly) or give an
-    idle drone its first tasks (a drone more, while at most ``hi`` fly); each drone
-    costs ``wq``. Insertion places (granular): after or before each of the segment's
-    first task's neighbours ``NB[task - m]`` (terminals), and first in every route.
+    idle drone its first tasks (when ``open_idle``; a drone more, while at most ``hi``
+    fly); each drone costs ``wq``. Insertion places (granular): after or before each of
+    the segment's first task's neighbours ``NB[task - m]`` (terminals), and first in
+    every route.
     """
     moves = 0
     n = RT.shape[0]
@@ -380,6 +386,8 @@ def _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
                             dk -= 1
                             o_d, o_t, o_t1 = e_out_d, e_out_t, e_t1_out
                         if k2 == 0:
+                            if not open_idle:
+                                continue
                             dk += 1
                         if fly + dk < lo or fly + dk > hi:
                             continue
@@ -637,11 +645,12 @@ def _two_opt_star_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
 
 @njit(cache=True)
 def _descend(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
-             max_moves, allow_new, buf1, buf2, wq, lo, hi, NB):
+             max_moves, allow_new, buf1, buf2, wq, lo, hi, NB, open_idle):
     """Apply the neighbourhoods in turn until none improves or ``max_moves`` are made.
 
-    Fleet changes (Or-opt only) keep ``lo`` to ``hi`` drones flying at ``wq`` each; 2-opt*
-    gives an idle drone tasks only when ``allow_new`` (and then as if drones were free).
+    Fleet changes (Or-opt only; an idle drone gets tasks only when ``open_idle``) keep
+    ``lo`` to ``hi`` drones flying at ``wq`` each; 2-opt* gives an idle drone tasks only
+    when ``allow_new`` (and then as if drones were free).
     """
     moves = 0
     RT = np.zeros(dist.shape[0], dtype=np.int64)  # route and position, by terminal
@@ -653,8 +662,8 @@ def _descend(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
         moves += _two_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd,
                                wt, tol, max_moves - moves)
         moves += _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd,
-                              wt, tol, max_moves - moves, wq, lo, hi, buf1, NB, RT, PS,
-                              CR, CP)
+                              wt, tol, max_moves - moves, wq, lo, hi, open_idle, buf1, NB,
+                              RT, PS, CR, CP)
         flying = 0
         for d in range(m):
             if K[d] > 0:
@@ -773,7 +782,7 @@ def improve_routes(order, alloc, time, dist, work, fixed_end, m, q2_over_D, q3_o
     fly = _flying(K, m)
     _descend(R, K, PF, WK, TOT, dist, time, work, m, q2_over_D, q3_over_T,
              tol, max_moves, allow_new, buf1, buf2, 0.0, fly, m if allow_new else fly,
-             _all_neighbours(m, n))
+             _all_neighbours(m, n), allow_new)
     _store(R, K, m, order, alloc)
     _refresh(R, K, PF, WK, TOT, dist, time, work, m)
     return _objective(TOT, m, q2_over_D, q3_over_T)
@@ -909,19 +918,20 @@ def iterated_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_
     return fleet_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_D,
                               q3_over_T, 0.0, fly, m if allow_new else fly, closed,
                               iterations, seed, allow_new,
-                              _all_neighbours(m, order.shape[0]))
+                              _all_neighbours(m, order.shape[0]), allow_new)
 
 
 @njit(cache=True)
 def fleet_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_D, q3_over_T,
-                       wq, lo, hi, closed, iterations, seed, allow_new, NB):
+                       wq, lo, hi, closed, iterations, seed, allow_new, NB, open_idle):
     """:func:`iterated_local_search` with the fleet size in the objective.
 
-    Each flying drone costs ``wq``; Or-opt may empty a route or open an idle drone while
-    ``lo`` to ``hi`` drones fly. ``allow_new`` lets 2-opt* and the perturbations give
-    idle drones tasks too (2-opt* then ignores ``wq``; the descent's other moves and
-    the acceptance test count it). ``NB``: the granular neighbour lists
-    (:func:`granular_neighbours`). Returns the objective with ``wq`` per flying drone.
+    Each flying drone costs ``wq``; Or-opt may empty a route, or (when ``open_idle``)
+    give an idle drone tasks, while ``lo`` to ``hi`` drones fly. ``allow_new`` lets
+    2-opt* and the perturbations give idle drones tasks too (2-opt* then ignores ``wq``;
+    the descent's other moves and the acceptance test count it). ``NB``: the granular
+    neighbour lists (:func:`granular_neighbours`). Returns the objective with ``wq`` per
+    flying drone.
     """
     rng = np.empty(1, dtype=np.uint64)
     rng[0] = np.uint64(seed)
@@ -935,7 +945,7 @@ def fleet_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_D, 
     buf2 = np.empty(n + 2, dtype=np.int64)
     big = np.int64(1 << 40)
     _descend(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol, big,
-             allow_new, buf1, buf2, wq, lo, hi, NB)
+             allow_new, buf1, buf2, wq, lo, hi, NB, open_idle)
     cur = _full_objective(TOT, K, m, wd, wt, wq)
     cur_R = R.copy()
     cur_K = K.copy()
@@ -946,7 +956,7 @@ def fleet_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_D, 
         _perturb(R, K, m, allow_new and _flying(K, m) < hi, buf1, rng)
         _refresh(R, K, PF, WK, TOT, dist, time, work, m)
         _descend(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol, big,
-                 allow_new, buf1, buf2, wq, lo, hi, NB)
+                 allow_new, buf1, buf2, wq, lo, hi, NB, open_idle)
         f = _full_objective(TOT, K, m, wd, wt, wq)
         if f <= cur + tol or f < best * (1.0 + ACCEPT_SLACK):
             cur = f
@@ -1005,7 +1015,8 @@ def improve_chromosome(order, alloc, time, dist, work, endurance, swap, m, close
         # the end stations follow the routes: search, re-decode (ends re-assigned), again
         fleet_local_search(new_order, new_alloc, time, dist, work, ends, m, wd, wt, wq,
                            np.int64(min_uavs), np.int64(max_uavs), closed,
-                           iterations if rnd == 0 else 0, seed + rnd, np.bool_(False), NB)
+                           iterations if rnd == 0 else 0, seed + rnd, np.bool_(False), NB,
+                           np.bool_(True))
         f1, _, _, ends = decode_one(new_order, new_alloc, time, dist, work, endurance, swap,
                                     m, closed, min_uavs, max_uavs, q, scales)
         if not f1 < best - 1e-12 * (1.0 + abs(best)):
