@@ -306,14 +306,14 @@ def _max_excl(v, ix, r1, r2):
 
 @njit(cache=True)
 def _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
-                 budget, wq, lo, hi, open_idle, buf, NB, RT, PS, CR, CP):
+                 budget, wq, lo, hi, may_open, may_empty, buf, NB, RT, PS, CR, CP):
     """Or-opt of segments of 1-3 tasks, best insertion per segment start; moves applied.
 
-    A move may empty its route (a drone fewer, while at least ``lo`` fly) or give an
-    idle drone its first tasks (when ``open_idle``; a drone more, while at most ``hi``
-    fly); each drone costs ``wq``. Insertion places (granular): after or before each of
-    the segment's first task's neighbours ``NB[task - m]`` (terminals), and first in
-    every route.
+    A move may empty its route (when ``may_empty``; a drone fewer, while at least ``lo``
+    fly) or give an idle drone its first tasks (when ``may_open``; a drone more, while
+    at most ``hi`` fly); each drone costs ``wq``. Insertion places (granular): after or
+    before each of the segment's first task's neighbours ``NB[task - m]`` (terminals),
+    and first in every route.
     """
     moves = 0
     n = RT.shape[0]
@@ -383,10 +383,12 @@ def _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
                     o_d, o_t, o_t1 = out_d, out_t, t1_out
                     if r2 != r1:
                         if k1 == L:
+                            if not may_empty:
+                                continue
                             dk -= 1
                             o_d, o_t, o_t1 = e_out_d, e_out_t, e_t1_out
                         if k2 == 0:
-                            if not open_idle:
+                            if not may_open:
                                 continue
                             dk += 1
                         if fly + dk < lo or fly + dk > hi:
@@ -645,12 +647,12 @@ def _two_opt_star_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
 
 @njit(cache=True)
 def _descend(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
-             max_moves, allow_new, buf1, buf2, wq, lo, hi, NB, open_idle):
+             max_moves, allow_new, buf1, buf2, wq, lo, hi, NB, fleet_moves):
     """Apply the neighbourhoods in turn until none improves or ``max_moves`` are made.
 
-    Fleet changes (Or-opt only; an idle drone gets tasks only when ``open_idle``) keep
-    ``lo`` to ``hi`` drones flying at ``wq`` each; 2-opt* gives an idle drone tasks only
-    when ``allow_new`` (and then as if drones were free).
+    With ``fleet_moves`` Or-opt may empty a route or open an idle drone, keeping ``lo`` to
+    ``hi`` drones flying at ``wq`` each; without, no route empties. Idle drones get
+    tasks (Or-opt and 2-opt*, the latter as if drones were free) when ``allow_new``.
     """
     moves = 0
     RT = np.zeros(dist.shape[0], dtype=np.int64)  # route and position, by terminal
@@ -662,8 +664,8 @@ def _descend(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
         moves += _two_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd,
                                wt, tol, max_moves - moves)
         moves += _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd,
-                              wt, tol, max_moves - moves, wq, lo, hi, open_idle, buf1, NB,
-                              RT, PS, CR, CP)
+                              wt, tol, max_moves - moves, wq, lo, hi,
+                              fleet_moves or allow_new, fleet_moves, buf1, NB, RT, PS, CR, CP)
         flying = 0
         for d in range(m):
             if K[d] > 0:
@@ -782,7 +784,7 @@ def improve_routes(order, alloc, time, dist, work, fixed_end, m, q2_over_D, q3_o
     fly = _flying(K, m)
     _descend(R, K, PF, WK, TOT, dist, time, work, m, q2_over_D, q3_over_T,
              tol, max_moves, allow_new, buf1, buf2, 0.0, fly, m if allow_new else fly,
-             _all_neighbours(m, n), allow_new)
+             _all_neighbours(m, n), False)
     _store(R, K, m, order, alloc)
     _refresh(R, K, PF, WK, TOT, dist, time, work, m)
     return _objective(TOT, m, q2_over_D, q3_over_T)
@@ -918,16 +920,16 @@ def iterated_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_
     return fleet_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_D,
                               q3_over_T, 0.0, fly, m if allow_new else fly, closed,
                               iterations, seed, allow_new,
-                              _all_neighbours(m, order.shape[0]), allow_new)
+                              _all_neighbours(m, order.shape[0]), False)
 
 
 @njit(cache=True)
 def fleet_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_D, q3_over_T,
-                       wq, lo, hi, closed, iterations, seed, allow_new, NB, open_idle):
+                       wq, lo, hi, closed, iterations, seed, allow_new, NB, fleet_moves):
     """:func:`iterated_local_search` with the fleet size in the objective.
 
-    Each flying drone costs ``wq``; Or-opt may empty a route, or (when ``open_idle``)
-    give an idle drone tasks, while ``lo`` to ``hi`` drones fly. ``allow_new`` lets
+    Each flying drone costs ``wq``; with ``fleet_moves`` Or-opt may empty a route or give
+    an idle drone tasks, while ``lo`` to ``hi`` drones fly. ``allow_new`` lets
     2-opt* and the perturbations give idle drones tasks too (2-opt* then ignores ``wq``;
     the descent's other moves and the acceptance test count it). ``NB``: the granular
     neighbour lists (:func:`granular_neighbours`). Returns the objective with ``wq`` per
@@ -945,7 +947,7 @@ def fleet_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_D, 
     buf2 = np.empty(n + 2, dtype=np.int64)
     big = np.int64(1 << 40)
     _descend(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol, big,
-             allow_new, buf1, buf2, wq, lo, hi, NB, open_idle)
+             allow_new, buf1, buf2, wq, lo, hi, NB, fleet_moves)
     cur = _full_objective(TOT, K, m, wd, wt, wq)
     cur_R = R.copy()
     cur_K = K.copy()
@@ -956,7 +958,7 @@ def fleet_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_D, 
         _perturb(R, K, m, allow_new and _flying(K, m) < hi, buf1, rng)
         _refresh(R, K, PF, WK, TOT, dist, time, work, m)
         _descend(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol, big,
-                 allow_new, buf1, buf2, wq, lo, hi, NB, open_idle)
+                 allow_new, buf1, buf2, wq, lo, hi, NB, fleet_moves)
         f = _full_objective(TOT, K, m, wd, wt, wq)
         if f <= cur + tol or f < best * (1.0 + ACCEPT_SLACK):
             cur = f
