@@ -26,3 +26,11 @@ def closest_hint(name: str, choices: Iterable[str]) -> str:
     """
     match = difflib.get_close_matches(name, list(choices), n=1, cutoff=0.6)
     return f"; did you mean '{match[0]}'?" if match else ""
+
+
+class SolverError(RuntimeError):
+    """A solver ran but found nothing to return (no plan, no conflict-free holds).
+
+    Not the user's input's fault: the command line prints the one-line message and exits
+    with code 1 (bad input is :class:`InputError`, exit code 2).
+    """

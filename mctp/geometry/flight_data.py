@@ -126,17 +126,21 @@ class FlightData:
 
     @classmethod
     def lazy(cls, scenario, network: ControlNetwork | None = None,
-             progress: bool = False) -> FlightData:
-        """Route every terminal pair now; build leg trajectories only when asked."""
+             progress: bool = False, pairs: list[tuple[int, int]] | None = None
+             ) -> FlightData:
+        """Route every terminal pair now (or only ``pairs``, e.g. for one leg); build leg
+        trajectories only when asked."""
         start = time.perf_counter()
         network = network if network is not None else network_for(scenario, progress=progress)
         if network.terminal_ids != scenario.terminal_ids:
             raise InputError("network: its terminals differ from the scenario's; rebuild it")
         routes = RouteTable.compute(network, alternatives=True)
         route_time = np.array(routes.terminal_time_s)
-        _check_reachable(scenario, route_time)
+        if pairs is None:
+            pairs = [(k, j) for k in range(network.n_terminals)
+                     for j in range(network.n_terminals) if k != j]
+        _check_reachable(scenario, route_time, pairs)
         limits = KinematicLimits.from_uav(scenario.uav)
-        t = network.n_terminals
         lengths = np.zeros_like(route_time)
         paths: dict = {}
         margin = network.margin_m
@@ -146,23 +150,20 @@ class FlightData:
 
         refiner = RouteRefiner.for_city(scenario.city, margin, scenario.network.corner_offset_m,
                                         limits)
-        for k in range(t):
-            for j in range(t):
-                if k != j:
-                    xyz, route_time[k, j] = best_route(routes, k, j, segments_clear, limits,
-                                                       refiner)
-                    paths[(k, j)] = xyz
-                    lengths[k, j] = float(np.linalg.norm(np.diff(xyz, axis=0), axis=1).sum())
+        for k, j in pairs:
+            xyz, route_time[k, j] = best_route(routes, k, j, segments_clear, limits, refiner)
+            paths[(k, j)] = xyz
+            lengths[k, j] = float(np.linalg.norm(np.diff(xyz, axis=0), axis=1).sum())
         return cls(scenario.terminal_ids, lengths, route_time.copy(), route_time, routes,
                    scenario.city, limits, time.perf_counter() - start, routes_xyz=paths,
                    refiner=refiner)
 
 
-def _check_reachable(scenario, route_time: np.ndarray) -> None:
-    """Raise when some terminal cannot reach, or be reached from, another."""
-    bad = ~np.isfinite(route_time)
-    if bad.any():
-        k, j = map(int, np.argwhere(bad)[0])
+def _check_reachable(scenario, route_time: np.ndarray, pairs: list[tuple[int, int]]) -> None:
+    """Raise when a terminal of ``pairs`` cannot reach the other on the network."""
+    for k, j in pairs:
+        if np.isfinite(route_time[k, j]):
+            continue
         ids = scenario.terminal_ids
         raise InputError(f"{scenario.source}: no collision-free route from '{ids[k]}' to "
                          f"'{ids[j]}' on the control network (is one of them boxed in?)")
@@ -181,3 +182,16 @@ def check_servable(scenario, data: FlightData) -> None:
                 f"{scenario.source}: tasks[{k}] (id '{task.id}'): no drone can serve it within "
                 f"endurance_s = {endurance:g} s; the best round trip from a station needs "
                 f"{need:.1f} s")
+
+
+def flight_summary(data: FlightData) -> dict:
+    """Counts and min / mean / max of the legs' times and distances (``mctp flight-data``)."""
+    off = ~np.eye(data.n_terminals, dtype=bool)
+    return {"terminals": data.n_terminals, "legs": int(off.sum()),
+            "time_s": {"min": round(float(data.time_s[off].min()), 2),
+                       "mean": round(float(data.time_s[off].mean()), 2),
+                       "max": round(float(data.time_s[off].max()), 2)},
+            "distance_m": {"min": round(float(data.distance_m[off].min()), 1),
+                           "mean": round(float(data.distance_m[off].mean()), 1),
+                           "max": round(float(data.distance_m[off].max()), 1)},
+            "compute_s": round(data.compute_s, 3)}

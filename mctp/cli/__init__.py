@@ -1,0 +1,66 @@
+"""The ``mctp`` command line: one module per command family.
+
+Each module in :data:`COMMAND_MODULES` has a ``register(sub)`` function that adds its
+subcommands to the top-level parser's ``sub`` (``sub.add_parser(...)``, with
+``set_defaults(func=...)``; a ``func`` returns the exit code). To add a command family,
+write such a module (in this package, or beside the code it drives, as
+:mod:`mctp.experiments.commands` and :mod:`mctp.figures.commands` do) and add its
+``module:function`` entry here, where it should appear in ``mctp --help``.
+
+Bad input prints one line on stderr (``mctp: error: ...`` naming the file, field or
+entity) and exits with code 2; a solver that finds nothing (:class:`~mctp.errors.SolverError`)
+prints one line and exits with code 1; neither shows a traceback.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+from mctp.cli.parser import Parser
+from mctp.errors import InputError, SolverError
+
+#: ``module:function`` of every command family's ``register(sub)``, in ``--help`` order.
+COMMAND_MODULES = (
+    "mctp.cli.demo:register",
+    "mctp.cli.city:register",
+    "mctp.cli.scenario:register",
+    "mctp.cli.geometry:register",
+    "mctp.cli.solve:register",
+    "mctp.cli.checks:register",
+    "mctp.cli.solvers:register",
+    "mctp.experiments.commands:register",
+    "mctp.figures.commands:register",
+    "mctp.cli.solvers:register_bench",
+)
+
+
+def build_parser() -> Parser:
+    """The ``mctp`` argument parser with all its subcommands."""
+    parser = Parser(prog="mctp", description="Multi-UAV cooperative trajectory planning.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
+    for entry in COMMAND_MODULES:
+        module, _, function = entry.partition(":")
+        getattr(importlib.import_module(module), function)(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the ``mctp`` command; return its exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except InputError as exc:
+        sys.stderr.write(f"mctp: error: {exc}\n")
+        return 2
+    except SolverError as exc:
+        sys.stderr.write(f"mctp: error: {exc}\n")
+        return 1
+    except OSError as exc:
+        where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        sys.stderr.write(f"mctp: error: {where}{exc.strerror or exc}\n")
+        return 2
+    except KeyboardInterrupt:
+        sys.stderr.write("mctp: interrupted\n")
+        return 130

@@ -1,0 +1,5 @@
+"""``python -m mctp.cli``."""
+
+from mctp.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,51 @@
+"""What the commands print: the rich console, JSON lines, and the report of a timed plan."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+
+def console():
+    """A rich console on stdout (imported on use: ``mctp --help`` stays fast)."""
+    from rich.console import Console
+
+    return Console()
+
+
+def dump_json(obj: object) -> None:
+    """Print ``obj`` as one JSON line on stdout."""
+    sys.stdout.write(json.dumps(obj) + "\n")
+
+
+def report_plan(scenario, schedule, title: str, output) -> int:
+    """Print the per-drone table (paper Table 4), conflicts and scores; the exit code."""
+    from rich.table import Table
+
+    from mctp.figures.tables import uav_rows
+
+    out = console()
+    table = Table(title=f"{scenario.name}: {title}")
+    rows = uav_rows(schedule)
+    for col in rows[0] if rows else ():
+        table.add_column(col, justify="left" if col in ("UAV", "sequence") else "right")
+    for row in rows:
+        table.add_row(*(f"{v:.1f}" if isinstance(v, float) else str(v) for v in row.values()))
+    out.print(table)
+    o, c, st = schedule.objective, schedule.conflicts, schedule.stats
+    grid = (f" (the {scenario.conflicts.dt_s:g} s grid sees {c['grid_before']} before, "
+            f"{c['grid_after']} after)" if "grid_before" in c else "")
+    out.print(f"conflicts before holding: {c['before']}, after: {c['after']}{grid}")
+    if "lower_status" in st:
+        gap = "" if st.get("lower_gap") is None else f", gap {st['lower_gap']:.2%}"
+        out.print(f"lower level: {st['lower_status']} in {st['lower_runtime_s']:.2f} s "
+                  f"({st['disjunctions']} disjunctions{gap})")
+    out.print(f"F = {o['F']:.4f}: f1 {o['f1_uavs']} drones, f2 {o['f2_distance_m']:.1f} m, "
+              f"f3 {o['f3_makespan_s']:.1f} s makespan, f4 {o['f4_hold_s']:.1f} s holding; "
+              f"status {st['status']}"
+              + (f", upper level {st['upper_runtime_s']:.2f} s" if "upper_runtime_s" in st
+                 else "") + f" -> {output}")
+    if not st["feasible"]:
+        out.print("[red]infeasible:[/] " + "; ".join(st["violations"]))
+        return 1
+    return 0

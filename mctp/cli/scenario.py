@@ -1,0 +1,31 @@
+"""``mctp scenario generate``."""
+
+from __future__ import annotations
+
+import argparse
+
+from mctp.cli.output import console
+from mctp.cli.parser import add_group
+
+
+def register(sub) -> None:
+    """Add the ``scenario`` commands to the ``mctp`` parser's ``sub``."""
+    scen = add_group(sub, "scenario", "generate scenarios")
+    p = scen.add_parser("generate", help="a built-in scenario (writes its city beside it)")
+    p.add_argument("--preset", choices=("paper-virtual", "real-scale"), default="paper-virtual")
+    p.add_argument("--seed", type=int, default=7)
+    p.add_argument("-o", "--output", required=True, help="SCENARIO.toml")
+    p.set_defaults(func=cmd_scenario_generate)
+
+
+def cmd_scenario_generate(args: argparse.Namespace) -> int:
+    """Write a built-in scenario and its city."""
+    from mctp.scenario import save_scenario
+    from mctp.scenario_presets import scenario_preset
+
+    scenario = scenario_preset(args.preset, seed=args.seed)
+    path = save_scenario(scenario, args.output)
+    console().print(f"{scenario.name}: {len(scenario.city)} buildings, "
+                    f"{len(scenario.tasks)} tasks, {len(scenario.stations)} stations -> {path} "
+                    f"(city: {path.parent / scenario.city_file})")
+    return 0

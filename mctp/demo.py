@@ -1,0 +1,83 @@
+"""The demo pipeline: paper-virtual end to end, with its files and figures.
+
+``mctp demo`` runs :func:`run_demo`: the built-in paper-virtual scenario, its control
+network and flight data, the GA (200 x 200) with the holding MILP (HiGHS), and the
+figures, all written into one folder.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+
+def run_demo(output: str | Path, seed: int = 7, console=None) -> Path:
+    """Run the demo into ``output``; return the plan file's path.
+
+    Parameters
+    ----------
+    output
+        The folder for ``scenario.toml``, ``city.geojson``, ``network.npz``,
+        ``plan.json`` and the figures.
+    seed
+        Seed of the scenario preset and of the GA.
+    console
+        A rich console to report to (default: a new one on stdout).
+    """
+    from rich.console import Console
+    from rich.table import Table
+
+    from mctp.bilevel import solve
+    from mctp.figures import plot_city_map
+    from mctp.figures.plan_3d import plot_plan_3d
+    from mctp.figures.plan_map import plot_plan_map
+    from mctp.figures.state_time import plot_state_time, schedule_without_holds
+    from mctp.geometry.flight_data import FlightData, flight_summary
+    from mctp.geometry.network import network_for
+    from mctp.scenario import save_scenario
+    from mctp.scenario_presets import paper_virtual
+
+    console = console if console is not None else Console()
+    out = Path(output)
+    t0 = time.perf_counter()
+    scenario = paper_virtual(seed=seed)
+    path = save_scenario(scenario, out / "scenario.toml")
+    console.print(f"[bold]{scenario.name}[/]: {len(scenario.city)} buildings, "
+                  f"{len(scenario.tasks)} tasks, {len(scenario.stations)} stations (p-median) "
+                  f"-> {path}")
+    network = network_for(scenario, progress=True)
+    network.save(out / "network.npz")
+    data = FlightData.compute(scenario, network, progress=True)
+    summary = flight_summary(data)
+    table = Table(title="paper-virtual geometry")
+    table.add_column("quantity")
+    table.add_column("value", justify="right")
+    table.add_row("control points (nodes)", f"{network.n_nodes:,}")
+    table.add_row("links (directed)", f"{network.n_links:,}")
+    table.add_row("network build", f"{network.build_s:.2f} s")
+    table.add_row("legs (trajectories)", f"{summary['legs']:,}")
+    table.add_row("leg time min / mean / max",
+                  "{min} / {mean} / {max} s".format(**summary["time_s"]))
+    table.add_row("leg distance min / mean / max",
+                  "{min} / {mean} / {max} m".format(**summary["distance_m"]))
+    table.add_row("flight data", f"{data.compute_s:.2f} s")
+    console.print(table)
+    example = [data.leg(0, len(scenario.stations) + k).xyz_m for k in range(3)]
+    fig = plot_city_map(scenario.city, out / "city.png", scenario.stations, scenario.tasks,
+                        example, title="paper-virtual: tasks, stations and three legs")
+    console.print(f"figure -> {fig}")
+    schedule = solve(scenario, upper="deap", lower="highs", seed=seed, flight_data=data)
+    plan_path = schedule.save(out / "plan.json")
+    o, c = schedule.objective, schedule.conflicts
+    console.print(f"deap (200 x 200) + highs: {o['f1_uavs']} drones, "
+                  f"{o['f2_distance_m']:.0f} m flown, makespan {o['f3_makespan_s']:.1f} s, "
+                  f"{c['before']} conflict(s) before holding, {c['after']} after, "
+                  f"{o['f4_hold_s']:.1f} s of holding, F = {o['F']:.4f} -> {plan_path}")
+    figures = [plot_plan_map(scenario, schedule, out / "plan.png"),
+               plot_plan_3d(scenario, schedule, out / "plan_3d.png"),
+               plot_state_time(scenario, schedule, out / "state_time.png",
+                               before=schedule_without_holds(schedule))]
+    console.print(f"figures -> {', '.join(str(f) for f in figures)}")
+    console.print(f"check it: mctp validate {path} {plan_path}; total "
+                  f"{time.perf_counter() - t0:.1f} s")
+    return plan_path
