@@ -115,7 +115,9 @@ def paper_virtual_part(quick: bool) -> dict:
     from mctp.models.lower import build_holding_problem
     from mctp.models.upper import AllocationProblem
     from mctp.scenario_presets import paper_virtual
-    from mctp.solvers.upper.deap_ga import solve as solve_deap
+    from mctp.solvers.registry import get_upper
+
+    solve_deap = get_upper("deap").solve
 
     scenario = paper_virtual(seed=7)
     flight_data = FlightData.compute(scenario, network_for(scenario))
@@ -299,11 +301,11 @@ def scale_inputs(lazy_all: bool = False) -> dict:
 
 def scale_ga(problem, seconds: float) -> dict:
     """A short GA run on the 1,000-task problem: how far it gets in ``seconds``."""
-    from mctp.solvers.upper import deap_ga
+    from mctp.solvers.registry import get_upper
 
     params = {"population": 20, "generations": 20, "memetic": 1, "ils_iterations": 0}
     start = time.perf_counter()
-    ga = deap_ga.solve(problem, seed=1, time_limit_s=seconds, params=params)
+    ga = get_upper("deap").solve(problem, seed=1, time_limit_s=seconds, params=params)
     return {"params": {**params, "time_limit_s": seconds},
             "seconds": round(time.perf_counter() - start, 2), "status": ga.status,
             "generations_done": ga.iterations, "F": _round(ga.objective),

@@ -2,16 +2,23 @@
 
 ``solve(scenario, upper=..., lower=...)`` builds the control network and flight data,
 then solves the upper level with the named backend. With a lower backend named, the
-paper's bilevel loop runs (section 4.2): for ``deap`` the best individuals of every
-generation are deconflicted by the lower level (``loop_lower``, by default the same
-backend) and their holding time joins the fitness as f4, with the longer makespan in f3;
-the other upper backends search on hold-free F and only their final plan is deconflicted.
+paper's bilevel loop runs (section 4.2): for an upper backend whose registry entry has
+``holds_in_search`` (``deap``) the best individuals of every generation are deconflicted
+by the lower level (``loop_lower``, by default the same backend) and their holding time
+joins the fitness as f4, with the longer makespan in f3; the other upper backends search
+on hold-free F and only their final plan is deconflicted.
 The final plan's holds come from ``lower`` and the returned :class:`Schedule`'s objective
 block is the evaluator's verdict with the holds counted. ``lower="none"`` skips it all.
 
 In grid mode (``scenario.conflicts.mode == "grid"``, the paper's reproduction mode)
 the lower level sees the 10 s state-time graph; the schedule reports the exact
 (continuous) conflicts before and after as always, and the grid's own count beside them.
+
+The schedule's ``stats`` hold the two levels' :class:`~mctp.solvers.results.Result` records
+(``stats["upper"]``, ``stats["lower"]``: termination, solution status, status, objective,
+bound, gap, runtime, iterations, history, extras), the loop's counts (``stats["loop"]``),
+``geometry_s`` and the evaluator's verdict (``feasible``, ``violations``). A solver that
+finds nothing raises :class:`~mctp.errors.SolverError`.
 """
 
 from __future__ import annotations
@@ -21,7 +28,7 @@ import time
 
 import numpy as np
 
-from mctp.errors import InputError
+from mctp.errors import SolverError
 from mctp.geometry.conflicts import ForbiddenOffsetCache, conflict_report
 from mctp.geometry.flight_data import FlightData
 from mctp.geometry.network import network_for
@@ -30,14 +37,19 @@ from mctp.models.schedule import (
     Schedule,
     allocation_plan,
     build_schedule,
-    state_time_graph,
+    solver_records,
     timelines,
 )
+from mctp.models.state_time import state_time_graph
 from mctp.models.upper import AllocationProblem, evaluate
 from mctp.solvers.registry import get_lower, get_upper
 
-#: Upper backends that take the lower level into their search.
-LOOP_BACKENDS = ("deap",)
+#: Seconds of each lower solve inside the upper search.
+LOOP_TIME_LIMIT_S = 10.0
+#: Seconds of the final lower solve when no limit is given.
+FINAL_LOWER_TIME_LIMIT_S = 60.0
+#: Rows of the upper level's convergence history kept in a plan file.
+HISTORY_ROWS = 200
 
 
 class HoldOracle:
@@ -54,13 +66,13 @@ class HoldOracle:
     rules
         The scenario's conflict rules (their ``mode`` picks exact or grid).
     solve_lower
-        A lower backend's ``solve`` function.
+        A lower backend's ``solve`` (:meth:`mctp.solvers.registry.Backend.solve`).
     time_limit_s
         Limit of each lower solve.
     """
 
     def __init__(self, problem, cache, terminal_xyz, rules, solve_lower,
-                 time_limit_s: float = 10.0) -> None:
+                 time_limit_s: float = LOOP_TIME_LIMIT_S) -> None:
         self.problem, self.cache, self.xyz, self.rules = problem, cache, terminal_xyz, rules
         self.solve_lower, self.time_limit_s = solve_lower, time_limit_s
         self.memo: dict = {}
@@ -118,8 +130,14 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
         holds in the loop, the final plan is still deconflicted by ``lower``).
     lower_time_limit_s
         Limit of the final lower solve (default: ``time_limit_s``, else 60 s).
+
+    Raises
+    ------
+    SolverError
+        When the upper level finds no plan, or the lower level no conflict-free holds.
     """
-    solve_upper = get_upper(upper).load()
+    upper_backend = get_upper(upper)
+    solve_upper = upper_backend.load()
     solve_lower = None if lower == "none" else get_lower(lower).load()
     loop_name = lower if loop_lower is None else loop_lower
     if solve_lower is None:
@@ -136,23 +154,21 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
     rules = scenario.conflicts
     extra = {}
     oracle = None
-    if solve_loop is not None and upper in LOOP_BACKENDS:
+    if solve_loop is not None and upper_backend.holds_in_search:
         oracle = HoldOracle(problem, cache, xyz, rules, solve_loop)
         extra["hold_oracle"] = oracle
     result = solve_upper(problem, seed=seed, time_limit_s=time_limit_s, params=params,
                          progress=progress, **extra)
     if result.plan is None or result.evaluation is None:
-        raise InputError(f"upper solver '{upper}' found no plan ({result.status}: "
-                         f"{result.message})")
-    stats = {"status": result.status, "upper_runtime_s": round(result.runtime_s, 3),
-             "iterations": result.iterations, "geometry_s": round(geometry_s, 3)}
+        raise SolverError(f"upper solver '{upper}' found no plan ({result.status}: "
+                          f"{result.message})")
+    stats = {"upper": result.to_record(HISTORY_ROWS), "geometry_s": round(geometry_s, 3)}
     if oracle is not None:
-        stats.update(loop_lower=loop_name, loop_plans=len(oracle.memo),
-                     loop_solves=oracle.solves, loop_s=round(oracle.seconds, 3))
-    stats["history"] = [list(h) for h in result.history[-200:]]
+        stats["loop"] = {"lower": loop_name, "plans": len(oracle.memo),
+                         "solves": oracle.solves, "seconds": round(oracle.seconds, 3)}
     return _timed_plan(scenario, problem, result.plan, flight_data, cache, lower, solve_lower,
-                       lower_time_limit_s or time_limit_s or 60.0, upper=upper, seed=seed,
-                       stats=stats)
+                       lower_time_limit_s or time_limit_s or FINAL_LOWER_TIME_LIMIT_S,
+                       upper=upper, seed=seed, stats=stats)
 
 
 def _timed_plan(scenario, problem, plan, flight_data, cache, lower, solve_lower, limit_s,
@@ -167,23 +183,21 @@ def _timed_plan(scenario, problem, plan, flight_data, cache, lower, solve_lower,
     if solve_lower is not None:
         holding = build_holding_problem(problem, plan, cache, xyz, rules)
         low = solve_lower(holding, time_limit_s=limit_s)
-        lower_stats.update(lower_status=low.status, lower_runtime_s=round(low.runtime_s, 3),
-                           lower_objective=low.objective, lower_bound=low.bound,
-                           lower_gap=low.gap, disjunctions=holding.n_disjunctions)
+        record = low.to_record()
+        record["extras"]["disjunctions"] = holding.n_disjunctions
+        lower_stats["lower"] = record
         if low.holds_s is None:
-            raise InputError(f"lower solver '{lower}' found no conflict-free holds "
-                             f"({low.status}: {low.message})")
+            raise SolverError(f"lower solver '{lower}' found no conflict-free holds "
+                              f"({low.status}: {low.message})")
         holds = holding.plan_holds(low.holds_s)
         schedule = build_schedule(problem, plan, flight_data.leg, xyz, holds_s=holds)
     evaluation = evaluate(problem, plan, holds)
     counts.update(_conflict_counts(schedule, rules, "after"))
-    history = stats.pop("history", [])
     return dataclasses.replace(
         schedule, scenario=scenario.name, upper=upper, lower=lower, seed=seed,
         objective=evaluation.as_dict(), conflicts=counts,
-        stats={**stats, "feasible": evaluation.feasible,
-               "violations": list(evaluation.violations), **lower_stats,
-               "history": history})
+        stats={**stats, **lower_stats, "feasible": evaluation.feasible,
+               "violations": list(evaluation.violations)})
 
 
 def _conflict_counts(schedule: Schedule, rules, when: str) -> dict:
@@ -224,9 +238,9 @@ def hold(scenario, schedule: Schedule, lower: str, time_limit_s: float | None = 
     problem = AllocationProblem.from_flight_data(scenario, flight_data)
     plan = allocation_plan(schedule, problem)
     cache = ForbiddenOffsetCache(lambda key: flight_data.leg(*key))
-    stats = {"status": schedule.stats.get("status", "feasible"), "geometry_s":
-             round(geometry_s, 3), "held_from": schedule.lower,
-             "history": schedule.stats.get("history", [])}
+    upper_record, _ = solver_records(schedule.stats)
+    stats = {"upper": upper_record, "geometry_s": round(geometry_s, 3),
+             "held_from": schedule.lower}
     return _timed_plan(scenario, problem, plan, flight_data, cache, lower, solve_lower,
-                       time_limit_s or 60.0, upper=schedule.upper, seed=schedule.seed,
-                       stats=stats)
+                       time_limit_s or FINAL_LOWER_TIME_LIMIT_S, upper=schedule.upper,
+                       seed=schedule.seed, stats=stats)

@@ -32,6 +32,7 @@ import numpy as np
 import shapely
 
 from mctp.errors import InputError
+from mctp.scenario_types import within
 
 #: Allowed slack on times (s), positions (m) and speeds (relative).
 TIME_TOL_S = 1e-3
@@ -298,11 +299,7 @@ def _check_separation(scenario, schedule, dt_s: float, add) -> None:
                 if not both.any():
                     continue
                 d = pos[i][both] - pos[j][both]
-                if rules.shape == "cylinder":
-                    close = (np.hypot(d[:, 0], d[:, 1]) < rules.separation_m) & (
-                        np.abs(d[:, 2]) < rules.vertical_separation_m)
-                else:
-                    close = np.linalg.norm(d, axis=1) < rules.separation_m
+                close = within(d, rules)
                 if not close.any():
                     continue
                 k = np.flatnonzero(close)
@@ -314,7 +311,7 @@ def _check_separation(scenario, schedule, dt_s: float, add) -> None:
                     seen[1], seen[2] = float(dist[worst]), float(ts[worst])
     for (i, j), (t_first, dist, t_worst) in sorted(found.items()):
         add(Violation("separation", f"{uavs[i].id} and {uavs[j].id} are {dist:.2f} m apart at "
-                                    f"{t_worst:.1f} s (closer than {rules.separation_m:g} m "
+                                    f"{t_worst:.1f} s (within {rules.separation_m:g} m "
                                     f"from {t_first:.1f} s)", (uavs[i].id, uavs[j].id), None,
                       t_worst))
 

@@ -139,7 +139,7 @@ def test_console_script_no_traceback(tmp_path):
 
 def test_solve_upper_only_writes_plan(capsys, virtual_scenario_file, tmp_path):
     """`solve --upper deap --lower none` writes a mctp.plan/1 file that reads back."""
-    from mctp.models.schedule import load_schedule
+    from mctp.models.plan_file import read_plan_file as load_schedule
 
     out = tmp_path / "plan.json"
     code, text, err = run(capsys, "solve", virtual_scenario_file, "--upper", "deap", "--lower",

@@ -11,7 +11,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from mctp.errors import InputError
-from mctp.models.schedule import load_schedule
+from mctp.models.plan_file import read_plan_file as load_schedule
 from mctp.scenario import load_scenario
 from mctp.solvers.registry import Backend, get_upper
 

@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 
 from mctp.bilevel import solve
 from mctp.errors import InputError
-from mctp.models.schedule import load_schedule
+from mctp.models.plan_file import read_plan_file as load_schedule
 from mctp.validate import ValidationReport, validate
 
 #: What a number may be replaced with.

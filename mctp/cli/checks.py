@@ -61,11 +61,12 @@ def cmd_conflicts(args: argparse.Namespace) -> int:
         return 0
     if args.third is not None:
         raise InputError("conflicts: give SCENARIO.toml PLAN.json, or pair A.json B.json")
-    from mctp.models.schedule import load_schedule, timelines
+    from mctp.models.plan_file import read_plan_file
+    from mctp.models.schedule import timelines
     from mctp.scenario import load_scenario
 
     scenario = load_scenario(args.first)
-    report = conflict_report(timelines(load_schedule(args.second)), scenario.conflicts)
+    report = conflict_report(timelines(read_plan_file(args.second)), scenario.conflicts)
     if args.json:
         dump_json(report.to_json())
     else:
@@ -77,12 +78,12 @@ def cmd_conflicts(args: argparse.Namespace) -> int:
 
 def cmd_validate(args: argparse.Namespace) -> int:
     """The independent check of a plan file: exit 0 when valid, 1 with its violations."""
-    from mctp.models.schedule import load_schedule
+    from mctp.models.plan_file import read_plan_file
     from mctp.scenario import load_scenario
     from mctp.validate import validate
 
     scenario = load_scenario(args.scenario)
-    report = validate(scenario, load_schedule(args.plan), dt_s=args.dt)
+    report = validate(scenario, read_plan_file(args.plan), dt_s=args.dt)
     if args.json:
         dump_json(report.to_json())
     elif report.valid:

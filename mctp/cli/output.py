@@ -23,6 +23,7 @@ def report_plan(scenario, schedule, title: str, output) -> int:
     from rich.table import Table
 
     from mctp.figures.tables import uav_rows
+    from mctp.models.schedule import solver_records
 
     out = console()
     table = Table(title=f"{scenario.name}: {title}")
@@ -33,18 +34,19 @@ def report_plan(scenario, schedule, title: str, output) -> int:
         table.add_row(*(f"{v:.1f}" if isinstance(v, float) else str(v) for v in row.values()))
     out.print(table)
     o, c, st = schedule.objective, schedule.conflicts, schedule.stats
+    upper, lower = solver_records(st)
     grid = (f" (the {scenario.conflicts.dt_s:g} s grid sees {c['grid_before']} before, "
             f"{c['grid_after']} after)" if "grid_before" in c else "")
     out.print(f"conflicts before holding: {c['before']}, after: {c['after']}{grid}")
-    if "lower_status" in st:
-        gap = "" if st.get("lower_gap") is None else f", gap {st['lower_gap']:.2%}"
-        out.print(f"lower level: {st['lower_status']} in {st['lower_runtime_s']:.2f} s "
-                  f"({st['disjunctions']} disjunctions{gap})")
+    if lower is not None:
+        gap = "" if lower.get("gap") is None else f", gap {lower['gap']:.2%}"
+        out.print(f"lower level: {lower['status']} in {lower['runtime_s']:.2f} s "
+                  f"({lower['extras'].get('disjunctions')} disjunctions{gap})")
     out.print(f"F = {o['F']:.4f}: f1 {o['f1_uavs']} drones, f2 {o['f2_distance_m']:.1f} m, "
               f"f3 {o['f3_makespan_s']:.1f} s makespan, f4 {o['f4_hold_s']:.1f} s holding; "
-              f"status {st['status']}"
-              + (f", upper level {st['upper_runtime_s']:.2f} s" if "upper_runtime_s" in st
-                 else "") + f" -> {output}")
+              f"status {upper['status']}"
+              + (f", upper level {upper['runtime_s']:.2f} s"
+                 if upper.get("runtime_s") is not None else "") + f" -> {output}")
     if not st["feasible"]:
         out.print("[red]infeasible:[/] " + "; ".join(st["violations"]))
         return 1

@@ -9,19 +9,40 @@ from mctp.cli.output import report_plan
 from mctp.cli.parser import parse_params
 
 
+def backend_name(level: str, with_none: bool = False):
+    """An argparse ``type`` checking a backend name against the registry as it is when
+    the command line is parsed (so its error lists the choices and the closest one)."""
+    from mctp.errors import InputError
+    from mctp.solvers.registry import get_lower, get_upper
+
+    def check(name: str) -> str:
+        if with_none and name == "none":
+            return name
+        try:
+            (get_upper if level == "upper" else get_lower)(name)
+        except InputError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+        return name
+
+    check.__name__ = f"{level} solver"
+    return check
+
+
 def register(sub) -> None:
     """Add ``solve`` and ``hold`` to the ``mctp`` parser's ``sub``."""
-    from mctp.solvers.registry import UPPER_BACKENDS
+    from mctp.solvers.registry import UPPER_BACKENDS, backend_names
 
+    lowers = ", ".join(backend_names("lower"))
+    loop = ", ".join(name for name, b in UPPER_BACKENDS.items() if b.holds_in_search)
     p = sub.add_parser("solve", help="plan a scenario: allocation, routes, trajectories")
     p.add_argument("scenario")
-    p.add_argument("--upper", default="deap", help=f"one of {', '.join(UPPER_BACKENDS)}")
-    p.add_argument("--lower", default="none",
-                   help="holding backend: highs, cbc, cpsat, greedy, or none (no "
-                        "deconfliction)")
-    p.add_argument("--loop-lower", default=None,
-                   help="holding backend inside the GA's fitness (default: --lower; none: "
-                        "only the final plan is deconflicted)")
+    p.add_argument("--upper", default="deap", type=backend_name("upper"),
+                   help=f"one of {', '.join(backend_names('upper'))}")
+    p.add_argument("--lower", default="none", type=backend_name("lower", with_none=True),
+                   help=f"holding backend: {lowers}, or none (no deconfliction)")
+    p.add_argument("--loop-lower", default=None, type=backend_name("lower", with_none=True),
+                   help=f"holding backend inside the search of {loop or 'no upper backend'}"
+                        " (default: --lower; none: only the final plan is deconflicted)")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--time-limit", type=float, default=None, help="upper level, seconds")
     p.add_argument("--lower-time-limit", type=float, default=None,
@@ -34,7 +55,8 @@ def register(sub) -> None:
     p = sub.add_parser("hold", help="re-solve the holding times of a plan's routes")
     p.add_argument("scenario")
     p.add_argument("plan", help="PLAN.json (its holds are discarded)")
-    p.add_argument("--lower", required=True, help="highs, cbc, cpsat or greedy")
+    p.add_argument("--lower", required=True, type=backend_name("lower"),
+                   help=f"one of {lowers}")
     p.add_argument("--time-limit", type=float, default=None, help="seconds (default 60)")
     p.add_argument("-o", "--output", required=True, help="PLAN2.json")
     p.set_defaults(func=cmd_hold)
@@ -58,11 +80,11 @@ def cmd_solve(args: argparse.Namespace) -> int:
 def cmd_hold(args: argparse.Namespace) -> int:
     """Re-solve the holds of a plan file's routes."""
     from mctp.bilevel import hold
-    from mctp.models.schedule import load_schedule
+    from mctp.models.plan_file import read_plan_file
     from mctp.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
-    schedule = hold(scenario, load_schedule(args.plan), args.lower,
+    schedule = hold(scenario, read_plan_file(args.plan), args.lower,
                     time_limit_s=args.time_limit, progress=True)
     schedule.save(args.output)
     return report_plan(scenario, schedule, f"routes of {Path(args.plan).name}, holds by "

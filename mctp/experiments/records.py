@@ -67,23 +67,29 @@ def base_record(spec, scenario_name: str) -> dict:
 
 
 def fill_from_schedule(record: dict, schedule) -> dict:
-    """Copy a :class:`mctp.models.schedule.Schedule`'s results into ``record``."""
+    """Copy a :class:`mctp.models.schedule.Schedule`'s results into ``record``: the flat
+    fields (``upper_status``, ``lower_status``, ``lower_gap``, ``history``, the runtimes)
+    come from the nested result records of its ``stats``."""
+    from mctp.models.schedule import solver_records
+
     stats = schedule.stats or {}
+    upper, lower = solver_records(stats)
+    lower = lower or {}
     objective = schedule.objective or {}
     conflicts = schedule.conflicts or {}
     record.update(
         status="ok", error=None,
-        upper_status=stats.get("upper_status", stats.get("status")),
-        lower_status=stats.get("lower_status"),
+        upper_status=upper.get("status"),
+        lower_status=lower.get("status"),
         feasible=stats.get("feasible"),
         conflicts_before=conflicts.get("before"), conflicts_after=conflicts.get("after"),
-        lower_gap=stats.get("lower_gap"),
+        lower_gap=lower.get("gap"),
         plan_file=f"{PLANS_DIR}/{record['run_id']}.json",
-        history=[list(h) for h in stats.get("history", [])])
+        history=[list(h) for h in upper.get("history") or []])
     for name in _OBJECTIVE_FIELDS:
         record[name] = objective.get(name)
-    record["stats"].update(upper_runtime_s=stats.get("upper_runtime_s"),
-                           lower_runtime_s=stats.get("lower_runtime_s"))
+    record["stats"].update(upper_runtime_s=upper.get("runtime_s"),
+                           lower_runtime_s=lower.get("runtime_s"))
     return record
 
 

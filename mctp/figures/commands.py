@@ -32,7 +32,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
     """Draw one figure of the given plan(s) and print where it went."""
     from mctp.errors import InputError, closest_hint
     from mctp.figures.canvas import check_figure_path
-    from mctp.models.schedule import load_schedule
+    from mctp.models.plan_file import read_plan_file as load_schedule
 
     if args.kind not in PLOT_KINDS:
         raise InputError(f"--kind: unknown figure kind '{args.kind}'; choose from: "
@@ -51,7 +51,9 @@ def cmd_plot(args: argparse.Namespace) -> int:
         from mctp.figures.convergence import plot_convergence
 
         labels = [f"{s.upper}/{s.lower} seed {s.seed}" for s in schedules]
-        histories = [s.stats.get("history") or [] for s in schedules]
+        from mctp.models.schedule import solver_records
+
+        histories = [solver_records(s.stats)[0].get("history") or [] for s in schedules]
         path = plot_convergence(histories, args.output, labels,
                                 title=args.title or "convergence of the upper level")
         return _done(path, f"{sum(map(len, histories))} history rows")

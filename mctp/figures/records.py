@@ -109,7 +109,7 @@ def plan_path(results_dir: str | Path, record: dict) -> Path:
 
 def load_run_plan(results_dir: str | Path, record: dict):
     """The :class:`mctp.models.schedule.Schedule` of a record."""
-    from mctp.models.schedule import load_schedule
+    from mctp.models.plan_file import read_plan_file as load_schedule
 
     return load_schedule(plan_path(results_dir, record))
 

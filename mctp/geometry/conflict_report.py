@@ -36,7 +36,7 @@ from mctp.geometry.conflicts_exact import (
     station_occupancy_conflict,
 )
 from mctp.geometry.trajectory import Trajectory
-from mctp.scenario import ConflictRules
+from mctp.scenario_types import ConflictRules
 
 #: What a drone can be doing during an interval of its timeline.
 INTERVAL_KINDS = ("leg", "hover", "station")

@@ -64,7 +64,7 @@ from mctp.geometry.conflicts_grid import (
     offset_steps,
 )
 from mctp.geometry.trajectory import Trajectory
-from mctp.scenario import ConflictRules
+from mctp.scenario_types import ConflictRules
 
 __all__ = [
     "MERGE_GAP_S", "Conflict", "ConflictReport", "ForbiddenOffsetCache", "GridComparison",

@@ -53,7 +53,7 @@ from numba import njit
 
 from mctp.errors import InputError
 from mctp.geometry.trajectory import Trajectory
-from mctp.scenario import ConflictRules
+from mctp.scenario_types import ConflictRules, within
 
 #: Gaps between forbidden intervals shorter than this (s) are closed when merging, so
 #: that rounding never leaves a sliver of "allowed" offsets between two segment pairs.
@@ -645,12 +645,7 @@ def leg_hover_window(leg: Trajectory, point: Sequence[float] | np.ndarray,
 
 def points_conflict(p: np.ndarray, q: np.ndarray, rules: ConflictRules) -> bool:
     """Whether two points are within the separation (tangential contact included)."""
-    delta = p - q
-    horizontal = float(np.hypot(delta[0], delta[1]))
-    if rules.shape == "cylinder":
-        return bool(horizontal <= rules.separation_m
-                    and abs(delta[2]) <= rules.vertical_separation_m)
-    return float(np.linalg.norm(delta)) <= rules.separation_m
+    return bool(within(p - q, rules))
 
 
 def points_conflict_matrix(points: np.ndarray, rules: ConflictRules) -> np.ndarray:
@@ -660,12 +655,7 @@ def points_conflict_matrix(points: np.ndarray, rules: ConflictRules) -> np.ndarr
     """
     check_rules(rules)
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
-    delta = pts[:, None, :] - pts[None, :, :]
-    horizontal = np.hypot(delta[..., 0], delta[..., 1])
-    if rules.shape == "cylinder":
-        return (horizontal <= rules.separation_m) & (
-            np.abs(delta[..., 2]) <= rules.vertical_separation_m)
-    return np.sqrt(horizontal ** 2 + delta[..., 2] ** 2) <= rules.separation_m
+    return within(pts[:, None, :] - pts[None, :, :], rules)
 
 
 def hovers_conflict(p: Sequence[float] | np.ndarray, q: Sequence[float] | np.ndarray,

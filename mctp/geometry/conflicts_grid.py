@@ -28,7 +28,7 @@ from mctp.geometry.conflicts_exact import (
     forbidden_offsets_many,
 )
 from mctp.geometry.trajectory import Trajectory
-from mctp.scenario import ConflictRules
+from mctp.scenario_types import ConflictRules, within
 
 #: Pairs of grid samples compared at once (bounds the temporary memory).
 _BLOCK = 1 << 20
@@ -38,14 +38,6 @@ def grid_samples(trajectory: Trajectory, dt_s: float) -> np.ndarray:
     """Positions ``(k, 3)`` at ``start_s + i dt_s`` for ``i = 0 .. floor(duration / dt)``."""
     steps = int(math.floor(trajectory.duration_s / dt_s + 1e-9))
     return trajectory.position_at(trajectory.start_s + dt_s * np.arange(steps + 1))
-
-
-def _within(delta: np.ndarray, rules: ConflictRules) -> np.ndarray:
-    """Whether relative positions ``(..., 3)`` are within the separation."""
-    if rules.shape == "cylinder":
-        return ((delta[..., 0] ** 2 + delta[..., 1] ** 2 <= rules.separation_m ** 2)
-                & (np.abs(delta[..., 2]) <= rules.vertical_separation_m))
-    return (delta ** 2).sum(axis=-1) <= rules.separation_m ** 2
 
 
 def grid_forbidden_offsets(a: Trajectory, b: Trajectory, rules: ConflictRules) -> np.ndarray:
@@ -80,7 +72,7 @@ def grid_forbidden_offsets(a: Trajectory, b: Trajectory, rules: ConflictRules) -
         block = samples_a[first:first + rows]
         delta = block[:, None, :] - samples_b[None, :, :]
         near = (np.abs(delta) <= margin).all(axis=-1)
-        near[near] = _within(delta[near], rules)
+        near[near] = within(delta[near], rules)
         i, j = np.nonzero(near)
         found.append(i + first - j)
     steps = np.unique(np.concatenate(found)).astype(np.int64)
@@ -99,7 +91,7 @@ def grid_leg_hover_steps(leg: Trajectory, point: Sequence[float] | np.ndarray,
     """
     check_rules(rules)
     target = check_point(point, "point")
-    steps = np.flatnonzero(_within(grid_samples(leg, rules.dt_s) - target, rules))
+    steps = np.flatnonzero(within(grid_samples(leg, rules.dt_s) - target, rules))
     steps = steps.astype(np.int64)
     steps.setflags(write=False)
     return steps

@@ -627,12 +627,12 @@ def time_optimal_profile(s: np.ndarray, tangents: np.ndarray, curvature: np.ndar
     speed ``v`` costs about ``a ds^2 / (8 v^3)`` seconds.
     """
     s, tangents, curvature, normals = _as_samples(s, tangents, curvature, normals)
-    squared, times = _squared_speeds_and_times(s, tangents, curvature, normals, limits,
+    squared, times = squared_speeds_and_times(s, tangents, curvature, normals, limits,
                                                v_start, v_end)
     return SpeedProfile._trusted(s.copy(), np.sqrt(squared), times)
 
 
-def _squared_speeds_and_times(s: np.ndarray, tangents: np.ndarray, curvature: np.ndarray,
+def squared_speeds_and_times(s: np.ndarray, tangents: np.ndarray, curvature: np.ndarray,
                               normals: np.ndarray, limits: KinematicLimits,
                               v_start: float = 0.0,
                               v_end: float = 0.0) -> tuple[np.ndarray, np.ndarray]:

@@ -325,7 +325,7 @@ def _positive(name: str, value: float) -> float:
     return value
 
 
-def _smooth_samples(route_xyz: np.ndarray, is_clear: ClearanceTest | None,
+def smooth_samples(route_xyz: np.ndarray, is_clear: ClearanceTest | None,
                     max_tangent_m: float, arc_step_m: float, max_halvings: int,
                     straight_max_step_m: float) -> tuple[np.ndarray, ...]:
     """Do the work of :func:`smooth_corners`, returning fresh writable arrays.
@@ -397,7 +397,7 @@ def smooth_corners(route_xyz: np.ndarray, is_clear: ClearanceTest | None,
     SmoothPath
         The sampled path.
     """
-    xyz, s, tangents, curvature, normals, points, tangent_lengths = _smooth_samples(
+    xyz, s, tangents, curvature, normals, points, tangent_lengths = smooth_samples(
         route_xyz, is_clear, max_tangent_m, arc_step_m, max_halvings, straight_max_step_m)
     return SmoothPath._trusted(xyz, s, tangents, curvature, normals, float(s[-1]), points,
                                tangent_lengths)

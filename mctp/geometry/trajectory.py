@@ -21,8 +21,8 @@ import numpy as np
 from numba import njit
 
 from mctp.errors import InputError
-from mctp.geometry.kinematics import KinematicLimits, _squared_speeds_and_times
-from mctp.geometry.smoothing import ClearanceTest, _smooth_samples
+from mctp.geometry.kinematics import KinematicLimits, squared_speeds_and_times
+from mctp.geometry.smoothing import ClearanceTest, smooth_samples
 
 
 def _check_samples(t_s: np.ndarray, xyz_m: np.ndarray, source: str) -> None:
@@ -411,9 +411,9 @@ def time_optimal_trajectory(route_xyz: np.ndarray, is_clear: ClearanceTest | Non
     if not (math.isfinite(max_dt) and max_dt > 0.0):
         raise ValueError(f"time-optimal trajectory: max_dt_s must be positive, got "
                          f"{max_dt_s!r}")
-    xyz, s, tangents, curvature, normals, _, _ = _smooth_samples(
+    xyz, s, tangents, curvature, normals, _, _ = smooth_samples(
         route_xyz, is_clear, max_tangent_m, arc_step_m, 3, 20.0)
-    squared, times = _squared_speeds_and_times(s, tangents, curvature, normals, limits)
+    squared, times = squared_speeds_and_times(s, tangents, curvature, normals, limits)
     sample_t, sample_xyz = _sample_in_time(xyz, s, curvature, np.sqrt(squared), times,
                                            max_dt)
     return Trajectory._trusted(sample_t, sample_xyz)

@@ -1,16 +1,23 @@
-"""Timed plans (schedules) and the ``mctp.plan/1`` JSON file.
+"""Schedules (timed plans): every flying drone's visits and trajectory, and its document.
 
 A schedule gives each flying drone its visits in order (its start station, tasks,
 recharge stations, its end station) with arrive, work, hold and depart times, and its
 whole trajectory, hovering included. Times follow the state-time recursion of the
 paper's eq. 7: depart = arrive + work + hold, and the next arrive = depart + the leg's
 flight time. A recharge stop is a station visit in the middle with ``work_s = swap_s``.
+
+Words: an *allocation* (:class:`~mctp.models.upper.AllocationPlan`) is the upper level's
+answer (routes, recharge stops, end stations); a *schedule* (:class:`Schedule`) is an
+allocation timed, held and flown; a *plan file* is a schedule's ``mctp.plan/1`` JSON
+document (:meth:`Schedule.to_json` / :meth:`Schedule.save`, read back by
+:func:`mctp.models.plan_file.read_plan_file`). The paper's state-time graph of a
+schedule is in :mod:`mctp.models.state_time`.
 """
 
 from __future__ import annotations
 
+import importlib
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -162,66 +169,6 @@ def allocation_plan(schedule: Schedule, problem: AllocationProblem) -> Allocatio
     return AllocationPlan(tuple(routes))
 
 
-def load_schedule(path: str | Path) -> Schedule:
-    """Read a ``mctp.plan/1`` file; errors name the file and the entity."""
-    path = Path(path)
-    where = path.name
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such file") from None
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{where}: malformed JSON: {exc}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: cannot read: {exc}") from None
-    except RecursionError:
-        raise InputError(f"{where}: malformed JSON: nested too deeply") from None
-    if not isinstance(doc, dict) or doc.get("format") != PLAN_FORMAT:
-        raise InputError(f"{where}: format must be '{PLAN_FORMAT}'")
-    for key in ("objective", "conflicts", "stats"):
-        if doc.get(key) is not None and not isinstance(doc[key], dict):
-            raise InputError(f"{where}: {key} must be an object, got "
-                             f"{type(doc[key]).__name__}")
-    uavs_doc = doc.get("uavs")
-    if not isinstance(uavs_doc, list):
-        raise InputError(f"{where}: uavs must be a list")
-    uavs = []
-    for k, u in enumerate(uavs_doc):
-        label = f"{where}: uavs[{k}]" + (f" (id '{u.get('id')}')" if isinstance(u, dict) else "")
-        if not isinstance(u, dict) or not isinstance(u.get("id"), str):
-            raise InputError(f"{label}: must be an object with a string id")
-        visits_doc = u.get("visits")
-        if not isinstance(visits_doc, list) or len(visits_doc) < 2:
-            raise InputError(f"{label}: visits must list at least a start and an end")
-        visits = []
-        for v_k, v in enumerate(visits_doc):
-            vl = f"{label}: visits[{v_k}]"
-            if not isinstance(v, dict):
-                raise InputError(f"{vl}: must be an object")
-            try:
-                node, kind = str(v["node"]), str(v["kind"])
-                numbers = [float(v[key]) for key in ("arrive_s", "work_s", "hold_s")]
-                depart = None if v.get("depart_s") is None else float(v["depart_s"])
-            except (KeyError, TypeError, ValueError, OverflowError) as exc:
-                raise InputError(f"{vl}: missing or bad field {exc}") from None
-            if kind not in ("station", "task"):
-                raise InputError(f"{vl}: kind must be 'station' or 'task', got '{kind}'")
-            if not all(math.isfinite(x) for x in numbers) or (
-                    depart is not None and not math.isfinite(depart)):
-                raise InputError(f"{vl}: times must be finite numbers")
-            visits.append(Visit(node, kind, *numbers, depart))
-        try:
-            traj = Trajectory.from_json(u.get("trajectory"), source=f"{label}: trajectory")
-        except (ValueError, InputError) as exc:
-            raise InputError(str(exc)) from None
-        except (OverflowError, TypeError) as exc:  # e.g. an integer too large for a float
-            raise InputError(f"{label}: trajectory: bad number: {exc}") from None
-        uavs.append(UavSchedule(u["id"], tuple(visits), traj))
-    return Schedule(str(doc.get("scenario", "")), str(doc.get("upper", "")),
-                    str(doc.get("lower", "")), doc.get("seed"), doc.get("objective") or {},
-                    doc.get("conflicts") or {}, tuple(uavs), doc.get("stats") or {})
-
-
 def timelines(schedule: Schedule) -> list:
     """Each drone's :class:`mctp.geometry.conflicts.UavTimeline`: legs, hovers, stations.
 
@@ -246,75 +193,39 @@ def timelines(schedule: Schedule) -> list:
     return out
 
 
-#: States of the paper's state-time graph (Fig. 2), per drone and time step.
-GROUND, FLYING, WORKING, HOLDING = 0, 1, 2, 3
-STATE_NAMES = ("ground", "flying", "working", "holding")
+def solver_records(stats: dict) -> tuple[dict, dict | None]:
+    """The upper and lower levels' result records of a schedule's ``stats``.
 
-
-@dataclass(frozen=True)
-class StateTimeGraph:
-    """The paper's state-time graph: every drone's state and position at each ``dt_s`` step.
-
-    ``states[u, k]`` is one of :data:`GROUND` (on a station: parked, recharging, landed,
-    or holding before take-off), ``FLYING``, ``WORKING`` (at a task, its work time) and
-    ``HOLDING`` (at a task after the work); ``positions[u, k]`` is where it is and
-    ``waypoints[u, k]`` the task it hovers at (-1 elsewhere).
+    Plan files hold them nested (``stats["upper"]``, ``stats["lower"]``, see
+    :meth:`mctp.solvers.results.Result.to_record`); older files held flat keys
+    (``status``, ``upper_runtime_s``, ``lower_status``, ``lower_gap``, ...), read here
+    into the same shape. The lower record is ``None`` when no lower level ran.
     """
-
-    uav_ids: tuple[str, ...]
-    dt_s: float
-    times_s: np.ndarray
-    states: np.ndarray
-    positions: np.ndarray
-    waypoints: np.ndarray
-
-    def grid_conflicts(self, rules) -> list[tuple[str, str, int, str]]:
-        """Conflicts at equal steps: ``(uav_a, uav_b, step, rule)``.
-
-        Rule (a): two drones on the same task waypoint at the same step. Rule (b): two
-        airborne drones closer than the separation (sphere or cylinder) at the same step.
-        """
-        out = []
-        airborne = self.states != GROUND
-        n = len(self.uav_ids)
-        for i in range(n):
-            for j in range(i + 1, n):
-                both = airborne[i] & airborne[j]
-                d = self.positions[i] - self.positions[j]
-                if rules.shape == "cylinder":
-                    close = (np.hypot(d[:, 0], d[:, 1]) < rules.separation_m) & (
-                        np.abs(d[:, 2]) < rules.vertical_separation_m)
-                else:
-                    close = np.linalg.norm(d, axis=1) < rules.separation_m
-                same = (self.waypoints[i] >= 0) & (self.waypoints[i] == self.waypoints[j])
-                for k in np.flatnonzero(both & same):
-                    out.append((self.uav_ids[i], self.uav_ids[j], int(k), "a"))
-                for k in np.flatnonzero(both & close & ~same):
-                    out.append((self.uav_ids[i], self.uav_ids[j], int(k), "b"))
-        return out
+    stats = stats if isinstance(stats, dict) else {}
+    upper, lower = stats.get("upper"), stats.get("lower")
+    if isinstance(upper, dict):
+        return upper, lower if isinstance(lower, dict) else None
+    upper = {"solver": None, "status": stats.get("upper_status", stats.get("status")),
+             "runtime_s": stats.get("upper_runtime_s"), "iterations": stats.get("iterations"),
+             "history": stats.get("history") or [], "extras": {}}
+    if "lower_status" not in stats:
+        return upper, None
+    lower = {"solver": None, "status": stats.get("lower_status"),
+             "runtime_s": stats.get("lower_runtime_s"), "objective": stats.get("lower_objective"),
+             "bound": stats.get("lower_bound"), "gap": stats.get("lower_gap"),
+             "extras": {"disjunctions": stats.get("disjunctions")}}
+    return upper, lower
 
 
-def state_time_graph(schedule: Schedule, dt_s: float = 10.0) -> StateTimeGraph:
-    """Sample a schedule every ``dt_s`` into the paper's state-time graph."""
-    horizon = max((u.end_s for u in schedule.uavs), default=0.0)
-    times = np.arange(0.0, horizon + dt_s, dt_s)
-    n = len(schedule.uavs)
-    states = np.zeros((n, len(times)), dtype=np.int8)
-    waypoints = np.full((n, len(times)), -1, dtype=np.int64)
-    names: dict[str, int] = {}
-    for u_k, u in enumerate(schedule.uavs):
-        for k, v in enumerate(u.visits):
-            if v.depart_s is not None and k + 1 < len(u.visits):
-                flying = (times >= v.depart_s) & (times < u.visits[k + 1].arrive_s)
-                states[u_k, flying] = FLYING
-            if v.kind == "task" and v.depart_s is not None:
-                code = names.setdefault(v.node, len(names))
-                work = (times >= v.arrive_s) & (times < v.arrive_s + v.work_s)
-                hold = (times >= v.arrive_s + v.work_s) & (times < v.depart_s)
-                states[u_k, work] = WORKING
-                states[u_k, hold] = HOLDING
-                waypoints[u_k, work | hold] = code
-    positions = np.stack([u.trajectory.position_at(times) for u in schedule.uavs]) if n else \
-        np.zeros((0, len(times), 3))
-    return StateTimeGraph(tuple(u.id for u in schedule.uavs), dt_s, times, states, positions,
-                          waypoints)
+#: Names that moved out of this module, still importable from it.
+_MOVED = {"load_schedule": "mctp.models.plan_file", "read_plan_file": "mctp.models.plan_file",
+          "StateTimeGraph": "mctp.models.state_time",
+          "state_time_graph": "mctp.models.state_time", "GROUND": "mctp.models.state_time",
+          "FLYING": "mctp.models.state_time", "WORKING": "mctp.models.state_time",
+          "HOLDING": "mctp.models.state_time", "STATE_NAMES": "mctp.models.state_time"}
+
+
+def __getattr__(name: str):
+    if name in _MOVED:
+        return getattr(importlib.import_module(_MOVED[name]), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

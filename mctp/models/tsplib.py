@@ -16,7 +16,7 @@ import numpy as np
 
 from mctp.errors import InputError
 from mctp.models.upper import AllocationPlan, AllocationProblem
-from mctp.scenario import ObjectiveWeights
+from mctp.scenario_types import ObjectiveWeights
 
 
 @dataclass(frozen=True)

@@ -27,7 +27,7 @@ import numpy as np
 
 from mctp.errors import InputError
 from mctp.frozen_arrays import read_only
-from mctp.scenario import ObjectiveWeights
+from mctp.scenario_types import ObjectiveWeights
 
 
 @dataclass(frozen=True)
@@ -280,3 +280,16 @@ def evaluate(problem: AllocationProblem, plan: AllocationPlan,
     F = problem.objective(f1, f2, f3, total_hold)
     return Evaluation(not violations, tuple(violations), f1, f2, f3, float(total_hold), F,
                       tuple(uav_times), tuple(uav_dists), tuple(sorties))
+
+
+def unservable_tasks(problem: AllocationProblem) -> list[int]:
+    """Tasks (0-based) that no sortie from a station to a station can serve alone."""
+    m = problem.n_stations
+    t = problem.time_s
+    out = []
+    for j in range(problem.n_tasks):
+        best = t[:m, m + j].min() + problem.work_s[j] + t[m + j, :m].min()
+        if best > problem.endurance_s + 1e-6:
+            out.append(j)
+    return out
+

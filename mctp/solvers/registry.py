@@ -1,14 +1,32 @@
 """The registry of backends: lookup by name, availability with the reason, lazy imports.
 
-Adding a backend means one module with a ``solve`` function and one line here.
+Adding a backend means one module (a config dataclass and a function following
+:mod:`mctp.solvers.contract`) and one :class:`Backend` entry here; ``mctp solvers``, the
+``--upper``/``--lower`` choices and help of the command line, experiment configs and the
+backend test matrix all read this table.
+
+Time limits: ``time_limit_s=None`` means the backend's ``default_time_limit_s`` below,
+for every backend (the one place these defaults live; ``mctp solvers`` prints them):
+
+=========  ============================================================
+deap       none: it stops after its ``generations`` (or ``stall_generations``)
+ortools    10 s (the guided local search has no end of its own)
+milp       60 s (arcs, model building and translation included)
+lower      60 s for each of highs, cbc, cpsat and greedy
+=========  ============================================================
 """
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 from dataclasses import dataclass
 
 from mctp.errors import InputError, closest_hint
+from mctp.solvers.contract import config_fields, parse_config
+from mctp.solvers.lower.by_parts import solve_by_parts
+from mctp.solvers.results import Result
+from mctp.solvers.stop import time_limit
 
 
 @dataclass(frozen=True)
@@ -24,7 +42,26 @@ class Availability:
 
 @dataclass(frozen=True)
 class Backend:
-    """A solver backend: where its ``solve`` lives and what it needs."""
+    """A solver backend: where its function and config live, and what it needs.
+
+    Parameters
+    ----------
+    name, level, description
+        Registry name, ``upper`` or ``lower``, one line for ``mctp solvers``.
+    module, function, config
+        The module (imported on use), its contract function (upper: ``solve``; lower:
+        the one-model ``solve_one``) and its config dataclass.
+    requires, install
+        Libraries that must import, and how to install them.
+    default_time_limit_s
+        What ``time_limit_s=None`` means for it (see the module docstring).
+    holds_in_search
+        Upper level: whether its search takes the lower level (a ``hold_oracle``) into
+        its fitness (the paper's bilevel loop); the others search on hold-free F.
+    exact
+        Lower level: whether ``function`` proves optima (then the parts are found by row
+        generation; else by independent parts only).
+    """
 
     name: str
     level: str
@@ -33,6 +70,10 @@ class Backend:
     requires: tuple[str, ...] = ()
     install: str = ""
     function: str = "solve"
+    config: str = "Config"
+    default_time_limit_s: float | None = 60.0
+    holds_in_search: bool = False
+    exact: bool = True
 
     def available(self) -> Availability:
         """Check that the libraries it needs import (without running anything)."""
@@ -44,25 +85,67 @@ class Backend:
                 return Availability(False, f"{lib} cannot be imported ({exc}){hint}")
         return Availability(True)
 
-    def load(self):
-        """The backend's ``solve`` function; raises InputError naming the fix if missing."""
+    def _module(self):
         status = self.available()
         if not status:
             raise InputError(f"{self.level} solver '{self.name}' is unavailable: {status.reason}")
-        return getattr(importlib.import_module(self.module), self.function)
+        return importlib.import_module(self.module)
+
+    def entry(self):
+        """The module's contract function; raises InputError naming the fix if missing."""
+        return getattr(self._module(), self.function)
+
+    def config_class(self) -> type:
+        """The backend's config dataclass."""
+        return getattr(self._module(), self.config)
+
+    def parameters(self) -> dict:
+        """``name -> default`` of its parameters (needs its module)."""
+        return {k: default for k, (_, default) in config_fields(self.config_class()).items()}
+
+    def make_config(self, params: dict | None = None):
+        """``params`` read into the backend's config (checked; see
+        :func:`~mctp.solvers.contract.parse_config`)."""
+        return parse_config(self.config_class(), params, self.name)
+
+    def solve(self, problem, *, seed: int = 0, time_limit_s: float | None = None,
+              params: dict | None = None, progress: bool = False, **extra) -> Result:
+        """Run the backend on ``problem`` (an AllocationProblem or a HoldingProblem).
+
+        ``time_limit_s=None`` is :attr:`default_time_limit_s`; ``params`` become its
+        config; ``extra`` (the ``hold_oracle``) goes to upper backends that take it. A
+        lower backend is solved by parts (:func:`solve_by_parts`).
+        """
+        function, config = self.entry(), self.make_config(params)
+        limit = self.default_time_limit_s if time_limit_s is None else float(time_limit_s)
+        if self.level == "upper":
+            return function(problem, config, seed=seed, stop=time_limit(limit),
+                            progress=progress, **extra)
+        result = solve_by_parts(problem, function, self.name, config, seed=seed,
+                                time_limit_s=limit, exact=self.exact)
+        return result if result.solver == self.name else dataclasses.replace(
+            result, solver=self.name)
+
+    def load(self):
+        """:meth:`solve`, once the backend is known to be available (raises InputError
+        naming the fix if not)."""
+        self._module()
+        return self.solve
 
 
 UPPER_BACKENDS: dict[str, Backend] = {
     b.name: b for b in (
         Backend("deap", "upper", "mctp.solvers.upper.deap_ga",
                 "the paper's GA (DEAP): two-layer chromosome, recharge-inserting decoder",
-                ("deap", "numba"), "pip install deap numba"),
+                ("deap", "numba"), "pip install deap numba", config="DeapConfig",
+                default_time_limit_s=None, holds_in_search=True),
         Backend("ortools", "upper", "mctp.solvers.upper.ortools_routing",
                 "OR-Tools routing with guided local search", ("ortools",),
-                "pip install ortools"),
+                "pip install ortools", config="OrtoolsConfig", default_time_limit_s=10.0),
         Backend("milp", "upper", "mctp.solvers.upper.milp",
                 "exact Pyomo MILP solved by HiGHS (small instances)", ("pyomo", "highspy"),
-                "pip install pyomo highspy"),
+                "pip install pyomo highspy", config="MilpUpperConfig",
+                default_time_limit_s=60.0),
     )
 }
 
@@ -70,15 +153,16 @@ LOWER_BACKENDS: dict[str, Backend] = {
     b.name: b for b in (
         Backend("highs", "lower", "mctp.solvers.lower.pyomo_milp",
                 "holding-time MILP (Pyomo) solved by HiGHS", ("pyomo", "highspy"),
-                "pip install pyomo highspy", "solve_highs"),
+                "pip install pyomo highspy", "solve_highs", "MilpConfig"),
         Backend("cbc", "lower", "mctp.solvers.lower.pyomo_milp",
                 "holding-time MILP (Pyomo) solved by CBC (PATH or PuLP's executable)",
-                ("pyomo", "pulp"), "pip install pyomo pulp", "solve_cbc"),
+                ("pyomo", "pulp"), "pip install pyomo pulp", "solve_cbc", "MilpConfig"),
         Backend("cpsat", "lower", "mctp.solvers.lower.cpsat",
                 "holding-time assignment on OR-Tools CP-SAT (1 ms time units)", ("ortools",),
-                "pip install ortools"),
+                "pip install ortools", "solve_one", "CpsatConfig"),
         Backend("greedy", "lower", "mctp.solvers.lower.greedy",
-                "priority planning (first come, first served): a fast baseline, no bound"),
+                "priority planning (first come, first served): a fast baseline, no bound",
+                function="solve_one", config="GreedyConfig", exact=False),
     )
 }
 
@@ -105,11 +189,7 @@ def all_backends() -> list[Backend]:
     return list(UPPER_BACKENDS.values()) + list(LOWER_BACKENDS.values())
 
 
-def check_params(solver: str, params: dict | None, known) -> dict:
-    """A copy of ``params``; an unknown key raises InputError naming the closest known one."""
-    params = dict(params or {})
-    for key in params:
-        if key not in known:
-            raise InputError(f"{solver}: unknown parameter '{key}'" + closest_hint(key, known)
-                             + f"; known: {', '.join(known)}")
-    return params
+def backend_names(level: str, with_none: bool = False) -> list[str]:
+    """The registered names of ``level`` (``upper`` / ``lower``), plus ``none`` if asked."""
+    table = UPPER_BACKENDS if level == "upper" else LOWER_BACKENDS
+    return list(table) + (["none"] if with_none else [])

@@ -1,4 +1,11 @@
-"""Stop criteria shared by all backends: small callables, combinable with ``|``."""
+"""Stop criteria shared by all backends: small callables, combinable with ``|``.
+
+The registry passes every backend a criterion (:func:`time_limit`): a backend with its
+own loop (the GA) calls it once per iteration and stops when it says so; a backend that
+hands the limit to a library (MILP, CP-SAT, OR-Tools) reads its :attr:`time_limit_s`.
+A criterion that fired names the termination reason of the result in :attr:`reason`
+(``time_limit``, ``iteration_limit``, ``converged``).
+"""
 
 from __future__ import annotations
 
@@ -8,6 +15,9 @@ from dataclasses import dataclass, field
 
 class StoppingCriterion:
     """Called once per iteration with the best objective so far; true means stop."""
+
+    #: The termination reason when this criterion stops a run.
+    reason = "unknown"
 
     def start(self) -> None:
         """Reset before a run."""
@@ -28,6 +38,7 @@ class StoppingCriterion:
 class MaxRuntime(StoppingCriterion):
     """Stop after ``seconds`` of wall time."""
 
+    reason = "time_limit"
     seconds: float
     _t0: float = field(default=0.0, repr=False)
 
@@ -46,6 +57,7 @@ class MaxRuntime(StoppingCriterion):
 class MaxIterations(StoppingCriterion):
     """Stop after ``iterations`` calls (generations, for the GA)."""
 
+    reason = "iteration_limit"
     iterations: int
     _count: int = field(default=0, repr=False)
 
@@ -61,6 +73,7 @@ class MaxIterations(StoppingCriterion):
 class NoImprovement(StoppingCriterion):
     """Stop after ``iterations`` calls without the best improving."""
 
+    reason = "converged"
     iterations: int
     _best: float = field(default=float("inf"), repr=False)
     _stale: int = field(default=0, repr=False)
@@ -81,15 +94,33 @@ class AnyOf(StoppingCriterion):
     """Stop when any of ``criteria`` says so."""
 
     criteria: tuple[StoppingCriterion, ...]
+    reason: str = field(default="unknown", repr=False)
 
     def start(self) -> None:
+        self.reason = "unknown"
         for c in self.criteria:
             c.start()
 
     def __call__(self, best: float) -> bool:
-        return any([c(best) for c in self.criteria])
+        fired = [c for c in self.criteria if c(best)]  # every criterion sees every call
+        if fired:
+            self.reason = fired[0].reason
+        return bool(fired)
 
     @property
     def time_limit_s(self) -> float | None:
         limits = [c.time_limit_s for c in self.criteria if c.time_limit_s is not None]
         return min(limits) if limits else None
+
+
+@dataclass
+class NoLimit(StoppingCriterion):
+    """Never stops: the backend runs to its own end (the GA's generations, an optimum)."""
+
+    def __call__(self, best: float) -> bool:
+        return False
+
+
+def time_limit(seconds: float | None) -> StoppingCriterion:
+    """The stop criterion of a wall-clock limit: :class:`MaxRuntime`, or :class:`NoLimit`."""
+    return NoLimit() if seconds is None else MaxRuntime(float(seconds))

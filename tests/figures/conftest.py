@@ -19,22 +19,26 @@ TIME_LIMIT_S = 6.0
 
 
 def _record(run_id: str, label: str, seed: int, schedule, runtime_s: float) -> dict:
+    from mctp.models.schedule import solver_records
+
     o, c, s = schedule.objective, schedule.conflicts, schedule.stats
+    up, low = solver_records(s)
+    low = low or {}
     return {"run_id": run_id, "experiment": "figures-fixture", "scenario": label,
             "scenario_key": f"paper-virtual-{label}",
             "scenario_file": f"scenarios/{label}/scenario.toml",
             "solver": f"{schedule.upper}/{schedule.lower}", "upper": schedule.upper,
             "lower": schedule.lower, "params": PARAMS, "seed": seed,
             "time_limit_s": TIME_LIMIT_S, "status": "ok", "error": None,
-            "upper_status": s["status"], "lower_status": s.get("lower_status"),
+            "upper_status": up["status"], "lower_status": low.get("status"),
             "feasible": s.get("feasible"), "F": o["F"], "f1_uavs": o["f1_uavs"],
             "f2_distance_m": o["f2_distance_m"],
             "f3_makespan_s": o["f3_makespan_s"], "f4_hold_s": o["f4_hold_s"],
             "conflicts_before": c["before"], "conflicts_after": c["after"],
-            "lower_gap": s.get("lower_gap"), "plan_file": f"plans/{run_id}.json",
-            "history": s["history"],
-            "stats": {"runtime_s": runtime_s, "upper_runtime_s": s["upper_runtime_s"],
-                      "lower_runtime_s": s.get("lower_runtime_s"),
+            "lower_gap": low.get("gap"), "plan_file": f"plans/{run_id}.json",
+            "history": up["history"],
+            "stats": {"runtime_s": runtime_s, "upper_runtime_s": up["runtime_s"],
+                      "lower_runtime_s": low.get("runtime_s"),
                       "geometry_s": s["geometry_s"]}}
 
 

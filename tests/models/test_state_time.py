@@ -5,16 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from mctp.geometry.trajectory import Trajectory
-from mctp.models.schedule import (
-    FLYING,
-    GROUND,
-    HOLDING,
-    WORKING,
-    Schedule,
-    UavSchedule,
-    Visit,
-    state_time_graph,
-)
+from mctp.models.schedule import Schedule, UavSchedule, Visit
+from mctp.models.state_time import FLYING, GROUND, HOLDING, WORKING, state_time_graph
 from mctp.scenario import ConflictRules
 
 

@@ -1,4 +1,4 @@
-"""The upper level: the evaluator by hand, the GA against brute force, recharging, q1."""
+"""The upper level's model: the evaluator by hand, its violations, endurance and recharge."""
 
 from __future__ import annotations
 
@@ -8,12 +8,9 @@ import math
 
 import numpy as np
 import pytest
-from scipy.optimize import linear_sum_assignment
 
 from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute, evaluate
 from mctp.scenario import ObjectiveWeights
-from mctp.solvers.upper import decoder
-from mctp.solvers.upper.deap_ga import solve as solve_deap
 
 
 def random_problem(seed: int, m: int, n: int, endurance: float = math.inf,
@@ -84,60 +81,3 @@ def test_evaluator_endurance_and_recharge():
     ev = evaluate(dataclasses.replace(base, endurance_s=1e9), split)
     assert len(ev.sorties_s[0]) == 2
     assert ev.f3_makespan_s == pytest.approx(sum(ev.sorties_s[0]) + base.swap_s)
-
-
-def test_hungarian_matches_scipy():
-    """The decoder's assignment equals scipy's optimum on random matrices."""
-    rng = np.random.default_rng(0)
-    for size in (1, 2, 3, 5, 8, 12):
-        cost = rng.uniform(0, 10, (size, size))
-        match = decoder._hungarian(cost)
-        rows, cols = linear_sum_assignment(cost)
-        assert cost[np.arange(size), match].sum() == pytest.approx(cost[rows, cols].sum())
-        assert sorted(match.tolist()) == list(range(size))
-
-
-@pytest.mark.parametrize("seed", range(4))
-def test_deap_never_beats_brute_force(seed):
-    """On 5-task instances the GA's plan is feasible and not better than the optimum."""
-    problem = random_problem(seed, 2, 5, weights=ObjectiveWeights(0.2, 1.0, 1.0, 0.0))
-    best = brute_force(problem)
-    result = solve_deap(problem, seed=seed, params={"population": 60, "generations": 60})
-    assert result.evaluation.feasible, result.evaluation.violations
-    assert result.objective >= best - 1e-9
-    assert result.objective <= best * 1.05
-
-
-def test_recharge_stops_inserted():
-    """Tasks that no single sortie can hold yield recharge stops, each sortie in endurance."""
-    problem = random_problem(3, 3, 12)
-    plan = AllocationPlan((UavRoute(0, tuple(range(3, 15)), 0),))
-    one_sortie = evaluate(problem, plan).sorties_s[0][0]
-    tight = dataclasses.replace(problem, endurance_s=one_sortie / 3,
-                                weights=ObjectiveWeights(q1=5.0))
-    result = solve_deap(tight, seed=1, params={"population": 80, "generations": 80})
-    ev = result.evaluation
-    assert ev.feasible, ev.violations
-    assert any(v < 3 for r in result.plan.routes for v in r.stops)
-    assert all(s <= tight.endurance_s + 1e-6 for route in ev.sorties_s for s in route)
-
-
-def test_same_seed_same_plan():
-    """A fixed seed gives the same plan twice."""
-    problem = random_problem(5, 3, 10)
-    a = solve_deap(problem, seed=7, params={"population": 40, "generations": 30})
-    b = solve_deap(problem, seed=7, params={"population": 40, "generations": 30})
-    assert a.plan == b.plan and a.objective == b.objective
-
-
-def test_q1_changes_fleet_size(virtual_scenario, virtual_flight_data):
-    """On paper-virtual, q1 = 0.05 flies more drones than q1 = 0.5 (paper: 8 vs 5)."""
-    fleets = {}
-    for q1 in (0.05, 0.5):
-        weights = dataclasses.replace(virtual_scenario.objective, q1=q1)
-        problem = AllocationProblem.from_flight_data(
-            dataclasses.replace(virtual_scenario, objective=weights), virtual_flight_data)
-        result = solve_deap(problem, seed=1)
-        assert result.evaluation.feasible
-        fleets[q1] = result.evaluation.f1_uavs
-    assert fleets[0.05] > fleets[0.5] + 1, fleets

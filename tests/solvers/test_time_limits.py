@@ -48,9 +48,9 @@ def test_milp_limit_covers_the_model_build(m, n, solver):
     _skip_unavailable(backend)
     solve = backend.load()
     if solver == "cbc":
-        from mctp.solvers.upper.milp import _cbc_executable
+        from mctp.solvers.pyomo_support import cbc_executable
 
-        if _cbc_executable() is None:
+        if cbc_executable() is None:
             pytest.skip("no CBC executable")
     import pyomo.contrib.appsi.solvers  # noqa: F401 - imports are not the solver's time
     import pyomo.environ  # noqa: F401

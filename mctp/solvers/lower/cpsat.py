@@ -13,39 +13,51 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
-from mctp.models.lower import HoldingProblem, check_holds, solve_components
-from mctp.solvers.results import LowerResult
+from mctp.errors import InputError
+from mctp.models.lower import HoldingProblem, check_holds
+from mctp.solvers.results import Result, lower_result
+from mctp.solvers.stop import StoppingCriterion
 
 #: Integer time units per second.
 UNITS_PER_S = 1000
 
 
-def solve(problem: HoldingProblem, *, time_limit_s: float | None = 60.0,
-          workers: int = 1) -> LowerResult:
-    """Solve the holding problem with CP-SAT; holds are returned in seconds.
+@dataclass(frozen=True)
+class CpsatConfig:
+    """CP-SAT's parameters.
 
-    One worker with the full LP relaxation (``linearization_level = 2``) proves these
-    models fastest: the disjunctions' big-M relaxation gives the bound that the default
-    2-worker portfolio lacks (measured: 0.02 s against 16 s on a 46-disjunction case).
-    The problem is split into its independent parts first
-    (:func:`~mctp.models.lower.solve_components`), one CP-SAT model per part that zero
-    holds do not solve.
+    ``workers``: CP-SAT search workers. One worker with the full LP relaxation
+    (``linearization_level = 2``) proves these models fastest: the disjunctions' big-M
+    relaxation gives the bound that the default 2-worker portfolio lacks (measured:
+    0.02 s against 16 s on a 46-disjunction case).
     """
-    return solve_components(problem, lambda part, limit: _solve_one(part, limit, workers),
-                            "cpsat", time_limit_s)
+
+    workers: int = 1
+
+    def __post_init__(self) -> None:
+        if self.workers < 1:
+            raise InputError(f"cpsat: parameter 'workers' must be >= 1, got {self.workers}")
 
 
-def _solve_one(problem: HoldingProblem, time_limit_s: float | None, workers: int
-               ) -> LowerResult:
-    """One CP-SAT model of the whole of ``problem``."""
+def solve_one(problem: HoldingProblem, config: CpsatConfig | None = None, *, seed: int = 0,
+              stop: StoppingCriterion | None = None) -> Result:
+    """One CP-SAT model of the whole of ``problem``; holds are returned in seconds.
+
+    ``seed`` is CP-SAT's random seed; ``stop``'s time limit its ``max_time_in_seconds``.
+    The registry solves by parts around it
+    (:func:`~mctp.solvers.lower.by_parts.solve_by_parts`).
+    """
     from ortools.sat.python import cp_model
 
+    config = config or CpsatConfig()
+    time_limit_s = None if stop is None else stop.time_limit_s
     start = time.perf_counter()
     if problem.n_holds == 0:
-        return LowerResult("cpsat", (), "optimal", 0.0, 0.0, 0.0)
+        return lower_result("cpsat", (), "optimal", 0.0, 0.0, 0.0)
     grid = problem.mode == "grid"
     # grid mode: one unit is one step and every constant is whole; else 1 ms units
     scale = 1.0 / problem.dt_s if grid else UNITS_PER_S
@@ -86,23 +98,26 @@ def _solve_one(problem: HoldingProblem, time_limit_s: float | None, workers: int
     solver = cp_model.CpSolver()
     if time_limit_s is not None:
         solver.parameters.max_time_in_seconds = float(time_limit_s)
-    solver.parameters.num_workers = workers
+    solver.parameters.num_workers = config.workers
+    if seed:
+        solver.parameters.random_seed = int(seed)
     solver.parameters.linearization_level = 2
     code = solver.Solve(model)
     runtime = time.perf_counter() - start
     if code == cp_model.INFEASIBLE:
-        return LowerResult("cpsat", None, "infeasible", runtime, message="no hold assignment "
-                           "avoids every conflict within the hold cap")
+        return lower_result("cpsat", None, "infeasible", runtime, message="no hold assignment "
+                            "avoids every conflict within the hold cap")
     if code not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
-        return LowerResult("cpsat", None, "timeout", runtime, message="no feasible hold found")
+        return lower_result("cpsat", None, "time_limit", runtime,
+                            message="no feasible hold found")
     holds = np.array([solver.Value(v) for v in h], dtype=float) / scale
     ok, broken = check_holds(problem, holds, tol=1e-6)
-    status = "optimal" if code == cp_model.OPTIMAL else "timeout"
+    termination = "optimal" if code == cp_model.OPTIMAL else "time_limit"
     if not ok:
-        status = "error"
+        termination = "error"
     bound = solver.BestObjectiveBound() / scale
     if weight and len(problem.end_events):
         bound = solver.BestObjectiveBound() / scale / max(1, round(1.0 / weight))
-    return LowerResult("cpsat", tuple(holds.tolist()), status, runtime,
-                       problem.objective(holds), bound,
-                       "" if ok else f"{len(broken)} disjunctions broken by the solution")
+    return lower_result("cpsat", holds.tolist(), termination, runtime, problem.objective(holds),
+                        bound, "" if ok else f"{len(broken)} disjunctions broken by the "
+                        "solution", feasible=ok)

@@ -23,11 +23,13 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
-from mctp.models.lower import HoldingProblem, check_holds, solve_components
-from mctp.solvers.results import LowerResult
+from mctp.models.lower import HoldingProblem, check_holds
+from mctp.solvers.results import Result, lower_result
+from mctp.solvers.stop import StoppingCriterion
 
 #: Feasibility tolerance (s) of each difference constraint.
 TOL_S = 1e-9
@@ -150,39 +152,42 @@ def _orders(problem: HoldingProblem) -> list[list[int]]:
     return out
 
 
-def solve(problem: HoldingProblem, *, time_limit_s: float | None = 60.0) -> LowerResult:
-    """Priority planning of the holds; see the module docstring.
+@dataclass(frozen=True)
+class GreedyConfig:
+    """Priority planning has no parameters."""
 
-    Drones tied by no conflict do not interact, so each independent part
-    (:func:`~mctp.models.lower.solve_components`) is planned on its own, in the same
-    priority orders; parts that zero holds solve keep zero holds.
+
+def solve_one(problem: HoldingProblem, config: GreedyConfig | None = None, *, seed: int = 0,
+              stop: StoppingCriterion | None = None) -> Result:
+    """Priority planning of the whole of ``problem`` (``seed`` unused: deterministic).
+
+    The registry solves by parts around it
+    (:func:`~mctp.solvers.lower.by_parts.solve_by_parts`): drones tied by no conflict do
+    not interact, so each independent part is planned on its own, in the same priority
+    orders; parts that zero holds solve keep zero holds. ``stop``'s time limit bounds it.
     """
-    return solve_components(problem, _solve_one, "greedy", time_limit_s, exact=False)
-
-
-def _solve_one(problem: HoldingProblem, time_limit_s: float | None) -> LowerResult:
-    """Priority planning of the whole of ``problem``."""
     start = time.perf_counter()
     if problem.n_holds == 0:
-        return LowerResult("greedy", (), "feasible", 0.0, 0.0)
-    deadline = start + (time_limit_s if time_limit_s is not None else math.inf)
+        return lower_result("greedy", (), "converged", 0.0, 0.0)
+    limit = None if stop is None else stop.time_limit_s
+    deadline = start + (limit if limit is not None else math.inf)
     for order in _orders(problem):
         try:
             holds = _plan(problem, order, deadline)
         except _StuckError:
             continue
         except TimeoutError:
-            return LowerResult("greedy", None, "timeout", time.perf_counter() - start,
-                               message="time limit reached before every drone was planned")
+            return lower_result("greedy", None, "time_limit", time.perf_counter() - start,
+                                message="time limit reached before every drone was planned")
         ok, broken = check_holds(problem, holds, tol=1e-6)
         runtime = time.perf_counter() - start
         if not ok:
-            return LowerResult("greedy", tuple(holds.tolist()), "error", runtime,
-                               problem.objective(holds),
-                               message=f"{len(broken)} disjunctions broken by the solution")
-        return LowerResult("greedy", tuple(holds.tolist()), "feasible", runtime,
-                           problem.objective(holds))
-    return LowerResult("greedy", None, "error", time.perf_counter() - start,
-                       message="priority planning got stuck in every order tried (a drone "
-                               "could not wait without breaking a conflict or its sortie "
-                               "endurance); use an exact backend (highs, cbc, cpsat)")
+            return lower_result("greedy", holds.tolist(), "error", runtime,
+                                problem.objective(holds), feasible=False,
+                                message=f"{len(broken)} disjunctions broken by the solution")
+        return lower_result("greedy", holds.tolist(), "converged", runtime,
+                            problem.objective(holds))
+    return lower_result("greedy", None, "error", time.perf_counter() - start,
+                        message="priority planning got stuck in every order tried (a drone "
+                                "could not wait without breaking a conflict or its sortie "
+                                "endurance); use an exact backend (highs, cbc, cpsat)")

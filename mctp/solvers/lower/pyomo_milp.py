@@ -5,8 +5,8 @@ station pair) chooses which of its two difference constraints holds. Priority pl
 (:mod:`.greedy`) runs first: its total hold bounds the optimum's, so the total hold is
 capped by it and each row's big-M constant is the most its difference can exceed its
 bound under that cap (else they come from the problem's horizon and hold cap).
-The problem is solved by parts and row generation
-(:func:`~mctp.models.lower.solve_components`). Each sortie's landing minus its take-off
+The registry solves it by parts and row generation
+(:func:`~mctp.solvers.lower.by_parts.solve_by_parts`). Each sortie's landing minus its take-off
 is at most the endurance. In grid mode the holds are integer multiples of ``dt_s``.
 Objective: the total hold (f4), plus the problem's makespan weight times the latest
 end-station arrival.
@@ -15,35 +15,17 @@ end-station arrival.
 from __future__ import annotations
 
 import math
-import platform
-import shutil
 import time
-from pathlib import Path
+from dataclasses import dataclass
 
 import numpy as np
 
 from mctp.errors import InputError
-from mctp.models.lower import HoldingProblem, check_holds, solve_components
-from mctp.solvers.results import LowerResult
-
-
-def cbc_executable() -> str | None:
-    """A CBC executable: on PATH, or the one that PuLP's wheel ships."""
-    found = shutil.which("cbc")
-    if found:
-        return found
-    try:
-        import pulp
-    except ImportError:
-        return None
-    arch = {"x86_64": "i64", "amd64": "i64", "aarch64": "arm64", "arm64": "arm64"}.get(
-        platform.machine().lower(), "i64")
-    system = {"linux": "linux", "darwin": "osx"}.get(platform.system().lower(), "linux")
-    path = Path(pulp.__file__).parent / "solverdir" / "cbc" / system / arch / "cbc"
-    if path.is_file():
-        path.chmod(path.stat().st_mode | 0o111)
-        return str(path)
-    return None
+from mctp.models.lower import HoldingProblem, check_holds
+from mctp.solvers.lower import greedy
+from mctp.solvers.pyomo_support import cbc_executable, pyomo_termination
+from mctp.solvers.results import Result, lower_result
+from mctp.solvers.stop import StoppingCriterion, time_limit
 
 
 def _model(problem: HoldingProblem, total_cap: float | None = None):
@@ -105,36 +87,53 @@ def _model(problem: HoldingProblem, total_cap: float | None = None):
     return m, hold
 
 
-def solve(problem: HoldingProblem, *, solver: str = "highs", time_limit_s: float | None = 60.0,
-          mip_gap: float = 1e-6) -> LowerResult:
-    """Solve the holding MILP with ``solver`` (``highs`` or ``cbc``).
+@dataclass(frozen=True)
+class MilpConfig:
+    """The holding MILP's parameters: ``mip_gap``, the relative MIP gap (default 1e-6)."""
 
-    The problem is split into its independent parts first
-    (:func:`~mctp.models.lower.solve_components`): parts that zero holds solve are left
-    at zero, each other part is one MILP.
+    mip_gap: float = 1e-6
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.mip_gap < 1.0:
+            raise InputError(f"parameter 'mip_gap' must be in [0, 1), got {self.mip_gap}")
+
+
+def solve_highs(problem: HoldingProblem, config: MilpConfig | None = None, *, seed: int = 0,
+                stop: StoppingCriterion | None = None) -> Result:
+    """One holding MILP of the whole of ``problem``, solved by HiGHS."""
+    return solve_one(problem, config, solver="highs", seed=seed, stop=stop)
+
+
+def solve_cbc(problem: HoldingProblem, config: MilpConfig | None = None, *, seed: int = 0,
+              stop: StoppingCriterion | None = None) -> Result:
+    """One holding MILP of the whole of ``problem``, solved by CBC."""
+    return solve_one(problem, config, solver="cbc", seed=seed, stop=stop)
+
+
+def solve_one(problem: HoldingProblem, config: MilpConfig | None = None, *,
+              solver: str = "highs", seed: int = 0,
+              stop: StoppingCriterion | None = None) -> Result:
+    """One MILP of the whole of ``problem`` solved by ``solver`` (``highs`` or ``cbc``).
+
+    The registry solves by parts around it
+    (:func:`~mctp.solvers.lower.by_parts.solve_by_parts`). ``seed`` is unused (both
+    solvers run on their defaults); ``stop``'s time limit is the solver's.
     """
+    import pyomo.environ as pyo
+
     if solver not in ("highs", "cbc"):
         raise InputError(f"unknown MILP solver '{solver}'; choose from: highs, cbc")
-    return solve_components(problem, lambda part, limit: _solve_one(part, solver, limit,
-                                                                    mip_gap),
-                            solver, time_limit_s)
-
-
-def _solve_one(problem: HoldingProblem, solver: str, time_limit_s: float | None,
-               mip_gap: float) -> LowerResult:
-    """One MILP of the whole of ``problem``."""
-    import pyomo.environ as pyo
-    from pyomo.opt import TerminationCondition
-
+    config = config or MilpConfig()
+    mip_gap = config.mip_gap
+    time_limit_s = None if stop is None else stop.time_limit_s
     start = time.perf_counter()
     if problem.n_holds == 0:
-        return LowerResult(solver, (), "optimal", 0.0, 0.0, 0.0)
+        return lower_result(solver, (), "optimal", 0.0, 0.0, 0.0)
     total_cap = None
     if not problem.makespan_weight:
         # priority planning's total hold bounds the optimum's: tighter big-M constants
-        from mctp.solvers.lower.greedy import _solve_one as greedy_one
-
-        first = greedy_one(problem, None if time_limit_s is None else 0.2 * time_limit_s)
+        first = greedy.solve_one(problem, stop=time_limit(
+            None if time_limit_s is None else 0.2 * time_limit_s))
         if first.status == "feasible" and first.objective is not None:
             total_cap = float(first.objective)
     model, hold = _model(problem, total_cap)
@@ -158,42 +157,35 @@ def _solve_one(problem: HoldingProblem, solver: str, time_limit_s: float | None,
         res = opt.solve(model, options=options, load_solutions=False)
     else:
         raise InputError(f"unknown MILP solver '{solver}'; choose from: highs, cbc")
-    term = res.solver.termination_condition
-    optimal = term == TerminationCondition.optimal
-    infeasible = term in (TerminationCondition.infeasible,
-                          TerminationCondition.infeasibleOrUnbounded)
+    termination = pyomo_termination(res.solver.termination_condition)
+    optimal = termination == "optimal"
+    infeasible = termination == "infeasible"
     has = len(res.solution) > 0
     if has:
         model.solutions.load_from(res)
     bound = getattr(res.problem, "lower_bound", None)
     runtime = time.perf_counter() - start
     if infeasible:
-        return LowerResult(solver, None, "infeasible", runtime, message="no hold assignment "
-                           "avoids every conflict within the hold cap")
+        return lower_result(solver, None, "infeasible", runtime, message="no hold assignment "
+                            "avoids every conflict within the hold cap")
+    if not optimal and termination not in ("time_limit", "iteration_limit"):
+        termination = "time_limit"  # stopped short (CBC's aborted runs say little more)
     if not has:
-        return LowerResult(solver, None, "timeout", runtime, message="no feasible hold found")
+        return lower_result(solver, None, termination, runtime,
+                            message="no feasible hold found")
     holds = np.array([max(0.0, pyo.value(hold[i])) for i in range(problem.n_holds)])
     if problem.mode == "grid":
         holds = np.rint(holds / problem.dt_s) * problem.dt_s
     ok, broken = check_holds(problem, holds, tol=1e-5)
     if not ok and not optimal:  # an aborted solve (CBC) may hand back a broken point
-        return LowerResult(solver, None, "timeout", runtime, message="no feasible hold "
-                           f"found ({len(broken)} disjunctions broken by the last point)")
-    status = "optimal" if optimal else "timeout"
+        return lower_result(solver, None, termination, runtime, message="no feasible hold "
+                            f"found ({len(broken)} disjunctions broken by the last point)")
     if not ok:
-        status = "error"
+        termination = "error"
     bound_f = float(bound) if bound is not None and math.isfinite(float(bound)) else None
     value = problem.objective(holds)
-    return LowerResult(solver, tuple(holds.tolist()), status, runtime, value,
-                       value if optimal else bound_f,
-                       "" if ok else f"{len(broken)} disjunctions broken by the solution")
+    return lower_result(solver, holds.tolist(), termination, runtime, value,
+                        value if optimal else bound_f,
+                        "" if ok else f"{len(broken)} disjunctions broken by the solution",
+                        feasible=ok)
 
-
-def solve_highs(problem: HoldingProblem, *, time_limit_s: float | None = 60.0) -> LowerResult:
-    """The holding MILP solved by HiGHS."""
-    return solve(problem, solver="highs", time_limit_s=time_limit_s)
-
-
-def solve_cbc(problem: HoldingProblem, *, time_limit_s: float | None = 60.0) -> LowerResult:
-    """The holding MILP solved by CBC."""
-    return solve(problem, solver="cbc", time_limit_s=time_limit_s)

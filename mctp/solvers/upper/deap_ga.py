@@ -31,27 +31,38 @@ The best plan is chosen by the true F. Without an oracle holds are not considere
 
 from __future__ import annotations
 
+import dataclasses
 import random
 import time
 from contextlib import contextmanager
+from dataclasses import dataclass
 
 import numpy as np
 
 from mctp.errors import InputError
 from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute, evaluate
 from mctp.progress import progress_steps
-from mctp.solvers.registry import check_params
-from mctp.solvers.results import UpperResult
-from mctp.solvers.stop import MaxIterations, MaxRuntime, NoImprovement
+from mctp.solvers.results import Result
+from mctp.solvers.stop import MaxIterations, NoImprovement, NoLimit, StoppingCriterion
 from mctp.solvers.upper import decoder, local_search
 
-DEFAULTS = {"population": 200, "generations": 200, "cx_prob": 0.8, "mut_prob": 0.3,
-            "alloc_mut_prob": 0.2, "tournament": 3, "elite": 2, "memetic": 2,
-            "ils_iterations": 10, "stall_generations": None, "hold_elite": 2}
 
+@dataclass(frozen=True)
+class DeapConfig:
+    """The GA's parameters (``--param KEY=VALUE``); see the module docstring."""
 
-def _settings(params: dict | None) -> dict:
-    return {**DEFAULTS, **check_params("deap", params, DEFAULTS)}
+    population: int = 200
+    generations: int = 200
+    cx_prob: float = 0.8
+    mut_prob: float = 0.3
+    alloc_mut_prob: float = 0.2
+    tournament: int = 3
+    elite: int = 2
+    memetic: int = 2
+    ils_iterations: int = 10
+    stall_generations: int | None = None
+    hold_elite: int = 2
+
 
 
 class _Data:
@@ -95,31 +106,33 @@ def _initial_alloc(rng: random.Random, n: int, m: int, k: int) -> list[int]:
     return alloc
 
 
-def solve(problem: AllocationProblem, *, seed: int = 0, time_limit_s: float | None = None,
-          params: dict | None = None, progress: bool = False, hold_oracle=None
-          ) -> UpperResult:
+def solve(problem: AllocationProblem, config: DeapConfig | None = None, *, seed: int = 0,
+          stop: StoppingCriterion | None = None, progress: bool = False, hold_oracle=None
+          ) -> Result:
     """Run the GA; return the best plan re-scored by :func:`evaluate`.
 
     Parameters
     ----------
     problem
         The upper level.
+    config
+        See the module docstring (default :class:`DeapConfig`).
     seed
         Seed of every random choice; the same seed gives the same plan.
-    time_limit_s
-        Wall-clock limit; the best plan so far is returned with status ``timeout``.
-    params
-        See the module docstring.
+    stop
+        Checked once per generation (after the GA's own ``generations`` and
+        ``stall_generations``): when it fires the best plan so far is returned with its
+        reason as the termination (``time_limit`` for a wall-clock limit).
     progress
         Show a progress bar over the generations.
     hold_oracle
         The lower level in the loop (see the module docstring); ``None``: no holds.
     """
-    cfg = _settings(params)
+    cfg = dataclasses.asdict(config or DeapConfig())
     start = time.perf_counter()
     rng = random.Random(seed)
     with _operator_random(random.Random(seed)):
-        return _run(problem, cfg, rng, start, time_limit_s, progress, hold_oracle)
+        return _run(problem, cfg, rng, start, stop or NoLimit(), progress, hold_oracle)
 
 
 @contextmanager
@@ -141,7 +154,7 @@ def _operator_random(generator: random.Random):
 
 
 def _run(problem, cfg: dict, rng: random.Random, start: float,
-         time_limit_s: float | None, progress: bool, hold_oracle) -> UpperResult:
+         timer: StoppingCriterion, progress: bool, hold_oracle) -> Result:
     """The GA loop of :func:`solve` (see there)."""
     from deap import tools
 
@@ -215,21 +228,20 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
     best_i = best_of(fit, exact)
     best, best_f = [list(pop[best_i][0]), list(pop[best_i][1])], float(fit[best_i])
     history = [(time.perf_counter() - start, 0, best_f)]
-    status, gen = "feasible", 0
+    termination, gen = "iteration_limit", 0
     elite_n, memetic = int(cfg["elite"]), int(cfg["memetic"])
     stop = MaxIterations(generations)
     if cfg["stall_generations"] is not None:
         stop = stop | NoImprovement(int(cfg["stall_generations"]))
-    timer = MaxRuntime(time_limit_s) if time_limit_s is not None else None
     stop.start()
-    if timer is not None:
-        timer.start()
+    timer.start()
     for gen in progress_steps(range(1, generations + 1), "GA generations", enabled=progress):
         if stop(best_f):
+            termination = stop.reason
             gen -= 1
             break
-        if timer is not None and timer(best_f):
-            status = "timeout"
+        if timer(best_f):
+            termination = timer.reason
             gen -= 1
             break
         ranked = np.argsort(fit)
@@ -251,13 +263,12 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
         history.append((time.perf_counter() - start, gen, best_f))
     plan = data.plan(np.array(best[0], dtype=np.int64), np.array(best[1], dtype=np.int64))
     evaluation = evaluate(problem, plan)
-    if hold_elite and best_f >= decoder.PENALTY:
-        status = "infeasible"
-    if not evaluation.feasible and status != "timeout":
-        status = "infeasible" if best_f >= decoder.PENALTY else "feasible"
-    return UpperResult("deap", plan, evaluation, status, time.perf_counter() - start, gen,
-                       history=tuple(history),
-                       message="" if evaluation.feasible else "; ".join(evaluation.violations))
+    # infeasible: the evaluator rejects it, or (in the loop) the lower level found no holds
+    feasible = evaluation.feasible and not (hold_elite and best_f >= decoder.PENALTY)
+    return Result("deap", "upper", termination, "feasible" if feasible else "infeasible", plan,
+                  evaluation.F, None, time.perf_counter() - start, gen, tuple(history),
+                  "" if evaluation.feasible else "; ".join(evaluation.violations),
+                  evaluation=evaluation)
 
 
 def _tournament(pop: list, fit: np.ndarray, k: int, size: int, rng: random.Random) -> list:

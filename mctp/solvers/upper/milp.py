@@ -53,37 +53,50 @@ station are not modelled, so "optimal" and "infeasible" hold for plans under tha
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
-import os
-import shutil
 import time
-from pathlib import Path
+from dataclasses import dataclass
 
 from mctp.errors import InputError
-from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute, evaluate
-from mctp.solvers.registry import check_params
-from mctp.solvers.results import UpperResult
+from mctp.models.upper import (
+    AllocationPlan,
+    AllocationProblem,
+    UavRoute,
+    evaluate,
+    unservable_tasks,
+)
+from mctp.solvers.pyomo_support import cbc_executable, pyomo_termination
+from mctp.solvers.results import Result, upper_result
+from mctp.solvers.stop import StoppingCriterion
 
 log = logging.getLogger(__name__)
 
-#: Accepted ``params`` keys and what they mean.
-PARAMS = {
-    "solver": "'highs' (default, Pyomo appsi) or 'cbc' (on PATH or PuLP's bundled binary)",
-    "max_recharges": "recharge stops allowed per drone (default: no limit)",
-    "mip_gap": "relative MIP gap (default 1e-7)",
-}
+#: The time limit without one (the registry lists it as milp's default).
+DEFAULT_LIMIT_S = 60.0
 
 
-def _check_params(params: dict | None) -> dict:
-    params = check_params("milp", params, PARAMS)
-    if params.get("solver", "highs") not in ("highs", "cbc"):
-        raise InputError(f"milp: parameter 'solver' must be 'highs' or 'cbc', got "
-                         f"'{params['solver']}'")
-    if params.get("max_recharges") is not None and int(params["max_recharges"]) < 0:
-        raise InputError(f"milp: parameter 'max_recharges' must be >= 0, got "
-                         f"{params['max_recharges']}")
-    return params
+@dataclass(frozen=True)
+class MilpUpperConfig:
+    """The upper MILP's parameters (``--param KEY=VALUE``).
+
+    ``solver``: ``highs`` (Pyomo appsi) or ``cbc`` (on PATH or PuLP's bundled binary);
+    ``max_recharges``: recharge stops allowed per drone (``None``: no limit);
+    ``mip_gap``: the relative MIP gap.
+    """
+
+    solver: str = "highs"
+    max_recharges: int | None = None
+    mip_gap: float = 1e-7
+
+    def __post_init__(self) -> None:
+        if self.solver not in ("highs", "cbc"):
+            raise InputError(f"milp: parameter 'solver' must be 'highs' or 'cbc', got "
+                             f"'{self.solver}'")
+        if self.max_recharges is not None and self.max_recharges < 0:
+            raise InputError(f"milp: parameter 'max_recharges' must be >= 0, got "
+                             f"{self.max_recharges}")
 
 
 class _OutOfTimeError(Exception):
@@ -93,18 +106,6 @@ class _OutOfTimeError(Exception):
 def _check(deadline: float) -> None:
     if time.perf_counter() > deadline:
         raise _OutOfTimeError
-
-
-def _cbc_executable() -> str | None:
-    found = shutil.which("cbc")
-    if found:
-        return found
-    try:  # PuLP's wheel bundles a CBC binary
-        from pulp.apis import coin_api
-    except ImportError:
-        return None
-    path = Path(getattr(coin_api, "pulp_cbc_path", ""))
-    return str(path.resolve()) if path.is_file() and os.access(path, os.X_OK) else None
 
 
 class _Graph:
@@ -412,63 +413,65 @@ TRANSLATE_PER_BUILD_S = 3.0
 RESERVE_S = 0.2
 
 
-def solve(problem: AllocationProblem, *, seed: int = 0, time_limit_s: float | None = None,
-          params: dict | None = None, progress: bool = False) -> UpperResult:
+def solve(problem: AllocationProblem, config: MilpUpperConfig | None = None, *,
+          seed: int = 0, stop: StoppingCriterion | None = None, progress: bool = False
+          ) -> Result:
     """Solve the upper level exactly (under the one-swap-per-gap rule) as a MILP.
 
     Parameters
     ----------
     problem
         The upper level; meant for up to about 10 tasks.
+    config
+        See :class:`MilpUpperConfig`.
     seed
         The MIP solver's random seed.
-    time_limit_s
-        Wall-clock limit of the whole call (default 60 s): building the arcs and the
-        Pyomo model and translating it for the solver count too. When the limit runs
-        out before the solver has a plan, the status is ``timeout`` with the greedy MIP
-        start as the plan (no plan if even the arcs were not built in time).
-    params
-        ``solver`` ('highs' or 'cbc'), ``max_recharges``, ``mip_gap`` (see :data:`PARAMS`).
+    stop
+        Its time limit is the wall-clock limit of the whole call (default 60 s):
+        building the arcs and the Pyomo model and translating it for the solver count
+        too. When the limit runs out before the solver has a plan, the termination is
+        ``time_limit`` with the greedy MIP start as the plan (no plan if even the arcs
+        were not built in time).
     progress
         Stream the solver's log (through logging for HiGHS, to stdout for CBC).
 
     Returns
     -------
-    UpperResult
+    Result
         The plan re-scored by :func:`mctp.models.upper.evaluate`, with the solver's lower
         bound on F as ``bound`` (``iterations`` is HiGHS's branch-and-bound node count).
     """
     import pyomo.environ as pyo
 
     t0 = time.perf_counter()
-    params = _check_params(params)
-    limit = 60.0 if time_limit_s is None else float(time_limit_s)
+    params = dataclasses.asdict(config or MilpUpperConfig())
+    limit = None if stop is None else stop.time_limit_s
+    limit = DEFAULT_LIMIT_S if limit is None else float(limit)
     backend = params.get("solver", "highs")
     cap = params.get("max_recharges")
     cap = None if cap is None else int(cap)
     gap = float(params.get("mip_gap", 1e-7))
 
-    def result(status, plan=None, bound=None, nodes=0, message=""):
+    def result(termination, plan=None, bound=None, nodes=0, message=""):
         ev = evaluate(problem, plan) if plan is not None else None
         elapsed = time.perf_counter() - t0
         history = ((elapsed, nodes, ev.F),) if ev is not None else ()
         if ev is not None and not ev.feasible:
             message += f"; evaluate rejects the plan: {ev.violations[0]}"
-        return UpperResult(solver="milp", plan=plan, evaluation=ev, status=status,
-                           runtime_s=elapsed, iterations=nodes, bound=bound,
-                           history=history, message=f"{backend}: {message}")
+        return upper_result("milp", plan, ev, termination, elapsed, nodes, bound, history,
+                            f"{backend}: {message}")
 
-    m, t = problem.n_stations, problem.time_s
-    for j in range(problem.n_tasks):
-        if t[:m, m + j].min() + problem.work_s[j] + t[m + j, :m].min() > \
-                problem.endurance_s + 1e-6:
-            return result("infeasible", message=f"task '{problem.task_ids[j]}' fits no "
-                          "sortie from a station to a station")
+    m = problem.n_stations
+    bad = unservable_tasks(problem)
+    if bad:
+        return result("infeasible", message=f"task '{problem.task_ids[bad[0]]}' fits no "
+                      "sortie from a station to a station")
     deadline = t0 + limit
     try:
         g = _Graph(problem, deadline)
     except _OutOfTimeError:
-        return result("timeout", message="time limit reached while listing the arcs; no plan")
+        return result("time_limit", message="time limit reached while listing the arcs; "
+                      "no plan")
     start = _greedy_start(problem, g)
     if start is not None and cap is not None and any(
             sum(1 for key, on in start["x"].items() if on and key[0] == v and key[3] >= 0) > cap
@@ -476,9 +479,9 @@ def solve(problem: AllocationProblem, *, seed: int = 0, time_limit_s: float | No
         start = None
     fallback = _start_plan(problem, g, start)
 
-    def out_of_time(stage: str) -> UpperResult:
+    def out_of_time(stage: str) -> Result:
         what = "the greedy start plan" if fallback is not None else "no plan"
-        return result("timeout", fallback, message=f"time limit reached {stage}; {what}")
+        return result("time_limit", fallback, message=f"time limit reached {stage}; {what}")
 
     # creating the variables cannot be interrupted: skip a model that cannot even be built
     if time.perf_counter() + BUILD_S_PER_ARC * len(g.arcs) > deadline:
@@ -505,7 +508,6 @@ def solve(problem: AllocationProblem, *, seed: int = 0, time_limit_s: float | No
             for j, value in start["b"].items():
                 model.b[j].value = value
     if backend == "highs":
-        from pyomo.contrib.appsi.base import TerminationCondition as Cond
         from pyomo.contrib.appsi.solvers import Highs
 
         opt = Highs()  # the solver behind SolverFactory("appsi_highs")
@@ -538,13 +540,9 @@ def solve(problem: AllocationProblem, *, seed: int = 0, time_limit_s: float | No
         bound = res.best_objective_bound
         if has_plan:
             res.solution_loader.load_vars()
-        optimal, timeout = cond == Cond.optimal, cond == Cond.maxTimeLimit
-        infeasible = cond in (Cond.infeasible, Cond.infeasibleOrUnbounded)
         message = str(cond.name)
     else:
-        from pyomo.opt import TerminationCondition as Cond
-
-        exe = _cbc_executable()
+        exe = cbc_executable()
         if exe is None:
             raise InputError("milp: CBC is not available; put cbc on PATH or "
                              "pip install pulp, or use params={'solver': 'highs'}")
@@ -558,25 +556,21 @@ def solve(problem: AllocationProblem, *, seed: int = 0, time_limit_s: float | No
         res = opt.solve(model, timelimit=remaining, load_solutions=False, tee=progress,
                         warmstart=start is not None)
         cond = res.solver.termination_condition
-        has_plan = len(res.solution) > 0 and cond != Cond.infeasible
+        has_plan = len(res.solution) > 0 and pyomo_termination(cond) != "infeasible"
         if has_plan:
             model.solutions.load_from(res)
             has_plan = all(v.value is not None for v in model.y.values())
         bound = res.problem.lower_bound
         nodes = 0
-        optimal = cond == Cond.optimal
-        timeout = cond in (Cond.maxTimeLimit, Cond.maxEvaluations,
-                           Cond.intermediateNonInteger)
-        infeasible = cond == Cond.infeasible
         message = str(cond)
     bound = float(bound) if bound is not None and math.isfinite(float(bound)) else None
+    termination = pyomo_termination(cond)
     if has_plan:
         plan = _decode(problem, g, model)
-        status = "optimal" if optimal else "timeout" if timeout else "feasible"
-        return result(status, plan, bound, nodes, message)
-    if infeasible:
+        return result(termination, plan, bound, nodes, message)
+    if termination == "infeasible":
         return result("infeasible", nodes=nodes, message=f"{message} (one swap per gap)")
-    if timeout and fallback is not None:
-        return result("timeout", fallback, bound, nodes,
+    if termination == "time_limit" and fallback is not None:
+        return result("time_limit", fallback, bound, nodes,
                       f"{message}; no better plan than the greedy start")
     return result("error", bound=bound, nodes=nodes, message=f"{message}; no plan found")

@@ -51,27 +51,53 @@ picks fleets at random when there are too many to list; the search is determinis
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import logging
 import math
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
 from mctp.errors import InputError
-from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute, evaluate
-from mctp.solvers.registry import check_params
-from mctp.solvers.results import UpperResult
+from mctp.models.upper import (
+    AllocationPlan,
+    AllocationProblem,
+    UavRoute,
+    evaluate,
+    unservable_tasks,
+)
+from mctp.solvers.results import Result, upper_result
+from mctp.solvers.stop import StoppingCriterion
 
 log = logging.getLogger(__name__)
 
-#: Accepted ``params`` keys and what they mean.
-PARAMS = {
-    "first_solution": "OR-Tools FirstSolutionStrategy name (default PATH_CHEAPEST_ARC)",
-    "metaheuristic": "OR-Tools LocalSearchMetaheuristic name (default GUIDED_LOCAL_SEARCH)",
-    "recharge_copies": "optional recharge nodes per station (default from the endurance)",
-    "solution_limit": "stop after this many solutions (default none)",
-}
+#: The time limit without one (the guided local search has no end of its own); the
+#: registry lists it as ortools' default.
+DEFAULT_LIMIT_S = 10.0
+
+
+
+@dataclass(frozen=True)
+class OrtoolsConfig:
+    """OR-Tools routing's parameters (``--param KEY=VALUE``).
+
+    ``first_solution``: a FirstSolutionStrategy name (any case); ``metaheuristic``: a
+    LocalSearchMetaheuristic name; ``recharge_copies``: optional recharge nodes per
+    station (``None``: :func:`default_recharge_copies`); ``solution_limit``: stop each
+    start after this many solutions (``None``: no limit).
+    """
+
+    first_solution: str = "PATH_CHEAPEST_ARC"
+    metaheuristic: str = "GUIDED_LOCAL_SEARCH"
+    recharge_copies: int | None = None
+    solution_limit: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.recharge_copies is not None and self.recharge_copies < 0:
+            raise InputError(f"ortools: recharge_copies must be >= 0, got "
+                             f"{self.recharge_copies}")
 
 #: Cost units per unit of F.
 COST_SCALE = 10**9
@@ -83,11 +109,6 @@ SPAN_COEFFICIENT = 10**4
 TIE_BREAK = 1e-6
 
 
-def _check_params(params: dict | None) -> dict:
-    params = check_params("ortools", params, PARAMS)
-    return params
-
-
 def _enum_value(enum, name: str, key: str) -> int:
     known = enum.keys()
     names = [k for k in known if k != "UNSET"]
@@ -96,18 +117,6 @@ def _enum_value(enum, name: str, key: str) -> int:
         raise InputError(f"ortools: parameter '{key}' must be one of {', '.join(names)}, "
                          f"got '{name}'")
     return enum.Value(value)
-
-
-def unservable_tasks(problem: AllocationProblem) -> list[int]:
-    """Tasks (0-based) that no sortie from a station to a station can serve alone."""
-    m = problem.n_stations
-    t = problem.time_s
-    out = []
-    for j in range(problem.n_tasks):
-        best = t[:m, m + j].min() + problem.work_s[j] + t[m + j, :m].min()
-        if best > problem.endurance_s + 1e-6:
-            out.append(j)
-    return out
 
 
 def default_recharge_copies(problem: AllocationProblem) -> int:
@@ -350,8 +359,8 @@ def _decode(lay: _Layout, routing, manager, solution) -> AllocationPlan:
     return AllocationPlan(tuple(routes))
 
 
-def solve(problem: AllocationProblem, *, seed: int = 0, time_limit_s: float | None = None,
-          params: dict | None = None, progress: bool = False) -> UpperResult:
+def solve(problem: AllocationProblem, config: OrtoolsConfig | None = None, *, seed: int = 0,
+          stop: StoppingCriterion | None = None, progress: bool = False) -> Result:
     """Plan the fleet with OR-Tools routing and guided local search.
 
     Parameters
@@ -361,18 +370,17 @@ def solve(problem: AllocationProblem, *, seed: int = 0, time_limit_s: float | No
     seed
         Picks candidate fleets at random when there are too many to list (see
         :func:`_starts`); the OR-Tools search itself is deterministic.
-    time_limit_s
-        Wall-clock limit of the whole solve, shared by the starts (default 10 s).
-    params
-        ``first_solution`` and ``metaheuristic`` (OR-Tools enum names, any case),
-        ``recharge_copies`` (per station; default :func:`default_recharge_copies`),
-        ``solution_limit`` (per start); see :data:`PARAMS`.
+    config
+        See :class:`OrtoolsConfig`.
+    stop
+        Its time limit is the wall-clock limit of the whole solve, shared by the starts
+        (the registry's default for ortools: 10 s; the search has no end of its own).
     progress
         Log each improving solution at INFO level.
 
     Returns
     -------
-    UpperResult
+    Result
         The best plan, re-scored by :func:`mctp.models.upper.evaluate`; ``history`` holds
         ``(seconds, solutions so far, F of the integer costs)`` at each improvement and
         ``iterations`` the solutions found over all starts.
@@ -380,24 +388,22 @@ def solve(problem: AllocationProblem, *, seed: int = 0, time_limit_s: float | No
     from ortools.constraint_solver import pywrapcp, routing_enums_pb2
 
     t0 = time.perf_counter()
-    params = _check_params(params)
-    limit = 10.0 if time_limit_s is None else float(time_limit_s)
+    params = dataclasses.asdict(config or OrtoolsConfig())
+    limit = None if stop is None else stop.time_limit_s
+    limit = DEFAULT_LIMIT_S if limit is None else float(limit)
     first = _enum_value(routing_enums_pb2.FirstSolutionStrategy.Value,
                         params.get("first_solution", "PATH_CHEAPEST_ARC"), "first_solution")
     meta = _enum_value(routing_enums_pb2.LocalSearchMetaheuristic.Value,
                        params.get("metaheuristic", "GUIDED_LOCAL_SEARCH"), "metaheuristic")
     copies = params.get("recharge_copies")
     copies = default_recharge_copies(problem) if copies is None else int(copies)
-    if copies < 0:
-        raise InputError(f"ortools: recharge_copies must be >= 0, got {copies}")
     if not math.isfinite(problem.endurance_s):
         copies = 0
 
-    def result(status, plan=None, history=(), iterations=0, message=""):
+    def result(termination, plan=None, history=(), iterations=0, message=""):
         ev = evaluate(problem, plan) if plan is not None else None
-        return UpperResult(solver="ortools", plan=plan, evaluation=ev, status=status,
-                           runtime_s=time.perf_counter() - t0, iterations=iterations,
-                           history=tuple(history), message=message)
+        return upper_result("ortools", plan, ev, termination, time.perf_counter() - t0,
+                            iterations, history=history, message=message)
 
     bad = unservable_tasks(problem)
     if bad:
@@ -570,12 +576,12 @@ def solve(problem: AllocationProblem, *, seed: int = 0, time_limit_s: float | No
     if status_code == codes.ROUTING_OPTIMAL:
         status = "optimal"
     elif params.get("solution_limit") is not None and found[0] >= params["solution_limit"]:
-        status = "feasible"
+        status = "iteration_limit"
     elif time.perf_counter() - t0 >= 0.95 * limit or status_code in (
             codes.ROUTING_PARTIAL_SUCCESS_LOCAL_OPTIMUM_NOT_REACHED,
             codes.ROUTING_FAIL_TIMEOUT):
-        status = "timeout"
+        status = "time_limit"
     else:
-        status = "feasible"
+        status = "converged"
     return result(status, plan, history, found[0],
                   f"{codes.Name(status_code)}; {how}; {copies} recharge copies per station")

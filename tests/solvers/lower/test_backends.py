@@ -11,7 +11,8 @@ import pytest
 
 from mctp.geometry.conflicts import ForbiddenOffsetCache, conflict_report
 from mctp.models.lower import build_holding_problem, check_holds
-from mctp.models.schedule import build_schedule, state_time_graph, timelines
+from mctp.models.schedule import build_schedule, timelines
+from mctp.models.state_time import state_time_graph
 from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute
 from mctp.solvers.registry import get_lower
 from mctp.validate import validate

@@ -11,10 +11,23 @@ from mctp.geometry.conflicts import ForbiddenOffsetCache
 from mctp.models.lower import build_holding_problem, check_holds
 from mctp.models.schedule import build_schedule
 from mctp.models.upper import AllocationProblem
-from mctp.solvers.lower.cpsat import solve as solve_cpsat
-from mctp.solvers.lower.pyomo_milp import solve as solve_milp
-from mctp.solvers.upper.deap_ga import solve as solve_deap
+from mctp.solvers.registry import get_lower, get_upper
 from mctp.validate import validate
+
+
+def solve_deap(problem, **kwargs):
+    """The GA through the registry (params, time limit as ``mctp solve`` gives them)."""
+    return get_upper("deap").solve(problem, **kwargs)
+
+
+def solve_milp(holding, solver="highs"):
+    """The holding MILP by parts (the registry's ``highs`` or ``cbc``)."""
+    return get_lower(solver).solve(holding)
+
+
+def solve_cpsat(holding):
+    """CP-SAT by parts (the registry's ``cpsat``)."""
+    return get_lower("cpsat").solve(holding)
 
 
 @pytest.fixture(scope="module")

@@ -14,11 +14,11 @@ from mctp.models.tsplib import TsplibInstance, tsplib_problem
 from mctp.models.upper import AllocationProblem
 from mctp.scenario import ObjectiveWeights
 from mctp.solvers.registry import get_upper
-from tests.solvers.test_upper_milp import brute_force, random_problem
+from tests.solvers.upper.test_milp import brute_force, random_problem
 
 pytest.importorskip("ortools")
 
-from mctp.solvers.upper import milp, ortools_routing  # noqa: E402
+from mctp.solvers.upper import ortools_routing  # noqa: E402
 
 needs_highs = pytest.mark.skipif(find_spec("pyomo") is None or find_spec("highspy") is None,
                                  reason="pyomo and highspy are needed for the MILP")
@@ -39,7 +39,7 @@ def test_ortools_feasible_and_not_below_brute_force(seed, n, m, tight, options):
     """On tiny instances the plan is feasible and F is no better than the true optimum."""
     problem = random_problem(seed, n, m, tightness=tight, **options)
     optimum, _ = brute_force(problem, max_chain=None)  # any recharge chain: a true bound
-    res = ortools_routing.solve(problem, time_limit_s=0.5)
+    res = get_upper("ortools").solve(problem, time_limit_s=0.5)
     assert res.evaluation.feasible, res.evaluation.violations
     assert res.objective >= optimum - 1e-9
     assert res.objective <= 1.15 * optimum  # and not far off
@@ -52,9 +52,9 @@ def test_ortools_reaches_milp_optimum_on_most_seeds():
     seeds = range(200, 205)
     for seed in seeds:
         problem = random_problem(seed, 8, 2)
-        exact = milp.solve(problem, time_limit_s=30, params={"mip_gap": 1e-6})
+        exact = get_upper("milp").solve(problem, time_limit_s=30, params={"mip_gap": 1e-6})
         assert exact.status == "optimal"
-        res = ortools_routing.solve(problem, time_limit_s=0.8)
+        res = get_upper("ortools").solve(problem, time_limit_s=0.8)
         assert res.evaluation.feasible
         assert res.objective >= exact.objective * (1 - 2e-6)
         reached += res.objective <= exact.objective * (1 + 2e-6)
@@ -80,7 +80,7 @@ def _ring_problem(n_stations: int = 1) -> AllocationProblem:
 def test_ortools_inserts_recharge_stops(n_stations):
     """Tasks that no single sortie can serve get swaps, and every sortie fits the endurance."""
     problem = _ring_problem(n_stations)
-    res = ortools_routing.solve(problem, time_limit_s=1.0)
+    res = get_upper("ortools").solve(problem, time_limit_s=1.0)
     ev = res.evaluation
     assert ev.feasible, ev.violations
     (route,) = res.plan.routes
@@ -93,7 +93,7 @@ def test_ortools_inserts_recharge_stops(n_stations):
 
 def test_ortools_without_recharge_copies_cannot_serve_the_ring():
     """With no recharge copies the ring has no plan (the swaps are really needed)."""
-    res = ortools_routing.solve(_ring_problem(), time_limit_s=0.5,
+    res = get_upper("ortools").solve(_ring_problem(), time_limit_s=0.5,
                                 params={"recharge_copies": 0})
     assert res.plan is None
     assert res.status in ("infeasible", "error")
@@ -105,7 +105,7 @@ def test_ortools_closed_tours_from_depot_copies(objective):
     rng = np.random.default_rng(3)
     instance = TsplibInstance("rand7", rng.uniform(0, 100, (7, 2)))
     problem = tsplib_problem(instance, uavs=2, objective=objective, distances="euclidean")
-    res = ortools_routing.solve(problem, time_limit_s=1.0)
+    res = get_upper("ortools").solve(problem, time_limit_s=1.0)
     assert res.evaluation.feasible, res.evaluation.violations
     assert all(r.start == r.end for r in res.plan.routes)
     if objective == "minmax":
@@ -119,7 +119,7 @@ def test_ortools_closed_tours_larger_tsplib():
     rng = np.random.default_rng(5)
     instance = TsplibInstance("rand31", rng.uniform(0, 1000, (31, 2)))
     problem = tsplib_problem(instance, uavs=4, objective="minmax", distances="tsplib")
-    res = ortools_routing.solve(problem, time_limit_s=2.0)
+    res = get_upper("ortools").solve(problem, time_limit_s=2.0)
     assert res.evaluation.feasible, res.evaluation.violations
     assert len(res.plan.routes) == 4
     assert all(r.start == r.end and r.start < 4 for r in res.plan.routes)
@@ -128,9 +128,9 @@ def test_ortools_closed_tours_larger_tsplib():
 def test_ortools_min_uavs_makes_every_drone_fly():
     """min_uavs = m forces every drone to fly even when one drone would be cheaper."""
     weights = ObjectiveWeights(q1=5.0, q2=1.0, q3=0.0, q4=0.0)
-    free = ortools_routing.solve(random_problem(3, 6, 3, weights=weights), time_limit_s=0.5)
+    free = get_upper("ortools").solve(random_problem(3, 6, 3, weights=weights), time_limit_s=0.5)
     assert free.evaluation.f1_uavs == 1
-    forced = ortools_routing.solve(random_problem(3, 6, 3, weights=weights, min_uavs=3),
+    forced = get_upper("ortools").solve(random_problem(3, 6, 3, weights=weights, min_uavs=3),
                                    time_limit_s=0.5)
     assert forced.evaluation.feasible
     assert forced.evaluation.f1_uavs == 3
@@ -140,7 +140,7 @@ def test_ortools_time_limit_is_honoured():
     """A 60-task instance returns within its limit (plus a second) with a feasible plan."""
     problem = random_problem(9, 60, 5, tightness=2.0)
     t0 = time.perf_counter()
-    res = ortools_routing.solve(problem, time_limit_s=2.0)
+    res = get_upper("ortools").solve(problem, time_limit_s=2.0)
     assert time.perf_counter() - t0 < 2.0 + 1.0
     assert res.status in ("timeout", "feasible")
     assert res.evaluation.feasible, res.evaluation.violations
@@ -152,7 +152,7 @@ def test_ortools_time_limit_is_honoured():
 
 def test_ortools_unservable_task_is_infeasible():
     """A task that no sortie can reach is reported infeasible without a plan."""
-    res = ortools_routing.solve(random_problem(0, 4, 2, tightness=0.9), time_limit_s=0.5)
+    res = get_upper("ortools").solve(random_problem(0, 4, 2, tightness=0.9), time_limit_s=0.5)
     assert res.status == "infeasible"
     assert res.plan is None
 
@@ -161,15 +161,15 @@ def test_ortools_rejects_unknown_parameters():
     """Unknown params and strategy names are refused, naming what is valid."""
     problem = random_problem(0, 3, 2)
     with pytest.raises(InputError, match="unknown parameter 'speed'.*first_solution"):
-        ortools_routing.solve(problem, params={"speed": 1})
+        get_upper("ortools").solve(problem, params={"speed": 1})
     with pytest.raises(InputError, match="'metaheuristic' must be one of.*TABU_SEARCH"):
-        ortools_routing.solve(problem, params={"metaheuristic": "annealing"})
+        get_upper("ortools").solve(problem, params={"metaheuristic": "annealing"})
 
 
 def test_ortools_other_strategies_work():
     """Other first-solution strategies and metaheuristics give feasible plans."""
     problem = random_problem(1, 5, 3, tightness=1.3)
-    res = ortools_routing.solve(problem, time_limit_s=0.5, params={
+    res = get_upper("ortools").solve(problem, time_limit_s=0.5, params={
         "first_solution": "savings", "metaheuristic": "TABU_SEARCH", "solution_limit": 50})
     assert res.evaluation.feasible
     assert res.status in ("feasible", "timeout")
@@ -177,4 +177,4 @@ def test_ortools_other_strategies_work():
 
 def test_ortools_is_registered():
     """The registry's 'ortools' backend is this module's solve."""
-    assert get_upper("ortools").load() is ortools_routing.solve
+    assert get_upper("ortools").entry() is ortools_routing.solve

@@ -13,6 +13,7 @@ import pytest
 from mctp.errors import InputError
 from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute, evaluate
 from mctp.scenario import ObjectiveWeights
+from mctp.solvers.pyomo_support import cbc_executable
 from mctp.solvers.registry import get_upper
 from mctp.solvers.upper import milp
 
@@ -175,7 +176,7 @@ def test_milp_equals_brute_force(k):
     check = evaluate(problem, plan)
     assert check.feasible, check.violations
     assert math.isclose(check.F, expected, rel_tol=1e-9)
-    res = milp.solve(problem, time_limit_s=60)
+    res = get_upper("milp").solve(problem, time_limit_s=60)
     assert res.status == "optimal", res.message
     assert res.evaluation.feasible, res.evaluation.violations
     assert res.objective == pytest.approx(expected, rel=1e-6)
@@ -196,8 +197,8 @@ def test_brute_force_cases_need_recharges():
 def test_milp_needs_the_recharge_arcs():
     """Forbidding swaps makes a tight instance infeasible; allowing them solves it."""
     problem = random_problem(3, 4, 3, tightness=1.05, max_uavs=1)
-    assert milp.solve(problem, params={"max_recharges": 0}).status == "infeasible"
-    res = milp.solve(problem)
+    assert get_upper("milp").solve(problem, params={"max_recharges": 0}).status == "infeasible"
+    res = get_upper("milp").solve(problem)
     assert res.status == "optimal"
     assert any(s < 3 for r in res.plan.routes for s in r.stops)
     assert all(x <= problem.endurance_s + 1e-6 for x in res.evaluation.sorties_s[0])
@@ -207,7 +208,7 @@ def test_milp_needs_the_recharge_arcs():
 def test_milp_unservable_task_is_infeasible():
     """A task that no sortie can reach is reported infeasible without a plan."""
     problem = random_problem(0, 4, 2, tightness=0.9)
-    res = milp.solve(problem)
+    res = get_upper("milp").solve(problem)
     assert res.status == "infeasible"
     assert res.plan is None and res.evaluation is None
     assert "fits no sortie" in res.message
@@ -218,7 +219,7 @@ def test_milp_time_limit_is_honoured():
     """A hard 11-task instance stops near its time limit with a feasible plan and a bound."""
     problem = random_problem(11, 11, 3, tightness=1.5)
     t0 = time.perf_counter()
-    res = milp.solve(problem, time_limit_s=2.0)
+    res = get_upper("milp").solve(problem, time_limit_s=2.0)
     assert time.perf_counter() - t0 < 2.0 + 1.5
     assert res.status in ("timeout", "optimal")
     if res.plan is not None:
@@ -230,16 +231,16 @@ def test_milp_rejects_unknown_parameters():
     """Unknown params name the key and the valid ones."""
     problem = random_problem(0, 3, 2)
     with pytest.raises(InputError, match="unknown parameter 'colour'.*max_recharges"):
-        milp.solve(problem, params={"colour": 1})
+        get_upper("milp").solve(problem, params={"colour": 1})
     with pytest.raises(InputError, match="'solver' must be"):
-        milp.solve(problem, params={"solver": "gurobi"})
+        get_upper("milp").solve(problem, params={"solver": "gurobi"})
 
 
-@pytest.mark.skipif(milp._cbc_executable() is None, reason="no CBC executable")
+@pytest.mark.skipif(cbc_executable() is None, reason="no CBC executable")
 def test_milp_cbc_agrees_with_highs():
     """CBC, when present, finds the same optimum as HiGHS."""
     problem, expected, _ = solved_case(3)
-    res = milp.solve(problem, params={"solver": "cbc"})
+    res = get_upper("milp").solve(problem, params={"solver": "cbc"})
     assert res.status == "optimal", res.message
     assert res.evaluation.feasible
     assert res.objective == pytest.approx(expected, rel=1e-6)
@@ -247,4 +248,4 @@ def test_milp_cbc_agrees_with_highs():
 
 def test_milp_is_registered():
     """The registry's 'milp' backend is this module's solve."""
-    assert get_upper("milp").load() is milp.solve
+    assert get_upper("milp").entry() is milp.solve

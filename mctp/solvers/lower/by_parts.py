@@ -1,0 +1,262 @@
+"""The holding problem solved by parts: any lower backend's ``solve_one``, wrapped.
+
+Drones that no conflict ties together do not interact, so the holding problem splits
+into independent parts (:func:`split_components`); with the total hold as objective the
+optimum is the sum of the parts' optima. :func:`solve_by_parts` solves a problem with any
+backend's ``solve_one(part, config, seed=, stop=)`` (the one-model solve of a whole
+problem, :class:`~mctp.solvers.registry.Backend`'s ``function``): exact backends by row
+generation from the conflicts that zero holds leave, the others part by part. The
+registry wraps every lower backend in it, so no backend has to remember to.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from mctp.models.lower import HoldingProblem, check_holds, rows_hold
+from mctp.solvers.lower import greedy
+from mctp.solvers.results import Result, lower_result
+from mctp.solvers.stop import time_limit
+
+
+def _row_anchors(problem: HoldingProblem) -> tuple[np.ndarray, np.ndarray]:
+    """Per disjunction and per linear row, one hold its events sum (-1: none)."""
+    rep = np.where(problem.event_last > problem.event_first, problem.event_first, -1)
+    out = []
+    for rows in (problem.disjunctions, problem.linear):
+        out.append(rep[rows].max(axis=1) if len(rows) else np.zeros(0, dtype=np.int64))
+    return out[0], out[1]
+
+
+def _hold_labels(problem: HoldingProblem, rows: np.ndarray) -> np.ndarray:
+    """Connected parts of the holds: linked by one event's run, by one of the
+    disjunctions ``rows`` or by one linear row."""
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+
+    n_holds = problem.n_holds
+    first, last = problem.event_first, problem.event_last
+    rep = np.where(last > first, first, -1)
+    long = last - first >= 2  # the holds of one event's run are chained: i ~ i + 1
+    cover = np.zeros(n_holds + 1, dtype=np.int64)
+    np.add.at(cover, first[long], 1)
+    np.add.at(cover, last[long] - 1, -1)
+    chain = np.flatnonzero(np.cumsum(cover)[:-1] > 0)
+    src, dst = [chain], [chain + 1]
+    for events in (problem.disjunctions[rows], problem.linear):
+        if not len(events):
+            continue
+        r = rep[events]
+        anchor = r.max(axis=1)
+        for col in range(r.shape[1]):
+            use = r[:, col] >= 0
+            src.append(anchor[use])
+            dst.append(r[use, col])
+    src_a, dst_a = np.concatenate(src), np.concatenate(dst)
+    graph = sp.coo_matrix((np.ones(len(src_a)), (src_a, dst_a)), shape=(n_holds, n_holds))
+    return connected_components(graph, directed=False)[1]
+
+
+def _part(problem: HoldingProblem, holds: np.ndarray, rows: np.ndarray,
+          linear_rows: np.ndarray) -> HoldingProblem:
+    """The problem restricted to ``holds`` (sorted), disjunctions ``rows`` and linear rows
+    ``linear_rows`` (whose holds are all in ``holds``): drones and events renumbered."""
+    first, last = problem.event_first, problem.event_last
+    has = last > first
+    new_hold = np.full(problem.n_holds, -1, dtype=np.int64)
+    new_hold[holds] = np.arange(len(holds))
+    inside = np.zeros(problem.n_holds, dtype=bool)
+    inside[holds] = True
+    events = np.flatnonzero(~has | inside[np.where(has, first, 0)])
+    new_event = np.full(len(first), -1, dtype=np.int64)
+    new_event[events] = np.arange(len(events))
+    sub_has = has[events]
+    sub_first = np.where(sub_has, new_hold[first[events]], 0)
+    sub_last = np.where(sub_has, new_hold[np.maximum(last[events] - 1, 0)] + 1, 0)
+    owner = problem.hold_owner[holds]
+    uavs, owner_uav = np.unique(owner[:, 0], return_inverse=True)
+    ends = problem.end_events
+    ends = ends[has[ends] & inside[np.where(has[ends], first[ends], 0)]] if len(ends) else ends
+    return HoldingProblem(
+        uav_ids=tuple(problem.uav_ids[u] for u in uavs.tolist()),
+        hold_owner=np.column_stack([owner_uav.reshape(-1), owner[:, 1]]),
+        event_const=problem.event_const[events], event_first=sub_first,
+        event_last=sub_last, disjunctions=new_event[problem.disjunctions[rows]],
+        bounds=problem.bounds[rows], kinds=tuple(problem.kinds[i] for i in rows.tolist()),
+        labels=tuple(problem.labels[i] for i in rows.tolist()),
+        hold_cap_s=problem.hold_cap_s, horizon_s=problem.horizon_s, mode=problem.mode,
+        dt_s=problem.dt_s, linear=new_event[problem.linear[linear_rows]].reshape(-1, 2),
+        linear_bounds=problem.linear_bounds[linear_rows], end_events=new_event[ends],
+        hold_offset_s=problem.hold_offset_s[holds])
+
+
+def _parts(problem: HoldingProblem, active: np.ndarray, need: np.ndarray
+           ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """``(holds, disjunctions, linear rows)`` of each connected part under the active
+    disjunctions ``active`` (bool mask) that holds one of the rows ``need`` (bool over
+    disjunctions then linear rows)."""
+    rows = np.flatnonzero(active)
+    label = _hold_labels(problem, rows)
+    anchor_d, anchor_l = _row_anchors(problem)
+    row_label = np.where(anchor_d >= 0, label[np.maximum(anchor_d, 0)], -1)
+    lin_label = np.where(anchor_l >= 0, label[np.maximum(anchor_l, 0)], -1)
+    n_d = problem.n_disjunctions
+    wanted = np.unique(np.r_[row_label[need[:n_d]], lin_label[need[n_d:]]])
+    order = np.argsort(label, kind="stable")
+    starts = np.searchsorted(label[order], wanted)
+    stops = np.searchsorted(label[order], wanted, side="right")
+    out = []
+    for part, lo, hi in zip(wanted.tolist(), starts.tolist(), stops.tolist(), strict=True):
+        if part < 0:
+            continue
+        out.append((np.sort(order[lo:hi]), rows[row_label[rows] == part],
+                    np.flatnonzero(lin_label == part)))
+    return out
+
+
+def split_components(problem: HoldingProblem
+                     ) -> list[tuple[HoldingProblem, np.ndarray]] | None:
+    """The independent parts of ``problem`` that zero holds do not already solve.
+
+    Holds are linked when one event sums them both or one row (a disjunction or a
+    linear row) involves them both; the connected parts (in practice: groups of drones
+    tied by conflicts) share no constraint, so with the total hold as objective the
+    optimum is the sum of the parts' optima. A part whose every row zero holds satisfy
+    has zero as its optimum and is left out. Each part comes as a
+    :class:`HoldingProblem` of its own (drones renumbered in order, events renumbered,
+    the same cap, horizon, mode and step) with the indices of its holds in
+    ``problem``'s. ``None`` when the problem cannot be split this way: a makespan weight
+    ties every drone together, or a row with no hold in it is broken at zero.
+    """
+    if problem.n_holds == 0 or problem.makespan_weight:
+        return None
+    ok_d, ok_l = rows_hold(problem, np.zeros(problem.n_holds), 1e-9)
+    anchor_d, anchor_l = _row_anchors(problem)
+    if (~ok_d & (anchor_d < 0)).any() or (~ok_l & (anchor_l < 0)).any():
+        return None  # a constant row is broken: no hold helps, let the solver say so
+    out = []
+    for holds, rows, linear_rows in _parts(problem, np.ones(len(ok_d), bool), ~np.r_[ok_d, ok_l]):
+        if len(holds) == problem.n_holds:
+            return [(problem, holds)]
+        out.append((_part(problem, holds, rows, linear_rows), holds))
+    return out
+
+
+def solve_by_parts(problem: HoldingProblem, solve_one, solver: str, config, *,
+                   seed: int = 0, time_limit_s: float | None = None,
+                   exact: bool = True) -> Result:
+    """Solve ``problem`` part by part with ``solve_one(part, config, seed=, stop=)``.
+
+    ``exact`` backends (each part solved to optimality) use row generation: the parts
+    are those of the disjunctions broken so far (at first: at zero holds; parts with
+    none stay at zero), each solved on its own; a disjunction the holds put together
+    break joins them and the parts it touches are solved again, until no row is broken.
+    The relaxation's optimum then satisfies every row, so it is the optimum; the
+    bound is the sum of the parts' bounds. Otherwise (greedy) the parts are those of
+    :func:`split_components`. The parts are solved smallest first, each within what is
+    left of ``time_limit_s``; the result is the worst of the parts' (``optimal`` when
+    all are proven, for an ``exact`` backend); the objective and the check are those of
+    the whole problem. Should the time run out before the parts' holds keep every row,
+    priority planning's holds are returned (termination ``time_limit``) with the parts'
+    bounds. Without a split (a makespan weight, or a constant row broken), the whole
+    problem goes to ``solve_one``.
+    """
+    start = time.perf_counter()
+
+    def run(part: HoldingProblem, limit: float | None) -> Result:
+        return solve_one(part, config, seed=seed, stop=time_limit(limit))
+
+    if split_components(problem) is None:
+        return run(problem, time_limit_s)
+
+    def left() -> float | None:
+        return None if time_limit_s is None else max(
+            time_limit_s - (time.perf_counter() - start), 1e-3)
+
+    def elapsed() -> float:
+        return time.perf_counter() - start
+
+    def fallback(result=None):
+        """Out of time without holds that keep every row: priority planning's holds,
+        with the relaxation's bound (each part's, 0 where unknown)."""
+        if result is not None and result.termination == "infeasible":
+            return lower_result(solver, None, "infeasible", elapsed(), message=result.message)
+        rescue = solve_by_parts(problem, greedy.solve_one, "greedy", greedy.GreedyConfig(),
+                                time_limit_s=None if time_limit_s is None else
+                                max(0.25 * time_limit_s, 1.0), exact=False)
+        bound = float(sum(r.bound or 0.0 for _, r in results.values()))
+        if result is not None and result.bound is not None:
+            bound += result.bound
+        if rescue.holds_s is None:
+            return lower_result(solver, None, "time_limit", elapsed(),
+                                message="no feasible hold found within the time limit")
+        return lower_result(solver, rescue.holds_s, "time_limit", elapsed(), rescue.objective,
+                            bound, "time limit reached: priority planning's holds, with the "
+                            "bound of the parts")
+
+    holds = np.zeros(problem.n_holds)
+    n_d = problem.n_disjunctions
+    ok_d, ok_l = rows_hold(problem, holds)
+    active = ~ok_d if exact else np.ones(n_d, dtype=bool)
+    need = ~np.r_[ok_d, ok_l]
+    solved: dict[tuple, Result] = {}
+    results: dict[tuple, tuple[np.ndarray, Result]] = {}
+    rounds = 0
+    while need.any():
+        rounds += 1
+        parts = _parts(problem, active, need if not exact else np.r_[active, ~ok_l])
+        results = {}
+        for index, rows, linear_rows in sorted(parts, key=lambda p: (len(p[1]), len(p[0]))):
+            key = (index.tobytes(), rows.tobytes())
+            if key not in solved:
+                solved[key] = run(_part(problem, index, rows, linear_rows), left())
+            result = solved[key]
+            if result.holds_s is None:
+                if not exact or result.termination == "infeasible":
+                    return lower_result(solver, None, result.termination, elapsed(),
+                                        message=result.message)
+                return fallback(result)
+            results[key] = (index, result)
+        holds = np.zeros(problem.n_holds)
+        for index, result in results.values():
+            holds[index] = result.holds_s
+        if not exact:
+            break
+        ok_d, ok_l = rows_hold(problem, holds)
+        broken = ~ok_d & ~active
+        if not broken.any():
+            break
+        if time_limit_s is not None and time.perf_counter() - start > time_limit_s:
+            return fallback()
+        active |= broken
+        need = np.r_[active, ~ok_l]
+    parts_done = [r for _, r in results.values()]
+    messages = [r.message for r in parts_done if r.message]
+    ok, broken_rows = check_holds(problem, holds, tol=1e-5)
+    termination = _worst(parts_done, "optimal" if exact else "converged")
+    if not ok:
+        termination = "error"
+        messages.append(f"{len(broken_rows)} disjunctions broken by the solution")
+    value = problem.objective(holds)
+    bound = None
+    if exact and all(r.bound is not None for r in parts_done):
+        bound = value if termination == "optimal" else float(sum(r.bound for r in parts_done))
+    return lower_result(solver, holds.tolist(), termination, elapsed(), value, bound,
+                        "; ".join(messages), feasible=ok,
+                        extras={"parts": len(parts_done), "rounds": rounds})
+
+
+def _worst(parts: list[Result], best: str) -> str:
+    """The termination of the whole from its parts': the worst of their statuses
+    (``error`` over ``timeout`` over ``feasible`` over ``optimal``)."""
+    statuses = {r.status for r in parts}
+    out = best
+    if "feasible" in statuses:
+        out = "converged" if best == "converged" else "unknown"
+    if "timeout" in statuses:
+        out = "time_limit"
+    if "error" in statuses:
+        out = "error"
+    return out
