@@ -18,7 +18,8 @@ _EXPORTS = {
     "network_for": "mctp.geometry.network", "FlightData": "mctp.geometry.flight_data",
     "AllocationProblem": "mctp.models.upper", "evaluate": "mctp.models.upper",
     "HoldingProblem": "mctp.models.lower", "Schedule": "mctp.models.schedule",
-    "load_schedule": "mctp.models.schedule", "solve": "mctp.bilevel",
+    "load_schedule": "mctp.models.plan_file", "read_plan_file": "mctp.models.plan_file",
+    "Result": "mctp.solvers.results", "SolverError": "mctp.errors", "solve": "mctp.bilevel",
     "validate": "mctp.validate", "InputError": "mctp.errors",
 }
 

@@ -53,7 +53,8 @@ HISTORY_ROWS = 200
 
 
 class HoldOracle:
-    """The lower level as a function of an upper-level plan: its holds, memoised.
+    """The lower level as a function of an allocation (the upper level's answer): its
+    holds, memoised.
 
     Parameters
     ----------
@@ -166,14 +167,15 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
     if oracle is not None:
         stats["loop"] = {"lower": loop_name, "plans": len(oracle.memo),
                          "solves": oracle.solves, "seconds": round(oracle.seconds, 3)}
-    return _timed_plan(scenario, problem, result.plan, flight_data, cache, lower, solve_lower,
-                       lower_time_limit_s or time_limit_s or FINAL_LOWER_TIME_LIMIT_S,
-                       upper=upper, seed=seed, stats=stats)
+    return _schedule(scenario, problem, result.plan, flight_data, cache, lower, solve_lower,
+                     lower_time_limit_s or time_limit_s or FINAL_LOWER_TIME_LIMIT_S,
+                     upper=upper, seed=seed, stats=stats)
 
 
-def _timed_plan(scenario, problem, plan, flight_data, cache, lower, solve_lower, limit_s,
-                *, upper: str, seed, stats: dict) -> Schedule:
-    """Deconflict ``plan`` with ``solve_lower`` (None: not at all) into a Schedule."""
+def _schedule(scenario, problem, plan, flight_data, cache, lower, solve_lower, limit_s, *,
+              upper: str, seed, stats: dict) -> Schedule:
+    """Deconflict the allocation ``plan`` with ``solve_lower`` (None: not at all) into a
+    Schedule."""
     xyz = np.array([t.xyz for t in scenario.terminals])
     rules = scenario.conflicts
     schedule = build_schedule(problem, plan, flight_data.leg, xyz)
@@ -241,6 +243,6 @@ def hold(scenario, schedule: Schedule, lower: str, time_limit_s: float | None = 
     upper_record, _ = solver_records(schedule.stats)
     stats = {"upper": upper_record, "geometry_s": round(geometry_s, 3),
              "held_from": schedule.lower}
-    return _timed_plan(scenario, problem, plan, flight_data, cache, lower, solve_lower,
-                       time_limit_s or FINAL_LOWER_TIME_LIMIT_S, upper=schedule.upper,
-                       seed=schedule.seed, stats=stats)
+    return _schedule(scenario, problem, plan, flight_data, cache, lower, solve_lower,
+                     time_limit_s or FINAL_LOWER_TIME_LIMIT_S, upper=schedule.upper,
+                     seed=schedule.seed, stats=stats)

@@ -231,3 +231,13 @@ def test_solve_with_lower_level_is_conflict_free(capsys, virtual_scenario_file, 
         assert (holds > 0) == (doc["conflicts"]["before"] > 0)
         code, out, _ = run(capsys, "validate", virtual_scenario_file, plan, "--json")
         assert code == 0, out
+
+
+def test_forbidden_offsets_are_written_rounded_outward():
+    """The JSON of ``conflicts pair`` never cuts a hair off a forbidden interval."""
+    from mctp.cli.checks import outward
+
+    assert outward([(1.23456789, 2.00000001), (-0.0000004, 0.5)]) == [
+        [1.234567, 2.000001], [-0.000001, 0.5]]
+    for lo, hi in outward([(0.1 + 0.2, 1.0 / 3.0)]):
+        assert lo <= 0.1 + 0.2 and hi >= 1.0 / 3.0

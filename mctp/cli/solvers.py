@@ -6,7 +6,7 @@ import argparse
 
 from mctp.cli.output import console, dump_json
 from mctp.cli.parser import add_group, parse_params
-from mctp.errors import InputError
+from mctp.errors import SolverError
 
 
 def register(sub) -> None:
@@ -39,15 +39,17 @@ def cmd_solvers(args: argparse.Namespace) -> int:
     from mctp.solvers.registry import all_backends
 
     table = Table(title="solver backends")
-    for col in ("level", "name", "available", "what it is"):
+    for col in ("level", "name", "available", "default limit", "what it is"):
         table.add_column(col)
     rows = []
     for backend in all_backends():
         status = backend.available()
         rows.append({"level": backend.level, "name": backend.name, "available": status.ok,
                      "reason": status.reason, "description": backend.description})
+        limit = backend.default_time_limit_s
         table.add_row(backend.level, backend.name,
-                      "yes" if status else f"no: {status.reason}", backend.description)
+                      "yes" if status else f"no: {status.reason}",
+                      "none" if limit is None else f"{limit:g} s", backend.description)
     if args.json:
         dump_json(rows)
     else:
@@ -66,7 +68,7 @@ def cmd_bench_tsplib(args: argparse.Namespace) -> int:
     result = solve_upper(problem, seed=args.seed, time_limit_s=args.time_limit,
                          params=parse_params(args.param), progress=not args.json)
     if result.plan is None or not result.evaluation.feasible:
-        raise InputError(f"{args.upper} found no feasible plan for {instance.name} "
+        raise SolverError(f"{args.upper} found no feasible plan for {instance.name} "
                          f"({result.status})")
     answer = tsplib_answer(problem, result.plan, args.objective)
     answer.update({"instance": instance.name, "upper": args.upper, "status": result.status,

@@ -21,7 +21,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-from mctp.errors import InputError
+from mctp.errors import InputError, SolverError
 from mctp.experiments.config import ExperimentConfig, RunSpec, with_objective
 from mctp.experiments.records import (
     append_record,
@@ -171,7 +171,7 @@ def execute_run(spec: RunSpec) -> RunOutcome:
         runtime_s = time.perf_counter() - t_solve
         fill_from_schedule(record, schedule)
     except Exception as exc:  # noqa: BLE001 - every failure is recorded, the rest go on
-        message = one_line(exc) if isinstance(exc, InputError) else \
+        message = one_line(exc) if isinstance(exc, InputError | SolverError) else \
             f"{type(exc).__name__}: {one_line(exc)}"
         record.update(status="error", error=message or type(exc).__name__)
         schedule = None

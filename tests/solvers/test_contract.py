@@ -31,11 +31,21 @@ class DummyConfig:
 
 def dummy_solve(problem: AllocationProblem, config: DummyConfig, *, seed: int, stop,
                 progress: bool = False) -> Result:
-    """Every task on the first station's drone, in index order, back to its station."""
+    """Every task on the first station's drone, in index order, back to its station
+    (swapping the battery there whenever the next task would not fit the sortie)."""
     if config.fail:
         return upper_result("dummy", None, None, "error", 0.0, message="asked to fail")
-    m = problem.n_stations
-    plan = AllocationPlan((UavRoute(0, tuple(range(m, m + problem.n_tasks)), 0),))
+    m, t = problem.n_stations, problem.time_s
+    stops, here, used = [], 0, 0.0
+    for j in range(m, m + problem.n_tasks):
+        work = float(problem.work_s[j - m])
+        if here != 0 and used + t[here, j] + work + t[j, 0] > problem.endurance_s:
+            stops.append(0)
+            here, used = 0, 0.0
+        stops.append(j)
+        used += t[here, j] + work
+        here = j
+    plan = AllocationPlan((UavRoute(0, tuple(stops), 0),))
     return upper_result("dummy", plan, evaluate(problem, plan), "converged", 0.0, 1)
 
 
