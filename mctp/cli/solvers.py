@@ -18,13 +18,17 @@ def register(sub) -> None:
 
 def register_bench(sub) -> None:
     """Add ``bench tsplib`` to the ``mctp`` parser's ``sub``."""
+    from mctp.cli.solve import backend_name
+    from mctp.solvers.registry import backend_names
+
     bench = add_group(sub, "bench", "public benchmark instances")
     p = bench.add_parser("tsplib", help="a TSPLIB instance as the degenerate upper level")
     p.add_argument("file", help="a TSPLIB .tsp file (EUC_2D)")
     p.add_argument("--uavs", type=int, default=1)
     p.add_argument("--objective", choices=("minsum", "minmax"), default="minsum")
     p.add_argument("--distances", choices=("tsplib", "euclidean"), default="tsplib")
-    p.add_argument("--upper", default="deap")
+    p.add_argument("--upper", default="deap", type=backend_name("upper"),
+                   help=f"one of {', '.join(backend_names('upper'))}")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--time-limit", type=float, default=None)
     p.add_argument("--param", action="append", metavar="KEY=VALUE")

@@ -179,6 +179,26 @@ def test_every_backend_returns_the_one_result(level):
         pytest.skip(f"no {level} backend available")
 
 
+def test_every_backend_follows_the_contract():
+    """Each registered function takes (problem, config, *, seed, stop[, progress]) and its
+    config is a frozen dataclass whose defaults construct."""
+    import dataclasses
+    import inspect
+
+    for backend in registry.all_backends():
+        if not backend.available():
+            continue
+        params = inspect.signature(backend.entry()).parameters
+        assert list(params)[:2] == ["problem", "config"], backend.name
+        assert {"seed", "stop"} <= set(params), backend.name
+        assert all(params[k].kind is inspect.Parameter.KEYWORD_ONLY for k in ("seed", "stop"))
+        if backend.level == "upper":
+            assert "progress" in params, backend.name
+        cls = backend.config_class()
+        assert dataclasses.is_dataclass(cls) and cls.__dataclass_params__.frozen, backend.name
+        assert backend.make_config({}) == cls()
+
+
 def test_config_types_and_ranges():
     """``--param`` values are checked against the config's field types and ranges."""
     deap = registry.get_upper("deap")
