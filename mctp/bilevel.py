@@ -46,8 +46,6 @@ from mctp.solvers.registry import get_lower, get_upper
 
 #: Seconds of each lower solve inside the upper search.
 LOOP_TIME_LIMIT_S = 10.0
-#: Seconds of the final lower solve when no limit is given.
-FINAL_LOWER_TIME_LIMIT_S = 60.0
 #: Rows of the upper level's convergence history kept in a plan file.
 HISTORY_ROWS = 200
 
@@ -130,7 +128,8 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
         Lower backend inside the upper search (default: ``lower``; ``"none"``: no
         holds in the loop, the final plan is still deconflicted by ``lower``).
     lower_time_limit_s
-        Limit of the final lower solve (default: ``time_limit_s``, else 60 s).
+        Limit of the final lower solve (default: ``time_limit_s``, else the lower
+        backend's registry default, 60 s).
 
     Raises
     ------
@@ -168,7 +167,7 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
         stats["loop"] = {"lower": loop_name, "plans": len(oracle.memo),
                          "solves": oracle.solves, "seconds": round(oracle.seconds, 3)}
     return _schedule(scenario, problem, result.plan, flight_data, cache, lower, solve_lower,
-                     lower_time_limit_s or time_limit_s or FINAL_LOWER_TIME_LIMIT_S,
+                     lower_time_limit_s or time_limit_s,
                      upper=upper, seed=seed, stats=stats)
 
 
@@ -224,7 +223,7 @@ def hold(scenario, schedule: Schedule, lower: str, time_limit_s: float | None = 
     lower
         Lower backend name.
     time_limit_s
-        Limit of the lower solve (default 60 s).
+        Limit of the lower solve (default: the backend's registry default, 60 s).
     flight_data
         Precomputed flight data of this scenario (else computed here, as ``solve`` does,
         so that the scores match those of the plan's own solve).
@@ -244,5 +243,5 @@ def hold(scenario, schedule: Schedule, lower: str, time_limit_s: float | None = 
     stats = {"upper": upper_record, "geometry_s": round(geometry_s, 3),
              "held_from": schedule.lower}
     return _schedule(scenario, problem, plan, flight_data, cache, lower, solve_lower,
-                     time_limit_s or FINAL_LOWER_TIME_LIMIT_S, upper=schedule.upper,
+                     time_limit_s, upper=schedule.upper,
                      seed=schedule.seed, stats=stats)
