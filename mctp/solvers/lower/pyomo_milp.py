@@ -173,7 +173,11 @@ def solve_one(problem: HoldingProblem, config: MilpConfig | None = None, *,
     if not has:
         return lower_result(solver, None, termination, runtime,
                             message="no feasible hold found")
-    holds = np.array([max(0.0, pyo.value(hold[i])) for i in range(problem.n_holds)])
+    values = [pyo.value(hold[i], exception=False) for i in range(problem.n_holds)]
+    if any(v is None for v in values):  # an aborted CBC run may load an incomplete point
+        return lower_result(solver, None, termination, runtime, message="no feasible hold "
+                            "found (the solver's last point leaves holds unset)")
+    holds = np.array([max(0.0, float(v)) for v in values])
     if problem.mode == "grid":
         holds = np.rint(holds / problem.dt_s) * problem.dt_s
     ok, broken = check_holds(problem, holds, tol=1e-5)
