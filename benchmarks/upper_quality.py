@@ -95,7 +95,7 @@ def main() -> None:
     ort_seeds = [int(s) for s in (args.ortools_seeds or args.seeds).split(",")]
     x10_seeds = [int(s) for s in (args.x10_seeds or args.seeds).split(",")]
     best_known = json.loads(BEST_KNOWN.read_text()) if BEST_KNOWN.exists() else {}
-    deap_gens = UPPER_BACKENDS["deap"].load().__globals__["DEFAULTS"]["generations"]
+    deap_gens = UPPER_BACKENDS["deap"].parameters()["generations"]
     # compile the numba code before anything is timed
     UPPER_BACKENDS["deap"].load()(instance("rand8-1"), params={"generations": 2})
     out = {"machine": {"cores": os.cpu_count(), "load_avg": os.getloadavg()},

@@ -11,10 +11,13 @@ from scipy.optimize import linear_sum_assignment
 
 from mctp.models.upper import AllocationPlan, UavRoute, evaluate
 from mctp.scenario import ObjectiveWeights
+from mctp.solvers.registry import get_upper
 from mctp.solvers.upper import deap_ga, decoder, local_search
-from tests.solvers.test_upper_milp import brute_force, random_problem, solved_case
+from tests.solvers.upper.test_milp import brute_force, random_problem, solved_case
 
 pytest.importorskip("deap")
+
+solve_deap = get_upper("deap").solve
 
 
 @pytest.mark.parametrize("k", [0, 1, 2, 3, 6])
@@ -22,7 +25,7 @@ def test_deap_reaches_the_brute_force_optimum(k):
     """On tiny instances (recharges, closed tours, other weights) the GA finds the optimum
     that enumeration proves, with a plan the evaluator finds feasible."""
     problem, expected, _ = solved_case(k)
-    res = deap_ga.solve(problem, seed=k, params={"generations": 60})
+    res = solve_deap(problem, seed=k, params={"generations": 60})
     assert res.evaluation.feasible, res.evaluation.violations
     assert res.objective == pytest.approx(expected, rel=1e-6)
 
@@ -34,7 +37,7 @@ def test_deap_finds_the_best_fleet_size(seed):
     weights = ObjectiveWeights(q1=0.3, q2=1.0, q3=1.0, q4=0.0)
     problem = random_problem(seed, 6, 3, weights=weights)
     expected, _ = brute_force(problem, max_chain=1)
-    res = deap_ga.solve(problem, seed=seed, params={"generations": 60})
+    res = solve_deap(problem, seed=seed, params={"generations": 60})
     assert res.objective == pytest.approx(expected, rel=1e-6)
 
 
@@ -43,8 +46,8 @@ def test_more_generations_extend_the_same_search(seed, n, m):
     """Same seed, three times the generations: the longer run's history starts with the
     shorter run's (the same trajectory), and its plan is no worse."""
     problem = random_problem(seed, n, m, tightness=1.6)
-    short = deap_ga.solve(problem, seed=seed, params={"generations": 30})
-    long = deap_ga.solve(problem, seed=seed, params={"generations": 90})
+    short = solve_deap(problem, seed=seed, params={"generations": 30})
+    long = solve_deap(problem, seed=seed, params={"generations": 90})
     assert [h[1:] for h in long.history[:len(short.history)]] == \
         [h[1:] for h in short.history]
     assert long.objective <= short.objective + 1e-12
@@ -54,8 +57,8 @@ def test_more_generations_extend_the_same_search(seed, n, m):
 def test_time_limit_stops_the_same_trajectory():
     """A time limit stops the run on the trajectory of the unlimited one."""
     problem = random_problem(5, 15, 4)
-    full = deap_ga.solve(problem, seed=2, params={"generations": 60})
-    cut = deap_ga.solve(problem, seed=2, time_limit_s=0.05, params={"generations": 60})
+    full = solve_deap(problem, seed=2, params={"generations": 60})
+    cut = solve_deap(problem, seed=2, time_limit_s=0.05, params={"generations": 60})
     assert [h[1:] for h in cut.history] == [h[1:] for h in full.history[:len(cut.history)]]
     assert cut.objective >= full.objective - 1e-12
 
