@@ -128,6 +128,8 @@ def main() -> None:
             results["milp"] = [exact]
             if exact["status"] == "optimal":
                 row["optimum"] = exact["F"]
+            elif best_known.get(name, {}).get("by", "").startswith("milp (proven"):
+                row["optimum"] = bk  # proven by an earlier run (this one hit its limit)
         if name.startswith("rand8-") and "optimum" in row:
             own = _run("deap", problem, int(name.split("-")[1]))
             row["deap_seed_eq_instance"] = own["F"]
