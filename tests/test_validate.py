@@ -25,10 +25,12 @@ def single(virtual_scenario, virtual_flight_data):
 
 @pytest.fixture(scope="module")
 def fleet(virtual_scenario, virtual_flight_data):
-    """A several-drone plan of paper-virtual."""
+    """A several-drone plan of paper-virtual (the paper's GA without its memetic step, so
+    that some drones' paths cross, which the time-shift test needs)."""
     scenario = dataclasses.replace(virtual_scenario, objective=dataclasses.replace(
         virtual_scenario.objective, q1=0.5))
-    return scenario, solve(scenario, "deap", seed=2, params={"generations": 60},
+    return scenario, solve(scenario, "deap", seed=2,
+                           params={"generations": 60, "memetic": 0, "offspring_ls": 0.0},
                            flight_data=virtual_flight_data)
 
 
@@ -110,7 +112,7 @@ def test_time_shift_into_conflict(fleet):
         for ib, b in enumerate(plan.uavs):
             if ib == ia or found:
                 continue
-            for delay in np.arange(0.5, 300.0, 0.5):
+            for delay in np.arange(0.5, a.end_s, 0.5):
                 pb = b.trajectory.position_at(t - delay)
                 airborne = (t - delay > b.visits[0].depart_s + 1) & (t - delay < b.end_s - 1) & (
                     t > a.visits[0].depart_s + 1) & (t < a.end_s - 1)

@@ -13,7 +13,8 @@ from mctp.scenario import save_scenario
 
 #: (label, q1, seeds) of the two cases, like the paper's Case 1 and Case 2.
 CASES = (("case1", 0.05, (2, 3)), ("case2", 0.5, (3,)))
-PARAMS = {"population": 16, "generations": 4}
+#: The paper's GA without the memetic step, so that some plans conflict before holding.
+PARAMS = {"population": 16, "generations": 4, "memetic": 0, "offspring_ls": 0.0}
 #: Upper-level limit of each solve (s), so that the fixture stays quick on a busy machine.
 TIME_LIMIT_S = 6.0
 

@@ -39,7 +39,9 @@ def conflicting(virtual_scenario, virtual_flight_data):
     xyz = np.array([t.xyz for t in scenario.terminals])
     cache = ForbiddenOffsetCache(lambda key: virtual_flight_data.leg(*key))
     for seed in range(1, 30):
-        plan = solve_deap(problem, seed=seed, params={"generations": 80}).plan
+        # the paper's GA without the memetic step: its plans often conflict
+        plan = solve_deap(problem, seed=seed, params={"generations": 80, "memetic": 0,
+                                                      "offspring_ls": 0.0}).plan
         holding = build_holding_problem(problem, plan, cache, xyz, scenario.conflicts)
         if not check_holds(holding, np.zeros(holding.n_holds))[0]:
             return scenario, problem, plan, holding, xyz
