@@ -180,7 +180,7 @@ def _timed_plan(scenario, problem, plan, flight_data, cache, lower, solve_lower,
     history = stats.pop("history", [])
     return dataclasses.replace(
         schedule, scenario=scenario.name, upper=upper, lower=lower, seed=seed,
-        objective=evaluation.as_dict(), conflicts=counts,
+        objective=evaluation.as_dict(), conflicts=counts, georef=scenario.city.georef,
         stats={**stats, "feasible": evaluation.feasible,
                "violations": list(evaluation.violations), **lower_stats,
                "history": history})

@@ -53,9 +53,11 @@ def cmd_city_import(args: argparse.Namespace) -> int:
     kwargs = {} if args.default_height is None else {"default_height_m": args.default_height}
     city = import_city(args.file, **kwargs)
     city.save(args.output)
+    where = ("unreferenced (local metres)" if city.georef is None else
+             "local (0, 0) at lon {:.6f}, lat {:.6f}".format(*city.georef.origin))
     _console().print(f"imported {len(city)} buildings from {Path(args.file).name} "
                      f"({city.area_km2:.2f} km2 bounds, heights {city.heights_m.min():.1f}-"
-                     f"{city.heights_m.max():.1f} m) -> {args.output}")
+                     f"{city.heights_m.max():.1f} m; {where}) -> {args.output}")
     return 0
 
 

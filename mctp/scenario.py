@@ -233,6 +233,11 @@ class Scenario:
                 seen[item.id] = f"{kind}[{k}]"
 
     @property
+    def georef(self):
+        """The city's :class:`mctp.geo.Georef`, or ``None`` when it is unreferenced."""
+        return self.city.georef
+
+    @property
     def terminals(self) -> tuple[Station | Task, ...]:
         """Stations first, then tasks: the nodes that the flight data connect."""
         return self.stations + self.tasks

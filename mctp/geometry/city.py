@@ -5,8 +5,9 @@ Collision tests inflate every prism by a safety margin: the footprint is buffere
 margin (a true distance, round corners) and the roof raised by it.
 
 The city file is a GeoJSON FeatureCollection in metres (x east, y north), one Polygon per
-building with properties ``height_m`` (required) and ``id`` (optional), and an optional
-``bbox`` giving the city's bounds.
+building with properties ``height_m`` (required) and ``id`` (optional), an optional
+``bbox`` giving the city's bounds, and, for a georeferenced city, the ``crs`` and
+``origin`` members of :class:`mctp.geo.Georef` (where the local frame sits on the globe).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import shapely
 from shapely.geometry import MultiPolygon, Polygon, mapping, shape
 
 from mctp.errors import InputError
+from mctp.geo import Georef
 
 #: How far the bounds reach past the buildings when a city file gives no ``bbox``.
 DEFAULT_BOUNDS_PAD_M = 100.0
@@ -43,6 +45,9 @@ class City:
         ``(xmin, ymin, xmax, ymax)`` of the city area.
     name
         A label for messages.
+    georef
+        Where the local frame sits on the globe, or ``None`` for an unreferenced city
+        (presets, metric GeoJSON, meshes).
     """
 
     footprints: tuple[Polygon, ...]
@@ -50,6 +55,7 @@ class City:
     ids: tuple[str, ...]
     bounds: tuple[float, float, float, float]
     name: str = "city"
+    georef: Georef | None = None
 
     def __post_init__(self) -> None:
         heights = np.array(self.heights_m, dtype=float)
@@ -80,7 +86,7 @@ class City:
 
     @classmethod
     def from_footprints(cls, footprints, heights_m, ids=None, bounds=None,
-                        name: str = "city") -> City:
+                        name: str = "city", georef: Georef | None = None) -> City:
         """Build a city, defaulting ids to ``b1..bn`` and bounds to the footprints padded."""
         footprints = tuple(footprints)
         if ids is None:
@@ -91,7 +97,8 @@ class City:
             x0, y0, x1, y1 = shapely.total_bounds(np.array(footprints, dtype=object))
             pad = DEFAULT_BOUNDS_PAD_M
             bounds = (x0 - pad, y0 - pad, x1 + pad, y1 + pad)
-        return cls(footprints, np.asarray(heights_m, dtype=float), tuple(ids), bounds, name)
+        return cls(footprints, np.asarray(heights_m, dtype=float), tuple(ids), bounds, name,
+                   georef)
 
     # ------------------------------------------------------------------ properties
 
@@ -191,8 +198,11 @@ class City:
              "geometry": mapping(shapely.set_precision(p, 0.001))}
             for p, h, i in zip(self.footprints, self.heights_m, self.ids, strict=True)
         ]
-        return {"type": "FeatureCollection", "name": self.name, "bbox": list(self.bounds),
-                "features": features}
+        doc = {"type": "FeatureCollection", "name": self.name, "bbox": list(self.bounds)}
+        if self.georef is not None:
+            doc.update(self.georef.to_json())
+        doc["features"] = features
+        return doc
 
     def save(self, path: str | Path) -> Path:
         """Write the city GeoJSON to ``path``."""
@@ -203,7 +213,8 @@ class City:
 
     @classmethod
     def from_geojson(cls, doc: object, source: str = "city.geojson") -> City:
-        """Read a city FeatureCollection in local metres; errors name ``source``."""
+        """Read a city FeatureCollection in local metres (georeferenced when it has the
+        ``crs`` and ``origin`` members); errors name ``source``."""
         if not isinstance(doc, dict) or doc.get("type") != "FeatureCollection":
             raise InputError(f"{source}: must be a GeoJSON FeatureCollection")
         features = doc.get("features")
@@ -248,7 +259,8 @@ class City:
                     or not all(isinstance(v, int | float) for v in bbox)):
                 raise InputError(f"{source}: bbox must be [xmin, ymin, xmax, ymax]")
             bbox = tuple(bbox)
-        return cls.from_footprints(footprints, heights, ids, bbox, name=source)
+        georef = Georef.from_json(doc, source)
+        return cls.from_footprints(footprints, heights, ids, bbox, name=source, georef=georef)
 
     @classmethod
     def load(cls, path: str | Path) -> City:

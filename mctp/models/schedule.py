@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from mctp.errors import InputError
+from mctp.geo import Georef
 from mctp.geometry.trajectory import Trajectory, concatenate_trajectories, hover
 from mctp.models.upper import AllocationPlan, AllocationProblem
 
@@ -67,15 +68,19 @@ class Schedule:
     conflicts: dict
     uavs: tuple[UavSchedule, ...]
     stats: dict = field(default_factory=dict)
+    georef: Georef | None = None
 
     def to_json(self) -> dict:
-        """The ``mctp.plan/1`` document."""
-        return {"format": PLAN_FORMAT, "scenario": self.scenario, "upper": self.upper,
-                "lower": self.lower, "seed": self.seed, "objective": self.objective,
-                "conflicts": self.conflicts,
-                "uavs": [{"id": u.id, "visits": [v.to_json() for v in u.visits],
-                          "trajectory": u.trajectory.to_json()} for u in self.uavs],
-                "stats": self.stats}
+        """The ``mctp.plan/1`` document (with the city's ``crs``/``origin`` when it has one)."""
+        doc = {"format": PLAN_FORMAT, "scenario": self.scenario, "upper": self.upper,
+               "lower": self.lower, "seed": self.seed}
+        if self.georef is not None:
+            doc["georef"] = self.georef.to_json()
+        doc.update({"objective": self.objective, "conflicts": self.conflicts,
+                    "uavs": [{"id": u.id, "visits": [v.to_json() for v in u.visits],
+                              "trajectory": u.trajectory.to_json()} for u in self.uavs],
+                    "stats": self.stats})
+        return doc
 
     def save(self, path: str | Path) -> Path:
         """Write the plan file."""
@@ -217,9 +222,13 @@ def load_schedule(path: str | Path) -> Schedule:
         except (OverflowError, TypeError) as exc:  # e.g. an integer too large for a float
             raise InputError(f"{label}: trajectory: bad number: {exc}") from None
         uavs.append(UavSchedule(u["id"], tuple(visits), traj))
+    georef_doc = doc.get("georef")
+    if georef_doc is not None and not isinstance(georef_doc, dict):
+        raise InputError(f"{where}: georef must be an object with crs and origin")
+    georef = None if georef_doc is None else Georef.from_json(georef_doc, f"{where}: georef")
     return Schedule(str(doc.get("scenario", "")), str(doc.get("upper", "")),
                     str(doc.get("lower", "")), doc.get("seed"), doc.get("objective") or {},
-                    doc.get("conflicts") or {}, tuple(uavs), doc.get("stats") or {})
+                    doc.get("conflicts") or {}, tuple(uavs), doc.get("stats") or {}, georef)
 
 
 def timelines(schedule: Schedule) -> list:

@@ -73,7 +73,7 @@ def test_helsinki_imports_about_500_buildings(helsinki):
     assert _height_sum(report) == len(city)
     assert report.features == 486
     assert report.heights_from_tag > 0 and report.heights_from_levels > 0
-    assert "tmerc" in report.projection
+    assert "aeqd" in report.projection
     assert city.name == "Helsinki.osm.pbf"
     assert all(i[0] in "wr" and i[1:].split(".")[0].isdigit() for i in city.ids)
 
@@ -166,7 +166,7 @@ def test_geojson_lonlat_fixture_areas():
     assert (report.heights_from_tag, report.heights_from_levels,
             report.heights_from_default) == (2, 1, 0)
     assert min(shapely.total_bounds(np.array(city.footprints, dtype=object))) > 0
-    assert report.projection.startswith("+proj=tmerc")
+    assert report.projection.startswith("+proj=aeqd")
 
 
 def test_geojson_crs_member_and_override(tmp_path):

@@ -11,8 +11,10 @@ The coordinates are either longitude/latitude or local metres:
   (``"EPSG:4326"``, ``"OGC:CRS84"``, ``"EPSG:25832"``, ...).
 
 Coordinates in a CRS are projected as for OSM (see :mod:`mctp.geometry.importers.osm`): to
-a transverse Mercator centred on the data, with the origin at the south-west corner of the
-padded bounds. Local metres are kept as they are, and so is a ``bbox`` member then.
+an azimuthal equidistant frame centred on the data (:mod:`mctp.geo`), with the origin at
+the south-west corner of the padded bounds, and the city keeps that georeference. Local
+metres are kept as they are, and so is a ``bbox`` member then; such a city is
+unreferenced.
 
 The roof height comes from the first property present of ``height_m``, ``height`` (a number
 of metres, or a string such as ``"12 m"``), ``building:levels`` or ``levels`` (times the
@@ -153,12 +155,14 @@ def footprints_from_geojson(doc: object, *, source: str = "footprints.geojson",
         seen[fid] = k
 
     src_crs = _source_crs(doc, geoms, crs, source)
+    georef = None
     if src_crs is None:
         bounds = _bbox(doc, source)
         projection = "none"
     else:
-        geoms, bounds, projection = project_to_local(geoms, src_crs=src_crs, pad_m=pad_m,
-                                                     source=source)
+        geoms, bounds, georef = project_to_local(geoms, src_crs=src_crs, pad_m=pad_m,
+                                                 source=source)
+        projection = georef.crs
 
     footprints: list[Polygon] = []
     out_heights: list[float] = []
@@ -184,7 +188,8 @@ def footprints_from_geojson(doc: object, *, source: str = "footprints.geojson",
         dup = next(i for i in ids if ids.count(i) > 1)
         raise InputError(f"{source}: building id '{dup}' is used twice (a multi-part "
                          f"feature's part ids are ID.1, ID.2, ...)")
-    city = City.from_footprints(footprints, out_heights, ids, bounds, name=name or source)
+    city = City.from_footprints(footprints, out_heights, ids, bounds, name=name or source,
+                                georef=georef)
     report = ImportReport(
         source=source, features=len(features), buildings=len(city),
         heights_from_tag=counts["tag"], heights_from_levels=counts["levels"],

@@ -35,6 +35,7 @@ from shapely.geometry import MultiPolygon, Polygon
 from shapely.geometry.base import BaseGeometry
 
 from mctp.errors import InputError
+from mctp.geo import WGS84, Georef
 from mctp.geometry.city import DEFAULT_BOUNDS_PAD_M, City
 
 #: Roof height (m) of a building that gives neither a height nor a number of levels.
@@ -137,7 +138,7 @@ class ImportReport:
     dropped_duplicate
         Input features dropped because their id was already used.
     projection
-        The projection to the local frame, as a PROJ string with the origin shift, or
+        The local frame's CRS (a PROJ string, also the city's ``georef.crs``), or
         ``"none"`` when the input was already in local metres.
     """
 
@@ -281,12 +282,12 @@ def check_height_parameters(source: str, default_height_m: float,
 
 def project_to_local(geoms: Sequence[BaseGeometry], *, src_crs: str = "EPSG:4326",
                      pad_m: float = DEFAULT_BOUNDS_PAD_M, source: str = "input",
-                     ) -> tuple[list[BaseGeometry], tuple[float, float, float, float], str]:
-    """Project geometries to a local metric frame with a positive south-west origin.
+                     ) -> tuple[list[BaseGeometry], tuple[float, float, float, float], Georef]:
+    """Project geometries to a georeferenced local metric frame with a south-west origin.
 
-    The frame is a transverse Mercator (scale 1, WGS 84) centred on the geometries'
-    longitude/latitude box, shifted so that the origin is the south-west corner of the
-    projected box padded by ``pad_m``.
+    The frame is :meth:`mctp.geo.Georef.for_lonlat`'s: an azimuthal equidistant projection
+    (WGS 84) centred on the geometries' longitude/latitude box, with (0, 0) at the
+    south-west corner of the projected box padded by ``pad_m``.
 
     Parameters
     ----------
@@ -302,37 +303,35 @@ def project_to_local(geoms: Sequence[BaseGeometry], *, src_crs: str = "EPSG:4326
     Returns
     -------
     tuple
-        The projected geometries, the bounds ``(0, 0, xmax, ymax)`` and a description
-        of the projection (PROJ string and origin shift).
+        The projected geometries, the bounds ``(0, 0, xmax, ymax)`` and the
+        georeference of the local frame.
     """
     pyproj = require("pyproj", "pyproj", "projecting to metres")
     arr = np.array(list(geoms), dtype=object)
-    to_lonlat = pyproj.Transformer.from_crs(src_crs, "EPSG:4326", always_xy=True)
+    to_lonlat = pyproj.Transformer.from_crs(src_crs, WGS84, always_xy=True)
 
     def lonlat(xy: np.ndarray) -> np.ndarray:
         return np.column_stack(to_lonlat.transform(xy[:, 0], xy[:, 1]))
 
     arr = shapely.transform(arr, lonlat)
+    coords = shapely.get_coordinates(arr)
     lon0, lat0, lon1, lat1 = shapely.total_bounds(arr)
-    if not (np.isfinite([lon0, lat0, lon1, lat1]).all() and -90 <= lat0 <= lat1 <= 90):
+    if not (np.isfinite([lon0, lat0, lon1, lat1]).all() and -90 <= lat0 <= lat1 <= 90
+            and -180 <= lon0 <= lon1 <= 180):
         raise InputError(f"{source}: coordinates are not valid longitudes/latitudes: box "
                          f"[{lon0}, {lat0}, {lon1}, {lat1}]")
-    proj = (f"+proj=tmerc +lat_0={(lat0 + lat1) / 2:.7f} +lon_0={(lon0 + lon1) / 2:.7f} "
-            f"+k=1 +x_0=0 +y_0=0 +ellps=WGS84 +units=m +no_defs")
-    to_local = pyproj.Transformer.from_crs("EPSG:4326", proj, always_xy=True)
+    georef = Georef.for_lonlat(coords[:, 0], coords[:, 1], pad_m, source_crs=str(src_crs))
 
     def local(xy: np.ndarray) -> np.ndarray:
-        return np.column_stack(to_local.transform(xy[:, 0], xy[:, 1]))
+        return np.column_stack(georef.to_local(xy[:, 0], xy[:, 1])[:2])
 
     arr = shapely.transform(arr, local)
     x0, y0, x1, y1 = shapely.total_bounds(arr)
     if not np.isfinite([x0, y0, x1, y1]).all():
         raise InputError(f"{source}: coordinates cannot be projected to metres "
                          f"from {src_crs}")
-    dx, dy = pad_m - x0, pad_m - y0
-    arr = shapely.transform(arr, lambda xy: xy + [dx, dy])
-    bounds = (0.0, 0.0, float(x1 + dx + pad_m), float(y1 + dy + pad_m))
-    return list(arr), bounds, f"{proj}; then x += {dx:.3f}, y += {dy:.3f}"
+    bounds = (0.0, 0.0, float(x1 + pad_m), float(y1 + pad_m))
+    return list(arr), bounds, georef
 
 
 # ---------------------------------------------------------------------- footprints
@@ -440,8 +439,8 @@ def import_osm(path: str | Path, *, default_height_m: float = DEFAULT_HEIGHT_M,
     keep = [k for k, g in enumerate(geoms) if g is not None and not g.is_empty]
     if not keep:
         raise InputError(f"{source}: no buildings with a polygon footprint in the OSM extract")
-    projected, bounds, projection = project_to_local([geoms[k] for k in keep], pad_m=pad_m,
-                                                   source=source)
+    projected, bounds, georef = project_to_local([geoms[k] for k in keep], pad_m=pad_m,
+                                               source=source)
 
     footprints: list[Polygon] = []
     heights: list[float] = []
@@ -474,13 +473,14 @@ def import_osm(path: str | Path, *, default_height_m: float = DEFAULT_HEIGHT_M,
     if not footprints:
         raise InputError(f"{source}: no buildings left after dropping {dropped_invalid} "
                          f"invalid and {dropped_small} small footprints")
-    city = City.from_footprints(footprints, heights, ids, bounds, name=name or source)
+    city = City.from_footprints(footprints, heights, ids, bounds, name=name or source,
+                                georef=georef)
     report = ImportReport(
         source=source, features=len(frame), buildings=len(city),
         heights_from_tag=counts["tag"], heights_from_levels=counts["levels"],
         heights_from_default=counts["default"], repaired=repaired,
         dropped_invalid=dropped_invalid, dropped_small=dropped_small,
-        dropped_duplicate=dropped_duplicate, projection=projection)
+        dropped_duplicate=dropped_duplicate, projection=georef.crs)
     return city, report
 
 
