@@ -1,0 +1,209 @@
+"""ASTM F3548-21 operational intents: one per drone, its timeline as 4D volumes.
+
+Each drone's flight (its legs and its hovers at tasks; not the time it sits on a station's
+pad before take-off, during a battery swap or after landing) is covered by Volume4Ds in
+the standard's JSON shape::
+
+    {"volume": {"outline_polygon": {"vertices": [{"lat": ..., "lng": ...}, ...]},
+                "altitude_lower": {"value": ..., "reference": "W84", "units": "M"},
+                "altitude_upper": {"value": ..., "reference": "W84", "units": "M"}},
+     "time_start": {"value": "2026-12-16T09:00:00.000000Z", "format": "RFC3339"},
+     "time_end": {"value": ..., "format": "RFC3339"}}
+
+built with the ``uas_standards`` F3548 data model. A volume covers the stretch of
+trajectory flown in its time window: the outline is that stretch's ground track buffered
+by ``a = separation / 2 - 0.5 m``; the altitude bounds are its height range padded by
+``b`` (``vertical_separation / 2 - 0.5 m`` for the cylinder rule; for the sphere rule
+``b = sqrt((s - 0.5)^2 - (s - 1)^2) / 2``, so that two volumes overlap in both only where
+the drones come within ``s - 0.5 m`` in 3D); the time window is widened by the scenario's
+time buffer where it has one (``[conflicts] time_buffer_s``). Volumes start as one per
+leg and hover and are halved in time wherever one would intersect another drone's
+volume, down to a minimum duration; a deconflicted plan's volumes then do not intersect.
+Altitudes are WGS 84 heights: height above ground plus the georeference's ``ground_m``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import shapely
+
+from mctp.errors import InputError
+from mctp.export.geoplan import GeoPlan, rfc3339
+
+#: Shortest volume (s) the splitting makes.
+DEFAULT_MIN_VOLUME_S = 0.05
+
+#: Tolerance (m) of the simplified ground track before it is buffered.
+TRACK_TOLERANCE_M = 0.05
+
+INTENTS_FORMAT = "mctp.f3548-intents/1"
+
+
+def volume_buffers(plan: GeoPlan) -> tuple[float, float]:
+    """Horizontal and vertical half-extents ``(a, b)`` (m) around a stretch."""
+    s = plan.separation_m
+    a = max(s / 2 - 0.5, 0.01)
+    if plan.shape == "cylinder":
+        return a, max(plan.vertical_separation_m / 2 - 0.5, 0.01)
+    return a, max(math.sqrt(max((s - 0.5) ** 2 - (s - 1) ** 2, 0.0)) / 2, 0.01)
+
+
+@dataclass
+class Volumes:
+    """Volumes in local metres: drone index, time window, outline, altitude bounds."""
+
+    uav: np.ndarray
+    t0: np.ndarray
+    t1: np.ndarray
+    outline: np.ndarray
+    z0: np.ndarray
+    z1: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.uav)
+
+
+def flight_windows(plan: GeoPlan) -> list[tuple[int, float, float]]:
+    """``(drone index, start, end)`` of every leg and task hover (the drone in the air)."""
+    out = []
+    for u, track in enumerate(plan.tracks):
+        visits = track.visits
+        for prev, visit in zip(visits[:-1], visits[1:], strict=True):
+            out.append((u, float(prev.depart_s), float(visit.arrive_s)))
+            if visit.kind == "task" and visit.depart_s is not None:
+                out.append((u, float(visit.arrive_s), float(visit.depart_s)))
+    return [w for w in out if w[2] > w[1]]
+
+
+def stretch(track, t0: float, t1: float) -> np.ndarray:
+    """The trajectory's positions from ``t0`` to ``t1`` (ends interpolated), (n, 3)."""
+    t = track.t_s
+    inside = (t > t0) & (t < t1)
+    times = np.concatenate([[t0], t[inside], [t1]])
+    xyz = np.column_stack([np.interp(times, t, track.xyz[:, c]) for c in range(3)])
+    return xyz
+
+
+def make_volumes(plan: GeoPlan, windows, a: float, b: float) -> Volumes:
+    """The volumes of the given windows."""
+    outlines, z0, z1 = [], [], []
+    for u, t0, t1 in windows:
+        xyz = stretch(plan.tracks[u], t0, t1)
+        xy = xyz[:, :2]
+        if np.ptp(xy, axis=0).max() < 1e-6:
+            geom = shapely.points(xy[0])
+        else:
+            geom = shapely.simplify(shapely.linestrings(xy), TRACK_TOLERANCE_M)
+        outlines.append(shapely.buffer(geom, a, quad_segs=8))
+        z0.append(xyz[:, 2].min() - b)
+        z1.append(xyz[:, 2].max() + b)
+    w = np.array(windows, dtype=float).reshape(-1, 3)
+    return Volumes(w[:, 0].astype(int), w[:, 1], w[:, 2], np.array(outlines, dtype=object),
+                   np.array(z0), np.array(z1))
+
+
+def intersecting_pairs(uav, t0, t1, outline, z0, z1) -> np.ndarray:
+    """Pairs ``(i, j)``, ``i < j``, of volumes of different drones that meet in 4D.
+
+    Time windows and altitude ranges must overlap for a positive length (touching ends
+    do not count); outlines must intersect.
+    """
+    if len(uav) < 2:
+        return np.empty((0, 2), dtype=int)
+    tree = shapely.STRtree(outline)
+    i, j = tree.query(outline, predicate="intersects")
+    keep = (i < j) & (uav[i] != uav[j])
+    i, j = i[keep], j[keep]
+    keep = (t0[i] < t1[j]) & (t0[j] < t1[i]) & (z0[i] < z1[j]) & (z0[j] < z1[i])
+    return np.column_stack([i[keep], j[keep]])
+
+
+def split_volumes(plan: GeoPlan, min_duration_s: float = DEFAULT_MIN_VOLUME_S,
+                  ) -> tuple[Volumes, int]:
+    """The plan's volumes, split until none meets another drone's or all are minimal.
+
+    Returns
+    -------
+    tuple of (Volumes, int)
+        The volumes and how many pairs still intersect.
+    """
+    if not min_duration_s > 0:
+        raise InputError(f"--min-volume-s: must be > 0, got {min_duration_s}")
+    a, b = volume_buffers(plan)
+    tb = plan.time_buffer_s
+    windows = flight_windows(plan)
+    vols = make_volumes(plan, windows, a, b)
+    while True:
+        pairs = intersecting_pairs(vols.uav, vols.t0 - tb, vols.t1 + tb, vols.outline,
+                                   vols.z0, vols.z1)
+        hit = np.unique(pairs.ravel())
+        hit = hit[(vols.t1[hit] - vols.t0[hit]) >= 2 * min_duration_s]
+        if len(hit) == 0:
+            return vols, len(pairs)
+        keep = np.ones(len(vols), dtype=bool)
+        keep[hit] = False
+        mid = (vols.t0[hit] + vols.t1[hit]) / 2
+        new_windows = [(int(u), float(s), float(m)) for u, s, m in
+                       zip(vols.uav[hit], vols.t0[hit], mid, strict=True)]
+        new_windows += [(int(u), float(m), float(e)) for u, m, e in
+                        zip(vols.uav[hit], mid, vols.t1[hit], strict=True)]
+        new = make_volumes(plan, new_windows, a, b)
+        vols = Volumes(*(np.concatenate([getattr(vols, f)[keep], getattr(new, f)])
+                         for f in ("uav", "t0", "t1", "outline", "z0", "z1")))
+
+
+def plan_intents(plan: GeoPlan, min_duration_s: float = DEFAULT_MIN_VOLUME_S) -> dict:
+    """The plan's operational intents document (see the module docstring)."""
+    from uas_standards.astm.f3548.v21.api import (
+        Altitude,
+        LatLngPoint,
+        Polygon,
+        Time,
+        Volume3D,
+        Volume4D,
+    )
+
+    vols, left = split_volumes(plan, min_duration_s)
+    tb = plan.time_buffer_s
+    ground = plan.georef.ground_m
+    starts = rfc3339(plan.start, vols.t0 - tb)
+    ends = rfc3339(plan.start, vols.t1 + tb)
+    rings = [shapely.get_coordinates(p.exterior)[:-1] for p in vols.outline]
+    sizes = np.cumsum([0] + [len(r) for r in rings])
+    flat = np.vstack(rings)
+    lon, lat, _ = plan.georef.to_lonlat(flat[:, 0], flat[:, 1])
+    per_uav: list[list] = [[] for _ in plan.tracks]
+    order = np.lexsort((vols.t0, vols.uav))
+    for k in order:
+        s, e = sizes[k], sizes[k + 1]
+        vertices = [LatLngPoint(lat=round(float(la), 9), lng=round(float(lo), 9))
+                    for la, lo in zip(lat[s:e], lon[s:e], strict=True)]
+        volume = Volume4D(
+            volume=Volume3D(outline_polygon=Polygon(vertices=vertices),
+                            altitude_lower=Altitude(value=round(float(vols.z0[k]) + ground, 3),
+                                                    reference="W84", units="M"),
+                            altitude_upper=Altitude(value=round(float(vols.z1[k]) + ground, 3),
+                                                    reference="W84", units="M")),
+            time_start=Time(value=starts[k], format="RFC3339"),
+            time_end=Time(value=ends[k], format="RFC3339"))
+        per_uav[vols.uav[k]].append(volume)
+    a, b = volume_buffers(plan)
+    return {"format": INTENTS_FORMAT, "scenario": plan.name,
+            "start": rfc3339(plan.start, [0.0])[0],
+            "separation_m": plan.separation_m, "horizontal_buffer_m": round(a, 4),
+            "vertical_buffer_m": round(b, 4), "time_buffer_s": tb,
+            "min_volume_s": min_duration_s, "intersecting_after_split": int(left),
+            "operational_intents": [{"uav": t.id, "volumes": per_uav[u]}
+                                    for u, t in enumerate(plan.tracks)]}
+
+
+def write_f3548(plan: GeoPlan, path: Path,
+                min_duration_s: float = DEFAULT_MIN_VOLUME_S) -> list[Path]:
+    """Write the operational intents JSON; return the paths written."""
+    path.write_text(json.dumps(plan_intents(plan, min_duration_s)), encoding="utf-8")
+    return [path]
