@@ -123,9 +123,28 @@ def intersecting_pairs(uav, t0, t1, outline, z0, z1) -> np.ndarray:
     return np.column_stack([i[keep], j[keep]])
 
 
+def meet_at_once(plan: GeoPlan, u: int, w: int, t0: float, t1: float, a: float,
+                 b: float) -> bool:
+    """True when drones ``u`` and ``w`` are, at one instant of ``[t0, t1]``, within
+    ``2a`` horizontally and ``2b`` vertically: their volumes then meet however fine they
+    are cut (a conflict of the plan, not of the volumes)."""
+    if t1 <= t0:
+        return False
+    ta, tw = plan.tracks[u].t_s, plan.tracks[w].t_s
+    times = np.unique(np.concatenate([[t0, t1], ta[(ta > t0) & (ta < t1)],
+                                      tw[(tw > t0) & (tw < t1)]]))
+    pa = np.column_stack([np.interp(times, ta, plan.tracks[u].xyz[:, c]) for c in range(3)])
+    pw = np.column_stack([np.interp(times, tw, plan.tracks[w].xyz[:, c]) for c in range(3)])
+    d = pa - pw
+    return bool(((np.hypot(d[:, 0], d[:, 1]) < 2 * a) & (np.abs(d[:, 2]) < 2 * b)).any())
+
+
 def split_volumes(plan: GeoPlan, min_duration_s: float = DEFAULT_MIN_VOLUME_S,
                   ) -> tuple[Volumes, int]:
     """The plan's volumes, split until none meets another drone's or all are minimal.
+
+    A pair whose drones come within the volumes' extents at one instant (a conflict of
+    the plan itself) is not split: no cut could part it.
 
     Returns
     -------
@@ -141,7 +160,11 @@ def split_volumes(plan: GeoPlan, min_duration_s: float = DEFAULT_MIN_VOLUME_S,
     while True:
         pairs = intersecting_pairs(vols.uav, vols.t0 - tb, vols.t1 + tb, vols.outline,
                                    vols.z0, vols.z1)
-        hit = np.unique(pairs.ravel())
+        split = [(i, j) for i, j in pairs
+                 if not meet_at_once(plan, int(vols.uav[i]), int(vols.uav[j]),
+                                     max(vols.t0[i], vols.t0[j]), min(vols.t1[i], vols.t1[j]),
+                                     a, b)]
+        hit = np.unique(np.array(split, dtype=int).reshape(-1))
         hit = hit[(vols.t1[hit] - vols.t0[hit]) >= 2 * min_duration_s]
         if len(hit) == 0:
             return vols, len(pairs)
