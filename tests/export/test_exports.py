@@ -277,8 +277,8 @@ def test_unreferenced_plan_needs_an_origin(capsys, tmp_path):
     """Exporting an unreferenced plan to a geographic format without --origin is one line,
     exit 2; with --origin it works and puts local (0, 0) at the origin."""
     from mctp.geometry.city_presets import virtual_city
-    from mctp.models.schedule import Schedule, UavSchedule, Visit
     from mctp.geometry.trajectory import Trajectory
+    from mctp.models.schedule import Schedule, UavSchedule, Visit
     from mctp.scenario import Scenario, Station, Task, save_scenario
 
     city = virtual_city(7)
