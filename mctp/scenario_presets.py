@@ -31,11 +31,16 @@ TASK_CLEARANCE_M = 10.0
 
 
 def rooftop_sites(city: City, margin_m: float) -> np.ndarray:
-    """Candidate station sites (n, 3): above each roof's centre, clear by the margin."""
+    """Candidate station sites (n, 3): above each roof's centre, clear by the margin.
+
+    A site that falls inside another, taller building (overlapping footprints in real
+    data) is dropped.
+    """
     centres = shapely.get_coordinates(
         shapely.point_on_surface(np.array(city.footprints, dtype=object)))
     z = city.heights_m + margin_m + 1.0
-    return np.column_stack([centres, z])
+    sites = np.column_stack([centres, z])
+    return sites[city.points_clear(sites, 0.0)]
 
 
 def free_space_points(city: City, n: int, rng: np.random.Generator, clearance_m: float,

@@ -10,7 +10,8 @@ the standard's JSON shape::
      "time_start": {"value": "2026-12-16T09:00:00.000000Z", "format": "RFC3339"},
      "time_end": {"value": ..., "format": "RFC3339"}}
 
-built with the ``uas_standards`` F3548 data model. A volume covers the stretch of
+(the JSON that the ``uas_standards`` F3548 data model parses; plain dicts are written
+because building its objects for every vertex is ten times slower). A volume covers the stretch of
 trajectory flown in its time window: the outline is that stretch's ground track buffered
 by ``a = separation / 2 - 0.5 m``; the altitude bounds are its height range padded by
 ``b`` (``vertical_separation / 2 - 0.5 m`` for the cylinder rule; for the sphere rule
@@ -42,6 +43,10 @@ DEFAULT_MIN_VOLUME_S = 0.05
 TRACK_TOLERANCE_M = 0.05
 
 INTENTS_FORMAT = "mctp.f3548-intents/1"
+
+#: Segments per quarter circle of the buffered outlines (inscribed: at most
+#: ``a * (1 - cos(pi / 16))``, 0.18 m for a 9.5 m buffer, inside the true buffer).
+QUAD_SEGS = 4
 
 
 def volume_buffers(plan: GeoPlan) -> tuple[float, float]:
@@ -83,44 +88,52 @@ def flight_windows(plan: GeoPlan) -> list[tuple[int, float, float]]:
 def stretch(track, t0: float, t1: float) -> np.ndarray:
     """The trajectory's positions from ``t0`` to ``t1`` (ends interpolated), (n, 3)."""
     t = track.t_s
-    inside = (t > t0) & (t < t1)
-    times = np.concatenate([[t0], t[inside], [t1]])
-    xyz = np.column_stack([np.interp(times, t, track.xyz[:, c]) for c in range(3)])
-    return xyz
+    lo, hi = np.searchsorted(t, t0, "right"), np.searchsorted(t, t1, "left")
+    ends = np.column_stack([np.interp([t0, t1], t, track.xyz[:, c]) for c in range(3)])
+    return np.vstack([ends[:1], track.xyz[lo:hi], ends[1:]])
 
 
 def make_volumes(plan: GeoPlan, windows, a: float, b: float) -> Volumes:
-    """The volumes of the given windows."""
-    outlines, z0, z1 = [], [], []
+    """The volumes of the given windows (outlines buffered in one vectorised call)."""
+    lines, z0, z1 = [], [], []
     for u, t0, t1 in windows:
         xyz = stretch(plan.tracks[u], t0, t1)
         xy = xyz[:, :2]
-        if np.ptp(xy, axis=0).max() < 1e-6:
-            geom = shapely.points(xy[0])
-        else:
-            geom = shapely.simplify(shapely.linestrings(xy), TRACK_TOLERANCE_M)
-        outlines.append(shapely.buffer(geom, a, quad_segs=8))
+        lines.append(xy if np.ptp(xy, axis=0).max() >= 1e-6 else xy[:1])
         z0.append(xyz[:, 2].min() - b)
         z1.append(xyz[:, 2].max() + b)
+    geoms = np.empty(len(lines), dtype=object)
+    geoms[:] = [shapely.LineString(xy) if len(xy) > 1 else shapely.Point(xy[0])
+                for xy in lines]
+    outline = shapely.buffer(shapely.simplify(geoms, TRACK_TOLERANCE_M), a,
+                             quad_segs=QUAD_SEGS)
     w = np.array(windows, dtype=float).reshape(-1, 3)
-    return Volumes(w[:, 0].astype(int), w[:, 1], w[:, 2], np.array(outlines, dtype=object),
-                   np.array(z0), np.array(z1))
+    return Volumes(w[:, 0].astype(int), w[:, 1], w[:, 2], outline, np.array(z0),
+                   np.array(z1))
 
 
-def intersecting_pairs(uav, t0, t1, outline, z0, z1) -> np.ndarray:
+def intersecting_pairs(uav, t0, t1, outline, z0, z1, query=None) -> np.ndarray:
     """Pairs ``(i, j)``, ``i < j``, of volumes of different drones that meet in 4D.
 
     Time windows and altitude ranges must overlap for a positive length (touching ends
-    do not count); outlines must intersect.
+    do not count); outlines must intersect. With ``query`` (volume indices), only the
+    pairs holding one of those volumes. Boxes first (STRtree), then the cheap time and
+    altitude tests, then the exact outline test on what is left.
     """
     if len(uav) < 2:
         return np.empty((0, 2), dtype=int)
     tree = shapely.STRtree(outline)
-    i, j = tree.query(outline, predicate="intersects")
-    keep = (i < j) & (uav[i] != uav[j])
+    query = np.arange(len(uav)) if query is None else np.asarray(query, dtype=int)
+    q, j = tree.query(outline[query])
+    i = query[q]
+    keep = (i != j) & (uav[i] != uav[j])
     i, j = i[keep], j[keep]
     keep = (t0[i] < t1[j]) & (t0[j] < t1[i]) & (z0[i] < z1[j]) & (z0[j] < z1[i])
-    return np.column_stack([i[keep], j[keep]])
+    i, j = np.minimum(i[keep], j[keep]), np.maximum(i[keep], j[keep])
+    pairs = np.unique(np.column_stack([i, j]), axis=0) if len(i) else np.empty((0, 2), int)
+    if len(pairs):
+        pairs = pairs[shapely.intersects(outline[pairs[:, 0]], outline[pairs[:, 1]])]
+    return pairs.reshape(-1, 2).astype(int)
 
 
 def meet_at_once(plan: GeoPlan, u: int, w: int, t0: float, t1: float, a: float,
@@ -131,12 +144,14 @@ def meet_at_once(plan: GeoPlan, u: int, w: int, t0: float, t1: float, a: float,
     if t1 <= t0:
         return False
     ta, tw = plan.tracks[u].t_s, plan.tracks[w].t_s
-    times = np.unique(np.concatenate([[t0, t1], ta[(ta > t0) & (ta < t1)],
-                                      tw[(tw > t0) & (tw < t1)]]))
-    pa = np.column_stack([np.interp(times, ta, plan.tracks[u].xyz[:, c]) for c in range(3)])
-    pw = np.column_stack([np.interp(times, tw, plan.tracks[w].xyz[:, c]) for c in range(3)])
-    d = pa - pw
-    return bool(((np.hypot(d[:, 0], d[:, 1]) < 2 * a) & (np.abs(d[:, 2]) < 2 * b)).any())
+    times = np.concatenate([[t0, t1], ta[np.searchsorted(ta, t0, "right"):
+                                         np.searchsorted(ta, t1, "left")],
+                            tw[np.searchsorted(tw, t0, "right"):np.searchsorted(tw, t1, "left")]])
+    xa, xw = plan.tracks[u].xyz, plan.tracks[w].xyz
+    dx = np.interp(times, ta, xa[:, 0]) - np.interp(times, tw, xw[:, 0])
+    dy = np.interp(times, ta, xa[:, 1]) - np.interp(times, tw, xw[:, 1])
+    dz = np.interp(times, ta, xa[:, 2]) - np.interp(times, tw, xw[:, 2])
+    return bool(((dx * dx + dy * dy < 4 * a * a) & (np.abs(dz) < 2 * b)).any())
 
 
 def split_volumes(plan: GeoPlan, min_duration_s: float = DEFAULT_MIN_VOLUME_S,
@@ -157,40 +172,49 @@ def split_volumes(plan: GeoPlan, min_duration_s: float = DEFAULT_MIN_VOLUME_S,
     tb = plan.time_buffer_s
     windows = flight_windows(plan)
     vols = make_volumes(plan, windows, a, b)
+    pairs = intersecting_pairs(vols.uav, vols.t0 - tb, vols.t1 + tb, vols.outline, vols.z0,
+                               vols.z1)
+    meets = meeting(plan, vols, pairs, a, b)
     while True:
-        pairs = intersecting_pairs(vols.uav, vols.t0 - tb, vols.t1 + tb, vols.outline,
-                                   vols.z0, vols.z1)
-        split = [(i, j) for i, j in pairs
-                 if not meet_at_once(plan, int(vols.uav[i]), int(vols.uav[j]),
-                                     max(vols.t0[i], vols.t0[j]), min(vols.t1[i], vols.t1[j]),
-                                     a, b)]
-        hit = np.unique(np.array(split, dtype=int).reshape(-1))
+        hit = np.unique(pairs[~meets].ravel())
         hit = hit[(vols.t1[hit] - vols.t0[hit]) >= 2 * min_duration_s]
         if len(hit) == 0:
             return vols, len(pairs)
         keep = np.ones(len(vols), dtype=bool)
         keep[hit] = False
+        stay = keep[pairs].all(axis=1)
+        index = np.cumsum(keep) - 1
+        pairs, meets = index[pairs[stay]], meets[stay]
         mid = (vols.t0[hit] + vols.t1[hit]) / 2
         new_windows = [(int(u), float(s), float(m)) for u, s, m in
                        zip(vols.uav[hit], vols.t0[hit], mid, strict=True)]
         new_windows += [(int(u), float(m), float(e)) for u, m, e in
                         zip(vols.uav[hit], mid, vols.t1[hit], strict=True)]
         new = make_volumes(plan, new_windows, a, b)
+        n_kept = int(keep.sum())
         vols = Volumes(*(np.concatenate([getattr(vols, f)[keep], getattr(new, f)])
                          for f in ("uav", "t0", "t1", "outline", "z0", "z1")))
+        fresh = intersecting_pairs(vols.uav, vols.t0 - tb, vols.t1 + tb, vols.outline,
+                                   vols.z0, vols.z1, query=np.arange(n_kept, len(vols)))
+        pairs = np.vstack([pairs, fresh])
+        meets = np.concatenate([meets, meeting(plan, vols, fresh, a, b)])
+
+
+def meeting(plan: GeoPlan, vols: Volumes, pairs: np.ndarray, a: float,
+            b: float) -> np.ndarray:
+    """:func:`meet_at_once` for each pair of volumes, over their common time."""
+    return np.array([meet_at_once(plan, int(vols.uav[i]), int(vols.uav[j]),
+                                  max(vols.t0[i], vols.t0[j]), min(vols.t1[i], vols.t1[j]),
+                                  a, b) for i, j in pairs], dtype=bool)
+
+
+def altitude(value: float) -> dict:
+    """An F3548 Altitude: metres above the WGS 84 ellipsoid."""
+    return {"value": round(float(value), 3), "reference": "W84", "units": "M"}
 
 
 def plan_intents(plan: GeoPlan, min_duration_s: float = DEFAULT_MIN_VOLUME_S) -> dict:
     """The plan's operational intents document (see the module docstring)."""
-    from uas_standards.astm.f3548.v21.api import (
-        Altitude,
-        LatLngPoint,
-        Polygon,
-        Time,
-        Volume3D,
-        Volume4D,
-    )
-
     vols, left = split_volumes(plan, min_duration_s)
     tb = plan.time_buffer_s
     ground = plan.georef.ground_m
@@ -204,16 +228,13 @@ def plan_intents(plan: GeoPlan, min_duration_s: float = DEFAULT_MIN_VOLUME_S) ->
     order = np.lexsort((vols.t0, vols.uav))
     for k in order:
         s, e = sizes[k], sizes[k + 1]
-        vertices = [LatLngPoint(lat=round(float(la), 9), lng=round(float(lo), 9))
+        vertices = [{"lat": round(float(la), 9), "lng": round(float(lo), 9)}
                     for la, lo in zip(lat[s:e], lon[s:e], strict=True)]
-        volume = Volume4D(
-            volume=Volume3D(outline_polygon=Polygon(vertices=vertices),
-                            altitude_lower=Altitude(value=round(float(vols.z0[k]) + ground, 3),
-                                                    reference="W84", units="M"),
-                            altitude_upper=Altitude(value=round(float(vols.z1[k]) + ground, 3),
-                                                    reference="W84", units="M")),
-            time_start=Time(value=starts[k], format="RFC3339"),
-            time_end=Time(value=ends[k], format="RFC3339"))
+        volume = {"volume": {"outline_polygon": {"vertices": vertices},
+                             "altitude_lower": altitude(vols.z0[k] + ground),
+                             "altitude_upper": altitude(vols.z1[k] + ground)},
+                  "time_start": {"value": starts[k], "format": "RFC3339"},
+                  "time_end": {"value": ends[k], "format": "RFC3339"}}
         per_uav[vols.uav[k]].append(volume)
     a, b = volume_buffers(plan)
     return {"format": INTENTS_FORMAT, "scenario": plan.name,

@@ -2,7 +2,8 @@
 
 :func:`check_intents` reads an operational intents document (``mctp export --format
 f3548``, or any ``{"operational_intents": [{"uav", "volumes": [Volume4D, ...]}]}``),
-parses every Volume4D with the ``uas_standards`` F3548 model, and reports each pair of
+reads every Volume4D in the standard's JSON shape (checking the fields it uses), and
+reports each pair of
 volumes of different drones whose time windows overlap (for a positive time), whose
 altitude ranges overlap and whose outlines intersect, as a UTM system's strategic
 deconfliction would. Outlines are compared in an azimuthal equidistant frame centred on
@@ -39,10 +40,45 @@ class IntentsReport:
                 "uavs": self.uavs, "pairs": list(self.pairs)}
 
 
-def _volumes(doc: object, source: str):
-    from implicitdict import ImplicitDict
-    from uas_standards.astm.f3548.v21.api import Volume4D
+def _number(value: object, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise InputError(f"{where}: must be a number, got {value!r}")
+    return float(value)
 
+
+def _volume(raw: object, where: str):
+    """(lng, lat, lower, upper, start, end) of one Volume4D in the F3548 JSON shape."""
+    try:
+        vol = raw["volume"]
+        vertices = vol["outline_polygon"]["vertices"]
+        lower, upper = vol["altitude_lower"], vol["altitude_upper"]
+        t_start, t_end = raw["time_start"]["value"], raw["time_end"]["value"]
+    except (KeyError, TypeError):
+        raise InputError(f"{where}: not an F3548 Volume4D (volume.outline_polygon.vertices, "
+                         f"volume.altitude_lower/upper, time_start/time_end.value)") from None
+    if not isinstance(vertices, list) or len(vertices) < 3:
+        raise InputError(f"{where}: outline_polygon needs at least 3 vertices")
+    try:
+        lat = np.array([_number(p["lat"], f"{where}: lat") for p in vertices])
+        lng = np.array([_number(p["lng"], f"{where}: lng") for p in vertices])
+    except (KeyError, TypeError):
+        raise InputError(f"{where}: every vertex must be {{\"lat\", \"lng\"}}") from None
+    for alt, name in ((lower, "altitude_lower"), (upper, "altitude_upper")):
+        if not isinstance(alt, dict) or alt.get("reference") != "W84" or \
+                alt.get("units") != "M":
+            raise InputError(f"{where}: {name} must be {{value, reference: \"W84\", units: "
+                             f"\"M\"}}")
+    z0 = _number(lower.get("value"), f"{where}: altitude_lower.value")
+    z1 = _number(upper.get("value"), f"{where}: altitude_upper.value")
+    t0 = parse_start(str(t_start), f"{where}: time_start")
+    t1 = parse_start(str(t_end), f"{where}: time_end")
+    if not z1 >= z0 or not t1 >= t0:
+        raise InputError(f"{where}: altitude_upper/time_end must not be below "
+                         f"altitude_lower/time_start")
+    return lng, lat, z0, z1, t0, t1
+
+
+def _volumes(doc: object, source: str):
     if not isinstance(doc, dict) or not isinstance(doc.get("operational_intents"), list):
         raise InputError(f"{source}: must be an object with an operational_intents list")
     rows = []
@@ -52,28 +88,7 @@ def _volumes(doc: object, source: str):
             raise InputError(f"{where}: must be an object with a volumes list")
         uav = str(intent.get("uav", k))
         for v, raw in enumerate(intent["volumes"]):
-            vw = f"{where}.volumes[{v}]"
-            try:
-                vol = ImplicitDict.parse(raw, Volume4D)
-                vertices = vol.volume.outline_polygon.vertices
-                lat = [float(p.lat) for p in vertices]
-                lng = [float(p.lng) for p in vertices]
-                z0 = float(vol.volume.altitude_lower.value)
-                z1 = float(vol.volume.altitude_upper.value)
-                t0 = parse_start(str(vol.time_start.value), vw + ".time_start")
-                t1 = parse_start(str(vol.time_end.value), vw + ".time_end")
-            except InputError:
-                raise
-            except Exception as exc:  # noqa: BLE001 - implicitdict raises many kinds
-                raise InputError(f"{vw}: not an F3548 Volume4D with an outline polygon, "
-                                 f"altitude bounds and times: {' '.join(str(exc).split())}"
-                                 ) from None
-            if len(lat) < 3:
-                raise InputError(f"{vw}: outline_polygon needs at least 3 vertices")
-            if not z1 >= z0 or not t1 >= t0:
-                raise InputError(f"{vw}: altitude_upper/time_end must not be below "
-                                 f"altitude_lower/time_start")
-            rows.append((k, uav, v, np.array(lng), np.array(lat), z0, z1, t0, t1))
+            rows.append((k, uav, v, *_volume(raw, f"{where}.volumes[{v}]")))
     return rows
 
 

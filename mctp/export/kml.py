@@ -40,5 +40,5 @@ def plan_kml(plan: GeoPlan):
 
 def write_kml(plan: GeoPlan, path: Path) -> list[Path]:
     """Write the KML file; return the paths written."""
-    path.write_text(plan_kml(plan).kml(), encoding="utf-8")
+    path.write_text(plan_kml(plan).kml(format=False), encoding="utf-8")
     return [path]
