@@ -221,8 +221,16 @@ def test_f3548_intents_cover_the_flights_and_do_not_intersect(flow, capsys):
     drones' volumes intersect (the plan is deconflicted)."""
     import shapely
 
+    from implicitdict import ImplicitDict
+    from uas_standards.astm.f3548.v21.api import Volume4D
+
     doc = json.loads(flow["out"]["f3548"].read_text())
     intents = {i["uav"]: i["volumes"] for i in doc["operational_intents"]}
+    for i in doc["operational_intents"]:  # the standard's data model reads every volume
+        for raw in i["volumes"]:
+            vol = ImplicitDict.parse(raw, Volume4D)
+            assert len(vol.volume.outline_polygon.vertices) >= 3
+            assert vol.volume.altitude_lower.value < vol.volume.altitude_upper.value
     assert set(intents) == {u.id for u in flow["plan"].uavs}
     georef = flow["city"].georef
     for u in flow["plan"].uavs:
@@ -338,4 +346,25 @@ def test_deconflicted_paper_virtual_plan_placed_by_origin(capsys, tmp_path):
                        "f3548", "-o", tmp_path / "pv.json", "--origin", "24.94,60.17")
     assert code == 0, err
     code, out, _ = run(capsys, "intents", "check", tmp_path / "pv.json", "--json")
+    assert code == 0 and json.loads(out)["intersections"] == 0
+
+
+def test_helsinki_preset_deconflicted_plan_has_no_intersecting_intents(tmp_path, capsys):
+    """The helsinki preset (fewer tasks, small GA) solved with highs: valid, and its F3548
+    volumes do not intersect."""
+    from mctp.bilevel import solve
+    from mctp.scenario import save_scenario
+    from mctp.scenario_presets import helsinki
+
+    scenario = helsinki(seed=7, n_tasks=8, n_stations=3)
+    path = save_scenario(scenario, tmp_path / "h.toml")
+    schedule = solve(load_scenario(path), upper="deap", lower="highs", seed=1,
+                     params={"population": 30, "generations": 30}, loop_lower="none")
+    assert schedule.georef == scenario.georef and schedule.conflicts["after"] == 0
+    schedule.save(tmp_path / "plan.json")
+    assert main(["validate", str(path), str(tmp_path / "plan.json")]) == 0
+    code, _, err = run(capsys, "export", tmp_path / "plan.json", "--scenario", path,
+                       "--format", "f3548", "-o", tmp_path / "i.json")
+    assert code == 0, err
+    code, out, _ = run(capsys, "intents", "check", tmp_path / "i.json", "--json")
     assert code == 0 and json.loads(out)["intersections"] == 0
