@@ -107,7 +107,7 @@ def main() -> None:
         pts = np.array([st.xyz] + [tasks[k].xyz for k in mine] + [st.xyz])
         t, p, arrivals = straight_track(pts, 15.0, 30.0)
         visits = [Visit(st.id, "station", 0.0, 0.0, 0.0, 0.0)]
-        for (k, arrive), task in zip(arrivals[:-1], mine, strict=False):
+        for (_, arrive), task in zip(arrivals[:-1], mine, strict=False):
             visits.append(Visit(tasks[task].id, "task", arrive, 30.0, 0.0, arrive + 30.0))
         visits.append(Visit(st.id, "station", arrivals[-1][1], 0.0, 0.0, None))
         uavs.append(UavSchedule(f"u{u + 1}", tuple(visits), Trajectory(t, p)))

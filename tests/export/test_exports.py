@@ -220,7 +220,6 @@ def test_f3548_intents_cover_the_flights_and_do_not_intersect(flow, capsys):
     """F3548: standard-shaped Volume4Ds that hold each drone whenever it flies, and no two
     drones' volumes intersect (the plan is deconflicted)."""
     import shapely
-
     from implicitdict import ImplicitDict
     from uas_standards.astm.f3548.v21.api import Volume4D
 
