@@ -85,31 +85,36 @@ def flight_windows(plan: GeoPlan) -> list[tuple[int, float, float]]:
     return [w for w in out if w[2] > w[1]]
 
 
-def stretch(track, t0: float, t1: float) -> np.ndarray:
-    """The trajectory's positions from ``t0`` to ``t1`` (ends interpolated), (n, 3)."""
-    t = track.t_s
-    lo, hi = np.searchsorted(t, t0, "right"), np.searchsorted(t, t1, "left")
-    ends = np.column_stack([np.interp([t0, t1], t, track.xyz[:, c]) for c in range(3)])
-    return np.vstack([ends[:1], track.xyz[lo:hi], ends[1:]])
-
-
 def make_volumes(plan: GeoPlan, windows, a: float, b: float) -> Volumes:
-    """The volumes of the given windows (outlines buffered in one vectorised call)."""
-    lines, z0, z1 = [], [], []
-    for u, t0, t1 in windows:
-        xyz = stretch(plan.tracks[u], t0, t1)
-        xy = xyz[:, :2]
-        lines.append(xy if np.ptp(xy, axis=0).max() >= 1e-6 else xy[:1])
-        z0.append(xyz[:, 2].min() - b)
-        z1.append(xyz[:, 2].max() + b)
-    geoms = np.empty(len(lines), dtype=object)
-    geoms[:] = [shapely.LineString(xy) if len(xy) > 1 else shapely.Point(xy[0])
-                for xy in lines]
-    outline = shapely.buffer(shapely.simplify(geoms, TRACK_TOLERANCE_M), a,
-                             quad_segs=QUAD_SEGS)
+    """The volumes of the given windows (stretches cut per drone, outlines buffered in
+    one vectorised call)."""
     w = np.array(windows, dtype=float).reshape(-1, 3)
-    return Volumes(w[:, 0].astype(int), w[:, 1], w[:, 2], outline, np.array(z0),
-                   np.array(z1))
+    n = len(w)
+    uav = w[:, 0].astype(int)
+    parts: list = [None] * n
+    for u in np.unique(uav):
+        rows = np.flatnonzero(uav == u)
+        track = plan.tracks[u]
+        t, xyz = track.t_s, track.xyz
+        t0, t1 = w[rows, 1], w[rows, 2]
+        lo, hi = np.searchsorted(t, t0, "right"), np.searchsorted(t, t1, "left")
+        first = np.column_stack([np.interp(t0, t, xyz[:, c]) for c in range(3)])
+        last = np.column_stack([np.interp(t1, t, xyz[:, c]) for c in range(3)])
+        for k, r in enumerate(rows):
+            parts[r] = np.vstack([first[k:k + 1], xyz[lo[k]:hi[k]], last[k:k + 1]])
+    sizes = np.array([len(p) for p in parts])
+    flat = np.vstack(parts)
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    z0 = np.minimum.reduceat(flat[:, 2], starts) - b
+    z1 = np.maximum.reduceat(flat[:, 2], starts) + b
+    lines = shapely.linestrings(flat[:, :2], indices=np.repeat(np.arange(n), sizes))
+    outline = shapely.buffer(shapely.simplify(lines, TRACK_TOLERANCE_M), a,
+                             quad_segs=QUAD_SEGS)
+    flat_track = shapely.is_empty(outline) | (shapely.length(lines) < 1e-6)
+    if flat_track.any():  # a hover: the stretch is one point
+        pts = shapely.points(flat[starts[flat_track], :2])
+        outline[flat_track] = shapely.buffer(pts, a, quad_segs=QUAD_SEGS)
+    return Volumes(uav, w[:, 1], w[:, 2], outline, z0, z1)
 
 
 def intersecting_pairs(uav, t0, t1, outline, z0, z1, query=None) -> np.ndarray:
