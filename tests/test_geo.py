@@ -106,3 +106,32 @@ def test_imported_osm_buildings_land_where_osm_has_them():
         assert shapely.distance(osm.boundary, back).max() < 0.01
         checked += 1
     assert checked > 400
+
+
+def test_lonlat_geojson_import_keeps_the_georeference(tmp_path):
+    """Footprints given in lon/lat import georeferenced, each back where it was (1 cm)."""
+    import json
+
+    from mctp.geometry.importers import import_geojson
+
+    city = virtual_city(7)
+    place = Georef.at(24.94, 60.17)
+    feats = []
+    for fid, poly, h in zip(city.ids, city.footprints, city.heights_m, strict=True):
+        xy = shapely.get_coordinates(poly.exterior)
+        lon, lat, _ = place.to_lonlat(xy[:, 0], xy[:, 1])
+        feats.append({"type": "Feature", "properties": {"id": fid, "height_m": float(h)},
+                      "geometry": {"type": "Polygon",
+                                   "coordinates": [np.column_stack([lon, lat]).tolist()]}})
+    (tmp_path / "ll.geojson").write_text(json.dumps({"type": "FeatureCollection",
+                                                     "features": feats}))
+    imported, report = import_geojson(tmp_path / "ll.geojson")
+    assert imported.georef is not None and report.projection == imported.georef.crs
+    for poly, original in zip(imported.footprints, city.footprints, strict=True):
+        xy = shapely.get_coordinates(poly.exterior)
+        lon, lat, _ = imported.georef.to_lonlat(xy[:, 0], xy[:, 1])
+        x, y, _ = place.to_local(lon, lat)
+        back = shapely.points(np.column_stack([x, y]))
+        assert shapely.distance(original.exterior, back).max() < 0.01
+    metric, _ = import_geojson(virtual_city(7).save(tmp_path / "m.geojson"))
+    assert metric.georef is None
