@@ -9,11 +9,12 @@ Prints one JSON document:
   vectorised inside-building test, p-median over
   the rooftops, writing the TOML), and of the same build with ``--stations`` given
   (no p-median);
-* ``export``: a 100-drone plan on that city, made without solving (each drone flies
-  straight legs, sampled every second at 15 m/s, through 10 of the tasks, hovering 30 s
-  at each, from and back to its station): the wall time of ``mctp export`` in each
+* ``export``: a 100-drone plan on that city, made without the upper level (each drone
+  flies straight legs, sampled every second at 15 m/s, through 10 of the tasks, working
+  30 s at each, from and back to its station) and deconflicted by the greedy lower level
+  (``build_holding_problem`` on those legs): the wall time of ``mctp export`` in each
   format, with the number of F3548 volumes and the pairs ``mctp intents check`` finds
-  (the plan is not deconflicted, so real conflicts remain).
+  (0 expected: the plan is deconflicted).
 
 Usage::
 
@@ -63,7 +64,7 @@ def main() -> None:
     from mctp.cli import main as mctp
     from mctp.geometry.city import City
     from mctp.geometry.trajectory import Trajectory
-    from mctp.models.schedule import Schedule, UavSchedule, Visit
+    from mctp.models.schedule import Schedule
     from mctp.scenario import Scenario, Station, Task, scenario_to_toml
     from mctp.scenario_presets import free_space_points, rooftop_sites
 
@@ -96,27 +97,56 @@ def main() -> None:
     build["given_stations_s"] = round(time.perf_counter() - t0, 3)
     out["build"] = build
 
-    # a 100-drone plan: each drone takes 10 tasks (in order) from its station and back
+    # a 100-drone plan: each drone takes 10 tasks (in order) from its station and back,
+    # flying straight legs; the holds that remove its conflicts from the lower level
+    from mctp.geometry.conflicts import ForbiddenOffsetCache
+    from mctp.models.lower import build_holding_problem
+    from mctp.models.schedule import build_schedule
+    from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute
+    from mctp.scenario import ConflictRules
+    from mctp.solvers.registry import get_lower
+
     stations = [Station(f"s{k + 1}", tuple(map(float, sites[j]))) for k, j in
                 enumerate(chosen)]
     tasks = [Task(f"t{k + 1}", tuple(map(float, p)), 30.0) for k, p in enumerate(xyz)]
+    terminals = np.array([s.xyz for s in stations] + [t.xyz for t in tasks])
+    m = len(stations)
     per = max(1, args.tasks // args.drones)
-    uavs = []
-    for u, st in enumerate(stations):
-        mine = list(range(u * per, min((u + 1) * per, args.tasks)))
-        pts = np.array([st.xyz] + [tasks[k].xyz for k in mine] + [st.xyz])
-        t, p, arrivals = straight_track(pts, 15.0, 30.0)
-        visits = [Visit(st.id, "station", 0.0, 0.0, 0.0, 0.0)]
-        for (_, arrive), task in zip(arrivals[:-1], mine, strict=False):
-            visits.append(Visit(tasks[task].id, "task", arrive, 30.0, 0.0, arrive + 30.0))
-        visits.append(Visit(st.id, "station", arrivals[-1][1], 0.0, 0.0, None))
-        uavs.append(UavSchedule(f"u{u + 1}", tuple(visits), Trajectory(t, p)))
+    routes = [UavRoute(u, tuple(m + k for k in range(u * per, min((u + 1) * per,
+                                                                   args.tasks))), u)
+              for u in range(m)]
+    legs = {}
+    for r in routes:
+        nodes = [r.start, *r.stops, r.end]
+        for a, b in zip(nodes[:-1], nodes[1:], strict=True):
+            t, p, _ = straight_track(terminals[[a, b]], 15.0, 0.0)
+            legs[(a, b)] = Trajectory(t, p)
+    dist = np.linalg.norm(terminals[:, None] - terminals[None], axis=2)
+    problem = AllocationProblem(tuple(s.id for s in stations), tuple(t.id for t in tasks),
+                                dist, dist / 15.0, np.full(len(tasks), 30.0))
+    plan = AllocationPlan(tuple(routes))
+    t0 = time.perf_counter()
+    holding = build_holding_problem(problem, plan, ForbiddenOffsetCache(lambda k: legs[k]),
+                                    terminals, ConflictRules())
+    low = get_lower("greedy").load()(holding, time_limit_s=60)
+    holds = holding.plan_holds(low.holds_s)
+    deconflict_s = time.perf_counter() - t0
+    schedule = build_schedule(problem, plan, lambda a, b: legs[(a, b)], terminals,
+                              holds_s=holds, scenario="bench", upper="straight legs",
+                              lower="greedy")
+    uavs = schedule.uavs
     scenario = Scenario("bench", city, tuple(stations), tuple(tasks),
                         city_file="city.geojson", source="bench")
     (d / "plan_scenario.toml").write_text(scenario_to_toml(scenario))
-    Schedule("bench", "synthetic", "none", None, {}, {}, tuple(uavs),
+    Schedule("bench", "straight legs", "greedy", None, {}, {}, tuple(uavs),
              georef=city.georef).save(d / "plan.json")
-    export = {"drones": len(uavs), "samples": int(sum(len(u.trajectory.t_s) for u in uavs))}
+    from mctp.geometry.conflicts import conflict_report
+    from mctp.models.schedule import timelines
+
+    conflicts = conflict_report(timelines(schedule), ConflictRules()).count
+    export = {"drones": len(uavs), "samples": int(sum(len(u.trajectory.t_s) for u in uavs)),
+              "disjunctions": holding.n_disjunctions, "deconflict_s": round(deconflict_s, 2),
+              "lower_status": low.status, "conflicts_after_holds": conflicts}
     for fmt in ("geojson", "kml", "czml", "qgc", "f3548"):
         t0 = time.perf_counter()
         assert mctp(["export", str(d / "plan.json"), "--scenario",
