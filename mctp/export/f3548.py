@@ -37,7 +37,7 @@ from mctp.errors import InputError
 from mctp.export.geoplan import GeoPlan, rfc3339
 
 #: Shortest volume (s) the splitting makes.
-DEFAULT_MIN_VOLUME_S = 0.05
+DEFAULT_MIN_VOLUME_S = 0.01
 
 #: Tolerance (m) of the simplified ground track before it is buffered.
 TRACK_TOLERANCE_M = 0.05
