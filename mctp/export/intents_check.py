@@ -5,8 +5,8 @@ f3548``, or any ``{"operational_intents": [{"uav", "volumes": [Volume4D, ...]}]}
 reads every Volume4D in the standard's JSON shape (checking the fields it uses), and
 reports each pair of volumes of different drones whose time windows overlap (for a
 positive time), whose altitude ranges overlap and whose outlines intersect, as a UTM
-system's strategic deconfliction would. Outlines are compared in an azimuthal equidistant frame centred on
-the volumes (:mod:`mctp.geo`).
+system's strategic deconfliction would. Outlines are compared in an azimuthal
+equidistant frame centred on the volumes (:mod:`mctp.geo`).
 """
 
 from __future__ import annotations
