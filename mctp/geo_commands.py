@@ -98,6 +98,9 @@ def cmd_scenario_build(args: argparse.Namespace) -> int:
         raise InputError("scenario build: give either --stations or --p-median, not both")
     uav = parse_uav(args.uav)
     city_path = Path(args.city)
+    if city_path.suffix.lower() in (".pbf", ".obj", ".stl", ".glb", ".gltf", ".ply"):
+        raise InputError(f"--city: {city_path.name} is not a city file; turn it into one "
+                         f"first: mctp city import {city_path.name} -o CITY.geojson")
     city = City.load(city_path)
     if args.tasks is not None:
         tasks = read_points(args.tasks, city, "tasks", work_s=args.work_s)
