@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import datetime as dt
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -83,12 +84,17 @@ class GeoPlan:
         """The last time of any drone's timeline (s after the start)."""
         return max((float(t.t_s[-1]) for t in self.tracks), default=0.0)
 
+    @cached_property
+    def points_by_id(self) -> dict[str, GeoPoint]:
+        """The tasks and stations by id."""
+        return {p.id: p for p in self.points}
+
     def point(self, ident: str) -> GeoPoint:
         """The task or station called ``ident``."""
-        for p in self.points:
-            if p.id == ident:
-                return p
-        raise InputError(f"plan: no task or station '{ident}' in the scenario")
+        try:
+            return self.points_by_id[ident]
+        except KeyError:
+            raise InputError(f"plan: no task or station '{ident}' in the scenario") from None
 
 
 def export_georef(scenario, schedule, origin: Georef | None) -> Georef:
