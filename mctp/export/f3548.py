@@ -179,7 +179,7 @@ def split_volumes(plan: GeoPlan, min_duration_s: float = DEFAULT_MIN_VOLUME_S,
     vols = make_volumes(plan, windows, a, b)
     pairs = intersecting_pairs(vols.uav, vols.t0 - tb, vols.t1 + tb, vols.outline, vols.z0,
                                vols.z1)
-    meets = meeting(plan, vols, pairs, a, b)
+    meets = meeting(plan, vols, pairs, a, b, min_duration_s)
     while True:
         hit = np.unique(pairs[~meets].ravel())
         hit = hit[(vols.t1[hit] - vols.t0[hit]) >= 2 * min_duration_s]
@@ -202,13 +202,16 @@ def split_volumes(plan: GeoPlan, min_duration_s: float = DEFAULT_MIN_VOLUME_S,
         fresh = intersecting_pairs(vols.uav, vols.t0 - tb, vols.t1 + tb, vols.outline,
                                    vols.z0, vols.z1, query=np.arange(n_kept, len(vols)))
         pairs = np.vstack([pairs, fresh])
-        meets = np.concatenate([meets, meeting(plan, vols, fresh, a, b)])
+        meets = np.concatenate([meets, meeting(plan, vols, fresh, a, b, min_duration_s)])
 
 
-def meeting(plan: GeoPlan, vols: Volumes, pairs: np.ndarray, a: float,
-            b: float) -> np.ndarray:
-    """:func:`meet_at_once` for each pair of volumes, over their common time."""
-    return np.array([meet_at_once(plan, int(vols.uav[i]), int(vols.uav[j]),
+def meeting(plan: GeoPlan, vols: Volumes, pairs: np.ndarray, a: float, b: float,
+            min_duration_s: float) -> np.ndarray:
+    """:func:`meet_at_once` for each pair of volumes, over their common time (True
+    without a look for a pair that no split could touch: both volumes are minimal)."""
+    splittable = (vols.t1 - vols.t0) >= 2 * min_duration_s
+    return np.array([not (splittable[i] or splittable[j]) or
+                     meet_at_once(plan, int(vols.uav[i]), int(vols.uav[j]),
                                   max(vols.t0[i], vols.t0[j]), min(vols.t1[i], vols.t1[j]),
                                   a, b) for i, j in pairs], dtype=bool)
 

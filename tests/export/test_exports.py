@@ -220,8 +220,8 @@ def test_f3548_intents_cover_the_flights_and_do_not_intersect(flow, capsys):
     """F3548: standard-shaped Volume4Ds that hold each drone whenever it flies, and no two
     drones' volumes intersect (the plan is deconflicted)."""
     import shapely
-    from implicitdict import ImplicitDict
-    from uas_standards.astm.f3548.v21.api import Volume4D
+    ImplicitDict = pytest.importorskip("implicitdict").ImplicitDict
+    Volume4D = pytest.importorskip("uas_standards.astm.f3548.v21.api").Volume4D
 
     doc = json.loads(flow["out"]["f3548"].read_text())
     intents = {i["uav"]: i["volumes"] for i in doc["operational_intents"]}
