@@ -435,9 +435,8 @@ def build_parser() -> argparse.ArgumentParser:
     scen = sub.add_parser("scenario", help="generate scenarios").add_subparsers(
         dest="scenario_command", required=True, parser_class=_Parser)
     p = scen.add_parser("generate", help="a built-in scenario (writes its city beside it)")
-    from mctp.scenario_presets import SCENARIO_PRESETS
-
-    p.add_argument("--preset", choices=SCENARIO_PRESETS, default="paper-virtual")
+    p.add_argument("--preset", choices=("paper-virtual", "real-scale", "helsinki"),
+                   default="paper-virtual")  # mctp.scenario_presets.SCENARIO_PRESETS
     p.add_argument("--seed", type=int, default=7)
     p.add_argument("-o", "--output", required=True, help="SCENARIO.toml")
     p.set_defaults(func=cmd_scenario_generate)
