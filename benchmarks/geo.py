@@ -24,7 +24,9 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import sys
 import os
 import tempfile
 import time
@@ -61,7 +63,12 @@ def main() -> None:
     import numpy as np
     import pyrosm
 
-    from mctp.cli import main as mctp
+    from mctp.cli import main as cli_main
+
+    def mctp(argv: list[str]) -> int:
+        """Run an mctp command with its output on stderr (stdout holds only the JSON)."""
+        with contextlib.redirect_stdout(sys.stderr):
+            return cli_main(argv)
     from mctp.geometry.city import City
     from mctp.geometry.trajectory import Trajectory
     from mctp.models.schedule import Schedule
