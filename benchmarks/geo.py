@@ -26,8 +26,8 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
-import sys
 import os
+import sys
 import tempfile
 import time
 from pathlib import Path
