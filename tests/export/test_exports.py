@@ -18,7 +18,7 @@ import pytest
 
 from mctp.cli import main
 from mctp.geometry.city import City
-from mctp.models.schedule import load_schedule
+from mctp.models.plan_file import read_plan_file as load_schedule
 from mctp.scenario import load_scenario
 
 START = "2026-12-16T09:00:00Z"

@@ -1,6 +1,8 @@
 """The ``mctp scenario build``, ``mctp export`` and ``mctp intents check`` commands.
 
-Registered by :mod:`mctp.cli` (``register(sub, scenario_sub)``).
+:func:`register` adds ``export`` and ``intents`` (listed in
+:data:`mctp.cli.COMMAND_MODULES`); :func:`register_scenario_build` adds ``build`` to the
+``scenario`` group (called by :mod:`mctp.cli.scenario`).
 """
 
 from __future__ import annotations
@@ -11,15 +13,13 @@ import sys
 import time
 from pathlib import Path
 
+from mctp.cli.output import console
+from mctp.cli.parser import add_group
 from mctp.errors import InputError
 
 
-def register(sub, scenario_sub) -> None:
-    """Add ``export`` and ``intents`` to ``sub`` and ``build`` to ``scenario_sub``."""
-    from mctp.export import EXPORT_FORMATS
-    from mctp.export.f3548 import DEFAULT_MIN_VOLUME_S
-    from mctp.export.geoplan import DEFAULT_START
-
+def register_scenario_build(scenario_sub) -> None:
+    """Add ``build`` to the ``scenario`` group's subparsers ``scenario_sub``."""
     p = scenario_sub.add_parser(
         "build", help="a scenario from a city and task (and station) points",
         description="mctp scenario build --city CITY.geojson --tasks TASKS.csv|TASKS.geojson "
@@ -42,6 +42,13 @@ def register(sub, scenario_sub) -> None:
     p.add_argument("-o", "--output", required=True, help="SCENARIO.toml")
     p.set_defaults(func=cmd_scenario_build)
 
+
+def register(sub) -> None:
+    """Add ``export`` and ``intents check`` to the ``mctp`` parser's ``sub``."""
+    from mctp.export import EXPORT_FORMATS
+    from mctp.export.f3548 import DEFAULT_MIN_VOLUME_S
+    from mctp.export.geoplan import DEFAULT_START
+
     p = sub.add_parser(
         "export", help="a plan as GeoJSON, KML, CZML, QGroundControl .plan or F3548 intents",
         description="mctp export PLAN.json --scenario SCENARIO.toml --format "
@@ -63,20 +70,13 @@ def register(sub, scenario_sub) -> None:
                         f"{DEFAULT_MIN_VOLUME_S:g} s)")
     p.set_defaults(func=cmd_export)
 
-    intents = sub.add_parser("intents", help="ASTM F3548 operational intents").add_subparsers(
-        dest="intents_command", required=True, parser_class=type(p))
+    intents = add_group(sub, "intents", "ASTM F3548 operational intents")
     p = intents.add_parser("check", help="test all pairs of drones' volumes for 4D "
                                          "intersection (strategic deconfliction)")
     p.add_argument("file", help="INTENTS.json (mctp export --format f3548)")
     p.add_argument("--json", action="store_true",
                    help='print {"volumes", "intersections", "uavs", "pairs"}')
     p.set_defaults(func=cmd_intents_check)
-
-
-def _console():
-    from rich.console import Console
-
-    return Console()
 
 
 # ------------------------------------------------------------------ scenario build
@@ -116,7 +116,7 @@ def cmd_scenario_build(args: argparse.Namespace) -> int:
     out.write_text(scenario_to_toml(scenario), encoding="utf-8")
     how = "given" if stations is not None else "p-median"
     where = "unreferenced" if city.georef is None else "georeferenced"
-    _console().print(f"{scenario.name}: {len(scenario.tasks)} tasks, {len(scenario.stations)} "
+    console().print(f"{scenario.name}: {len(scenario.tasks)} tasks, {len(scenario.stations)} "
                      f"stations ({how}) on {len(city)} buildings ({where}) in "
                      f"{time.perf_counter() - t_start:.2f} s -> {out}")
     return 0
@@ -131,11 +131,11 @@ def load_plan_for(scenario_path: str | Path, plan_path: str | Path):
     (A check that the plan belongs to the scenario, e.g. a scenario fingerprint, goes
     here.)
     """
-    from mctp.models.schedule import load_schedule
+    from mctp.models.plan_file import read_plan_file
     from mctp.scenario import load_scenario
 
     scenario = load_scenario(scenario_path)
-    schedule = load_schedule(plan_path)
+    schedule = read_plan_file(plan_path)
     if schedule.scenario and schedule.scenario != scenario.name:
         raise InputError(f"{Path(plan_path).name}: the plan is for scenario "
                          f"'{schedule.scenario}', not '{scenario.name}' "
@@ -161,7 +161,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     plan = geo_plan(scenario, schedule, georef, start)
     paths = export_plan(plan, fmt, args.output, min_duration_s=args.min_volume_s)
     target = args.output if fmt != "qgc" else f"{args.output}/ ({len(paths)} .plan files)"
-    _console().print(f"{scenario.name}: {len(plan.tracks)} drones, {fmt} in "
+    console().print(f"{scenario.name}: {len(plan.tracks)} drones, {fmt} in "
                      f"{time.perf_counter() - t0:.2f} s -> {target}")
     return 0
 
