@@ -140,46 +140,33 @@ class City:
         clear[pts[hit]] = False
         return clear
 
-    @cached_property
-    def _edges(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        from mctp.geometry.prism_clearance import polygon_edges
-
-        return polygon_edges(self.footprints)
-
-    def segments_clear(self, a: np.ndarray, b: np.ndarray, margin_m: float,
-                       chunk: int = 200_000) -> np.ndarray:
+    def segments_clear(self, a: np.ndarray, b: np.ndarray, margin_m: float) -> np.ndarray:
         """True for each straight segment ``a[k] -> b[k]`` that keeps ``margin_m`` clearance.
 
         Exact for prisms (:mod:`mctp.geometry.prism_clearance`): each segment is clipped
         to the part below the raised roof, whose ground projection must stay ``margin_m``
-        from the footprint. Small batches test every building's box; large ones take the
-        candidate pairs from an STRtree first.
+        from the footprint. The candidate buildings come from a uniform grid over the
+        inflated footprints (:meth:`prism_index`), in one compiled call.
         """
-        from mctp.geometry.prism_clearance import pairs_hit, segments_clear_brute
+        return self.prism_index(margin_m).segments_clear(a, b)
 
-        a = np.ascontiguousarray(np.asarray(a, dtype=float).reshape(-1, 3))
-        b = np.ascontiguousarray(np.asarray(b, dtype=float).reshape(-1, 3))
-        edges, offsets, boxes = self._edges
-        roofs = np.asarray(self.heights_m, dtype=np.float64)
-        if len(a) * len(self) <= 20_000:
-            return segments_clear_brute(a, b, boxes, edges, offsets, roofs, float(margin_m))
-        clear = np.ones(len(a), dtype=bool)
-        _, _, tree = self.inflated(margin_m)
-        for start in range(0, len(a), chunk):
-            stop = min(start + chunk, len(a))
-            lines = shapely.linestrings(np.stack([a[start:stop, :2], b[start:stop, :2]], axis=1))
-            seg, bld = tree.query(lines)
-            hit = pairs_hit(a[start:stop], b[start:stop], seg.astype(np.int64),
-                            bld.astype(np.int64), edges, offsets, roofs, float(margin_m))
-            clear[start + seg[hit]] = False
-        return clear
+    def prism_index(self, margin_m: float):
+        """The :class:`~mctp.geometry.prism_clearance.PrismIndex` of the buildings with
+        ``margin_m`` (built once per margin): batched exact clearance tests."""
+        from mctp.geometry.prism_clearance import PrismIndex
+
+        cache = self.__dict__.setdefault("_prism_index_cache", {})
+        key = round(float(margin_m), 9)
+        if key not in cache:
+            cache[key] = PrismIndex(self.footprints, self.heights_m, margin_m)
+        return cache[key]
 
     def polyline_clear(self, xyz: np.ndarray, margin_m: float) -> bool:
         """True when the polyline through the points ``xyz`` (n, 3) keeps the clearance."""
         xyz = np.asarray(xyz, dtype=float).reshape(-1, 3)
         if len(xyz) < 2:
             return bool(self.points_clear(xyz, margin_m).all())
-        return bool(self.segments_clear(xyz[:-1], xyz[1:], margin_m).all())
+        return self.prism_index(margin_m)(xyz)
 
     # ------------------------------------------------------------------ GeoJSON io
 

@@ -82,8 +82,9 @@ class FlightData:
                                                  self.limits, self.refiner)[0]
         return self.routes_xyz[(k, j)]
 
-    def _is_clear(self, points: np.ndarray) -> bool:
-        return self.city.polyline_clear(points, self.routes.network.margin_m)
+    @property
+    def _is_clear(self):
+        return self.city.prism_index(self.routes.network.margin_m)
 
     def _segments_clear(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         return self.city.segments_clear(a, b, self.routes.network.margin_m)

@@ -107,3 +107,162 @@ def segments_clear_brute(a, b, boxes, edges, offsets, roofs, margin):
                 out[s] = False
                 break
     return out
+
+
+# ---------------------------------------------------------------- uniform-grid index
+
+#: Side of a cell of :class:`PrismIndex`'s grid (m).
+GRID_CELL_M = 40.0
+
+
+@njit(cache=True, inline="always")
+def _crosses_cell(px, py, qx, qy, x0, y0, x1, y1):
+    """Whether the segment p->q meets the rectangle [x0, x1] x [y0, y1] (Liang-Barsky)."""
+    t0, t1 = 0.0, 1.0
+    dx, dy = qx - px, qy - py
+    for p, q in ((-dx, px - x0), (dx, x1 - px), (-dy, py - y0), (dy, y1 - py)):
+        if p == 0.0:
+            if q < 0.0:
+                return False
+        else:
+            r = q / p
+            if p < 0.0:
+                t0 = max(t0, r)
+            else:
+                t1 = min(t1, r)
+            if t0 > t1:
+                return False
+    return True
+
+
+@njit(cache=True)
+def segment_blocked(ax, ay, az, bx, by, bz, grid, cell_start, cell_items, stamp, tag,
+                     edges, offsets, roofs, margin):
+    """Whether segment a->b breaks the margin of a building listed in the cells it crosses.
+
+    ``grid`` is ``x0, y0, cell, nx, ny``; ``stamp[k] == tag`` marks building ``k`` as
+    tested for this segment already.
+    """
+    gx, gy, cell = grid[0], grid[1], grid[2]
+    nx, ny = int(grid[3]), int(grid[4])
+    i0 = max(int((min(ax, bx) - gx) // cell), 0)
+    i1 = min(int((max(ax, bx) - gx) // cell), nx - 1)
+    j0 = max(int((min(ay, by) - gy) // cell), 0)
+    j1 = min(int((max(ay, by) - gy) // cell), ny - 1)
+    eps = 1e-9 * cell
+    for i in range(i0, i1 + 1):
+        for j in range(j0, j1 + 1):
+            c = i * ny + j
+            if cell_start[c] == cell_start[c + 1]:
+                continue
+            if (i1 > i0 or j1 > j0) and not _crosses_cell(
+                    ax, ay, bx, by, gx + i * cell - eps, gy + j * cell - eps,
+                    gx + (i + 1) * cell + eps, gy + (j + 1) * cell + eps):
+                continue
+            for q in range(cell_start[c], cell_start[c + 1]):
+                k = cell_items[q]
+                if stamp[k] == tag:
+                    continue
+                stamp[k] = tag
+                if _hits(ax, ay, az, bx, by, bz, k, edges, offsets, roofs, margin):
+                    return True
+    return False
+
+
+@njit(cache=True)
+def grid_segments_clear(a, b, grid, cell_start, cell_items, edges, offsets, roofs, margin):
+    """Clearance of every segment ``a[s] -> b[s]`` through the grid index."""
+    n = a.shape[0]
+    out = np.ones(n, dtype=np.bool_)
+    stamp = np.full(roofs.shape[0], -1, dtype=np.int64)
+    for s in range(n):
+        if segment_blocked(a[s, 0], a[s, 1], a[s, 2], b[s, 0], b[s, 1], b[s, 2], grid,
+                            cell_start, cell_items, stamp, s, edges, offsets, roofs, margin):
+            out[s] = False
+    return out
+
+
+@njit(cache=True)
+def grid_ranges_clear(xyz, first, last, grid, cell_start, cell_items, edges, offsets, roofs,
+                      margin):
+    """For each range ``r``, whether the polyline ``xyz[first[r]:last[r] + 1]`` is clear."""
+    out = np.ones(first.shape[0], dtype=np.bool_)
+    stamp = np.full(roofs.shape[0], -1, dtype=np.int64)
+    tag = 0
+    for r in range(first.shape[0]):
+        for s in range(first[r], last[r]):
+            tag += 1
+            if segment_blocked(xyz[s, 0], xyz[s, 1], xyz[s, 2], xyz[s + 1, 0],
+                                xyz[s + 1, 1], xyz[s + 1, 2], grid, cell_start, cell_items,
+                                stamp, tag, edges, offsets, roofs, margin):
+                out[r] = False
+                break
+    return out
+
+
+class PrismIndex:
+    """The buildings' inflated prisms in a uniform grid, for fast batched clearance tests.
+
+    Each cell of side :data:`GRID_CELL_M` lists the buildings whose footprint box, grown
+    by the margin, overlaps it; a segment is tested exactly (as :func:`pairs_hit`) against
+    the buildings of the cells its ground projection crosses. An instance is a
+    :data:`mctp.geometry.smoothing.ClearanceTest` (``index(points)``: is the polyline
+    clear) and tests many polylines in one compiled call (:meth:`ranges_clear`).
+
+    Parameters
+    ----------
+    footprints
+        Building footprints (shapely polygons).
+    heights_m
+        Roof heights.
+    margin_m
+        Clearance the tests ask for.
+    cell_m
+        Grid cell side (m).
+    """
+
+    def __init__(self, footprints, heights_m, margin_m: float, cell_m: float = GRID_CELL_M):
+        self.edges, self.offsets, boxes = polygon_edges(footprints)
+        self.roofs = np.ascontiguousarray(heights_m, dtype=np.float64)
+        self.margin_m = float(margin_m)
+        grown = boxes + np.array([-1.0, -1.0, 1.0, 1.0]) * (self.margin_m + 1e-6)
+        x0, y0 = grown[:, 0].min(), grown[:, 1].min()
+        nx = int((grown[:, 2].max() - x0) // cell_m) + 1
+        ny = int((grown[:, 3].max() - y0) // cell_m) + 1
+        i0 = ((grown[:, 0] - x0) // cell_m).astype(np.int64)
+        i1 = ((grown[:, 2] - x0) // cell_m).astype(np.int64)
+        j0 = ((grown[:, 1] - y0) // cell_m).astype(np.int64)
+        j1 = ((grown[:, 3] - y0) // cell_m).astype(np.int64)
+        cells, items = [], []
+        for k in range(len(boxes)):
+            ii, jj = np.meshgrid(np.arange(i0[k], i1[k] + 1), np.arange(j0[k], j1[k] + 1),
+                                 indexing="ij")
+            cells.append((ii * ny + jj).ravel())
+            items.append(np.full(ii.size, k, dtype=np.int64))
+        cells = np.concatenate(cells)
+        items = np.concatenate(items)
+        order = np.argsort(cells, kind="stable")
+        self.cell_items = np.ascontiguousarray(items[order])
+        self.cell_start = np.searchsorted(cells[order], np.arange(nx * ny + 1)).astype(np.int64)
+        self.grid = np.array([x0, y0, float(cell_m), float(nx), float(ny)])
+
+    def _args(self) -> tuple:
+        return (self.grid, self.cell_start, self.cell_items, self.edges, self.offsets,
+                self.roofs, self.margin_m)
+
+    def segments_clear(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """True for each segment ``a[s] -> b[s]`` that keeps the margin."""
+        a = np.ascontiguousarray(np.asarray(a, dtype=np.float64).reshape(-1, 3))
+        b = np.ascontiguousarray(np.asarray(b, dtype=np.float64).reshape(-1, 3))
+        return grid_segments_clear(a, b, *self._args())
+
+    def ranges_clear(self, xyz: np.ndarray, first: np.ndarray, last: np.ndarray) -> np.ndarray:
+        """For each ``r``, whether the polyline ``xyz[first[r]:last[r] + 1]`` keeps the margin."""
+        return grid_ranges_clear(np.ascontiguousarray(xyz, dtype=np.float64),
+                                 np.ascontiguousarray(first, dtype=np.int64),
+                                 np.ascontiguousarray(last, dtype=np.int64), *self._args())
+
+    def __call__(self, points: np.ndarray) -> bool:
+        """Whether the polyline through ``points`` (m, 3), m >= 2, keeps the margin."""
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        return bool(self.ranges_clear(points, np.array([0]), np.array([len(points) - 1]))[0])

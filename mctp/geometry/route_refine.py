@@ -2,7 +2,7 @@
 
 The Python reference of the relevelling is :func:`mctp.geometry.routing.relevelled`;
 these kernels do the same with the exact prism clearance test of
-:mod:`mctp.geometry.prism_clearance` inlined, so that a route can be tried in many
+:mod:`mctp.geometry.prism_clearance` (through its grid index), so that a route can be tried in many
 variants at little cost.
 """
 
@@ -11,22 +11,23 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from mctp.geometry.prism_clearance import segments_clear_brute
+from mctp.geometry.prism_clearance import segment_blocked
 
 
 @njit(cache=True)
-def first_blocked(xyz, lo, hi, boxes, edges, offsets, roofs, margin):
+def first_blocked(xyz, lo, hi, grid, cell_start, cell_items, edges, offsets, roofs, margin):
     """Index of the first segment ``k`` in ``lo .. hi - 1`` that breaks the margin, or -1."""
-    ok = segments_clear_brute(xyz[lo:hi], xyz[lo + 1:hi + 1], boxes, edges, offsets, roofs,
-                              margin)
-    for k in range(ok.shape[0]):
-        if not ok[k]:
-            return lo + k
+    stamp = np.full(roofs.shape[0], -1, dtype=np.int64)
+    for k in range(lo, hi):
+        if segment_blocked(xyz[k, 0], xyz[k, 1], xyz[k, 2], xyz[k + 1, 0], xyz[k + 1, 1],
+                           xyz[k + 1, 2], grid, cell_start, cell_items, stamp, k, edges,
+                           offsets, roofs, margin):
+            return k
     return -1
 
 
 @njit(cache=True)
-def relevel(original, boxes, edges, offsets, roofs, margin):
+def relevel(original, grid, cell_start, cell_items, edges, offsets, roofs, margin):
     """Altitudes spread evenly along the ground track, pinned where that is blocked.
 
     Same rule as :func:`mctp.geometry.routing.relevelled`.
@@ -50,7 +51,8 @@ def relevel(original, boxes, edges, offsets, roofs, margin):
             continue
         for v in range(lo + 1, hi):
             xyz[v, 2] = xyz[lo, 2] + (xyz[hi, 2] - xyz[lo, 2]) * (ground[v] - ground[lo]) / span
-        bad = first_blocked(xyz, lo, hi, boxes, edges, offsets, roofs, margin)
+        bad = first_blocked(xyz, lo, hi, grid, cell_start, cell_items,
+                            edges, offsets, roofs, margin)
         if bad < 0:
             continue
         pin = -1
@@ -98,12 +100,13 @@ def shortest_via(ax, ay, bx, by, x0, y0, x1, y1):
 
 
 @njit(cache=True)
-def _accept(candidate, best_t, boxes, edges, offsets, roofs, margin, v_h, v_up, v_down):
+def _accept(candidate, best_t, grid, cell_start, cell_items,
+            edges, offsets, roofs, margin, v_h, v_up, v_down):
     """The relevelled candidate and its time if clear and faster (else an empty array)."""
-    level = relevel(candidate, boxes, edges, offsets, roofs, margin)
+    level = relevel(candidate, grid, cell_start, cell_items, edges, offsets, roofs, margin)
     t = polyline_time(level, v_h, v_up, v_down)
-    if t < best_t - 1e-9 and first_blocked(level, 0, level.shape[0] - 1, boxes, edges,
-                                           offsets, roofs, margin) < 0:
+    if t < best_t - 1e-9 and first_blocked(level, 0, level.shape[0] - 1, grid, cell_start,
+                                           cell_items, edges, offsets, roofs, margin) < 0:
         return level, t
     return np.empty((0, 3)), best_t
 
@@ -118,7 +121,8 @@ def _pair_time(za, z, zb, g1, g2, v_h, v_up, v_down):
 
 
 @njit(cache=True)
-def polish_altitudes(xyz, boxes, edges, offsets, roofs, margin, v_h, v_up, v_down):
+def polish_altitudes(xyz, grid, cell_start, cell_items,
+                     edges, offsets, roofs, margin, v_h, v_up, v_down):
     """Move each inner vertex up or down towards its best height while the route is clear.
 
     With its neighbours fixed, a vertex's two segments take a convex piecewise-linear
@@ -146,14 +150,16 @@ def polish_altitudes(xyz, boxes, edges, offsets, roofs, margin, v_h, v_up, v_dow
             continue
         seg[0], seg[1], seg[2] = xyz[i - 1], xyz[i], xyz[i + 1]
         seg[1, 2] = target
-        if first_blocked(seg, 0, 2, boxes, edges, offsets, roofs, margin) < 0:
+        if first_blocked(seg, 0, 2, grid, cell_start, cell_items,
+                         edges, offsets, roofs, margin) < 0:
             reach = target
         else:
             lo, hi = z0, target  # lo clear, hi blocked
             for _ in range(14):
                 mid = 0.5 * (lo + hi)
                 seg[1, 2] = mid
-                if first_blocked(seg, 0, 2, boxes, edges, offsets, roofs, margin) < 0:
+                if first_blocked(seg, 0, 2, grid, cell_start, cell_items,
+                                 edges, offsets, roofs, margin) < 0:
                     lo = mid
                 else:
                     hi = mid
@@ -165,7 +171,8 @@ def polish_altitudes(xyz, boxes, edges, offsets, roofs, margin, v_h, v_up, v_dow
 
 
 @njit(cache=True)
-def refine(xyz, outline, boxes, edges, offsets, roofs, margin, v_h, v_up, v_down, rounds,
+def refine(xyz, outline, grid, cell_start, cell_items,
+           edges, offsets, roofs, margin, v_h, v_up, v_down, rounds,
            on_edge):
     """Skip and slide inner vertices while the speed-limit time drops (see RouteRefiner).
 
@@ -175,8 +182,9 @@ def refine(xyz, outline, boxes, edges, offsets, roofs, margin, v_h, v_up, v_down
         ``(m, 3)`` clear route polyline.
     outline
         ``(e, 4)`` outline edges along which vertices may slide.
-    boxes, edges, offsets, roofs, margin
-        The city's prisms, as for :func:`mctp.geometry.prism_clearance.segments_clear_brute`.
+    grid, cell_start, cell_items, edges, offsets, roofs, margin
+        The city's prisms in their grid, as for
+        :func:`mctp.geometry.prism_clearance.grid_segments_clear`.
     v_h, v_up, v_down
         Speed limits.
     rounds
@@ -192,7 +200,8 @@ def refine(xyz, outline, boxes, edges, offsets, roofs, margin, v_h, v_up, v_down
         i = 1
         while i < best.shape[0] - 1:
             cand = np.concatenate((best[:i], best[i + 1:]))
-            level, t = _accept(cand, best_t, boxes, edges, offsets, roofs, margin, v_h, v_up,
+            level, t = _accept(cand, best_t, grid, cell_start, cell_items,
+                               edges, offsets, roofs, margin, v_h, v_up,
                                v_down)
             if level.shape[0] > 0:
                 best, best_t, changed = level, t, True
@@ -219,13 +228,15 @@ def refine(xyz, outline, boxes, edges, offsets, roofs, margin, v_h, v_up, v_down
                     moved = best.copy()
                     moved[i, 0] = vx + share * (tx - vx)
                     moved[i, 1] = vy + share * (ty - vy)
-                    level, t = _accept(moved, best_t, boxes, edges, offsets, roofs, margin,
+                    level, t = _accept(moved, best_t, grid, cell_start, cell_items,
+                                       edges, offsets, roofs, margin,
                                        v_h, v_up, v_down)
                     if level.shape[0] > 0:
                         best, best_t, changed = level, t, True
                         break
                 vx, vy = best[i, 0], best[i, 1]
-        if polish_altitudes(best, boxes, edges, offsets, roofs, margin, v_h, v_up, v_down):
+        if polish_altitudes(best, grid, cell_start, cell_items,
+                            edges, offsets, roofs, margin, v_h, v_up, v_down):
             best_t = polyline_time(best, v_h, v_up, v_down)
             changed = True
         if not changed:

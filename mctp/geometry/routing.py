@@ -239,15 +239,14 @@ class RouteRefiner:
 
     def __init__(self, outline_edges: np.ndarray, city, margin_m: float, limits,
                  rounds: int = 3):
-        from mctp.geometry.prism_clearance import polygon_edges
-
         self.outline_edges = np.ascontiguousarray(outline_edges, dtype=float).reshape(-1, 4)
         self.margin_m = float(margin_m)
         self.limits = limits
         self.rounds = int(rounds)
-        edges, offsets, boxes = polygon_edges(city.footprints)
-        self._prisms = (boxes, edges, offsets, np.asarray(city.heights_m, dtype=np.float64))
-        self._edge_building = np.repeat(np.arange(len(boxes)), np.diff(offsets))
+        index = city.prism_index(self.margin_m)
+        self._prisms = (index.grid, index.cell_start, index.cell_items, index.edges,
+                        index.offsets, index.roofs)
+        self._n_buildings = len(index.roofs)
         e = self.outline_edges
         self._outline_box = np.column_stack([np.minimum(e[:, 0], e[:, 2]),
                                              np.minimum(e[:, 1], e[:, 3]),
@@ -301,47 +300,35 @@ class RouteRefiner:
         xyz
             ``(m, 3)`` collision-free route polyline; its ends stay where they are.
         """
-        from mctp.geometry.route_refine import first_blocked, refine
+        from mctp.geometry.route_refine import refine
 
         xyz = np.ascontiguousarray(xyz, dtype=np.float64)
         lim = self.limits
         speeds = (float(lim.v_horizontal), float(lim.v_up), float(lim.v_down))
-        outline, prisms = self._near(xyz)
-        out, t = refine(xyz, outline, *prisms, self.margin_m, *speeds, self.rounds,
-                        self.ON_EDGE_M)
-        if prisms is not self._prisms and first_blocked(out, 0, len(out) - 1, *self._prisms,
-                                                        self.margin_m) >= 0:
-            # moved beyond the buildings near the route: redo against all of them
-            out, t = refine(xyz, self.outline_edges, *self._prisms, self.margin_m, *speeds,
-                            self.rounds, self.ON_EDGE_M)
+        out, t = refine(xyz, self._near(xyz), *self._prisms, self.margin_m, *speeds,
+                        self.rounds, self.ON_EDGE_M)
         return out, float(t)
 
-    #: Above this many buildings, :meth:`refine` passes its kernel only those near the route.
+    #: Above this many buildings, :meth:`refine` lets vertices slide only along the
+    #: outline edges near the route.
     NEAR_FILTER_BUILDINGS = 200
 
-    def _near(self, xyz: np.ndarray) -> tuple[np.ndarray, tuple]:
-        """Outline edges and prisms that a refinement of ``xyz`` can touch.
+    def _near(self, xyz: np.ndarray) -> np.ndarray:
+        """Outline edges that a refinement of ``xyz`` can slide a vertex along.
 
         Skips stay within the route's vertices' bounding box and a slide moves a vertex
         along an outline edge, so that box grown by the longest edge and the margin holds
-        nearly every segment tried; :meth:`refine` checks its answer against every
-        building and redoes the work unfiltered when it is not clear.
+        every edge a vertex can lie on. (Clearance is always tested against every
+        building, through the city's grid index.)
         """
-        boxes, edges, offsets, roofs = self._prisms
-        if len(boxes) <= self.NEAR_FILTER_BUILDINGS:
-            return self.outline_edges, self._prisms
+        if self._n_buildings <= self.NEAR_FILTER_BUILDINGS:
+            return self.outline_edges
         grow = self._reach + self.margin_m + 1.0
         lo, hi = xyz[:, :2].min(axis=0) - grow, xyz[:, :2].max(axis=0) + grow
-        near = ((boxes[:, 0] <= hi[0]) & (boxes[:, 2] >= lo[0])
-                & (boxes[:, 1] <= hi[1]) & (boxes[:, 3] >= lo[1]))
-        keep = near[self._edge_building]
-        counts = np.diff(offsets)[near]
-        prisms = (np.ascontiguousarray(boxes[near]), np.ascontiguousarray(edges[keep]),
-                  np.r_[0, np.cumsum(counts)].astype(np.int64), np.ascontiguousarray(roofs[near]))
         ob = self._outline_box
         close = ((ob[:, 0] <= hi[0]) & (ob[:, 2] >= lo[0])
                  & (ob[:, 1] <= hi[1]) & (ob[:, 3] >= lo[1]))
-        return np.ascontiguousarray(self.outline_edges[close]), prisms
+        return np.ascontiguousarray(self.outline_edges[close])
 
 
 def best_route(routes: RouteTable, source: int, target: int, segments_clear, limits,

@@ -43,7 +43,11 @@ _COLLINEAR_SINE = 1e-6  # a turn below about a microradian is no corner
 _U_TURN_MARGIN_RAD = 1e-3  # a near reversal is a sharp corner, not a tiny arc
 
 ClearanceTest = Callable[[np.ndarray], bool]
-"""Says whether the polyline through points (m, 3) is collision-free."""
+"""Says whether the polyline through points (m, 3) is collision-free.
+
+A test that also has a method ``ranges_clear(xyz, first, last) -> bool array`` (as
+:class:`mctp.geometry.prism_clearance.PrismIndex`) gets every arc of a pass in one call:
+arc ``r`` is the polyline ``xyz[first[r]:last[r] + 1]``."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -354,8 +358,14 @@ def _smooth_samples(route_xyz: np.ndarray, is_clear: ClearanceTest | None,
         (xyz, s, tangents, curvature, normals, tangent_lengths, arc_first,
          arc_last) = _assemble_path(points, request, arc_step, STRAIGHT_FIRST_STEP_M,
                                     STRAIGHT_STEP_GROWTH, max_step)
-        blocked = [corner for corner in unchecked if tangent_lengths[corner] > 0.0
-                   and not is_clear(xyz[arc_first[corner]:arc_last[corner] + 1].copy())]
+        arcs = [corner for corner in unchecked if tangent_lengths[corner] > 0.0]
+        if arcs and hasattr(is_clear, "ranges_clear"):  # one compiled call for every arc
+            corners = np.array(arcs)
+            clear = is_clear.ranges_clear(xyz, arc_first[corners], arc_last[corners])
+            blocked = [corner for corner, ok in zip(arcs, clear, strict=True) if not ok]
+        else:
+            blocked = [corner for corner in arcs
+                       if not is_clear(xyz[arc_first[corner]:arc_last[corner] + 1].copy())]
         if not blocked:
             return xyz, s, tangents, curvature, normals, points, tangent_lengths
         halvings += 1

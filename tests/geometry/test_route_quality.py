@@ -110,7 +110,7 @@ def test_refiner_near_filter_changes_nothing(virtual_scenario, virtual_network):
         if k == j:
             continue
         start = data.refiner.relevel(data.routes.route_xyz(k, j))
-        assert near._near(start)[1] is not near._prisms
+        assert len(near._near(start)) < len(near.outline_edges)
         full_xyz, full_t = data.refiner.refine(start)
         near_xyz, near_t = near.refine(start)
         assert near_t == pytest.approx(full_t, abs=1e-9)
