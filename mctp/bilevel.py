@@ -25,6 +25,7 @@ from mctp.errors import InputError
 from mctp.geometry.conflicts import ForbiddenOffsetCache, conflict_report
 from mctp.geometry.flight_data import FlightData
 from mctp.geometry.network import network_for
+from mctp.models.built_legs import on_built_legs
 from mctp.models.lower import build_holding_problem, check_holds
 from mctp.models.schedule import (
     Schedule,
@@ -146,6 +147,9 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
                          f"{result.message})")
     stats = {"status": result.status, "upper_runtime_s": round(result.runtime_s, 3),
              "iterations": result.iterations, "geometry_s": round(geometry_s, 3)}
+    # sparse flight data (issue 11): the final plan is scored on built legs
+    problem, flight_data, started = on_built_legs(problem, result.plan, flight_data)
+    stats.update(legs_built=flight_data.legs_built, final_legs_estimated=started)
     if oracle is not None:
         stats.update(loop_lower=loop_name, loop_plans=len(oracle.memo),
                      loop_solves=oracle.solves, loop_s=round(oracle.seconds, 3))
@@ -223,6 +227,8 @@ def hold(scenario, schedule: Schedule, lower: str, time_limit_s: float | None = 
     geometry_s = time.perf_counter() - t0
     problem = AllocationProblem.from_flight_data(scenario, flight_data)
     plan = allocation_plan(schedule, problem)
+    # sparse flight data (issue 11): the plan is scored on built legs
+    problem, flight_data, _ = on_built_legs(problem, plan, flight_data)
     cache = ForbiddenOffsetCache(lambda key: flight_data.leg(*key))
     stats = {"status": schedule.stats.get("status", "feasible"), "geometry_s":
              round(geometry_s, 3), "held_from": schedule.lower,

@@ -3,16 +3,29 @@
 For terminals ``0 .. t-1`` (stations first, then tasks) this holds the distance and time
 matrices that the upper level consumes and ``leg(k, j)``, the smoothed time-optimal
 :class:`~mctp.geometry.trajectory.Trajectory` from terminal ``k`` to terminal ``j``
-(times from its own departure). :meth:`FlightData.compute` builds every leg in bulk
-and fills the matrices from the legs' own durations and lengths, so plans and
-trajectories always agree; :meth:`FlightData.lazy` fills the matrices from the network
-routes (a lower bound) and builds legs only when asked.
+(times from its own departure). :meth:`FlightData.compute` builds legs in bulk (on
+several processes when that pays) and fills the matrices from the legs' own durations
+and lengths, so plans and trajectories agree; :meth:`FlightData.lazy` fills the matrices
+from the network routes (a lower bound) and builds legs only when asked.
+
+Sparse flight data (city scale): with more than :data:`SPARSE_ABOVE_TERMINALS`
+terminals, :meth:`FlightData.compute` builds only the legs that can matter, those from
+every terminal to its ``nearest`` nearest terminals by route time and back, and every leg
+from or to a station, plus a random calibration sample of the others. Every other entry
+is an *estimate* from the network route time, ``a t_route + b`` (time) and
+``c t_route + d`` (distance), fitted on half of the calibration sample; its relative
+errors on the other half are in :attr:`FlightData.estimate`. :attr:`FlightData.estimated`
+says which entries are estimates, :meth:`FlightData.leg` builds any leg on demand and
+:meth:`FlightData.with_built` returns the flight data with given legs' entries replaced
+by their built values (what a final plan is re-evaluated on).
 """
 
 from __future__ import annotations
 
+import multiprocessing as mp
+import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -42,6 +55,13 @@ class FlightData:
     refiner
         Refines the network routes into the polylines legs follow
         (:func:`mctp.geometry.routing.best_route`); ``None``: relevelling only.
+    estimated
+        ``(t, t)`` True where the matrices hold an estimate, not a built leg (``None``:
+        nothing estimated).
+    estimate
+        How estimates are made and how good they are: ``time`` ``[a, b]`` and
+        ``distance`` ``[c, d]`` of ``a t_route + b``, the calibration sample's size and
+        the relative errors (``*_rel_err_p50``, ``_p95``, ``_max``) on its held-out half.
     """
 
     terminal_ids: tuple[str, ...]
@@ -55,10 +75,56 @@ class FlightData:
     _legs: dict = field(default_factory=dict, repr=False, compare=False)
     routes_xyz: dict = field(default_factory=dict, repr=False, compare=False)
     refiner: RouteRefiner | None = field(default=None, repr=False, compare=False)
+    estimated: np.ndarray | None = field(default=None, repr=False)
+    estimate: dict | None = None
 
     def __post_init__(self) -> None:
-        for name in ("distance_m", "time_s", "route_time_s"):
-            getattr(self, name).setflags(write=False)
+        for name in ("distance_m", "time_s", "route_time_s", "estimated"):
+            if getattr(self, name) is not None:
+                getattr(self, name).setflags(write=False)
+
+    @property
+    def n_estimated(self) -> int:
+        """How many matrix entries are estimates."""
+        return 0 if self.estimated is None else int(self.estimated.sum())
+
+    @property
+    def legs_built(self) -> int:
+        """How many leg trajectories have been built so far (bulk and on demand)."""
+        return len(self._legs)
+
+    def built_pairs(self) -> list[tuple[int, int]]:
+        """The ``(k, j)`` pairs whose leg trajectories have been built, sorted."""
+        return sorted(self._legs)
+
+    def is_estimated(self, k: int | str, j: int | str) -> bool:
+        """Whether the matrices' entry ``(k, j)`` is an estimate."""
+        return self.estimated is not None and bool(self.estimated[self.index(k), self.index(j)])
+
+    def with_built(self, pairs) -> FlightData:
+        """These flight data with the legs ``pairs`` built and their entries set from them.
+
+        Parameters
+        ----------
+        pairs
+            ``(k, j)`` terminal index pairs; those already built are left as they are.
+
+        Returns
+        -------
+        FlightData
+            ``self`` when no pair was estimated, else a copy sharing the built legs.
+        """
+        todo = sorted({(int(k), int(j)) for k, j in pairs if k != j and self.is_estimated(k, j)})
+        if not todo:
+            return self
+        distance, times = self.distance_m.copy(), self.time_s.copy()
+        estimated = self.estimated.copy()
+        for k, j in todo:
+            leg = self.leg(k, j)
+            distance[k, j], times[k, j] = leg.length_m, leg.duration_s
+            estimated[k, j] = False
+        return replace(self, distance_m=distance, time_s=times,
+                       estimated=estimated if estimated.any() else None)
 
     @property
     def n_terminals(self) -> int:
@@ -100,8 +166,25 @@ class FlightData:
 
     @classmethod
     def compute(cls, scenario, network: ControlNetwork | None = None,
-                progress: bool = False) -> FlightData:
-        """Build every leg of ``scenario`` and the matrices from them.
+                progress: bool = False, nearest: int | None | str = "auto",
+                workers: int | None = None) -> FlightData:
+        """Build the legs of ``scenario`` and the matrices from them.
+
+        Parameters
+        ----------
+        scenario, network
+            The scenario and its control network (built here when ``None``).
+        progress
+            Show progress bars.
+        nearest
+            Sparse flight data: build the legs between each terminal and its ``nearest``
+            nearest terminals by route time, every leg from or to a station and a
+            calibration sample, and estimate the rest (see the module docstring).
+            ``None``: build every leg (dense). ``"auto"``: :data:`DEFAULT_NEAREST` above
+            :data:`SPARSE_ABOVE_TERMINALS` terminals, else dense.
+        workers
+            Processes that build legs (``None``: both cores when there are over
+            :data:`PARALLEL_ABOVE_LEGS` legs to build); the result does not depend on it.
 
         Raises
         ------
@@ -110,18 +193,38 @@ class FlightData:
             cannot be served within the endurance from any station.
         """
         start = time.perf_counter()
-        data = cls.lazy(scenario, network, progress=progress)
-        t = data.n_terminals
+        network = network if network is not None else network_for(scenario, progress=progress)
+        if network.terminal_ids != scenario.terminal_ids:
+            raise InputError("network: its terminals differ from the scenario's; rebuild it")
+        routes = RouteTable.compute(network, alternatives=True)
+        route_time = np.array(routes.terminal_time_s)
+        _check_reachable(scenario, route_time)
+        limits = KinematicLimits.from_uav(scenario.uav)
+        refiner = RouteRefiner.for_city(scenario.city, network.margin_m,
+                                        scenario.network.corner_offset_m, limits)
+        t = network.n_terminals
+        if nearest == "auto":
+            nearest = DEFAULT_NEAREST if t > SPARSE_ABOVE_TERMINALS else None
+        build, calibration = legs_to_build(route_time, len(scenario.stations), nearest)
+        pairs = np.argwhere(build)
+        builder = LegBuilder(routes, scenario.city, limits, refiner)
+        legs, paths = build_legs(builder, pairs, workers, progress)
         distance = np.zeros((t, t))
         times = np.zeros((t, t))
-        pairs = [(k, j) for k in range(t) for j in range(t) if k != j]
-        for k, j in progress_steps(pairs, "building leg trajectories", enabled=progress):
-            leg = data.leg(k, j)
-            distance[k, j] = leg.length_m
-            times[k, j] = leg.duration_s
-        out = cls(data.terminal_ids, distance, times, data.route_time_s, data.routes, data.city,
-                  data.limits, time.perf_counter() - start, data._legs, data.routes_xyz,
-                  data.refiner)
+        for (k, j), leg in legs.items():
+            distance[k, j], times[k, j] = leg.length_m, leg.duration_s
+        estimated, estimate = None, None
+        if not build[~np.eye(t, dtype=bool)].all():
+            estimate = calibrate(route_time, times, distance, calibration)
+            estimated = ~build
+            np.fill_diagonal(estimated, False)
+            a, b = estimate["time"]
+            c, d = estimate["distance"]
+            times[estimated] = a * route_time[estimated] + b
+            distance[estimated] = c * route_time[estimated] + d
+        out = cls(scenario.terminal_ids, distance, times, route_time, routes, scenario.city,
+                  limits, time.perf_counter() - start, legs, paths, refiner, estimated,
+                  estimate)
         check_servable(scenario, out)
         return out
 
@@ -157,6 +260,174 @@ class FlightData:
         return cls(scenario.terminal_ids, lengths, route_time.copy(), route_time, routes,
                    scenario.city, limits, time.perf_counter() - start, routes_xyz=paths,
                    refiner=refiner)
+
+
+#: :meth:`FlightData.compute` is sparse above this many terminals (``nearest="auto"``).
+SPARSE_ABOVE_TERMINALS = 100
+
+#: Nearest terminals (by route time) whose legs sparse flight data builds.
+DEFAULT_NEAREST = 40
+
+#: Estimated legs that sparse flight data builds anyway to calibrate the estimate.
+CALIBRATION_LEGS = 200
+
+#: Legs are built on several processes from this many on (``workers=None``).
+PARALLEL_ABOVE_LEGS = 3000
+
+
+def legs_to_build(route_time: np.ndarray, n_stations: int, nearest: int | None,
+                  calibration_legs: int = CALIBRATION_LEGS, seed: int = 0
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Which legs sparse flight data builds, and its calibration sample.
+
+    Parameters
+    ----------
+    route_time
+        ``(t, t)`` network route times.
+    n_stations
+        Terminals ``0 .. n_stations - 1`` are stations: all their legs are built.
+    nearest
+        Each terminal's legs to and from its ``nearest`` nearest terminals by route time
+        are built; ``None``: every leg.
+    calibration_legs, seed
+        Size of the random sample of the other legs that is built too.
+
+    Returns
+    -------
+    build, calibration
+        ``(t, t)`` boolean masks (the diagonal is False); ``calibration`` is within
+        ``build``, in the order the sample was drawn (an index array into the
+        flattened matrix).
+    """
+    t = route_time.shape[0]
+    off = ~np.eye(t, dtype=bool)
+    if nearest is None or nearest >= t - 1:
+        return off, np.zeros(0, dtype=np.int64)
+    if nearest < 1:
+        raise ValueError(f"flight data: nearest must be at least 1, got {nearest}")
+    ranked = np.where(off, route_time, np.inf)
+    near = np.argpartition(ranked, nearest - 1, axis=1)[:, :nearest]
+    build = np.zeros((t, t), dtype=bool)
+    build[np.repeat(np.arange(t), nearest), near.ravel()] = True
+    build |= build.T
+    build[:n_stations, :] = True
+    build[:, :n_stations] = True
+    build &= off
+    rest = np.flatnonzero(~build & off)
+    rng = np.random.default_rng(seed)
+    sample = rng.permutation(rest)[:calibration_legs]
+    build.flat[sample] = True
+    return build, sample
+
+
+def calibrate(route_time: np.ndarray, times: np.ndarray, distance: np.ndarray,
+              sample: np.ndarray) -> dict:
+    """Fit the estimates ``a t_route + b`` of leg time and distance on a built sample.
+
+    The first half of ``sample`` (flat indices of built legs) is fitted by least squares,
+    the second half measures the relative errors; fewer than 4 legs give ``a = 1, b = 0``
+    for time and the speed-limit ratio for distance.
+    """
+    x = route_time.flat[sample]
+    half = len(sample) // 2
+    out: dict = {"calibration_legs": int(len(sample))}
+    for name, y in (("time", times.flat[sample]), ("distance", distance.flat[sample])):
+        if half >= 2:
+            a, b = np.polyfit(x[:half], y[:half], 1)
+        else:
+            ratio = y / np.maximum(x, 1e-9)
+            a, b = (float(np.median(ratio)) if len(ratio) else 1.0), 0.0
+        out[name] = [float(a), float(b)]
+        test = slice(half, None) if half >= 2 else slice(None)
+        err = np.abs(a * x[test] + b - y[test]) / np.maximum(y[test], 1e-9)
+        if len(err):
+            out[f"{name}_rel_err_p50"] = float(np.median(err))
+            out[f"{name}_rel_err_p95"] = float(np.quantile(err, 0.95))
+            out[f"{name}_rel_err_max"] = float(err.max())
+    return out
+
+
+class LegBuilder:
+    """Builds the leg between two terminals: its refined route and its trajectory.
+
+    Parameters
+    ----------
+    routes
+        The route table.
+    city
+        The buildings.
+    limits
+        Kinematic limits.
+    refiner
+        Route refiner (``None``: relevelling only).
+    """
+
+    def __init__(self, routes: RouteTable, city: City, limits: KinematicLimits,
+                 refiner: RouteRefiner | None) -> None:
+        self.routes, self.city, self.limits, self.refiner = routes, city, limits, refiner
+        self.margin_m = routes.network.margin_m
+        self.clearance = city.prism_index(self.margin_m)
+
+    def route(self, k: int, j: int) -> np.ndarray:
+        """The polyline flown from terminal ``k`` to ``j``."""
+        return best_route(self.routes, k, j, self.clearance.segments_clear, self.limits,
+                          self.refiner)[0]
+
+    def __call__(self, k: int, j: int) -> tuple[np.ndarray, Trajectory]:
+        """The route polyline and the trajectory from terminal ``k`` to ``j``."""
+        xyz = self.route(k, j)
+        return xyz, time_optimal_trajectory(xyz, self.clearance, self.limits)
+
+
+_WORKER_BUILDER: LegBuilder | None = None
+
+
+def _build_chunk(pairs: np.ndarray) -> list:
+    """Worker side of :func:`build_legs`: plain arrays, cheap to send back."""
+    out = []
+    for k, j in pairs:
+        xyz, leg = _WORKER_BUILDER(int(k), int(j))
+        out.append((xyz, leg.t_s, leg.xyz_m))
+    return out
+
+
+def build_legs(builder: LegBuilder, pairs: np.ndarray, workers: int | None = None,
+               progress: bool = False, chunk: int = 500) -> tuple[dict, dict]:
+    """Build the legs ``pairs`` (``(p, 2)`` terminal indices), on ``workers`` processes.
+
+    Every leg is computed the same way wherever it is built, so the answer does not
+    depend on ``workers``. Processes are forked (they share the route table and the city
+    with the parent); where forking is unavailable the legs are built here.
+
+    Returns
+    -------
+    legs, routes
+        ``{(k, j): Trajectory}`` and ``{(k, j): route polyline}``.
+    """
+    global _WORKER_BUILDER
+    pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+    if workers is None:
+        workers = min(os.cpu_count() or 1, 2) if len(pairs) >= PARALLEL_ABOVE_LEGS else 1
+    legs: dict = {}
+    routes: dict = {}
+    chunks = [pairs[lo:lo + chunk] for lo in range(0, len(pairs), chunk)]
+    if workers > 1 and len(chunks) > 1 and "fork" in mp.get_all_start_methods():
+        _WORKER_BUILDER = builder
+        try:
+            with mp.get_context("fork").Pool(workers) as pool:
+                done = pool.imap(_build_chunk, chunks)
+                for part, result in zip(chunks, progress_steps(
+                        done, "building leg trajectories", enabled=progress,
+                        total=len(chunks)), strict=True):
+                    for (k, j), (xyz, t_s, xyz_m) in zip(part.tolist(), result, strict=True):
+                        routes[(k, j)] = xyz
+                        legs[(k, j)] = Trajectory(t_s, xyz_m)
+        finally:
+            _WORKER_BUILDER = None
+        return legs, routes
+    for k, j in progress_steps(pairs.tolist(), "building leg trajectories", enabled=progress):
+        routes[(k, j)], legs[(k, j)] = builder(k, j)
+    return legs, routes
 
 
 def _check_reachable(scenario, route_time: np.ndarray) -> None:
