@@ -63,7 +63,8 @@ def cmd_scenario_generate(args: argparse.Namespace) -> int:
     from mctp.scenario import save_scenario
     from mctp.scenario_presets import scenario_preset
 
-    scenario = scenario_preset(args.preset, seed=args.seed)
+    scenario = scenario_preset(args.preset, seed=args.seed, n_tasks=args.tasks,
+                               n_stations=args.stations)
     path = save_scenario(scenario, args.output)
     _console().print(f"{scenario.name}: {len(scenario.city)} buildings, "
                      f"{len(scenario.tasks)} tasks, {len(scenario.stations)} stations -> {path} "
@@ -435,6 +436,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = scen.add_parser("generate", help="a built-in scenario (writes its city beside it)")
     p.add_argument("--preset", choices=("paper-virtual", "real-scale"), default="paper-virtual")
     p.add_argument("--seed", type=int, default=7)
+    p.add_argument("--tasks", type=int, default=None,
+                   help="number of tasks (default: the preset's, 50 or 20)")
+    p.add_argument("--stations", type=int, default=None,
+                   help="number of p-median stations (default: the preset's, 10 or 5)")
     p.add_argument("-o", "--output", required=True, help="SCENARIO.toml")
     p.set_defaults(func=cmd_scenario_generate)
 

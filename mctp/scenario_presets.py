@@ -7,6 +7,10 @@ building, the hover point above the roof's centre).
 
 ``real-scale`` (paper, section 4.1.2): the real-city-scale preset with 20 tasks and 5
 stations, a 30 min endurance.
+
+Both take other sizes (``mctp scenario generate --tasks N --stations K``): at least one
+of each, at most one station per building (the rooftop sites), and no more tasks than
+:func:`task_capacity` says the free space holds (tasks keep 30 m apart).
 """
 
 from __future__ import annotations
@@ -24,6 +28,30 @@ SCENARIO_PRESETS = ("paper-virtual", "real-scale")
 
 #: Tasks keep at least this far from every building, beyond the network's margin.
 TASK_CLEARANCE_M = 10.0
+
+#: Tasks keep at least this far from each other (m).
+TASK_SPACING_M = 30.0
+
+#: Task heights (m): 30-70 m in 5 m steps.
+TASK_HEIGHTS_M = np.arange(30.0, 71.0, 5.0)
+
+
+def task_capacity(city: City, clearance_m: float, spacing_m: float = TASK_SPACING_M) -> int:
+    """About how many tasks the city's free space holds ``spacing_m`` apart.
+
+    The area inside the placement box minus the buildings grown by ``clearance_m``,
+    covered by discs of diameter ``spacing_m`` at random-packing density (0.55), on as
+    many levels as the task heights leave ``spacing_m`` apart. Random placement gives up
+    well before a dense packing, so this is an upper estimate of what it reaches.
+    """
+    x0, y0, x1, y1 = city.bounds
+    edge = clearance_m + 20.0
+    box = shapely.box(x0 + edge, y0 + edge, x1 - edge, y1 - edge)
+    blocked = shapely.union_all(shapely.buffer(np.array(city.footprints, dtype=object),
+                                               clearance_m, quad_segs=2))
+    free = shapely.difference(box, blocked).area
+    levels = int((TASK_HEIGHTS_M.max() - TASK_HEIGHTS_M.min()) // spacing_m) + 1
+    return int(0.55 * free / (np.pi * (spacing_m / 2.0) ** 2) * levels)
 
 
 def rooftop_sites(city: City, margin_m: float) -> np.ndarray:
@@ -57,12 +85,28 @@ def free_space_points(city: City, n: int, rng: np.random.Generator, clearance_m:
     raise InputError(f"{city.name}: cannot place {n} points in free space")
 
 
+def _check_sizes(name: str, city: City, n_tasks: int, n_stations: int,
+                 clearance_m: float) -> None:
+    """Raise a one-line :class:`InputError` for sizes the preset cannot make."""
+    for flag, value in (("--tasks", n_tasks), ("--stations", n_stations)):
+        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+            raise InputError(f"{name}: {flag} must be a whole number >= 1, got {value!r}")
+    if n_stations > len(city):
+        raise InputError(f"{name}: --stations {n_stations} is more than the {len(city)} "
+                         f"rooftop sites (one per building)")
+    capacity = task_capacity(city, clearance_m)
+    if n_tasks > capacity:
+        raise InputError(f"{name}: --tasks {n_tasks} is more than the free space holds "
+                         f"(about {capacity} tasks {TASK_SPACING_M:g} m apart)")
+
+
 def _build(name: str, city: City, n_tasks: int, n_stations: int, seed: int,
            work_s: float, network: NetworkSettings) -> Scenario:
+    clearance = network.margin_m + TASK_CLEARANCE_M
+    _check_sizes(name, city, n_tasks, n_stations, clearance)
     rng = np.random.default_rng(seed)
-    heights = np.arange(30.0, 71.0, 5.0)
-    tasks_xyz = free_space_points(city, n_tasks, rng, network.margin_m + TASK_CLEARANCE_M,
-                                  heights, min_spacing_m=30.0)
+    tasks_xyz = free_space_points(city, n_tasks, rng, clearance, TASK_HEIGHTS_M,
+                                  min_spacing_m=TASK_SPACING_M)
     sites = rooftop_sites(city, network.margin_m)
     dist = np.linalg.norm(tasks_xyz[:, None, :] - sites[None, :, :], axis=2)
     chosen = solve_p_median(dist, n_stations)
@@ -74,9 +118,10 @@ def _build(name: str, city: City, n_tasks: int, n_stations: int, seed: int,
                     city_file="city.geojson", source=name)
 
 
-def paper_virtual(seed: int = 7) -> Scenario:
+def paper_virtual(seed: int = 7, n_tasks: int = 50, n_stations: int = 10) -> Scenario:
     """The paper-virtual scenario: virtual city, 50 tasks, 10 p-median stations."""
-    return _build("paper-virtual", virtual_city(seed), 50, 10, seed, 30.0, NetworkSettings())
+    return _build("paper-virtual", virtual_city(seed), n_tasks, n_stations, seed, 30.0,
+                  NetworkSettings())
 
 
 def real_scale(seed: int = 7, n_tasks: int = 20, n_stations: int = 5) -> Scenario:
@@ -87,11 +132,17 @@ def real_scale(seed: int = 7, n_tasks: int = 20, n_stations: int = 5) -> Scenari
                   settings)
 
 
-def scenario_preset(name: str, seed: int = 7) -> Scenario:
-    """The built-in scenario called ``name`` (one of :data:`SCENARIO_PRESETS`)."""
+def scenario_preset(name: str, seed: int = 7, n_tasks: int | None = None,
+                    n_stations: int | None = None) -> Scenario:
+    """The built-in scenario called ``name`` (one of :data:`SCENARIO_PRESETS`).
+
+    ``n_tasks`` and ``n_stations`` override the preset's sizes (``None``: its own).
+    """
+    sizes = {k: v for k, v in (("n_tasks", n_tasks), ("n_stations", n_stations))
+             if v is not None}
     if name == "paper-virtual":
-        return paper_virtual(seed)
+        return paper_virtual(seed, **sizes)
     if name == "real-scale":
-        return real_scale(seed)
+        return real_scale(seed, **sizes)
     raise InputError(f"unknown scenario preset '{name}'; choose from: "
                      f"{', '.join(SCENARIO_PRESETS)}")
