@@ -24,7 +24,7 @@ import numpy as np
 from mctp.errors import InputError
 from mctp.geometry.conflicts import ForbiddenOffsetCache, conflict_report
 from mctp.geometry.flight_data import FlightData
-from mctp.geometry.network import network_for
+from mctp.geometry.geometry_cache import cached_flight_data
 from mctp.models.built_legs import on_built_legs
 from mctp.models.lower import build_holding_problem, check_holds
 from mctp.models.schedule import (
@@ -94,8 +94,8 @@ class HoldOracle:
 def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
           time_limit_s: float | None = None, params: dict | None = None,
           progress: bool = False, flight_data: FlightData | None = None,
-          loop_lower: str | None = None, lower_time_limit_s: float | None = None
-          ) -> Schedule:
+          loop_lower: str | None = None, lower_time_limit_s: float | None = None,
+          cache: bool = False) -> Schedule:
     """Plan ``scenario`` end to end; see the module docstring.
 
     Parameters
@@ -119,6 +119,9 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
         holds in the loop, the final plan is still deconflicted by ``lower``).
     lower_time_limit_s
         Limit of the final lower solve (default: ``time_limit_s``, else 60 s).
+    cache
+        Read and write the network and legs in the geometry cache
+        (:mod:`mctp.geometry.geometry_cache`) when ``flight_data`` is not given.
     """
     solve_upper = get_upper(upper).load()
     solve_lower = None if lower == "none" else get_lower(lower).load()
@@ -127,9 +130,10 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
         loop_name = "none"
     solve_loop = None if loop_name == "none" else get_lower(loop_name).load()
     t0 = time.perf_counter()
-    if flight_data is None:
-        network = network_for(scenario, progress=progress)
-        flight_data = FlightData.compute(scenario, network, progress=progress)
+    geometry = {"geometry_cache": "given"}
+    if flight_data is None:  # geometry cache (issue 11)
+        flight_data, info = cached_flight_data(scenario, progress=progress, use_cache=cache)
+        geometry = {"geometry_cache": info["cache"]}
     geometry_s = time.perf_counter() - t0
     problem = AllocationProblem.from_flight_data(scenario, flight_data)
     xyz = np.array([t.xyz for t in scenario.terminals])
@@ -146,7 +150,7 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
         raise InputError(f"upper solver '{upper}' found no plan ({result.status}: "
                          f"{result.message})")
     stats = {"status": result.status, "upper_runtime_s": round(result.runtime_s, 3),
-             "iterations": result.iterations, "geometry_s": round(geometry_s, 3)}
+             "iterations": result.iterations, "geometry_s": round(geometry_s, 3), **geometry}
     # sparse flight data (issue 11): the final plan is scored on built legs
     problem, flight_data, started = on_built_legs(problem, result.plan, flight_data)
     stats.update(legs_built=flight_data.legs_built, final_legs_estimated=started)
@@ -200,7 +204,8 @@ def _conflict_counts(schedule: Schedule, rules, when: str) -> dict:
 
 
 def hold(scenario, schedule: Schedule, lower: str, time_limit_s: float | None = None,
-         flight_data: FlightData | None = None, progress: bool = False) -> Schedule:
+         flight_data: FlightData | None = None, progress: bool = False,
+         cache: bool = False) -> Schedule:
     """Re-solve the lower level for a plan's routes, discarding its holds.
 
     Parameters
@@ -218,12 +223,13 @@ def hold(scenario, schedule: Schedule, lower: str, time_limit_s: float | None = 
         so that the scores match those of the plan's own solve).
     progress
         Show progress bars while building the geometry.
+    cache
+        Use the geometry cache, as in :func:`solve`.
     """
     solve_lower = get_lower(lower).load()
     t0 = time.perf_counter()
-    if flight_data is None:
-        network = network_for(scenario, progress=progress)
-        flight_data = FlightData.compute(scenario, network, progress=progress)
+    if flight_data is None:  # geometry cache (issue 11)
+        flight_data, _ = cached_flight_data(scenario, progress=progress, use_cache=cache)
     geometry_s = time.perf_counter() - t0
     problem = AllocationProblem.from_flight_data(scenario, flight_data)
     plan = allocation_plan(schedule, problem)

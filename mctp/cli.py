@@ -105,10 +105,19 @@ def cmd_route(args: argparse.Namespace) -> int:
 
             raise InputError(f"{flag}: unknown terminal '{ident}' in {scenario.source}"
                              + closest_hint(ident, ids))
-    network = ControlNetwork.load(args.network) if args.network else network_for(scenario)
-    routes = RouteTable.compute(network, alternatives=True)
     k, j = ids.index(args.source), ids.index(args.target)
     import numpy as np
+
+    if not args.network and not args.no_cache:  # geometry cache (issue 11)
+        from mctp.geometry.geometry_cache import cached_flight_data
+
+        data, _ = cached_flight_data(scenario, progress=not args.json)
+        clear = data.city.prism_index(data.routes.network.margin_m)
+        xyz, route_time = best_route(data.routes, k, j, clear.segments_clear, data.limits,
+                                     data.refiner)
+        return _print_route(args, data.leg(k, j), xyz, route_time)
+    network = ControlNetwork.load(args.network) if args.network else network_for(scenario)
+    routes = RouteTable.compute(network, alternatives=True)
 
     if not np.isfinite(routes.time_s[k, j]):
         raise InputError(f"no collision-free route from '{args.source}' to '{args.target}'")
@@ -123,6 +132,12 @@ def cmd_route(args: argparse.Namespace) -> int:
         routes, k, j, lambda a, b: scenario.city.segments_clear(a, b, network.margin_m), limits,
         refiner)
     traj = time_optimal_trajectory(xyz, is_clear, limits)
+    return _print_route(args, traj, xyz, route_time)
+
+
+def _print_route(args: argparse.Namespace, traj, xyz, route_time: float) -> int:
+    import numpy as np
+
     if args.json:
         _dump_json({"time_s": round(traj.duration_s, 4), "length_m": round(traj.length_m, 4),
                     "route_time_s": round(route_time, 4),
@@ -137,11 +152,11 @@ def cmd_route(args: argparse.Namespace) -> int:
 
 
 def cmd_flight_data(args: argparse.Namespace) -> int:
-    from mctp.geometry.flight_data import FlightData
+    from mctp.geometry.geometry_cache import cached_flight_data
     from mctp.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
-    data = FlightData.compute(scenario, progress=not args.json)
+    data, _ = cached_flight_data(scenario, progress=not args.json, use_cache=not args.no_cache)
     summary = _flight_summary(data)
     if args.output:
         import numpy as np
@@ -253,7 +268,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
     schedule = solve(scenario, upper=args.upper, lower=args.lower, seed=args.seed,
                      time_limit_s=args.time_limit, params=_params(args.param),
                      progress=True, loop_lower=args.loop_lower,
-                     lower_time_limit_s=args.lower_time_limit)
+                     lower_time_limit_s=args.lower_time_limit, cache=not args.no_cache)
     schedule.save(args.output)
     return _report_plan(scenario, schedule, f"{args.upper} / {args.lower} (seed {args.seed})",
                         args.output)
@@ -266,7 +281,7 @@ def cmd_hold(args: argparse.Namespace) -> int:
 
     scenario = load_scenario(args.scenario)
     schedule = hold(scenario, load_schedule(args.plan), args.lower,
-                    time_limit_s=args.time_limit, progress=True)
+                    time_limit_s=args.time_limit, progress=True, cache=not args.no_cache)
     schedule.save(args.output)
     return _report_plan(scenario, schedule, f"routes of {Path(args.plan).name}, holds by "
                         f"{args.lower}", args.output)
@@ -458,12 +473,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--network", help="a NET.npz built for this scenario (else built now)")
     p.add_argument("-o", "--output", help="write the trajectory JSON here")
     p.add_argument("--json", action="store_true")
+    p.add_argument("--no-cache", action="store_true",
+                   help="build the network and legs afresh (no geometry cache)")
     p.set_defaults(func=cmd_route)
 
     p = sub.add_parser("flight-data", help="distance and time matrices of a scenario")
     p.add_argument("scenario")
     p.add_argument("-o", "--output", help="write the matrices as .npz")
     p.add_argument("--json", action="store_true")
+    p.add_argument("--no-cache", action="store_true",
+                   help="build the network and legs afresh (no geometry cache)")
     p.set_defaults(func=cmd_flight_data)
 
     from mctp.solvers.registry import UPPER_BACKENDS
@@ -484,6 +503,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--param", action="append", metavar="KEY=VALUE",
                    help="backend parameter, e.g. population=200 (repeatable)")
     p.add_argument("-o", "--output", required=True, help="PLAN.json")
+    p.add_argument("--no-cache", action="store_true",
+                   help="build the network and legs afresh (no geometry cache)")
     p.set_defaults(func=cmd_solve)
 
     p = sub.add_parser("hold", help="re-solve the holding times of a plan's routes")
@@ -492,6 +513,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lower", required=True, help="highs, cbc, cpsat or greedy")
     p.add_argument("--time-limit", type=float, default=None, help="seconds (default 60)")
     p.add_argument("-o", "--output", required=True, help="PLAN2.json")
+    p.add_argument("--no-cache", action="store_true",
+                   help="build the network and legs afresh (no geometry cache)")
     p.set_defaults(func=cmd_hold)
 
     p = sub.add_parser("conflicts", help="forbidden offsets of two trajectories, or a plan's "

@@ -34,3 +34,17 @@ def virtual_flight_data(virtual_scenario, virtual_network):
 def virtual_scenario_file(virtual_scenario, tmp_path_factory):
     """The paper-virtual scenario written as TOML with its city beside it."""
     return save_scenario(virtual_scenario, tmp_path_factory.mktemp("pv") / "scenario.toml")
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _private_geometry_cache(tmp_path_factory):
+    """Keep the geometry cache of the runs under test out of the user's home."""
+    import os
+
+    old = os.environ.get("MCTP_CACHE_DIR")
+    os.environ["MCTP_CACHE_DIR"] = str(tmp_path_factory.mktemp("mctp-cache"))
+    yield
+    if old is None:
+        os.environ.pop("MCTP_CACHE_DIR", None)
+    else:
+        os.environ["MCTP_CACHE_DIR"] = old

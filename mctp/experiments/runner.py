@@ -105,12 +105,11 @@ def scenario_geometry(spec: RunSpec) -> tuple[object, object, float]:
         entry = _cached(key)
         if entry is not None and entry[1] is not None:
             return entry[0], entry[1], 0.0
-        from mctp.geometry.flight_data import FlightData
-        from mctp.geometry.network import network_for
+        from mctp.geometry.geometry_cache import cached_flight_data
 
         t0 = time.perf_counter()
         scenario = entry[0] if entry is not None else _base_scenario(spec)
-        data = FlightData.compute(scenario, network_for(scenario))
+        data, _ = cached_flight_data(scenario)  # geometry cache (issue 11)
         _store(key, (scenario, data))
         return scenario, data, time.perf_counter() - t0
 

@@ -42,6 +42,9 @@ class RouteTable:
         ``(t, n)`` predecessors of the *alternative* routes (``None``: searched per
         source when first asked, as far as needed, see :meth:`alternative_node_path`).
 
+    ``time_s`` and ``predecessors`` are ``None`` in a table made by :meth:`on_demand`,
+    which runs each source's Dijkstra when a route from it is first asked for.
+
     Notes
     -----
     Alternative routes minimise link times with the vertical part weighted by
@@ -51,10 +54,11 @@ class RouteTable:
     """
 
     network: ControlNetwork
-    time_s: np.ndarray
-    predecessors: np.ndarray
+    time_s: np.ndarray | None
+    predecessors: np.ndarray | None
     alternative_predecessors: np.ndarray | None = None
     _alternative_rows: dict = field(default_factory=dict, repr=False, compare=False)
+    _rows: dict = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("time_s", "predecessors", "alternative_predecessors"):
@@ -78,13 +82,32 @@ class RouteTable:
             alt = alt.astype(np.int32)
         return cls(network, times, pred.astype(np.int32), alt)
 
+    @classmethod
+    def on_demand(cls, network: ControlNetwork) -> RouteTable:
+        """A table that runs each source's Dijkstra when a route from it is first asked."""
+        return cls(network, None, None)
+
+    def row(self, source: int) -> tuple[np.ndarray, np.ndarray]:
+        """Route times and predecessors from terminal ``source`` to every node."""
+        if self.time_s is not None:
+            return self.time_s[source], self.predecessors[source]
+        if source not in self._rows:
+            times, pred = dijkstra(self.network.matrix("time_s"), directed=True,
+                                   indices=int(source), return_predecessors=True)
+            self._rows[source] = (times, pred.astype(np.int32))
+        return self._rows[source]
+
+    def time(self, source: int, target: int) -> float:
+        """Shortest route time from terminal ``source`` to node ``target``."""
+        return float(self.row(source)[0][target])
+
     def alternative_node_path(self, source: int, target: int) -> np.ndarray:
         """Node indices of the alternative route from terminal ``source`` to ``target``."""
         if self.alternative_predecessors is not None:
             return self._walk(self.alternative_predecessors[source], source, target)
         # alternative weights never exceed link times, so the search can stop at the
         # network route's time: short legs explore a small ball only
-        need = float(self.time_s[source, target]) * (1.0 + 1e-9) + 1e-9
+        need = self.time(source, target) * (1.0 + 1e-9) + 1e-9
         cache = self._alternative_rows
         if "matrix" not in cache:
             cache["matrix"] = _alternative_matrix(self.network)
@@ -104,10 +127,10 @@ class RouteTable:
 
     def node_path(self, source: int, target: int) -> np.ndarray:
         """Node indices of the route from terminal ``source`` to node ``target``."""
-        return self._walk(self.predecessors[source], source, target)
+        return self._walk(self.row(source)[1], source, target)
 
     def _walk(self, pred: np.ndarray, source: int, target: int) -> np.ndarray:
-        if not np.isfinite(self.time_s[source, target]):
+        if not np.isfinite(self.time(source, target)):
             raise ValueError(f"no route from terminal {source} to node {target}")
         path = [target]
         while path[-1] != source:
@@ -358,7 +381,7 @@ def best_route(routes: RouteTable, source: int, target: int, segments_clear, lim
         Consider the alternative route too.
     """
     xyz = routes.route_xyz(source, target)
-    t = float(routes.time_s[source, target])
+    t = routes.time(source, target)
     if len(xyz) <= 2:
         return xyz, t
     timed = polyline_time_s if refiner is None else refiner.time

@@ -1,0 +1,208 @@
+"""A content-addressed cache of control networks and built legs, on disk.
+
+Building the network and the legs of a scenario is most of the work of a solve, and it
+depends only on the city, the terminals, the network settings, the drone and the
+geometry code; solver settings do not enter. :func:`cached_flight_data` keys both on a
+SHA-256 of exactly those (the city's footprints, heights and ids, the terminals' ids and
+positions, every network and drone setting, the sparse-leg setting, and the source code
+of the geometry modules), so a changed input never meets stale geometry.
+
+Location: ``$MCTP_CACHE_DIR`` when set, else ``~/.cache/mctp``; one directory per key
+under ``geometry/``. Entries are written to a temporary directory and renamed into
+place, so concurrent runs never read half an entry. Delete the directory to clear it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import shapely
+
+from mctp.geometry.flight_data import FlightData
+from mctp.geometry.kinematics import KinematicLimits
+from mctp.geometry.network import ControlNetwork, network_for
+from mctp.geometry.routing import RouteRefiner, RouteTable
+from mctp.geometry.trajectory import Trajectory
+
+#: Environment variable naming the cache directory.
+CACHE_ENV = "MCTP_CACHE_DIR"
+
+#: Bumped when the layout of an entry changes.
+FORMAT = 1
+
+#: Geometry modules whose source enters every key.
+GEOMETRY_MODULES = ("city", "network", "routing", "route_refine", "smoothing", "trajectory",
+                    "kinematics", "prism_clearance", "flight_data", "geometry_cache")
+
+
+def cache_dir() -> Path:
+    """The cache's root directory (``$MCTP_CACHE_DIR``, else ``~/.cache/mctp``)."""
+    root = os.environ.get(CACHE_ENV)
+    return Path(root).expanduser() if root else Path.home() / ".cache" / "mctp"
+
+
+def _code_version() -> str:
+    digest = hashlib.sha256(f"format {FORMAT}".encode())
+    here = Path(__file__).parent
+    for name in GEOMETRY_MODULES:
+        digest.update((here / f"{name}.py").read_bytes())
+    return digest.hexdigest()
+
+
+def geometry_key(scenario, nearest: int | None | str = "auto") -> str:
+    """The SHA-256 key of a scenario's geometry: everything its network and legs use."""
+    digest = hashlib.sha256(_code_version().encode())
+    city = scenario.city
+    digest.update(b"".join(shapely.to_wkb(np.array(city.footprints, dtype=object),
+                                          output_dimension=2)))
+    digest.update(np.ascontiguousarray(city.heights_m, dtype=np.float64).tobytes())
+    terminals = np.array([t.xyz for t in scenario.terminals], dtype=np.float64)
+    digest.update(terminals.tobytes())
+    settings = {"ids": list(city.ids), "bounds": list(city.bounds),
+                "terminals": list(scenario.terminal_ids), "n_stations": len(scenario.stations),
+                "network": dataclasses.asdict(scenario.network),
+                "uav": dataclasses.asdict(scenario.uav), "nearest": nearest}
+    digest.update(json.dumps(settings, sort_keys=True, default=str).encode())
+    return digest.hexdigest()
+
+
+class StoredLegs(dict):
+    """Leg trajectories read from a cache entry when first asked for (memory-mapped).
+
+    A ``dict`` of ``(k, j) -> Trajectory`` to its users: stored legs count as present;
+    legs built later are kept in memory beside them.
+    """
+
+    def __init__(self, pairs: np.ndarray, offsets: np.ndarray, t_s: np.ndarray,
+                 xyz_m: np.ndarray) -> None:
+        super().__init__()
+        self._index = {(int(k), int(j)): r for r, (k, j) in enumerate(pairs)}
+        self._offsets, self._t, self._xyz = offsets, t_s, xyz_m
+
+    def __contains__(self, key) -> bool:
+        return dict.__contains__(self, key) or key in self._index
+
+    def __missing__(self, key):
+        row = self._index[key]
+        lo, hi = self._offsets[row], self._offsets[row + 1]
+        leg = Trajectory(np.array(self._t[lo:hi]), np.array(self._xyz[lo:hi]))
+        self[key] = leg
+        return leg
+
+    def __len__(self) -> int:
+        return len(self._index) + sum(1 for key in dict.keys(self) if key not in self._index)
+
+    def __iter__(self):
+        yield from self._index
+        yield from (key for key in dict.keys(self) if key not in self._index)
+
+    def keys(self):
+        return list(iter(self))
+
+
+def _save(entry: Path, network: ControlNetwork, data: FlightData) -> None:
+    """Write an entry atomically (a temporary directory renamed into place)."""
+    entry.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=".tmp-", dir=entry.parent))
+    try:
+        network.save(tmp / "network.npz")
+        pairs = np.array(data.built_pairs(), dtype=np.int64).reshape(-1, 2)
+        legs = [data.leg(k, j) for k, j in pairs]
+        counts = np.array([len(leg.t_s) for leg in legs], dtype=np.int64)
+        np.save(tmp / "leg_pairs.npy", pairs)
+        np.save(tmp / "leg_offsets.npy", np.r_[0, np.cumsum(counts)].astype(np.int64))
+        np.save(tmp / "leg_t.npy", np.concatenate([leg.t_s for leg in legs]) if legs
+                else np.zeros(0))
+        np.save(tmp / "leg_xyz.npy", np.concatenate([leg.xyz_m for leg in legs]) if legs
+                else np.zeros((0, 3)))
+        np.savez(tmp / "matrices.npz", distance_m=data.distance_m, time_s=data.time_s,
+                 route_time_s=data.route_time_s,
+                 estimated=(data.estimated if data.estimated is not None
+                            else np.zeros((0, 0), dtype=bool)))
+        (tmp / "meta.json").write_text(json.dumps(
+            {"format": FORMAT, "terminal_ids": list(data.terminal_ids),
+             "estimate": data.estimate, "compute_s": data.compute_s,
+             "network_s": network.build_s, "written": time.time()}))
+        try:
+            tmp.rename(entry)
+        except OSError:  # another run wrote it first
+            shutil.rmtree(tmp, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def _load(entry: Path, scenario) -> FlightData | None:
+    """The flight data of an entry, or ``None`` when it is unreadable."""
+    try:
+        meta = json.loads((entry / "meta.json").read_text())
+        if meta.get("format") != FORMAT or tuple(meta["terminal_ids"]) != scenario.terminal_ids:
+            return None
+        network = ControlNetwork.load(entry / "network.npz")
+        with np.load(entry / "matrices.npz") as npz:
+            distance, times = npz["distance_m"], npz["time_s"]
+            route_time, estimated = npz["route_time_s"], npz["estimated"]
+        legs = StoredLegs(np.load(entry / "leg_pairs.npy"), np.load(entry / "leg_offsets.npy"),
+                          np.load(entry / "leg_t.npy", mmap_mode="r"),
+                          np.load(entry / "leg_xyz.npy", mmap_mode="r"))
+    except (OSError, ValueError, KeyError, json.JSONDecodeError):
+        return None
+    limits = KinematicLimits.from_uav(scenario.uav)
+    refiner = RouteRefiner.for_city(scenario.city, network.margin_m,
+                                    scenario.network.corner_offset_m, limits)
+    return FlightData(scenario.terminal_ids, distance, times, route_time,
+                      RouteTable.on_demand(network), scenario.city, limits,
+                      0.0, legs, {}, refiner, estimated if estimated.size else None,
+                      meta.get("estimate"))
+
+
+def cached_flight_data(scenario, progress: bool = False, use_cache: bool = True,
+                       nearest: int | None | str = "auto", workers: int | None = None
+                       ) -> tuple[FlightData, dict]:
+    """The flight data of ``scenario``, from the cache when it holds them.
+
+    Parameters
+    ----------
+    scenario
+        The scenario.
+    progress
+        Show progress bars while building.
+    use_cache
+        ``False``: build afresh and do not write the cache.
+    nearest, workers
+        As for :meth:`FlightData.compute`.
+
+    Returns
+    -------
+    flight_data, info
+        The flight data, and ``{"cache": "hit" | "miss" | "off", "network_s", "legs_s",
+        "key"}`` (the time the network and the legs took here).
+    """
+    key = geometry_key(scenario, nearest)
+    entry = cache_dir() / "geometry" / key[:40]
+    info = {"cache": "off", "key": key[:16]}
+    if use_cache:
+        t0 = time.perf_counter()
+        data = _load(entry, scenario) if entry.is_dir() else None
+        if data is not None:
+            info.update(cache="hit", network_s=0.0, legs_s=round(time.perf_counter() - t0, 3))
+            return data, info
+        info["cache"] = "miss"
+    t0 = time.perf_counter()
+    network = network_for(scenario, progress=progress)
+    t1 = time.perf_counter()
+    data = FlightData.compute(scenario, network, progress=progress, nearest=nearest,
+                              workers=workers)
+    info.update(network_s=round(t1 - t0, 3), legs_s=round(time.perf_counter() - t1, 3))
+    if use_cache:
+        _save(entry, network, data)
+    return data, info
+
