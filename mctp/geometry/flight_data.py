@@ -196,15 +196,16 @@ class FlightData:
         network = network if network is not None else network_for(scenario, progress=progress)
         if network.terminal_ids != scenario.terminal_ids:
             raise InputError("network: its terminals differ from the scenario's; rebuild it")
-        routes = RouteTable.compute(network, alternatives=True)
+        t = network.n_terminals
+        if nearest == "auto":
+            nearest = DEFAULT_NEAREST if t > SPARSE_ABOVE_TERMINALS else None
+        # sparse: the alternative routes are searched per source, only as far as needed
+        routes = RouteTable.compute(network, alternatives=nearest is None)
         route_time = np.array(routes.terminal_time_s)
         _check_reachable(scenario, route_time)
         limits = KinematicLimits.from_uav(scenario.uav)
         refiner = RouteRefiner.for_city(scenario.city, network.margin_m,
                                         scenario.network.corner_offset_m, limits)
-        t = network.n_terminals
-        if nearest == "auto":
-            nearest = DEFAULT_NEAREST if t > SPARSE_ABOVE_TERMINALS else None
         build, calibration = legs_to_build(route_time, len(scenario.stations), nearest)
         pairs = np.argwhere(build)
         builder = LegBuilder(routes, scenario.city, limits, refiner)
