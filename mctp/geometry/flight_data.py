@@ -192,10 +192,13 @@ class FlightData:
             When a terminal cannot be reached from another on the network, or a task
             cannot be served within the endurance from any station.
         """
+        from mctp.geometry.compile_notice import announce_compilation
+
         start = time.perf_counter()
         network = network if network is not None else network_for(scenario, progress=progress)
         if network.terminal_ids != scenario.terminal_ids:
             raise InputError("network: its terminals differ from the scenario's; rebuild it")
+        announce_compilation(progress)
         t = network.n_terminals
         if nearest == "auto":
             nearest = DEFAULT_NEAREST if t > SPARSE_ABOVE_TERMINALS else None

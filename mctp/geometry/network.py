@@ -356,6 +356,9 @@ terminal_neighbours, radius_m
 
 def network_for(scenario, progress: bool = False) -> ControlNetwork:
     """The control network of a :class:`mctp.scenario.Scenario`."""
+    from mctp.geometry.compile_notice import announce_compilation
+
+    announce_compilation(progress)
     s = scenario.network
     return build_network(
         scenario.city, np.array([t.xyz for t in scenario.terminals]), scenario.terminal_ids,

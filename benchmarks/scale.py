@@ -1,0 +1,133 @@
+"""City-scale figures: the real-scale city end to end at growing sizes (issue 11).
+
+For each number of tasks (stations = tasks / 10) and seed, in a fresh process (so that
+its peak resident memory is its own): the scenario (p-median stations), the control
+network, the flight data (sparse, or dense with ``--dense-at``), the upper level
+(``deap``) with the lower level (``highs``) and the final deconfliction, exactly as
+``mctp solve --upper deap --lower highs`` runs them (geometry cache off). Prints one JSON
+line per run, then one summary line with the fitted growth exponent of total time over
+the sizes of the sparse runs, and at the ``--dense-at`` size the sparse/dense ratio of F
+and of total time (mean over the seeds)::
+
+    .venv/bin/python benchmarks/scale.py [--sizes 50 200 500 1000 2000] [--seeds 1 2 3]
+        [--dense-at 200] [--param generations=50 ...] [--validate]
+
+Targets (2 cores): 1,000 / 100 <= 120 s and <= 4 GB; 200 / 20 <= 30 s; 2,000 / 200
+<= 300 s; total time from 200 to 1,000 tasks <= 6x; at 200 tasks sparse F within 1% of
+dense and >= 10x faster.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+import os
+import resource
+import time
+
+
+def _run(n_tasks: int, seed: int, dense: bool, params: dict, validate_plan: bool,
+         queue) -> None:
+    from mctp.bilevel import solve
+    from mctp.geometry.flight_data import FlightData
+    from mctp.geometry.network import network_for
+    from mctp.scenario_presets import real_scale
+
+    start = time.perf_counter()
+    scenario = real_scale(seed=seed, n_tasks=n_tasks, n_stations=max(n_tasks // 10, 1))
+    t1 = time.perf_counter()
+    network = network_for(scenario)
+    t2 = time.perf_counter()
+    data = FlightData.compute(scenario, network, nearest=None if dense else "auto")
+    t3 = time.perf_counter()
+    schedule = solve(scenario, upper="deap", lower="highs", seed=seed, params=params or None,
+                     flight_data=data)
+    t4 = time.perf_counter()
+    stats = schedule.stats
+    row = {
+        "tasks": n_tasks, "stations": len(scenario.stations), "seed": seed,
+        "pipeline": "dense" if dense else "sparse", "nodes": network.n_nodes,
+        "links": network.n_links, "scenario_s": round(t1 - start, 2),
+        "network_s": round(t2 - t1, 2), "legs_s": round(t3 - t2, 2),
+        "upper_s": stats.get("upper_runtime_s"), "loop_s": stats.get("loop_s"),
+        "lower_s": stats.get("lower_runtime_s"), "solve_s": round(t4 - t3, 2),
+        "total_s": round(t4 - start, 2), "legs_built": stats.get("legs_built"),
+        "final_legs_estimated": stats.get("final_legs_estimated"),
+        "estimate": data.estimate, **schedule.objective,
+        "conflicts": schedule.conflicts, "lower_gap": stats.get("lower_gap"),
+        "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
+    }
+    if validate_plan:
+        from mctp.validate import validate
+
+        t5 = time.perf_counter()
+        report = validate(scenario, schedule)
+        row.update(violations=len(report.violations), validate_s=round(
+            time.perf_counter() - t5, 2))
+    queue.put(row)
+
+
+def _fresh(*args) -> dict:
+    queue = mp.get_context("fork").Queue()
+    proc = mp.get_context("fork").Process(target=_run, args=(*args, queue))
+    proc.start()
+    row = queue.get()
+    proc.join()
+    return row
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--sizes", type=int, nargs="+", default=[50, 200, 500, 1000, 2000])
+    parser.add_argument("--seeds", type=int, nargs="+", default=[1])
+    parser.add_argument("--dense-at", type=int, default=None,
+                        help="also run the dense pipeline at this size (e.g. 200)")
+    parser.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
+                        help="GA parameter, e.g. generations=50")
+    parser.add_argument("--validate", action="store_true", help="validate every plan")
+    args = parser.parse_args()
+    params = {}
+    for item in args.param:
+        key, _, value = item.partition("=")
+        params[key] = float(value) if "." in value else int(value)
+    rows = []
+    for n in args.sizes:
+        for seed in args.seeds:
+            row = _fresh(n, seed, False, params, args.validate)
+            row["load_avg"] = os.getloadavg()[0]
+            print(json.dumps(row), flush=True)
+            rows.append(row)
+        if args.dense_at == n:
+            for seed in args.seeds:
+                row = _fresh(n, seed, True, params, args.validate)
+                row["load_avg"] = os.getloadavg()[0]
+                print(json.dumps(row), flush=True)
+                rows.append(row)
+    summary: dict = {"summary": True}
+    sparse = [r for r in rows if r["pipeline"] == "sparse"]
+    sizes = sorted({r["tasks"] for r in sparse})
+    if len(sizes) >= 2:
+        import numpy as np
+
+        mean_t = [np.mean([r["total_s"] for r in sparse if r["tasks"] == n]) for n in sizes]
+        summary["growth_exponent"] = round(float(np.polyfit(np.log(sizes), np.log(mean_t),
+                                                            1)[0]), 3)
+        summary["total_s_by_tasks"] = dict(zip(map(str, sizes), map(float, mean_t),
+                                               strict=True))
+    if args.dense_at is not None:
+        dense = [r for r in rows if r["pipeline"] == "dense"]
+        same = [r for r in sparse if r["tasks"] == args.dense_at]
+        if dense and same:
+            def mean(rs, key):
+                return sum(r[key] for r in rs) / len(rs)
+
+            summary.update(dense_at=args.dense_at,
+                           F_sparse_over_dense=round(mean(same, "F") / mean(dense, "F"), 5),
+                           dense_over_sparse_time=round(mean(dense, "total_s")
+                                                        / mean(same, "total_s"), 2))
+    print(json.dumps(summary), flush=True)
+
+
+if __name__ == "__main__":
+    main()
