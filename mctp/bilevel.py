@@ -133,7 +133,8 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
     geometry = {"geometry_cache": "given"}
     if flight_data is None:  # geometry cache (issue 11)
         flight_data, info = cached_flight_data(scenario, progress=progress, use_cache=cache)
-        geometry = {"geometry_cache": info["cache"]}
+        geometry = {"geometry_cache": info["cache"], "network_s": info.get("network_s"),
+                    "routes_s": info.get("routes_s"), "legs_s": info.get("legs_s")}
     geometry_s = time.perf_counter() - t0
     problem = AllocationProblem.from_flight_data(scenario, flight_data)
     xyz = np.array([t.xyz for t in scenario.terminals])

@@ -62,6 +62,9 @@ class FlightData:
         How estimates are made and how good they are: ``time`` ``[a, b]`` and
         ``distance`` ``[c, d]`` of ``a t_route + b``, the calibration sample's size and
         the relative errors (``*_rel_err_p50``, ``_p95``, ``_max``) on its held-out half.
+    stage_s
+        Wall times of :meth:`compute`'s stages: ``routes_s`` (Dijkstra) and ``legs_s``
+        (refining, smoothing, timing and estimating the legs).
     """
 
     terminal_ids: tuple[str, ...]
@@ -77,6 +80,7 @@ class FlightData:
     refiner: RouteRefiner | None = field(default=None, repr=False, compare=False)
     estimated: np.ndarray | None = field(default=None, repr=False)
     estimate: dict | None = None
+    stage_s: dict | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("distance_m", "time_s", "route_time_s", "estimated"):
@@ -203,9 +207,11 @@ class FlightData:
         if nearest == "auto":
             nearest = DEFAULT_NEAREST if t > SPARSE_ABOVE_TERMINALS else None
         # sparse: the alternative routes are searched per source, only as far as needed
+        t_routes = time.perf_counter()
         routes = RouteTable.compute(network, alternatives=nearest is None)
         route_time = np.array(routes.terminal_time_s)
         _check_reachable(scenario, route_time)
+        t_legs = time.perf_counter()
         limits = KinematicLimits.from_uav(scenario.uav)
         refiner = RouteRefiner.for_city(scenario.city, network.margin_m,
                                         scenario.network.corner_offset_m, limits)
@@ -226,9 +232,10 @@ class FlightData:
             c, d = estimate["distance"]
             times[estimated] = a * route_time[estimated] + b
             distance[estimated] = c * route_time[estimated] + d
+        end = time.perf_counter()
         out = cls(scenario.terminal_ids, distance, times, route_time, routes, scenario.city,
-                  limits, time.perf_counter() - start, legs, paths, refiner, estimated,
-                  estimate)
+                  limits, end - start, legs, paths, refiner, estimated, estimate,
+                  {"routes_s": round(t_legs - t_routes, 3), "legs_s": round(end - t_legs, 3)})
         check_servable(scenario, out)
         return out
 

@@ -183,8 +183,9 @@ def cached_flight_data(scenario, progress: bool = False, use_cache: bool = True,
     Returns
     -------
     flight_data, info
-        The flight data, and ``{"cache": "hit" | "miss" | "off", "network_s", "legs_s",
-        "key"}`` (the time the network and the legs took here).
+        The flight data, and ``{"cache": "hit" | "miss" | "off", "key", "network_s",
+        "routes_s", "legs_s"}`` (the time the network, the routes and the legs took
+        here; on a hit, ``legs_s`` is the time to read the entry).
     """
     key = geometry_key(scenario, nearest)
     entry = cache_dir() / "geometry" / key[:40]
@@ -193,7 +194,8 @@ def cached_flight_data(scenario, progress: bool = False, use_cache: bool = True,
         t0 = time.perf_counter()
         data = _load(entry, scenario) if entry.is_dir() else None
         if data is not None:
-            info.update(cache="hit", network_s=0.0, legs_s=round(time.perf_counter() - t0, 3))
+            info.update(cache="hit", network_s=0.0, routes_s=0.0,
+                        legs_s=round(time.perf_counter() - t0, 3))
             return data, info
         info["cache"] = "miss"
     t0 = time.perf_counter()
@@ -201,7 +203,7 @@ def cached_flight_data(scenario, progress: bool = False, use_cache: bool = True,
     t1 = time.perf_counter()
     data = FlightData.compute(scenario, network, progress=progress, nearest=nearest,
                               workers=workers)
-    info.update(network_s=round(t1 - t0, 3), legs_s=round(time.perf_counter() - t1, 3))
+    info.update(network_s=round(t1 - t0, 3), **(data.stage_s or {}))
     if use_cache:
         _save(entry, network, data)
     return data, info
