@@ -123,24 +123,40 @@ class SmoothPath:
         return int(np.count_nonzero(self.tangent_lengths_m[1:-1] == 0.0))
 
 
+@njit(cache=True, error_model="numpy")
 def _clean_route(route: np.ndarray) -> np.ndarray:
     """Drop repeated points, then interior points on a straight continuation."""
-    distinct = [route[0].tolist()]
-    for point in route[1:].tolist():
-        if math.dist(point, distinct[-1]) > _SAME_POINT_M:
-            distinct.append(point)
-    kept = [distinct[0]]
-    for here, ahead in zip(distinct[1:-1], distinct[2:], strict=True):
-        before = kept[-1]
-        ax, ay, az = here[0] - before[0], here[1] - before[1], here[2] - before[2]
-        bx, by, bz = ahead[0] - here[0], ahead[1] - here[1], ahead[2] - here[2]
-        cross = math.hypot(ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx)
-        norms = math.hypot(ax, ay, az) * math.hypot(bx, by, bz)
+    n = route.shape[0]
+    distinct = np.empty((n, 3))
+    count = 1
+    distinct[0] = route[0]
+    for i in range(1, n):
+        dx = route[i, 0] - distinct[count - 1, 0]
+        dy = route[i, 1] - distinct[count - 1, 1]
+        dz = route[i, 2] - distinct[count - 1, 2]
+        if math.sqrt(dx * dx + dy * dy + dz * dz) > _SAME_POINT_M:
+            distinct[count] = route[i]
+            count += 1
+    kept = np.empty((count, 3))
+    kept[0] = distinct[0]
+    size = 1
+    for i in range(1, count - 1):
+        ax = distinct[i, 0] - kept[size - 1, 0]
+        ay = distinct[i, 1] - kept[size - 1, 1]
+        az = distinct[i, 2] - kept[size - 1, 2]
+        bx = distinct[i + 1, 0] - distinct[i, 0]
+        by = distinct[i + 1, 1] - distinct[i, 1]
+        bz = distinct[i + 1, 2] - distinct[i, 2]
+        cx, cy, cz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+        cross = math.sqrt(cx * cx + cy * cy + cz * cz)
+        norms = math.sqrt(ax * ax + ay * ay + az * az) * math.sqrt(bx * bx + by * by + bz * bz)
         if cross > _COLLINEAR_SINE * norms or ax * bx + ay * by + az * bz <= 0.0:
-            kept.append(here)
-    if len(distinct) > 1:
-        kept.append(distinct[-1])
-    return np.array(kept, dtype=float)
+            kept[size] = distinct[i]
+            size += 1
+    if count > 1:
+        kept[size] = distinct[count - 1]
+        size += 1
+    return kept[:size].copy()
 
 
 @njit(cache=True, error_model="numpy")
@@ -348,7 +364,7 @@ def _smooth_samples(route_xyz: np.ndarray, is_clear: ClearanceTest | None,
     if int(max_halvings) != max_halvings or max_halvings < 0:
         raise ValueError(f"smooth corners: max_halvings must be a non-negative integer, "
                          f"got {max_halvings!r}")
-    points = _clean_route(route)
+    points = _clean_route(route if route.flags.writeable else route.copy())
     k = points.shape[0]
     request = np.full(k, max_tangent)
     request[[0, -1]] = 0.0
