@@ -10,6 +10,8 @@ of the geometry modules), so a changed input never meets stale geometry.
 Location: ``$MCTP_CACHE_DIR`` when set, else ``~/.cache/mctp``; one directory per key
 under ``geometry/``. Entries are written to a temporary directory and renamed into
 place, so concurrent runs never read half an entry. Delete the directory to clear it.
+``--no-cache`` on a command, or ``MCTP_NO_CACHE=1`` for every command (the experiment
+runner included), builds afresh without reading or writing it.
 """
 
 from __future__ import annotations
@@ -34,6 +36,9 @@ from mctp.geometry.trajectory import Trajectory
 
 #: Environment variable naming the cache directory.
 CACHE_ENV = "MCTP_CACHE_DIR"
+
+#: Environment variable that turns the cache off everywhere (any value but 0).
+NO_CACHE_ENV = "MCTP_NO_CACHE"
 
 #: Bumped when the layout of an entry changes.
 FORMAT = 1
@@ -176,7 +181,7 @@ def cached_flight_data(scenario, progress: bool = False, use_cache: bool = True,
     progress
         Show progress bars while building.
     use_cache
-        ``False``: build afresh and do not write the cache.
+        ``False`` (or ``$MCTP_NO_CACHE`` set): build afresh and do not write the cache.
     nearest, workers
         As for :meth:`FlightData.compute`.
 
@@ -187,6 +192,8 @@ def cached_flight_data(scenario, progress: bool = False, use_cache: bool = True,
         "routes_s", "legs_s"}`` (the time the network, the routes and the legs took
         here; on a hit, ``legs_s`` is the time to read the entry).
     """
+    if os.environ.get(NO_CACHE_ENV, "") not in ("", "0"):
+        use_cache = False
     key = geometry_key(scenario, nearest)
     entry = cache_dir() / "geometry" / key[:40]
     info = {"cache": "off", "key": key[:16]}

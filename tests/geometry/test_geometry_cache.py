@@ -34,6 +34,8 @@ def test_second_call_hits_and_agrees(small, tmp_path, monkeypatch):
     assert np.array_equal(second.leg(k, j).t_s, first.leg(k, j).t_s)
     off, info3 = cached_flight_data(small, nearest=2, use_cache=False)
     assert info3["cache"] == "off" and np.array_equal(off.time_s, first.time_s)
+    monkeypatch.setenv("MCTP_NO_CACHE", "1")
+    assert cached_flight_data(small, nearest=2)[1]["cache"] == "off"
 
 
 def test_changed_inputs_change_the_key(small, tmp_path, monkeypatch):
