@@ -62,6 +62,8 @@ def test_one_or_two_workers_build_the_same_legs(virtual_scenario, virtual_networ
     assert np.array_equal(two.time_s, sparse.time_s)
     assert np.array_equal(two.distance_m, sparse.distance_m)
     assert np.array_equal(two.estimated, sparse.estimated)
+    assert np.array_equal(two.routes.predecessors, sparse.routes.predecessors)
+    assert np.array_equal(two.route_time_s, sparse.route_time_s)
     assert two.built_pairs() and set(two.built_pairs()) <= set(sparse.built_pairs())
     for k, j in two.built_pairs():
         assert np.array_equal(two.leg(k, j).xyz_m, sparse.leg(k, j).xyz_m)

@@ -187,8 +187,10 @@ class FlightData:
             ``None``: build every leg (dense). ``"auto"``: :data:`DEFAULT_NEAREST` above
             :data:`SPARSE_ABOVE_TERMINALS` terminals, else dense.
         workers
-            Processes that build legs (``None``: both cores when there are over
-            :data:`PARALLEL_ABOVE_LEGS` legs to build); the result does not depend on it.
+            Processes that search routes and build legs (``None``: both cores when
+            there are over :data:`PARALLEL_ABOVE_LEGS` legs to build, or
+            :data:`mctp.geometry.routing.PARALLEL_ABOVE_TERMINALS` terminals); the
+            result does not depend on it.
 
         Raises
         ------
@@ -208,7 +210,7 @@ class FlightData:
             nearest = DEFAULT_NEAREST if t > SPARSE_ABOVE_TERMINALS else None
         # sparse: the alternative routes are searched per source, only as far as needed
         t_routes = time.perf_counter()
-        routes = RouteTable.compute(network, alternatives=nearest is None)
+        routes = RouteTable.compute(network, alternatives=nearest is None, workers=workers)
         route_time = np.array(routes.terminal_time_s)
         _check_reachable(scenario, route_time)
         t_legs = time.perf_counter()

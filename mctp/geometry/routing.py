@@ -11,6 +11,8 @@ offset outline they lie on and moves them to their best clear heights.
 
 from __future__ import annotations
 
+import multiprocessing as mp
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -66,21 +68,24 @@ class RouteTable:
                 getattr(self, name).setflags(write=False)
 
     @classmethod
-    def compute(cls, network: ControlNetwork, alternatives: bool = False) -> RouteTable:
+    def compute(cls, network: ControlNetwork, alternatives: bool = False,
+                workers: int | None = None) -> RouteTable:
         """Run Dijkstra from every terminal on the link times.
 
         ``alternatives=True`` also computes every alternative route now (else each
-        source's when first asked).
+        source's when first asked). ``workers`` processes share the sources (``None``:
+        both cores from :data:`PARALLEL_ABOVE_TERMINALS` terminals on); each source's
+        search is the same wherever it runs.
         """
         sources = np.arange(network.n_terminals)
-        times, pred = dijkstra(network.matrix("time_s"), directed=True, indices=sources,
-                               return_predecessors=True)
+        if workers is None:
+            workers = min(os.cpu_count() or 1, 2) \
+                if len(sources) >= PARALLEL_ABOVE_TERMINALS else 1
+        times, pred = _dijkstra(network.matrix("time_s"), sources, workers)
         alt = None
         if alternatives:
-            _, alt = dijkstra(_alternative_matrix(network), directed=True, indices=sources,
-                              return_predecessors=True)
-            alt = alt.astype(np.int32)
-        return cls(network, times, pred.astype(np.int32), alt)
+            _, alt = _dijkstra(_alternative_matrix(network), sources, workers)
+        return cls(network, times, pred, alt)
 
     @classmethod
     def on_demand(cls, network: ControlNetwork) -> RouteTable:
@@ -145,6 +150,35 @@ class RouteTable:
         """Length of the route polyline."""
         xyz = self.route_xyz(source, target)
         return float(np.linalg.norm(np.diff(xyz, axis=0), axis=1).sum())
+
+
+#: :meth:`RouteTable.compute` splits its sources over processes from this many on.
+PARALLEL_ABOVE_TERMINALS = 300
+
+_WORKER_MATRIX = None
+
+
+def _dijkstra_chunk(sources: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    times, pred = dijkstra(_WORKER_MATRIX, directed=True, indices=sources,
+                           return_predecessors=True)
+    return times, pred.astype(np.int32)
+
+
+def _dijkstra(matrix, sources: np.ndarray, workers: int) -> tuple[np.ndarray, np.ndarray]:
+    """Route times and predecessors from ``sources``, on ``workers`` forked processes."""
+    global _WORKER_MATRIX
+    if workers <= 1 or len(sources) < 2 or "fork" not in mp.get_all_start_methods():
+        times, pred = dijkstra(matrix, directed=True, indices=sources,
+                               return_predecessors=True)
+        return times, pred.astype(np.int32)
+    chunks = np.array_split(sources, 2 * workers)
+    _WORKER_MATRIX = matrix
+    try:
+        with mp.get_context("fork").Pool(workers) as pool:
+            parts = pool.map(_dijkstra_chunk, chunks)
+    finally:
+        _WORKER_MATRIX = None
+    return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
 
 
 def _alternative_matrix(network: ControlNetwork):
