@@ -49,7 +49,8 @@ class FlightData:
     distance_m, time_s
         ``(t, t)`` flight distance and flight time of each leg (0 on the diagonal).
     route_time_s
-        ``(t, t)`` shortest route time on the network, the speed-limit lower bound.
+        ``(t, t)`` speed-limit time of the polyline each leg flies (its refined route);
+        of the network route where the leg is estimated.
     routes, city, limits
         What legs are built from.
     refiner
@@ -234,8 +235,11 @@ class FlightData:
             c, d = estimate["distance"]
             times[estimated] = a * route_time[estimated] + b
             distance[estimated] = c * route_time[estimated] + d
+        bound = route_time.copy()  # built legs: the flown polyline's speed-limit time
+        for (k, j), xyz in paths.items():
+            bound[k, j] = refiner.time(xyz, limits)
         end = time.perf_counter()
-        out = cls(scenario.terminal_ids, distance, times, route_time, routes, scenario.city,
+        out = cls(scenario.terminal_ids, distance, times, bound, routes, scenario.city,
                   limits, end - start, legs, paths, refiner, estimated, estimate,
                   {"routes_s": round(t_legs - t_routes, 3), "legs_s": round(end - t_legs, 3)})
         check_servable(scenario, out)
