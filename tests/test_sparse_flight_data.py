@@ -58,6 +58,9 @@ def test_sparse_entries_are_built_or_estimated(virtual_flight_data, sparse):
 
 def test_one_or_two_workers_build_the_same_legs(virtual_scenario, virtual_network, sparse):
     """Legs built on two processes are the same as on one."""
+    from mctp.geometry.process_pool import fork_pool_allowed
+
+    assert fork_pool_allowed()  # else both runs would be serial
     two = FlightData.compute(virtual_scenario, virtual_network, nearest=3, workers=2)
     assert np.array_equal(two.time_s, sparse.time_s)
     assert np.array_equal(two.distance_m, sparse.distance_m)

@@ -33,6 +33,7 @@ from mctp.errors import InputError
 from mctp.geometry.city import City
 from mctp.geometry.kinematics import KinematicLimits
 from mctp.geometry.network import ControlNetwork, network_for
+from mctp.geometry.process_pool import fork_pool_allowed
 from mctp.geometry.routing import RouteRefiner, RouteTable, best_route
 from mctp.geometry.trajectory import Trajectory, time_optimal_trajectory
 from mctp.progress import progress_steps
@@ -414,7 +415,8 @@ def build_legs(builder: LegBuilder, pairs: np.ndarray, workers: int | None = Non
 
     Every leg is computed the same way wherever it is built, so the answer does not
     depend on ``workers``. Processes are forked (they share the route table and the city
-    with the parent); where forking is unavailable the legs are built here.
+    with the parent); where that is unsafe
+    (:func:`mctp.geometry.process_pool.fork_pool_allowed`) the legs are built here.
 
     Returns
     -------
@@ -428,7 +430,7 @@ def build_legs(builder: LegBuilder, pairs: np.ndarray, workers: int | None = Non
     legs: dict = {}
     routes: dict = {}
     chunks = [pairs[lo:lo + chunk] for lo in range(0, len(pairs), chunk)]
-    if workers > 1 and len(chunks) > 1 and "fork" in mp.get_all_start_methods():
+    if workers > 1 and len(chunks) > 1 and fork_pool_allowed():
         _WORKER_BUILDER = builder
         try:
             with mp.get_context("fork").Pool(workers) as pool:

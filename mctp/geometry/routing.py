@@ -19,6 +19,7 @@ import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
 from mctp.geometry.network import ControlNetwork
+from mctp.geometry.process_pool import fork_pool_allowed
 
 #: Vertical costs are multiplied by this in the alternative Dijkstra of :class:`RouteTable`.
 ALTERNATIVE_VERTICAL_WEIGHT = 0.6
@@ -167,7 +168,7 @@ def _dijkstra_chunk(sources: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _dijkstra(matrix, sources: np.ndarray, workers: int) -> tuple[np.ndarray, np.ndarray]:
     """Route times and predecessors from ``sources``, on ``workers`` forked processes."""
     global _WORKER_MATRIX
-    if workers <= 1 or len(sources) < 2 or "fork" not in mp.get_all_start_methods():
+    if workers <= 1 or len(sources) < 2 or not fork_pool_allowed():
         times, pred = dijkstra(matrix, directed=True, indices=sources,
                                return_predecessors=True)
         return times, pred.astype(np.int32)
