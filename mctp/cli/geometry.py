@@ -26,12 +26,16 @@ def register(sub) -> None:
     p.add_argument("--network", help="a NET.npz built for this scenario (else built now)")
     p.add_argument("-o", "--output", help="write the trajectory JSON here")
     p.add_argument("--json", action="store_true")
+    p.add_argument("--no-cache", action="store_true",
+                   help="build the network and legs afresh (no geometry cache)")
     p.set_defaults(func=cmd_route)
 
     p = sub.add_parser("flight-data", help="distance and time matrices of a scenario")
     p.add_argument("scenario")
     p.add_argument("-o", "--output", help="write the matrices as .npz")
     p.add_argument("--json", action="store_true")
+    p.add_argument("--no-cache", action="store_true",
+                   help="build the network and legs afresh (no geometry cache)")
     p.set_defaults(func=cmd_flight_data)
 
 
@@ -69,10 +73,19 @@ def cmd_route(args: argparse.Namespace) -> int:
         if ident not in ids:
             raise InputError(f"{flag}: unknown terminal '{ident}' in {scenario.source}"
                              + closest_hint(ident, ids))
-    network = ControlNetwork.load(args.network) if args.network else network_for(scenario)
     k, j = ids.index(args.source), ids.index(args.target)
-    data = FlightData.lazy(scenario, network, pairs=[(k, j)])
-    xyz, route_time = data.route_xyz(k, j), float(data.route_time_s[k, j])
+    if not args.network and not args.no_cache:  # geometry cache (issue 11)
+        from mctp.geometry.geometry_cache import cached_flight_data
+        from mctp.geometry.routing import best_route
+
+        data, _ = cached_flight_data(scenario, progress=not args.json)
+        clear = data.city.prism_index(data.routes.network.margin_m)
+        xyz, route_time = best_route(data.routes, k, j, clear.segments_clear, data.limits,
+                                     data.refiner)
+    else:
+        network = ControlNetwork.load(args.network) if args.network else network_for(scenario)
+        data = FlightData.lazy(scenario, network, pairs=[(k, j)])
+        xyz, route_time = data.route_xyz(k, j), float(data.route_time_s[k, j])
     traj = data.leg(k, j)
     if args.json:
         dump_json({"time_s": round(traj.duration_s, 4), "length_m": round(traj.length_m, 4),
@@ -89,11 +102,12 @@ def cmd_route(args: argparse.Namespace) -> int:
 
 def cmd_flight_data(args: argparse.Namespace) -> int:
     """Every leg of a scenario; a summary of the matrices."""
-    from mctp.geometry.flight_data import FlightData, flight_summary
+    from mctp.geometry.flight_data import flight_summary
+    from mctp.geometry.geometry_cache import cached_flight_data
     from mctp.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
-    data = FlightData.compute(scenario, progress=not args.json)
+    data, _ = cached_flight_data(scenario, progress=not args.json, use_cache=not args.no_cache)
     summary = flight_summary(data)
     if args.output:
         import numpy as np
