@@ -50,6 +50,8 @@ def register(sub) -> None:
     p.add_argument("--param", action="append", metavar="KEY=VALUE",
                    help="backend parameter, e.g. population=200 (repeatable)")
     p.add_argument("-o", "--output", required=True, help="PLAN.json")
+    p.add_argument("--no-cache", action="store_true",
+                   help="build the network and legs afresh (no geometry cache)")
     p.set_defaults(func=cmd_solve)
 
     p = sub.add_parser("hold", help="re-solve the holding times of a plan's routes")
@@ -59,6 +61,8 @@ def register(sub) -> None:
                    help=f"one of {lowers}")
     p.add_argument("--time-limit", type=float, default=None, help="seconds (default 60)")
     p.add_argument("-o", "--output", required=True, help="PLAN2.json")
+    p.add_argument("--no-cache", action="store_true",
+                   help="build the network and legs afresh (no geometry cache)")
     p.set_defaults(func=cmd_hold)
 
 
@@ -71,7 +75,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
     schedule = solve(scenario, upper=args.upper, lower=args.lower, seed=args.seed,
                      time_limit_s=args.time_limit, params=parse_params(args.param),
                      progress=True, loop_lower=args.loop_lower,
-                     lower_time_limit_s=args.lower_time_limit)
+                     lower_time_limit_s=args.lower_time_limit, cache=not args.no_cache)
     schedule.save(args.output)
     return report_plan(scenario, schedule, f"{args.upper} / {args.lower} (seed {args.seed})",
                        args.output)
@@ -85,7 +89,7 @@ def cmd_hold(args: argparse.Namespace) -> int:
 
     scenario = load_scenario(args.scenario)
     schedule = hold(scenario, read_plan_file(args.plan), args.lower,
-                    time_limit_s=args.time_limit, progress=True)
+                    time_limit_s=args.time_limit, progress=True, cache=not args.no_cache)
     schedule.save(args.output)
     return report_plan(scenario, schedule, f"routes of {Path(args.plan).name}, holds by "
                        f"{args.lower}", args.output)

@@ -11,12 +11,15 @@ offset outline they lie on and moves them to their best clear heights.
 
 from __future__ import annotations
 
+import multiprocessing as mp
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
 from mctp.geometry.network import ControlNetwork
+from mctp.geometry.process_pool import fork_pool_allowed
 
 #: Vertical costs are multiplied by this in the alternative Dijkstra of :class:`RouteTable`.
 ALTERNATIVE_VERTICAL_WEIGHT = 0.6
@@ -42,6 +45,9 @@ class RouteTable:
         ``(t, n)`` predecessors of the *alternative* routes (``None``: searched per
         source when first asked, as far as needed, see :meth:`alternative_node_path`).
 
+    ``time_s`` and ``predecessors`` are ``None`` in a table made by :meth:`on_demand`,
+    which runs each source's Dijkstra when a route from it is first asked for.
+
     Notes
     -----
     Alternative routes minimise link times with the vertical part weighted by
@@ -51,10 +57,11 @@ class RouteTable:
     """
 
     network: ControlNetwork
-    time_s: np.ndarray
-    predecessors: np.ndarray
+    time_s: np.ndarray | None
+    predecessors: np.ndarray | None
     alternative_predecessors: np.ndarray | None = None
     _alternative_rows: dict = field(default_factory=dict, repr=False, compare=False)
+    _rows: dict = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("time_s", "predecessors", "alternative_predecessors"):
@@ -62,21 +69,43 @@ class RouteTable:
                 getattr(self, name).setflags(write=False)
 
     @classmethod
-    def compute(cls, network: ControlNetwork, alternatives: bool = False) -> RouteTable:
+    def compute(cls, network: ControlNetwork, alternatives: bool = False,
+                workers: int | None = None) -> RouteTable:
         """Run Dijkstra from every terminal on the link times.
 
         ``alternatives=True`` also computes every alternative route now (else each
-        source's when first asked).
+        source's when first asked). ``workers`` processes share the sources (``None``:
+        both cores from :data:`PARALLEL_ABOVE_TERMINALS` terminals on); each source's
+        search is the same wherever it runs.
         """
         sources = np.arange(network.n_terminals)
-        times, pred = dijkstra(network.matrix("time_s"), directed=True, indices=sources,
-                               return_predecessors=True)
+        if workers is None:
+            workers = min(os.cpu_count() or 1, 2) \
+                if len(sources) >= PARALLEL_ABOVE_TERMINALS else 1
+        times, pred = _dijkstra(network.matrix("time_s"), sources, workers)
         alt = None
         if alternatives:
-            _, alt = dijkstra(_alternative_matrix(network), directed=True, indices=sources,
-                              return_predecessors=True)
-            alt = alt.astype(np.int32)
-        return cls(network, times, pred.astype(np.int32), alt)
+            _, alt = _dijkstra(_alternative_matrix(network), sources, workers)
+        return cls(network, times, pred, alt)
+
+    @classmethod
+    def on_demand(cls, network: ControlNetwork) -> RouteTable:
+        """A table that runs each source's Dijkstra when a route from it is first asked."""
+        return cls(network, None, None)
+
+    def row(self, source: int) -> tuple[np.ndarray, np.ndarray]:
+        """Route times and predecessors from terminal ``source`` to every node."""
+        if self.time_s is not None:
+            return self.time_s[source], self.predecessors[source]
+        if source not in self._rows:
+            times, pred = dijkstra(self.network.matrix("time_s"), directed=True,
+                                   indices=int(source), return_predecessors=True)
+            self._rows[source] = (times, pred.astype(np.int32))
+        return self._rows[source]
+
+    def time(self, source: int, target: int) -> float:
+        """Shortest route time from terminal ``source`` to node ``target``."""
+        return float(self.row(source)[0][target])
 
     def alternative_node_path(self, source: int, target: int) -> np.ndarray:
         """Node indices of the alternative route from terminal ``source`` to ``target``."""
@@ -84,7 +113,7 @@ class RouteTable:
             return self._walk(self.alternative_predecessors[source], source, target)
         # alternative weights never exceed link times, so the search can stop at the
         # network route's time: short legs explore a small ball only
-        need = float(self.time_s[source, target]) * (1.0 + 1e-9) + 1e-9
+        need = self.time(source, target) * (1.0 + 1e-9) + 1e-9
         cache = self._alternative_rows
         if "matrix" not in cache:
             cache["matrix"] = _alternative_matrix(self.network)
@@ -104,10 +133,10 @@ class RouteTable:
 
     def node_path(self, source: int, target: int) -> np.ndarray:
         """Node indices of the route from terminal ``source`` to node ``target``."""
-        return self._walk(self.predecessors[source], source, target)
+        return self._walk(self.row(source)[1], source, target)
 
     def _walk(self, pred: np.ndarray, source: int, target: int) -> np.ndarray:
-        if not np.isfinite(self.time_s[source, target]):
+        if not np.isfinite(self.time(source, target)):
             raise ValueError(f"no route from terminal {source} to node {target}")
         path = [target]
         while path[-1] != source:
@@ -122,6 +151,35 @@ class RouteTable:
         """Length of the route polyline."""
         xyz = self.route_xyz(source, target)
         return float(np.linalg.norm(np.diff(xyz, axis=0), axis=1).sum())
+
+
+#: :meth:`RouteTable.compute` splits its sources over processes from this many on.
+PARALLEL_ABOVE_TERMINALS = 300
+
+_WORKER_MATRIX = None
+
+
+def _dijkstra_chunk(sources: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    times, pred = dijkstra(_WORKER_MATRIX, directed=True, indices=sources,
+                           return_predecessors=True)
+    return times, pred.astype(np.int32)
+
+
+def _dijkstra(matrix, sources: np.ndarray, workers: int) -> tuple[np.ndarray, np.ndarray]:
+    """Route times and predecessors from ``sources``, on ``workers`` forked processes."""
+    global _WORKER_MATRIX
+    if workers <= 1 or len(sources) < 2 or not fork_pool_allowed():
+        times, pred = dijkstra(matrix, directed=True, indices=sources,
+                               return_predecessors=True)
+        return times, pred.astype(np.int32)
+    chunks = np.array_split(sources, 2 * workers)
+    _WORKER_MATRIX = matrix
+    try:
+        with mp.get_context("fork").Pool(workers) as pool:
+            parts = pool.map(_dijkstra_chunk, chunks)
+    finally:
+        _WORKER_MATRIX = None
+    return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
 
 
 def _alternative_matrix(network: ControlNetwork):
@@ -239,15 +297,14 @@ class RouteRefiner:
 
     def __init__(self, outline_edges: np.ndarray, city, margin_m: float, limits,
                  rounds: int = 3):
-        from mctp.geometry.prism_clearance import polygon_edges
-
         self.outline_edges = np.ascontiguousarray(outline_edges, dtype=float).reshape(-1, 4)
         self.margin_m = float(margin_m)
         self.limits = limits
         self.rounds = int(rounds)
-        edges, offsets, boxes = polygon_edges(city.footprints)
-        self._prisms = (boxes, edges, offsets, np.asarray(city.heights_m, dtype=np.float64))
-        self._edge_building = np.repeat(np.arange(len(boxes)), np.diff(offsets))
+        index = city.prism_index(self.margin_m)
+        self._prisms = (index.grid, index.cell_start, index.cell_items, index.edges,
+                        index.offsets, index.roofs)
+        self._n_buildings = len(index.roofs)
         e = self.outline_edges
         self._outline_box = np.column_stack([np.minimum(e[:, 0], e[:, 2]),
                                              np.minimum(e[:, 1], e[:, 3]),
@@ -301,47 +358,35 @@ class RouteRefiner:
         xyz
             ``(m, 3)`` collision-free route polyline; its ends stay where they are.
         """
-        from mctp.geometry.route_refine import first_blocked, refine
+        from mctp.geometry.route_refine import refine
 
         xyz = np.ascontiguousarray(xyz, dtype=np.float64)
         lim = self.limits
         speeds = (float(lim.v_horizontal), float(lim.v_up), float(lim.v_down))
-        outline, prisms = self._near(xyz)
-        out, t = refine(xyz, outline, *prisms, self.margin_m, *speeds, self.rounds,
-                        self.ON_EDGE_M)
-        if prisms is not self._prisms and first_blocked(out, 0, len(out) - 1, *self._prisms,
-                                                        self.margin_m) >= 0:
-            # moved beyond the buildings near the route: redo against all of them
-            out, t = refine(xyz, self.outline_edges, *self._prisms, self.margin_m, *speeds,
-                            self.rounds, self.ON_EDGE_M)
+        out, t = refine(xyz, self._near(xyz), *self._prisms, self.margin_m, *speeds,
+                        self.rounds, self.ON_EDGE_M)
         return out, float(t)
 
-    #: Above this many buildings, :meth:`refine` passes its kernel only those near the route.
+    #: Above this many buildings, :meth:`refine` lets vertices slide only along the
+    #: outline edges near the route.
     NEAR_FILTER_BUILDINGS = 200
 
-    def _near(self, xyz: np.ndarray) -> tuple[np.ndarray, tuple]:
-        """Outline edges and prisms that a refinement of ``xyz`` can touch.
+    def _near(self, xyz: np.ndarray) -> np.ndarray:
+        """Outline edges that a refinement of ``xyz`` can slide a vertex along.
 
         Skips stay within the route's vertices' bounding box and a slide moves a vertex
         along an outline edge, so that box grown by the longest edge and the margin holds
-        nearly every segment tried; :meth:`refine` checks its answer against every
-        building and redoes the work unfiltered when it is not clear.
+        every edge a vertex can lie on. (Clearance is always tested against every
+        building, through the city's grid index.)
         """
-        boxes, edges, offsets, roofs = self._prisms
-        if len(boxes) <= self.NEAR_FILTER_BUILDINGS:
-            return self.outline_edges, self._prisms
+        if self._n_buildings <= self.NEAR_FILTER_BUILDINGS:
+            return self.outline_edges
         grow = self._reach + self.margin_m + 1.0
         lo, hi = xyz[:, :2].min(axis=0) - grow, xyz[:, :2].max(axis=0) + grow
-        near = ((boxes[:, 0] <= hi[0]) & (boxes[:, 2] >= lo[0])
-                & (boxes[:, 1] <= hi[1]) & (boxes[:, 3] >= lo[1]))
-        keep = near[self._edge_building]
-        counts = np.diff(offsets)[near]
-        prisms = (np.ascontiguousarray(boxes[near]), np.ascontiguousarray(edges[keep]),
-                  np.r_[0, np.cumsum(counts)].astype(np.int64), np.ascontiguousarray(roofs[near]))
         ob = self._outline_box
         close = ((ob[:, 0] <= hi[0]) & (ob[:, 2] >= lo[0])
                  & (ob[:, 1] <= hi[1]) & (ob[:, 3] >= lo[1]))
-        return np.ascontiguousarray(self.outline_edges[close]), prisms
+        return np.ascontiguousarray(self.outline_edges[close])
 
 
 def best_route(routes: RouteTable, source: int, target: int, segments_clear, limits,
@@ -371,7 +416,7 @@ def best_route(routes: RouteTable, source: int, target: int, segments_clear, lim
         Consider the alternative route too.
     """
     xyz = routes.route_xyz(source, target)
-    t = float(routes.time_s[source, target])
+    t = routes.time(source, target)
     if len(xyz) <= 2:
         return xyz, t
     timed = polyline_time_s if refiner is None else refiner.time
