@@ -128,6 +128,11 @@ class ConflictRules:
     ``shape = "cylinder"`` uses ``separation_m`` horizontally and
     ``vertical_separation_m`` vertically. ``mode`` is ``"exact"`` (continuous time) or
     ``"grid"`` (the paper's ``dt_s`` steps).
+
+    ``time_buffer_s`` (default 0, the paper's rule) widens every forbidden set (leg-leg
+    offsets, leg-hover windows, hover-hover and station stays) by that many seconds on
+    both sides: a plan deconflicted under it stays separated whenever the relative timing
+    error between any two drones' whole timelines is at most the buffer.
     """
 
     separation_m: float = 20.0
@@ -135,9 +140,11 @@ class ConflictRules:
     mode: str = "exact"
     shape: str = "sphere"
     vertical_separation_m: float = 10.0
+    time_buffer_s: float = 0.0
 
     def __post_init__(self) -> None:
         _positive(self, "separation_m", "dt_s", "vertical_separation_m")
+        _non_negative(self, "time_buffer_s")
         modes = ("exact", "grid")
         _require(self.mode in modes,
                  f"mode must be one of {', '.join(modes)}, got '{self.mode}'"

@@ -13,7 +13,12 @@ dense sampling (shapely for the buildings, numpy for the rest):
 - no trajectory point inside a building (the path sampled every ``step_m`` metres);
 - speed limits between samples;
 - separation between every pair of drones, sampled every ``dt_s`` (0.1 s) while both fly
-  or hover at tasks (rule (b) with the scenario's sphere or cylinder);
+  or hover at tasks (rule (b) with the scenario's sphere or cylinder); under a temporal
+  buffer ``B`` (``[conflicts] time_buffer_s``) the separation must hold under every
+  relative shift of two drones' timelines within ``[-B, B]`` (sampled in steps of
+  ``dt_s``: drone A at ``t`` against drone B at ``t + k dt_s`` for every ``|k dt_s| <= B``,
+  over time windows whose boxes come within the separation), and two stays on one
+  station keep ``B`` apart in time;
 - the reported f1..f4 against what the plan itself adds up to.
 
 Any plan the reader accepts gets a report, however broken: absurd numbers (huge times
@@ -24,6 +29,7 @@ is reported as such instead of being sampled.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 from numbers import Real
@@ -199,6 +205,7 @@ def _validate(scenario, schedule, dt_s: float, step_m: float) -> ValidationRepor
     for label, ids in (("start", starts), ("end", ends)):
         for sid in {s for s in ids if ids.count(s) > 1}:
             add(Violation("stations", f"two drones share the {label} station '{sid}'", (), sid))
+    buffer_s = float(scenario.conflicts.time_buffer_s)
     idle = set(stations) - set(starts)
     for sid in idle:
         station_use.setdefault(sid, []).append((0.0, np.inf, "(parked)"))
@@ -209,7 +216,13 @@ def _validate(scenario, schedule, dt_s: float, step_m: float) -> ValidationRepor
                 add(Violation("stations", f"station '{sid}' holds {ua} and {ub} at once from "
                                           f"{b0:.1f} s", tuple(u for u in (ua, ub)
                                                                if u != "(parked)"), sid, b0))
+            elif b0 < a1 + buffer_s - TIME_TOL_S and ua != ub:
+                add(Violation("buffer", f"station '{sid}': {ub} arrives {b0 - a1:.1f} s after "
+                                        f"{ua} leaves, within the {buffer_s:g} s buffer",
+                              tuple(u for u in (ua, ub) if u != "(parked)"), sid, b0))
     _check_separation(scenario, schedule, dt_s, add)
+    if buffer_s > 0:
+        _check_buffer(scenario, schedule, dt_s, add)
     _check_objective(schedule, total_hold, add)
     checked = {"uavs": len(schedule.uavs), "tasks": len(tasks), "dt_s": dt_s,
                "step_m": step_m}
@@ -317,6 +330,94 @@ def _check_separation(scenario, schedule, dt_s: float, add) -> None:
                                     f"{t_worst:.1f} s (closer than {rules.separation_m:g} m "
                                     f"from {t_first:.1f} s)", (uavs[i].id, uavs[j].id), None,
                       t_worst))
+
+
+#: Samples per time window of the buffer check's broad phase.
+BUFFER_WINDOW = 50
+
+
+def _too_close(d: np.ndarray, rules) -> np.ndarray:
+    """Whether relative positions ``(..., 3)`` are closer than the separation."""
+    if rules.shape == "cylinder":
+        return (np.hypot(d[..., 0], d[..., 1]) < rules.separation_m) & (
+            np.abs(d[..., 2]) < rules.vertical_separation_m)
+    return np.linalg.norm(d, axis=-1) < rules.separation_m
+
+
+def _check_buffer(scenario, schedule, dt_s: float, add) -> None:
+    """Separation under every relative shift of two timelines within the buffer.
+
+    Every drone is sampled every ``dt_s`` while airborne; for each pair, sample ``t`` of
+    one drone is compared with samples ``t + k dt_s`` (``|k dt_s| <= B``) of the other.
+    The samples are cut into windows of :data:`BUFFER_WINDOW`; only window pairs whose
+    boxes come within the separation and whose times within ``B`` are compared.
+    """
+    rules = scenario.conflicts
+    buffer_s = float(rules.time_buffer_s)
+    uavs = list(schedule.uavs)
+    flying = [_flying_intervals(u) for u in uavs]
+    ends = [b for iv in flying for _, b in iv]
+    if len(uavs) < 2 or not ends:
+        return
+    stop = max(ends)
+    if not math.isfinite(stop) or stop / dt_s > MAX_SEPARATION_STEPS:
+        return  # reported by the separation check
+    times = np.arange(0, int(math.ceil(stop / dt_s)) + 1) * dt_s
+    lag = int(math.floor(buffer_s / dt_s + 1e-9))
+    w = BUFFER_WINDOW
+    n_win = -(-len(times) // w)
+    reach = -(-lag // w) + 1
+    margin = np.array([rules.separation_m] * 2 + [
+        rules.vertical_separation_m if rules.shape == "cylinder" else rules.separation_m])
+    pos, active, lo, hi = [], [], [], []
+    for u, iv in zip(uavs, flying, strict=True):
+        on = np.zeros(len(times), dtype=bool)
+        for a, b in iv:
+            on |= (times > a + TIME_TOL_S) & (times < b - TIME_TOL_S)
+        p = u.trajectory.position_at(times)
+        padded = np.where(on[:, None], p, np.nan)
+        padded = np.vstack([padded, np.full((n_win * w - len(times), 3), np.nan)])
+        blocks = padded.reshape(n_win, w, 3)
+        with warnings.catch_warnings():  # idle windows are all NaN: boxes that meet nothing
+            warnings.simplefilter("ignore", RuntimeWarning)
+            lo.append(np.nanmin(blocks, axis=1))
+            hi.append(np.nanmax(blocks, axis=1))
+        pos.append(padded)
+        active.append(np.r_[on, np.zeros(n_win * w - len(times), dtype=bool)])
+    index = np.arange(w)
+    for i in range(len(uavs)):
+        for j in range(i + 1, len(uavs)):
+            worst = None  # (distance, |shift|, t, shift)
+            for step in range(-reach, reach + 1):
+                wa = np.arange(max(0, -step), min(n_win, n_win - step))
+                wb = wa + step
+                near = ((lo[i][wa] <= hi[j][wb] + margin) & (lo[j][wb] <= hi[i][wa] + margin)
+                        ).all(axis=1)  # NaN boxes (idle windows) compare False
+                for a, b in zip(wa[near].tolist(), wb[near].tolist(), strict=True):
+                    ra, rb = a * w + index, b * w + index
+                    shift = rb[None, :] - ra[:, None]
+                    ok = (np.abs(shift) <= lag) & active[i][ra][:, None] & active[j][rb][None, :]
+                    if not ok.any():
+                        continue
+                    d = pos[i][ra][:, None, :] - pos[j][rb][None, :, :]
+                    close = ok & _too_close(d, rules)
+                    if not close.any():
+                        continue
+                    k = np.flatnonzero(close.ravel())
+                    dist = np.linalg.norm(d.reshape(-1, 3)[k], axis=1)
+                    best = int(np.argmin(dist))
+                    ka, kb = divmod(int(k[best]), w)
+                    cand = (float(dist[best]), float(times[ra[ka]]),
+                            float((rb[kb] - ra[ka]) * dt_s))
+                    if worst is None or cand[0] < worst[0]:
+                        worst = cand
+            if worst is not None:
+                dist, t, shift = worst
+                add(Violation("buffer", f"{uavs[i].id} and {uavs[j].id} come {dist:.2f} m "
+                                        f"apart (closer than {rules.separation_m:g} m) when "
+                                        f"{uavs[j].id}'s timeline is {-shift:+.1f} s off, within "
+                                        f"the {buffer_s:g} s buffer (at {t:.1f} s)",
+                              (uavs[i].id, uavs[j].id), None, t))
 
 
 def _check_objective(schedule, total_hold: float, add) -> None:

@@ -16,6 +16,14 @@ interval are spent on the ground and take no part.
 * Station intervals only take part in station occupancy (one drone on a station at a
   time, :func:`~mctp.geometry.conflicts_exact.station_occupancy_conflict`): two drones'
   station intervals at the same station conflict when they overlap for a positive time.
+* Under a temporal buffer ``B`` (``rules.time_buffer_s > 0``) a pair of intervals that
+  keeps the separation as planned is still reported, with rule ``"buffer"``, when some
+  relative shift ``s`` of B's timeline within ``[-B, B]`` breaks it: the exact forbidden
+  offsets of the two pieces of trajectory (:func:`~mctp.geometry.conflicts_exact.
+  forbidden_offsets_many`, realised offset 0) meet ``[-B, B]``. ``shift_s`` is the
+  smallest such shift and the times and distances are those of the shifted timeline;
+  two station stays conflict when they come closer than ``B`` in time. This is exactly
+  what the holding problem's widened sets forbid.
 """
 
 from __future__ import annotations
@@ -31,6 +39,7 @@ from mctp.errors import InputError
 from mctp.geometry.conflicts_exact import (
     box_margin_m,
     check_rules,
+    forbidden_offsets_many,
     quadric_range,
     slab_range,
     station_occupancy_conflict,
@@ -128,6 +137,10 @@ class Conflict:
         Midpoint of the two drones at the closest approach.
     distance_m, horizontal_m, vertical_m
         3D, horizontal and vertical distance at the closest approach.
+    shift_s
+        ``0`` for a conflict as planned; for a ``"buffer"`` conflict the smallest shift
+        of B's timeline relative to A's (within the buffer) that makes it one (the times
+        and distances are then those of the shifted timeline).
     """
 
     uav_a: str
@@ -144,6 +157,7 @@ class Conflict:
     distance_m: float
     horizontal_m: float
     vertical_m: float
+    shift_s: float = 0.0
 
     def to_json(self) -> dict[str, Any]:
         """Return the conflict as a JSON-ready dict."""
@@ -152,7 +166,7 @@ class Conflict:
                 "rule": self.rule, "t_start_s": self.t_start_s, "t_end_s": self.t_end_s,
                 "t_closest_s": self.t_closest_s, "xyz_m": list(self.xyz_m),
                 "distance_m": self.distance_m, "horizontal_m": self.horizontal_m,
-                "vertical_m": self.vertical_m}
+                "vertical_m": self.vertical_m, "shift_s": self.shift_s}
 
 
 @dataclass(frozen=True)
@@ -251,43 +265,86 @@ def _pieces_in_conflict(a: Trajectory, b: Trajectory, t0: float, t1: float,
 
 def _separation_conflict(a: _Timeline, b: _Timeline, ia: TimelineInterval,
                          ib: TimelineInterval, start: float, end: float,
-                         t_closest: float) -> Conflict:
+                         t_closest: float, shift_s: float = 0.0) -> Conflict:
+    """The conflict record; B's trajectory taken ``shift_s`` later (a buffer conflict)."""
     pa = a.trajectory.position_at(t_closest)
-    pb = b.trajectory.position_at(t_closest)
+    pb = b.trajectory.position_at(t_closest - shift_s)
     delta = pa - pb
-    return Conflict(a.id, b.id, ia.kind, ia.label, ib.kind, ib.label, "separation", start,
+    return Conflict(a.id, b.id, ia.kind, ia.label, ib.kind, ib.label,
+                    "separation" if shift_s == 0.0 else "buffer", start,
                     end, t_closest, tuple(float(v) for v in (pa + pb) / 2.0),
                     float(np.linalg.norm(delta)), float(np.hypot(delta[0], delta[1])),
-                    float(abs(delta[2])))
+                    float(abs(delta[2])), float(shift_s))
+
+
+def _piece(trajectory: Trajectory, interval: TimelineInterval) -> Trajectory:
+    """The part of ``trajectory`` over ``interval`` (absolute time)."""
+    times = np.unique(_window_times(trajectory, interval.t0_s, interval.t1_s))
+    return Trajectory(times, trajectory.position_at(times))
 
 
 def _pair_conflicts(a: _Timeline, b: _Timeline, rules: ConflictRules,
-                    margin: np.ndarray) -> list[Conflict]:
+                    margin: np.ndarray, buffered: list) -> list[Conflict]:
+    """Conflicts of two drones as planned; interval pairs that keep the separation but
+    may not under the buffer are appended to ``buffered`` as ``(ia, ib)`` indices."""
     out: list[Conflict] = []
+    buffer_s = float(rules.time_buffer_s)
     if a.flying and b.flying:
         lo = np.maximum(a.flying_t[:, None, 0], b.flying_t[None, :, 0])
         hi = np.minimum(a.flying_t[:, None, 1], b.flying_t[None, :, 1])
         near = ((a.flying_lo[:, None, :] <= b.flying_hi[None, :, :] + margin)
                 & (b.flying_lo[None, :, :] <= a.flying_hi[:, None, :] + margin)).all(axis=2)
-        for ka, kb in zip(*np.nonzero((lo <= hi) & near), strict=True):
+        for ka, kb in zip(*np.nonzero((lo <= hi + buffer_s) & near), strict=True):
             ia, ib = a.flying[ka], b.flying[kb]
-            for start, end, t_closest in _pieces_in_conflict(
-                    a.trajectory, b.trajectory, float(lo[ka, kb]), float(hi[ka, kb]), rules):
+            found = [] if lo[ka, kb] > hi[ka, kb] else _pieces_in_conflict(
+                a.trajectory, b.trajectory, float(lo[ka, kb]), float(hi[ka, kb]), rules)
+            for start, end, t_closest in found:
                 out.append(_separation_conflict(a, b, ia, ib, start, end, t_closest))
+            if not found and buffer_s > 0:
+                buffered.append((int(ka), int(kb)))
     for ia in a.stations:
         for ib in b.stations:
             start, end = max(ia.t0_s, ib.t0_s), min(ia.t1_s, ib.t1_s)
-            if end <= start:
+            if end <= start - buffer_s:
                 continue
-            pa = a.trajectory.position_at(start)
-            pb = b.trajectory.position_at(start)
+            pa = a.trajectory.position_at(ia.t0_s)
+            pb = b.trajectory.position_at(ib.t0_s)
             if station_occupancy_conflict(pa, pb):
                 delta = pa - pb
+                shift = 0.0 if end > start else (
+                    ia.t1_s - ib.t0_s if ia.t1_s <= ib.t0_s else ia.t0_s - ib.t1_s)
                 out.append(Conflict(a.id, b.id, ia.kind, ia.label, ib.kind, ib.label,
-                                    "station", start, end, start,
+                                    "station" if end > start else "buffer", min(start, end),
+                                    max(start, end), min(start, end),
                                     tuple(float(v) for v in (pa + pb) / 2.0),
                                     float(np.linalg.norm(delta)),
-                                    float(np.hypot(delta[0], delta[1])), float(abs(delta[2]))))
+                                    float(np.hypot(delta[0], delta[1])), float(abs(delta[2])),
+                                    float(shift)))
+    return out
+
+
+def _buffer_conflicts(a: _Timeline, b: _Timeline, pairs: list[tuple[int, int]],
+                      sets: list[np.ndarray], rules: ConflictRules) -> list[Conflict]:
+    """The buffer conflicts among interval pairs ``pairs`` of drones ``a`` and ``b``,
+    given the forbidden offsets of their pieces (realised offset 0)."""
+    buffer_s = float(rules.time_buffer_s)
+    out = []
+    for (ka, kb), intervals in zip(pairs, sets, strict=True):
+        inside = intervals[(intervals[:, 0] <= buffer_s - 1e-6)
+                           & (intervals[:, 1] >= -buffer_s + 1e-6)]
+        if not len(inside):
+            continue
+        # the smallest shift that breaks the separation (0 is outside every interval)
+        ends = np.concatenate([inside[:, 0], inside[:, 1]])
+        ends = ends[np.abs(ends) <= buffer_s]
+        shift = float(ends[np.argmin(np.abs(ends))]) if len(ends) else float(
+            np.clip(inside[0, 0], -buffer_s, buffer_s))
+        ia, ib = a.flying[ka], b.flying[kb]
+        lo, hi = max(ia.t0_s, ib.t0_s + shift), min(ia.t1_s, ib.t1_s + shift)
+        moved = b.trajectory.shifted(shift)
+        found = _pieces_in_conflict(a.trajectory, moved, lo, hi, rules) if lo <= hi else []
+        start, end, t_closest = found[0] if found else (lo, hi, 0.5 * (lo + hi))
+        out.append(_separation_conflict(a, b, ia, ib, start, end, t_closest, shift))
     return out
 
 
@@ -301,7 +358,8 @@ def conflict_report(uavs: Sequence[TimedUav], rules: ConflictRules) -> ConflictR
         ``intervals`` (``(kind, label, t0_s, t1_s)`` with kind ``leg``, ``hover`` or
         ``station``); see the module notes for what conflicts.
     rules
-        Separation rules.
+        Separation rules (with ``time_buffer_s``: conflicts under any relative shift of
+        two timelines within the buffer, rule ``"buffer"``).
 
     Returns
     -------
@@ -315,8 +373,19 @@ def conflict_report(uavs: Sequence[TimedUav], rules: ConflictRules) -> ConflictR
         raise InputError("conflict report: uav ids must be distinct")
     margin = box_margin_m(rules)
     conflicts: list[Conflict] = []
+    waiting: list[tuple[_Timeline, _Timeline, list[tuple[int, int]]]] = []
     for k, a in enumerate(timelines):
         for b in timelines[k + 1:]:
-            conflicts.extend(_pair_conflicts(a, b, rules, margin))
+            buffered: list[tuple[int, int]] = []
+            conflicts.extend(_pair_conflicts(a, b, rules, margin, buffered))
+            if buffered:
+                waiting.append((a, b, buffered))
+    if waiting:  # one batch of exact forbidden offsets for every piece pair
+        pieces = [(_piece(a.trajectory, a.flying[ka]), _piece(b.trajectory, b.flying[kb]))
+                  for a, b, pairs in waiting for ka, kb in pairs]
+        sets = iter(forbidden_offsets_many(pieces, rules))
+        for a, b, pairs in waiting:
+            conflicts.extend(_buffer_conflicts(a, b, pairs, [next(sets) for _ in pairs],
+                                               rules))
     conflicts.sort(key=lambda c: (c.t_start_s, c.uav_a, c.uav_b, c.label_a, c.label_b))
     return ConflictReport(tuple(conflicts))

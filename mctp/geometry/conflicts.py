@@ -21,7 +21,15 @@ What the lower level uses:
 * :func:`grid_forbidden_offsets` (``grid`` mode, the paper's eq. 8): conflicting
   departure differences in whole ``dt_s`` steps; :func:`compare_grid_to_exact` counts
   what the grid misses.
-* :class:`ForbiddenOffsetCache`: all of these per leg key, computed once.
+* :class:`ForbiddenOffsetCache`: all of these per leg key, computed once, widened by
+  the rules' ``time_buffer_s`` (:func:`widen_intervals`, :func:`widen_steps`).
+
+**The temporal buffer.** With ``rules.time_buffer_s = B > 0`` every forbidden set is
+widened by ``B`` on both sides (leg-leg offsets, leg-hover windows, and the stays that
+must not overlap must lie ``B`` apart), so a plan whose every realised offset lies
+outside the widened sets keeps the separation under any relative shift of two drones'
+whole timelines within ``[-B, B]``: per-drone timing errors within ``[-B/2, B/2]``.
+The raw geometric functions (:func:`forbidden_offsets`, ...) never apply it.
 
 :func:`conflict_report` checks a timed plan and lists every conflict exactly.
 """
@@ -74,7 +82,35 @@ __all__ = [
     "grid_leg_hover_steps", "hovers_conflict", "leg_hover_window", "offset_steps",
     "points_conflict_matrix",
     "reversed_offsets", "station_occupancy_conflict", "union_of_intervals",
+    "widen_intervals", "widen_steps",
 ]
+
+
+def widen_intervals(intervals: np.ndarray, buffer_s: float) -> np.ndarray:
+    """Closed intervals ``(k, 2)`` grown by ``buffer_s`` on both sides, merged (read-only).
+
+    The forbidden set under a temporal buffer: an offset outside the result lies at least
+    ``buffer_s`` outside every original interval.
+    """
+    array = np.asarray(intervals, dtype=float).reshape(-1, 2)
+    if buffer_s <= 0 or array.shape[0] == 0:
+        return intervals
+    return union_of_intervals(array + np.array([-buffer_s, buffer_s]))
+
+
+def widen_steps(steps: np.ndarray, buffer_s: float, dt_s: float) -> np.ndarray:
+    """Grid steps ``c`` grown by ``ceil(buffer_s / dt_s)`` steps on both sides (read-only).
+
+    The grid twin of :func:`widen_intervals`: every step within the buffer of a
+    forbidden step is forbidden too.
+    """
+    steps = np.asarray(steps, dtype=np.int64)
+    reach = int(np.ceil(buffer_s / dt_s - 1e-9)) if buffer_s > 0 else 0
+    if reach == 0 or steps.size == 0:
+        return steps
+    grown = np.unique((steps[:, None] + np.arange(-reach, reach + 1)[None, :]).ravel())
+    grown.setflags(write=False)
+    return grown
 
 
 def reversed_offsets(intervals: np.ndarray) -> np.ndarray:
@@ -163,12 +199,26 @@ class ForbiddenOffsetCache:
         return None
 
     def offsets(self, key_a: Hashable, key_b: Hashable, rules: ConflictRules) -> np.ndarray:
-        """:func:`forbidden_offsets` of legs ``key_a`` and ``key_b`` (B departs ``d`` later)."""
+        """:func:`forbidden_offsets` of legs ``key_a`` and ``key_b`` (B departs ``d`` later),
+        widened by ``rules.time_buffer_s``."""
         return self.offsets_many([(key_a, key_b)], rules)[0]
 
     def offsets_many(self, pairs: Iterable[tuple[Hashable, Hashable]], rules: ConflictRules
                      ) -> list[np.ndarray]:
-        """:meth:`offsets` of many leg-key pairs; the missing ones computed in one batch."""
+        """:meth:`offsets` of many leg-key pairs; the missing ones computed in one batch.
+
+        The geometric sets are cached; with ``rules.time_buffer_s > 0`` each is returned
+        widened by it (:func:`widen_intervals`).
+        """
+        raw = self._offsets_raw(pairs, rules)
+        buffer_s = float(rules.time_buffer_s)
+        if buffer_s <= 0:
+            return raw
+        return [widen_intervals(intervals, buffer_s) for intervals in raw]
+
+    def _offsets_raw(self, pairs: Iterable[tuple[Hashable, Hashable]], rules: ConflictRules
+                     ) -> list[np.ndarray]:
+        """The geometric (unbuffered) sets of :meth:`offsets_many`."""
         rules_key = _exact_key(rules)
         pairs = list(pairs)
         out: list[np.ndarray | None] = []
@@ -197,14 +247,15 @@ class ForbiddenOffsetCache:
 
     def grid_steps(self, key_a: Hashable, key_b: Hashable, rules: ConflictRules
                    ) -> np.ndarray:
-        """:func:`grid_forbidden_offsets` of legs ``key_a`` and ``key_b``."""
+        """:func:`grid_forbidden_offsets` of legs ``key_a`` and ``key_b``, widened by
+        ``rules.time_buffer_s`` (:func:`widen_steps`)."""
         key = ("grid", key_a, key_b, _grid_key(rules))
         found = self._lookup(key)
         if found is None:
             self.misses += 1
             found = grid_forbidden_offsets(self.leg(key_a), self.leg(key_b), rules)
             self._sets[key] = found
-        return found
+        return widen_steps(found, float(rules.time_buffer_s), float(rules.dt_s))
 
     def _hover(self, kind: str, key: Hashable, point, rules: ConflictRules, rules_key: tuple,
                compute: Callable) -> np.ndarray:
@@ -251,11 +302,15 @@ class ForbiddenOffsetCache:
 
     def hover_window(self, key: Hashable, point: Sequence[float] | np.ndarray,
                      rules: ConflictRules) -> np.ndarray:
-        """:func:`leg_hover_window` of leg ``key`` against a hover at ``point``."""
-        return self._hover("hover", key, point, rules, _exact_key(rules), leg_hover_window)
+        """:func:`leg_hover_window` of leg ``key`` against a hover at ``point``, widened
+        by ``rules.time_buffer_s``."""
+        return widen_intervals(self._hover("hover", key, point, rules, _exact_key(rules),
+                                           leg_hover_window), float(rules.time_buffer_s))
 
     def grid_hover_steps(self, key: Hashable, point: Sequence[float] | np.ndarray,
                          rules: ConflictRules) -> np.ndarray:
-        """:func:`grid_leg_hover_steps` of leg ``key`` against a hover at ``point``."""
-        return self._hover("grid-hover", key, point, rules, _grid_key(rules),
-                           grid_leg_hover_steps)
+        """:func:`grid_leg_hover_steps` of leg ``key`` against a hover at ``point``,
+        widened by ``rules.time_buffer_s``."""
+        return widen_steps(self._hover("grid-hover", key, point, rules, _grid_key(rules),
+                                       grid_leg_hover_steps), float(rules.time_buffer_s),
+                           float(rules.dt_s))

@@ -16,6 +16,11 @@ which covers every kind:
 * hover against hover at points closer than the separation, and two drones on one
   station: the two stays do not overlap, ``D1 - A2 <= -eps`` or ``D2 - A1 <= -eps``.
 
+Under a temporal buffer ``B`` (``ConflictRules.time_buffer_s``) every forbidden interval
+and window comes widened by ``B`` on both sides (from the forbidden-offset cache) and two
+stays keep ``B`` apart (``-eps - B``), so the plan survives any relative shift of two
+drones' timelines within ``[-B, B]``.
+
 Each sortie stays within the endurance, holds included: a linear row
 ``E[landing] - E[take-off] <= endurance``. In ``grid`` mode (the paper's 10 s state-time
 graph) the same rows hold with ``eps = dt`` and every event and hold in whole steps.
@@ -639,7 +644,12 @@ def build_holding_problem(problem, plan, cache, terminal_xyz: np.ndarray, rules,
             for u, v in windows:
                 add((dep, s.arrive, s.depart, dep), (-v - eps, u - eps), "leg-hover",
                     f"u{r}:{name(key)} / u{s.uav}:{ids[s.node]}")
-    # hover against hover (rule a), and one drone per station at a time
+    # hover against hover (rule a), and one drone per station at a time; under a
+    # temporal buffer B the two stays keep B apart (in grid mode: whole steps)
+    buffer_s = float(rules.time_buffer_s)
+    if grid and buffer_s > 0:
+        buffer_s = math.ceil(buffer_s / dt - 1e-9) * dt
+    gap = eps + buffer_s
     for i, j in _stay_pairs(stays, terminal_xyz, rules):
         one, other = stays[i], stays[j]
         kind = "hover-hover" if one.kind == "task" else "station"
@@ -651,9 +661,9 @@ def build_holding_problem(problem, plan, cache, terminal_xyz: np.ndarray, rules,
             a, b = b, a  # now b ends there or a is the parked start: a must leave first
         if a.kind == "start" or b.depart is None:
             row = (a.depart, b.arrive, a.depart, b.arrive)
-            add(row, (-eps, -eps), kind, label)
+            add(row, (-gap, -gap), kind, label)
         else:
-            add((a.depart, b.arrive, b.depart, a.arrive), (-eps, -eps), kind, label)
+            add((a.depart, b.arrive, b.depart, a.arrive), (-gap, -gap), kind, label)
     return HoldingProblem(
         uav_ids=tuple(f"u{route.start + 1}" for route in plan.routes),
         hold_owner=np.array(owner, dtype=np.int64).reshape(-1, 2),
