@@ -433,7 +433,9 @@ def build_parser() -> argparse.ArgumentParser:
     scen = sub.add_parser("scenario", help="generate scenarios").add_subparsers(
         dest="scenario_command", required=True, parser_class=_Parser)
     p = scen.add_parser("generate", help="a built-in scenario (writes its city beside it)")
-    p.add_argument("--preset", choices=("paper-virtual", "real-scale"), default="paper-virtual")
+    from mctp.scenario_presets import SCENARIO_PRESETS
+
+    p.add_argument("--preset", choices=SCENARIO_PRESETS, default="paper-virtual")
     p.add_argument("--seed", type=int, default=7)
     p.add_argument("-o", "--output", required=True, help="SCENARIO.toml")
     p.set_defaults(func=cmd_scenario_generate)
@@ -516,6 +518,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     register_experiment(sub)
     register_plot(sub)
+    from mctp.robustness_commands import register as register_robustness
+
+    register_robustness(sub)
 
     bench = sub.add_parser("bench", help="public benchmark instances").add_subparsers(
         dest="bench_command", required=True, parser_class=_Parser)

@@ -7,6 +7,11 @@ building, the hover point above the roof's centre).
 
 ``real-scale`` (paper, section 4.1.2): the real-city-scale preset with 20 tasks and 5
 stations, a 30 min endurance.
+
+``busy-virtual``: the paper's virtual city with traffic in which conflicts are the rule
+(200 tasks, 20 p-median stations, 50 m separation and a 10 s temporal buffer), so that the
+lower level has work to do. At 30 m the GA's plans show only a handful of conflicts
+before holding (4 for seed 1); at 50 m about 30.
 """
 
 from __future__ import annotations
@@ -18,9 +23,9 @@ from mctp.errors import InputError
 from mctp.geometry.city import City
 from mctp.geometry.city_presets import real_scale_city, virtual_city
 from mctp.models.p_median import solve_p_median
-from mctp.scenario import NetworkSettings, Scenario, Station, Task
+from mctp.scenario import ConflictRules, NetworkSettings, Scenario, Station, Task
 
-SCENARIO_PRESETS = ("paper-virtual", "real-scale")
+SCENARIO_PRESETS = ("paper-virtual", "real-scale", "busy-virtual")
 
 #: Tasks keep at least this far from every building, beyond the network's margin.
 TASK_CLEARANCE_M = 10.0
@@ -87,11 +92,25 @@ def real_scale(seed: int = 7, n_tasks: int = 20, n_stations: int = 5) -> Scenari
                   settings)
 
 
+def busy_virtual(seed: int = 7, n_tasks: int = 200, n_stations: int = 20,
+                 separation_m: float = 50.0, time_buffer_s: float = 10.0) -> Scenario:
+    """Busy airspace over the virtual city: ``n_tasks`` tasks, ``n_stations`` stations,
+    ``separation_m`` and a ``time_buffer_s`` temporal buffer (see the module notes)."""
+    import dataclasses
+
+    scenario = _build("busy-virtual", virtual_city(seed), n_tasks, n_stations, seed, 30.0,
+                      NetworkSettings())
+    return dataclasses.replace(scenario, conflicts=ConflictRules(
+        separation_m=separation_m, time_buffer_s=time_buffer_s))
+
+
 def scenario_preset(name: str, seed: int = 7) -> Scenario:
     """The built-in scenario called ``name`` (one of :data:`SCENARIO_PRESETS`)."""
     if name == "paper-virtual":
         return paper_virtual(seed)
     if name == "real-scale":
         return real_scale(seed)
+    if name == "busy-virtual":
+        return busy_virtual(seed)
     raise InputError(f"unknown scenario preset '{name}'; choose from: "
                      f"{', '.join(SCENARIO_PRESETS)}")

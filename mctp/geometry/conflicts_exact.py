@@ -643,6 +643,26 @@ def leg_hover_window(leg: Trajectory, point: Sequence[float] | np.ndarray,
                                                base + hi[found] * duration[found])))
 
 
+def within_separation(delta: np.ndarray, rules: ConflictRules, strict: bool = False
+                      ) -> np.ndarray:
+    """Whether relative positions ``(..., 3)`` are within the separation of ``rules``.
+
+    The one rule, vectorised: a sphere of ``separation_m`` or a cylinder of
+    ``separation_m`` by ``vertical_separation_m``; tangential contact counts unless
+    ``strict`` (then only closer than the separation does, as a loss of separation).
+    """
+    delta = np.asarray(delta, dtype=float)
+    r2 = rules.separation_m ** 2
+    horizontal2 = delta[..., 0] ** 2 + delta[..., 1] ** 2
+    if rules.shape == "cylinder":
+        h = rules.vertical_separation_m
+        if strict:
+            return (horizontal2 < r2) & (np.abs(delta[..., 2]) < h)
+        return (horizontal2 <= r2) & (np.abs(delta[..., 2]) <= h)
+    d2 = horizontal2 + delta[..., 2] ** 2
+    return d2 < r2 if strict else d2 <= r2
+
+
 def points_conflict(p: np.ndarray, q: np.ndarray, rules: ConflictRules) -> bool:
     """Whether two points are within the separation (tangential contact included)."""
     delta = p - q

@@ -1,0 +1,74 @@
+"""The ``mctp robustness`` command (registered by :mod:`mctp.cli`)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+
+def register(sub) -> None:
+    """Add the ``robustness`` subcommand to the ``mctp`` parser's ``sub``."""
+    from mctp.robustness import DELAY_MODELS
+
+    p = sub.add_parser(
+        "robustness", help="Monte Carlo of timing errors: how often a plan loses separation",
+        description="mctp robustness SCENARIO.toml PLAN.json --delay-s D [--model shift|legs] "
+                    "[--samples N] [--seed S] [--json]")
+    p.add_argument("scenario", metavar="SCENARIO.toml")
+    p.add_argument("plan", metavar="PLAN.json")
+    p.add_argument("--delay-s", type=float, required=True,
+                   help="bound D of the timing errors (s)")
+    p.add_argument("--model", default="shift", choices=DELAY_MODELS,
+                   help="shift: each drone's whole timeline off by U[-D, D]; legs: per "
+                        "take-off, leg and stay a delay U[0, 2D/n], accumulated, capped at D")
+    p.add_argument("--samples", type=int, default=1000, help="Monte Carlo samples (1000)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", action="store_true",
+                   help='print {"samples", "losses", "loss_rate", "min_distance_m": '
+                        '{"min", "p5", "median"}}')
+    p.set_defaults(func=cmd_robustness)
+
+
+def load_plan_inputs(scenario_path: str, plan_path: str):
+    """The scenario and the plan made for it, checked to belong together.
+
+    The one place where the robustness command and figure read their inputs.
+    """
+    from mctp.errors import InputError, closest_hint
+    from mctp.models.schedule import load_schedule
+    from mctp.scenario import load_scenario
+
+    scenario = load_scenario(scenario_path)
+    schedule = load_schedule(plan_path)
+    known = set(scenario.terminal_ids)
+    for uav in schedule.uavs:
+        for v in uav.visits:
+            if v.node not in known:
+                raise InputError(f"{plan_path}: uav '{uav.id}' visits '{v.node}', which is "
+                                 f"not in {scenario_path}" + closest_hint(v.node, known))
+    return scenario, schedule
+
+
+def cmd_robustness(args: argparse.Namespace) -> int:
+    """Run the Monte Carlo and print its figures."""
+    from mctp.robustness import delay_robustness
+
+    scenario, schedule = load_plan_inputs(args.scenario, args.plan)
+    report = delay_robustness(scenario, schedule, args.delay_s, model=args.model,
+                              samples=args.samples, seed=args.seed)
+    if args.json:
+        sys.stdout.write(json.dumps(report.to_json()) + "\n")
+        return 0
+    from rich.console import Console
+
+    console = Console()
+    d = report.to_json()["min_distance_m"]
+    console.print(f"{report.model} errors within {report.delay_s:g} s, {report.samples} "
+                  f"samples: {report.losses} lost separation ({report.loss_rate:.1%}); closest "
+                  f"approach min {d['min']:.1f} m, p5 {d['p5']:.1f} m, median "
+                  f"{d['median']:.1f} m (separation {scenario.conflicts.separation_m:g} m, "
+                  f"counted up to {report.screen_m:g} m)")
+    for (a, b), count in sorted(report.pair_losses.items(), key=lambda kv: -kv[1]):
+        console.print(f"  {a} / {b}: {count} sample(s)")
+    return 0
