@@ -56,11 +56,13 @@ class HoldOracle:
     solve_lower
         A lower backend's ``solve`` function.
     time_limit_s
-        Limit of each lower solve.
+        Limit of each lower solve (2 s: inside the loop a plan's holds need not be proven
+        optimal; on the limit the exact backends return priority planning's holds or
+        their best, an upper bound on the plan's holding).
     """
 
     def __init__(self, problem, cache, terminal_xyz, rules, solve_lower,
-                 time_limit_s: float = 10.0) -> None:
+                 time_limit_s: float = 2.0) -> None:
         self.problem, self.cache, self.xyz, self.rules = problem, cache, terminal_xyz, rules
         self.solve_lower, self.time_limit_s = solve_lower, time_limit_s
         self.memo: dict = {}

@@ -1,15 +1,33 @@
-"""The holding-time assignment as a Pyomo MILP, solved by HiGHS or CBC.
+"""The holding-time assignment as a MILP, solved by HiGHS (highspy) or CBC (Pyomo).
 
-One binary per disjunction (per forbidden interval, leg-hover window, hover pair or
-station pair) chooses which of its two difference constraints holds. Priority planning
-(:mod:`.greedy`) runs first: its total hold bounds the optimum's, so the total hold is
-capped by it and each row's big-M constant is the most its difference can exceed its
-bound under that cap (else they come from the problem's horizon and hold cap).
+The formulation (:func:`holding_milp`, arrays shared by both solvers):
+
+* columns: the holds (whole steps in grid mode), one binary ``z`` per disjunction that
+  stays open (``z = 0``: its first side holds, ``z = 1``: its second), and the makespan
+  when the problem weighs it;
+* **event windows and per-disjunction big-M.** Priority planning (:mod:`.greedy`) runs
+  first; its total hold ``U`` caps the total (every optimum is kept). Each side
+  ``E[x] - E[y] <= c`` then ranges over ``[k - H(y), k + H(x)]`` (``k`` the constants'
+  difference, ``H`` the most the holds that delay only ``x`` or only ``y`` can sum to:
+  ``min(U, cap * count)``): a side that always holds drops its disjunction, a side that
+  never can fixes the other one as a plain row, and each big-M is the side's own range
+  above its bound;
+* **ordering shared by disjunctions of the same events.** The forbidden intervals of one
+  leg pair (or the windows of a leg against one hover) are sorted; when one row's second
+  side implies the next one's and its first side is implied by it, ``z_a <= z_b`` (the
+  binaries of one pair of events are monotone: the offset passes the intervals in order);
+* **priority planning's holds** are the answer kept on a time-out without a better
+  incumbent. (Passed to HiGHS 1.16 as a MIP start, they were declared optimal on the
+  presolved model with a wrong objective offset, e.g. 21.96 "optimal" against the true
+  16.97, so they are not passed: :data:`MIP_START`);
+* sortie rows (landing minus take-off within the endurance), the total-hold cap and, with
+  a makespan weight, ``E[end] <= T``.
+
 The problem is solved by parts and row generation
-(:func:`~mctp.models.lower.solve_components`). Each sortie's landing minus its take-off
-is at most the endurance. In grid mode the holds are integer multiples of ``dt_s``.
-Objective: the total hold (f4), plus the problem's makespan weight times the latest
-end-station arrival.
+(:func:`~mctp.models.lower.solve_components`). HiGHS gets the arrays directly through
+highspy (its time limit covers the solve; the Pyomo interface did not honour it), CBC
+through a Pyomo model built from the same arrays. Objective: the total hold (f4), plus
+the problem's makespan weight times the latest end-station arrival.
 """
 
 from __future__ import annotations
@@ -18,6 +36,7 @@ import math
 import platform
 import shutil
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -46,63 +65,167 @@ def cbc_executable() -> str | None:
     return None
 
 
-def _model(problem: HoldingProblem, total_cap: float | None = None):
-    """The MILP; with ``total_cap`` (the total hold of a known feasible assignment) the
-    total hold is bounded by it and each row's big-M is the most its difference can
-    then exceed its bound (every optimum is kept; the LP relaxation is much tighter)."""
-    import pyomo.environ as pyo
+#: Pass priority planning's holds to HiGHS as a MIP start (off: HiGHS 1.16 declares a
+#: MIP start optimal after presolve with a wrong objective offset; see the module notes).
+MIP_START = False
 
-    m = pyo.ConcreteModel()
-    H = range(problem.n_holds)
-    K = range(problem.n_disjunctions)
-    cap = problem.hold_cap_s if math.isfinite(problem.hold_cap_s) else None
-    if problem.mode == "grid":
-        # holds in whole steps: h = dt * n with n integer
-        steps_cap = None if cap is None else math.floor(cap / problem.dt_s + 1e-9)
-        m.n = pyo.Var(H, domain=pyo.NonNegativeIntegers, bounds=(0, steps_cap))
-        hold = {i: problem.dt_s * m.n[i] for i in H}
-    else:
-        m.h = pyo.Var(H, bounds=(0.0, cap))
-        hold = m.h
-    m.z = pyo.Var(K, domain=pyo.Binary)
-    big = problem.big_m()
+
+@dataclass(frozen=True)
+class HoldingMilp:
+    """The holding MILP as arrays: minimise ``cost @ x`` with ``row_lo <= A x <= row_hi``.
+
+    Parameters
+    ----------
+    cost, col_lo, col_hi, integer
+        Per column: objective coefficient, bounds, whether integer.
+    matrix
+        ``A`` as a ``scipy.sparse.csr_matrix``.
+    row_lo, row_hi
+        Row bounds (``-inf`` / ``inf`` where open).
+    n_holds, hold_scale
+        The first ``n_holds`` columns are the holds, in seconds times ``1 / hold_scale``
+        (``dt_s`` in grid mode, else 1).
+    rows
+        Per binary column after the holds, the disjunction it chooses a side of.
+    forced
+        Disjunctions whose one feasible side became a plain row: ``(k, side)``.
+    infeasible
+        A constant row (a sortie with no hold in it) is broken: no assignment exists.
+    """
+
+    cost: np.ndarray
+    matrix: object
+    row_lo: np.ndarray
+    row_hi: np.ndarray
+    col_lo: np.ndarray
+    col_hi: np.ndarray
+    integer: np.ndarray
+    n_holds: int
+    hold_scale: float
+    rows: np.ndarray
+    forced: tuple = ()
+    infeasible: bool = False
+
+    def start(self, problem: HoldingProblem, holds_s: np.ndarray) -> np.ndarray:
+        """The column values of a feasible hold vector (a MIP start)."""
+        holds_s = np.asarray(holds_s, dtype=float)
+        e = problem.events(holds_s)
+        x = np.zeros(len(self.cost))
+        x[:self.n_holds] = holds_s / self.hold_scale
+        d, c = problem.disjunctions[self.rows], problem.bounds[self.rows]
+        first = e[d[:, 0]] - e[d[:, 1]] <= c[:, 0] + 1e-9
+        x[self.n_holds:self.n_holds + len(self.rows)] = np.where(first, 0.0, 1.0)
+        if len(self.cost) > self.n_holds + len(self.rows):
+            x[-1] = float(e[problem.end_events].max())
+        return x
+
+
+def holding_milp(problem: HoldingProblem, total_cap: float | None = None) -> HoldingMilp:
+    """The MILP of ``problem`` (see the module notes); ``total_cap`` is the total hold of a
+    known feasible assignment (priority planning's), or ``None``."""
+    import scipy.sparse as sp
+
+    n_h = problem.n_holds
+    grid = problem.mode == "grid"
+    scale = problem.dt_s if grid else 1.0
+    cap = problem.hold_cap_s if math.isfinite(problem.hold_cap_s) else 2.0 * max(
+        problem.horizon_s, 1.0)
+    total = math.inf if total_cap is None else float(total_cap) + 1e-6
     const, first, last = problem.event_const, problem.event_first, problem.event_last
 
-    def diff(x: int, y: int):
+    def split(x: int, y: int) -> tuple[range, range, float]:
+        """Holds that delay only ``x``, only ``y``, and the constants' difference."""
         lo, hi = max(first[x], first[y]), min(last[x], last[y])
-        shared = range(lo, hi) if lo < hi else range(0)
-        return (const[x] - const[y] + sum(hold[i] for i in range(first[x], last[x])
-                                          if i not in shared)
-                - sum(hold[i] for i in range(first[y], last[y]) if i not in shared))
+        if lo < hi:  # a shared run cancels
+            xs = [i for i in range(first[x], last[x]) if not lo <= i < hi]
+            ys = [i for i in range(first[y], last[y]) if not lo <= i < hi]
+        else:
+            xs, ys = range(first[x], last[x]), range(first[y], last[y])
+        return xs, ys, float(const[x] - const[y])
 
-    d = problem.disjunctions
-    if total_cap is None:
-        big_1 = big_2 = np.full(len(d), big)
-    else:  # a difference of events is at most its constants' plus the total hold
-        big_1 = np.maximum(const[d[:, 0]] - const[d[:, 1]] + total_cap - problem.bounds[:, 0],
-                           0.0) + 1.0
-        big_2 = np.maximum(const[d[:, 2]] - const[d[:, 3]] + total_cap - problem.bounds[:, 1],
-                           0.0) + 1.0
-        m.total_cap = pyo.Constraint(expr=sum(hold[i] for i in H) <= total_cap + 1e-6)
-    m.left = pyo.Constraint(K, rule=lambda mm, k: diff(*d[k, :2])
-                            <= problem.bounds[k, 0] + float(big_1[k]) * mm.z[k])
-    m.right = pyo.Constraint(K, rule=lambda mm, k: diff(*d[k, 2:])
-                             <= problem.bounds[k, 1] + float(big_2[k]) * (1 - mm.z[k]))
-    def at_most(expr, bound: float):
-        if isinstance(expr, int | float):  # no hold in it: settled now
-            return pyo.Constraint.Feasible if expr <= bound + 1e-9 else pyo.Constraint.Infeasible
-        return expr <= bound
+    def most(holds) -> float:
+        return min(total, cap * len(holds)) if len(holds) else 0.0
 
-    m.sortie = pyo.Constraint(range(len(problem.linear)), rule=lambda mm, k: at_most(
-        diff(*problem.linear[k]), problem.linear_bounds[k]))
-    total = sum(hold[i] for i in H)
-    if problem.makespan_weight and len(problem.end_events):
-        m.makespan = pyo.Var(bounds=(0.0, None))
-        m.finish = pyo.Constraint(range(len(problem.end_events)), rule=lambda mm, r: diff(
-            int(problem.end_events[r]), 0) <= mm.makespan)
-        total = total + problem.makespan_weight * m.makespan
-    m.obj = pyo.Objective(expr=total)
-    return m, hold
+    cols: list[list[int]] = []
+    vals: list[list[float]] = []
+    lo_rows: list[float] = []
+    hi_rows: list[float] = []
+
+    def row(xs, ys, extra_cols=(), extra_vals=(), lo=-math.inf, hi=math.inf):
+        cols.append([*xs, *ys, *extra_cols])
+        vals.append([scale] * len(xs) + [-scale] * len(ys) + list(extra_vals))
+        lo_rows.append(lo)
+        hi_rows.append(hi)
+
+    kept: list[int] = []
+    forced: list[tuple[int, int]] = []
+    sides = []
+    for k in range(problem.n_disjunctions):
+        x1, y1, x2, y2 = (int(v) for v in problem.disjunctions[k])
+        c1, c2 = (float(v) for v in problem.bounds[k])
+        a_x, a_y, k1 = split(x1, y1)
+        b_x, b_y, k2 = split(x2, y2)
+        low1, high1 = k1 - most(a_y), k1 + most(a_x)
+        low2, high2 = k2 - most(b_y), k2 + most(b_x)
+        if high1 <= c1 or high2 <= c2:
+            continue  # one side holds for every assignment within the cap
+        can1, can2 = low1 <= c1 + 1e-9, low2 <= c2 + 1e-9
+        if can1 != can2:  # only one side can hold: a plain row
+            side = 0 if can1 else 1
+            xs, ys, kc, c = (a_x, a_y, k1, c1) if can1 else (b_x, b_y, k2, c2)
+            row(xs, ys, hi=c - kc)
+            forced.append((k, side))
+            continue
+        kept.append(k)
+        sides.append((a_x, a_y, k1, c1, high1 - c1, b_x, b_y, k2, c2, high2 - c2))
+    n_z = len(kept)
+    weighted = bool(problem.makespan_weight and len(problem.end_events))
+    n_cols = n_h + n_z + int(weighted)
+    for number, (a_x, a_y, k1, c1, m1, b_x, b_y, k2, c2, m2) in enumerate(sides):
+        z = n_h + number
+        row(a_x, a_y, (z,), (-m1,), hi=c1 - k1)  # z = 0: side 1
+        row(b_x, b_y, (z,), (m2,), hi=c2 - k2 + m2)  # z = 1: side 2
+    # binaries of one set of events are monotone in the order of their bounds
+    groups: dict[tuple, list[int]] = {}
+    for number, k in enumerate(kept):
+        groups.setdefault(tuple(problem.disjunctions[k].tolist()), []).append(number)
+    for members in groups.values():
+        if len(members) < 2:
+            continue
+        members.sort(key=lambda n: problem.bounds[kept[n], 0])
+        for b, a in zip(members[:-1], members[1:], strict=True):
+            if problem.bounds[kept[a], 1] <= problem.bounds[kept[b], 1]:
+                row((), (), (n_h + a, n_h + b), (1.0, -1.0), hi=0.0)  # z_a <= z_b
+    infeasible = False
+    for (x, y), bound in zip(problem.linear, problem.linear_bounds, strict=True):
+        xs, ys, kc = split(int(x), int(y))
+        if not len(xs) and not len(ys):
+            infeasible |= kc > bound + 1e-9
+            continue
+        row(xs, ys, hi=float(bound) - kc)
+    if math.isfinite(total) and n_h:
+        row(range(n_h), (), hi=total)
+    if weighted:
+        for e in problem.end_events:
+            xs, ys, kc = split(int(e), 0)
+            row(xs, ys, (n_cols - 1,), (-1.0,), hi=-kc)
+    counts = [len(c) for c in cols]
+    matrix = sp.csr_matrix(
+        (np.array([v for vs in vals for v in vs], dtype=float),
+         np.array([c for cs in cols for c in cs], dtype=np.int64),
+         np.r_[0, np.cumsum(counts)].astype(np.int64)), shape=(len(cols), n_cols))
+    cost = np.zeros(n_cols)
+    cost[:n_h] = scale
+    if weighted:
+        cost[-1] = problem.makespan_weight
+    col_lo = np.zeros(n_cols)
+    col_hi = np.r_[np.full(n_h, math.floor(cap / scale + 1e-9) if grid else cap),
+                   np.ones(n_z), np.full(int(weighted), math.inf)]
+    integer = np.r_[np.full(n_h, grid), np.ones(n_z, dtype=bool),
+                    np.zeros(int(weighted), dtype=bool)]
+    return HoldingMilp(cost, matrix, np.array(lo_rows), np.array(hi_rows), col_lo, col_hi,
+                       integer, n_h, scale, np.array(kept, dtype=np.int64), tuple(forced),
+                       infeasible)
 
 
 def solve(problem: HoldingProblem, *, solver: str = "highs", time_limit_s: float | None = 60.0,
@@ -123,70 +246,152 @@ def solve(problem: HoldingProblem, *, solver: str = "highs", time_limit_s: float
 def _solve_one(problem: HoldingProblem, solver: str, time_limit_s: float | None,
                mip_gap: float) -> LowerResult:
     """One MILP of the whole of ``problem``."""
-    import pyomo.environ as pyo
-    from pyomo.opt import TerminationCondition
-
     start = time.perf_counter()
     if problem.n_holds == 0:
         return LowerResult(solver, (), "optimal", 0.0, 0.0, 0.0)
-    total_cap = None
-    if not problem.makespan_weight:
-        # priority planning's total hold bounds the optimum's: tighter big-M constants
-        from mctp.solvers.lower.greedy import _solve_one as greedy_one
+    from mctp.solvers.lower.greedy import _solve_one as greedy_one
 
-        first = greedy_one(problem, None if time_limit_s is None else 0.2 * time_limit_s)
-        if first.status == "feasible" and first.objective is not None:
-            total_cap = float(first.objective)
-    model, hold = _model(problem, total_cap)
+    # priority planning's total hold bounds the optimum's: tighter windows and big-M
+    first = greedy_one(problem, None if time_limit_s is None else 0.2 * time_limit_s)
+    warm = None
+    if first.status == "feasible" and first.holds_s is not None:
+        warm = np.array(first.holds_s)
+    total_cap = None if warm is None or problem.makespan_weight else float(first.objective)
+    milp = holding_milp(problem, total_cap)
+    if milp.infeasible:
+        return LowerResult(solver, None, "infeasible", time.perf_counter() - start,
+                           message="a sortie is over the endurance with no hold at all")
+    left = None if time_limit_s is None else max(time_limit_s - (time.perf_counter() - start),
+                                                 1e-3)
     if solver == "highs":
-        opt = pyo.SolverFactory("appsi_highs")
-        if time_limit_s is not None:
-            opt.config.time_limit = float(time_limit_s)
-        opt.config.mip_gap = mip_gap
-        # rows within 1e-8 s (the default 1e-6 can leave a row just outside check_holds)
-        opt.highs_options = {"mip_feasibility_tolerance": 1e-8}
-        res = opt.solve(model, load_solutions=False)
-    elif solver == "cbc":
-        exe = cbc_executable()
-        if exe is None:
-            raise InputError("lower solver 'cbc' needs a CBC executable on PATH or PuLP "
-                             "installed (pip install pulp)")
-        opt = pyo.SolverFactory("cbc", executable=exe)
-        options = {"ratioGap": mip_gap}
-        if time_limit_s is not None:
-            options["sec"] = float(time_limit_s)
-        res = opt.solve(model, options=options, load_solutions=False)
+        start_x = None if warm is None or not MIP_START else milp.start(problem, warm)
+        outcome = _run_highs(milp, start_x, left, mip_gap)
     else:
-        raise InputError(f"unknown MILP solver '{solver}'; choose from: highs, cbc")
-    term = res.solver.termination_condition
-    optimal = term == TerminationCondition.optimal
-    infeasible = term in (TerminationCondition.infeasible,
-                          TerminationCondition.infeasibleOrUnbounded)
-    has = len(res.solution) > 0
-    if has:
-        model.solutions.load_from(res)
-    bound = getattr(res.problem, "lower_bound", None)
+        outcome = _run_cbc(milp, left, mip_gap)
+    state, x, bound = outcome
     runtime = time.perf_counter() - start
-    if infeasible:
+    if state == "infeasible":
         return LowerResult(solver, None, "infeasible", runtime, message="no hold assignment "
                            "avoids every conflict within the hold cap")
-    if not has:
+    if x is None:
+        if warm is not None:  # the warm start is a feasible answer
+            return LowerResult(solver, tuple(warm.tolist()), "timeout", runtime,
+                               problem.objective(warm), bound, "time limit reached: "
+                               "priority planning's holds")
         return LowerResult(solver, None, "timeout", runtime, message="no feasible hold found")
-    holds = np.array([max(0.0, pyo.value(hold[i])) for i in range(problem.n_holds)])
+    holds = np.maximum(x[:milp.n_holds], 0.0) * milp.hold_scale
     if problem.mode == "grid":
         holds = np.rint(holds / problem.dt_s) * problem.dt_s
     ok, broken = check_holds(problem, holds, tol=1e-5)
+    optimal = state == "optimal"
     if not ok and not optimal:  # an aborted solve (CBC) may hand back a broken point
+        if warm is not None:
+            return LowerResult(solver, tuple(warm.tolist()), "timeout", runtime,
+                               problem.objective(warm), bound, "time limit reached: "
+                               "priority planning's holds")
         return LowerResult(solver, None, "timeout", runtime, message="no feasible hold "
                            f"found ({len(broken)} disjunctions broken by the last point)")
     status = "optimal" if optimal else "timeout"
     if not ok:
         status = "error"
-    bound_f = float(bound) if bound is not None and math.isfinite(float(bound)) else None
     value = problem.objective(holds)
     return LowerResult(solver, tuple(holds.tolist()), status, runtime, value,
-                       value if optimal else bound_f,
+                       value if optimal else bound,
                        "" if ok else f"{len(broken)} disjunctions broken by the solution")
+
+
+def _run_highs(milp: HoldingMilp, start: np.ndarray | None, time_limit_s: float | None,
+               mip_gap: float) -> tuple[str, np.ndarray | None, float | None]:
+    """Solve with highspy: ``(optimal|infeasible|stopped, column values or None, bound)``."""
+    import highspy
+
+    h = highspy.Highs()
+    h.setOptionValue("output_flag", False)
+    h.setOptionValue("mip_rel_gap", float(mip_gap))
+    # rows within 1e-8 s (the default 1e-6 can leave a row just outside check_holds)
+    h.setOptionValue("mip_feasibility_tolerance", 1e-8)
+    if time_limit_s is not None:
+        h.setOptionValue("time_limit", float(time_limit_s))
+    lp = highspy.HighsLp()
+    lp.num_col_ = len(milp.cost)
+    lp.num_row_ = milp.matrix.shape[0]
+    lp.col_cost_ = milp.cost
+    lp.col_lower_ = milp.col_lo
+    lp.col_upper_ = milp.col_hi
+    lp.row_lower_ = np.where(np.isfinite(milp.row_lo), milp.row_lo, -highspy.kHighsInf)
+    lp.row_upper_ = np.where(np.isfinite(milp.row_hi), milp.row_hi, highspy.kHighsInf)
+    lp.col_upper_ = np.where(np.isfinite(milp.col_hi), milp.col_hi, highspy.kHighsInf)
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kRowwise
+    lp.a_matrix_.start_ = milp.matrix.indptr
+    lp.a_matrix_.index_ = milp.matrix.indices
+    lp.a_matrix_.value_ = milp.matrix.data
+    lp.a_matrix_.num_col_ = lp.num_col_
+    lp.a_matrix_.num_row_ = lp.num_row_
+    lp.integrality_ = [highspy.HighsVarType.kInteger if v else highspy.HighsVarType.kContinuous
+                       for v in milp.integer]
+    h.passModel(lp)
+    if start is not None:
+        solution = highspy.HighsSolution()
+        solution.col_value = list(map(float, start))
+        solution.value_valid = True
+        h.setSolution(solution)
+    h.run()
+    status = h.getModelStatus()
+    info = h.getInfo()
+    bound = float(info.mip_dual_bound) if math.isfinite(info.mip_dual_bound) else None
+    if status == highspy.HighsModelStatus.kInfeasible:
+        return "infeasible", None, None
+    has = info.primal_solution_status == 2  # feasible
+    x = np.array(h.getSolution().col_value) if has else None
+    state = "optimal" if status == highspy.HighsModelStatus.kOptimal else "stopped"
+    return state, x, bound
+
+
+def _run_cbc(milp: HoldingMilp, time_limit_s: float | None, mip_gap: float
+             ) -> tuple[str, np.ndarray | None, float | None]:
+    """Solve with CBC through Pyomo, on a model built from the arrays."""
+    import pyomo.environ as pyo
+    from pyomo.opt import TerminationCondition
+
+    exe = cbc_executable()
+    if exe is None:
+        raise InputError("lower solver 'cbc' needs a CBC executable on PATH or PuLP "
+                         "installed (pip install pulp)")
+    m = pyo.ConcreteModel()
+    n = len(milp.cost)
+    m.x = pyo.Var(range(n))
+    for j in range(n):
+        m.x[j].setlb(float(milp.col_lo[j]))
+        m.x[j].setub(float(milp.col_hi[j]) if math.isfinite(milp.col_hi[j]) else None)
+        m.x[j].domain = pyo.Integers if milp.integer[j] else pyo.Reals
+    a = milp.matrix
+
+    def rule(mm, r):
+        lo, hi = a.indptr[r], a.indptr[r + 1]
+        expr = sum(float(v) * mm.x[int(j)] for j, v in zip(a.indices[lo:hi], a.data[lo:hi],
+                                                           strict=True))
+        low = milp.row_lo[r] if math.isfinite(milp.row_lo[r]) else None
+        high = milp.row_hi[r] if math.isfinite(milp.row_hi[r]) else None
+        return (low, expr, high)
+
+    m.rows = pyo.Constraint(range(a.shape[0]), rule=rule)
+    m.obj = pyo.Objective(expr=sum(float(milp.cost[j]) * m.x[j] for j in range(n)
+                                   if milp.cost[j]))
+    opt = pyo.SolverFactory("cbc", executable=exe)
+    options = {"ratioGap": mip_gap}
+    if time_limit_s is not None:
+        options["sec"] = float(time_limit_s)
+    res = opt.solve(m, options=options, load_solutions=False)
+    term = res.solver.termination_condition
+    if term in (TerminationCondition.infeasible, TerminationCondition.infeasibleOrUnbounded):
+        return "infeasible", None, None
+    bound = getattr(res.problem, "lower_bound", None)
+    bound = float(bound) if bound is not None and math.isfinite(float(bound)) else None
+    if len(res.solution) == 0:
+        return "stopped", None, bound
+    m.solutions.load_from(res)
+    x = np.array([pyo.value(m.x[j]) if m.x[j].value is not None else 0.0 for j in range(n)])
+    return ("optimal" if term == TerminationCondition.optimal else "stopped"), x, bound
 
 
 def solve_highs(problem: HoldingProblem, *, time_limit_s: float | None = 60.0) -> LowerResult:
