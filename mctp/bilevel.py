@@ -183,7 +183,8 @@ def _timed_plan(scenario, problem, plan, flight_data, cache, lower, solve_lower,
     return dataclasses.replace(
         schedule, scenario=scenario.name, upper=upper, lower=lower, seed=seed,
         objective=evaluation.as_dict(), conflicts=counts,
-        stats={**stats, "feasible": evaluation.feasible,
+        stats={**stats, "time_buffer_s": float(rules.time_buffer_s),
+               "feasible": evaluation.feasible,
                "violations": list(evaluation.violations), **lower_stats,
                "history": history})
 

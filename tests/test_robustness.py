@@ -87,3 +87,21 @@ def test_command_json(plans, tmp_path, capsys):
     with pytest.raises(SystemExit) as stop:
         main(["robustness", str(path), str(plan_path), "--delay-s", "6", "--model", "x"])
     assert stop.value.code == 2
+
+
+def test_plot_robustness(plans, tmp_path, capsys):
+    """``mctp plot --kind robustness`` draws loss rate against D for several plans."""
+    from mctp.scenario import save_scenario
+
+    scenario, plain, tight = plans
+    path = save_scenario(scenario, tmp_path / "scenario.toml")
+    a = plain.save(tmp_path / "plain.json")
+    b = tight.save(tmp_path / "tight.json")
+    out = tmp_path / "robustness.png"
+    code = main(["plot", str(a), str(b), "--kind", "robustness", "--scenario", str(path),
+                 "--delays", "0,3,6", "--samples", "20", "-o", str(out)])
+    assert code == 0 and out.stat().st_size > 1000
+    with pytest.raises(SystemExit) as stop:
+        main(["plot", str(a), "--kind", "robustness", "--scenario", str(path), "--delays",
+              "1,y", "-o", str(out)])
+    assert stop.value.code == 2

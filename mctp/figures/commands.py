@@ -5,22 +5,28 @@ from __future__ import annotations
 import argparse
 
 #: Figure kinds of ``mctp plot --kind``.
-PLOT_KINDS = ("map", "map3d", "state-time", "convergence")
+PLOT_KINDS = ("map", "map3d", "state-time", "convergence", "robustness")
 
 
 def register(sub) -> None:
     """Add the ``plot`` subcommand to the ``mctp`` parser's ``sub``."""
     p = sub.add_parser(
-        "plot", help="a figure of a plan: map, map3d, state-time or convergence",
+        "plot", help="a figure of a plan: map, map3d, state-time, convergence or robustness",
         description="mctp plot PLAN.json --scenario SCENARIO.toml --kind "
-                    "map|map3d|state-time|convergence -o FIG.png|FIG.svg  (convergence "
-                    "takes one or more plans and no scenario)")
+                    "map|map3d|state-time|convergence|robustness -o FIG.png|FIG.svg  "
+                    "(convergence takes one or more plans and no scenario; robustness one "
+                    "or more plans and the scenario)")
     p.add_argument("plans", nargs="+", metavar="PLAN.json", help="mctp.plan/1 file(s)")
     p.add_argument("--scenario", help="SCENARIO.toml the plan was made for "
                                       "(map, map3d, state-time)")
     p.add_argument("--kind", default="map", help=f"one of {', '.join(PLOT_KINDS)}")
     p.add_argument("--before", action="store_true",
                    help="state-time: also draw the plan without its holds, above")
+    p.add_argument("--delays", default="0,1,2,3,4,5,6,8,10",
+                   help="robustness: the error bounds D (s), comma-separated")
+    p.add_argument("--model", default="shift", help="robustness: shift or legs")
+    p.add_argument("--samples", type=int, default=300,
+                   help="robustness: Monte Carlo samples per bound")
     p.add_argument("--title", help="figure title")
     p.add_argument("-o", "--output", required=True,
                    help="FIG.png, FIG.svg or FIG.pdf; FIG.html for an interactive map3d "
@@ -42,7 +48,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
         raise InputError(f"-o {args.output}: an HTML page is made for --kind map3d only")
     if not html:
         check_figure_path(args.output)
-    if args.kind != "convergence" and len(args.plans) != 1:
+    if args.kind not in ("convergence", "robustness") and len(args.plans) != 1:
         raise InputError(f"--kind {args.kind}: give one PLAN.json, got {len(args.plans)}")
     if args.before and args.kind != "state-time":
         raise InputError("--before: only with --kind state-time")
@@ -57,6 +63,8 @@ def cmd_plot(args: argparse.Namespace) -> int:
         return _done(path, f"{sum(map(len, histories))} history rows")
     if not args.scenario:
         raise InputError(f"--kind {args.kind}: --scenario SCENARIO.toml is required")
+    if args.kind == "robustness":
+        return _robustness(args)
     from mctp.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
@@ -87,6 +95,31 @@ def cmd_plot(args: argparse.Namespace) -> int:
     before = schedule_without_holds(schedule) if args.before else None
     return _done(plot_state_time(scenario, schedule, args.output, before=before,
                                  title=args.title), f"{len(schedule.uavs)} drones")
+
+
+def _robustness(args: argparse.Namespace) -> int:
+    """Loss rate against D for each plan (its buffer in the legend)."""
+    from mctp.errors import InputError
+    from mctp.figures.robustness import plot_robustness
+    from mctp.robustness import delay_robustness
+    from mctp.robustness_commands import load_plan_inputs
+
+    try:
+        delays = [float(v) for v in args.delays.split(",") if v.strip()]
+    except ValueError:
+        raise InputError(f"--delays: expected numbers separated by commas, got "
+                         f"'{args.delays}'") from None
+    curves, labels = [], []
+    for plan in args.plans:
+        scenario, schedule = load_plan_inputs(args.scenario, plan)
+        rates = [delay_robustness(scenario, schedule, d, model=args.model,
+                                  samples=args.samples, seed=0).loss_rate for d in delays]
+        curves.append((delays, rates))
+        buffer_s = schedule.stats.get("time_buffer_s")
+        labels.append(f"plan made with a {buffer_s:g} s buffer" if buffer_s is not None
+                      else str(plan))
+    path = plot_robustness(curves, args.output, labels, args.model, args.title)
+    return _done(path, f"{len(curves)} plan(s), {len(delays)} bounds")
 
 
 def _done(path, what: str) -> int:
