@@ -101,7 +101,5 @@ def test_plot_robustness(plans, tmp_path, capsys):
     code = main(["plot", str(a), str(b), "--kind", "robustness", "--scenario", str(path),
                  "--delays", "0,3,6", "--samples", "20", "-o", str(out)])
     assert code == 0 and out.stat().st_size > 1000
-    with pytest.raises(SystemExit) as stop:
-        main(["plot", str(a), "--kind", "robustness", "--scenario", str(path), "--delays",
-              "1,y", "-o", str(out)])
-    assert stop.value.code == 2
+    assert main(["plot", str(a), "--kind", "robustness", "--scenario", str(path),
+                 "--delays", "1,y", "-o", str(out)]) == 2
