@@ -28,7 +28,16 @@ Three parts:
    real-city setting (``real_scale(seed=7)``, 20 tasks, 500 x 500; target <= 30 s,
    the paper: 453 s), lower ``highs``.
 
-``--quick`` takes fewer plans and skips part 2; ``--skip-scale`` skips part 2.
+4. ``dense``: the dense random case: paper-virtual at 60 m separation, 10 drones with 4
+   random tasks each (``random.Random(12)``, 598 disjunctions), each exact backend on the
+   whole problem (``--dense-time-limit``, 60 s). Target: ``highs`` proves it <= 30 s.
+5. ``busy``: busy-virtual (200 tasks, 50 m, 10 s buffer): the holding problems of GA
+   plans (``--busy-plans``: plan files to take the routes from, else GA 100 x 60 runs),
+   per exact backend time, status and total hold; the backends must agree; the ratio of
+   highs's time to cpsat's. Targets: highs proves each <= 10 s and within 2x of cpsat.
+
+``--quick`` takes fewer plans and skips part 2; ``--skip-scale`` skips part 2;
+``--only dense,busy`` runs only the named parts (virtual, scale, solve, dense, busy).
 """
 
 from __future__ import annotations
@@ -369,6 +378,88 @@ def whole_solve_part(quick: bool) -> dict:
     return {"cases": cases}
 
 
+def dense_part(time_limit_s: float, seed: int = 12) -> dict:
+    """Part 4: the dense random case (10 drones x 4 tasks at 60 m on paper-virtual)."""
+    import random
+
+    from mctp.geometry.conflicts import ForbiddenOffsetCache
+    from mctp.geometry.flight_data import FlightData
+    from mctp.geometry.network import network_for
+    from mctp.models.lower import build_holding_problem
+    from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute
+    from mctp.scenario_presets import paper_virtual
+
+    scenario = paper_virtual(seed=7)
+    scenario = dataclasses.replace(scenario, conflicts=dataclasses.replace(
+        scenario.conflicts, separation_m=60.0))
+    flight_data = FlightData.compute(scenario, network_for(scenario))
+    problem = AllocationProblem.from_flight_data(scenario, flight_data)
+    xyz = np.array([t.xyz for t in scenario.terminals])
+    cache = ForbiddenOffsetCache(lambda key: flight_data.leg(*key))
+    rng = random.Random(seed)
+    m, n = problem.n_stations, problem.n_tasks
+    starts = rng.sample(range(m), 10)
+    ends = rng.sample(starts, 10)
+    tasks = rng.sample(range(n), 40)
+    plan = AllocationPlan(tuple(UavRoute(starts[d], tuple(m + t for t in tasks[4 * d:4 * d + 4]),
+                                         ends[d]) for d in range(10)))
+    start = time.perf_counter()
+    holding = build_holding_problem(problem, plan, cache, xyz, scenario.conflicts)
+    case = {"seed": seed, **_describe(holding, time.perf_counter() - start),
+            "backends": _solve_all(holding, time_limit_s, EXACT)}
+    highs = case["backends"]["highs"]
+    case["target_s"] = 30.0
+    case["target_met"] = highs["status"] == "optimal" and highs["wall_s"] <= 30.0
+    _log(f"dense: {holding.n_disjunctions} disjunctions; " + ", ".join(
+        f"{k} {v['wall_s']:.1f}s {v['status']} {v['objective']} (bound {v['bound']})"
+        for k, v in case["backends"].items()))
+    return case
+
+
+def busy_part(plan_files: list[str], time_limit_s: float) -> dict:
+    """Part 5: holding problems of busy-virtual plans, exact backends compared."""
+    from mctp.geometry.conflicts import ForbiddenOffsetCache
+    from mctp.geometry.flight_data import FlightData
+    from mctp.geometry.network import network_for
+    from mctp.models.lower import build_holding_problem
+    from mctp.models.schedule import allocation_plan, load_schedule
+    from mctp.models.upper import AllocationProblem
+    from mctp.scenario_presets import busy_virtual
+    from mctp.solvers.upper.deap_ga import solve as solve_deap
+
+    scenario = busy_virtual(seed=7)
+    start = time.perf_counter()
+    flight_data = FlightData.compute(scenario, network_for(scenario))
+    geometry_s = time.perf_counter() - start
+    problem = AllocationProblem.from_flight_data(scenario, flight_data)
+    xyz = np.array([t.xyz for t in scenario.terminals])
+    cache = ForbiddenOffsetCache(lambda key: flight_data.leg(*key))
+    plans = [(f, allocation_plan(load_schedule(f), problem)) for f in plan_files]
+    if not plans:
+        plans = [(f"ga seed {seed}", solve_deap(problem, seed=seed, params={
+            "population": 100, "generations": 60}).plan) for seed in (1, 2)]
+    cases = []
+    for name, plan in plans:
+        start = time.perf_counter()
+        holding = build_holding_problem(problem, plan, cache, xyz, scenario.conflicts)
+        case = {"plan": str(name), **_describe(holding, time.perf_counter() - start),
+                "backends": _solve_all(holding, time_limit_s, EXACT)}
+        b = case["backends"]
+        values = [b[k]["objective"] for k in EXACT if b[k]["objective"] is not None]
+        case["exact_agree"] = len(values) == 3 and max(values) - min(values) <= 2e-3 * max(
+            holding.n_holds, 1) and all(b[k]["status"] == "optimal" for k in EXACT)
+        case["highs_over_cpsat"] = round(b["highs"]["wall_s"] / max(b["cpsat"]["wall_s"],
+                                                                     1e-3), 2)
+        case["target_met"] = (b["highs"]["status"] == "optimal" and b["highs"]["wall_s"] <= 10
+                              and case["highs_over_cpsat"] <= 2.0)
+        cases.append(case)
+        _log(f"busy {name}: {holding.n_disjunctions} disjunctions, "
+             f"{case['conflicts_at_zero_hold']} conflicts at zero hold; " + ", ".join(
+                 f"{k} {v['wall_s']:.2f}s {v['status']} {v['objective']}" for k, v in b.items())
+             + f"; highs/cpsat {case['highs_over_cpsat']}")
+    return {"geometry_s": round(geometry_s, 1), "cases": cases}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true",
@@ -383,7 +474,19 @@ def main() -> None:
     parser.add_argument("--lazy-all", action="store_true",
                         help="FlightData.lazy for the 1,000-task case (refines every route "
                              "first: about 20 min here)")
+    parser.add_argument("--only", default=None,
+                        help="comma-separated parts: virtual, scale, solve, dense, busy")
+    parser.add_argument("--dense-time-limit", type=float, default=60.0)
+    parser.add_argument("--busy-plans", nargs="*", default=[],
+                        help="busy-virtual plan files whose routes to deconflict")
     args = parser.parse_args()
+    if args.only is not None:
+        only = {p.strip() for p in args.only.split(",")}
+        args.skip_virtual = "virtual" not in only
+        args.skip_scale = "scale" not in only
+        args.skip_solve = "solve" not in only
+    else:
+        only = {"virtual", "scale", "solve", "dense", "busy"}
     started = time.perf_counter()
     _warm_up()
     out: dict = {"machine": {"cores": os.cpu_count(), "python": platform.python_version(),
@@ -395,6 +498,10 @@ def main() -> None:
         out["scale"] = scale_part(args.scale_time_limit, args.scale_ga, args.lazy_all)
     if not args.skip_solve:
         out["whole_solve"] = whole_solve_part(args.quick)
+    if "dense" in only:
+        out["dense"] = dense_part(args.dense_time_limit)
+    if "busy" in only:
+        out["busy"] = busy_part(args.busy_plans, 60.0)
     out["machine"]["load_average_at_end"] = list(os.getloadavg())
     out["total_s"] = round(time.perf_counter() - started, 1)
     print(json.dumps(out, indent=1, default=str))

@@ -182,6 +182,11 @@ def cmd_demo(args: argparse.Namespace) -> int:
     out = Path(args.output)
     t0 = time.perf_counter()
     scenario = paper_virtual(seed=args.seed)
+    # a 10 s temporal buffer, so that the lower level has holding to do (README)
+    import dataclasses
+
+    scenario = dataclasses.replace(scenario, conflicts=dataclasses.replace(
+        scenario.conflicts, time_buffer_s=10.0))
     path = save_scenario(scenario, out / "scenario.toml")
     console.print(f"[bold]{scenario.name}[/]: {len(scenario.city)} buildings, "
                   f"{len(scenario.tasks)} tasks, {len(scenario.stations)} stations (p-median) "
