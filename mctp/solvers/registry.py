@@ -69,7 +69,7 @@ UPPER_BACKENDS: dict[str, Backend] = {
 LOWER_BACKENDS: dict[str, Backend] = {
     b.name: b for b in (
         Backend("highs", "lower", "mctp.solvers.lower.pyomo_milp",
-                "holding-time MILP (Pyomo) solved by HiGHS", ("pyomo", "highspy"),
+                "holding-time MILP solved by HiGHS (highspy)", ("highspy",),
                 "pip install pyomo highspy", "solve_highs"),
         Backend("cbc", "lower", "mctp.solvers.lower.pyomo_milp",
                 "holding-time MILP (Pyomo) solved by CBC (PATH or PuLP's executable)",
@@ -77,6 +77,9 @@ LOWER_BACKENDS: dict[str, Backend] = {
         Backend("cpsat", "lower", "mctp.solvers.lower.cpsat",
                 "holding-time assignment on OR-Tools CP-SAT (1 ms time units)", ("ortools",),
                 "pip install ortools"),
+        Backend("auto", "lower", "mctp.solvers.lower.auto",
+                "per part: HiGHS when sparse, CP-SAT when dense (>= 150 disjunctions)",
+                ("highspy", "ortools"), "pip install highspy ortools"),
         Backend("greedy", "lower", "mctp.solvers.lower.greedy",
                 "priority planning (first come, first served): a fast baseline, no bound"),
     )

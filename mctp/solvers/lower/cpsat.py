@@ -106,3 +106,9 @@ def _solve_one(problem: HoldingProblem, time_limit_s: float | None, workers: int
     return LowerResult("cpsat", tuple(holds.tolist()), status, runtime,
                        problem.objective(holds), bound,
                        "" if ok else f"{len(broken)} disjunctions broken by the solution")
+
+
+def solve_part(problem: HoldingProblem, time_limit_s: float | None, workers: int = 1
+               ) -> LowerResult:
+    """One CP-SAT model of the whole of ``problem`` (no split, no row generation)."""
+    return _solve_one(problem, time_limit_s, workers)

@@ -402,3 +402,9 @@ def solve_highs(problem: HoldingProblem, *, time_limit_s: float | None = 60.0) -
 def solve_cbc(problem: HoldingProblem, *, time_limit_s: float | None = 60.0) -> LowerResult:
     """The holding MILP solved by CBC."""
     return solve(problem, solver="cbc", time_limit_s=time_limit_s)
+
+
+def solve_part(problem: HoldingProblem, solver: str, time_limit_s: float | None,
+               mip_gap: float = 1e-6) -> LowerResult:
+    """One MILP of the whole of ``problem`` (no split, no row generation)."""
+    return _solve_one(problem, solver, time_limit_s, mip_gap)
