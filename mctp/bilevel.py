@@ -55,6 +55,10 @@ class HoldOracle:
         The scenario's conflict rules (their ``mode`` picks exact or grid).
     solve_lower
         A lower backend's ``solve`` function.
+    deadline
+        ``time.perf_counter()`` value when the upper search's time is up (its time limit):
+        each solve is cut to the time left, and past it a plan's holds are priority
+        planning's, so that the loop keeps the search's limit.
     time_limit_s
         Limit of each lower solve (2 s: inside the loop a plan's holds need not be proven
         optimal; on the limit the exact backends return priority planning's holds or
@@ -62,9 +66,10 @@ class HoldOracle:
     """
 
     def __init__(self, problem, cache, terminal_xyz, rules, solve_lower,
-                 time_limit_s: float = 2.0) -> None:
+                 time_limit_s: float = 2.0, deadline: float | None = None) -> None:
         self.problem, self.cache, self.xyz, self.rules = problem, cache, terminal_xyz, rules
         self.solve_lower, self.time_limit_s = solve_lower, time_limit_s
+        self.deadline = deadline  # perf_counter time; past it, priority planning only
         self.memo: dict = {}
         self.calls = self.solves = 0
         self.seconds = 0.0
@@ -85,7 +90,14 @@ class HoldOracle:
             out = holding.plan_holds(zero)
         else:
             self.solves += 1
-            result = self.solve_lower(holding, time_limit_s=self.time_limit_s)
+            solve_lower, limit = self.solve_lower, self.time_limit_s
+            if self.deadline is not None:
+                left = self.deadline - time.perf_counter()
+                limit = min(limit, max(left, 0.0))
+                if left <= 0.0:  # the search's time is up: priority planning's holds
+                    from mctp.solvers.lower.greedy import solve as solve_lower
+                    limit = None
+            result = solve_lower(holding, time_limit_s=limit)
             out = None if result.holds_s is None else holding.plan_holds(result.holds_s)
         self.seconds += time.perf_counter() - t0
         self.memo[plan] = out
@@ -139,7 +151,8 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
     extra = {}
     oracle = None
     if solve_loop is not None and upper in LOOP_BACKENDS:
-        oracle = HoldOracle(problem, cache, xyz, rules, solve_loop)
+        oracle = HoldOracle(problem, cache, xyz, rules, solve_loop, deadline=None if
+                            time_limit_s is None else time.perf_counter() + time_limit_s)
         extra["hold_oracle"] = oracle
     result = solve_upper(problem, seed=seed, time_limit_s=time_limit_s, params=params,
                          progress=progress, **extra)
