@@ -2,26 +2,34 @@
 
 ``solve(scenario, upper=..., lower=...)`` builds the control network and flight data,
 then solves the upper level with the named backend. With a lower backend named, the
-paper's bilevel loop runs (section 4.2): for ``deap`` the best individuals of every
-generation are deconflicted by the lower level (``loop_lower``, by default the same
-backend) and their holding time joins the fitness as f4, with the longer makespan in f3;
-the other upper backends search on hold-free F and only their final plan is deconflicted.
+paper's bilevel loop runs (section 4.2): for an upper backend whose registry entry has
+``holds_in_search`` (``deap``) the best individuals of every generation are deconflicted
+by the lower level (``loop_lower``, by default the same backend) and their holding time
+joins the fitness as f4, with the longer makespan in f3; the other upper backends search
+on hold-free F and only their final plan is deconflicted.
 The final plan's holds come from ``lower`` and the returned :class:`Schedule`'s objective
 block is the evaluator's verdict with the holds counted. ``lower="none"`` skips it all.
 
 In grid mode (``scenario.conflicts.mode == "grid"``, the paper's reproduction mode)
 the lower level sees the 10 s state-time graph; the schedule reports the exact
 (continuous) conflicts before and after as always, and the grid's own count beside them.
+
+The schedule's ``stats`` hold the two levels' :class:`~mctp.solvers.results.Result` records
+(``stats["upper"]``, ``stats["lower"]``: termination, solution status, status, objective,
+bound, gap, runtime, iterations, history, extras), the loop's counts (``stats["loop"]``),
+``geometry_s`` and the evaluator's verdict (``feasible``, ``violations``). A solver that
+finds nothing raises :class:`~mctp.errors.SolverError`.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 
 import numpy as np
 
-from mctp.errors import InputError
+from mctp.errors import SolverError
 from mctp.geometry.conflicts import ForbiddenOffsetCache, conflict_report
 from mctp.geometry.flight_data import FlightData
 from mctp.geometry.network import network_for
@@ -30,18 +38,24 @@ from mctp.models.schedule import (
     Schedule,
     allocation_plan,
     build_schedule,
-    state_time_graph,
+    solver_records,
     timelines,
 )
+from mctp.models.state_time import state_time_graph
 from mctp.models.upper import AllocationProblem, evaluate
 from mctp.solvers.registry import get_lower, get_upper
 
-#: Upper backends that take the lower level into their search.
-LOOP_BACKENDS = ("deap",)
+#: Seconds of each lower solve inside the upper search (a plan's holds need not be proven
+#: optimal to rank it; on the limit the exact backends return their best or priority
+#: planning's holds, an upper bound on the plan's holding).
+LOOP_TIME_LIMIT_S = 2.0
+#: Rows of the upper level's convergence history kept in a plan file.
+HISTORY_ROWS = 200
 
 
 class HoldOracle:
-    """The lower level as a function of an upper-level plan: its holds, memoised.
+    """The lower level as a function of an allocation (the upper level's answer): its
+    holds, memoised.
 
     Parameters
     ----------
@@ -54,19 +68,19 @@ class HoldOracle:
     rules
         The scenario's conflict rules (their ``mode`` picks exact or grid).
     solve_lower
-        A lower backend's ``solve`` function.
+        A lower backend's ``solve`` (:meth:`mctp.solvers.registry.Backend.solve`).
+    time_limit_s
+        Limit of each lower solve.
     deadline
         ``time.perf_counter()`` value when the upper search's time is up (its time limit):
-        each solve is cut to the time left, and past it a plan's holds are priority
-        planning's, so that the loop keeps the search's limit.
-    time_limit_s
-        Limit of each lower solve (2 s: inside the loop a plan's holds need not be proven
-        optimal; on the limit the exact backends return priority planning's holds or
-        their best, an upper bound on the plan's holding).
+        each solve is cut to the time left, and past it a plan is not deconflicted (it
+        scores as infeasible; the search stops at its next check), so that the loop keeps
+        the search's limit.
     """
 
     def __init__(self, problem, cache, terminal_xyz, rules, solve_lower,
-                 time_limit_s: float = 2.0, deadline: float | None = None) -> None:
+                 time_limit_s: float = LOOP_TIME_LIMIT_S, deadline: float | None = None
+                 ) -> None:
         self.problem, self.cache, self.xyz, self.rules = problem, cache, terminal_xyz, rules
         self.solve_lower, self.time_limit_s = solve_lower, time_limit_s
         self.deadline = deadline  # perf_counter time; past it, priority planning only
@@ -83,6 +97,8 @@ class HoldOracle:
         self.calls += 1
         if plan in self.memo:
             return self.memo[plan]
+        if self.deadline is not None and time.perf_counter() >= self.deadline:
+            return None  # the search's time is up: not scored (it stops at its next check)
         t0 = time.perf_counter()
         holding = self.holding(plan)
         zero = np.zeros(holding.n_holds)
@@ -90,14 +106,9 @@ class HoldOracle:
             out = holding.plan_holds(zero)
         else:
             self.solves += 1
-            solve_lower, limit = self.solve_lower, self.time_limit_s
-            if self.deadline is not None:
-                left = self.deadline - time.perf_counter()
-                limit = min(limit, max(left, 0.0))
-                if left <= 0.0:  # the search's time is up: priority planning's holds
-                    from mctp.solvers.lower.greedy import solve as solve_lower
-                    limit = None
-            result = solve_lower(holding, time_limit_s=limit)
+            left = math.inf if self.deadline is None else self.deadline - time.perf_counter()
+            result = self.solve_lower(holding, time_limit_s=max(min(self.time_limit_s, left),
+                                                                1e-3))
             out = None if result.holds_s is None else holding.plan_holds(result.holds_s)
         self.seconds += time.perf_counter() - t0
         self.memo[plan] = out
@@ -131,9 +142,16 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
         Lower backend inside the upper search (default: ``lower``; ``"none"``: no
         holds in the loop, the final plan is still deconflicted by ``lower``).
     lower_time_limit_s
-        Limit of the final lower solve (default: ``time_limit_s``, else 60 s).
+        Limit of the final lower solve (default: ``time_limit_s``, else the lower
+        backend's registry default, 60 s).
+
+    Raises
+    ------
+    SolverError
+        When the upper level finds no plan, or the lower level no conflict-free holds.
     """
-    solve_upper = get_upper(upper).load()
+    upper_backend = get_upper(upper)
+    solve_upper = upper_backend.load()
     solve_lower = None if lower == "none" else get_lower(lower).load()
     loop_name = lower if loop_lower is None else loop_lower
     if solve_lower is None:
@@ -150,29 +168,28 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
     rules = scenario.conflicts
     extra = {}
     oracle = None
-    if solve_loop is not None and upper in LOOP_BACKENDS:
+    if solve_loop is not None and upper_backend.holds_in_search:
         oracle = HoldOracle(problem, cache, xyz, rules, solve_loop, deadline=None if
                             time_limit_s is None else time.perf_counter() + time_limit_s)
         extra["hold_oracle"] = oracle
     result = solve_upper(problem, seed=seed, time_limit_s=time_limit_s, params=params,
                          progress=progress, **extra)
     if result.plan is None or result.evaluation is None:
-        raise InputError(f"upper solver '{upper}' found no plan ({result.status}: "
-                         f"{result.message})")
-    stats = {"status": result.status, "upper_runtime_s": round(result.runtime_s, 3),
-             "iterations": result.iterations, "geometry_s": round(geometry_s, 3)}
+        raise SolverError(f"upper solver '{upper}' found no plan ({result.status}: "
+                          f"{result.message})")
+    stats = {"upper": result.to_record(HISTORY_ROWS), "geometry_s": round(geometry_s, 3)}
     if oracle is not None:
-        stats.update(loop_lower=loop_name, loop_plans=len(oracle.memo),
-                     loop_solves=oracle.solves, loop_s=round(oracle.seconds, 3))
-    stats["history"] = [list(h) for h in result.history[-200:]]
-    return _timed_plan(scenario, problem, result.plan, flight_data, cache, lower, solve_lower,
-                       lower_time_limit_s or time_limit_s or 60.0, upper=upper, seed=seed,
-                       stats=stats)
+        stats["loop"] = {"lower": loop_name, "plans": len(oracle.memo),
+                         "solves": oracle.solves, "seconds": round(oracle.seconds, 3)}
+    return _schedule(scenario, problem, result.plan, flight_data, cache, lower, solve_lower,
+                     lower_time_limit_s or time_limit_s,
+                     upper=upper, seed=seed, stats=stats)
 
 
-def _timed_plan(scenario, problem, plan, flight_data, cache, lower, solve_lower, limit_s,
-                *, upper: str, seed, stats: dict) -> Schedule:
-    """Deconflict ``plan`` with ``solve_lower`` (None: not at all) into a Schedule."""
+def _schedule(scenario, problem, plan, flight_data, cache, lower, solve_lower, limit_s, *,
+              upper: str, seed, stats: dict) -> Schedule:
+    """Deconflict the allocation ``plan`` with ``solve_lower`` (None: not at all) into a
+    Schedule."""
     xyz = np.array([t.xyz for t in scenario.terminals])
     rules = scenario.conflicts
     schedule = build_schedule(problem, plan, flight_data.leg, xyz)
@@ -182,24 +199,22 @@ def _timed_plan(scenario, problem, plan, flight_data, cache, lower, solve_lower,
     if solve_lower is not None:
         holding = build_holding_problem(problem, plan, cache, xyz, rules)
         low = solve_lower(holding, time_limit_s=limit_s)
-        lower_stats.update(lower_status=low.status, lower_runtime_s=round(low.runtime_s, 3),
-                           lower_objective=low.objective, lower_bound=low.bound,
-                           lower_gap=low.gap, disjunctions=holding.n_disjunctions)
+        record = low.to_record()
+        record["extras"]["disjunctions"] = holding.n_disjunctions
+        lower_stats["lower"] = record
         if low.holds_s is None:
-            raise InputError(f"lower solver '{lower}' found no conflict-free holds "
-                             f"({low.status}: {low.message})")
+            raise SolverError(f"lower solver '{lower}' found no conflict-free holds "
+                              f"({low.status}: {low.message})")
         holds = holding.plan_holds(low.holds_s)
         schedule = build_schedule(problem, plan, flight_data.leg, xyz, holds_s=holds)
     evaluation = evaluate(problem, plan, holds)
     counts.update(_conflict_counts(schedule, rules, "after"))
-    history = stats.pop("history", [])
     return dataclasses.replace(
         schedule, scenario=scenario.name, upper=upper, lower=lower, seed=seed,
         objective=evaluation.as_dict(), conflicts=counts,
-        stats={**stats, "time_buffer_s": float(rules.time_buffer_s),
+        stats={**stats, **lower_stats, "time_buffer_s": float(rules.time_buffer_s),
                "feasible": evaluation.feasible,
-               "violations": list(evaluation.violations), **lower_stats,
-               "history": history})
+               "violations": list(evaluation.violations)})
 
 
 def _conflict_counts(schedule: Schedule, rules, when: str) -> dict:
@@ -224,7 +239,7 @@ def hold(scenario, schedule: Schedule, lower: str, time_limit_s: float | None = 
     lower
         Lower backend name.
     time_limit_s
-        Limit of the lower solve (default 60 s).
+        Limit of the lower solve (default: the backend's registry default, 60 s).
     flight_data
         Precomputed flight data of this scenario (else computed here, as ``solve`` does,
         so that the scores match those of the plan's own solve).
@@ -240,9 +255,9 @@ def hold(scenario, schedule: Schedule, lower: str, time_limit_s: float | None = 
     problem = AllocationProblem.from_flight_data(scenario, flight_data)
     plan = allocation_plan(schedule, problem)
     cache = ForbiddenOffsetCache(lambda key: flight_data.leg(*key))
-    stats = {"status": schedule.stats.get("status", "feasible"), "geometry_s":
-             round(geometry_s, 3), "held_from": schedule.lower,
-             "history": schedule.stats.get("history", [])}
-    return _timed_plan(scenario, problem, plan, flight_data, cache, lower, solve_lower,
-                       time_limit_s or 60.0, upper=schedule.upper, seed=schedule.seed,
-                       stats=stats)
+    upper_record, _ = solver_records(schedule.stats)
+    stats = {"upper": upper_record, "geometry_s": round(geometry_s, 3),
+             "held_from": schedule.lower}
+    return _schedule(scenario, problem, plan, flight_data, cache, lower, solve_lower,
+                     time_limit_s, upper=schedule.upper,
+                     seed=schedule.seed, stats=stats)

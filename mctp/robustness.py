@@ -4,8 +4,8 @@ Real drones are never on time. This module perturbs every drone's timeline of a 
 (:class:`~mctp.models.schedule.Schedule`: its own trajectories, hovering included) with
 random timing errors bounded by ``D`` seconds and counts the samples in which two drones
 lose separation, under the scenario's one conflict rule (sphere or cylinder of
-:class:`~mctp.scenario.ConflictRules`, as :func:`~mctp.geometry.conflicts_exact.
-within_separation` tests it; the temporal buffer is a planning margin and plays no part
+:class:`~mctp.scenario.ConflictRules`, as :func:`~mctp.scenario_types.within` tests it,
+tangential contact included; the temporal buffer is a planning margin and plays no part
 here), or two drones are on one station at once.
 
 Error models (each a monotone time warp of a drone's planned timeline; the drone flies
@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mctp.errors import InputError
-from mctp.geometry.conflicts_exact import within_separation
+from mctp.scenario_types import within
 
 #: Error models of :func:`delay_robustness`.
 DELAY_MODELS = ("shift", "legs")
@@ -276,7 +276,7 @@ def delay_robustness(scenario, schedule, delay_s: float, model: str = "shift",
                 delta[:, a:b] = pos[i][:, a:b] - pos[j][:, a:b]
                 both[:, a:b] = on[i][:, a:b] & on[j][:, a:b]
             dist = np.where(both, np.linalg.norm(delta, axis=2), np.inf)
-            close = both & within_separation(delta, rules, strict=True)
+            close = both & within(delta, rules)
             closest[block] = np.minimum(closest[block], dist.min(axis=1, initial=np.inf))
             lost[block] |= close.any(axis=1)
             for a, b in zip(starts.tolist(), stops.tolist(), strict=True):
@@ -320,3 +320,24 @@ def _station_losses(drones: list[_Drone], warps: list, model: str, lost: np.ndar
                     key = (min(u, v), max(u, v))
                     mark = pair_lost.setdefault(key, np.zeros(samples, dtype=bool))
                     mark |= hit
+
+
+def load_plan_inputs(scenario_path: str, plan_path: str):
+    """The scenario and the plan made for it, checked to belong together.
+
+    The one place where the robustness command and figure read their inputs (a
+    plan-to-scenario fingerprint check belongs here).
+    """
+    from mctp.errors import InputError, closest_hint
+    from mctp.models.plan_file import read_plan_file
+    from mctp.scenario import load_scenario
+
+    scenario = load_scenario(scenario_path)
+    schedule = read_plan_file(plan_path)
+    known = set(scenario.terminal_ids)
+    for uav in schedule.uavs:
+        for v in uav.visits:
+            if v.node not in known:
+                raise InputError(f"{plan_path}: uav '{uav.id}' visits '{v.node}', which is "
+                                 f"not in {scenario_path}" + closest_hint(v.node, known))
+    return scenario, schedule

@@ -38,6 +38,7 @@ import numpy as np
 import shapely
 
 from mctp.errors import InputError
+from mctp.scenario_types import within
 
 #: Allowed slack on times (s), positions (m) and speeds (relative).
 TIME_TOL_S = 1e-3
@@ -311,11 +312,7 @@ def _check_separation(scenario, schedule, dt_s: float, add) -> None:
                 if not both.any():
                     continue
                 d = pos[i][both] - pos[j][both]
-                if rules.shape == "cylinder":
-                    close = (np.hypot(d[:, 0], d[:, 1]) < rules.separation_m) & (
-                        np.abs(d[:, 2]) < rules.vertical_separation_m)
-                else:
-                    close = np.linalg.norm(d, axis=1) < rules.separation_m
+                close = within(d, rules)
                 if not close.any():
                     continue
                 k = np.flatnonzero(close)
@@ -327,21 +324,13 @@ def _check_separation(scenario, schedule, dt_s: float, add) -> None:
                     seen[1], seen[2] = float(dist[worst]), float(ts[worst])
     for (i, j), (t_first, dist, t_worst) in sorted(found.items()):
         add(Violation("separation", f"{uavs[i].id} and {uavs[j].id} are {dist:.2f} m apart at "
-                                    f"{t_worst:.1f} s (closer than {rules.separation_m:g} m "
+                                    f"{t_worst:.1f} s (within {rules.separation_m:g} m "
                                     f"from {t_first:.1f} s)", (uavs[i].id, uavs[j].id), None,
                       t_worst))
 
 
 #: Samples per time window of the buffer check's broad phase.
 BUFFER_WINDOW = 50
-
-
-def _too_close(d: np.ndarray, rules) -> np.ndarray:
-    """Whether relative positions ``(..., 3)`` are closer than the separation."""
-    if rules.shape == "cylinder":
-        return (np.hypot(d[..., 0], d[..., 1]) < rules.separation_m) & (
-            np.abs(d[..., 2]) < rules.vertical_separation_m)
-    return np.linalg.norm(d, axis=-1) < rules.separation_m
 
 
 def _check_buffer(scenario, schedule, dt_s: float, add) -> None:
@@ -400,7 +389,7 @@ def _check_buffer(scenario, schedule, dt_s: float, add) -> None:
                     if not ok.any():
                         continue
                     d = pos[i][ra][:, None, :] - pos[j][rb][None, :, :]
-                    close = ok & _too_close(d, rules)
+                    close = ok & within(d, rules)
                     if not close.any():
                         continue
                     k = np.flatnonzero(close.ravel())
@@ -414,7 +403,7 @@ def _check_buffer(scenario, schedule, dt_s: float, add) -> None:
             if worst is not None:
                 dist, t, shift = worst
                 add(Violation("buffer", f"{uavs[i].id} and {uavs[j].id} come {dist:.2f} m "
-                                        f"apart (closer than {rules.separation_m:g} m) when "
+                                        f"apart (within {rules.separation_m:g} m) when "
                                         f"{uavs[j].id}'s timeline is {-shift:+.1f} s off, within "
                                         f"the {buffer_s:g} s buffer (at {t:.1f} s)",
                               (uavs[i].id, uavs[j].id), None, t))

@@ -13,7 +13,7 @@ from mctp.cli import main
 from mctp.errors import InputError
 from mctp.robustness import delay_robustness
 from tests.models.test_buffer import _deconflict, _losses, setting  # noqa: F401
-from tests.models.test_lower_backends import random_plan
+from tests.solvers.lower.test_backends import random_plan
 
 BUFFER_S = 6.0
 

@@ -27,6 +27,8 @@ def register(sub) -> None:
     p.add_argument("--model", default="shift", help="robustness: shift or legs")
     p.add_argument("--samples", type=int, default=300,
                    help="robustness: Monte Carlo samples per bound")
+    p.add_argument("--labels", help="robustness: legend labels, comma-separated, one per "
+                                    "plan (default: the buffer each plan was made with)")
     p.add_argument("--title", help="figure title")
     p.add_argument("-o", "--output", required=True,
                    help="FIG.png, FIG.svg or FIG.pdf; FIG.html for an interactive map3d "
@@ -38,7 +40,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
     """Draw one figure of the given plan(s) and print where it went."""
     from mctp.errors import InputError, closest_hint
     from mctp.figures.canvas import check_figure_path
-    from mctp.models.schedule import load_schedule
+    from mctp.models.plan_file import read_plan_file as load_schedule
 
     if args.kind not in PLOT_KINDS:
         raise InputError(f"--kind: unknown figure kind '{args.kind}'; choose from: "
@@ -57,7 +59,9 @@ def cmd_plot(args: argparse.Namespace) -> int:
         from mctp.figures.convergence import plot_convergence
 
         labels = [f"{s.upper}/{s.lower} seed {s.seed}" for s in schedules]
-        histories = [s.stats.get("history") or [] for s in schedules]
+        from mctp.models.schedule import solver_records
+
+        histories = [solver_records(s.stats)[0].get("history") or [] for s in schedules]
         path = plot_convergence(histories, args.output, labels,
                                 title=args.title or "convergence of the upper level")
         return _done(path, f"{sum(map(len, histories))} history rows")
@@ -101,14 +105,16 @@ def _robustness(args: argparse.Namespace) -> int:
     """Loss rate against D for each plan (its buffer in the legend)."""
     from mctp.errors import InputError
     from mctp.figures.robustness import plot_robustness
-    from mctp.robustness import delay_robustness
-    from mctp.robustness_commands import load_plan_inputs
+    from mctp.robustness import delay_robustness, load_plan_inputs
 
     try:
         delays = [float(v) for v in args.delays.split(",") if v.strip()]
     except ValueError:
         raise InputError(f"--delays: expected numbers separated by commas, got "
                          f"'{args.delays}'") from None
+    given = None if args.labels is None else [v.strip() for v in args.labels.split(",")]
+    if given is not None and len(given) != len(args.plans):
+        raise InputError(f"--labels: {len(given)} label(s) for {len(args.plans)} plan(s)")
     curves, labels = [], []
     for plan in args.plans:
         scenario, schedule = load_plan_inputs(args.scenario, plan)
@@ -116,7 +122,8 @@ def _robustness(args: argparse.Namespace) -> int:
                                   samples=args.samples, seed=0).loss_rate for d in delays]
         curves.append((delays, rates))
         buffer_s = schedule.stats.get("time_buffer_s")
-        labels.append(f"plan made with a {buffer_s:g} s buffer" if buffer_s is not None
+        labels.append(given[len(labels)] if given is not None else
+                      f"plan made with a {buffer_s:g} s buffer" if buffer_s is not None
                       else str(plan))
     path = plot_robustness(curves, args.output, labels, args.model, args.title)
     return _done(path, f"{len(curves)} plan(s), {len(delays)} bounds")

@@ -53,7 +53,7 @@ from numba import njit
 
 from mctp.errors import InputError
 from mctp.geometry.trajectory import Trajectory
-from mctp.scenario import ConflictRules
+from mctp.scenario_types import ConflictRules, within
 
 #: Gaps between forbidden intervals shorter than this (s) are closed when merging, so
 #: that rounding never leaves a sliver of "allowed" offsets between two segment pairs.
@@ -643,34 +643,9 @@ def leg_hover_window(leg: Trajectory, point: Sequence[float] | np.ndarray,
                                                base + hi[found] * duration[found])))
 
 
-def within_separation(delta: np.ndarray, rules: ConflictRules, strict: bool = False
-                      ) -> np.ndarray:
-    """Whether relative positions ``(..., 3)`` are within the separation of ``rules``.
-
-    The one rule, vectorised: a sphere of ``separation_m`` or a cylinder of
-    ``separation_m`` by ``vertical_separation_m``; tangential contact counts unless
-    ``strict`` (then only closer than the separation does, as a loss of separation).
-    """
-    delta = np.asarray(delta, dtype=float)
-    r2 = rules.separation_m ** 2
-    horizontal2 = delta[..., 0] ** 2 + delta[..., 1] ** 2
-    if rules.shape == "cylinder":
-        h = rules.vertical_separation_m
-        if strict:
-            return (horizontal2 < r2) & (np.abs(delta[..., 2]) < h)
-        return (horizontal2 <= r2) & (np.abs(delta[..., 2]) <= h)
-    d2 = horizontal2 + delta[..., 2] ** 2
-    return d2 < r2 if strict else d2 <= r2
-
-
 def points_conflict(p: np.ndarray, q: np.ndarray, rules: ConflictRules) -> bool:
     """Whether two points are within the separation (tangential contact included)."""
-    delta = p - q
-    horizontal = float(np.hypot(delta[0], delta[1]))
-    if rules.shape == "cylinder":
-        return bool(horizontal <= rules.separation_m
-                    and abs(delta[2]) <= rules.vertical_separation_m)
-    return float(np.linalg.norm(delta)) <= rules.separation_m
+    return bool(within(p - q, rules))
 
 
 def points_conflict_matrix(points: np.ndarray, rules: ConflictRules) -> np.ndarray:
@@ -680,12 +655,7 @@ def points_conflict_matrix(points: np.ndarray, rules: ConflictRules) -> np.ndarr
     """
     check_rules(rules)
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
-    delta = pts[:, None, :] - pts[None, :, :]
-    horizontal = np.hypot(delta[..., 0], delta[..., 1])
-    if rules.shape == "cylinder":
-        return (horizontal <= rules.separation_m) & (
-            np.abs(delta[..., 2]) <= rules.vertical_separation_m)
-    return np.sqrt(horizontal ** 2 + delta[..., 2] ** 2) <= rules.separation_m
+    return within(pts[:, None, :] - pts[None, :, :], rules)
 
 
 def hovers_conflict(p: Sequence[float] | np.ndarray, q: Sequence[float] | np.ndarray,

@@ -19,7 +19,7 @@ from mctp.models.schedule import build_schedule, timelines
 from mctp.models.upper import AllocationProblem
 from mctp.solvers.registry import get_lower
 from mctp.validate import validate
-from tests.models.test_lower_backends import random_plan
+from tests.solvers.lower.test_backends import random_plan
 
 BUFFER_S = 6.0
 #: The validator's rules about timing (random plans serve only some tasks).

@@ -2,30 +2,41 @@
 dense ones.
 
 Measured on this machine (``benchmarks/lower.py``): on parts of a few dozen disjunctions
-both prove optima in well under a second, while on dense parts (hundreds of disjunctions
-open after the MILP's windows) CP-SAT's propagation and clause learning prove what the
-big-M relaxation leaves HiGHS far from (the dense random case: CP-SAT optimal, HiGHS at a
-gap after 60 s). Each part of :func:`~mctp.models.lower.solve_components` with at least
-:data:`DENSE_DISJUNCTIONS` disjunctions goes to CP-SAT, the others to HiGHS; row
-generation is the same as for either alone.
+both prove optima in well under a second, while on dense parts (hundreds of disjunctions)
+CP-SAT's propagation and clause learning prove what the big-M relaxation leaves HiGHS far
+from. Each part that the registry's by-parts solve
+(:func:`~mctp.solvers.lower.by_parts.solve_by_parts`) hands over goes to CP-SAT when it has
+at least ``dense_disjunctions`` disjunctions, else to HiGHS; row generation is the same as
+for either alone.
 """
 
 from __future__ import annotations
 
-from mctp.models.lower import HoldingProblem, solve_components
+from dataclasses import dataclass
+
+from mctp.errors import InputError
+from mctp.models.lower import HoldingProblem
 from mctp.solvers.lower import cpsat, pyomo_milp
-from mctp.solvers.results import LowerResult
-
-#: Parts with at least this many disjunctions go to CP-SAT.
-DENSE_DISJUNCTIONS = 150
+from mctp.solvers.results import Result
+from mctp.solvers.stop import StoppingCriterion
 
 
-def solve(problem: HoldingProblem, *, time_limit_s: float | None = 60.0) -> LowerResult:
-    """Solve the holding problem by parts, each with HiGHS or CP-SAT by its density."""
+@dataclass(frozen=True)
+class AutoConfig:
+    """``dense_disjunctions``: parts with at least this many disjunctions go to CP-SAT."""
 
-    def part(sub: HoldingProblem, limit: float | None) -> LowerResult:
-        if sub.n_disjunctions >= DENSE_DISJUNCTIONS:
-            return cpsat.solve_part(sub, limit)
-        return pyomo_milp.solve_part(sub, "highs", limit)
+    dense_disjunctions: int = 150
 
-    return solve_components(problem, part, "auto", time_limit_s)
+    def __post_init__(self) -> None:
+        if not (isinstance(self.dense_disjunctions, int) and self.dense_disjunctions >= 0):
+            raise InputError("parameter 'dense_disjunctions' must be an integer >= 0, got "
+                             f"{self.dense_disjunctions!r}")
+
+
+def solve_one(problem: HoldingProblem, config: AutoConfig | None = None, *, seed: int = 0,
+              stop: StoppingCriterion | None = None) -> Result:
+    """One part: CP-SAT when dense, HiGHS otherwise (see the module notes)."""
+    config = config or AutoConfig()
+    if problem.n_disjunctions >= config.dense_disjunctions:
+        return cpsat.solve_one(problem, None, seed=seed, stop=stop)
+    return pyomo_milp.solve_highs(problem, None, seed=seed, stop=stop)

@@ -23,8 +23,8 @@ The formulation (:func:`holding_milp`, arrays shared by both solvers):
 * sortie rows (landing minus take-off within the endurance), the total-hold cap and, with
   a makespan weight, ``E[end] <= T``.
 
-The problem is solved by parts and row generation
-(:func:`~mctp.models.lower.solve_components`). HiGHS gets the arrays directly through
+The registry solves it by parts and row generation
+(:func:`~mctp.solvers.lower.by_parts.solve_by_parts`). HiGHS gets the arrays directly through
 highspy (its time limit covers the solve; the Pyomo interface did not honour it), CBC
 through a Pyomo model built from the same arrays. Objective: the total hold (f4), plus
 the problem's makespan weight times the latest end-station arrival.
@@ -33,36 +33,40 @@ the problem's makespan weight times the latest end-station arrival.
 from __future__ import annotations
 
 import math
-import platform
-import shutil
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from mctp.errors import InputError
-from mctp.models.lower import HoldingProblem, check_holds, solve_components
-from mctp.solvers.results import LowerResult
+from mctp.models.lower import HoldingProblem, check_holds
+from mctp.solvers.lower import greedy
+from mctp.solvers.pyomo_support import cbc_executable
+from mctp.solvers.results import Result, lower_result
+from mctp.solvers.stop import StoppingCriterion, time_limit
 
 
-def cbc_executable() -> str | None:
-    """A CBC executable: on PATH, or the one that PuLP's wheel ships."""
-    found = shutil.which("cbc")
-    if found:
-        return found
-    try:
-        import pulp
-    except ImportError:
-        return None
-    arch = {"x86_64": "i64", "amd64": "i64", "aarch64": "arm64", "arm64": "arm64"}.get(
-        platform.machine().lower(), "i64")
-    system = {"linux": "linux", "darwin": "osx"}.get(platform.system().lower(), "linux")
-    path = Path(pulp.__file__).parent / "solverdir" / "cbc" / system / arch / "cbc"
-    if path.is_file():
-        path.chmod(path.stat().st_mode | 0o111)
-        return str(path)
-    return None
+@dataclass(frozen=True)
+class MilpConfig:
+    """The holding MILP's parameters: ``mip_gap``, the relative MIP gap (default 1e-6)."""
+
+    mip_gap: float = 1e-6
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.mip_gap < 1.0:
+            raise InputError(f"parameter 'mip_gap' must be in [0, 1), got {self.mip_gap}")
+
+
+def solve_highs(problem: HoldingProblem, config: MilpConfig | None = None, *, seed: int = 0,
+                stop: StoppingCriterion | None = None) -> Result:
+    """One holding MILP of the whole of ``problem``, solved by HiGHS."""
+    return solve_one(problem, config, solver="highs", seed=seed, stop=stop)
+
+
+def solve_cbc(problem: HoldingProblem, config: MilpConfig | None = None, *, seed: int = 0,
+              stop: StoppingCriterion | None = None) -> Result:
+    """One holding MILP of the whole of ``problem``, solved by CBC."""
+    return solve_one(problem, config, solver="cbc", seed=seed, stop=stop)
 
 
 #: Pass priority planning's holds to HiGHS as a MIP start (off: HiGHS 1.16 declares a
@@ -228,76 +232,63 @@ def holding_milp(problem: HoldingProblem, total_cap: float | None = None) -> Hol
                        infeasible)
 
 
-def solve(problem: HoldingProblem, *, solver: str = "highs", time_limit_s: float | None = 60.0,
-          mip_gap: float = 1e-6) -> LowerResult:
-    """Solve the holding MILP with ``solver`` (``highs`` or ``cbc``).
+def solve_one(problem: HoldingProblem, config: MilpConfig | None = None, *,
+              solver: str = "highs", seed: int = 0,
+              stop: StoppingCriterion | None = None) -> Result:
+    """One MILP of the whole of ``problem`` solved by ``solver`` (``highs`` or ``cbc``).
 
-    The problem is split into its independent parts first
-    (:func:`~mctp.models.lower.solve_components`): parts that zero holds solve are left
-    at zero, each other part is one MILP.
+    The registry solves by parts around it
+    (:func:`~mctp.solvers.lower.by_parts.solve_by_parts`). ``seed`` is unused (both
+    solvers run on their defaults); ``stop``'s time limit covers priority planning, the
+    model and the solver.
     """
     if solver not in ("highs", "cbc"):
         raise InputError(f"unknown MILP solver '{solver}'; choose from: highs, cbc")
-    return solve_components(problem, lambda part, limit: _solve_one(part, solver, limit,
-                                                                    mip_gap),
-                            solver, time_limit_s)
-
-
-def _solve_one(problem: HoldingProblem, solver: str, time_limit_s: float | None,
-               mip_gap: float) -> LowerResult:
-    """One MILP of the whole of ``problem``."""
+    config = config or MilpConfig()
+    time_limit_s = None if stop is None else stop.time_limit_s
     start = time.perf_counter()
     if problem.n_holds == 0:
-        return LowerResult(solver, (), "optimal", 0.0, 0.0, 0.0)
-    from mctp.solvers.lower.greedy import _solve_one as greedy_one
-
+        return lower_result(solver, (), "optimal", 0.0, 0.0, 0.0)
     # priority planning's total hold bounds the optimum's: tighter windows and big-M
-    first = greedy_one(problem, None if time_limit_s is None else 0.2 * time_limit_s)
+    first = greedy.solve_one(problem, stop=time_limit(
+        None if time_limit_s is None else 0.2 * time_limit_s))
     warm = None
-    if first.status == "feasible" and first.holds_s is not None:
+    if first.holds_s is not None and first.is_feasible():
         warm = np.array(first.holds_s)
     total_cap = None if warm is None or problem.makespan_weight else float(first.objective)
     milp = holding_milp(problem, total_cap)
     if milp.infeasible:
-        return LowerResult(solver, None, "infeasible", time.perf_counter() - start,
-                           message="a sortie is over the endurance with no hold at all")
+        return lower_result(solver, None, "infeasible", time.perf_counter() - start,
+                            message="a sortie is over the endurance with no hold at all")
     left = None if time_limit_s is None else max(time_limit_s - (time.perf_counter() - start),
                                                  1e-3)
     if solver == "highs":
         start_x = None if warm is None or not MIP_START else milp.start(problem, warm)
-        outcome = _run_highs(milp, start_x, left, mip_gap)
+        state, x, bound = _run_highs(milp, start_x, left, config.mip_gap)
     else:
-        outcome = _run_cbc(milp, left, mip_gap)
-    state, x, bound = outcome
+        state, x, bound = _run_cbc(milp, left, config.mip_gap)
     runtime = time.perf_counter() - start
     if state == "infeasible":
-        return LowerResult(solver, None, "infeasible", runtime, message="no hold assignment "
-                           "avoids every conflict within the hold cap")
-    if x is None:
-        if warm is not None:  # the warm start is a feasible answer
-            return LowerResult(solver, tuple(warm.tolist()), "timeout", runtime,
-                               problem.objective(warm), bound, "time limit reached: "
-                               "priority planning's holds")
-        return LowerResult(solver, None, "timeout", runtime, message="no feasible hold found")
-    holds = np.maximum(x[:milp.n_holds], 0.0) * milp.hold_scale
-    if problem.mode == "grid":
-        holds = np.rint(holds / problem.dt_s) * problem.dt_s
-    ok, broken = check_holds(problem, holds, tol=1e-5)
+        return lower_result(solver, None, "infeasible", runtime, message="no hold assignment "
+                            "avoids every conflict within the hold cap")
     optimal = state == "optimal"
-    if not ok and not optimal:  # an aborted solve (CBC) may hand back a broken point
-        if warm is not None:
-            return LowerResult(solver, tuple(warm.tolist()), "timeout", runtime,
-                               problem.objective(warm), bound, "time limit reached: "
-                               "priority planning's holds")
-        return LowerResult(solver, None, "timeout", runtime, message="no feasible hold "
-                           f"found ({len(broken)} disjunctions broken by the last point)")
-    status = "optimal" if optimal else "timeout"
-    if not ok:
-        status = "error"
+    holds = None
+    if x is not None:
+        holds = np.maximum(x[:milp.n_holds], 0.0) * milp.hold_scale
+        if problem.mode == "grid":
+            holds = np.rint(holds / problem.dt_s) * problem.dt_s
+    ok, broken = (False, []) if holds is None else check_holds(problem, holds, tol=1e-5)
+    if holds is None or (not ok and not optimal):  # none, or an aborted run's broken point
+        if warm is not None:  # priority planning's holds are a feasible answer
+            return lower_result(solver, warm.tolist(), "time_limit", runtime,
+                                problem.objective(warm), bound, "time limit reached: "
+                                "priority planning's holds")
+        return lower_result(solver, None, "time_limit", runtime,
+                            message="no feasible hold found")
     value = problem.objective(holds)
-    return LowerResult(solver, tuple(holds.tolist()), status, runtime, value,
-                       value if optimal else bound,
-                       "" if ok else f"{len(broken)} disjunctions broken by the solution")
+    return lower_result(solver, holds.tolist(), "optimal" if optimal and ok else (
+        "error" if not ok else "time_limit"), runtime, value, value if optimal else bound,
+        "" if ok else f"{len(broken)} disjunctions broken by the solution", feasible=ok)
 
 
 def _run_highs(milp: HoldingMilp, start: np.ndarray | None, time_limit_s: float | None,
@@ -392,19 +383,3 @@ def _run_cbc(milp: HoldingMilp, time_limit_s: float | None, mip_gap: float
     m.solutions.load_from(res)
     x = np.array([pyo.value(m.x[j]) if m.x[j].value is not None else 0.0 for j in range(n)])
     return ("optimal" if term == TerminationCondition.optimal else "stopped"), x, bound
-
-
-def solve_highs(problem: HoldingProblem, *, time_limit_s: float | None = 60.0) -> LowerResult:
-    """The holding MILP solved by HiGHS."""
-    return solve(problem, solver="highs", time_limit_s=time_limit_s)
-
-
-def solve_cbc(problem: HoldingProblem, *, time_limit_s: float | None = 60.0) -> LowerResult:
-    """The holding MILP solved by CBC."""
-    return solve(problem, solver="cbc", time_limit_s=time_limit_s)
-
-
-def solve_part(problem: HoldingProblem, solver: str, time_limit_s: float | None,
-               mip_gap: float = 1e-6) -> LowerResult:
-    """One MILP of the whole of ``problem`` (no split, no row generation)."""
-    return _solve_one(problem, solver, time_limit_s, mip_gap)

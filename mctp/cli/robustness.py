@@ -1,4 +1,4 @@
-"""The ``mctp robustness`` command (registered by :mod:`mctp.cli`)."""
+"""``mctp robustness``: Monte Carlo of timing errors on a plan."""
 
 from __future__ import annotations
 
@@ -30,29 +30,9 @@ def register(sub) -> None:
     p.set_defaults(func=cmd_robustness)
 
 
-def load_plan_inputs(scenario_path: str, plan_path: str):
-    """The scenario and the plan made for it, checked to belong together.
-
-    The one place where the robustness command and figure read their inputs.
-    """
-    from mctp.errors import InputError, closest_hint
-    from mctp.models.schedule import load_schedule
-    from mctp.scenario import load_scenario
-
-    scenario = load_scenario(scenario_path)
-    schedule = load_schedule(plan_path)
-    known = set(scenario.terminal_ids)
-    for uav in schedule.uavs:
-        for v in uav.visits:
-            if v.node not in known:
-                raise InputError(f"{plan_path}: uav '{uav.id}' visits '{v.node}', which is "
-                                 f"not in {scenario_path}" + closest_hint(v.node, known))
-    return scenario, schedule
-
-
 def cmd_robustness(args: argparse.Namespace) -> int:
     """Run the Monte Carlo and print its figures."""
-    from mctp.robustness import delay_robustness
+    from mctp.robustness import delay_robustness, load_plan_inputs
 
     scenario, schedule = load_plan_inputs(args.scenario, args.plan)
     report = delay_robustness(scenario, schedule, args.delay_s, model=args.model,
