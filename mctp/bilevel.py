@@ -32,7 +32,8 @@ import numpy as np
 from mctp.errors import SolverError
 from mctp.geometry.conflicts import ForbiddenOffsetCache, conflict_report
 from mctp.geometry.flight_data import FlightData
-from mctp.geometry.network import network_for
+from mctp.geometry.geometry_cache import cached_flight_data
+from mctp.models.built_legs import on_built_legs
 from mctp.models.lower import build_holding_problem, check_holds
 from mctp.models.schedule import (
     Schedule,
@@ -118,8 +119,8 @@ class HoldOracle:
 def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
           time_limit_s: float | None = None, params: dict | None = None,
           progress: bool = False, flight_data: FlightData | None = None,
-          loop_lower: str | None = None, lower_time_limit_s: float | None = None
-          ) -> Schedule:
+          loop_lower: str | None = None, lower_time_limit_s: float | None = None,
+          cache: bool = False) -> Schedule:
     """Plan ``scenario`` end to end; see the module docstring.
 
     Parameters
@@ -144,6 +145,9 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
     lower_time_limit_s
         Limit of the final lower solve (default: ``time_limit_s``, else the lower
         backend's registry default, 60 s).
+    cache
+        Read and write the network and legs in the geometry cache
+        (:mod:`mctp.geometry.geometry_cache`) when ``flight_data`` is not given.
 
     Raises
     ------
@@ -158,9 +162,11 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
         loop_name = "none"
     solve_loop = None if loop_name == "none" else get_lower(loop_name).load()
     t0 = time.perf_counter()
-    if flight_data is None:
-        network = network_for(scenario, progress=progress)
-        flight_data = FlightData.compute(scenario, network, progress=progress)
+    geometry = {"geometry_cache": "given"}
+    if flight_data is None:  # geometry cache (issue 11)
+        flight_data, info = cached_flight_data(scenario, progress=progress, use_cache=cache)
+        geometry = {"geometry_cache": info["cache"], "network_s": info.get("network_s"),
+                    "routes_s": info.get("routes_s"), "legs_s": info.get("legs_s")}
     geometry_s = time.perf_counter() - t0
     problem = AllocationProblem.from_flight_data(scenario, flight_data)
     xyz = np.array([t.xyz for t in scenario.terminals])
@@ -177,7 +183,11 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
     if result.plan is None or result.evaluation is None:
         raise SolverError(f"upper solver '{upper}' found no plan ({result.status}: "
                           f"{result.message})")
-    stats = {"upper": result.to_record(HISTORY_ROWS), "geometry_s": round(geometry_s, 3)}
+    stats = {"upper": result.to_record(HISTORY_ROWS), "geometry_s": round(geometry_s, 3),
+             **geometry}
+    # sparse flight data (issue 11): the final plan is scored on built legs
+    problem, flight_data, started = on_built_legs(problem, result.plan, flight_data)
+    stats.update(legs_built=flight_data.legs_built, final_legs_estimated=started)
     if oracle is not None:
         stats["loop"] = {"lower": loop_name, "plans": len(oracle.memo),
                          "solves": oracle.solves, "seconds": round(oracle.seconds, 3)}
@@ -211,7 +221,7 @@ def _schedule(scenario, problem, plan, flight_data, cache, lower, solve_lower, l
     counts.update(_conflict_counts(schedule, rules, "after"))
     return dataclasses.replace(
         schedule, scenario=scenario.name, upper=upper, lower=lower, seed=seed,
-        objective=evaluation.as_dict(), conflicts=counts,
+        objective=evaluation.as_dict(), conflicts=counts, georef=scenario.city.georef,
         stats={**stats, **lower_stats, "time_buffer_s": float(rules.time_buffer_s),
                "feasible": evaluation.feasible,
                "violations": list(evaluation.violations)})
@@ -227,7 +237,8 @@ def _conflict_counts(schedule: Schedule, rules, when: str) -> dict:
 
 
 def hold(scenario, schedule: Schedule, lower: str, time_limit_s: float | None = None,
-         flight_data: FlightData | None = None, progress: bool = False) -> Schedule:
+         flight_data: FlightData | None = None, progress: bool = False,
+         cache: bool = False) -> Schedule:
     """Re-solve the lower level for a plan's routes, discarding its holds.
 
     Parameters
@@ -245,15 +256,18 @@ def hold(scenario, schedule: Schedule, lower: str, time_limit_s: float | None = 
         so that the scores match those of the plan's own solve).
     progress
         Show progress bars while building the geometry.
+    cache
+        Use the geometry cache, as in :func:`solve`.
     """
     solve_lower = get_lower(lower).load()
     t0 = time.perf_counter()
-    if flight_data is None:
-        network = network_for(scenario, progress=progress)
-        flight_data = FlightData.compute(scenario, network, progress=progress)
+    if flight_data is None:  # geometry cache (issue 11)
+        flight_data, _ = cached_flight_data(scenario, progress=progress, use_cache=cache)
     geometry_s = time.perf_counter() - t0
     problem = AllocationProblem.from_flight_data(scenario, flight_data)
     plan = allocation_plan(schedule, problem)
+    # sparse flight data (issue 11): the plan is scored on built legs
+    problem, flight_data, _ = on_built_legs(problem, plan, flight_data)
     cache = ForbiddenOffsetCache(lambda key: flight_data.leg(*key))
     upper_record, _ = solver_records(schedule.stats)
     stats = {"upper": upper_record, "geometry_s": round(geometry_s, 3),

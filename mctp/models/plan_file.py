@@ -11,6 +11,7 @@ import math
 from pathlib import Path
 
 from mctp.errors import InputError
+from mctp.geo import Georef
 from mctp.geometry.trajectory import Trajectory
 from mctp.models.schedule import PLAN_FORMAT, Schedule, UavSchedule, Visit
 
@@ -70,9 +71,13 @@ def read_plan_file(path: str | Path) -> Schedule:
         except (OverflowError, TypeError) as exc:  # e.g. an integer too large for a float
             raise InputError(f"{label}: trajectory: bad number: {exc}") from None
         uavs.append(UavSchedule(u["id"], tuple(visits), traj))
+    georef_doc = doc.get("georef")
+    if georef_doc is not None and not isinstance(georef_doc, dict):
+        raise InputError(f"{where}: georef must be an object with crs and origin")
+    georef = None if georef_doc is None else Georef.from_json(georef_doc, f"{where}: georef")
     return Schedule(str(doc.get("scenario", "")), str(doc.get("upper", "")),
                     str(doc.get("lower", "")), doc.get("seed"), doc.get("objective") or {},
-                    doc.get("conflicts") or {}, tuple(uavs), doc.get("stats") or {})
+                    doc.get("conflicts") or {}, tuple(uavs), doc.get("stats") or {}, georef)
 
 
 #: The name it had before (kept: experiments, notebooks and the other commands use it).
