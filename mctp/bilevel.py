@@ -74,9 +74,8 @@ class HoldOracle:
         Limit of each lower solve.
     deadline
         ``time.perf_counter()`` value when the upper search's time is up (its time limit):
-        each solve is cut to the time left, and past it a plan is not deconflicted (it
-        scores as infeasible; the search stops at its next check), so that the loop keeps
-        the search's limit.
+        each solve is cut to the time left, and past it a plan's holds are priority
+        planning's.
     """
 
     def __init__(self, problem, cache, terminal_xyz, rules, solve_lower,
@@ -98,8 +97,6 @@ class HoldOracle:
         self.calls += 1
         if plan in self.memo:
             return self.memo[plan]
-        if self.deadline is not None and time.perf_counter() >= self.deadline:
-            return None  # the search's time is up: not scored (it stops at its next check)
         t0 = time.perf_counter()
         holding = self.holding(plan)
         zero = np.zeros(holding.n_holds)
@@ -108,8 +105,10 @@ class HoldOracle:
         else:
             self.solves += 1
             left = math.inf if self.deadline is None else self.deadline - time.perf_counter()
-            result = self.solve_lower(holding, time_limit_s=max(min(self.time_limit_s, left),
-                                                                1e-3))
+            if left > 0.0:
+                result = self.solve_lower(holding, time_limit_s=min(self.time_limit_s, left))
+            else:  # the search's time is up: priority planning's holds
+                result = get_lower("greedy").load()(holding)
             out = None if result.holds_s is None else holding.plan_holds(result.holds_s)
         self.seconds += time.perf_counter() - t0
         self.memo[plan] = out
