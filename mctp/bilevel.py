@@ -24,6 +24,7 @@ finds nothing raises :class:`~mctp.errors.SolverError`.
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 
 import numpy as np
@@ -45,8 +46,10 @@ from mctp.models.state_time import state_time_graph
 from mctp.models.upper import AllocationProblem, evaluate
 from mctp.solvers.registry import get_lower, get_upper
 
-#: Seconds of each lower solve inside the upper search.
-LOOP_TIME_LIMIT_S = 10.0
+#: Seconds of each lower solve inside the upper search (a plan's holds need not be proven
+#: optimal to rank it; on the limit the exact backends return their best or priority
+#: planning's holds, an upper bound on the plan's holding).
+LOOP_TIME_LIMIT_S = 2.0
 #: Rows of the upper level's convergence history kept in a plan file.
 HISTORY_ROWS = 200
 
@@ -69,12 +72,18 @@ class HoldOracle:
         A lower backend's ``solve`` (:meth:`mctp.solvers.registry.Backend.solve`).
     time_limit_s
         Limit of each lower solve.
+    deadline
+        ``time.perf_counter()`` value when the upper search's time is up (its time limit):
+        each solve is cut to the time left, and past it a plan's holds are priority
+        planning's.
     """
 
     def __init__(self, problem, cache, terminal_xyz, rules, solve_lower,
-                 time_limit_s: float = LOOP_TIME_LIMIT_S) -> None:
+                 time_limit_s: float = LOOP_TIME_LIMIT_S, deadline: float | None = None
+                 ) -> None:
         self.problem, self.cache, self.xyz, self.rules = problem, cache, terminal_xyz, rules
         self.solve_lower, self.time_limit_s = solve_lower, time_limit_s
+        self.deadline = deadline  # perf_counter time; past it, priority planning only
         self.memo: dict = {}
         self.calls = self.solves = 0
         self.seconds = 0.0
@@ -95,7 +104,11 @@ class HoldOracle:
             out = holding.plan_holds(zero)
         else:
             self.solves += 1
-            result = self.solve_lower(holding, time_limit_s=self.time_limit_s)
+            left = math.inf if self.deadline is None else self.deadline - time.perf_counter()
+            if left > 0.0:
+                result = self.solve_lower(holding, time_limit_s=min(self.time_limit_s, left))
+            else:  # the search's time is up: priority planning's holds
+                result = get_lower("greedy").load()(holding)
             out = None if result.holds_s is None else holding.plan_holds(result.holds_s)
         self.seconds += time.perf_counter() - t0
         self.memo[plan] = out
@@ -161,7 +174,8 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
     extra = {}
     oracle = None
     if solve_loop is not None and upper_backend.holds_in_search:
-        oracle = HoldOracle(problem, cache, xyz, rules, solve_loop)
+        oracle = HoldOracle(problem, cache, xyz, rules, solve_loop, deadline=None if
+                            time_limit_s is None else time.perf_counter() + time_limit_s)
         extra["hold_oracle"] = oracle
     result = solve_upper(problem, seed=seed, time_limit_s=time_limit_s, params=params,
                          progress=progress, **extra)
@@ -207,7 +221,8 @@ def _schedule(scenario, problem, plan, flight_data, cache, lower, solve_lower, l
     return dataclasses.replace(
         schedule, scenario=scenario.name, upper=upper, lower=lower, seed=seed,
         objective=evaluation.as_dict(), conflicts=counts, georef=scenario.city.georef,
-        stats={**stats, **lower_stats, "feasible": evaluation.feasible,
+        stats={**stats, **lower_stats, "time_buffer_s": float(rules.time_buffer_s),
+               "feasible": evaluation.feasible,
                "violations": list(evaluation.violations)})
 
 

@@ -7,6 +7,7 @@ figures, all written into one folder.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 
@@ -41,6 +42,9 @@ def run_demo(output: str | Path, seed: int = 7, console=None) -> Path:
     out = Path(output)
     t0 = time.perf_counter()
     scenario = paper_virtual(seed=seed)
+    # a 10 s temporal buffer, so that the lower level has holding to do (README)
+    scenario = dataclasses.replace(scenario, conflicts=dataclasses.replace(
+        scenario.conflicts, time_buffer_s=10.0))
     path = save_scenario(scenario, out / "scenario.toml")
     console.print(f"[bold]{scenario.name}[/]: {len(scenario.city)} buildings, "
                   f"{len(scenario.tasks)} tasks, {len(scenario.stations)} stations (p-median) "

@@ -28,6 +28,7 @@ COMMAND_MODULES = (
     "mctp.cli.geometry:register",
     "mctp.cli.solve:register",
     "mctp.cli.checks:register",
+    "mctp.cli.robustness:register",
     "mctp.cli.solvers:register",
     "mctp.experiments.commands:register",
     "mctp.figures.commands:register",

@@ -12,13 +12,14 @@ def register(sub) -> None:
     """Add the ``scenario`` commands to the ``mctp`` parser's ``sub``."""
     scen = add_group(sub, "scenario", "generate scenarios")
     p = scen.add_parser("generate", help="a built-in scenario (writes its city beside it)")
-    p.add_argument("--preset", choices=("paper-virtual", "real-scale", "helsinki"),
+    p.add_argument("--preset", choices=("paper-virtual", "real-scale", "helsinki",
+                                        "busy-virtual"),
                    default="paper-virtual")  # mctp.scenario_presets.SCENARIO_PRESETS
     p.add_argument("--seed", type=int, default=7)
     p.add_argument("--tasks", type=int, default=None,
-                   help="number of tasks (default: the preset's, 50 or 20)")
+                   help="number of tasks (default: the preset's, 50, 20 or 200)")
     p.add_argument("--stations", type=int, default=None,
-                   help="number of p-median stations (default: the preset's, 10 or 5)")
+                   help="number of p-median stations (default: the preset's, 10, 5 or 20)")
     p.add_argument("-o", "--output", required=True, help="SCENARIO.toml")
     p.set_defaults(func=cmd_scenario_generate)
     from mctp.cli.geo import register_scenario_build
