@@ -73,6 +73,68 @@ class Volumes:
         return len(self.uav)
 
 
+@dataclass(frozen=True)
+class Flights:
+    """Every drone's sampled timeline, concatenated: times ``t``, positions ``xyz``;
+    drone ``u`` holds rows ``start[u]:start[u + 1]``."""
+
+    t: np.ndarray
+    xyz: np.ndarray
+    start: np.ndarray
+
+    @classmethod
+    def of(cls, plan: GeoPlan) -> Flights:
+        """The plan's tracks, concatenated."""
+        sizes = [len(track.t_s) for track in plan.tracks]
+        return cls(np.concatenate([np.asarray(tr.t_s, float) for tr in plan.tracks]),
+                   np.vstack([np.asarray(tr.xyz, float) for tr in plan.tracks]),
+                   np.concatenate([[0], np.cumsum(sizes)]).astype(int))
+
+    def track(self, u: int) -> tuple[np.ndarray, np.ndarray]:
+        """Times and positions of drone ``u``."""
+        s, e = self.start[u], self.start[u + 1]
+        return self.t[s:e], self.xyz[s:e]
+
+    def inner(self, uav: np.ndarray, t0: np.ndarray, t1: np.ndarray,
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """Global row ranges ``[lo, hi)`` of drone ``uav[k]``'s samples strictly after
+        ``t0[k]`` and strictly before ``t1[k]``."""
+        lo = np.empty(len(uav), dtype=int)
+        hi = np.empty(len(uav), dtype=int)
+        for u, rows in by_value(uav):
+            t, _ = self.track(u)
+            lo[rows] = np.searchsorted(t, t0[rows], "right") + self.start[u]
+            hi[rows] = np.searchsorted(t, t1[rows], "left") + self.start[u]
+        return lo, hi
+
+    def at(self, uav: np.ndarray, times: np.ndarray) -> np.ndarray:
+        """Positions of drone ``uav[k]`` at ``times[k]`` (linear interpolation)."""
+        out = np.empty((len(uav), 3))
+        for u, rows in by_value(uav):
+            t, xyz = self.track(u)
+            tt = times[rows]
+            for c in range(3):
+                out[rows, c] = np.interp(tt, t, xyz[:, c])
+        return out
+
+
+def by_value(values: np.ndarray):
+    """``(value, indices)`` for each distinct value of an integer array."""
+    order = np.argsort(values, kind="stable")
+    cuts = np.flatnonzero(np.diff(values[order])) + 1
+    for rows in np.split(order, cuts):
+        if len(rows):
+            yield int(values[rows[0]]), rows
+
+
+def ranges(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The concatenated ``arange(lo[k], hi[k])`` and the ``k`` of each element."""
+    counts = np.maximum(hi - lo, 0)
+    owner = np.repeat(np.arange(len(lo)), counts)
+    firsts = np.cumsum(counts) - counts
+    return np.repeat(lo - firsts, counts) + np.arange(int(counts.sum())), owner
+
+
 def flight_windows(plan: GeoPlan) -> list[tuple[int, float, float]]:
     """``(drone index, start, end)`` of every leg and task hover (the drone in the air)."""
     out = []
@@ -85,26 +147,21 @@ def flight_windows(plan: GeoPlan) -> list[tuple[int, float, float]]:
     return [w for w in out if w[2] > w[1]]
 
 
-def make_volumes(plan: GeoPlan, windows, a: float, b: float) -> Volumes:
-    """The volumes of the given windows (stretches cut per drone, outlines buffered in
-    one vectorised call)."""
-    w = np.array(windows, dtype=float).reshape(-1, 3)
-    n = len(w)
-    uav = w[:, 0].astype(int)
-    parts: list = [None] * n
-    for u in np.unique(uav):
-        rows = np.flatnonzero(uav == u)
-        track = plan.tracks[u]
-        t, xyz = track.t_s, track.xyz
-        t0, t1 = w[rows, 1], w[rows, 2]
-        lo, hi = np.searchsorted(t, t0, "right"), np.searchsorted(t, t1, "left")
-        first = np.column_stack([np.interp(t0, t, xyz[:, c]) for c in range(3)])
-        last = np.column_stack([np.interp(t1, t, xyz[:, c]) for c in range(3)])
-        for k, r in enumerate(rows):
-            parts[r] = np.vstack([first[k:k + 1], xyz[lo[k]:hi[k]], last[k:k + 1]])
-    sizes = np.array([len(p) for p in parts])
-    flat = np.vstack(parts)
+def make_volumes(flights: Flights, uav: np.ndarray, t0: np.ndarray, t1: np.ndarray,
+                 a: float, b: float) -> Volumes:
+    """The volumes of the windows ``(uav[k], t0[k], t1[k])`` (stretches cut in bulk,
+    outlines buffered in one vectorised call)."""
+    uav = np.asarray(uav, dtype=int)
+    t0, t1 = np.asarray(t0, dtype=float), np.asarray(t1, dtype=float)
+    n = len(uav)
+    lo, hi = flights.inner(uav, t0, t1)
+    sizes = hi - lo + 2
     starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    flat = np.empty((int(sizes.sum()), 3))
+    flat[starts] = flights.at(uav, t0)
+    flat[starts + sizes - 1] = flights.at(uav, t1)
+    rows, owner = ranges(lo, hi)
+    flat[rows - lo[owner] + starts[owner] + 1] = flights.xyz[rows]
     z0 = np.minimum.reduceat(flat[:, 2], starts) - b
     z1 = np.maximum.reduceat(flat[:, 2], starts) + b
     lines = shapely.linestrings(flat[:, :2], indices=np.repeat(np.arange(n), sizes))
@@ -114,7 +171,7 @@ def make_volumes(plan: GeoPlan, windows, a: float, b: float) -> Volumes:
     if flat_track.any():  # a hover: the stretch is one point
         pts = shapely.points(flat[starts[flat_track], :2])
         outline[flat_track] = shapely.buffer(pts, a, quad_segs=QUAD_SEGS)
-    return Volumes(uav, w[:, 1], w[:, 2], outline, z0, z1)
+    return Volumes(uav, t0, t1, outline, z0, z1)
 
 
 def intersecting_pairs(uav, t0, t1, outline, z0, z1, query=None) -> np.ndarray:
@@ -125,38 +182,43 @@ def intersecting_pairs(uav, t0, t1, outline, z0, z1, query=None) -> np.ndarray:
     pairs holding one of those volumes. Boxes first (STRtree), then the cheap time and
     altitude tests, then the exact outline test on what is left.
     """
-    if len(uav) < 2:
+    n = len(uav)
+    if n < 2:
         return np.empty((0, 2), dtype=int)
     tree = shapely.STRtree(outline)
-    query = np.arange(len(uav)) if query is None else np.asarray(query, dtype=int)
+    query = np.arange(n) if query is None else np.asarray(query, dtype=int)
     q, j = tree.query(outline[query])
     i = query[q]
-    keep = (i != j) & (uav[i] != uav[j])
+    keep = (uav[i] != uav[j]) & (t0[i] < t1[j]) & (t0[j] < t1[i]) & (z0[i] < z1[j]) & \
+        (z0[j] < z1[i])
     i, j = i[keep], j[keep]
-    keep = (t0[i] < t1[j]) & (t0[j] < t1[i]) & (z0[i] < z1[j]) & (z0[j] < z1[i])
-    i, j = np.minimum(i[keep], j[keep]), np.maximum(i[keep], j[keep])
-    pairs = np.unique(np.column_stack([i, j]), axis=0) if len(i) else np.empty((0, 2), int)
+    code = np.unique(np.minimum(i, j).astype(np.int64) * n + np.maximum(i, j))
+    pairs = np.column_stack([code // n, code % n]).astype(int)
     if len(pairs):
         pairs = pairs[shapely.intersects(outline[pairs[:, 0]], outline[pairs[:, 1]])]
     return pairs.reshape(-1, 2).astype(int)
 
 
-def meet_at_once(plan: GeoPlan, u: int, w: int, t0: float, t1: float, a: float,
-                 b: float) -> bool:
-    """True when drones ``u`` and ``w`` are, at one instant of ``[t0, t1]``, within
-    ``2a`` horizontally and ``2b`` vertically: their volumes then meet however fine they
-    are cut (a conflict of the plan, not of the volumes)."""
-    if t1 <= t0:
-        return False
-    ta, tw = plan.tracks[u].t_s, plan.tracks[w].t_s
-    times = np.concatenate([[t0, t1], ta[np.searchsorted(ta, t0, "right"):
-                                         np.searchsorted(ta, t1, "left")],
-                            tw[np.searchsorted(tw, t0, "right"):np.searchsorted(tw, t1, "left")]])
-    xa, xw = plan.tracks[u].xyz, plan.tracks[w].xyz
-    dx = np.interp(times, ta, xa[:, 0]) - np.interp(times, tw, xw[:, 0])
-    dy = np.interp(times, ta, xa[:, 1]) - np.interp(times, tw, xw[:, 1])
-    dz = np.interp(times, ta, xa[:, 2]) - np.interp(times, tw, xw[:, 2])
-    return bool(((dx * dx + dy * dy < 4 * a * a) & (np.abs(dz) < 2 * b)).any())
+def meet_at_once(flights: Flights, u: np.ndarray, w: np.ndarray, t0: np.ndarray,
+                 t1: np.ndarray, a: float, b: float) -> np.ndarray:
+    """For each ``k``: True when drones ``u[k]`` and ``w[k]`` are, at one instant of
+    ``[t0[k], t1[k]]``, within ``2a`` horizontally and ``2b`` vertically: their volumes
+    then meet however fine they are cut (a conflict of the plan, not of the volumes).
+
+    The instants looked at are the window's ends and both drones' samples inside it
+    (the tracks are linear between samples)."""
+    u, w = np.asarray(u, dtype=int), np.asarray(w, dtype=int)
+    t0, t1 = np.asarray(t0, dtype=float), np.asarray(t1, dtype=float)
+    n = len(u)
+    times, pair = [t0, t1], [np.arange(n), np.arange(n)]
+    for side in (u, w):
+        rows, owner = ranges(*flights.inner(side, t0, t1))
+        times.append(flights.t[rows])
+        pair.append(owner)
+    times, pair = np.concatenate(times), np.concatenate(pair)
+    d = flights.at(u[pair], times) - flights.at(w[pair], times)
+    close = (d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] < 4 * a * a) & (np.abs(d[:, 2]) < 2 * b)
+    return (np.bincount(pair[close], minlength=n) > 0) & (t1 > t0)
 
 
 def split_volumes(plan: GeoPlan, min_duration_s: float = DEFAULT_MIN_VOLUME_S,
@@ -175,11 +237,12 @@ def split_volumes(plan: GeoPlan, min_duration_s: float = DEFAULT_MIN_VOLUME_S,
         raise InputError(f"--min-volume-s: must be > 0, got {min_duration_s}")
     a, b = volume_buffers(plan)
     tb = plan.time_buffer_s
-    windows = flight_windows(plan)
-    vols = make_volumes(plan, windows, a, b)
+    flights = Flights.of(plan)
+    w = np.array(flight_windows(plan), dtype=float).reshape(-1, 3)
+    vols = make_volumes(flights, w[:, 0].astype(int), w[:, 1], w[:, 2], a, b)
     pairs = intersecting_pairs(vols.uav, vols.t0 - tb, vols.t1 + tb, vols.outline, vols.z0,
                                vols.z1)
-    meets = meeting(plan, vols, pairs, a, b, min_duration_s)
+    meets = meeting(flights, vols, pairs, a, b, min_duration_s)
     while True:
         hit = np.unique(pairs[~meets].ravel())
         hit = hit[(vols.t1[hit] - vols.t0[hit]) >= 2 * min_duration_s]
@@ -191,34 +254,46 @@ def split_volumes(plan: GeoPlan, min_duration_s: float = DEFAULT_MIN_VOLUME_S,
         index = np.cumsum(keep) - 1
         pairs, meets = index[pairs[stay]], meets[stay]
         mid = (vols.t0[hit] + vols.t1[hit]) / 2
-        new_windows = [(int(u), float(s), float(m)) for u, s, m in
-                       zip(vols.uav[hit], vols.t0[hit], mid, strict=True)]
-        new_windows += [(int(u), float(m), float(e)) for u, m, e in
-                        zip(vols.uav[hit], mid, vols.t1[hit], strict=True)]
-        new = make_volumes(plan, new_windows, a, b)
+        new = make_volumes(flights, np.concatenate([vols.uav[hit], vols.uav[hit]]),
+                           np.concatenate([vols.t0[hit], mid]),
+                           np.concatenate([mid, vols.t1[hit]]), a, b)
         n_kept = int(keep.sum())
         vols = Volumes(*(np.concatenate([getattr(vols, f)[keep], getattr(new, f)])
                          for f in ("uav", "t0", "t1", "outline", "z0", "z1")))
         fresh = intersecting_pairs(vols.uav, vols.t0 - tb, vols.t1 + tb, vols.outline,
                                    vols.z0, vols.z1, query=np.arange(n_kept, len(vols)))
         pairs = np.vstack([pairs, fresh])
-        meets = np.concatenate([meets, meeting(plan, vols, fresh, a, b, min_duration_s)])
+        meets = np.concatenate([meets, meeting(flights, vols, fresh, a, b, min_duration_s)])
 
 
-def meeting(plan: GeoPlan, vols: Volumes, pairs: np.ndarray, a: float, b: float,
+def meeting(flights: Flights, vols: Volumes, pairs: np.ndarray, a: float, b: float,
             min_duration_s: float) -> np.ndarray:
     """:func:`meet_at_once` for each pair of volumes, over their common time (True
     without a look for a pair that no split could touch: both volumes are minimal)."""
+    out = np.ones(len(pairs), dtype=bool)
+    if len(pairs) == 0:
+        return out
     splittable = (vols.t1 - vols.t0) >= 2 * min_duration_s
-    return np.array([not (splittable[i] or splittable[j]) or
-                     meet_at_once(plan, int(vols.uav[i]), int(vols.uav[j]),
-                                  max(vols.t0[i], vols.t0[j]), min(vols.t1[i], vols.t1[j]),
-                                  a, b) for i, j in pairs], dtype=bool)
+    i, j = pairs[:, 0], pairs[:, 1]
+    look = splittable[i] | splittable[j]
+    i, j = i[look], j[look]
+    out[look] = meet_at_once(flights, vols.uav[i], vols.uav[j],
+                             np.maximum(vols.t0[i], vols.t0[j]),
+                             np.minimum(vols.t1[i], vols.t1[j]), a, b)
+    return out
 
 
-def altitude(value: float) -> dict:
-    """An F3548 Altitude: metres above the WGS 84 ellipsoid."""
-    return {"value": round(float(value), 3), "reference": "W84", "units": "M"}
+def rounded(values: np.ndarray, digits: int) -> list[float]:
+    """``[round(v, digits) for v in values]``, in bulk: :func:`numpy.round` (scaled
+    rounding) except near a half, where Python's correctly rounded ``round`` decides."""
+    values = np.asarray(values, dtype=float)
+    out = np.round(values, digits)
+    scaled = values * 10.0 ** digits
+    near = np.flatnonzero(np.abs(scaled - np.floor(scaled) - 0.5) < 1e-3)
+    out = out.tolist()
+    for k in near.tolist():
+        out[k] = round(float(values[k]), digits)
+    return out
 
 
 def plan_intents(plan: GeoPlan, min_duration_s: float = DEFAULT_MIN_VOLUME_S) -> dict:
@@ -228,19 +303,24 @@ def plan_intents(plan: GeoPlan, min_duration_s: float = DEFAULT_MIN_VOLUME_S) ->
     ground = plan.georef.ground_m
     starts = rfc3339(plan.start, vols.t0 - tb)
     ends = rfc3339(plan.start, vols.t1 + tb)
-    rings = [shapely.get_coordinates(p.exterior)[:-1] for p in vols.outline]
-    sizes = np.cumsum([0] + [len(r) for r in rings])
-    flat = np.vstack(rings)
-    lon, lat, _ = plan.georef.to_lonlat(flat[:, 0], flat[:, 1])
-    per_uav: list[list] = [[] for _ in plan.tracks]
     order = np.lexsort((vols.t0, vols.uav))
-    for k in order:
-        s, e = sizes[k], sizes[k + 1]
-        vertices = [{"lat": round(float(la), 9), "lng": round(float(lo), 9)}
-                    for la, lo in zip(lat[s:e], lon[s:e], strict=True)]
-        volume = {"volume": {"outline_polygon": {"vertices": vertices},
-                             "altitude_lower": altitude(vols.z0[k] + ground),
-                             "altitude_upper": altitude(vols.z1[k] + ground)},
+    coords, ring = shapely.get_coordinates(shapely.get_exterior_ring(vols.outline[order]),
+                                           return_index=True)
+    closing = np.ones(len(ring), dtype=bool)  # each ring's repeated first vertex
+    closing[:-1] = ring[1:] != ring[:-1]
+    coords, ring = coords[~closing], ring[~closing]
+    lon, lat, _ = plan.georef.to_lonlat(coords[:, 0], coords[:, 1])
+    lat, lon = rounded(lat, 9), rounded(lon, 9)
+    vertices = [{"lat": la, "lng": lo} for la, lo in zip(lat, lon, strict=True)]
+    cuts = np.concatenate([[0], np.cumsum(np.bincount(ring, minlength=len(order)))]).tolist()
+    lower, upper = rounded(vols.z0[order] + ground, 3), rounded(vols.z1[order] + ground, 3)
+    per_uav: list[list] = [[] for _ in plan.tracks]
+    for n, k in enumerate(order.tolist()):
+        volume = {"volume": {"outline_polygon": {"vertices": vertices[cuts[n]:cuts[n + 1]]},
+                             "altitude_lower": {"value": lower[n], "reference": "W84",
+                                                "units": "M"},
+                             "altitude_upper": {"value": upper[n], "reference": "W84",
+                                                "units": "M"}},
                   "time_start": {"value": starts[k], "format": "RFC3339"},
                   "time_end": {"value": ends[k], "format": "RFC3339"}}
         per_uav[vols.uav[k]].append(volume)
