@@ -171,26 +171,44 @@ def make_volumes(flights: Flights, uav: np.ndarray, t0: np.ndarray, t1: np.ndarr
     if flat_track.any():  # a hover: the stretch is one point
         pts = shapely.points(flat[starts[flat_track], :2])
         outline[flat_track] = shapely.buffer(pts, a, quad_segs=QUAD_SEGS)
+    shapely.prepare(outline)  # for the exact intersection tests
     return Volumes(uav, t0, t1, outline, z0, z1)
 
 
-def intersecting_pairs(uav, t0, t1, outline, z0, z1, query=None) -> np.ndarray:
+def time_boxes(t0, t1, z0, z1) -> np.ndarray:
+    """The ``[t0, t1] x [z0, z1]`` boxes (padded by a millionth) that
+    :func:`intersecting_pairs` indexes."""
+    t0, t1, z0, z1 = (np.asarray(v, dtype=float) for v in (t0, t1, z0, z1))
+    return shapely.box(t0 - 1e-6 * (1 + np.abs(t0)), z0 - 1e-6 * (1 + np.abs(z0)),
+                       t1 + 1e-6 * (1 + np.abs(t1)), z1 + 1e-6 * (1 + np.abs(z1)))
+
+
+def intersecting_pairs(uav, t0, t1, outline, z0, z1, query=None, boxes=None) -> np.ndarray:
     """Pairs ``(i, j)``, ``i < j``, of volumes of different drones that meet in 4D.
 
     Time windows and altitude ranges must overlap for a positive length (touching ends
     do not count); outlines must intersect. With ``query`` (volume indices), only the
-    pairs holding one of those volumes. Boxes first (STRtree), then the cheap time and
-    altitude tests, then the exact outline test on what is left.
+    pairs holding one of those volumes. The time and altitude boxes first (an STRtree of
+    ``[t0, t1] x [z0, z1]``, the most selective test: the drones fly at once over much of
+    the same ground), then the exact time and altitude tests, the outlines' bounding
+    boxes, and the exact outline test on what is left. ``boxes``: :func:`time_boxes` of
+    the volumes, when the caller keeps them.
     """
     n = len(uav)
     if n < 2:
         return np.empty((0, 2), dtype=int)
-    tree = shapely.STRtree(outline)
+    uav = np.asarray(uav)
+    t0, t1, z0, z1 = (np.asarray(v, dtype=float) for v in (t0, t1, z0, z1))
+    boxes = time_boxes(t0, t1, z0, z1) if boxes is None else boxes
     query = np.arange(n) if query is None else np.asarray(query, dtype=int)
-    q, j = tree.query(outline[query])
+    q, j = shapely.STRtree(boxes).query(boxes[query])
     i = query[q]
     keep = (uav[i] != uav[j]) & (t0[i] < t1[j]) & (t0[j] < t1[i]) & (z0[i] < z1[j]) & \
         (z0[j] < z1[i])
+    i, j = i[keep], j[keep]
+    bounds = shapely.bounds(outline)
+    keep = (bounds[i, 0] <= bounds[j, 2]) & (bounds[j, 0] <= bounds[i, 2]) & \
+        (bounds[i, 1] <= bounds[j, 3]) & (bounds[j, 1] <= bounds[i, 3])
     i, j = i[keep], j[keep]
     code = np.unique(np.minimum(i, j).astype(np.int64) * n + np.maximum(i, j))
     pairs = np.column_stack([code // n, code % n]).astype(int)
@@ -240,8 +258,9 @@ def split_volumes(plan: GeoPlan, min_duration_s: float = DEFAULT_MIN_VOLUME_S,
     flights = Flights.of(plan)
     w = np.array(flight_windows(plan), dtype=float).reshape(-1, 3)
     vols = make_volumes(flights, w[:, 0].astype(int), w[:, 1], w[:, 2], a, b)
+    boxes = time_boxes(vols.t0 - tb, vols.t1 + tb, vols.z0, vols.z1)
     pairs = intersecting_pairs(vols.uav, vols.t0 - tb, vols.t1 + tb, vols.outline, vols.z0,
-                               vols.z1)
+                               vols.z1, boxes=boxes)
     meets = meeting(flights, vols, pairs, a, b, min_duration_s)
     while True:
         hit = np.unique(pairs[~meets].ravel())
@@ -260,8 +279,11 @@ def split_volumes(plan: GeoPlan, min_duration_s: float = DEFAULT_MIN_VOLUME_S,
         n_kept = int(keep.sum())
         vols = Volumes(*(np.concatenate([getattr(vols, f)[keep], getattr(new, f)])
                          for f in ("uav", "t0", "t1", "outline", "z0", "z1")))
+        boxes = np.concatenate([boxes[keep], time_boxes(new.t0 - tb, new.t1 + tb, new.z0,
+                                                        new.z1)])
         fresh = intersecting_pairs(vols.uav, vols.t0 - tb, vols.t1 + tb, vols.outline,
-                                   vols.z0, vols.z1, query=np.arange(n_kept, len(vols)))
+                                   vols.z0, vols.z1, query=np.arange(n_kept, len(vols)),
+                                   boxes=boxes)
         pairs = np.vstack([pairs, fresh])
         meets = np.concatenate([meets, meeting(flights, vols, fresh, a, b, min_duration_s)])
 
