@@ -99,32 +99,39 @@ class Flights:
               ) -> tuple[np.ndarray, np.ndarray]:
         """Global row ranges ``[lo, hi)`` of drone ``uav[k]``'s samples strictly after
         ``t0[k]`` and strictly before ``t1[k]``."""
-        lo = np.empty(len(uav), dtype=int)
-        hi = np.empty(len(uav), dtype=int)
-        for u, rows in by_value(uav):
+        order, cuts = grouped(uav)
+        t0s, t1s = t0[order], t1[order]
+        lo, hi = np.empty(len(uav), dtype=int), np.empty(len(uav), dtype=int)
+        for s, e in zip(cuts[:-1], cuts[1:], strict=True):
+            u = int(uav[order[s]])
             t, _ = self.track(u)
-            lo[rows] = np.searchsorted(t, t0[rows], "right") + self.start[u]
-            hi[rows] = np.searchsorted(t, t1[rows], "left") + self.start[u]
-        return lo, hi
+            lo[s:e] = np.searchsorted(t, t0s[s:e], "right") + self.start[u]
+            hi[s:e] = np.searchsorted(t, t1s[s:e], "left") + self.start[u]
+        out_lo, out_hi = np.empty_like(lo), np.empty_like(hi)
+        out_lo[order], out_hi[order] = lo, hi
+        return out_lo, out_hi
 
     def at(self, uav: np.ndarray, times: np.ndarray) -> np.ndarray:
         """Positions of drone ``uav[k]`` at ``times[k]`` (linear interpolation)."""
-        out = np.empty((len(uav), 3))
-        for u, rows in by_value(uav):
-            t, xyz = self.track(u)
-            tt = times[rows]
+        order, cuts = grouped(uav)
+        ts = times[order]
+        res = np.empty((3, len(uav)))
+        for s, e in zip(cuts[:-1], cuts[1:], strict=True):
+            t, xyz = self.track(int(uav[order[s]]))
             for c in range(3):
-                out[rows, c] = np.interp(tt, t, xyz[:, c])
+                res[c, s:e] = np.interp(ts[s:e], t, xyz[:, c])
+        out = np.empty((len(uav), 3))
+        out[order] = res.T
         return out
 
 
-def by_value(values: np.ndarray):
-    """``(value, indices)`` for each distinct value of an integer array."""
+def grouped(values: np.ndarray) -> tuple[np.ndarray, list[int]]:
+    """A stable order that groups equal values, and the group boundaries in it."""
     order = np.argsort(values, kind="stable")
+    if len(values) == 0:
+        return order, [0]
     cuts = np.flatnonzero(np.diff(values[order])) + 1
-    for rows in np.split(order, cuts):
-        if len(rows):
-            yield int(values[rows[0]]), rows
+    return order, [0, *cuts.tolist(), len(values)]
 
 
 def ranges(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -359,5 +366,6 @@ def plan_intents(plan: GeoPlan, min_duration_s: float = DEFAULT_MIN_VOLUME_S) ->
 def write_f3548(plan: GeoPlan, path: Path,
                 min_duration_s: float = DEFAULT_MIN_VOLUME_S) -> list[Path]:
     """Write the operational intents JSON; return the paths written."""
-    path.write_text(json.dumps(plan_intents(plan, min_duration_s)), encoding="utf-8")
+    path.write_text(json.dumps(plan_intents(plan, min_duration_s), check_circular=False),
+                    encoding="utf-8")
     return [path]
