@@ -11,7 +11,6 @@ equidistant frame centred on the volumes (:mod:`mctp.geo`).
 
 from __future__ import annotations
 
-import datetime as dt
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -45,8 +44,20 @@ def _number(value: object, where: str) -> float:
     return float(value)
 
 
+def _vertices(vertices: list, where: str) -> tuple[np.ndarray, np.ndarray]:
+    """(lat, lng) of one outline, each vertex checked (the slow path that names the
+    bad vertex)."""
+    try:
+        lat = np.array([_number(p["lat"], f"{where}: lat") for p in vertices])
+        lng = np.array([_number(p["lng"], f"{where}: lng") for p in vertices])
+    except (KeyError, TypeError):
+        raise InputError(f"{where}: every vertex must be {{\"lat\", \"lng\"}}") from None
+    return lat, lng
+
+
 def _volume(raw: object, where: str):
-    """(lng, lat, lower, upper, start, end) of one Volume4D in the F3548 JSON shape."""
+    """(vertices, lower, upper, start, end) of one Volume4D in the F3548 JSON shape (the
+    vertices unread: :func:`_outlines` reads them all at once)."""
     try:
         vol = raw["volume"]
         vertices = vol["outline_polygon"]["vertices"]
@@ -57,11 +68,6 @@ def _volume(raw: object, where: str):
                          f"volume.altitude_lower/upper, time_start/time_end.value)") from None
     if not isinstance(vertices, list) or len(vertices) < 3:
         raise InputError(f"{where}: outline_polygon needs at least 3 vertices")
-    try:
-        lat = np.array([_number(p["lat"], f"{where}: lat") for p in vertices])
-        lng = np.array([_number(p["lng"], f"{where}: lng") for p in vertices])
-    except (KeyError, TypeError):
-        raise InputError(f"{where}: every vertex must be {{\"lat\", \"lng\"}}") from None
     for alt, name in ((lower, "altitude_lower"), (upper, "altitude_upper")):
         if not isinstance(alt, dict) or alt.get("reference") != "W84" or \
                 alt.get("units") != "M":
@@ -74,21 +80,41 @@ def _volume(raw: object, where: str):
     if not z1 >= z0 or not t1 >= t0:
         raise InputError(f"{where}: altitude_upper/time_end must not be below "
                          f"altitude_lower/time_start")
-    return lng, lat, z0, z1, t0, t1
+    return vertices, z0, z1, t0, t1
+
+
+def _outlines(rows: list, wheres: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(lng, lat, sizes) of every volume's vertices, read in bulk; on anything but
+    numbers, the volumes are read one by one so that the error names the bad one."""
+    flat = [p for r in rows for p in r[3]]
+    try:
+        lat = [p["lat"] for p in flat]
+        lng = [p["lng"] for p in flat]
+        numbers = set(map(type, lat)) | set(map(type, lng)) <= {int, float}
+    except (KeyError, TypeError):
+        numbers = False
+    sizes = np.array([len(r[3]) for r in rows])
+    if not numbers:
+        read = [_vertices(r[3], where) for r, where in zip(rows, wheres, strict=True)]
+        return (np.concatenate([v[1] for v in read]), np.concatenate([v[0] for v in read]),
+                sizes)
+    return np.array(lng, dtype=float), np.array(lat, dtype=float), sizes
 
 
 def _volumes(doc: object, source: str):
     if not isinstance(doc, dict) or not isinstance(doc.get("operational_intents"), list):
         raise InputError(f"{source}: must be an object with an operational_intents list")
-    rows = []
+    rows, wheres = [], []
     for k, intent in enumerate(doc["operational_intents"]):
         where = f"{source}: operational_intents[{k}]"
         if not isinstance(intent, dict) or not isinstance(intent.get("volumes"), list):
             raise InputError(f"{where}: must be an object with a volumes list")
         uav = str(intent.get("uav", k))
         for v, raw in enumerate(intent["volumes"]):
-            rows.append((k, uav, v, *_volume(raw, f"{where}.volumes[{v}]")))
-    return rows
+            here = f"{where}.volumes[{v}]"
+            rows.append((k, uav, v, *_volume(raw, here)))
+            wheres.append(here)
+    return rows, wheres
 
 
 def check_intents(path: str | Path) -> IntentsReport:
@@ -100,29 +126,22 @@ def check_intents(path: str | Path) -> IntentsReport:
         raise InputError(f"{path}: no such file") from None
     except json.JSONDecodeError as exc:
         raise InputError(f"{path.name}: malformed JSON: {exc}") from None
-    rows = _volumes(doc, path.name)
+    rows, wheres = _volumes(doc, path.name)
     n_uavs = len(doc["operational_intents"])
     if len(rows) < 2:
         return IntentsReport(len(rows), n_uavs, ())
-    lng = np.concatenate([r[3] for r in rows])
-    lat = np.concatenate([r[4] for r in rows])
+    lng, lat, sizes = _outlines(rows, wheres)
     frame = Georef.at(float((lng.min() + lng.max()) / 2), float((lat.min() + lat.max()) / 2))
     x, y, _ = frame.to_local(lng, lat)
-    sizes = np.cumsum([0] + [len(r[3]) for r in rows])
-    outlines = np.empty(len(rows), dtype=object)
-    outlines[:] = [shapely.Polygon(np.column_stack([x[s:e], y[s:e]]))
-                   for s, e in zip(sizes[:-1], sizes[1:], strict=True)]
-    outlines = shapely.make_valid(outlines)
-    epoch = min(r[7] for r in rows)
-
-    def seconds(t: dt.datetime) -> float:
-        return (t - epoch).total_seconds()
-
+    rings = shapely.linearrings(np.column_stack([x, y]),
+                                indices=np.repeat(np.arange(len(rows)), sizes))
+    outlines = shapely.make_valid(shapely.polygons(rings))
+    epoch = min(r[6] for r in rows)
     owner = np.array([r[0] for r in rows])
-    t0 = np.array([seconds(r[7]) for r in rows])
-    t1 = np.array([seconds(r[8]) for r in rows])
-    z0 = np.array([r[5] for r in rows])
-    z1 = np.array([r[6] for r in rows])
+    t0 = np.array([(r[6] - epoch).total_seconds() for r in rows])
+    t1 = np.array([(r[7] - epoch).total_seconds() for r in rows])
+    z0 = np.array([r[4] for r in rows])
+    z1 = np.array([r[5] for r in rows])
     pairs = intersecting_pairs(owner, t0, t1, outlines, z0, z1)
     out = []
     for i, j in pairs:
