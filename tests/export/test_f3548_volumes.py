@@ -15,8 +15,7 @@ import pytest
 import shapely
 
 from mctp.errors import InputError
-from mctp.export.f3548 import QUAD_SEGS, TRACK_TOLERANCE_M, Flights, make_volumes, \
-    meet_at_once
+from mctp.export.f3548 import QUAD_SEGS, TRACK_TOLERANCE_M, Flights, make_volumes, meet_at_once
 from mctp.export.intents_check import check_intents
 
 A, B = 9.5, 4.5
@@ -76,8 +75,8 @@ def reference_meet(flights: Flights, u: int, w: int, t0: float, t1: float) -> bo
         return False
     (ta, xa), (tw, xw) = flights.track(u), flights.track(w)
     times = np.concatenate([[t0, t1], ta[(ta > t0) & (ta < t1)], tw[(tw > t0) & (tw < t1)]])
-    d = np.array([[np.interp(times, ta, xa[:, c]) - np.interp(times, tw, xw[:, c])
-                   for c in range(3)]])[0]
+    d = np.array([np.interp(times, ta, xa[:, c]) - np.interp(times, tw, xw[:, c])
+                  for c in range(3)])
     return bool(((d[0] ** 2 + d[1] ** 2 < 4 * A * A) & (np.abs(d[2]) < 2 * B)).any())
 
 
@@ -132,7 +131,7 @@ def test_a_bad_vertex_is_named(tmp_path, bad, fragment):
     doc = {"operational_intents": [{"uav": "a", "volumes": [volume()]},
                                    {"uav": "b", "volumes": [volume(), volume(**bad)]}]}
     (tmp_path / "i.json").write_text(json.dumps(doc))
-    with pytest.raises(InputError, match=None) as err:
+    with pytest.raises(InputError) as err:
         check_intents(tmp_path / "i.json")
     assert fragment in str(err.value) and "\n" not in str(err.value)
 
