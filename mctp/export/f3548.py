@@ -172,8 +172,12 @@ def make_volumes(flights: Flights, uav: np.ndarray, t0: np.ndarray, t1: np.ndarr
     z0 = np.minimum.reduceat(flat[:, 2], starts) - b
     z1 = np.maximum.reduceat(flat[:, 2], starts) + b
     lines = shapely.linestrings(flat[:, :2], indices=np.repeat(np.arange(n), sizes))
-    outline = shapely.buffer(shapely.simplify(lines, TRACK_TOLERANCE_M), a,
-                             quad_segs=QUAD_SEGS)
+    track = lines.copy()
+    bent = ~straight(flat[:, :2], starts, sizes)
+    track[~bent] = shapely.linestrings(
+        np.stack([flat[starts[~bent], :2], flat[(starts + sizes - 1)[~bent], :2]], axis=1))
+    track[bent] = shapely.simplify(lines[bent], TRACK_TOLERANCE_M)
+    outline = shapely.buffer(track, a, quad_segs=QUAD_SEGS)
     flat_track = shapely.is_empty(outline) | (shapely.length(lines) < 1e-6)
     if flat_track.any():  # a hover: the stretch is one point
         pts = shapely.points(flat[starts[flat_track], :2])
@@ -188,6 +192,27 @@ def time_boxes(t0, t1, z0, z1) -> np.ndarray:
     t0, t1, z0, z1 = (np.asarray(v, dtype=float) for v in (t0, t1, z0, z1))
     return shapely.box(t0 - 1e-6 * (1 + np.abs(t0)), z0 - 1e-6 * (1 + np.abs(z0)),
                        t1 + 1e-6 * (1 + np.abs(t1)), z1 + 1e-6 * (1 + np.abs(z1)))
+
+
+def straight(xy: np.ndarray, starts: np.ndarray, sizes: np.ndarray) -> np.ndarray:
+    """For each polyline ``xy[starts[k]:starts[k] + sizes[k]]``: True when its
+    simplification (:data:`TRACK_TOLERANCE_M`) is surely its end points alone, that is,
+    every point lies within half the tolerance of the segment from its first to its last
+    point, and that segment is longer than the tolerance (no closed line). Two-point lines
+    are straight. Such lines need no call to the simplifier (most legs, sampled along a
+    straight path)."""
+    n = len(starts)
+    owner = np.repeat(np.arange(n), sizes)
+    p0, p1 = xy[starts], xy[starts + sizes - 1]
+    d = p1 - p0
+    length2 = (d * d).sum(axis=1)
+    rel = xy - p0[owner]
+    s = np.clip((rel * d[owner]).sum(axis=1) / np.where(length2 > 0, length2, 1.0)[owner],
+                0.0, 1.0)
+    off = rel - s[:, None] * d[owner]
+    far = np.maximum.reduceat((off * off).sum(axis=1), starts) if n else np.empty(0)
+    tol = TRACK_TOLERANCE_M
+    return (sizes == 2) | ((far < (tol / 2) ** 2) & (length2 > tol * tol))
 
 
 def intersecting_pairs(uav, t0, t1, outline, z0, z1, query=None, boxes=None) -> np.ndarray:

@@ -22,7 +22,9 @@ A, B = 9.5, 4.5
 
 
 def random_flights(rng, n_uavs=4, n=40) -> Flights:
-    """Tracks with increasing (sometimes repeated) times and wandering positions."""
+    """Tracks with increasing (sometimes repeated) times and wandering positions, and
+    four straight ones sampled every second, with jitter about the simplification
+    tolerance."""
     ts, xyzs = [], []
     for _ in range(n_uavs):
         dt_s = rng.uniform(0.2, 3.0, n - 1)
@@ -31,6 +33,11 @@ def random_flights(rng, n_uavs=4, n=40) -> Flights:
         steps = rng.normal(0, 6, (n, 3)) * [1, 1, 0.3]
         steps[rng.random(n) < 0.2] = 0.0  # hovers
         xyzs.append(np.cumsum(steps, axis=0) + [0, 0, 40])
+    for jitter in (0.0, 0.02, 0.04, 0.2):  # straight legs, off the line by up to jitter
+        ts.append(np.arange(n, dtype=float))
+        xyz = np.linspace([0, 0, 30], [300, 100, 50], n)
+        xyz[1:-1, :2] += rng.uniform(-jitter, jitter, (n - 2, 2))
+        xyzs.append(xyz)
     sizes = [len(t) for t in ts]
     return Flights(np.concatenate(ts), np.vstack(xyzs),
                    np.concatenate([[0], np.cumsum(sizes)]).astype(int))
@@ -84,10 +91,10 @@ def test_bulk_volumes_equal_one_at_a_time():
     """Every outline and altitude bound of the bulk cut equals the window's own."""
     rng = np.random.default_rng(3)
     flights = random_flights(rng)
-    uav, t0, t1 = random_windows(rng, flights, 120)
+    uav, t0, t1 = random_windows(rng, flights, 300)
     vols = make_volumes(flights, uav, t0, t1, A, B)
-    assert len(vols) == 120
-    for k in range(120):
+    assert len(vols) == 300
+    for k in range(300):
         outline, z0, z1 = reference_volume(flights, int(uav[k]), t0[k], t1[k])
         assert shapely.equals_exact(vols.outline[k], outline, 0.0), k
         assert (vols.z0[k], vols.z1[k]) == (z0, z1)
