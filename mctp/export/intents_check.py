@@ -11,7 +11,9 @@ equidistant frame centred on the volumes (:mod:`mctp.geo`).
 
 from __future__ import annotations
 
+import datetime as dt
 import json
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -42,6 +44,31 @@ def _number(value: object, where: str) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise InputError(f"{where}: must be a number, got {value!r}")
     return float(value)
+
+
+ORDER_ERROR = "altitude_upper/time_end must not be below altitude_lower/time_start"
+
+#: The RFC 3339 UTC times that numpy reads in bulk (others go through parse_start).
+UTC_TIME = re.compile(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d(\.\d{1,6})?Z")
+
+
+def _times(rows: list, wheres: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    """Start and end of every volume in microseconds (UTC, int64), checked in order."""
+    texts = [r[6] for r in rows] + [r[7] for r in rows]
+    if all(UTC_TIME.fullmatch(t) for t in texts):
+        us = np.array([t[:-1] for t in texts], dtype="datetime64[us]").astype(np.int64)
+    else:
+        epoch = dt.datetime(1970, 1, 1, tzinfo=dt.UTC)
+        n = len(rows)
+        us = np.array([(parse_start(t, f"{wheres[k % n]}: "
+                                       f"{'time_start' if k < n else 'time_end'}") - epoch)
+                       // dt.timedelta(microseconds=1) for k, t in enumerate(texts)],
+                      dtype=np.int64)
+    t0, t1 = us[:len(rows)], us[len(rows):]
+    bad = np.flatnonzero(t1 < t0)
+    if len(bad):
+        raise InputError(f"{wheres[bad[0]]}: {ORDER_ERROR}")
+    return t0, t1
 
 
 def _vertices(vertices: list, where: str) -> tuple[np.ndarray, np.ndarray]:
@@ -75,12 +102,9 @@ def _volume(raw: object, where: str):
                              f"\"M\"}}")
     z0 = _number(lower.get("value"), f"{where}: altitude_lower.value")
     z1 = _number(upper.get("value"), f"{where}: altitude_upper.value")
-    t0 = parse_start(str(t_start), f"{where}: time_start")
-    t1 = parse_start(str(t_end), f"{where}: time_end")
-    if not z1 >= z0 or not t1 >= t0:
-        raise InputError(f"{where}: altitude_upper/time_end must not be below "
-                         f"altitude_lower/time_start")
-    return vertices, z0, z1, t0, t1
+    if not z1 >= z0:
+        raise InputError(f"{where}: {ORDER_ERROR}")
+    return vertices, z0, z1, str(t_start), str(t_end)
 
 
 def _outlines(rows: list, wheres: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -128,18 +152,20 @@ def check_intents(path: str | Path) -> IntentsReport:
         raise InputError(f"{path.name}: malformed JSON: {exc}") from None
     rows, wheres = _volumes(doc, path.name)
     n_uavs = len(doc["operational_intents"])
+    if not rows:
+        return IntentsReport(0, n_uavs, ())
+    lng, lat, sizes = _outlines(rows, wheres)
+    us0, us1 = _times(rows, wheres)
     if len(rows) < 2:
         return IntentsReport(len(rows), n_uavs, ())
-    lng, lat, sizes = _outlines(rows, wheres)
     frame = Georef.at(float((lng.min() + lng.max()) / 2), float((lat.min() + lat.max()) / 2))
     x, y, _ = frame.to_local(lng, lat)
     rings = shapely.linearrings(np.column_stack([x, y]),
                                 indices=np.repeat(np.arange(len(rows)), sizes))
     outlines = shapely.make_valid(shapely.polygons(rings))
-    epoch = min(r[6] for r in rows)
+    epoch = us0.min()
     owner = np.array([r[0] for r in rows])
-    t0 = np.array([(r[6] - epoch).total_seconds() for r in rows])
-    t1 = np.array([(r[7] - epoch).total_seconds() for r in rows])
+    t0, t1 = (us0 - epoch) / 1e6, (us1 - epoch) / 1e6
     z0 = np.array([r[4] for r in rows])
     z1 = np.array([r[5] for r in rows])
     pairs = intersecting_pairs(owner, t0, t1, outlines, z0, z1)

@@ -166,3 +166,26 @@ def test_overlapping_volumes_of_two_drones_are_found(tmp_path):
     assert report.volumes == 3 and [(p["a"]["uav"], p["b"]["uav"]) for p in report.pairs] \
         == [("a", "b")]
     assert report.pairs[0]["overlap_s"] == 10.0
+
+
+def test_times_with_offsets_and_bad_times(tmp_path):
+    """A time with an offset is read as UTC (the same instant as its Z form); an unparsable
+    time or an end before the start names its volume; one bad volume alone is caught."""
+    shifted = volume()
+    shifted["time_start"]["value"] = "2026-12-16T11:00:05+02:00"  # 09:00:05Z
+    doc = {"operational_intents": [{"uav": "a", "volumes": [volume()]},
+                                   {"uav": "b", "volumes": [shifted]}]}
+    (tmp_path / "i.json").write_text(json.dumps(doc))
+    report = check_intents(tmp_path / "i.json")
+    assert [p["overlap_s"] for p in report.pairs] == [5.0]
+    for field, text, fragment in (("time_start", "noon", "volumes[0]: time_start"),
+                                  ("time_end", "2026-12-16T08:00:00Z",
+                                   "volumes[0]: altitude_upper/time_end")):
+        bad = volume()
+        bad[field]["value"] = text
+        for intents in ([{"uav": "a", "volumes": [volume()]}, {"uav": "b", "volumes": [bad]}],
+                        [{"uav": "b", "volumes": [bad]}]):
+            (tmp_path / "i.json").write_text(json.dumps({"operational_intents": intents}))
+            with pytest.raises(InputError) as err:
+                check_intents(tmp_path / "i.json")
+            assert fragment in str(err.value), str(err.value)
