@@ -165,8 +165,8 @@ def make_volumes(flights: Flights, uav: np.ndarray, t0: np.ndarray, t1: np.ndarr
     sizes = hi - lo + 2
     starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
     flat = np.empty((int(sizes.sum()), 3))
-    flat[starts] = flights.at(uav, t0)
-    flat[starts + sizes - 1] = flights.at(uav, t1)
+    ends = flights.at(np.concatenate([uav, uav]), np.concatenate([t0, t1]))
+    flat[starts], flat[starts + sizes - 1] = ends[:n], ends[n:]
     rows, owner = ranges(lo, hi)
     flat[rows - lo[owner] + starts[owner] + 1] = flights.xyz[rows]
     z0 = np.minimum.reduceat(flat[:, 2], starts) - b
@@ -266,7 +266,9 @@ def meet_at_once(flights: Flights, u: np.ndarray, w: np.ndarray, t0: np.ndarray,
         times.append(flights.t[rows])
         pair.append(owner)
     times, pair = np.concatenate(times), np.concatenate(pair)
-    d = flights.at(u[pair], times) - flights.at(w[pair], times)
+    m = len(times)
+    both = flights.at(np.concatenate([u[pair], w[pair]]), np.concatenate([times, times]))
+    d = both[:m] - both[m:]
     close = (d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] < 4 * a * a) & (np.abs(d[:, 2]) < 2 * b)
     return (np.bincount(pair[close], minlength=n) > 0) & (t1 > t0)
 
