@@ -6,17 +6,27 @@ Chromosome: two layers over the tasks, the visiting ``order`` (a permutation) an
 partially matched crossover, a two-point crossover that repairs duplicates) and
 two-point crossover on the allocation; two-point swap mutation of the order and
 allocation mutation (a gene set to another drone). Tournament selection with elitism.
-The whole population is decoded in one numba call (:mod:`.decoder`). The optional
-memetic step applies 2-opt to each drone's order of the best individuals every
-generation (``memetic``: how many; 0 turns it off) by iterated local search
-(:mod:`.local_search`: 2-opt, Or-opt, swaps and 2-opt* between the drones' routes, then
-``ils_iterations`` rounds of perturbation and descent), kept only when the decoded F
-does not get worse (Lamarckian: the improved chromosome replaces the individual).
+The whole population is decoded in one numba call (:mod:`.decoder`).
 
-Parameters (``params``): ``population`` (200), ``generations`` (200), ``cx_prob``
-(0.8), ``mut_prob`` (0.3), ``alloc_mut_prob`` (0.2), ``tournament`` (3), ``elite`` (2),
-``memetic`` (2), ``ils_iterations`` (10; 0 is a plain descent), ``stall_generations``
-(none: stop after that many generations without improvement), ``hold_elite`` (2).
+Memetic additions (issue 15; the paper's GA alone stalled 3-13% above OR-Tools on the
+real-scale preset and missed MILP optima): every generation the ``memetic`` best
+*distinct* individuals get an iterated local search (:mod:`.local_search`: 2-opt,
+Or-opt that may empty or open a drone, swaps and 2-opt* between the drones' routes, on
+granular neighbourhoods of ``neighbours`` nearest tasks, then ``ils_iterations`` rounds
+of perturbation and descent) and a share ``offspring_ls`` of the offspring a descent;
+an improved chromosome replaces the individual when its decoded F is no worse
+(Lamarckian). A fleet mutation (``fleet_mut_prob``) empties a drone or gives an idle
+one a run of another's tasks. After ``restart_generations`` generations without a
+better plan the population but the elite is drawn afresh. No step depends on the
+number of generations or the time limit: with the same seed a larger budget runs the
+same trajectory further, so it never returns a worse plan.
+
+Parameters (:class:`DeapConfig`, ``--param KEY=VALUE``): ``population`` (100),
+``generations`` (200), ``cx_prob`` (0.8), ``mut_prob`` (0.3), ``alloc_mut_prob``
+(0.2), ``fleet_mut_prob`` (0.1), ``tournament`` (3), ``elite`` (2), ``memetic`` (2),
+``ils_iterations`` (5; 0 is a plain descent), ``offspring_ls`` (0.3), ``neighbours``
+(20), ``restart_generations`` (40; 0: never), ``stall_generations`` (none: stop after
+that many generations without improvement), ``hold_elite`` (2).
 
 The bilevel loop (paper section 4.2): given a ``hold_oracle`` (a callable from an
 :class:`~mctp.models.upper.AllocationPlan` to its holds ``{(route, position): s}``, or
@@ -51,15 +61,19 @@ from mctp.solvers.upper import decoder, local_search
 class DeapConfig:
     """The GA's parameters (``--param KEY=VALUE``); see the module docstring."""
 
-    population: int = 200
+    population: int = 100
     generations: int = 200
     cx_prob: float = 0.8
     mut_prob: float = 0.3
     alloc_mut_prob: float = 0.2
+    fleet_mut_prob: float = 0.1
     tournament: int = 3
     elite: int = 2
     memetic: int = 2
-    ils_iterations: int = 10
+    ils_iterations: int = 5
+    offspring_ls: float = 0.3
+    restart_generations: int = 40
+    neighbours: int = 20
     stall_generations: int | None = None
     hold_elite: int = 2
 
@@ -163,7 +177,12 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
     pop_size, generations = int(cfg["population"]), int(cfg["generations"])
     if pop_size < 2 or generations < 0:
         raise InputError("deap: population must be >= 2 and generations >= 0")
+    if not 0.0 <= float(cfg["offspring_ls"]) <= 1.0:
+        raise InputError(f"deap: offspring_ls must be in [0, 1], got {cfg['offspring_ls']}")
+    if int(cfg["neighbours"]) < 1:
+        raise InputError(f"deap: neighbours must be >= 1, got {cfg['neighbours']}")
     lo, hi = problem.min_uavs, min(problem.max_uavs, n)
+    neighbours = local_search.granular_neighbours(problem.time_s, m, int(cfg["neighbours"]))
 
     def new_individual() -> list:
         order = list(range(n))
@@ -180,6 +199,30 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
             ind[0][i], ind[0][j] = ind[0][j], ind[0][i]
         if rng.random() < cfg["alloc_mut_prob"]:
             ind[1][rng.randrange(n)] = rng.randrange(m)
+        if rng.random() < cfg["fleet_mut_prob"]:
+            fleet_mutation(ind[1])
+
+    def fleet_mutation(alloc: list) -> None:
+        """Empty a drone (its tasks to the others that fly) or open an idle one (it takes
+        a run of another drone's tasks): the fleet-size moves one gene at a time rarely
+        makes."""
+        flying = sorted(set(alloc))
+        idle = [d for d in range(m) if d not in flying]
+        if len(flying) > max(lo, 1) and (not idle or len(flying) >= hi or rng.random() < 0.5):
+            gone = rng.choice(flying)
+            others = [d for d in flying if d != gone]
+            for pos in range(n):
+                if alloc[pos] == gone:
+                    alloc[pos] = rng.choice(others)
+        elif idle and len(flying) < hi:
+            donor = rng.choice(flying)
+            mine = [pos for pos in range(n) if alloc[pos] == donor]
+            if len(mine) >= 2:
+                a = rng.randrange(len(mine) - 1)
+                b = rng.randrange(a + 1, len(mine))
+                new = rng.choice(idle)
+                for pos in mine[a:b]:
+                    alloc[pos] = new
 
     true_f: dict[tuple, float] = {}  # the oracle's verdicts, by chromosome
     hold_elite = int(cfg["hold_elite"]) if hold_oracle is not None else 0
@@ -216,12 +259,23 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
         return int(np.flatnonzero(exact)[np.argmin(fit[exact])]) if exact.any() else \
             int(np.argmin(fit))
 
-    def improve(ind: list) -> list:
+    def improve(ind: list, iterations: int) -> list:
         order = np.array(ind[0], dtype=np.int64)
         alloc = np.array(ind[1], dtype=np.int64)
-        local_search.improve_chromosome(order, alloc, *data.args(), int(cfg["ils_iterations"]),
-                                        rng.randrange(1 << 62))
+        local_search.improve_chromosome(order, alloc, *data.args(), iterations,
+                                        rng.randrange(1 << 62), neighbours)
         return [order.tolist(), alloc.tolist()]
+
+    def distinct_best(fit: np.ndarray, count: int) -> list[int]:
+        """Indices of the ``count`` best individuals with different F."""
+        out, last = [], None
+        for i in np.argsort(fit, kind="stable"):
+            if last is None or fit[i] > last + 1e-12 * (1.0 + abs(last)):
+                out.append(int(i))
+                last = fit[i]
+                if len(out) == count:
+                    break
+        return out
 
     pop = [new_individual() for _ in range(pop_size)]
     fit, exact = score(pop)
@@ -230,6 +284,10 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
     history = [(time.perf_counter() - start, 0, best_f)]
     termination, gen = "iteration_limit", 0
     elite_n, memetic = int(cfg["elite"]), int(cfg["memetic"])
+    ils = int(cfg["ils_iterations"])
+    n_offspring_ls = int(round(float(cfg["offspring_ls"]) * pop_size))
+    restart_after = cfg["restart_generations"]
+    last_gain = 0
     stop = MaxIterations(generations)
     if cfg["stall_generations"] is not None:
         stop = stop | NoImprovement(int(cfg["stall_generations"]))
@@ -244,22 +302,30 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
             termination = timer.reason
             gen -= 1
             break
-        ranked = np.argsort(fit)
+        ranked = distinct_best(fit, max(elite_n, memetic))
         elite = [[list(pop[i][0]), list(pop[i][1])] for i in ranked[:elite_n]]
         if memetic:
-            elite += [improve(pop[i]) for i in ranked[:memetic]]
-        chosen = _tournament(pop, fit, pop_size - len(elite), int(cfg["tournament"]), rng)
-        offspring = [[list(ind[0]), list(ind[1])] for ind in chosen]
-        for a, b in zip(offspring[::2], offspring[1::2], strict=False):
-            if rng.random() < cfg["cx_prob"]:
-                crossover(a, b)
-        for ind in offspring:
-            mutate(ind)
+            elite += [improve(pop[i], ils) for i in ranked[:memetic]]
+        if restart_after and gen - last_gain > int(restart_after):
+            # the population has converged: keep the elite, draw the rest afresh
+            offspring = [new_individual() for _ in range(pop_size - len(elite))]
+            last_gain = gen
+        else:
+            chosen = _tournament(pop, fit, pop_size - len(elite), int(cfg["tournament"]), rng)
+            offspring = [[list(ind[0]), list(ind[1])] for ind in chosen]
+            for a, b in zip(offspring[::2], offspring[1::2], strict=False):
+                if rng.random() < cfg["cx_prob"]:
+                    crossover(a, b)
+            for ind in offspring:
+                mutate(ind)
+        for k in rng.sample(range(len(offspring)), min(n_offspring_ls, len(offspring))):
+            offspring[k] = improve(offspring[k], 0)
         pop = elite + offspring
         fit, exact = score(pop)
         i = best_of(fit, exact)
         if fit[i] < best_f - 1e-12:
             best, best_f = [list(pop[i][0]), list(pop[i][1])], float(fit[i])
+            last_gain = gen
         history.append((time.perf_counter() - start, gen, best_f))
     plan = data.plan(np.array(best[0], dtype=np.int64), np.array(best[1], dtype=np.int64))
     evaluation = evaluate(problem, plan)
