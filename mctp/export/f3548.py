@@ -86,8 +86,10 @@ class Flights:
     def of(cls, plan: GeoPlan) -> Flights:
         """The plan's tracks, concatenated."""
         sizes = [len(track.t_s) for track in plan.tracks]
-        return cls(np.concatenate([np.asarray(tr.t_s, float) for tr in plan.tracks]),
-                   np.vstack([np.asarray(tr.xyz, float) for tr in plan.tracks]),
+        return cls(np.concatenate([np.asarray(tr.t_s, float) for tr in plan.tracks] +
+                                  [np.empty(0)]),
+                   np.vstack([np.asarray(tr.xyz, float).reshape(-1, 3)
+                              for tr in plan.tracks] + [np.empty((0, 3))]),
                    np.concatenate([[0], np.cumsum(sizes)]).astype(int))
 
     def track(self, u: int) -> tuple[np.ndarray, np.ndarray]:
@@ -161,6 +163,8 @@ def make_volumes(flights: Flights, uav: np.ndarray, t0: np.ndarray, t1: np.ndarr
     uav = np.asarray(uav, dtype=int)
     t0, t1 = np.asarray(t0, dtype=float), np.asarray(t1, dtype=float)
     n = len(uav)
+    if n == 0:
+        return Volumes(uav, t0, t1, np.empty(0, dtype=object), np.empty(0), np.empty(0))
     lo, hi = flights.inner(uav, t0, t1)
     sizes = hi - lo + 2
     starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
