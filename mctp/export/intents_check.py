@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import datetime as dt
 import json
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -45,8 +46,45 @@ def _number(value: object, where: str) -> float:
     return float(value)
 
 
+ORDER_ERROR = "altitude_upper/time_end must not be below altitude_lower/time_start"
+
+#: The RFC 3339 UTC times that numpy reads in bulk (others go through parse_start).
+UTC_TIME = re.compile(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d(\.\d{1,6})?Z")
+
+
+def _times(rows: list, wheres: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    """Start and end of every volume in microseconds (UTC, int64), checked in order."""
+    texts = [r[6] for r in rows] + [r[7] for r in rows]
+    if all(UTC_TIME.fullmatch(t) for t in texts):
+        us = np.array([t[:-1] for t in texts], dtype="datetime64[us]").astype(np.int64)
+    else:
+        epoch = dt.datetime(1970, 1, 1, tzinfo=dt.UTC)
+        n = len(rows)
+        us = np.array([(parse_start(t, f"{wheres[k % n]}: "
+                                       f"{'time_start' if k < n else 'time_end'}") - epoch)
+                       // dt.timedelta(microseconds=1) for k, t in enumerate(texts)],
+                      dtype=np.int64)
+    t0, t1 = us[:len(rows)], us[len(rows):]
+    bad = np.flatnonzero(t1 < t0)
+    if len(bad):
+        raise InputError(f"{wheres[bad[0]]}: {ORDER_ERROR}")
+    return t0, t1
+
+
+def _vertices(vertices: list, where: str) -> tuple[np.ndarray, np.ndarray]:
+    """(lat, lng) of one outline, each vertex checked (the slow path that names the
+    bad vertex)."""
+    try:
+        lat = np.array([_number(p["lat"], f"{where}: lat") for p in vertices])
+        lng = np.array([_number(p["lng"], f"{where}: lng") for p in vertices])
+    except (KeyError, TypeError):
+        raise InputError(f"{where}: every vertex must be {{\"lat\", \"lng\"}}") from None
+    return lat, lng
+
+
 def _volume(raw: object, where: str):
-    """(lng, lat, lower, upper, start, end) of one Volume4D in the F3548 JSON shape."""
+    """(vertices, lower, upper, start, end) of one Volume4D in the F3548 JSON shape (the
+    vertices unread: :func:`_outlines` reads them all at once)."""
     try:
         vol = raw["volume"]
         vertices = vol["outline_polygon"]["vertices"]
@@ -57,11 +95,6 @@ def _volume(raw: object, where: str):
                          f"volume.altitude_lower/upper, time_start/time_end.value)") from None
     if not isinstance(vertices, list) or len(vertices) < 3:
         raise InputError(f"{where}: outline_polygon needs at least 3 vertices")
-    try:
-        lat = np.array([_number(p["lat"], f"{where}: lat") for p in vertices])
-        lng = np.array([_number(p["lng"], f"{where}: lng") for p in vertices])
-    except (KeyError, TypeError):
-        raise InputError(f"{where}: every vertex must be {{\"lat\", \"lng\"}}") from None
     for alt, name in ((lower, "altitude_lower"), (upper, "altitude_upper")):
         if not isinstance(alt, dict) or alt.get("reference") != "W84" or \
                 alt.get("units") != "M":
@@ -69,26 +102,43 @@ def _volume(raw: object, where: str):
                              f"\"M\"}}")
     z0 = _number(lower.get("value"), f"{where}: altitude_lower.value")
     z1 = _number(upper.get("value"), f"{where}: altitude_upper.value")
-    t0 = parse_start(str(t_start), f"{where}: time_start")
-    t1 = parse_start(str(t_end), f"{where}: time_end")
-    if not z1 >= z0 or not t1 >= t0:
-        raise InputError(f"{where}: altitude_upper/time_end must not be below "
-                         f"altitude_lower/time_start")
-    return lng, lat, z0, z1, t0, t1
+    if not z1 >= z0:
+        raise InputError(f"{where}: {ORDER_ERROR}")
+    return vertices, z0, z1, str(t_start), str(t_end)
+
+
+def _outlines(rows: list, wheres: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(lng, lat, sizes) of every volume's vertices, read in bulk; on anything but
+    numbers, the volumes are read one by one so that the error names the bad one."""
+    flat = [p for r in rows for p in r[3]]
+    try:
+        lat = [p["lat"] for p in flat]
+        lng = [p["lng"] for p in flat]
+        numbers = set(map(type, lat)) | set(map(type, lng)) <= {int, float}
+    except (KeyError, TypeError):
+        numbers = False
+    sizes = np.array([len(r[3]) for r in rows])
+    if not numbers:
+        read = [_vertices(r[3], where) for r, where in zip(rows, wheres, strict=True)]
+        return (np.concatenate([v[1] for v in read]), np.concatenate([v[0] for v in read]),
+                sizes)
+    return np.array(lng, dtype=float), np.array(lat, dtype=float), sizes
 
 
 def _volumes(doc: object, source: str):
     if not isinstance(doc, dict) or not isinstance(doc.get("operational_intents"), list):
         raise InputError(f"{source}: must be an object with an operational_intents list")
-    rows = []
+    rows, wheres = [], []
     for k, intent in enumerate(doc["operational_intents"]):
         where = f"{source}: operational_intents[{k}]"
         if not isinstance(intent, dict) or not isinstance(intent.get("volumes"), list):
             raise InputError(f"{where}: must be an object with a volumes list")
         uav = str(intent.get("uav", k))
         for v, raw in enumerate(intent["volumes"]):
-            rows.append((k, uav, v, *_volume(raw, f"{where}.volumes[{v}]")))
-    return rows
+            here = f"{where}.volumes[{v}]"
+            rows.append((k, uav, v, *_volume(raw, here)))
+            wheres.append(here)
+    return rows, wheres
 
 
 def check_intents(path: str | Path) -> IntentsReport:
@@ -100,29 +150,24 @@ def check_intents(path: str | Path) -> IntentsReport:
         raise InputError(f"{path}: no such file") from None
     except json.JSONDecodeError as exc:
         raise InputError(f"{path.name}: malformed JSON: {exc}") from None
-    rows = _volumes(doc, path.name)
+    rows, wheres = _volumes(doc, path.name)
     n_uavs = len(doc["operational_intents"])
+    if not rows:
+        return IntentsReport(0, n_uavs, ())
+    lng, lat, sizes = _outlines(rows, wheres)
+    us0, us1 = _times(rows, wheres)
     if len(rows) < 2:
         return IntentsReport(len(rows), n_uavs, ())
-    lng = np.concatenate([r[3] for r in rows])
-    lat = np.concatenate([r[4] for r in rows])
     frame = Georef.at(float((lng.min() + lng.max()) / 2), float((lat.min() + lat.max()) / 2))
     x, y, _ = frame.to_local(lng, lat)
-    sizes = np.cumsum([0] + [len(r[3]) for r in rows])
-    outlines = np.empty(len(rows), dtype=object)
-    outlines[:] = [shapely.Polygon(np.column_stack([x[s:e], y[s:e]]))
-                   for s, e in zip(sizes[:-1], sizes[1:], strict=True)]
-    outlines = shapely.make_valid(outlines)
-    epoch = min(r[7] for r in rows)
-
-    def seconds(t: dt.datetime) -> float:
-        return (t - epoch).total_seconds()
-
+    rings = shapely.linearrings(np.column_stack([x, y]),
+                                indices=np.repeat(np.arange(len(rows)), sizes))
+    outlines = shapely.make_valid(shapely.polygons(rings))
+    epoch = us0.min()
     owner = np.array([r[0] for r in rows])
-    t0 = np.array([seconds(r[7]) for r in rows])
-    t1 = np.array([seconds(r[8]) for r in rows])
-    z0 = np.array([r[5] for r in rows])
-    z1 = np.array([r[6] for r in rows])
+    t0, t1 = (us0 - epoch) / 1e6, (us1 - epoch) / 1e6
+    z0 = np.array([r[4] for r in rows])
+    z1 = np.array([r[5] for r in rows])
     pairs = intersecting_pairs(owner, t0, t1, outlines, z0, z1)
     out = []
     for i, j in pairs:
