@@ -20,6 +20,15 @@ from mctp.solvers.lower import greedy
 from mctp.solvers.results import Result, lower_result
 from mctp.solvers.stop import time_limit
 
+#: Priority planning's own budget (s) when an exact backend runs out of time without
+#: holds that keep every row: at least this long (or a quarter of the time limit, if
+#: more), counted from when the fallback starts, not from the spent limit. A solve can
+#: therefore end up to this much past its time limit; priority planning takes well under
+#: a second on busy-virtual's plans (``benchmarks/lower_fallback.py``).
+FALLBACK_MIN_S = 5.0
+#: Share of the time limit priority planning's fallback gets when that is more.
+FALLBACK_SHARE = 0.25
+
 
 def _row_anchors(problem: HoldingProblem) -> tuple[np.ndarray, np.ndarray]:
     """Per disjunction and per linear row, one hold its events sum (-1: none)."""
@@ -160,8 +169,11 @@ def solve_by_parts(problem: HoldingProblem, solve_one, solver: str, config, *,
     all are proven, for an ``exact`` backend); the objective and the check are those of
     the whole problem. Should the time run out before the parts' holds keep every row,
     priority planning's holds are returned (termination ``time_limit``) with the parts'
-    bounds. Without a split (a makespan weight, or a constant row broken), the whole
-    problem goes to ``solve_one``.
+    bounds; priority planning then has a budget of its own (:data:`FALLBACK_MIN_S`, or
+    :data:`FALLBACK_SHARE` of the limit if more), so the exact backend's spent limit does
+    not starve it. The same holds replace parts' holds that break a row of the whole
+    (an aborted solver's point). Without a split (a makespan weight, or a constant row
+    broken), the whole problem goes to ``solve_one``.
     """
     start = time.perf_counter()
 
@@ -185,7 +197,8 @@ def solve_by_parts(problem: HoldingProblem, solve_one, solver: str, config, *,
             return lower_result(solver, None, "infeasible", elapsed(), message=result.message)
         rescue = solve_by_parts(problem, greedy.solve_one, "greedy", greedy.GreedyConfig(),
                                 time_limit_s=None if time_limit_s is None else
-                                max(0.25 * time_limit_s, 1.0), exact=False)
+                                max(FALLBACK_SHARE * time_limit_s, FALLBACK_MIN_S),
+                                exact=False)
         bound = float(sum(r.bound or 0.0 for _, r in results.values()))
         if result is not None and result.bound is not None:
             bound += result.bound
@@ -235,6 +248,10 @@ def solve_by_parts(problem: HoldingProblem, solve_one, solver: str, config, *,
     parts_done = [r for _, r in results.values()]
     messages = [r.message for r in parts_done if r.message]
     ok, broken_rows = check_holds(problem, holds, tol=1e-5)
+    if not ok and exact:  # an aborted solver's point: priority planning's holds instead
+        rescued = fallback()
+        if rescued.holds_s is not None:
+            return rescued
     termination = _worst(parts_done, "optimal" if exact else "converged")
     if not ok:
         termination = "error"

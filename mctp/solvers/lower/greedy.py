@@ -10,7 +10,10 @@ bound ``h <= a`` or ``h >= b`` on that hold (or a constant). The smallest feasib
 is found by jumping from violated lower bounds to the next side that opens. Sortie
 endurance rows bound every hold of their sortie from above. A drone that gets stuck (a
 hold it needs would break an upper bound) is planned again with a longer wait before
-take-off, one second (one step in grid mode) at a time.
+take-off: longer by the amount the stuck hold's need went over its bound (a take-off
+wait of ``d`` lowers that need by at most ``d``), and by at least one second (one step in
+grid mode). Event times are kept up to date per drone (a hold moves only its own drone's
+events), so one hold costs the disjunctions it decides, not a pass over every event.
 
 The order tried first is by decreasing route duration (long routes first, a common
 priority rule), then the plan's own order, then increasing duration. Should a drone find
@@ -36,7 +39,14 @@ TOL_S = 1e-9
 
 
 class _StuckError(Exception):
-    """No hold value keeps the current drone apart from the drones planned before it."""
+    """No hold value keeps the current drone apart from the drones planned before it.
+
+    ``need_s`` is how far the hold it needed went over its upper bound (0: unknown).
+    """
+
+    def __init__(self, need_s: float = 0.0) -> None:
+        super().__init__(need_s)
+        self.need_s = need_s
 
 
 def _owners(problem: HoldingProblem) -> tuple[np.ndarray, np.ndarray]:
@@ -73,16 +83,19 @@ def _plan(problem: HoldingProblem, order: list[int], deadline: float) -> np.ndar
     quantum = problem.step_s
     holds = np.zeros(n_holds)
     route_holds = [np.flatnonzero(problem.hold_owner[:, 0] == r) for r in range(problem.n_uavs)]
+    route_events = [np.flatnonzero(uav == r) for r in range(problem.n_uavs)]
+    e = problem.events(holds)  # kept up to date: a hold moves only its drone's events
     bump = quantum or 1.0
     for r in order:
         delay = 0.0  # the least take-off hold tried; raised when the drone gets stuck
+        mine_ev = route_events[r]
         while True:
             try:
+                holds[route_holds[r]] = 0.0
+                e[mine_ev] = problem.event_const[mine_ev]
                 for g in route_holds[r]:
                     if time.perf_counter() > deadline:
                         raise TimeoutError
-                    holds[g] = 0.0
-                    e = problem.events(holds)
                     # sortie rows whose landing sums this hold and whose take-off does not
                     live = (first[lin_x] <= g) & (g < last[lin_x]) & ~(
                         (first[lin_y] <= g) & (g < last[lin_y]))
@@ -94,14 +107,23 @@ def _plan(problem: HoldingProblem, order: list[int], deadline: float) -> np.ndar
                     k = by_hold.get(int(g))
                     value = least if k is None else _smallest(problem, k, e, g, upper,
                                                               quantum, least)
-                    if value is None or value > upper + TOL_S:
+                    if value is None:
                         raise _StuckError
+                    if value > upper + TOL_S:
+                        raise _StuckError(value - upper)
                     holds[g] = value
+                    if value:
+                        moved = mine_ev[(first[mine_ev] <= g) & (g < last[mine_ev])]
+                        e[moved] += value
                 break
-            except _StuckError:
+            except _StuckError as stuck:
                 # wait longer on the ground before take-off and plan the drone again
+                step = max(bump, stuck.need_s)
+                if quantum:
+                    step = math.ceil(step / quantum - 1e-9) * quantum
+                delay = max(delay + step, holds[route_holds[r][0]])
                 holds[route_holds[r]] = 0.0
-                delay = max(delay + bump, holds[route_holds[r][0]])
+                e[mine_ev] = problem.event_const[mine_ev]
                 if delay > max(problem.horizon_s, 1.0) * 2 or delay > cap:
                     raise
     return holds
@@ -110,6 +132,9 @@ def _plan(problem: HoldingProblem, order: list[int], deadline: float) -> np.ndar
 def _smallest(problem: HoldingProblem, k: np.ndarray, e: np.ndarray, g: int, upper: float,
               quantum: float, least: float = 0.0) -> float | None:
     """The smallest ``h >= least`` (a multiple of ``quantum`` if set) meeting disjunctions ``k``.
+
+    Past ``upper`` the search stops and returns the value reached (the caller's sign
+    that the hold is stuck, and by how much); ``None`` when no side ever opens.
 
     Side ``s`` of disjunction ``k`` reads ``v + a h <= c`` with ``v`` its value at
     ``h = 0`` and ``a`` in {-1, 0, 1} (whether each event sums hold ``g``).
@@ -129,8 +154,10 @@ def _smallest(problem: HoldingProblem, k: np.ndarray, e: np.ndarray, g: int, upp
             return h
         nxt = opens[~ok].min(axis=1)
         target = float(nxt.max())
-        if not math.isfinite(target) or target > upper + TOL_S:
+        if not math.isfinite(target):
             return None
+        if target > upper + TOL_S:
+            return target
         if quantum:
             target = math.ceil(target / quantum - 1e-9) * quantum
         if target <= h:  # rounding landed back; step one quantum on
