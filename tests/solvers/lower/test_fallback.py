@@ -40,12 +40,15 @@ def long_wait_problem() -> HoldingProblem:
 @pytest.mark.parametrize("name", ["greedy", "highs", "cbc", "cpsat"])
 def test_a_long_ground_wait_is_found_within_a_tight_limit(name):
     """Every backend, even with a limit too short for its exact solve, returns feasible
-    holds (priority planning's, in its own budget) with the optimal total here."""
+    holds (priority planning's, in its own budget, optimal here; or the exact backend's
+    incumbent, never better than the optimum)."""
     problem = long_wait_problem()
     limit = 1.0 if name == "greedy" else 1e-3
     result = get_lower(name).solve(problem, time_limit_s=limit)
     assert result.holds_s is not None, result.message
     holds = np.array(result.holds_s)
     assert check_holds(problem, holds, tol=1e-5)[0]
-    assert problem.objective(holds) == pytest.approx(WAIT_S - 50.0, abs=1e-3)
+    assert problem.objective(holds) >= WAIT_S - 50.0 - 1e-3
     assert holds[0] >= WAIT_S - 50.0 - 200.0 - 1e-6  # most of it on the ground
+    if name == "greedy" or result.message.startswith("time limit reached: priority"):
+        assert problem.objective(holds) == pytest.approx(WAIT_S - 50.0, abs=1e-3)
