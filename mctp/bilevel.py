@@ -22,6 +22,7 @@ import time
 import numpy as np
 
 from mctp.errors import InputError
+from mctp.fingerprint import combine, fingerprint_parts
 from mctp.geometry.conflicts import ForbiddenOffsetCache, conflict_report
 from mctp.geometry.flight_data import FlightData
 from mctp.geometry.network import network_for
@@ -177,9 +178,11 @@ def _timed_plan(scenario, problem, plan, flight_data, cache, lower, solve_lower,
         schedule = build_schedule(problem, plan, flight_data.leg, xyz, holds_s=holds)
     evaluation = evaluate(problem, plan, holds)
     counts.update(_conflict_counts(schedule, rules, "after"))
+    parts = fingerprint_parts(scenario)
     history = stats.pop("history", [])
     return dataclasses.replace(
-        schedule, scenario=scenario.name, upper=upper, lower=lower, seed=seed,
+        schedule, scenario=scenario.name, scenario_fingerprint=combine(parts),
+        scenario_parts=parts, upper=upper, lower=lower, seed=seed,
         objective=evaluation.as_dict(), conflicts=counts,
         stats={**stats, "feasible": evaluation.feasible,
                "violations": list(evaluation.violations), **lower_stats,

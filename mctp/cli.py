@@ -12,7 +12,8 @@ import sys
 import time
 from pathlib import Path
 
-from mctp.errors import InputError
+from mctp.cli_guards import add_force, add_strict, console, input_warnings, quiet_broken_pipe
+from mctp.errors import InputError, InputWarning
 
 
 class _Parser(argparse.ArgumentParser):
@@ -24,9 +25,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _console():
-    from rich.console import Console
-
-    return Console()
+    return console()
 
 
 def _dump_json(obj: object) -> None:
@@ -48,14 +47,14 @@ def cmd_city_generate(args: argparse.Namespace) -> int:
 
 
 def cmd_city_import(args: argparse.Namespace) -> int:
-    from mctp.geometry.importers import import_city
+    from mctp.geometry.importers import import_city_with_report
+    from mctp.geometry.importers.summary import import_summary
 
     kwargs = {} if args.default_height is None else {"default_height_m": args.default_height}
-    city = import_city(args.file, **kwargs)
+    city, report = import_city_with_report(args.file, **kwargs)
     city.save(args.output)
-    _console().print(f"imported {len(city)} buildings from {Path(args.file).name} "
-                     f"({city.area_km2:.2f} km2 bounds, heights {city.heights_m.min():.1f}-"
-                     f"{city.heights_m.max():.1f} m) -> {args.output}")
+    _console().print(import_summary(city, report, kwargs.get("default_height_m"))
+                     + f" -> {args.output}", highlight=False, soft_wrap=True)
     return 0
 
 
@@ -260,11 +259,11 @@ def cmd_solve(args: argparse.Namespace) -> int:
 
 def cmd_hold(args: argparse.Namespace) -> int:
     from mctp.bilevel import hold
-    from mctp.models.schedule import load_schedule
+    from mctp.models.plan_binding import load_plan_for
     from mctp.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
-    schedule = hold(scenario, load_schedule(args.plan), args.lower,
+    schedule = hold(scenario, load_plan_for(scenario, args.plan, args.force), args.lower,
                     time_limit_s=args.time_limit, progress=True)
     schedule.save(args.output)
     return _report_plan(scenario, schedule, f"routes of {Path(args.plan).name}, holds by "
@@ -369,11 +368,13 @@ def cmd_conflicts(args: argparse.Namespace) -> int:
         return 0
     if args.third is not None:
         raise InputError("conflicts: give SCENARIO.toml PLAN.json, or pair A.json B.json")
-    from mctp.models.schedule import load_schedule, timelines
+    from mctp.models.plan_binding import load_plan_for
+    from mctp.models.schedule import timelines
     from mctp.scenario import load_scenario
 
     scenario = load_scenario(args.first)
-    report = conflict_report(timelines(load_schedule(args.second)), scenario.conflicts)
+    report = conflict_report(timelines(load_plan_for(scenario, args.second, args.force)),
+                             scenario.conflicts)
     if args.json:
         _dump_json(report.to_json())
     else:
@@ -384,12 +385,12 @@ def cmd_conflicts(args: argparse.Namespace) -> int:
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
-    from mctp.models.schedule import load_schedule
+    from mctp.models.plan_binding import load_plan_for
     from mctp.scenario import load_scenario
     from mctp.validate import validate
 
     scenario = load_scenario(args.scenario)
-    report = validate(scenario, load_schedule(args.plan), dt_s=args.dt)
+    report = validate(scenario, load_plan_for(scenario, args.plan, args.force), dt_s=args.dt)
     if args.json:
         _dump_json(report.to_json())
     elif report.valid:
@@ -444,6 +445,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scenario")
     p.add_argument("-o", "--output", help="NET.npz")
     p.add_argument("--json", action="store_true", help='print {"nodes", "links", "build_s"}')
+    add_strict(p)
     p.set_defaults(func=cmd_network_build)
 
     p = sub.add_parser("route", help="the shortest-time route and trajectory between terminals")
@@ -453,12 +455,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--network", help="a NET.npz built for this scenario (else built now)")
     p.add_argument("-o", "--output", help="write the trajectory JSON here")
     p.add_argument("--json", action="store_true")
+    add_strict(p)
     p.set_defaults(func=cmd_route)
 
     p = sub.add_parser("flight-data", help="distance and time matrices of a scenario")
     p.add_argument("scenario")
     p.add_argument("-o", "--output", help="write the matrices as .npz")
     p.add_argument("--json", action="store_true")
+    add_strict(p)
     p.set_defaults(func=cmd_flight_data)
 
     from mctp.solvers.registry import UPPER_BACKENDS
@@ -479,6 +483,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--param", action="append", metavar="KEY=VALUE",
                    help="backend parameter, e.g. population=200 (repeatable)")
     p.add_argument("-o", "--output", required=True, help="PLAN.json")
+    add_strict(p)
     p.set_defaults(func=cmd_solve)
 
     p = sub.add_parser("hold", help="re-solve the holding times of a plan's routes")
@@ -487,6 +492,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lower", required=True, help="highs, cbc, cpsat or greedy")
     p.add_argument("--time-limit", type=float, default=None, help="seconds (default 60)")
     p.add_argument("-o", "--output", required=True, help="PLAN2.json")
+    add_strict(p)
+    add_force(p)
     p.set_defaults(func=cmd_hold)
 
     p = sub.add_parser("conflicts", help="forbidden offsets of two trajectories, or a plan's "
@@ -498,6 +505,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("third", nargs="?", help="B.json (pair)")
     p.add_argument("--separation", type=float, help="separation (m), for pair")
     p.add_argument("--json", action="store_true")
+    add_strict(p)
+    add_force(p)
     p.set_defaults(func=cmd_conflicts)
 
     p = sub.add_parser("validate", help="check a plan independently of the solvers")
@@ -505,6 +514,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("plan", help="PLAN.json (mctp.plan/1)")
     p.add_argument("--dt", type=float, default=0.1, help="separation sampling step (s)")
     p.add_argument("--json", action="store_true")
+    add_strict(p)
+    add_force(p)
     p.set_defaults(func=cmd_validate)
 
     p = sub.add_parser("solvers", help="the solver backends and whether they can run here")
@@ -538,7 +549,15 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return args.func(args)
+        with input_warnings(getattr(args, "strict", False)):
+            code = args.func(args)
+            sys.stdout.flush()
+        return code
+    except BrokenPipeError:
+        return quiet_broken_pipe()
+    except InputWarning as exc:  # raised by --strict
+        sys.stderr.write(f"mctp: error: {exc} (--strict)\n")
+        return 2
     except InputError as exc:
         sys.stderr.write(f"mctp: error: {exc}\n")
         return 2

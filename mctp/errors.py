@@ -26,3 +26,14 @@ def closest_hint(name: str, choices: Iterable[str]) -> str:
     """
     match = difflib.get_close_matches(name, list(choices), n=1, cutoff=0.6)
     return f"; did you mean '{match[0]}'?" if match else ""
+
+
+class InputWarning(UserWarning):
+    """Unusual input that may still be right: one line, ``mctp: warning: ...`` on stderr.
+
+    The command line's ``--strict`` turns it into an error (exit code 2).
+    """
+
+
+class OverrideWarning(UserWarning):
+    """A check the user overrode (``--force``): said once on stderr, never an error."""

@@ -243,17 +243,27 @@ class Scenario:
         return tuple(t.id for t in self.terminals)
 
     def check_against_city(self) -> None:
-        """Raise :class:`InputError` for a terminal inside a building or out of bounds."""
+        """Raise :class:`InputError` for a terminal inside a building, within the network's
+        safety margin of one (``network.margin_m``), or out of bounds."""
+        from mctp.plausibility import in_degree_box
+
+        margin = self.network.margin_m
         for kind, items in (("stations", self.stations), ("tasks", self.tasks)):
             for k, item in enumerate(items):
                 where = f"{self.source}: {kind}[{k}] (id '{item.id}')"
                 x, y, z = item.xyz
                 x0, y0, x1, y1 = self.city.bounds
+                degrees = (" (it looks like longitude/latitude degrees; the city is in metres)"
+                           if in_degree_box(x, y) else "")
                 _require(x0 <= x <= x1 and y0 <= y <= y1,
                          f"{where}: xyz {list(item.xyz)} is outside the city's bounds "
-                         f"[{x0:g}, {y0:g}, {x1:g}, {y1:g}]")
+                         f"[{x0:g}, {y0:g}, {x1:g}, {y1:g}]{degrees}")
                 hit = self.city.building_at(item.xyz)
                 _require(hit is None, f"{where}: xyz {list(item.xyz)} is inside building '{hit}'")
+                hit = self.city.building_at(item.xyz, margin)
+                _require(hit is None,
+                         f"{where}: xyz {list(item.xyz)} is within the {margin:g} m safety "
+                         f"margin (network.margin_m) of building '{hit}'")
 
 
 # ---------------------------------------------------------------- reading TOML tables
@@ -325,14 +335,18 @@ def _entities(doc: dict, key: str, cls: type, where: str) -> list:
     return out
 
 
-def load_scenario(path: str | Path) -> Scenario:
+def load_scenario(path: str | Path, plausibility: bool = True) -> Scenario:
     """Read a ``mctp.scenario/1`` TOML file and the city it names.
+
+    With ``plausibility`` (the default) the checks of :mod:`mctp.plausibility` run too:
+    an impossible value raises, an unusual one warns (:class:`mctp.errors.InputWarning`).
 
     Raises
     ------
     InputError
         One line naming the file, field and entity for any bad value, a missing file,
-        malformed TOML, a terminal inside a building or outside the city.
+        malformed TOML, a terminal inside a building, within its safety margin or outside
+        the city, or a value that cannot be right.
     """
     path = Path(path)
     where = path.name
@@ -364,6 +378,10 @@ def load_scenario(path: str | Path) -> Scenario:
         source=where,
         fleet=read_table(doc.get("fleet", {}), Fleet, f"{where}: fleet"),
     )
+    if plausibility:
+        from mctp.plausibility import enforce
+
+        enforce(scenario)
     scenario.check_against_city()
     return scenario
 

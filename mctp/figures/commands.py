@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import argparse
 
+from mctp.cli_guards import add_force, add_strict
+from mctp.figures.plan_map import TASK_LABELS_MAX
+
 #: Figure kinds of ``mctp plot --kind``.
 PLOT_KINDS = ("map", "map3d", "state-time", "convergence")
 
@@ -22,6 +25,11 @@ def register(sub) -> None:
     p.add_argument("--before", action="store_true",
                    help="state-time: also draw the plan without its holds, above")
     p.add_argument("--title", help="figure title")
+    p.add_argument("--task-labels", action=argparse.BooleanOptionalAction, default=None,
+                   help="map, map3d: write each task's id beside it (default: on for plans "
+                        f"of at most {TASK_LABELS_MAX} tasks)")
+    add_strict(p)
+    add_force(p)
     p.add_argument("-o", "--output", required=True,
                    help="FIG.png, FIG.svg or FIG.pdf; FIG.html for an interactive map3d "
                         "(needs plotly)")
@@ -57,10 +65,11 @@ def cmd_plot(args: argparse.Namespace) -> int:
         return _done(path, f"{sum(map(len, histories))} history rows")
     if not args.scenario:
         raise InputError(f"--kind {args.kind}: --scenario SCENARIO.toml is required")
+    from mctp.models.plan_binding import load_plan_for
     from mctp.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
-    schedule = schedules[0]
+    schedule = load_plan_for(scenario, args.plans[0], args.force)
     known = set(scenario.terminal_ids)
     for uav in schedule.uavs:
         for v in uav.visits:
@@ -70,17 +79,20 @@ def cmd_plot(args: argparse.Namespace) -> int:
     if args.kind == "map":
         from mctp.figures.plan_map import plot_plan_map
 
-        return _done(plot_plan_map(scenario, schedule, args.output, args.title),
+        return _done(plot_plan_map(scenario, schedule, args.output, args.title,
+                                   task_labels=args.task_labels),
                      f"{len(schedule.uavs)} drones")
     if args.kind == "map3d" and html:
         from mctp.figures.plan_html import plan_3d_html
 
-        return _done(plan_3d_html(scenario, schedule, args.output, args.title),
+        return _done(plan_3d_html(scenario, schedule, args.output, args.title,
+                                  task_labels=args.task_labels),
                      f"{len(schedule.uavs)} drones, interactive")
     if args.kind == "map3d":
         from mctp.figures.plan_3d import plot_plan_3d
 
-        return _done(plot_plan_3d(scenario, schedule, args.output, args.title),
+        return _done(plot_plan_3d(scenario, schedule, args.output, args.title,
+                                  task_labels=args.task_labels),
                      f"{len(schedule.uavs)} drones")
     from mctp.figures.state_time import plot_state_time, schedule_without_holds
 
@@ -90,7 +102,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 def _done(path, what: str) -> int:
-    from rich.console import Console
+    from mctp.cli_guards import console
 
-    Console().print(f"figure ({what}) -> {path}")
+    console().print(f"figure ({what}) -> {path}")
     return 0

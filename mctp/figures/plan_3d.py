@@ -7,7 +7,50 @@ from pathlib import Path
 import numpy as np
 
 from mctp.figures.canvas import new_figure, save_figure, uav_colours
-from mctp.figures.plan_map import plan_summary, task_owners
+from mctp.figures.plan_map import plan_summary, show_task_labels, task_owners
+
+#: Fewest and most ticks on an axis of the 3D view.
+MIN_TICKS, MAX_TICKS = 2, 8
+
+
+def _visible_tick_labels(axis, renderer) -> list:
+    lo, hi = sorted(axis.get_view_interval())
+    span = hi - lo
+    out = []
+    for tick in axis.get_major_ticks():
+        label = tick.label1
+        loc = tick.get_loc()
+        if (label.get_visible() and label.get_text() and loc is not None
+                and lo - 1e-9 * span <= loc <= hi + 1e-9 * span):
+            out.append(label.get_window_extent(renderer))
+    return out
+
+
+def tick_labels_overlap(axis, renderer) -> bool:
+    """True when two drawn tick labels of ``axis`` overlap on the canvas."""
+    boxes = _visible_tick_labels(axis, renderer)
+    return any(a.overlaps(b) for k, a in enumerate(boxes) for b in boxes[k + 1:])
+
+
+def thin_ticks(fig, ax) -> None:
+    """Give each axis of the 3D ``ax`` as many ticks as fit without overlapping labels.
+
+    A height drawn to scale makes the z axis short on the page, and matplotlib's default
+    ticks then stack their labels into an unreadable column; the ticks are thinned until
+    the rendered label boxes are apart.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.ticker import MaxNLocator
+
+    canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+        for nbins in range(MAX_TICKS, MIN_TICKS - 1, -1):
+            axis.set_major_locator(MaxNLocator(nbins=nbins, min_n_ticks=1))
+            canvas.draw()
+            if not tick_labels_overlap(axis, canvas.get_renderer()):
+                break
+        else:
+            axis.set_major_locator(MaxNLocator(nbins=1, min_n_ticks=1))
 
 
 def prism_faces(city) -> list[np.ndarray]:
@@ -24,7 +67,8 @@ def prism_faces(city) -> list[np.ndarray]:
 
 
 def plan_3d_figure(scenario, schedule, title: str | None = None, elev: float = 32.0,
-                   azim: float = -58.0, z_exaggeration: float = 2.5):
+                   azim: float = -58.0, z_exaggeration: float = 2.5,
+                   task_labels: bool | None = None):
     """The city in 3D with each drone's trajectory in its own colour (paper Figs. 13, 16, 19).
 
     Buildings are translucent grey prisms; tasks take the colour of the drone that serves
@@ -42,7 +86,10 @@ def plan_3d_figure(scenario, schedule, title: str | None = None, elev: float = 3
     elev, azim
         View angles (degrees).
     z_exaggeration
-        Vertical scale against the horizontal one, so that heights read.
+        Vertical scale against the horizontal one, so that heights read (1: to scale).
+    task_labels
+        Write each task's id beside it; ``None``: for small plans
+        (:func:`mctp.figures.plan_map.show_task_labels`).
     """
     fig = new_figure(10.0, 8.0)  # matplotlib first: mplot3d imported first fails circularly
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
@@ -67,6 +114,10 @@ def plan_3d_figure(scenario, schedule, title: str | None = None, elev: float = 3
     tcol = [colours[owners[t.id]] if t.id in owners else (0, 0, 0, 1) for t in scenario.tasks]
     ax.scatter(txyz[:, 0], txyz[:, 1], txyz[:, 2], c=tcol, s=22, edgecolors="k",
                linewidths=0.5, depthshade=False, zorder=4)
+    if show_task_labels(task_labels, len(scenario.tasks)):
+        for t in scenario.tasks:
+            ax.text(t.xyz[0], t.xyz[1], t.xyz[2] + 0.03 * top, t.id, fontsize=6, color="0.15",
+                    zorder=6)
     sxyz = np.array([s.xyz for s in scenario.stations])
     ax.scatter(sxyz[:, 0], sxyz[:, 1], sxyz[:, 2], c="red", s=70, marker="^",
                edgecolors="k", linewidths=0.5, depthshade=False, zorder=5,
@@ -86,6 +137,7 @@ def plan_3d_figure(scenario, schedule, title: str | None = None, elev: float = 3
     ax.set_zlabel("z (m)")
     ax.set_title(title or f"{scenario.name}: {plan_summary(schedule)}", fontsize=10)
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 0.95), fontsize=8, frameon=False)
+    thin_ticks(fig, ax)
     return fig
 
 
@@ -104,6 +156,6 @@ def plot_plan_3d(scenario, schedule, path: str | Path, title: str | None = None,
     title
         Figure title.
     **view
-        ``elev``, ``azim``, ``z_exaggeration`` of :func:`plan_3d_figure`.
+        ``elev``, ``azim``, ``z_exaggeration``, ``task_labels`` of :func:`plan_3d_figure`.
     """
     return save_figure(plan_3d_figure(scenario, schedule, title, **view), path)

@@ -8,7 +8,7 @@ import numpy as np
 
 from mctp.errors import InputError
 from mctp.figures.canvas import uav_colours
-from mctp.figures.plan_map import plan_summary, task_owners
+from mctp.figures.plan_map import plan_summary, show_task_labels, task_owners
 
 
 def prism_mesh(city) -> tuple[np.ndarray, np.ndarray]:
@@ -47,7 +47,8 @@ def _css(rgba) -> str:
 
 
 def plan_3d_html(scenario, schedule, path: str | Path, title: str | None = None,
-                 include_plotlyjs: bool | str = True, z_exaggeration: float = 2.5) -> Path:
+                 include_plotlyjs: bool | str = True, z_exaggeration: float = 2.5,
+                 task_labels: bool | None = None) -> Path:
     """Write the plan in 3D as a self-contained interactive HTML page (needs plotly).
 
     The same content as :func:`mctp.figures.plan_3d.plan_3d_figure`: buildings, each
@@ -67,6 +68,9 @@ def plan_3d_html(scenario, schedule, path: str | Path, title: str | None = None,
         ``True`` embeds plotly.js (works offline, about 4 MB); ``"cdn"`` links it.
     z_exaggeration
         Vertical scale against the horizontal one.
+    task_labels
+        Write each task's id beside it; ``None``: for small plans
+        (:func:`mctp.figures.plan_map.show_task_labels`).
     """
     try:
         import plotly.graph_objects as go
@@ -91,8 +95,11 @@ def plan_3d_html(scenario, schedule, path: str | Path, title: str | None = None,
                           "(%{x:.0f}, %{y:.0f}, %{z:.0f}) m<extra></extra>"))
     owners = task_owners(schedule)
     txyz = np.array([t.xyz for t in scenario.tasks])
+    labels = show_task_labels(task_labels, len(scenario.tasks))
     traces.append(go.Scatter3d(
-        x=txyz[:, 0], y=txyz[:, 1], z=txyz[:, 2], mode="markers",
+        x=txyz[:, 0], y=txyz[:, 1], z=txyz[:, 2], mode="markers+text" if labels else "markers",
+        texttemplate=[t.id for t in scenario.tasks] if labels else None,
+        textposition="bottom center", textfont={"size": 9},
         marker={"size": 4, "color": [colours[owners[t.id]] if t.id in owners else "black"
                                      for t in scenario.tasks], "line": {"width": 1}},
         text=[f"{t.id} (work {t.work_s:g} s)" for t in scenario.tasks], hoverinfo="text",

@@ -9,6 +9,15 @@ import numpy as np
 
 from mctp.figures.canvas import new_figure, save_figure, uav_colours
 
+#: Task ids are written on the maps by default for plans of at most this many tasks.
+TASK_LABELS_MAX = 60
+
+
+def show_task_labels(task_labels: bool | None, n_tasks: int) -> bool:
+    """Whether to write task ids: as asked, or (``None``) for at most
+    :data:`TASK_LABELS_MAX` tasks."""
+    return n_tasks <= TASK_LABELS_MAX if task_labels is None else bool(task_labels)
+
 
 def _map_axes(city, width_in: float = 8.5, side_in: float = 0.0):
     """A figure and equal-aspect axes sized to the city's bounds.
@@ -123,7 +132,8 @@ def plan_summary(schedule) -> str:
     return ", ".join(parts)
 
 
-def plan_map_figure(scenario, schedule, title: str | None = None):
+def plan_map_figure(scenario, schedule, title: str | None = None,
+                    task_labels: bool | None = None):
     """The plan from above: each drone's trajectory in its colour over the city map.
 
     Tasks take the colour of the drone that serves them (black when none does);
@@ -137,6 +147,9 @@ def plan_map_figure(scenario, schedule, title: str | None = None):
         A :class:`mctp.models.schedule.Schedule`.
     title
         Figure title; defaults to the scenario's name and a summary of the plan.
+    task_labels
+        Write each task's id beside it; ``None``: for at most :data:`TASK_LABELS_MAX`
+        tasks.
     """
     fig, ax = _map_axes(scenario.city, side_in=1.8)
     draw_buildings(fig, ax, scenario.city)
@@ -153,6 +166,10 @@ def plan_map_figure(scenario, schedule, title: str | None = None):
     tcol = [colours[owners[t.id]] if t.id in owners else (0, 0, 0, 1) for t in scenario.tasks]
     ax.scatter(txyz[:, 0], txyz[:, 1], c=tcol, s=26, marker="o", edgecolors="k",
                linewidths=0.6, zorder=5)
+    if show_task_labels(task_labels, len(scenario.tasks)):
+        for t in scenario.tasks:
+            ax.annotate(t.id, t.xyz[:2], fontsize=6, color="0.15", xytext=(4, -8),
+                        textcoords="offset points", zorder=6)
     _draw_stations(ax, scenario.stations)
     ax.set_title(title or f"{scenario.name}: {plan_summary(schedule)}", fontsize=10)
     ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8, frameon=False,
@@ -160,7 +177,8 @@ def plan_map_figure(scenario, schedule, title: str | None = None):
     return fig
 
 
-def plot_plan_map(scenario, schedule, path: str | Path, title: str | None = None) -> Path:
+def plot_plan_map(scenario, schedule, path: str | Path, title: str | None = None,
+                  task_labels: bool | None = None) -> Path:
     """Save :func:`plan_map_figure` to ``path`` (PNG, SVG or PDF by the suffix).
 
     Parameters
@@ -173,5 +191,7 @@ def plot_plan_map(scenario, schedule, path: str | Path, title: str | None = None
         Output file.
     title
         Figure title.
+    task_labels
+        See :func:`plan_map_figure`.
     """
-    return save_figure(plan_map_figure(scenario, schedule, title), path)
+    return save_figure(plan_map_figure(scenario, schedule, title, task_labels), path)

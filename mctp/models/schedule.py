@@ -67,10 +67,16 @@ class Schedule:
     conflicts: dict
     uavs: tuple[UavSchedule, ...]
     stats: dict = field(default_factory=dict)
+    #: :func:`mctp.fingerprint.scenario_fingerprint` of the scenario planned on ("": unknown).
+    scenario_fingerprint: str = ""
+    #: :func:`mctp.fingerprint.fingerprint_parts` of that scenario.
+    scenario_parts: dict = field(default_factory=dict)
 
     def to_json(self) -> dict:
         """The ``mctp.plan/1`` document."""
-        return {"format": PLAN_FORMAT, "scenario": self.scenario, "upper": self.upper,
+        return {"format": PLAN_FORMAT, "scenario": self.scenario,
+                "scenario_fingerprint": self.scenario_fingerprint,
+                "scenario_parts": self.scenario_parts, "upper": self.upper,
                 "lower": self.lower, "seed": self.seed, "objective": self.objective,
                 "conflicts": self.conflicts,
                 "uavs": [{"id": u.id, "visits": [v.to_json() for v in u.visits],
@@ -182,6 +188,11 @@ def load_schedule(path: str | Path) -> Schedule:
         if doc.get(key) is not None and not isinstance(doc[key], dict):
             raise InputError(f"{where}: {key} must be an object, got "
                              f"{type(doc[key]).__name__}")
+    fingerprint, parts = doc.get("scenario_fingerprint") or "", doc.get("scenario_parts") or {}
+    if not isinstance(fingerprint, str):
+        raise InputError(f"{where}: scenario_fingerprint must be a string")
+    if not isinstance(parts, dict) or not all(isinstance(v, str) for v in parts.values()):
+        raise InputError(f"{where}: scenario_parts must be an object of strings")
     uavs_doc = doc.get("uavs")
     if not isinstance(uavs_doc, list):
         raise InputError(f"{where}: uavs must be a list")
@@ -219,7 +230,8 @@ def load_schedule(path: str | Path) -> Schedule:
         uavs.append(UavSchedule(u["id"], tuple(visits), traj))
     return Schedule(str(doc.get("scenario", "")), str(doc.get("upper", "")),
                     str(doc.get("lower", "")), doc.get("seed"), doc.get("objective") or {},
-                    doc.get("conflicts") or {}, tuple(uavs), doc.get("stats") or {})
+                    doc.get("conflicts") or {}, tuple(uavs), doc.get("stats") or {},
+                    fingerprint, parts)
 
 
 def timelines(schedule: Schedule) -> list:
