@@ -135,7 +135,8 @@ def check_degrees(scenario) -> list[Finding]:
     out = []
     for where, item in inside:
         x, y = item.xyz[:2]
-        if min(_decimals(x), _decimals(y)) >= DEGREE_DECIMALS:
+        within = x0 <= x <= x1 and y0 <= y <= y1  # outside: an error of its own, later
+        if within and min(_decimals(x), _decimals(y)) >= DEGREE_DECIMALS:
             out.append(Finding("warning", f"{where}: xyz {list(item.xyz)} looks like "
                                           f"longitude/latitude degrees, while most stations "
                                           f"and tasks lie elsewhere and {city}"))

@@ -114,15 +114,18 @@ def plan_3d_html(scenario, schedule, path: str | Path, title: str | None = None,
     top = max(float(city.heights_m.max()), max(float(u.trajectory.xyz_m[:, 2].max())
                                                for u in schedule.uavs) if schedule.uavs else 0)
     span = max(x1 - x0, y1 - y0)
+    z_ratio = min(top * 1.1 * z_exaggeration / span, 0.6)
     fig = go.Figure(traces)
     fig.update_layout(
         title=title or f"{scenario.name}: {plan_summary(schedule)}",
         scene={"xaxis": {"title": "x east (m)", "range": [x0, x1]},
                "yaxis": {"title": "y north (m)", "range": [y0, y1]},
-               "zaxis": {"title": "z (m)", "range": [0, top * 1.1]},
+               # a short z axis gets few ticks, so that their labels do not stack
+               "zaxis": {"title": "z (m)", "range": [0, top * 1.1],
+                         "nticks": max(2, min(8, int(z_ratio * 16)))},
                "aspectmode": "manual",
                "aspectratio": {"x": (x1 - x0) / span, "y": (y1 - y0) / span,
-                               "z": min(top * 1.1 * z_exaggeration / span, 0.6)}},
+                               "z": z_ratio}},
         margin={"l": 0, "r": 0, "t": 40, "b": 0}, legend={"itemsizing": "constant"})
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.write_html(path, include_plotlyjs=include_plotlyjs, full_html=True)

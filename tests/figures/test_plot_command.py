@@ -94,7 +94,8 @@ def test_plot_bad_suffix(capsys, tmp_path, plan_and_scenario):
 
 
 def test_plot_wrong_scenario(capsys, tmp_path, plan_and_scenario, virtual_scenario):
-    """A plan whose nodes are not in the scenario is refused, naming the node."""
+    """A plan made for another scenario is refused (its fingerprint differs); with
+    ``--force``, a plan whose nodes are not in the scenario is still refused, naming one."""
     import dataclasses
 
     from mctp.scenario import save_scenario
@@ -104,4 +105,7 @@ def test_plot_wrong_scenario(capsys, tmp_path, plan_and_scenario, virtual_scenar
         dataclasses.replace(t, id=f"t{k}") for k, t in enumerate(virtual_scenario.tasks)))
     other = save_scenario(renamed, tmp_path / "other.toml")
     code, _, err = run(capsys, "plot", plan, "--scenario", other, "-o", tmp_path / "f.png")
+    assert code == 2 and "its tasks differ" in err and "--force" in err
+    code, _, err = run(capsys, "plot", plan, "--scenario", other, "-o", tmp_path / "f.png",
+                       "--force")
     assert code == 2 and "is not in" in err
