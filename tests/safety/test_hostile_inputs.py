@@ -107,10 +107,10 @@ def test_unmodified_scenario_is_silent(capsys, tiny):
 
 def _other_scenario(tmp_path):
     """The tiny scenario under another name, one task moved: a different scenario."""
+    import dataclasses
+
     from mctp.scenario import save_scenario
     from tests.safety.conftest import tiny_scenario
-
-    import dataclasses
 
     s = tiny_scenario(name="other")
     tasks = (dataclasses.replace(s.tasks[0], xyz=(520.0, 480.0, 30.0)), *s.tasks[1:])
