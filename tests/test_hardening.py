@@ -32,8 +32,16 @@ def test_fuzzed_scenario_never_crashes(data, scenario_text, virtual_scenario_fil
     k = data.draw(st.integers(0, len(lines) - 1))
     junk = data.draw(st.sampled_from(["= 1", "nan", "-1", '"x"', "[", "]]", "inf", "0", "true",
                                       "[1, 2]", "{a = 1}", "é", ""]))
-    mode = data.draw(st.sampled_from(["replace-value", "delete", "append"]))
-    if mode == "delete":
+    mode = data.draw(st.sampled_from(["replace-value", "delete", "append", "unit", "degrees"]))
+    number = lines[k].split("=")[-1].strip() if "=" in lines[k] else ""
+    if mode == "unit" and number.replace(".", "", 1).isdigit():  # km/h, cm, mm mistakes
+        factor = data.draw(st.sampled_from([3.6, 1 / 3.6, 100.0, 0.01, 1000.0, 0.001]))
+        lines[k] = lines[k].split("=")[0] + f"= {float(number) * factor!r}"
+    elif mode == "degrees" and lines[k].startswith("xyz = ["):
+        z = lines[k].split(",")[2].strip(" ]")
+        lines[k] = f"xyz = [{data.draw(st.floats(-180, 180)):.4f}, " \
+                   f"{data.draw(st.floats(-90, 90)):.4f}, {z}]"
+    elif mode == "delete":
         del lines[k]
     elif mode == "append":
         lines[k] = lines[k] + " " + junk
@@ -45,9 +53,13 @@ def test_fuzzed_scenario_never_crashes(data, scenario_text, virtual_scenario_fil
     path = folder / "scenario.toml"
     path.write_text("\n".join(lines))
     try:
-        load_scenario(path)
+        scenario = load_scenario(path)
     except InputError as exc:
         assert "\n" not in str(exc)
+        return
+    from mctp.plausibility import check_plausibility  # loaded: nothing impossible in it
+
+    assert not [f for f in check_plausibility(scenario) if f.level == "error"]
 
 
 @settings(max_examples=60, deadline=None)

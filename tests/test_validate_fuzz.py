@@ -178,3 +178,65 @@ def test_validator_reports_what_the_fuzzer_found(base, tmp_path):
     rules = {(v.rule, v.node) for v in validate(scenario, load_schedule(path)).violations}
     assert ("stations", "nowhere") in rules
     assert any(rule == "objective" for rule, _ in rules)
+
+
+#: Unit mistakes: a number multiplied or divided by 3.6 (km/h), 100 (cm) or 1,000 (mm, ms).
+UNIT_FACTORS = (3.6, 1 / 3.6, 100.0, 1 / 100, 1000.0, 1 / 1000)
+
+
+def _unit_mistake(doc, draw) -> str:
+    """Scale one non-zero number of the visits or trajectories, or move trajectory points
+    into longitude/latitude degrees; return what was done."""
+    op = draw(st.sampled_from(["visit", "trajectory-t", "trajectory-xyz", "degrees"]))
+    uav = doc["uavs"][draw(st.integers(0, len(doc["uavs"]) - 1))]
+    if op == "visit":
+        visit = uav["visits"][draw(st.integers(0, len(uav["visits"]) - 1))]
+        keys = [k for k in ("arrive_s", "work_s", "hold_s", "depart_s")
+                if isinstance(visit.get(k), float | int) and visit[k] != 0]
+        if not keys:
+            return "visit: none"
+        key, factor = draw(st.sampled_from(keys)), draw(st.sampled_from(UNIT_FACTORS))
+        visit[key] *= factor
+        return f"{visit['node']}.{key} x {factor:g}"
+    traj = uav["trajectory"]
+    xyz = traj["xyz_m"]
+    # samples where the drone moves (retiming a sample inside a hover changes nothing)
+    moving = [k for k in range(1, len(xyz)) if xyz[k] != xyz[k - 1]
+              or (k + 1 < len(xyz) and xyz[k] != xyz[k + 1])]
+    k = moving[draw(st.integers(0, len(moving) - 1))]
+    factor = draw(st.sampled_from(UNIT_FACTORS))
+    if op == "trajectory-t":
+        # later only: a sample moved earlier at low speed breaks the thrust limit alone,
+        # which the validator does not check (it checks speeds)
+        factor = max(factor, 1 / factor)
+        traj["t_s"][k] *= factor
+        return f"t_s[{k}] x {factor:g}"
+    if op == "trajectory-xyz":
+        axis = draw(st.integers(0, 2))
+        traj["xyz_m"][k][axis] *= factor
+        return f"xyz_m[{k}][{axis}] x {factor:g}"
+    lo = draw(st.integers(0, len(traj["t_s"]) - 1))
+    for j in range(lo, min(lo + draw(st.integers(1, 5)), len(traj["t_s"]))):
+        traj["xyz_m"][j][:2] = [24.9386 + 0.0001 * j, 60.1678]
+    return f"degrees from {lo}"
+
+
+@settings(max_examples=80, deadline=None, phases=(Phase.explicit, Phase.reuse, Phase.generate),
+          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@given(data=st.data())
+def test_unit_mistakes_in_plans_are_reported(data, base, tmp_path_factory):
+    """A plan with a time or coordinate in the wrong unit, or in degrees, is never valid."""
+    scenario, doc = base
+    doc = copy.deepcopy(doc)
+    done = _unit_mistake(doc, data.draw)
+    if done.endswith("none"):
+        return
+    path = tmp_path_factory.mktemp("units") / "plan.json"
+    path.write_text(json.dumps(doc))
+    try:
+        schedule = load_schedule(path)
+    except InputError as exc:
+        assert "\n" not in str(exc), done
+        return
+    report = validate(scenario, schedule)
+    assert not report.valid, done
