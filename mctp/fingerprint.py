@@ -11,9 +11,13 @@ The fingerprint is the SHA-256 of a canonical JSON text of
   (its coordinates to the millimetre, as the city file stores them), and the bounds; not
   the city's name or file name, nor the text layout of its file;
 - the stations (id, xyz) and tasks (id, xyz, work time) in order;
-- every setting that differs from its default (``[uav]``, ``[objective]``,
-  ``[conflicts]``, ``[network]``, ``[fleet]``): a setting added to mctp later, left at its
-  default, does not change the fingerprints of older plans.
+- every setting that differs from its default (``[uav]``, ``[conflicts]``, ``[network]``,
+  ``[fleet]``): a setting added to mctp later, left at its default, does not change the
+  fingerprints of older plans.
+
+The objective's weights (``[objective]``) are left out: they decide which plan is best,
+not whether a plan is feasible, so a plan made with ``q1 = 0.5`` may be checked, drawn
+and re-held against the same scenario with ``q1 = 0.05`` (the paper's Case 1 and Case 2).
 
 The scenario's name is not part of it (the plan records it beside the fingerprint), so a
 renamed copy of the same content matches. A scenario built in memory and the same
@@ -85,7 +89,7 @@ def fingerprint_parts(scenario) -> dict[str, str]:
         Hex SHA-256 digest per part; :func:`scenario_fingerprint` hashes them together.
     """
     settings = {name: _non_default(getattr(scenario, name))
-                for name in ("uav", "objective", "conflicts", "network", "fleet")}
+                for name in ("uav", "conflicts", "network", "fleet")}
     return {
         "city": city_digest(scenario.city),
         "stations": _digest([[s.id, [_number(float(v)) for v in s.xyz]]

@@ -54,6 +54,13 @@ def test_any_edit_changes_its_part(change, part):
     assert part in {k for k in a if a[k] != b[k]}
 
 
+def test_objective_weights_do_not_count():
+    """Plans of the paper's Case 1 and Case 2 (q1 = 0.05 / 0.5) bind to the same scenario."""
+    s = tiny_scenario()
+    case2 = dataclasses.replace(s, objective=dataclasses.replace(s.objective, q1=0.5))
+    assert scenario_fingerprint(case2) == scenario_fingerprint(s)
+
+
 def test_defaults_do_not_count():
     """A setting left at its default is the same as not writing it (a setting added later
     at its default keeps older plans' fingerprints)."""
