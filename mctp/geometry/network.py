@@ -355,7 +355,12 @@ terminal_neighbours, radius_m
 
 
 def network_for(scenario, progress: bool = False) -> ControlNetwork:
-    """The control network of a :class:`mctp.scenario.Scenario`."""
+    """The control network of a :class:`mctp.scenario.Scenario`.
+
+    A terminal inside a building, within its safety margin or out of bounds is refused
+    first in the scenario's own terms (``scenario.toml: tasks[0] (id 'i1'): ...``).
+    """
+    scenario.check_against_city()
     s = scenario.network
     return build_network(
         scenario.city, np.array([t.xyz for t in scenario.terminals]), scenario.terminal_ids,
