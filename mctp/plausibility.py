@@ -11,9 +11,9 @@ The rules (the README's "Plausibility checks" lists them with their reasons):
   given by mistake land in the *degree box* ``|x| <= 180, |y| <= 90``, a corner of a city
   whose origin is its south-west corner. The check applies when that box covers at most
   :data:`DEGREE_BOX_MAX_SHARE` of the city's bounds (a city of about 1 km or more).
-  Every station and task in the box: an error. Some, but fewer than half, in the box with
-  both x and y written with at least :data:`DEGREE_DECIMALS` decimals (degrees are given
-  to 1e-4 degree, about 11 m, or finer; metres are rarely given to 0.1 mm): a warning.
+  Every station and task in the box: an error. One in the box (not all) with both x and
+  y written with at least :data:`DEGREE_DECIMALS` decimals (degrees are given to 1e-4
+  degree, about 11 m, or finer; metres are rarely given to 0.1 mm): a warning.
 - **Stations.** ``xyz`` is the hover point above the pad: at most
   :data:`STATION_HOVER_MAX_M` above a roof (within ``margin_m`` of the footprint) or above
   open ground; anything else (a station hovering over a street far up) is a warning.
@@ -130,16 +130,15 @@ def check_degrees(scenario) -> list[Finding]:
                                  f"|x| <= 180, |y| <= 90, which covers {share:.1%} of the "
                                  f"city: they look like longitude/latitude degrees, but {city}"
                                  f"; give xyz in the city's metres")]
-    if 2 * len(inside) >= len(items):
-        return []
     out = []
     for where, item in inside:
         x, y = item.xyz[:2]
         within = x0 <= x <= x1 and y0 <= y <= y1  # outside: an error of its own, later
         if within and min(_decimals(x), _decimals(y)) >= DEGREE_DECIMALS:
             out.append(Finding("warning", f"{where}: xyz {list(item.xyz)} looks like "
-                                          f"longitude/latitude degrees, while most stations "
-                                          f"and tasks lie elsewhere and {city}"))
+                                          f"longitude/latitude degrees ({len(inside)} of "
+                                          f"{len(items)} stations and tasks lie within "
+                                          f"|x| <= 180, |y| <= 90), but {city}"))
     return out
 
 

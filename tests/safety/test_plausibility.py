@@ -77,6 +77,17 @@ def test_all_points_in_degrees_is_an_error():
     assert levels(check_degrees(s)) == ["error"]
 
 
+def test_tasks_in_degrees_beside_metre_stations():
+    """All tasks in degrees, the stations in metres: a warning for every task."""
+    s = tiny_scenario()
+    s = dataclasses.replace(s, tasks=tuple(
+        dataclasses.replace(t, xyz=(24.9386 + 0.0101 * k, 60.1678, 30.0))
+        for k, t in enumerate(s.tasks)))
+    findings = check_degrees(s)
+    assert levels(findings) == ["warning"] * len(s.tasks)
+    assert "4 of 6 stations and tasks" in findings[0].message
+
+
 def test_degree_rule_off_in_a_small_city():
     """In a 300 m city the degree box is a quarter of it: no degree finding at all."""
     city = City.from_footprints([box(100, 100, 150, 150)], [20.0], ["b1"], (0, 0, 300, 300))
