@@ -206,10 +206,16 @@ def _unit_mistake(doc, draw) -> str:
     k = moving[draw(st.integers(0, len(moving) - 1))]
     factor = draw(st.sampled_from(UNIT_FACTORS))
     if op == "trajectory-t":
-        # later only: a sample moved earlier at low speed breaks the thrust limit alone,
-        # which the validator does not check (it checks speeds)
+        # a time put after the next sample's (the order broken): a sample moved earlier at
+        # low speed breaks only the thrust limit, which the validator does not check (it
+        # checks speeds), and the last one moved later only slows the final centimetres
         factor = max(factor, 1 / factor)
-        traj["t_s"][k] *= factor
+        t = traj["t_s"]
+        late = [j for j in moving if j + 1 < len(t) and t[j] * factor > t[j + 1]]
+        if not late:
+            return "trajectory-t: none"
+        k = late[draw(st.integers(0, len(late) - 1))]
+        t[k] *= factor
         return f"t_s[{k}] x {factor:g}"
     if op == "trajectory-xyz":
         axis = draw(st.integers(0, 2))
