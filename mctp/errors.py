@@ -37,3 +37,11 @@ class InputWarning(UserWarning):
 
 class OverrideWarning(UserWarning):
     """A check the user overrode (``--force``): said once on stderr, never an error."""
+
+
+class SolverError(RuntimeError):
+    """A solver ran but found nothing to return (no plan, no conflict-free holds).
+
+    Not the user's input's fault: the command line prints the one-line message and exits
+    with code 1 (bad input is :class:`InputError`, exit code 2).
+    """

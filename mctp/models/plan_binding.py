@@ -14,7 +14,8 @@ from pathlib import Path
 
 from mctp.errors import InputError, InputWarning, OverrideWarning
 from mctp.fingerprint import PARTS, fingerprint_parts, scenario_fingerprint, short
-from mctp.models.schedule import Schedule, load_schedule
+from mctp.models.plan_file import read_plan_file as load_schedule
+from mctp.models.schedule import Schedule
 
 
 def _list(names: list[str]) -> str:

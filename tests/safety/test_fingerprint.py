@@ -11,7 +11,7 @@ import pytest
 from mctp.errors import InputError, InputWarning
 from mctp.fingerprint import fingerprint_parts, scenario_fingerprint
 from mctp.models.plan_binding import load_plan_for, mismatch
-from mctp.models.schedule import load_schedule
+from mctp.models.plan_file import read_plan_file as load_schedule
 from mctp.scenario import ConflictRules, load_scenario, save_scenario
 from tests.safety.conftest import tiny_scenario
 
