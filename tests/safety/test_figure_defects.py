@@ -64,12 +64,12 @@ def _texts(fig) -> set[str]:
 
 def test_task_labels_on_maps(tiny):
     """Task ids are written on both maps by default for a small plan, not when asked off."""
-    scenario, folder = tiny
+    _, folder = tiny
     plan = load_schedule(folder / "plan.json")
-    ids = {t.id for t in scenario.tasks}
+    ids = {t.id for t in tiny_scenario().tasks}
     for make in (plan_map_figure, plan_3d_figure):
-        assert ids <= _texts(make(scenario, plan))
-        assert not ids & _texts(make(scenario, plan, task_labels=False))
+        assert ids <= _texts(make(tiny_scenario(), plan))
+        assert not ids & _texts(make(tiny_scenario(), plan, task_labels=False))
     assert show_task_labels(None, TASK_LABELS_MAX) and not show_task_labels(
         None, TASK_LABELS_MAX + 1) and show_task_labels(True, 10 * TASK_LABELS_MAX)
 
