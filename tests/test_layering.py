@@ -21,7 +21,7 @@ LAYERS = (
               "mctp.toml_io", "mctp.progress", "mctp.geo")),
     ("geometry", ("mctp.geometry",)),
     ("scenario", ("mctp.scenario",)),
-    ("models", ("mctp.models", "mctp.scenario_presets")),
+    ("models", ("mctp.models", "mctp.scenario_presets", "mctp.scenario_builder")),
     ("solvers", ("mctp.solvers",)),
     ("bilevel", ("mctp.bilevel", "mctp.validate")),
     ("applications", ("mctp.experiments", "mctp.figures", "mctp.export", "mctp.demo")),

@@ -32,6 +32,7 @@ COMMAND_MODULES = (
     "mctp.cli.solvers:register",
     "mctp.experiments.commands:register",
     "mctp.figures.commands:register",
+    "mctp.cli.geo:register",
     "mctp.cli.solvers:register_bench",
 )
 

@@ -44,6 +44,8 @@ def cmd_city_import(args: argparse.Namespace) -> int:
     kwargs = {} if args.default_height is None else {"default_height_m": args.default_height}
     city, report = import_city_with_report(args.file, **kwargs)
     city.save(args.output)
+    where = ("unreferenced (local metres)" if city.georef is None else
+             "local (0, 0) at lon {:.6f}, lat {:.6f}".format(*city.georef.origin))
     console().print(import_summary(city, report, kwargs.get("default_height_m"))
-                    + f" -> {args.output}", highlight=False, soft_wrap=True)
+                    + f"; {where} -> {args.output}", highlight=False, soft_wrap=True)
     return 0

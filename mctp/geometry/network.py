@@ -360,7 +360,10 @@ def network_for(scenario, progress: bool = False) -> ControlNetwork:
     A terminal inside a building, within its safety margin or out of bounds is refused
     first in the scenario's own terms (``scenario.toml: tasks[0] (id 'i1'): ...``).
     """
+    from mctp.geometry.compile_notice import announce_compilation
+
     scenario.check_against_city()
+    announce_compilation(progress)
     s = scenario.network
     return build_network(
         scenario.city, np.array([t.xyz for t in scenario.terminals]), scenario.terminal_ids,

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from mctp.errors import InputError
+from mctp.geo import Georef
 from mctp.geometry.trajectory import Trajectory, concatenate_trajectories, hover
 from mctp.models.upper import AllocationPlan, AllocationProblem
 
@@ -74,21 +75,25 @@ class Schedule:
     conflicts: dict
     uavs: tuple[UavSchedule, ...]
     stats: dict = field(default_factory=dict)
+    georef: Georef | None = None
     #: :func:`mctp.fingerprint.scenario_fingerprint` of the scenario planned on ("": unknown).
     scenario_fingerprint: str = ""
     #: :func:`mctp.fingerprint.fingerprint_parts` of that scenario.
     scenario_parts: dict = field(default_factory=dict)
 
     def to_json(self) -> dict:
-        """The ``mctp.plan/1`` document."""
-        return {"format": PLAN_FORMAT, "scenario": self.scenario,
-                "scenario_fingerprint": self.scenario_fingerprint,
-                "scenario_parts": self.scenario_parts, "upper": self.upper,
-                "lower": self.lower, "seed": self.seed, "objective": self.objective,
-                "conflicts": self.conflicts,
-                "uavs": [{"id": u.id, "visits": [v.to_json() for v in u.visits],
-                          "trajectory": u.trajectory.to_json()} for u in self.uavs],
-                "stats": self.stats}
+        """The ``mctp.plan/1`` document (with the city's ``crs``/``origin`` when it has one)."""
+        doc = {"format": PLAN_FORMAT, "scenario": self.scenario,
+               "scenario_fingerprint": self.scenario_fingerprint,
+               "scenario_parts": self.scenario_parts, "upper": self.upper,
+               "lower": self.lower, "seed": self.seed}
+        if self.georef is not None:
+            doc["georef"] = self.georef.to_json()
+        doc.update({"objective": self.objective, "conflicts": self.conflicts,
+                    "uavs": [{"id": u.id, "visits": [v.to_json() for v in u.visits],
+                              "trajectory": u.trajectory.to_json()} for u in self.uavs],
+                    "stats": self.stats})
+        return doc
 
     def save(self, path: str | Path) -> Path:
         """Write the plan file."""
