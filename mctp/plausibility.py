@@ -11,7 +11,8 @@ The rules (the README's "Plausibility checks" lists them with their reasons):
   given by mistake land in the *degree box* ``|x| <= 180, |y| <= 90``, a corner of a city
   whose origin is its south-west corner. The check applies when that box covers at most
   :data:`DEGREE_BOX_MAX_SHARE` of the city's bounds (a city of about 1 km or more).
-  Every station and task in the box: an error. One in the box (not all) with both x and
+  Every station and task in the box, at least half of them written with at least
+  :data:`DEGREE_DECIMALS` decimals in x and y: an error. One in the box with both x and
   y written with at least :data:`DEGREE_DECIMALS` decimals (degrees are given to 1e-4
   degree, about 11 m, or finer; metres are rarely given to 0.1 mm): a warning.
 - **Stations.** ``xyz`` is the hover point above the pad: at most
@@ -125,7 +126,9 @@ def check_degrees(scenario) -> list[Finding]:
     inside = [(where, item) for where, _, item in items if in_degree_box(*item.xyz[:2])]
     x0, y0, x1, y1 = bounds
     city = f"the city's coordinates are metres (bounds [{x0:g}, {y0:g}, {x1:g}, {y1:g}])"
-    if len(items) >= 2 and len(inside) == len(items):
+    degree_like = [item for _, item in inside
+                   if min(_decimals(item.xyz[0]), _decimals(item.xyz[1])) >= DEGREE_DECIMALS]
+    if len(items) >= 2 and len(inside) == len(items) and 2 * len(degree_like) >= len(items):
         return [Finding("error", f"{scenario.source}: every station and task lies within "
                                  f"|x| <= 180, |y| <= 90, which covers {share:.1%} of the "
                                  f"city: they look like longitude/latitude degrees, but {city}"

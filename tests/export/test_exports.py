@@ -37,9 +37,11 @@ def run(capsys, *argv):
 
 
 def assert_one_line_error(code, err, *fragments):
-    """Exit code 2 and one stderr line holding every fragment."""
+    """Exit code 2 and one stderr error line holding every fragment (plausibility warnings
+    about the hand-made scenarios, ``mctp: warning: ...``, aside)."""
     assert code == 2, err
-    lines = err.strip().splitlines()
+    lines = [line for line in err.strip().splitlines()
+             if not line.startswith("mctp: warning: ")]
     assert len(lines) == 1 and "Traceback" not in err, err
     for fragment in fragments:
         assert fragment in lines[0], lines[0]

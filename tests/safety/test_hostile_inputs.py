@@ -38,7 +38,7 @@ def _all_in_degrees(folder: Path) -> None:
     for line in text.splitlines():
         if line.startswith("xyz = ["):
             z = line.split(",")[2].strip(" ]")
-            line = f"xyz = [{24.93 + 0.001 * k:.4f}, {60.16 + 0.001 * k:.4f}, {z}]"
+            line = f"xyz = [{24.9381 + 0.0011 * k:.4f}, {60.1673 + 0.0011 * k:.4f}, {z}]"
             k += 1
         out.append(line)
     (folder / "scenario.toml").write_text("\n".join(out) + "\n")

@@ -70,11 +70,23 @@ def test_all_points_in_degrees_is_an_error():
     decimals."""
     s = tiny_scenario()
     s = dataclasses.replace(
-        s, stations=tuple(dataclasses.replace(st, xyz=(24.9 + k, 60.1, 40.0))
+        s, stations=tuple(dataclasses.replace(st, xyz=(24.9386 + k, 60.1678, 40.0))
                           for k, st in enumerate(s.stations)),
-        tasks=tuple(dataclasses.replace(t, xyz=(25.0 + k, 60.2 + k, 30.0))
+        tasks=tuple(dataclasses.replace(t, xyz=(25.0123 + k, 60.2345 + k, 30.0))
                     for k, t in enumerate(s.tasks)))
     assert levels(check_degrees(s)) == ["error"]
+
+
+def test_metres_in_the_corner_are_not_degrees():
+    """Every terminal in the corner box but written as round metres (a small hand-made
+    scenario at the origin): nothing."""
+    s = tiny_scenario()
+    s = dataclasses.replace(
+        s, stations=tuple(dataclasses.replace(st, xyz=(1.0 + k, 1.0, 40.0))
+                          for k, st in enumerate(s.stations)),
+        tasks=tuple(dataclasses.replace(t, xyz=(1.0, 60.0 + k, 30.0))
+                    for k, t in enumerate(s.tasks)))
+    assert check_degrees(s) == []
 
 
 def test_tasks_in_degrees_beside_metre_stations():
