@@ -322,18 +322,20 @@ def _station_losses(drones: list[_Drone], warps: list, model: str, lost: np.ndar
                     mark |= hit
 
 
-def load_plan_inputs(scenario_path: str, plan_path: str):
+def load_plan_inputs(scenario_path: str, plan_path: str, force: bool = False):
     """The scenario and the plan made for it, checked to belong together.
 
-    The one place where the robustness command and figure read their inputs (a
-    plan-to-scenario fingerprint check belongs here).
+    The one place where the robustness command and figure read their inputs: the plan's
+    scenario fingerprint must match (:func:`mctp.models.plan_binding.load_plan_for`;
+    ``force`` checks a plan made for another scenario anyway), and every node it visits
+    must be one of the scenario's.
     """
     from mctp.errors import InputError, closest_hint
-    from mctp.models.plan_file import read_plan_file
+    from mctp.models.plan_binding import load_plan_for
     from mctp.scenario import load_scenario
 
     scenario = load_scenario(scenario_path)
-    schedule = read_plan_file(plan_path)
+    schedule = load_plan_for(scenario, plan_path, force)
     known = set(scenario.terminal_ids)
     for uav in schedule.uavs:
         for v in uav.visits:

@@ -15,6 +15,7 @@ from pathlib import Path
 
 from mctp.cli.output import console
 from mctp.cli.parser import add_group
+from mctp.cli_guards import add_force, add_strict
 from mctp.errors import InputError
 
 
@@ -68,6 +69,8 @@ def register(sub) -> None:
     p.add_argument("--min-volume-s", type=float, default=DEFAULT_MIN_VOLUME_S,
                    help=f"f3548: shortest volume the splitting makes (default "
                         f"{DEFAULT_MIN_VOLUME_S:g} s)")
+    add_strict(p)
+    add_force(p)
     p.set_defaults(func=cmd_export)
 
     intents = add_group(sub, "intents", "ASTM F3548 operational intents")
@@ -125,22 +128,17 @@ def cmd_scenario_build(args: argparse.Namespace) -> int:
 # ------------------------------------------------------------------ export
 
 
-def load_plan_for(scenario_path: str | Path, plan_path: str | Path):
+def load_plan_for(scenario_path: str | Path, plan_path: str | Path, force: bool = False):
     """The scenario and the plan made for it: the one place an export loads a plan.
 
-    (A check that the plan belongs to the scenario, e.g. a scenario fingerprint, goes
-    here.)
+    The plan's scenario fingerprint must match (:func:`mctp.models.plan_binding.load_plan_for`;
+    ``force`` checks a plan made for another scenario anyway).
     """
-    from mctp.models.plan_file import read_plan_file
+    from mctp.models.plan_binding import load_plan_for as load_bound_plan
     from mctp.scenario import load_scenario
 
     scenario = load_scenario(scenario_path)
-    schedule = read_plan_file(plan_path)
-    if schedule.scenario and schedule.scenario != scenario.name:
-        raise InputError(f"{Path(plan_path).name}: the plan is for scenario "
-                         f"'{schedule.scenario}', not '{scenario.name}' "
-                         f"({Path(scenario_path).name})")
-    return scenario, schedule
+    return scenario, load_bound_plan(scenario, plan_path, force)
 
 
 def cmd_export(args: argparse.Namespace) -> int:
@@ -154,7 +152,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     fmt = check_format(args.format)
     start = parse_start(args.start)
     origin = None if args.origin is None else parse_origin(args.origin)
-    scenario, schedule = load_plan_for(args.scenario, args.plan)
+    scenario, schedule = load_plan_for(args.scenario, args.plan, args.force)
     georef = export_georef(scenario, schedule, origin)
     if args.ground_m is not None:
         georef = dataclasses.replace(georef, ground_m=args.ground_m)

@@ -6,6 +6,8 @@ import argparse
 import json
 import sys
 
+from mctp.cli_guards import add_force, add_strict
+
 
 def register(sub) -> None:
     """Add the ``robustness`` subcommand to the ``mctp`` parser's ``sub``."""
@@ -27,6 +29,8 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true",
                    help='print {"samples", "losses", "loss_rate", "min_distance_m": '
                         '{"min", "p5", "median"}}')
+    add_strict(p)
+    add_force(p)
     p.set_defaults(func=cmd_robustness)
 
 
@@ -34,7 +38,7 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     """Run the Monte Carlo and print its figures."""
     from mctp.robustness import delay_robustness, load_plan_inputs
 
-    scenario, schedule = load_plan_inputs(args.scenario, args.plan)
+    scenario, schedule = load_plan_inputs(args.scenario, args.plan, args.force)
     report = delay_robustness(scenario, schedule, args.delay_s, model=args.model,
                               samples=args.samples, seed=args.seed)
     if args.json:

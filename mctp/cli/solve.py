@@ -7,6 +7,7 @@ from pathlib import Path
 
 from mctp.cli.output import report_plan
 from mctp.cli.parser import parse_params
+from mctp.cli_guards import add_force, add_strict
 
 
 def backend_name(level: str, with_none: bool = False):
@@ -52,6 +53,7 @@ def register(sub) -> None:
     p.add_argument("-o", "--output", required=True, help="PLAN.json")
     p.add_argument("--no-cache", action="store_true",
                    help="build the network and legs afresh (no geometry cache)")
+    add_strict(p)
     p.set_defaults(func=cmd_solve)
 
     p = sub.add_parser("hold", help="re-solve the holding times of a plan's routes")
@@ -63,6 +65,8 @@ def register(sub) -> None:
     p.add_argument("-o", "--output", required=True, help="PLAN2.json")
     p.add_argument("--no-cache", action="store_true",
                    help="build the network and legs afresh (no geometry cache)")
+    add_strict(p)
+    add_force(p)
     p.set_defaults(func=cmd_hold)
 
 
@@ -84,11 +88,11 @@ def cmd_solve(args: argparse.Namespace) -> int:
 def cmd_hold(args: argparse.Namespace) -> int:
     """Re-solve the holds of a plan file's routes."""
     from mctp.bilevel import hold
-    from mctp.models.plan_file import read_plan_file
+    from mctp.models.plan_binding import load_plan_for
     from mctp.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
-    schedule = hold(scenario, read_plan_file(args.plan), args.lower,
+    schedule = hold(scenario, load_plan_for(scenario, args.plan, args.force), args.lower,
                     time_limit_s=args.time_limit, progress=True, cache=not args.no_cache)
     schedule.save(args.output)
     return report_plan(scenario, schedule, f"routes of {Path(args.plan).name}, holds by "

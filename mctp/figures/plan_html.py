@@ -8,7 +8,7 @@ import numpy as np
 
 from mctp.errors import InputError
 from mctp.figures.canvas import uav_colours
-from mctp.figures.plan_map import plan_summary, task_owners
+from mctp.figures.plan_map import plan_summary, show_task_labels, task_owners
 
 
 def prism_mesh(city) -> tuple[np.ndarray, np.ndarray]:
@@ -47,7 +47,8 @@ def _css(rgba) -> str:
 
 
 def plan_3d_html(scenario, schedule, path: str | Path, title: str | None = None,
-                 include_plotlyjs: bool | str = True, z_exaggeration: float = 2.5) -> Path:
+                 include_plotlyjs: bool | str = True, z_exaggeration: float = 2.5,
+                 task_labels: bool | None = None) -> Path:
     """Write the plan in 3D as a self-contained interactive HTML page (needs plotly).
 
     The same content as :func:`mctp.figures.plan_3d.plan_3d_figure`: buildings, each
@@ -67,6 +68,9 @@ def plan_3d_html(scenario, schedule, path: str | Path, title: str | None = None,
         ``True`` embeds plotly.js (works offline, about 4 MB); ``"cdn"`` links it.
     z_exaggeration
         Vertical scale against the horizontal one.
+    task_labels
+        Write each task's id beside it; ``None``: for small plans
+        (:func:`mctp.figures.plan_map.show_task_labels`).
     """
     try:
         import plotly.graph_objects as go
@@ -91,8 +95,11 @@ def plan_3d_html(scenario, schedule, path: str | Path, title: str | None = None,
                           "(%{x:.0f}, %{y:.0f}, %{z:.0f}) m<extra></extra>"))
     owners = task_owners(schedule)
     txyz = np.array([t.xyz for t in scenario.tasks])
+    labels = show_task_labels(task_labels, len(scenario.tasks))
     traces.append(go.Scatter3d(
-        x=txyz[:, 0], y=txyz[:, 1], z=txyz[:, 2], mode="markers",
+        x=txyz[:, 0], y=txyz[:, 1], z=txyz[:, 2], mode="markers+text" if labels else "markers",
+        texttemplate=[t.id for t in scenario.tasks] if labels else None,
+        textposition="bottom center", textfont={"size": 9},
         marker={"size": 4, "color": [colours[owners[t.id]] if t.id in owners else "black"
                                      for t in scenario.tasks], "line": {"width": 1}},
         text=[f"{t.id} (work {t.work_s:g} s)" for t in scenario.tasks], hoverinfo="text",
@@ -107,15 +114,18 @@ def plan_3d_html(scenario, schedule, path: str | Path, title: str | None = None,
     top = max(float(city.heights_m.max()), max(float(u.trajectory.xyz_m[:, 2].max())
                                                for u in schedule.uavs) if schedule.uavs else 0)
     span = max(x1 - x0, y1 - y0)
+    z_ratio = min(top * 1.1 * z_exaggeration / span, 0.6)
     fig = go.Figure(traces)
     fig.update_layout(
         title=title or f"{scenario.name}: {plan_summary(schedule)}",
         scene={"xaxis": {"title": "x east (m)", "range": [x0, x1]},
                "yaxis": {"title": "y north (m)", "range": [y0, y1]},
-               "zaxis": {"title": "z (m)", "range": [0, top * 1.1]},
+               # a short z axis gets few ticks, so that their labels do not stack
+               "zaxis": {"title": "z (m)", "range": [0, top * 1.1],
+                         "nticks": max(2, min(8, int(z_ratio * 16)))},
                "aspectmode": "manual",
                "aspectratio": {"x": (x1 - x0) / span, "y": (y1 - y0) / span,
-                               "z": min(top * 1.1 * z_exaggeration / span, 0.6)}},
+                               "z": z_ratio}},
         margin={"l": 0, "r": 0, "t": 40, "b": 0}, legend={"itemsizing": "constant"})
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.write_html(path, include_plotlyjs=include_plotlyjs, full_html=True)

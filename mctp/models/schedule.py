@@ -76,10 +76,16 @@ class Schedule:
     uavs: tuple[UavSchedule, ...]
     stats: dict = field(default_factory=dict)
     georef: Georef | None = None
+    #: :func:`mctp.fingerprint.scenario_fingerprint` of the scenario planned on ("": unknown).
+    scenario_fingerprint: str = ""
+    #: :func:`mctp.fingerprint.fingerprint_parts` of that scenario.
+    scenario_parts: dict = field(default_factory=dict)
 
     def to_json(self) -> dict:
         """The ``mctp.plan/1`` document (with the city's ``crs``/``origin`` when it has one)."""
-        doc = {"format": PLAN_FORMAT, "scenario": self.scenario, "upper": self.upper,
+        doc = {"format": PLAN_FORMAT, "scenario": self.scenario,
+               "scenario_fingerprint": self.scenario_fingerprint,
+               "scenario_parts": self.scenario_parts, "upper": self.upper,
                "lower": self.lower, "seed": self.seed}
         if self.georef is not None:
             doc["georef"] = self.georef.to_json()
