@@ -30,6 +30,7 @@ import time
 import numpy as np
 
 from mctp.errors import SolverError
+from mctp.fingerprint import combine, fingerprint_parts
 from mctp.geometry.conflicts import ForbiddenOffsetCache, conflict_report
 from mctp.geometry.flight_data import FlightData
 from mctp.geometry.geometry_cache import cached_flight_data
@@ -218,8 +219,10 @@ def _schedule(scenario, problem, plan, flight_data, cache, lower, solve_lower, l
         schedule = build_schedule(problem, plan, flight_data.leg, xyz, holds_s=holds)
     evaluation = evaluate(problem, plan, holds)
     counts.update(_conflict_counts(schedule, rules, "after"))
+    parts = fingerprint_parts(scenario)
     return dataclasses.replace(
-        schedule, scenario=scenario.name, upper=upper, lower=lower, seed=seed,
+        schedule, scenario=scenario.name, scenario_fingerprint=combine(parts),
+        scenario_parts=parts, upper=upper, lower=lower, seed=seed,
         objective=evaluation.as_dict(), conflicts=counts, georef=scenario.city.georef,
         stats={**stats, **lower_stats, "time_buffer_s": float(rules.time_buffer_s),
                "feasible": evaluation.feasible,

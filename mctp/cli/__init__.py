@@ -18,7 +18,8 @@ import importlib
 import sys
 
 from mctp.cli.parser import Parser
-from mctp.errors import InputError, SolverError
+from mctp.cli_guards import input_warnings, quiet_broken_pipe
+from mctp.errors import InputError, InputWarning, SolverError
 
 #: ``module:function`` of every command family's ``register(sub)``, in ``--help`` order.
 COMMAND_MODULES = (
@@ -52,7 +53,15 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return args.func(args)
+        with input_warnings(getattr(args, "strict", False)):
+            code = args.func(args)
+            sys.stdout.flush()
+        return code
+    except BrokenPipeError:  # `mctp validate ... | head`: the reader is gone
+        return quiet_broken_pipe()
+    except InputWarning as exc:  # raised by --strict
+        sys.stderr.write(f"mctp: error: {exc} (--strict)\n")
+        return 2
     except InputError as exc:
         sys.stderr.write(f"mctp: error: {exc}\n")
         return 2

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from mctp.cli.output import console, dump_json
+from mctp.cli_guards import add_force, add_strict
 from mctp.errors import InputError
 
 
@@ -21,6 +22,8 @@ def register(sub) -> None:
     p.add_argument("third", nargs="?", help="B.json (pair)")
     p.add_argument("--separation", type=float, help="separation (m), for pair")
     p.add_argument("--json", action="store_true")
+    add_strict(p)
+    add_force(p)
     p.set_defaults(func=cmd_conflicts)
 
     p = sub.add_parser("validate", help="check a plan independently of the solvers")
@@ -28,6 +31,8 @@ def register(sub) -> None:
     p.add_argument("plan", help="PLAN.json (mctp.plan/1)")
     p.add_argument("--dt", type=float, default=0.1, help="separation sampling step (s)")
     p.add_argument("--json", action="store_true")
+    add_strict(p)
+    add_force(p)
     p.set_defaults(func=cmd_validate)
 
 
@@ -61,12 +66,13 @@ def cmd_conflicts(args: argparse.Namespace) -> int:
         return 0
     if args.third is not None:
         raise InputError("conflicts: give SCENARIO.toml PLAN.json, or pair A.json B.json")
-    from mctp.models.plan_file import read_plan_file
+    from mctp.models.plan_binding import load_plan_for
     from mctp.models.schedule import timelines
     from mctp.scenario import load_scenario
 
     scenario = load_scenario(args.first)
-    report = conflict_report(timelines(read_plan_file(args.second)), scenario.conflicts)
+    report = conflict_report(timelines(load_plan_for(scenario, args.second, args.force)),
+                             scenario.conflicts)
     if args.json:
         dump_json(report.to_json())
     else:
@@ -78,12 +84,12 @@ def cmd_conflicts(args: argparse.Namespace) -> int:
 
 def cmd_validate(args: argparse.Namespace) -> int:
     """The independent check of a plan file: exit 0 when valid, 1 with its violations."""
-    from mctp.models.plan_file import read_plan_file
+    from mctp.models.plan_binding import load_plan_for
     from mctp.scenario import load_scenario
     from mctp.validate import validate
 
     scenario = load_scenario(args.scenario)
-    report = validate(scenario, read_plan_file(args.plan), dt_s=args.dt)
+    report = validate(scenario, load_plan_for(scenario, args.plan, args.force), dt_s=args.dt)
     if args.json:
         dump_json(report.to_json())
     elif report.valid:

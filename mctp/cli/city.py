@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from mctp.cli.output import console
 from mctp.cli.parser import add_group
@@ -39,14 +38,14 @@ def cmd_city_generate(args: argparse.Namespace) -> int:
 
 def cmd_city_import(args: argparse.Namespace) -> int:
     """Import a city from OSM, GeoJSON or a mesh."""
-    from mctp.geometry.importers import import_city
+    from mctp.geometry.importers import import_city_with_report
+    from mctp.geometry.importers.summary import import_summary
 
     kwargs = {} if args.default_height is None else {"default_height_m": args.default_height}
-    city = import_city(args.file, **kwargs)
+    city, report = import_city_with_report(args.file, **kwargs)
     city.save(args.output)
     where = ("unreferenced (local metres)" if city.georef is None else
              "local (0, 0) at lon {:.6f}, lat {:.6f}".format(*city.georef.origin))
-    console().print(f"imported {len(city)} buildings from {Path(args.file).name} "
-                    f"({city.area_km2:.2f} km2 bounds, heights {city.heights_m.min():.1f}-"
-                    f"{city.heights_m.max():.1f} m; {where}) -> {args.output}")
+    console().print(import_summary(city, report, kwargs.get("default_height_m"))
+                    + f"; {where} -> {args.output}", highlight=False, soft_wrap=True)
     return 0

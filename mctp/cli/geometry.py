@@ -7,6 +7,7 @@ import json
 
 from mctp.cli.output import console, dump_json
 from mctp.cli.parser import add_group
+from mctp.cli_guards import add_strict
 from mctp.errors import InputError
 
 
@@ -17,6 +18,7 @@ def register(sub) -> None:
     p.add_argument("scenario")
     p.add_argument("-o", "--output", help="NET.npz")
     p.add_argument("--json", action="store_true", help='print {"nodes", "links", "build_s"}')
+    add_strict(p)
     p.set_defaults(func=cmd_network_build)
 
     p = sub.add_parser("route", help="the shortest-time route and trajectory between terminals")
@@ -28,6 +30,7 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true")
     p.add_argument("--no-cache", action="store_true",
                    help="build the network and legs afresh (no geometry cache)")
+    add_strict(p)
     p.set_defaults(func=cmd_route)
 
     p = sub.add_parser("flight-data", help="distance and time matrices of a scenario")
@@ -36,6 +39,7 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true")
     p.add_argument("--no-cache", action="store_true",
                    help="build the network and legs afresh (no geometry cache)")
+    add_strict(p)
     p.set_defaults(func=cmd_flight_data)
 
 

@@ -7,10 +7,11 @@ import sys
 
 
 def console():
-    """A rich console on stdout (imported on use: ``mctp --help`` stays fast)."""
-    from rich.console import Console
+    """A rich console on stdout (imported on use: ``mctp --help`` stays fast) whose closed
+    output pipe ends the command quietly (:func:`mctp.cli_guards.console`)."""
+    from mctp.cli_guards import console as pipe_console
 
-    return Console()
+    return pipe_console()
 
 
 def dump_json(obj: object) -> None:

@@ -355,9 +355,14 @@ terminal_neighbours, radius_m
 
 
 def network_for(scenario, progress: bool = False) -> ControlNetwork:
-    """The control network of a :class:`mctp.scenario.Scenario`."""
+    """The control network of a :class:`mctp.scenario.Scenario`.
+
+    A terminal inside a building, within its safety margin or out of bounds is refused
+    first in the scenario's own terms (``scenario.toml: tasks[0] (id 'i1'): ...``).
+    """
     from mctp.geometry.compile_notice import announce_compilation
 
+    scenario.check_against_city()
     announce_compilation(progress)
     s = scenario.network
     return build_network(

@@ -36,6 +36,11 @@ def read_plan_file(path: str | Path) -> Schedule:
         if doc.get(key) is not None and not isinstance(doc[key], dict):
             raise InputError(f"{where}: {key} must be an object, got "
                              f"{type(doc[key]).__name__}")
+    fingerprint, parts = doc.get("scenario_fingerprint") or "", doc.get("scenario_parts") or {}
+    if not isinstance(fingerprint, str):
+        raise InputError(f"{where}: scenario_fingerprint must be a string")
+    if not isinstance(parts, dict) or not all(isinstance(v, str) for v in parts.values()):
+        raise InputError(f"{where}: scenario_parts must be an object of strings")
     uavs_doc = doc.get("uavs")
     if not isinstance(uavs_doc, list):
         raise InputError(f"{where}: uavs must be a list")
@@ -77,7 +82,8 @@ def read_plan_file(path: str | Path) -> Schedule:
     georef = None if georef_doc is None else Georef.from_json(georef_doc, f"{where}: georef")
     return Schedule(str(doc.get("scenario", "")), str(doc.get("upper", "")),
                     str(doc.get("lower", "")), doc.get("seed"), doc.get("objective") or {},
-                    doc.get("conflicts") or {}, tuple(uavs), doc.get("stats") or {}, georef)
+                    doc.get("conflicts") or {}, tuple(uavs), doc.get("stats") or {}, georef,
+                    scenario_fingerprint=fingerprint, scenario_parts=parts)
 
 
 #: The name it had before (kept: experiments, notebooks and the other commands use it).
