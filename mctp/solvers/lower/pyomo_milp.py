@@ -291,13 +291,38 @@ def solve_one(problem: HoldingProblem, config: MilpConfig | None = None, *,
         "" if ok else f"{len(broken)} disjunctions broken by the solution", feasible=ok)
 
 
+def _quiet_highs():
+    """A ``highspy.Highs`` with its output off.
+
+    HiGHS writes its banner to the process's standard output when the first instance is
+    made, before any option can be set; that would break ``--json`` output and clutter
+    every command, so the standard output descriptor is pointed at the null device while
+    the instance is made.
+    """
+    import os
+    import sys
+
+    import highspy
+
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            h = highspy.Highs()
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+    h.setOptionValue("output_flag", False)
+    return h
+
+
 def _run_highs(milp: HoldingMilp, start: np.ndarray | None, time_limit_s: float | None,
                mip_gap: float) -> tuple[str, np.ndarray | None, float | None]:
     """Solve with highspy: ``(optimal|infeasible|stopped, column values or None, bound)``."""
     import highspy
 
-    h = highspy.Highs()
-    h.setOptionValue("output_flag", False)
+    h = _quiet_highs()
     h.setOptionValue("mip_rel_gap", float(mip_gap))
     # rows within 1e-8 s (the default 1e-6 can leave a row just outside check_holds)
     h.setOptionValue("mip_feasibility_tolerance", 1e-8)
