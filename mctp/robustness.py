@@ -330,16 +330,10 @@ def load_plan_inputs(scenario_path: str, plan_path: str, force: bool = False):
     ``force`` checks a plan made for another scenario anyway), and every node it visits
     must be one of the scenario's.
     """
-    from mctp.errors import InputError, closest_hint
-    from mctp.models.plan_binding import load_plan_for
+    from mctp.models.plan_binding import check_plan_nodes, load_plan_for
     from mctp.scenario import load_scenario
 
     scenario = load_scenario(scenario_path)
     schedule = load_plan_for(scenario, plan_path, force)
-    known = set(scenario.terminal_ids)
-    for uav in schedule.uavs:
-        for v in uav.visits:
-            if v.node not in known:
-                raise InputError(f"{plan_path}: uav '{uav.id}' visits '{v.node}', which is "
-                                 f"not in {scenario_path}" + closest_hint(v.node, known))
+    check_plan_nodes(scenario, schedule, plan_path, scenario_path)
     return scenario, schedule

@@ -12,7 +12,6 @@ equidistant frame centred on the volumes (:mod:`mctp.geo`).
 from __future__ import annotations
 
 import datetime as dt
-import json
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,6 +23,7 @@ from mctp.errors import InputError
 from mctp.export.f3548 import intersecting_pairs
 from mctp.export.geoplan import parse_start
 from mctp.geo import Georef
+from mctp.json_io import load_json
 
 
 @dataclass(frozen=True)
@@ -144,12 +144,7 @@ def _volumes(doc: object, source: str):
 def check_intents(path: str | Path) -> IntentsReport:
     """Test all pairs of drones' volumes in ``path`` for 4D intersection."""
     path = Path(path)
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such file") from None
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{path.name}: malformed JSON: {exc}") from None
+    doc = load_json(path)
     rows, wheres = _volumes(doc, path.name)
     n_uavs = len(doc["operational_intents"])
     if not rows:

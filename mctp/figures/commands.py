@@ -77,17 +77,12 @@ def cmd_plot(args: argparse.Namespace) -> int:
         raise InputError(f"--kind {args.kind}: --scenario SCENARIO.toml is required")
     if args.kind == "robustness":
         return _robustness(args)
-    from mctp.models.plan_binding import load_plan_for
+    from mctp.models.plan_binding import check_plan_nodes, load_plan_for
     from mctp.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
     schedule = load_plan_for(scenario, args.plans[0], args.force)
-    known = set(scenario.terminal_ids)
-    for uav in schedule.uavs:
-        for v in uav.visits:
-            if v.node not in known:
-                raise InputError(f"{args.plans[0]}: uav '{uav.id}' visits '{v.node}', which "
-                                 f"is not in {args.scenario}" + closest_hint(v.node, known))
+    check_plan_nodes(scenario, schedule, args.plans[0], args.scenario)
     if args.kind == "map":
         from mctp.figures.plan_map import plot_plan_map
 

@@ -24,6 +24,7 @@ from shapely.geometry import MultiPolygon, Polygon, mapping, shape
 
 from mctp.errors import InputError
 from mctp.geo import Georef
+from mctp.json_io import load_json
 
 #: How far the bounds reach past the buildings when a city file gives no ``bbox``.
 DEFAULT_BOUNDS_PAD_M = 100.0
@@ -253,12 +254,4 @@ class City:
     def load(cls, path: str | Path) -> City:
         """Read a city GeoJSON file (local metres)."""
         path = Path(path)
-        try:
-            doc = json.loads(path.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise InputError(f"{path}: no such file") from None
-        except json.JSONDecodeError as exc:
-            raise InputError(f"{path.name}: malformed JSON: {exc}") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise InputError(f"{path}: cannot read: {exc}") from None
-        return cls.from_geojson(doc, source=path.name)
+        return cls.from_geojson(load_json(path), source=path.name)

@@ -93,3 +93,22 @@ def load_plan_for(scenario, path: str | Path, force: bool = False) -> Schedule:
                       f"cannot be confirmed to be made for {scenario.source}", InputWarning,
                       stacklevel=2)
     return schedule
+
+
+def check_plan_nodes(scenario, schedule: Schedule, plan_label, scenario_label) -> None:
+    """Refuse a plan that visits a node the scenario lacks (after ``--force``, say).
+
+    Raises
+    ------
+    InputError
+        One line naming the plan, the drone, the node and the scenario file, with the
+        closest known node suggested.
+    """
+    from mctp.errors import closest_hint
+
+    known = set(scenario.terminal_ids)
+    for uav in schedule.uavs:
+        for v in uav.visits:
+            if v.node not in known:
+                raise InputError(f"{plan_label}: uav '{uav.id}' visits '{v.node}', which is "
+                                 f"not in {scenario_label}" + closest_hint(v.node, known))

@@ -6,13 +6,13 @@ checks every field and names the file and the entity in its one-line errors.
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 from mctp.errors import InputError
 from mctp.geo import Georef
 from mctp.geometry.trajectory import Trajectory
+from mctp.json_io import load_json
 from mctp.models.schedule import PLAN_FORMAT, Schedule, UavSchedule, Visit
 
 
@@ -20,16 +20,7 @@ def read_plan_file(path: str | Path) -> Schedule:
     """Read a ``mctp.plan/1`` file; errors name the file and the entity."""
     path = Path(path)
     where = path.name
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such file") from None
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{where}: malformed JSON: {exc}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: cannot read: {exc}") from None
-    except RecursionError:
-        raise InputError(f"{where}: malformed JSON: nested too deeply") from None
+    doc = load_json(path)
     if not isinstance(doc, dict) or doc.get("format") != PLAN_FORMAT:
         raise InputError(f"{where}: format must be '{PLAN_FORMAT}'")
     for key in ("objective", "conflicts", "stats"):
