@@ -1,7 +1,7 @@
 """The demo pipeline: paper-virtual end to end, with its files and figures.
 
 ``mctp demo`` runs :func:`run_demo`: the built-in paper-virtual scenario, its control
-network and flight data, the GA (200 x 200) with the holding MILP (HiGHS), and the
+network and flight data, the GA (its default settings) with the holding MILP (HiGHS), and the
 figures, all written into one folder.
 """
 
@@ -70,10 +70,13 @@ def run_demo(output: str | Path, seed: int = 7, console=None) -> Path:
     fig = plot_city_map(scenario.city, out / "city.png", scenario.stations, scenario.tasks,
                         example, title="paper-virtual: tasks, stations and three legs")
     console.print(f"figure -> {fig}")
+    from mctp.solvers.upper.deap_ga import DeapConfig
+
     schedule = solve(scenario, upper="deap", lower="highs", seed=seed, flight_data=data)
     plan_path = schedule.save(out / "plan.json")
     o, c = schedule.objective, schedule.conflicts
-    console.print(f"deap (200 x 200) + highs: {o['f1_uavs']} drones, "
+    ga = DeapConfig()
+    console.print(f"deap ({ga.population} x {ga.generations}) + highs: {o['f1_uavs']} drones, "
                   f"{o['f2_distance_m']:.0f} m flown, makespan {o['f3_makespan_s']:.1f} s, "
                   f"{c['before']} conflict(s) before holding, {c['after']} after, "
                   f"{o['f4_hold_s']:.1f} s of holding, F = {o['F']:.4f} -> {plan_path}")
