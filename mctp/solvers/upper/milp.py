@@ -56,6 +56,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+import subprocess
 import time
 from dataclasses import dataclass
 
@@ -553,8 +554,11 @@ def solve(problem: AllocationProblem, config: MilpUpperConfig | None = None, *,
         opt = pyo.SolverFactory("cbc", executable=exe)
         opt.options["ratioGap"] = gap
         opt.options["randomCbcSeed"] = int(seed) + 1
-        res = opt.solve(model, timelimit=remaining, load_solutions=False, tee=progress,
-                        warmstart=start is not None)
+        try:
+            res = opt.solve(model, timelimit=remaining, load_solutions=False, tee=progress,
+                            warmstart=start is not None)
+        except subprocess.TimeoutExpired:  # Pyomo kills CBC a second past its own limit
+            return out_of_time("while CBC ran (it did not stop at its own limit)")
         cond = res.solver.termination_condition
         has_plan = len(res.solution) > 0 and pyomo_termination(cond) != "infeasible"
         if has_plan:
