@@ -18,6 +18,7 @@ from typing import Any, Union, get_args, get_origin, get_type_hints
 
 from mctp.errors import InputError, closest_hint
 from mctp.geometry.city import City
+from mctp.input_files import load_toml
 from mctp.scenario_types import (
     ConflictRules,
     Fleet,
@@ -30,7 +31,6 @@ from mctp.scenario_types import (
     require,
     within,
 )
-from mctp.toml_io import load_toml
 
 SCENARIO_FORMAT = "mctp.scenario/1"
 

@@ -18,7 +18,7 @@ ROOT = Path(__file__).resolve().parent.parent / "mctp"
 #: Layers from the bottom up; a module's layer is that of its longest matching prefix.
 LAYERS = (
     ("core", ("mctp", "mctp.errors", "mctp.scenario_types", "mctp.frozen_arrays",
-              "mctp.toml_io", "mctp.json_io", "mctp.progress", "mctp.geo")),
+              "mctp.input_files", "mctp.progress", "mctp.geo")),
     ("geometry", ("mctp.geometry",)),
     ("scenario", ("mctp.scenario",)),
     ("models", ("mctp.models", "mctp.scenario_presets", "mctp.scenario_builder")),

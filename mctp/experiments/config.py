@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from mctp.errors import InputError, closest_hint
-from mctp.toml_io import load_toml
+from mctp.input_files import load_toml
 
 _TOP_KEYS = ("name", "seeds", "time_limit_s", "scenarios", "solvers")
 _SCENARIO_KEYS = ("preset", "file", "seed", "objective", "label")

@@ -23,7 +23,7 @@ from mctp.errors import InputError
 from mctp.export.f3548 import intersecting_pairs
 from mctp.export.geoplan import parse_start
 from mctp.geo import Georef
-from mctp.json_io import load_json
+from mctp.input_files import load_json
 
 
 @dataclass(frozen=True)

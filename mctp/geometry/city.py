@@ -24,7 +24,7 @@ from shapely.geometry import MultiPolygon, Polygon, mapping, shape
 
 from mctp.errors import InputError
 from mctp.geo import Georef
-from mctp.json_io import load_json
+from mctp.input_files import load_json
 
 #: How far the bounds reach past the buildings when a city file gives no ``bbox``.
 DEFAULT_BOUNDS_PAD_M = 100.0

@@ -12,7 +12,7 @@ from pathlib import Path
 from mctp.errors import InputError
 from mctp.geo import Georef
 from mctp.geometry.trajectory import Trajectory
-from mctp.json_io import load_json
+from mctp.input_files import load_json
 from mctp.models.schedule import PLAN_FORMAT, Schedule, UavSchedule, Visit
 
 

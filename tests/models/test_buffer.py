@@ -9,16 +9,15 @@ import numpy as np
 import pytest
 
 from mctp.geometry.conflicts import (
-    ForbiddenOffsetCache,
     conflict_report,
     widen_intervals,
     widen_steps,
 )
 from mctp.models.lower import build_holding_problem, check_holds
 from mctp.models.schedule import build_schedule, timelines
-from mctp.models.upper import AllocationProblem
 from mctp.solvers.registry import get_lower
 from mctp.validate import validate
+from tests.solvers.lower.setting import holding_inputs
 from tests.solvers.lower.test_backends import random_plan
 
 BUFFER_S = 6.0
@@ -31,9 +30,7 @@ def setting(virtual_scenario, virtual_flight_data):
     """Paper-virtual at 40 m separation, its problem, leg cache and flight data."""
     scenario = dataclasses.replace(virtual_scenario, conflicts=dataclasses.replace(
         virtual_scenario.conflicts, separation_m=40.0))
-    problem = AllocationProblem.from_flight_data(scenario, virtual_flight_data)
-    xyz = np.array([t.xyz for t in scenario.terminals])
-    cache = ForbiddenOffsetCache(lambda key: virtual_flight_data.leg(*key))
+    problem, xyz, cache = holding_inputs(scenario, virtual_flight_data)
     return scenario, problem, xyz, cache, virtual_flight_data
 
 

@@ -9,13 +9,14 @@ import random
 import numpy as np
 import pytest
 
-from mctp.geometry.conflicts import ForbiddenOffsetCache, conflict_report
+from mctp.geometry.conflicts import conflict_report
 from mctp.models.lower import build_holding_problem, check_holds
 from mctp.models.schedule import build_schedule, timelines
 from mctp.models.state_time import state_time_graph
-from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute
+from mctp.models.upper import AllocationPlan, UavRoute
 from mctp.solvers.registry import get_lower
 from mctp.validate import validate
+from tests.solvers.lower.setting import holding_inputs
 
 EXACT = ("highs", "cbc", "cpsat")
 
@@ -25,9 +26,7 @@ def setting(virtual_scenario, virtual_flight_data):
     """Paper-virtual with a 40 m separation (more conflicts), its problem and leg cache."""
     scenario = dataclasses.replace(virtual_scenario, conflicts=dataclasses.replace(
         virtual_scenario.conflicts, separation_m=40.0))
-    problem = AllocationProblem.from_flight_data(scenario, virtual_flight_data)
-    xyz = np.array([t.xyz for t in scenario.terminals])
-    cache = ForbiddenOffsetCache(lambda key: virtual_flight_data.leg(*key))
+    problem, xyz, cache = holding_inputs(scenario, virtual_flight_data)
     return scenario, problem, xyz, cache, virtual_flight_data
 
 

@@ -7,12 +7,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from mctp.geometry.conflicts import ForbiddenOffsetCache
 from mctp.models.lower import build_holding_problem, check_holds
 from mctp.models.schedule import build_schedule
-from mctp.models.upper import AllocationProblem
 from mctp.solvers.registry import get_lower, get_upper
 from mctp.validate import validate
+from tests.solvers.lower.setting import holding_inputs
 
 
 def solve_deap(problem, **kwargs):
@@ -35,9 +34,7 @@ def conflicting(virtual_scenario, virtual_flight_data):
     """An upper-level plan of paper-virtual (q1 = 0.5) with conflicts at zero holds."""
     scenario = dataclasses.replace(virtual_scenario, objective=dataclasses.replace(
         virtual_scenario.objective, q1=0.5))
-    problem = AllocationProblem.from_flight_data(scenario, virtual_flight_data)
-    xyz = np.array([t.xyz for t in scenario.terminals])
-    cache = ForbiddenOffsetCache(lambda key: virtual_flight_data.leg(*key))
+    problem, xyz, cache = holding_inputs(scenario, virtual_flight_data)
     for seed in range(1, 30):
         # the paper's GA without the memetic step: its plans often conflict
         plan = solve_deap(problem, seed=seed, params={"generations": 80, "memetic": 0,
