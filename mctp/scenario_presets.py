@@ -66,14 +66,15 @@ def task_capacity(city: City, clearance_m: float, spacing_m: float = TASK_SPACIN
 def rooftop_sites(city: City, margin_m: float) -> np.ndarray:
     """Candidate station sites (n, 3): above each roof's centre, clear by the margin.
 
-    A site that falls inside another, taller building (overlapping footprints in real
-    data) is dropped.
+    A site within ``margin_m`` of another building (a taller neighbour, or overlapping
+    footprints in real data) is dropped, so that every site passes the scenario's own
+    safety-margin check.
     """
     centres = shapely.get_coordinates(
         shapely.point_on_surface(np.array(city.footprints, dtype=object)))
     z = city.heights_m + margin_m + 1.0
     sites = np.column_stack([centres, z])
-    return sites[city.points_clear(sites, 0.0)]
+    return sites[city.points_clear(sites, margin_m)]
 
 
 def free_space_points(city: City, n: int, rng: np.random.Generator, clearance_m: float,
