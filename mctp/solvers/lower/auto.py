@@ -34,9 +34,10 @@ class AutoConfig:
 
 
 def solve_one(problem: HoldingProblem, config: AutoConfig | None = None, *, seed: int = 0,
-              stop: StoppingCriterion | None = None) -> Result:
-    """One part: CP-SAT when dense, HiGHS otherwise (see the module notes)."""
+              stop: StoppingCriterion | None = None, incumbent=None) -> Result:
+    """One part: CP-SAT when dense, HiGHS otherwise (see the module notes); ``incumbent``
+    goes to either."""
     config = config or AutoConfig()
     if problem.n_disjunctions >= config.dense_disjunctions:
-        return cpsat.solve_one(problem, None, seed=seed, stop=stop)
-    return pyomo_milp.solve_highs(problem, None, seed=seed, stop=stop)
+        return cpsat.solve_one(problem, None, seed=seed, stop=stop, incumbent=incumbent)
+    return pyomo_milp.solve_highs(problem, None, seed=seed, stop=stop, incumbent=incumbent)

@@ -11,12 +11,14 @@ registry wraps every lower backend in it, so no backend has to remember to.
 
 from __future__ import annotations
 
+import inspect
 import time
 
 import numpy as np
 
 from mctp.models.lower import HoldingProblem, check_holds, rows_hold
 from mctp.solvers.lower import greedy
+from mctp.solvers.lower.fixed_sides import least_holds, repair_holds
 from mctp.solvers.results import Result, lower_result
 from mctp.solvers.stop import time_limit
 
@@ -28,6 +30,10 @@ from mctp.solvers.stop import time_limit
 FALLBACK_MIN_S = 5.0
 #: Share of the time limit priority planning's fallback gets when that is more.
 FALLBACK_SHARE = 0.25
+#: Share of the time limit the first incumbent (priority planning, polished) may take.
+INCUMBENT_SHARE = 0.2
+#: Time (s) the repair of one round's holds into an incumbent may take.
+REPAIR_S = 1.0
 
 
 def _row_anchors(problem: HoldingProblem) -> tuple[np.ndarray, np.ndarray]:
@@ -174,14 +180,34 @@ def solve_by_parts(problem: HoldingProblem, solve_one, solver: str, config, *,
     not starve it. The same holds replace parts' holds that break a row of the whole
     (an aborted solver's point). Without a split (a makespan weight, or a constant row
     broken), the whole problem goes to ``solve_one``.
+
+    An exact ``solve_one`` that takes an ``incumbent`` keyword gets, for its part, the best
+    holds of the *whole* problem known so far (they keep every row, so they are feasible
+    for any part's relaxation): first priority planning's, polished
+    (:func:`~mctp.solvers.lower.fixed_sides.least_holds`), then any better holds repaired
+    from a round's broken ones (:func:`~mctp.solvers.lower.fixed_sides.repair_holds`).
+    HiGHS uses it as a cutoff. Once the parts' optima sum to the incumbent's total (the
+    relaxation's optimum is a lower bound), the incumbent is proven optimal and returned;
+    on a time-out it is the answer kept.
     """
     start = time.perf_counter()
+    takes_incumbent = exact and "incumbent" in inspect.signature(solve_one).parameters
 
-    def run(part: HoldingProblem, limit: float | None) -> Result:
+    def run(part: HoldingProblem, limit: float | None, incumbent=None) -> Result:
+        if takes_incumbent:
+            return solve_one(part, config, seed=seed, stop=time_limit(limit),
+                             incumbent=incumbent)
         return solve_one(part, config, seed=seed, stop=time_limit(limit))
 
     if split_components(problem) is None:
         return run(problem, time_limit_s)
+    best = None  # holds of the whole problem that keep every row (takes_incumbent)
+    if takes_incumbent:
+        first = solve_by_parts(problem, greedy.solve_one, "greedy", greedy.GreedyConfig(),
+                               time_limit_s=None if time_limit_s is None else
+                               INCUMBENT_SHARE * time_limit_s, exact=False)
+        if first.holds_s is not None and first.is_feasible():
+            best = least_holds(problem, np.array(first.holds_s))
 
     def left() -> float | None:
         return None if time_limit_s is None else max(
@@ -191,17 +217,22 @@ def solve_by_parts(problem: HoldingProblem, solve_one, solver: str, config, *,
         return time.perf_counter() - start
 
     def fallback(result=None):
-        """Out of time without holds that keep every row: priority planning's holds,
-        with the relaxation's bound (each part's, 0 where unknown)."""
+        """Out of time without holds that keep every row: the incumbent or else priority
+        planning's holds, with the relaxation's bound (each part's, 0 where unknown)."""
         if result is not None and result.termination == "infeasible":
             return lower_result(solver, None, "infeasible", elapsed(), message=result.message)
+        bound = float(sum(r.bound or 0.0 for _, r in results.values()))
+        if result is not None and result.bound is not None:
+            bound += result.bound
+        if best is not None:
+            return lower_result(solver, best.tolist(), "time_limit", elapsed(),
+                                problem.objective(best), bound, "time limit reached: the "
+                                "best holds found (priority planning's, improved), with the "
+                                "bound of the parts")
         rescue = solve_by_parts(problem, greedy.solve_one, "greedy", greedy.GreedyConfig(),
                                 time_limit_s=None if time_limit_s is None else
                                 max(FALLBACK_SHARE * time_limit_s, FALLBACK_MIN_S),
                                 exact=False)
-        bound = float(sum(r.bound or 0.0 for _, r in results.values()))
-        if result is not None and result.bound is not None:
-            bound += result.bound
         if rescue.holds_s is None:
             return lower_result(solver, None, "time_limit", elapsed(),
                                 message="no feasible hold found within the time limit")
@@ -224,7 +255,8 @@ def solve_by_parts(problem: HoldingProblem, solve_one, solver: str, config, *,
         for index, rows, linear_rows in sorted(parts, key=lambda p: (len(p[1]), len(p[0]))):
             key = (index.tobytes(), rows.tobytes())
             if key not in solved:
-                solved[key] = run(_part(problem, index, rows, linear_rows), left())
+                solved[key] = run(_part(problem, index, rows, linear_rows), left(),
+                                  None if best is None else best[index])
             result = solved[key]
             if result.holds_s is None:
                 if not exact or result.termination == "infeasible":
@@ -241,6 +273,19 @@ def solve_by_parts(problem: HoldingProblem, solve_one, solver: str, config, *,
         broken = ~ok_d & ~active
         if not broken.any():
             break
+        if best is not None:
+            proven = [r for _, r in results.values()]
+            if all(r.termination == "optimal" and r.bound is not None for r in proven):
+                low = float(sum(r.bound for r in proven))
+                value = problem.objective(best)
+                if low >= value - max(1e-6, 1e-6 * abs(value)):
+                    return lower_result(solver, best.tolist(), "optimal", elapsed(), value,
+                                        value, extras={"parts": len(proven), "rounds": rounds,
+                                                       "incumbent_optimal": True})
+            better = repair_holds(problem, holds, keep=active,
+                                  deadline=time.perf_counter() + REPAIR_S)
+            if better is not None and problem.objective(better) < problem.objective(best):
+                best = better
         if time_limit_s is not None and time.perf_counter() - start > time_limit_s:
             return fallback()
         active |= broken

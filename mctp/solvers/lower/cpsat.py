@@ -44,10 +44,11 @@ class CpsatConfig:
 
 
 def solve_one(problem: HoldingProblem, config: CpsatConfig | None = None, *, seed: int = 0,
-              stop: StoppingCriterion | None = None) -> Result:
+              stop: StoppingCriterion | None = None, incumbent=None) -> Result:
     """One CP-SAT model of the whole of ``problem``; holds are returned in seconds.
 
-    ``seed`` is CP-SAT's random seed; ``stop``'s time limit its ``max_time_in_seconds``.
+    ``seed`` is CP-SAT's random seed; ``stop``'s time limit its ``max_time_in_seconds``;
+    ``incumbent`` (feasible holds known beforehand) becomes CP-SAT's solution hint.
     The registry solves by parts around it
     (:func:`~mctp.solvers.lower.by_parts.solve_by_parts`).
     """
@@ -95,6 +96,9 @@ def solve_one(problem: HoldingProblem, config: CpsatConfig | None = None, *, see
         ratio = max(1, round(1.0 / weight))
         objective = ratio * sum(h) + finish
     model.Minimize(objective)
+    if incumbent is not None:
+        for var, value in zip(h, np.asarray(incumbent, dtype=float), strict=True):
+            model.AddHint(var, min(cap, max(0, int(math.ceil(value * scale - 1e-6)))))
     solver = cp_model.CpSolver()
     if time_limit_s is not None:
         solver.parameters.max_time_in_seconds = float(time_limit_s)

@@ -58,20 +58,25 @@ class MilpConfig:
 
 
 def solve_highs(problem: HoldingProblem, config: MilpConfig | None = None, *, seed: int = 0,
-                stop: StoppingCriterion | None = None) -> Result:
-    """One holding MILP of the whole of ``problem``, solved by HiGHS."""
-    return solve_one(problem, config, solver="highs", seed=seed, stop=stop)
+                stop: StoppingCriterion | None = None, incumbent=None) -> Result:
+    """One holding MILP of the whole of ``problem``, solved by HiGHS (see :func:`solve_one`)."""
+    return solve_one(problem, config, solver="highs", seed=seed, stop=stop, incumbent=incumbent)
 
 
 def solve_cbc(problem: HoldingProblem, config: MilpConfig | None = None, *, seed: int = 0,
-              stop: StoppingCriterion | None = None) -> Result:
-    """One holding MILP of the whole of ``problem``, solved by CBC."""
-    return solve_one(problem, config, solver="cbc", seed=seed, stop=stop)
+              stop: StoppingCriterion | None = None, incumbent=None) -> Result:
+    """One holding MILP of the whole of ``problem``, solved by CBC (see :func:`solve_one`)."""
+    return solve_one(problem, config, solver="cbc", seed=seed, stop=stop, incumbent=incumbent)
 
 
 #: Pass priority planning's holds to HiGHS as a MIP start (off: HiGHS 1.16 declares a
 #: MIP start optimal after presolve with a wrong objective offset; see the module notes).
+#: Off, the known holds' total is HiGHS's objective cutoff instead (``objective_bound``),
+#: which it honours correctly (the same 174 random problems that showed the start's
+#: error in 18 agree with and without the cutoff).
 MIP_START = False
+#: The cutoff lies this far (s), or the relative MIP gap if more, below the incumbent.
+CUTOFF_ABS_S = 1e-6
 
 
 @dataclass(frozen=True)
@@ -234,13 +239,17 @@ def holding_milp(problem: HoldingProblem, total_cap: float | None = None) -> Hol
 
 def solve_one(problem: HoldingProblem, config: MilpConfig | None = None, *,
               solver: str = "highs", seed: int = 0,
-              stop: StoppingCriterion | None = None) -> Result:
+              stop: StoppingCriterion | None = None, incumbent=None) -> Result:
     """One MILP of the whole of ``problem`` solved by ``solver`` (``highs`` or ``cbc``).
 
     The registry solves by parts around it
     (:func:`~mctp.solvers.lower.by_parts.solve_by_parts`). ``seed`` is unused (both
     solvers run on their defaults); ``stop``'s time limit covers priority planning, the
-    model and the solver.
+    model and the solver. ``incumbent``: feasible holds known beforehand (row
+    generation's best so far); their total caps the model instead of priority
+    planning's, and HiGHS gets it as its objective cutoff (``objective_bound``, just below
+    it), so that it searches only for better holds: should it find none, the incumbent
+    is the optimum. (A cutoff, not a MIP start: see :data:`MIP_START`.)
     """
     if solver not in ("highs", "cbc"):
         raise InputError(f"unknown MILP solver '{solver}'; choose from: highs, cbc")
@@ -249,25 +258,39 @@ def solve_one(problem: HoldingProblem, config: MilpConfig | None = None, *,
     start = time.perf_counter()
     if problem.n_holds == 0:
         return lower_result(solver, (), "optimal", 0.0, 0.0, 0.0)
-    # priority planning's total hold bounds the optimum's: tighter windows and big-M
-    first = greedy.solve_one(problem, stop=time_limit(
-        None if time_limit_s is None else 0.2 * time_limit_s))
     warm = None
-    if first.holds_s is not None and first.is_feasible():
-        warm = np.array(first.holds_s)
-    total_cap = None if warm is None or problem.makespan_weight else float(first.objective)
+    if incumbent is not None:
+        incumbent = np.asarray(incumbent, dtype=float)
+        if check_holds(problem, incumbent, tol=1e-6)[0]:
+            warm = incumbent
+    if warm is None:
+        # priority planning's total hold bounds the optimum's: tighter windows and big-M
+        first = greedy.solve_one(problem, stop=time_limit(
+            None if time_limit_s is None else 0.2 * time_limit_s))
+        if first.holds_s is not None and first.is_feasible():
+            warm = np.array(first.holds_s)
+    total_cap = None if warm is None or problem.makespan_weight else problem.objective(warm)
     milp = holding_milp(problem, total_cap)
     if milp.infeasible:
         return lower_result(solver, None, "infeasible", time.perf_counter() - start,
                             message="a sortie is over the endurance with no hold at all")
     left = None if time_limit_s is None else max(time_limit_s - (time.perf_counter() - start),
                                                  1e-3)
+    cutoff = None
     if solver == "highs":
         start_x = None if warm is None or not MIP_START else milp.start(problem, warm)
-        state, x, bound = _run_highs(milp, start_x, left, config.mip_gap)
+        if warm is not None and start_x is None:
+            value = problem.objective(warm)
+            cutoff = value - max(config.mip_gap * abs(value), CUTOFF_ABS_S)
+        state, x, bound = _run_highs(milp, start_x, left, config.mip_gap, cutoff)
     else:
         state, x, bound = _run_cbc(milp, left, config.mip_gap)
     runtime = time.perf_counter() - start
+    if state == "infeasible" and cutoff is not None:
+        # nothing better than the incumbent, within the gap: it is the optimum
+        value = problem.objective(warm)
+        return lower_result(solver, warm.tolist(), "optimal", runtime, value, value,
+                            extras={"incumbent_optimal": True})
     if state == "infeasible":
         return lower_result(solver, None, "infeasible", runtime, message="no hold assignment "
                             "avoids every conflict within the hold cap")
@@ -279,13 +302,15 @@ def solve_one(problem: HoldingProblem, config: MilpConfig | None = None, *,
             holds = np.rint(holds / problem.dt_s) * problem.dt_s
     ok, broken = (False, []) if holds is None else check_holds(problem, holds, tol=1e-5)
     if holds is None or (not ok and not optimal):  # none, or an aborted run's broken point
-        if warm is not None:  # priority planning's holds are a feasible answer
+        if warm is not None:  # the incumbent or priority planning's holds are feasible
             return lower_result(solver, warm.tolist(), "time_limit", runtime,
                                 problem.objective(warm), bound, "time limit reached: "
-                                "priority planning's holds")
+                                "the best holds known before the solve")
         return lower_result(solver, None, "time_limit", runtime,
                             message="no feasible hold found")
     value = problem.objective(holds)
+    if warm is not None and not optimal and problem.objective(warm) < value:
+        holds, value = warm, problem.objective(warm)
     return lower_result(solver, holds.tolist(), "optimal" if optimal and ok else (
         "error" if not ok else "time_limit"), runtime, value, value if optimal else bound,
         "" if ok else f"{len(broken)} disjunctions broken by the solution", feasible=ok)
@@ -318,12 +343,18 @@ def _quiet_highs():
 
 
 def _run_highs(milp: HoldingMilp, start: np.ndarray | None, time_limit_s: float | None,
-               mip_gap: float) -> tuple[str, np.ndarray | None, float | None]:
-    """Solve with highspy: ``(optimal|infeasible|stopped, column values or None, bound)``."""
+               mip_gap: float, cutoff: float | None = None
+               ) -> tuple[str, np.ndarray | None, float | None]:
+    """Solve with highspy: ``(optimal|infeasible|stopped, column values or None, bound)``.
+
+    ``cutoff``: only solutions below it are sought (``infeasible``: none is).
+    """
     import highspy
 
     h = _quiet_highs()
     h.setOptionValue("mip_rel_gap", float(mip_gap))
+    if cutoff is not None:
+        h.setOptionValue("objective_bound", float(cutoff))
     # rows within 1e-8 s (the default 1e-6 can leave a row just outside check_holds)
     h.setOptionValue("mip_feasibility_tolerance", 1e-8)
     if time_limit_s is not None:
@@ -355,7 +386,8 @@ def _run_highs(milp: HoldingMilp, start: np.ndarray | None, time_limit_s: float 
     status = h.getModelStatus()
     info = h.getInfo()
     bound = float(info.mip_dual_bound) if math.isfinite(info.mip_dual_bound) else None
-    if status == highspy.HighsModelStatus.kInfeasible:
+    if status in (highspy.HighsModelStatus.kInfeasible,
+                  highspy.HighsModelStatus.kObjectiveBound):
         return "infeasible", None, None
     has = info.primal_solution_status == 2  # feasible
     x = np.array(h.getSolution().col_value) if has else None
