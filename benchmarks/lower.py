@@ -428,8 +428,9 @@ def busy_part(plan_files: list[str], time_limit_s: float) -> dict:
     from mctp.models.schedule import allocation_plan
     from mctp.models.upper import AllocationProblem
     from mctp.scenario_presets import busy_virtual
-    from mctp.solvers.upper.deap_ga import solve as solve_deap
+    from mctp.solvers.registry import get_upper
 
+    solve_deap = get_upper("deap").solve
     scenario = busy_virtual(seed=7)
     start = time.perf_counter()
     flight_data = FlightData.compute(scenario, network_for(scenario))

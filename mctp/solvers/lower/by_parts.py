@@ -34,6 +34,11 @@ FALLBACK_SHARE = 0.25
 INCUMBENT_SHARE = 0.2
 #: Time (s) the repair of one round's holds into an incumbent may take.
 REPAIR_S = 1.0
+#: Row generation adds, with the disjunctions a round's holds break, those they keep by
+#: less than this margin (s) on either side: fewer rounds on dense parts (the dense
+#: random case of ``benchmarks/lower.py``: 4 rounds instead of 9, 38 s instead of 55 s
+#: at load 6-9; margins of 5, 10 and 20 s took 6-8 rounds).
+NEAR_S = 40.0
 
 
 def _row_anchors(problem: HoldingProblem) -> tuple[np.ndarray, np.ndarray]:
@@ -167,7 +172,8 @@ def solve_by_parts(problem: HoldingProblem, solve_one, solver: str, config, *,
     ``exact`` backends (each part solved to optimality) use row generation: the parts
     are those of the disjunctions broken so far (at first: at zero holds; parts with
     none stay at zero), each solved on its own; a disjunction the holds put together
-    break joins them and the parts it touches are solved again, until no row is broken.
+    break joins them (with those they keep by less than :data:`NEAR_S`) and the parts it
+    touches are solved again, until no row is broken.
     The relaxation's optimum then satisfies every row, so it is the optimum; the
     bound is the sum of the parts' bounds. Otherwise (greedy) the parts are those of
     :func:`split_components`. The parts are solved smallest first, each within what is
@@ -288,7 +294,7 @@ def solve_by_parts(problem: HoldingProblem, solve_one, solver: str, config, *,
                 best = better
         if time_limit_s is not None and time.perf_counter() - start > time_limit_s:
             return fallback()
-        active |= broken
+        active |= broken | ~rows_hold(problem, holds, -NEAR_S)[0]
         need = np.r_[active, ~ok_l]
     parts_done = [r for _, r in results.values()]
     messages = [r.message for r in parts_done if r.message]
