@@ -57,10 +57,8 @@ def _owners(problem: HoldingProblem) -> tuple[np.ndarray, np.ndarray]:
     return uav, np.where(has, last_hold, -1)
 
 
-def _plan(problem: HoldingProblem, order: list[int], deadline: float,
-          floor: np.ndarray | None = None) -> np.ndarray:
-    """Holds of priority planning in ``order``, each at least ``floor`` (default 0); raises
-    :class:`_StuckError` if it gets stuck."""
+def _plan(problem: HoldingProblem, order: list[int], deadline: float) -> np.ndarray:
+    """Holds of priority planning in ``order``; raises :class:`_StuckError` if it gets stuck."""
     n_holds = problem.n_holds
     first, last = problem.event_first, problem.event_last
     uav, step = _owners(problem)
@@ -106,9 +104,6 @@ def _plan(problem: HoldingProblem, order: list[int], deadline: float,
                         slack = problem.linear_bounds[live] - (e[lin_x[live]] - e[lin_y[live]])
                         upper = min(upper, float(slack.min()))
                     least = delay if g == route_holds[r][0] else 0.0
-                    if floor is not None and floor[g] > least:
-                        least = math.ceil(floor[g] / quantum - 1e-9) * quantum if quantum \
-                            else float(floor[g])
                     k = by_hold.get(int(g))
                     value = least if k is None else _smallest(problem, k, e, g, upper,
                                                               quantum, least)
