@@ -5,8 +5,8 @@ The formulation (:func:`holding_milp`, arrays shared by both solvers):
 * columns: the holds (whole steps in grid mode), one binary ``z`` per disjunction that
   stays open (``z = 0``: its first side holds, ``z = 1``: its second), and the makespan
   when the problem weighs it;
-* **event windows and per-disjunction big-M.** Priority planning (:mod:`.greedy`) runs
-  first; its total hold ``U`` caps the total (every optimum is kept). Each side
+* **event windows and per-disjunction big-M.** The incumbent's total hold ``U`` (see
+  below) caps the total (every optimum is kept). Each side
   ``E[x] - E[y] <= c`` then ranges over ``[k - H(y), k + H(x)]`` (``k`` the constants'
   difference, ``H`` the most the holds that delay only ``x`` or only ``y`` can sum to:
   ``min(U, cap * count)``): a side that always holds drops its disjunction, a side that
@@ -16,10 +16,13 @@ The formulation (:func:`holding_milp`, arrays shared by both solvers):
   leg pair (or the windows of a leg against one hover) are sorted; when one row's second
   side implies the next one's and its first side is implied by it, ``z_a <= z_b`` (the
   binaries of one pair of events are monotone: the offset passes the intervals in order);
-* **priority planning's holds** are the answer kept on a time-out without a better
-  incumbent. (Passed to HiGHS 1.16 as a MIP start, they were declared optimal on the
-  presolved model with a wrong objective offset, e.g. 21.96 "optimal" against the true
-  16.97, so they are not passed: :data:`MIP_START`);
+* **the incumbent** (row generation's best holds of the whole problem, else priority
+  planning's) gives the cap ``U`` above, is HiGHS's objective cutoff (``objective_bound``
+  just below ``U``: when HiGHS finds nothing better, the incumbent is the optimum) and
+  the answer kept on a time-out. (Passed to HiGHS 1.16 as a MIP start instead, such
+  holds were declared optimal on the presolved model with a wrong objective offset in 18
+  of 174 random problems, e.g. 10.22 "optimal" against the true 4.46, so no start is
+  passed: :data:`MIP_START`);
 * sortie rows (landing minus take-off within the endurance), the total-hold cap and, with
   a makespan weight, ``E[end] <= T``.
 
