@@ -29,8 +29,10 @@ Three parts:
    the paper: 453 s), lower ``highs``.
 
 4. ``dense``: the dense random case: paper-virtual at 60 m separation, 10 drones with 4
-   random tasks each (``random.Random(12)``, 598 disjunctions), each exact backend on the
-   whole problem (``--dense-time-limit``, 60 s). Target: ``highs`` proves it <= 30 s.
+   random tasks each (``random.Random(12)``, 598 disjunctions), each exact backend through
+   the registry (by parts, row generation; ``--dense-time-limit``, 120 s, so that a
+   proof beyond the 30 s target still shows on a loaded machine). Target: ``highs``
+   proves it <= 30 s.
 5. ``busy``: busy-virtual (200 tasks, 50 m, 10 s buffer): the holding problems of GA
    plans (``--busy-plans``: plan files to take the routes from, else GA 100 x 60 runs),
    per exact backend time, status and total hold; the backends must agree; the ratio of
@@ -480,7 +482,7 @@ def main() -> None:
                              "first: about 20 min here)")
     parser.add_argument("--only", default=None,
                         help="comma-separated parts: virtual, scale, solve, dense, busy")
-    parser.add_argument("--dense-time-limit", type=float, default=60.0)
+    parser.add_argument("--dense-time-limit", type=float, default=120.0)
     parser.add_argument("--busy-plans", nargs="*", default=[],
                         help="busy-virtual plan files whose routes to deconflict")
     args = parser.parse_args()
