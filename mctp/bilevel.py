@@ -46,6 +46,7 @@ from mctp.models.schedule import (
 from mctp.models.state_time import state_time_graph
 from mctp.models.upper import AllocationProblem, evaluate
 from mctp.solvers.registry import get_lower, get_upper
+from mctp.solvers.stop import OutOfTimeError
 
 #: Seconds of each lower solve inside the upper search (a plan's holds need not be proven
 #: optimal to rank it; on the limit the exact backends return their best or priority
@@ -75,45 +76,98 @@ class HoldOracle:
         Limit of each lower solve.
     deadline
         ``time.perf_counter()`` value when the upper search's time is up (its time limit):
-        each solve is cut to the time left, and past it a plan's holds are priority
-        planning's.
+        each solve is cut to the time left; past it (checked after the holding problem is
+        built: 0.75 s for a good plan on busy-virtual, 8-11 s for a random one) a plan
+        that needs holds raises :class:`~mctp.solvers.stop.OutOfTimeError`, not
+        memoised, and the GA keeps its hold-free F; so does a call begun with less time
+        left than the last build took. A call thus overruns the deadline by at most
+        the build's excess over the last one's, plus the lower backend's own overrun
+        of its cut limit.
     """
 
     def __init__(self, problem, cache, terminal_xyz, rules, solve_lower,
-                 time_limit_s: float = LOOP_TIME_LIMIT_S, deadline: float | None = None
-                 ) -> None:
+                 time_limit_s: float = LOOP_TIME_LIMIT_S, deadline: float | None = None,
+                 screen=None) -> None:
         self.problem, self.cache, self.xyz, self.rules = problem, cache, terminal_xyz, rules
         self.solve_lower, self.time_limit_s = solve_lower, time_limit_s
-        self.deadline = deadline  # perf_counter time; past it, priority planning only
+        self.screen = screen
+        self.deadline = deadline  # perf_counter time; past it, OutOfTimeError
         self.memo: dict = {}
-        self.calls = self.solves = 0
+        self.holds: dict = {}  # plan -> its holds as the lower level's array (if any)
+        self.calls = self.solves = self.screened = 0
         self.seconds = 0.0
+        self.last_build_s = 0.0  # seconds of the last holding-problem build
+        self.best_f = math.inf  # the best true F of a plan answered so far
 
     def holding(self, plan):
         """The :class:`~mctp.models.lower.HoldingProblem` of ``plan``."""
         return build_holding_problem(self.problem, plan, self.cache, self.xyz, self.rules)
 
+    def _left(self) -> float:
+        return math.inf if self.deadline is None else self.deadline - time.perf_counter()
+
     def __call__(self, plan) -> dict | None:
-        """``{(route, position): seconds}`` of ``plan``, or ``None`` if none is found."""
+        """``{(route, position): seconds}`` of ``plan``, or ``None`` if none is found.
+
+        Raises
+        ------
+        OutOfTimeError
+            Past :attr:`deadline`, when the plan needs holds.
+        """
         self.calls += 1
         if plan in self.memo:
             return self.memo[plan]
         t0 = time.perf_counter()
+        if self.deadline is not None and self.deadline - t0 < self.last_build_s:
+            # too little time left for a build like the last one: no answer
+            raise OutOfTimeError(f"{self.deadline - t0:.2f} s left, a build took "
+                                 f"{self.last_build_s:.2f} s")
         holding = self.holding(plan)
-        zero = np.zeros(holding.n_holds)
-        if check_holds(holding, zero)[0]:
-            out = holding.plan_holds(zero)
+        self.last_build_s = time.perf_counter() - t0
+        holds = np.zeros(holding.n_holds)
+        if not check_holds(holding, holds)[0]:
+            try:
+                holds = self._solve(plan, holding)
+            finally:
+                self.seconds += time.perf_counter() - t0
         else:
-            self.solves += 1
-            left = math.inf if self.deadline is None else self.deadline - time.perf_counter()
-            if left > 0.0:
-                result = self.solve_lower(holding, time_limit_s=min(self.time_limit_s, left))
-            else:  # the search's time is up: priority planning's holds
-                result = get_lower("greedy").load()(holding)
-            out = None if result.holds_s is None else holding.plan_holds(result.holds_s)
-        self.seconds += time.perf_counter() - t0
+            self.seconds += time.perf_counter() - t0
+        out = None if holds is None else holding.plan_holds(holds)
+        if holds is not None:
+            self.holds[plan] = holds
+            self.best_f = min(self.best_f, evaluate(self.problem, plan, out).F)
         self.memo[plan] = out
         return out
+
+    def _solve(self, plan, holding) -> np.ndarray | None:
+        """Holds of a plan that needs some: the screen's, then the lower backend's when
+        the plan may beat the best so far or the screen found none."""
+        left = self._left()
+        if left <= 0.0:  # the search's time is up: no answer, and none memoised
+            raise OutOfTimeError(f"no time left for the holds of {len(plan.routes)} routes")
+        holds = None
+        if self.screen is not None:
+            self.screened += 1
+            found = self.screen(holding, time_limit_s=min(self.time_limit_s, left))
+            holds = None if found.holds_s is None else np.asarray(found.holds_s, dtype=float)
+            bound_f = evaluate(self.problem, plan).F  # hold-free: a lower bound
+            if holds is not None and bound_f >= self.best_f:
+                # even hold-free it cannot beat the best so far: the screen's holds rank it
+                return holds
+        left = self._left()
+        if left <= 0.0:
+            if holds is None:
+                raise OutOfTimeError("no time left after the screen")
+            return holds
+        # without the screen's holds at least half the time left stays for other plans
+        cut = left if holds is not None else left / 2.0
+        self.solves += 1
+        result = self.solve_lower(holding, time_limit_s=min(self.time_limit_s, cut))
+        if result.holds_s is not None:
+            exact = np.asarray(result.holds_s, dtype=float)
+            if holds is None or holding.objective(exact) <= holding.objective(holds):
+                holds = exact
+        return holds
 
 
 def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
@@ -175,8 +229,10 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
     extra = {}
     oracle = None
     if solve_loop is not None and upper_backend.holds_in_search:
-        oracle = HoldOracle(problem, cache, xyz, rules, solve_loop, deadline=None if
-                            time_limit_s is None else time.perf_counter() + time_limit_s)
+        screen = None if loop_name == "greedy" else get_lower("greedy").load()
+        oracle = HoldOracle(problem, cache, xyz, rules, solve_loop, screen=screen,
+                            deadline=None if time_limit_s is None
+                            else time.perf_counter() + time_limit_s)
         extra["hold_oracle"] = oracle
     result = solve_upper(problem, seed=seed, time_limit_s=time_limit_s, params=params,
                          progress=progress, **extra)
@@ -190,16 +246,24 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
     stats.update(legs_built=flight_data.legs_built, final_legs_estimated=started)
     if oracle is not None:
         stats["loop"] = {"lower": loop_name, "plans": len(oracle.memo),
-                         "solves": oracle.solves, "seconds": round(oracle.seconds, 3)}
+                         "screened": oracle.screened, "solves": oracle.solves,
+                         "seconds": round(oracle.seconds, 3)}
+    known = None if oracle is None else oracle.holds.get(result.plan)
     return _schedule(scenario, problem, result.plan, flight_data, cache, lower, solve_lower,
                      lower_time_limit_s or time_limit_s,
-                     upper=upper, seed=seed, stats=stats)
+                     upper=upper, seed=seed, stats=stats, known_holds=known)
 
 
 def _schedule(scenario, problem, plan, flight_data, cache, lower, solve_lower, limit_s, *,
-              upper: str, seed, stats: dict) -> Schedule:
+              upper: str, seed, stats: dict, known_holds: np.ndarray | None = None
+              ) -> Schedule:
     """Deconflict the allocation ``plan`` with ``solve_lower`` (None: not at all) into a
-    Schedule."""
+    Schedule.
+
+    ``known_holds``: holds the loop found for ``plan`` (the lower level's array); used
+    instead of the final solve's answer when that has none or more holding, and they
+    pass :func:`~mctp.models.lower.check_holds` on the final holding problem.
+    """
     xyz = np.array([t.xyz for t in scenario.terminals])
     rules = scenario.conflicts
     schedule = build_schedule(problem, plan, flight_data.leg, xyz)
@@ -209,6 +273,12 @@ def _schedule(scenario, problem, plan, flight_data, cache, lower, solve_lower, l
     if solve_lower is not None:
         holding = build_holding_problem(problem, plan, cache, xyz, rules)
         low = solve_lower(holding, time_limit_s=limit_s)
+        if _better_known(holding, low, known_holds):  # the loop's holds for this plan
+            low = dataclasses.replace(
+                low, solution=tuple(known_holds.tolist()), solution_status="feasible",
+                objective=holding.objective(known_holds),
+                extras={**low.extras, "holds_from_loop": True},
+                message=f"the loop's holds ({low.message or low.status})")
         record = low.to_record()
         record["extras"]["disjunctions"] = holding.n_disjunctions
         lower_stats["lower"] = record
@@ -227,6 +297,14 @@ def _schedule(scenario, problem, plan, flight_data, cache, lower, solve_lower, l
         stats={**stats, **lower_stats, "time_buffer_s": float(rules.time_buffer_s),
                "feasible": evaluation.feasible,
                "violations": list(evaluation.violations)})
+
+
+def _better_known(holding, low, known) -> bool:
+    """Whether the loop's ``known`` holds beat the final solve's answer ``low``: it has
+    none or more holding, and they are valid on ``holding``."""
+    if known is None or len(known) != holding.n_holds or not check_holds(holding, known)[0]:
+        return False
+    return low.holds_s is None or holding.objective(known) < low.objective - 1e-6
 
 
 def _conflict_counts(schedule: Schedule, rules, when: str) -> dict:

@@ -37,6 +37,15 @@ selection and elitism; the others keep the hold-free F, a lower bound of their t
 ``hold_elite``, up to as many again are re-scored while a hold-free F is still the best
 of the generation.
 The best plan is chosen by the true F. Without an oracle holds are not considered.
+
+Time limit (``stop`` with a wall-clock limit): checked before each generation and, within
+one, before each memetic search, each offspring descent and each oracle call; past it the
+generation is cut (its offspring are not scored) and no oracle call is begun (an
+individual whose holds are unknown keeps its hold-free F, marked as not true, and cannot
+become the best plan); an oracle may raise :class:`~mctp.solvers.stop.OutOfTimeError` for the
+same effect. So the run overruns the limit by at most one step under way: one oracle call
+(:class:`mctp.bilevel.HoldOracle`: one holding-problem build, its solve being cut to the
+time left) or one iterated local search. Without a limit nothing changes.
 """
 
 from __future__ import annotations
@@ -53,7 +62,13 @@ from mctp.errors import InputError
 from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute, evaluate
 from mctp.progress import progress_steps
 from mctp.solvers.results import Result
-from mctp.solvers.stop import MaxIterations, NoImprovement, NoLimit, StoppingCriterion
+from mctp.solvers.stop import (
+    MaxIterations,
+    NoImprovement,
+    NoLimit,
+    OutOfTimeError,
+    StoppingCriterion,
+)
 from mctp.solvers.upper import decoder, local_search
 
 
@@ -136,7 +151,9 @@ def solve(problem: AllocationProblem, config: DeapConfig | None = None, *, seed:
     stop
         Checked once per generation (after the GA's own ``generations`` and
         ``stall_generations``): when it fires the best plan so far is returned with its
-        reason as the termination (``time_limit`` for a wall-clock limit).
+        reason as the termination (``time_limit`` for a wall-clock limit). Its
+        wall-clock limit (:attr:`~mctp.solvers.stop.StoppingCriterion.time_limit_s`),
+        counted from the call, is also checked within a generation (module docstring).
     progress
         Show a progress bar over the generations.
     hold_oracle
@@ -227,17 +244,35 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
     true_f: dict[tuple, float] = {}  # the oracle's verdicts, by chromosome
     hold_elite = int(cfg["hold_elite"]) if hold_oracle is not None else 0
 
-    def with_holds(ind: list) -> float:
+    # the wall-clock limit, if any (perf_counter time): checked inside a generation too,
+    # between its steps, so that one slow generation cannot overrun it far
+    limit_s = timer.time_limit_s
+    deadline = None if limit_s is None else start + float(limit_s)
+
+    def out_of_time() -> bool:
+        return deadline is not None and time.perf_counter() >= deadline
+
+    def with_holds(ind: list) -> float | None:
+        """The true F of ``ind``; ``None`` past the deadline unless already known."""
         key = (tuple(ind[0]), tuple(ind[1]))
         if key not in true_f:
+            if out_of_time():
+                return None
             plan = data.plan(np.array(ind[0], dtype=np.int64), np.array(ind[1], dtype=np.int64))
-            holds = hold_oracle(plan)
+            try:
+                holds = hold_oracle(plan)
+            except OutOfTimeError:
+                return None
             true_f[key] = decoder.PENALTY if holds is None else evaluate(problem, plan,
                                                                          holds).F
         return true_f[key]
 
     def score(pop: list) -> tuple[np.ndarray, np.ndarray]:
-        """F of every individual, and which of them are true (holds counted)."""
+        """F of every individual, and which of them are true (holds counted).
+
+        Past the deadline only the known true F are filled in: an individual the oracle
+        has not seen keeps its hold-free F, marked as not true.
+        """
         orders = np.array([ind[0] for ind in pop], dtype=np.int64)
         allocs = np.array([ind[1] for ind in pop], dtype=np.int64)
         fit = data.fitness(orders, allocs)
@@ -251,13 +286,21 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
                     break
                 if count >= hold_elite and (exact & (fit <= fit[i])).any():
                     break
-                fit[i], exact[i] = with_holds(pop[i]), True
+                true = with_holds(pop[i])
+                if true is not None:
+                    fit[i], exact[i] = true, True
         return fit, exact
 
-    def best_of(fit: np.ndarray, exact: np.ndarray) -> int:
-        """Index of the best individual whose F is true."""
-        return int(np.flatnonzero(exact)[np.argmin(fit[exact])]) if exact.any() else \
-            int(np.argmin(fit))
+    def best_of(fit: np.ndarray, exact: np.ndarray) -> tuple[int, int]:
+        """Index and rank of the individual to keep (the lower the rank, the better):
+        rank 0, the best whose F is true and feasible; else rank 1, the best whose holds
+        are unknown (its hold-free F, only past the deadline: not known infeasible, so
+        the final lower solve may deconflict it); else rank 2, the best of the rest (the
+        lower level found no holds for it, or the decoder rejects it)."""
+        for rank, mask in enumerate((exact & (fit < decoder.PENALTY), ~exact)):
+            if mask.any():
+                return int(np.flatnonzero(mask)[np.argmin(fit[mask])]), rank
+        return int(np.argmin(fit)), 2
 
     def improve(ind: list, iterations: int) -> list:
         order = np.array(ind[0], dtype=np.int64)
@@ -277,9 +320,10 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
                     break
         return out
 
+    timer.start()  # the initial population's re-scoring counts against the limit
     pop = [new_individual() for _ in range(pop_size)]
     fit, exact = score(pop)
-    best_i = best_of(fit, exact)
+    best_i, best_rank = best_of(fit, exact)
     best, best_f = [list(pop[best_i][0]), list(pop[best_i][1])], float(fit[best_i])
     history = [(time.perf_counter() - start, 0, best_f)]
     termination, gen = "iteration_limit", 0
@@ -292,7 +336,6 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
     if cfg["stall_generations"] is not None:
         stop = stop | NoImprovement(int(cfg["stall_generations"]))
     stop.start()
-    timer.start()
     for gen in progress_steps(range(1, generations + 1), "GA generations", enabled=progress):
         if stop(best_f):
             termination = stop.reason
@@ -304,8 +347,10 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
             break
         ranked = distinct_best(fit, max(elite_n, memetic))
         elite = [[list(pop[i][0]), list(pop[i][1])] for i in ranked[:elite_n]]
-        if memetic:
-            elite += [improve(pop[i], ils) for i in ranked[:memetic]]
+        for i in ranked[:memetic]:
+            if out_of_time():
+                break
+            elite.append(improve(pop[i], ils))
         if restart_after and gen - last_gain > int(restart_after):
             # the population has converged: keep the elite, draw the rest afresh
             offspring = [new_individual() for _ in range(pop_size - len(elite))]
@@ -319,21 +364,31 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
             for ind in offspring:
                 mutate(ind)
         for k in rng.sample(range(len(offspring)), min(n_offspring_ls, len(offspring))):
+            if out_of_time():
+                break
             offspring[k] = improve(offspring[k], 0)
+        if out_of_time():  # this generation is cut: its offspring are not scored
+            termination = timer.reason
+            gen -= 1
+            break
         pop = elite + offspring
         fit, exact = score(pop)
-        i = best_of(fit, exact)
-        if fit[i] < best_f - 1e-12:
-            best, best_f = [list(pop[i][0]), list(pop[i][1])], float(fit[i])
+        i, rank = best_of(fit, exact)
+        # a plan scored with its holds beats any whose holds are unknown (a hold-free F,
+        # only past the deadline: a lower bound, not a plan's score), which beats one the
+        # lower level found no holds for
+        if (rank, fit[i]) < (best_rank, best_f - 1e-12):
+            best, best_f, best_rank = [list(pop[i][0]), list(pop[i][1])], float(fit[i]), rank
             last_gain = gen
         history.append((time.perf_counter() - start, gen, best_f))
     plan = data.plan(np.array(best[0], dtype=np.int64), np.array(best[1], dtype=np.int64))
     evaluation = evaluate(problem, plan)
     # infeasible: the evaluator rejects it, or (in the loop) the lower level found no holds
-    feasible = evaluation.feasible and not (hold_elite and best_f >= decoder.PENALTY)
+    feasible = evaluation.feasible and not (hold_elite and best_rank == 2)
     return Result("deap", "upper", termination, "feasible" if feasible else "infeasible", plan,
                   evaluation.F, None, time.perf_counter() - start, gen, tuple(history),
                   "" if evaluation.feasible else "; ".join(evaluation.violations),
+                  extras={"holds_known": best_rank == 0} if hold_elite else {},
                   evaluation=evaluation)
 
 
