@@ -29,7 +29,7 @@ import time
 
 import numpy as np
 
-from mctp.errors import SolverError
+from mctp.errors import OutOfTimeError, SolverError
 from mctp.fingerprint import combine, fingerprint_parts
 from mctp.geometry.conflicts import ForbiddenOffsetCache, conflict_report
 from mctp.geometry.flight_data import FlightData
@@ -46,7 +46,6 @@ from mctp.models.schedule import (
 from mctp.models.state_time import state_time_graph
 from mctp.models.upper import AllocationProblem, evaluate
 from mctp.solvers.registry import get_lower, get_upper
-from mctp.solvers.stop import OutOfTimeError
 
 #: Seconds of each lower solve inside the upper search (a plan's holds need not be proven
 #: optimal to rank it; on the limit the exact backends return their best or priority
@@ -76,13 +75,14 @@ class HoldOracle:
         Limit of each lower solve.
     deadline
         ``time.perf_counter()`` value when the upper search's time is up (its time limit):
-        each solve is cut to the time left; past it (checked after the holding problem is
-        built: 0.75 s for a good plan on busy-virtual, 8-11 s for a random one) a plan
-        that needs holds raises :class:`~mctp.solvers.stop.OutOfTimeError`, not
-        memoised, and the GA keeps its hold-free F; so does a call begun with less time
-        left than the last build took. A call thus overruns the deadline by at most
-        the build's excess over the last one's, plus the lower backend's own overrun
-        of its cut limit.
+        the holding problem's build stops at it and each solve is cut to the time left;
+        past it a plan that needs holds raises :class:`~mctp.errors.OutOfTimeError`, not
+        memoised, and the GA keeps its hold-free F. A call thus overruns the deadline by
+        at most one step of the build and the lower backends' own overruns of their cut
+        limits.
+    screen
+        A fast lower backend's ``solve`` (priority planning) tried first: see
+        :meth:`__call__`; ``None``: the lower backend alone.
     """
 
     def __init__(self, problem, cache, terminal_xyz, rules, solve_lower,
@@ -94,20 +94,28 @@ class HoldOracle:
         self.deadline = deadline  # perf_counter time; past it, OutOfTimeError
         self.memo: dict = {}
         self.holds: dict = {}  # plan -> its holds as the lower level's array (if any)
-        self.calls = self.solves = self.screened = 0
+        self.calls = self.solves = self.screened = self.settled = 0
         self.seconds = 0.0
-        self.last_build_s = 0.0  # seconds of the last holding-problem build
         self.best_f = math.inf  # the best true F of a plan answered so far
 
     def holding(self, plan):
-        """The :class:`~mctp.models.lower.HoldingProblem` of ``plan``."""
-        return build_holding_problem(self.problem, plan, self.cache, self.xyz, self.rules)
+        """The :class:`~mctp.models.lower.HoldingProblem` of ``plan``, built by the
+        deadline (else :class:`~mctp.errors.OutOfTimeError`)."""
+        return build_holding_problem(self.problem, plan, self.cache, self.xyz, self.rules,
+                                     deadline=self.deadline)
 
     def _left(self) -> float:
         return math.inf if self.deadline is None else self.deadline - time.perf_counter()
 
     def __call__(self, plan) -> dict | None:
         """``{(route, position): seconds}`` of ``plan``, or ``None`` if none is found.
+
+        A plan conflict-free at zero hold needs no solver. Else the screen's holds (valid,
+        so its F is an upper bound of the plan's true F) settle it when its hold-free F (a
+        lower bound) cannot beat the best true F answered so far, or its screened F beats
+        it; otherwise (or without screen holds) the lower backend solves it, within
+        ``time_limit_s`` and the time left (half of it without screen holds, so that one
+        hard plan cannot take the whole budget), and the better holds are kept.
 
         Raises
         ------
@@ -118,19 +126,12 @@ class HoldOracle:
         if plan in self.memo:
             return self.memo[plan]
         t0 = time.perf_counter()
-        if self.deadline is not None and self.deadline - t0 < self.last_build_s:
-            # too little time left for a build like the last one: no answer
-            raise OutOfTimeError(f"{self.deadline - t0:.2f} s left, a build took "
-                                 f"{self.last_build_s:.2f} s")
-        holding = self.holding(plan)
-        self.last_build_s = time.perf_counter() - t0
-        holds = np.zeros(holding.n_holds)
-        if not check_holds(holding, holds)[0]:
-            try:
+        try:
+            holding = self.holding(plan)
+            holds = np.zeros(holding.n_holds)
+            if not check_holds(holding, holds)[0]:
                 holds = self._solve(plan, holding)
-            finally:
-                self.seconds += time.perf_counter() - t0
-        else:
+        finally:
             self.seconds += time.perf_counter() - t0
         out = None if holds is None else holding.plan_holds(holds)
         if holds is not None:
@@ -141,7 +142,7 @@ class HoldOracle:
 
     def _solve(self, plan, holding) -> np.ndarray | None:
         """Holds of a plan that needs some: the screen's, then the lower backend's when
-        the plan may beat the best so far or the screen found none."""
+        the screen found none or cannot tell whether the plan beats the best so far."""
         left = self._left()
         if left <= 0.0:  # the search's time is up: no answer, and none memoised
             raise OutOfTimeError(f"no time left for the holds of {len(plan.routes)} routes")
@@ -150,10 +151,13 @@ class HoldOracle:
             self.screened += 1
             found = self.screen(holding, time_limit_s=min(self.time_limit_s, left))
             holds = None if found.holds_s is None else np.asarray(found.holds_s, dtype=float)
-            bound_f = evaluate(self.problem, plan).F  # hold-free: a lower bound
-            if holds is not None and bound_f >= self.best_f:
-                # even hold-free it cannot beat the best so far: the screen's holds rank it
-                return holds
+            if holds is not None:
+                low_f = evaluate(self.problem, plan).F  # hold-free: a lower bound
+                high_f = evaluate(self.problem, plan, holding.plan_holds(holds)).F
+                if low_f >= self.best_f or high_f < self.best_f:
+                    # it cannot beat the best so far, or beats it with the screen's holds
+                    self.settled += 1
+                    return holds
         left = self._left()
         if left <= 0.0:
             if holds is None:
@@ -246,7 +250,8 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
     stats.update(legs_built=flight_data.legs_built, final_legs_estimated=started)
     if oracle is not None:
         stats["loop"] = {"lower": loop_name, "plans": len(oracle.memo),
-                         "screened": oracle.screened, "solves": oracle.solves,
+                         "screened": oracle.screened, "settled": oracle.settled,
+                         "solves": oracle.solves,
                          "seconds": round(oracle.seconds, 3)}
     known = None if oracle is None else oracle.holds.get(result.plan)
     return _schedule(scenario, problem, result.plan, flight_data, cache, lower, solve_lower,

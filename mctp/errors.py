@@ -45,3 +45,9 @@ class SolverError(RuntimeError):
     Not the user's input's fault: the command line prints the one-line message and exits
     with code 1 (bad input is :class:`InputError`, exit code 2).
     """
+
+
+class OutOfTimeError(Exception):
+    """Raised by a step of a search (the GA's hold oracle, a holding-problem build given a
+    deadline) when the search's time is up before it has an answer: the search goes on
+    without it (the GA keeps the individual's hold-free F, marked as not true) and stops."""

@@ -37,12 +37,17 @@ that zero holds leave).
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from mctp.errors import OutOfTimeError
 from mctp.frozen_arrays import read_only
 
+#: Leg pairs whose forbidden sets one step of a build with a deadline computes (about
+#: 0.3 s of work on busy-virtual's legs).
+PAIRS_PER_STEP = 500
 #: Strictness of every disjunction: a forbidden interval is closed, so the offset must
 #: stay this far outside it.
 EPS_S = 1e-3
@@ -280,8 +285,8 @@ def _stay_pairs(stays: list[Stay], terminal_xyz: np.ndarray, rules) -> list[tupl
 
 
 def build_holding_problem(problem, plan, cache, terminal_xyz: np.ndarray, rules,
-                          hold_cap_s: float | None = None, makespan_weight: float = 0.0
-                          ) -> HoldingProblem:
+                          hold_cap_s: float | None = None, makespan_weight: float = 0.0,
+                          deadline: float | None = None) -> HoldingProblem:
     """The holding-time assignment of an upper-level plan, in ``rules.mode``.
 
     In ``exact`` mode, event times are the plan's own and conflicts are the continuous
@@ -308,7 +313,20 @@ def build_holding_problem(problem, plan, cache, terminal_xyz: np.ndarray, rules,
         Bound on any single hold; default twice the longest drone timeline.
     makespan_weight
         See :class:`HoldingProblem`.
+    deadline
+        ``time.perf_counter()`` value past which the build stops (checked every
+        :data:`PAIRS_PER_STEP` leg pairs and every leg against the hovers); ``None``: none.
+
+    Raises
+    ------
+    OutOfTimeError
+        Past ``deadline``.
     """
+
+    def check_time() -> None:
+        if deadline is not None and time.perf_counter() > deadline:
+            raise OutOfTimeError(f"holding problem of {len(plan.routes)} routes: time is up")
+
     grid = rules.mode == "grid"
     dt = float(rules.dt_s)
     eps = dt if grid else EPS_S
@@ -392,7 +410,12 @@ def build_holding_problem(problem, plan, cache, terminal_xyz: np.ndarray, rules,
         sets = [[(lo * dt, hi * dt) for lo, hi in
                  _runs(cache.grid_steps(legs[i][2], legs[j][2], rules))] for i, j in pairs]
     else:
-        sets = cache.offsets_many([(legs[i][2], legs[j][2]) for i, j in pairs], rules)
+        keys = [(legs[i][2], legs[j][2]) for i, j in pairs]
+        step = len(keys) if deadline is None else PAIRS_PER_STEP
+        sets = []
+        for k in range(0, len(keys), max(step, 1)):
+            check_time()
+            sets.extend(cache.offsets_many(keys[k:k + step], rules))
     for (i, j), intervals in zip(pairs, sets, strict=True):
         (ua, da, ka), (ub, db, kb) = legs[i], legs[j]
         for lo, hi in intervals:
@@ -403,6 +426,7 @@ def build_holding_problem(problem, plan, cache, terminal_xyz: np.ndarray, rules,
     hover_xyz = np.array([terminal_xyz[s.node] for s in hovers]).reshape(-1, 3)
     hover_uav = np.array([s.uav for s in hovers], dtype=np.int64)
     for r, dep, key in legs:
+        check_time()
         near = cache.near_points(key, hover_xyz, rules) & (hover_uav != r)
         if near.any():  # then by the boxes of the leg's segments
             near[near] = cache.near_segments(key, hover_xyz[near], rules)

@@ -121,12 +121,6 @@ class NoLimit(StoppingCriterion):
         return False
 
 
-class OutOfTimeError(Exception):
-    """Raised by a function a search calls (the GA's hold oracle) when the search's time
-    is up before it has an answer: the search goes on without it (the GA keeps the
-    individual's hold-free F, marked as not true) and stops."""
-
-
 def time_limit(seconds: float | None) -> StoppingCriterion:
     """The stop criterion of a wall-clock limit: :class:`MaxRuntime`, or :class:`NoLimit`."""
     return NoLimit() if seconds is None else MaxRuntime(float(seconds))

@@ -26,26 +26,31 @@ Parameters (:class:`DeapConfig`, ``--param KEY=VALUE``): ``population`` (100),
 (0.2), ``fleet_mut_prob`` (0.1), ``tournament`` (3), ``elite`` (2), ``memetic`` (2),
 ``ils_iterations`` (5; 0 is a plain descent), ``offspring_ls`` (0.3), ``neighbours``
 (20), ``restart_generations`` (40; 0: never), ``stall_generations`` (none: stop after
-that many generations without improvement), ``hold_elite`` (2).
+that many generations without improvement), ``hold_elite`` (2), ``hold_from`` (1).
 
 The bilevel loop (paper section 4.2): given a ``hold_oracle`` (a callable from an
 :class:`~mctp.models.upper.AllocationPlan` to its holds ``{(route, position): s}``, or
 ``None`` when no conflict-free holds exist; :func:`mctp.bilevel.solve` builds it from the
-lower level), the ``hold_elite`` best individuals of the initial population and of every
-generation are re-scored with their holds (f4 and the longer makespan f3) before
+lower level), the ``hold_elite`` best individuals of every generation from ``hold_from``
+on are re-scored with their holds (f4 and the longer makespan f3) before
 selection and elitism; the others keep the hold-free F, a lower bound of their true F. Beyond the
 ``hold_elite``, up to as many again are re-scored while a hold-free F is still the best
 of the generation.
 The best plan is chosen by the true F. Without an oracle holds are not considered.
+Generations before ``hold_from`` (by default the initial population alone) search on
+hold-free F, their holds unknown: random plans' holding problems are the largest (on
+busy-virtual 8,500-9,500 disjunctions, 8-24 s to build, against 300-500 and 1 s or less
+after one generation's local search) and none of them is the best plan for long.
 
 Time limit (``stop`` with a wall-clock limit): checked before each generation and, within
 one, before each memetic search, each offspring descent and each oracle call; past it the
-generation is cut (its offspring are not scored) and no oracle call is begun (an
-individual whose holds are unknown keeps its hold-free F, marked as not true, and cannot
-become the best plan); an oracle may raise :class:`~mctp.solvers.stop.OutOfTimeError` for the
-same effect. So the run overruns the limit by at most one step under way: one oracle call
-(:class:`mctp.bilevel.HoldOracle`: one holding-problem build, its solve being cut to the
-time left) or one iterated local search. Without a limit nothing changes.
+generation is cut short (the searches left are skipped, its individuals decoded) and no
+oracle call is begun (an individual whose holds are unknown keeps its hold-free F, marked
+as not true, and becomes the best plan only if no plan has a true F); an oracle may raise
+:class:`~mctp.errors.OutOfTimeError` for the same effect. So the run overruns the limit
+by at most one step under way: one step of an oracle call (:class:`mctp.bilevel.HoldOracle`:
+a build checks the deadline as it goes, its solves are cut to the time left) or one
+iterated local search. Without a limit nothing changes.
 """
 
 from __future__ import annotations
@@ -58,17 +63,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mctp.errors import InputError
+from mctp.errors import InputError, OutOfTimeError
 from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute, evaluate
 from mctp.progress import progress_steps
 from mctp.solvers.results import Result
-from mctp.solvers.stop import (
-    MaxIterations,
-    NoImprovement,
-    NoLimit,
-    OutOfTimeError,
-    StoppingCriterion,
-)
+from mctp.solvers.stop import MaxIterations, NoImprovement, NoLimit, StoppingCriterion
 from mctp.solvers.upper import decoder, local_search
 
 
@@ -91,6 +90,7 @@ class DeapConfig:
     neighbours: int = 20
     stall_generations: int | None = None
     hold_elite: int = 2
+    hold_from: int = 1
 
 
 
@@ -243,6 +243,8 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
 
     true_f: dict[tuple, float] = {}  # the oracle's verdicts, by chromosome
     hold_elite = int(cfg["hold_elite"]) if hold_oracle is not None else 0
+    if int(cfg["hold_from"]) < 0:
+        raise InputError(f"deap: hold_from must be >= 0, got {cfg['hold_from']}")
 
     # the wall-clock limit, if any (perf_counter time): checked inside a generation too,
     # between its steps, so that one slow generation cannot overrun it far
@@ -267,11 +269,12 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
                                                                          holds).F
         return true_f[key]
 
-    def score(pop: list) -> tuple[np.ndarray, np.ndarray]:
+    def score(pop: list, gen: int) -> tuple[np.ndarray, np.ndarray]:
         """F of every individual, and which of them are true (holds counted).
 
-        Past the deadline only the known true F are filled in: an individual the oracle
-        has not seen keeps its hold-free F, marked as not true.
+        Before generation ``hold_from`` none is re-scored; past the deadline only the known
+        true F are filled in: an individual the oracle has not seen keeps its hold-free F,
+        marked as not true.
         """
         orders = np.array([ind[0] for ind in pop], dtype=np.int64)
         allocs = np.array([ind[1] for ind in pop], dtype=np.int64)
@@ -281,7 +284,8 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
             # the best hold_elite with their holds, then on (at most as many again) until
             # the best F is a true one
             exact[:] = False
-            for count, i in enumerate(np.argsort(fit, kind="stable")):
+            order = np.argsort(fit, kind="stable") if gen >= int(cfg["hold_from"]) else ()
+            for count, i in enumerate(order):
                 if count >= 2 * hold_elite or fit[i] >= decoder.PENALTY:
                     break
                 if count >= hold_elite and (exact & (fit <= fit[i])).any():
@@ -322,7 +326,7 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
 
     timer.start()  # the initial population's re-scoring counts against the limit
     pop = [new_individual() for _ in range(pop_size)]
-    fit, exact = score(pop)
+    fit, exact = score(pop, 0)
     best_i, best_rank = best_of(fit, exact)
     best, best_f = [list(pop[best_i][0]), list(pop[best_i][1])], float(fit[best_i])
     history = [(time.perf_counter() - start, 0, best_f)]
@@ -367,20 +371,21 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
             if out_of_time():
                 break
             offspring[k] = improve(offspring[k], 0)
-        if out_of_time():  # this generation is cut: its offspring are not scored
-            termination = timer.reason
-            gen -= 1
-            break
+        # past the deadline this generation is cut short (some of its local searches not
+        # run, no oracle asked), yet its improved plans are kept: one decode
         pop = elite + offspring
-        fit, exact = score(pop)
+        fit, exact = score(pop, gen)
         i, rank = best_of(fit, exact)
-        # a plan scored with its holds beats any whose holds are unknown (a hold-free F,
-        # only past the deadline: a lower bound, not a plan's score), which beats one the
-        # lower level found no holds for
+        # a plan scored with its holds beats any whose holds are unknown (a hold-free F:
+        # a lower bound, not a plan's score), which beats one the lower level found no
+        # holds for
         if (rank, fit[i]) < (best_rank, best_f - 1e-12):
             best, best_f, best_rank = [list(pop[i][0]), list(pop[i][1])], float(fit[i]), rank
             last_gain = gen
         history.append((time.perf_counter() - start, gen, best_f))
+        if out_of_time():
+            termination = timer.reason
+            break
     plan = data.plan(np.array(best[0], dtype=np.int64), np.array(best[1], dtype=np.int64))
     evaluation = evaluate(problem, plan)
     # infeasible: the evaluator rejects it, or (in the loop) the lower level found no holds

@@ -66,34 +66,33 @@ def test_no_time_limit_keeps_the_trajectory_with_an_oracle():
 
 def test_hold_oracle_past_its_deadline_raises_and_memoises_nothing(virtual_scenario,
                                                                     virtual_flight_data):
-    """Past the deadline a plan that needs holds gets no answer (OutOfTimeError, not
-    memoised); before it, or without one, the same plan gets its holds."""
+    """Past the deadline a plan not answered before gets no answer (OutOfTimeError, not
+    memoised: the build stops at the deadline); one answered before keeps its holds; and
+    a plan that needs holds gets, before the deadline, the same total as with none."""
     import numpy as np
 
     from mctp.bilevel import HoldOracle
+    from mctp.errors import OutOfTimeError
     from mctp.geometry.conflicts import ForbiddenOffsetCache
     from mctp.models.upper import AllocationProblem
     from mctp.solvers.registry import get_lower
-    from mctp.solvers.stop import OutOfTimeError
 
     problem = AllocationProblem.from_flight_data(virtual_scenario, virtual_flight_data)
     xyz = np.array([t.xyz for t in virtual_scenario.terminals])
     cache = ForbiddenOffsetCache(lambda key: virtual_flight_data.leg(*key))
     args = (problem, cache, xyz, virtual_scenario.conflicts, get_lower("highs").load())
-    late = HoldOracle(*args, deadline=time.perf_counter() - 1.0)
     free = HoldOracle(*args)
-    needed = 0
-    for seed in range(6):  # random plans: the GA's initial individuals
-        plan = solve_deap(problem, seed=seed, params={"population": 4, "generations": 0}).plan
-        holds = free(plan)
-        if holds is not None and not any(holds.values()):
-            assert late(plan) == holds  # conflict-free at zero hold: answered
-            continue
-        needed += 1
+    timed = HoldOracle(*args, deadline=time.perf_counter() + 600.0)
+    plans = [solve_deap(problem, seed=seed, params={"population": 4, "generations": 0}).plan
+             for seed in range(4)]  # random plans: the GA's initial individuals
+    first = timed(plans[0])
+    assert first is not None and first == free(plans[0])
+    timed.deadline = time.perf_counter() - 1.0  # time is up
+    assert timed(plans[0]) == first  # memoised
+    for plan in plans[1:]:
         with pytest.raises(OutOfTimeError):
-            late(plan)
-        assert plan not in late.memo
-    assert needed
+            timed(plan)
+        assert plan not in timed.memo
 
 
 class ScriptedOracle:
@@ -104,7 +103,7 @@ class ScriptedOracle:
         self.plans: list = []
 
     def __call__(self, plan):
-        from mctp.solvers.stop import OutOfTimeError
+        from mctp.errors import OutOfTimeError
 
         if not self.answers:
             raise OutOfTimeError("scripted")
@@ -132,3 +131,27 @@ def test_with_no_scored_plan_the_one_known_without_holds_is_not_returned():
                         params={"population": 20, "generations": 5, "hold_elite": 2})
     assert result.plan != oracle.plans[0]
     assert not result.extras["holds_known"] and result.solution_status == "feasible"
+
+
+def test_holding_problem_build_stops_at_its_deadline(small):
+    """A build given a deadline already past raises OutOfTimeError; a generous one builds
+    the same problem as none."""
+    import numpy as np
+
+    from mctp.errors import OutOfTimeError
+    from mctp.geometry.conflicts import ForbiddenOffsetCache
+    from mctp.models.lower import build_holding_problem
+    from mctp.models.upper import AllocationProblem
+
+    scenario, data = small
+    problem = AllocationProblem.from_flight_data(scenario, data)
+    plan = solve_deap(problem, seed=1, params={"population": 4, "generations": 0}).plan
+    xyz = np.array([t.xyz for t in scenario.terminals])
+    cache = ForbiddenOffsetCache(lambda key: data.leg(*key))
+    args = (problem, plan, cache, xyz, scenario.conflicts)
+    with pytest.raises(OutOfTimeError):
+        build_holding_problem(*args, deadline=time.perf_counter() - 1.0)
+    timed = build_holding_problem(*args, deadline=time.perf_counter() + 600.0)
+    free = build_holding_problem(*args)
+    assert timed.n_disjunctions == free.n_disjunctions > 0
+    assert np.array_equal(timed.disjunctions, free.disjunctions)
