@@ -298,9 +298,9 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
     def best_of(fit: np.ndarray, exact: np.ndarray) -> tuple[int, int]:
         """Index and rank of the individual to keep (the lower the rank, the better):
         rank 0, the best whose F is true and feasible; else rank 1, the best whose holds
-        are unknown (its hold-free F, only past the deadline: not known infeasible, so
-        the final lower solve may deconflict it); else rank 2, the best of the rest (the
-        lower level found no holds for it, or the decoder rejects it)."""
+        are unknown (its hold-free F, before ``hold_from`` or past the deadline: not known
+        infeasible, so the final lower solve may deconflict it); else rank 2, the best of
+        the rest (the lower level found no holds for it, or the decoder rejects it)."""
         for rank, mask in enumerate((exact & (fit < decoder.PENALTY), ~exact)):
             if mask.any():
                 return int(np.flatnonzero(mask)[np.argmin(fit[mask])]), rank
