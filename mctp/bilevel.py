@@ -178,13 +178,15 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
         oracle = HoldOracle(problem, cache, xyz, rules, solve_loop, deadline=None if
                             time_limit_s is None else time.perf_counter() + time_limit_s)
         extra["hold_oracle"] = oracle
+    t_upper = time.perf_counter()
     result = solve_upper(problem, seed=seed, time_limit_s=time_limit_s, params=params,
                          progress=progress, **extra)
+    upper_s = time.perf_counter() - t_upper
     if result.plan is None or result.evaluation is None:
         raise SolverError(f"upper solver '{upper}' found no plan ({result.status}: "
                           f"{result.message})")
     stats = {"upper": result.to_record(HISTORY_ROWS), "geometry_s": round(geometry_s, 3),
-             **geometry}
+             **geometry, "upper_s": round(upper_s, 3)}
     # sparse flight data (issue 11): the final plan is scored on built legs
     problem, flight_data, started = on_built_legs(problem, result.plan, flight_data)
     stats.update(legs_built=flight_data.legs_built, final_legs_estimated=started)
@@ -206,6 +208,7 @@ def _schedule(scenario, problem, plan, flight_data, cache, lower, solve_lower, l
     counts = _conflict_counts(schedule, rules, "before")
     holds: dict = {}
     lower_stats: dict = {}
+    t_lower = time.perf_counter()
     if solve_lower is not None:
         holding = build_holding_problem(problem, plan, cache, xyz, rules)
         low = solve_lower(holding, time_limit_s=limit_s)
@@ -217,6 +220,7 @@ def _schedule(scenario, problem, plan, flight_data, cache, lower, solve_lower, l
                               f"({low.status}: {low.message})")
         holds = holding.plan_holds(low.holds_s)
         schedule = build_schedule(problem, plan, flight_data.leg, xyz, holds_s=holds)
+    lower_stats["lower_s"] = round(time.perf_counter() - t_lower, 3)
     evaluation = evaluate(problem, plan, holds)
     counts.update(_conflict_counts(schedule, rules, "after"))
     parts = fingerprint_parts(scenario)

@@ -80,6 +80,12 @@ def run_demo(output: str | Path, seed: int = 7, console=None) -> Path:
                   f"{o['f2_distance_m']:.0f} m flown, makespan {o['f3_makespan_s']:.1f} s, "
                   f"{c['before']} conflict(s) before holding, {c['after']} after, "
                   f"{o['f4_hold_s']:.1f} s of holding, F = {o['F']:.4f} -> {plan_path}")
+    loop = schedule.stats.get("loop")
+    if loop:
+        console.print(f"lower level inside the GA ({loop['lower']}): {loop['plans']} candidate "
+                      f"plans scored with their holds, {loop['solves']} of them with conflicts "
+                      f"to hold out ({loop['seconds']:.1f} s); the plan kept is the best "
+                      f"after holding")
     figures = [plot_plan_map(scenario, schedule, out / "plan.png"),
                plot_plan_3d(scenario, schedule, out / "plan_3d.png"),
                plot_state_time(scenario, schedule, out / "state_time.png",

@@ -19,6 +19,19 @@ def dump_json(obj: object) -> None:
     sys.stdout.write(json.dumps(obj) + "\n")
 
 
+def stage_line(stats: dict) -> str:
+    """``stage times: network 9.1 s, ...`` from a plan's ``stats`` ('' when it has none)."""
+    names = (("network_s", "network"), ("routes_s", "routes"), ("legs_s", "legs"),
+             ("upper_s", "upper level"), ("lower_s", "lower level"))
+    parts = [f"{label} {stats[key]:.2f} s" for key, label in names
+             if isinstance(stats.get(key), (int, float))]
+    if not parts:
+        return ""
+    cache = stats.get("geometry_cache")
+    where = f" (geometry cache {cache})" if cache in ("hit", "miss") else ""
+    return "stage times: " + ", ".join(parts) + where
+
+
 def report_plan(scenario, schedule, title: str, output) -> int:
     """Print the per-drone table (paper Table 4), conflicts and scores; the exit code."""
     from rich.table import Table
@@ -48,6 +61,9 @@ def report_plan(scenario, schedule, title: str, output) -> int:
               f"status {upper['status']}"
               + (f", upper level {upper['runtime_s']:.2f} s"
                  if upper.get("runtime_s") is not None else "") + f" -> {output}")
+    stages = stage_line(st)
+    if stages:
+        out.print(stages)
     if not st["feasible"]:
         out.print("[red]infeasible:[/] " + "; ".join(st["violations"]))
         return 1
