@@ -220,11 +220,17 @@ def test_solve_with_lower_level_is_conflict_free(capsys, virtual_scenario_file, 
     seen_conflicts = 0
     for seed in (6, 1, 2):
         plan = tmp_path / f"plan{seed}.json"
-        code, _, err = run(capsys, "solve", virtual_scenario_file, "--upper", "deap", "--lower",
-                           "highs", "--seed", str(seed), "--param", "generations=60", "-o", plan)
+        code, text, err = run(capsys, "solve", virtual_scenario_file, "--upper", "deap",
+                              "--lower", "highs", "--seed", str(seed), "--param",
+                              "generations=60", "-o", plan)
         assert code == 0, err
         doc = json.loads(plan.read_text())
         assert doc["conflicts"]["after"] == 0
+        # stage times: printed at the end and recorded in the plan's stats (issue 11)
+        stages = ("network_s", "routes_s", "legs_s", "upper_s", "lower_s")
+        assert all(doc["stats"][key] >= 0.0 for key in stages)
+        assert doc["stats"]["upper_s"] >= doc["stats"]["upper"]["runtime_s"] - 1e-3
+        assert "stage times: network" in " ".join(text.split()) and "lower level" in text
         seen_conflicts += doc["conflicts"]["before"]
         holds = sum(v["hold_s"] for u in doc["uavs"] for v in u["visits"])
         assert doc["objective"]["f4_hold_s"] == pytest.approx(holds, abs=1e-4)
