@@ -8,8 +8,10 @@ giving a silently wrong answer (:func:`mctp.models.plan_binding.load_plan_for`).
 The fingerprint is the SHA-256 of a canonical JSON text of
 
 - the city's content: every building's id, roof height (to the millimetre) and footprint
-  (its coordinates to the millimetre, as the city file stores them), and the bounds; not
-  the city's name or file name, nor the text layout of its file;
+  (its coordinates to the millimetre, as the city file stores them), the bounds and, for
+  a georeferenced city, its local frame (``crs``) and ground height: the same metres
+  placed elsewhere on the globe are another city; not the city's name or file name, nor
+  the text layout of its file;
 - the stations (id, xyz) and tasks (id, xyz, work time) in order;
 - every setting that differs from its default (``[uav]``, ``[conflicts]``, ``[network]``,
   ``[fleet]``): a setting added to mctp later, left at its default, does not change the
@@ -66,6 +68,10 @@ def city_digest(city) -> str:
                            [_number(float(b)) for b in city.bounds],
                            shapely.get_num_coordinates(geoms).tolist()]).encode("utf-8"))
     sha.update(np.ascontiguousarray(coords, dtype="<f8").tobytes())
+    if city.georef is not None:  # where the local frame sits on the globe
+        sha.update(json.dumps({"crs": city.georef.crs,
+                               "ground_m": _number(float(city.georef.ground_m))}
+                              ).encode("utf-8"))
     return sha.hexdigest()
 
 

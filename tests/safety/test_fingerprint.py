@@ -54,6 +54,24 @@ def test_any_edit_changes_its_part(change, part):
     assert part in {k for k in a if a[k] != b[k]}
 
 
+def test_same_city_elsewhere_on_the_globe_is_another_city():
+    """The same local metres placed at another origin (or ground height) change the city
+    part; a city without a georeference keeps its fingerprint."""
+    from mctp.geo import Georef
+
+    s = tiny_scenario()
+    helsinki = dataclasses.replace(s, city=dataclasses.replace(
+        s.city, georef=Georef.at(24.94, 60.17)))
+    elsewhere = dataclasses.replace(s, city=dataclasses.replace(
+        s.city, georef=Georef.at(24.95, 60.17)))
+    higher = dataclasses.replace(s, city=dataclasses.replace(
+        s.city, georef=Georef.at(24.94, 60.17, ground_m=30.0)))
+    parts = [fingerprint_parts(x)["city"] for x in (s, helsinki, elsewhere, higher)]
+    assert len(set(parts)) == 4
+    assert fingerprint_parts(helsinki)["city"] == fingerprint_parts(dataclasses.replace(
+        s, city=dataclasses.replace(s.city, georef=Georef.at(24.94, 60.17))))["city"]
+
+
 def test_objective_weights_do_not_count():
     """Plans of the paper's Case 1 and Case 2 (q1 = 0.05 / 0.5) bind to the same scenario."""
     s = tiny_scenario()
