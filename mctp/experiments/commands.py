@@ -1,6 +1,6 @@
 """The ``mctp experiment`` commands (registered by :mod:`mctp.cli`).
 
-``mctp experiment run CONFIG.toml -o DIR [--workers N | --cluster ADDRESS]`` runs every
+``mctp experiment run CONFIG.toml -o DIR [--workers N | --cluster ADDRESS] [--strict]`` runs every
 missing run of a config; ``mctp experiment report DIR [--json]`` prints the comparison
 table of the runs recorded in a folder.
 """
@@ -11,6 +11,7 @@ import argparse
 import json
 import sys
 
+from mctp.cli_guards import add_strict
 from mctp.errors import InputError
 
 
@@ -43,6 +44,12 @@ def cmd_experiment_run(args: argparse.Namespace) -> int:
 
     config = load_config(args.config)
     check_available(config)
+    if args.strict:  # every scenario file's plausibility checks, before any run
+        from mctp.scenario import load_scenario
+
+        for scenario in config.scenarios:
+            if scenario.path is not None:
+                load_scenario(scenario.path)
     specs = config.runs()
     console = Console(soft_wrap=True)
     tty = sys.stdout.isatty()
@@ -138,6 +145,7 @@ def register(sub) -> None:
                        help="local worker processes (default 1: this process)")
     where.add_argument("--cluster", metavar="ADDRESS",
                        help="a Dask scheduler address, e.g. tcp://host:8786")
+    add_strict(p)
     p.set_defaults(func=cmd_experiment_run)
     p = commands.add_parser("report", help="the comparison table of an experiment folder")
     p.add_argument("folder", metavar="DIR", help="an experiment output folder")

@@ -212,3 +212,18 @@ def test_city_import_reports_height_sources(capsys, tmp_path):
     assert re.search(rf"{report.repaired} repaired, dropped {report.dropped_invalid} invalid, "
                      rf"{report.dropped_small} small", line), line
     assert report.heights_from_default > report.buildings / 2  # most are defaults: said
+
+
+def test_experiment_run_strict(capsys, tiny_copy, tmp_path):
+    """`experiment run --strict` refuses a config whose scenario file has an unusual value,
+    naming the file and entity, before any run."""
+    path = tiny_copy / "scenario.toml"
+    edit(path, S1, "xyz = [500.0, 200.0, 150.0]")  # a station 150 m above a street
+    config = tmp_path / "exp.toml"
+    config.write_text(f'name = "strict"\nseeds = [1]\n\n[[scenarios]]\nfile = "{path}"\n\n'
+                      '[[solvers]]\nupper = "deap"\nlower = "none"\n')
+    out = tmp_path / "out"
+    code, _, err = run(capsys, "experiment", "run", config, "-o", out, "--strict")
+    assert code == 2 and err.startswith("mctp: error: ") and "(--strict)" in err, err
+    assert "stations[0] (id 's1')" in err and len(err.strip().splitlines()) == 1, err
+    assert not (out / "runs.jsonl").exists()
