@@ -11,7 +11,8 @@ dense sampling (shapely for the buildings, numpy for the rest):
 - start and end stations distinct across drones, ends not held by idle drones, and one
   drone per station at a time;
 - no trajectory point inside a building (the path sampled every ``step_m`` metres);
-- speed limits between samples;
+- speed limits between samples, and the thrust the samples' accelerations need within the
+  UAV's thrust range;
 - separation between every pair of drones, sampled every ``dt_s`` (0.1 s) while both fly
   or hover at tasks (rule (b) with the scenario's sphere or cylinder); under a temporal
   buffer ``B`` (``[conflicts] time_buffer_s``) the separation must hold under every
@@ -44,6 +45,8 @@ from mctp.scenario_types import within
 TIME_TOL_S = 1e-3
 POS_TOL_M = 1e-3
 SPEED_TOL = 0.02
+#: Gravitational acceleration (m/s^2), as the UAV's thrust limits assume.
+GRAVITY = 9.81
 #: Most path points sampled per drone against the buildings (beyond: vertices only).
 MAX_PATH_SAMPLES = 5_000_000
 #: Most separation sample times (beyond: not sampled, reported).
@@ -244,6 +247,7 @@ def _check_path(scenario, u, step_m: float, add) -> None:
         add(Violation("speed", f"{u.id}: between {t[k]:.2f} s and {t[k + 1]:.2f} s it flies "
                                f"{vh[k]:.2f} m/s horizontally and {vz[k]:.2f} m/s vertically",
                       (u.id,), None, float(t[k])))
+    _check_thrust(u, lim, t, xyz, add)
     # points every step_m along the path
     length = np.linalg.norm(d, axis=1)
     total = float(np.sum(np.ceil(length / step_m)))
@@ -274,6 +278,31 @@ def _check_path(scenario, u, step_m: float, add) -> None:
                                    f"building '{city.ids[ib[k]]}' at "
                                    f"{np.round(pts[p], 2).tolist()}", (u.id,), None,
                       float(times[p])))
+
+
+def _check_thrust(u, lim, t, xyz, add) -> None:
+    """The thrust the samples ask for, ``m |a + g e_z|``, within the UAV's thrust range.
+
+    Velocities are the chords between samples and accelerations their differences over
+    the chords' mid-times; a repeated sample time (a stop) is dropped first. The
+    trajectories' samples include the profile's switching points, so the finite
+    differences meet the limits to rounding (``SPEED_TOL`` is the slack).
+    """
+    keep = np.concatenate([[True], np.diff(t) > 1e-6])
+    t, xyz = t[keep], xyz[keep]
+    if len(t) < 3:
+        return
+    v = np.diff(xyz, axis=0) / np.diff(t)[:, None]
+    mid = (t[:-1] + t[1:]) / 2
+    a = np.diff(v, axis=0) / np.diff(mid)[:, None]
+    a[:, 2] += GRAVITY
+    thrust = lim.mass_kg * np.linalg.norm(a, axis=1)
+    bad = (thrust > lim.thrust_max_n * (1 + SPEED_TOL)) | (
+        thrust < lim.thrust_min_n * (1 - SPEED_TOL))
+    for k in np.flatnonzero(bad)[:3]:
+        add(Violation("thrust", f"{u.id}: around {t[k + 1]:.2f} s it needs {thrust[k]:.2f} N "
+                                f"of thrust, outside [{lim.thrust_min_n:g}, "
+                                f"{lim.thrust_max_n:g}] N", (u.id,), None, float(t[k + 1])))
 
 
 def _check_separation(scenario, schedule, dt_s: float, add) -> None:

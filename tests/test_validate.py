@@ -67,6 +67,24 @@ def test_sample_inside_building(single):
                for v in report.violations)
 
 
+def test_thrust_beyond_the_drone(single):
+    """A 10 cm sideways kink at speed (within the speed limits) needs more thrust than the
+    drone has: named as a thrust violation at that time; the plan itself has none."""
+    scenario, plan = single
+    traj = plan.uavs[0].trajectory
+    t, xyz = np.array(traj.t_s), np.array(traj.xyz_m)
+    step = np.diff(xyz, axis=0) / np.diff(t)[:, None]
+    speed = np.hypot(step[:, 0], step[:, 1])
+    k = int(np.argmax(speed[1:-1] * (np.diff(t)[1:-1] > 0.05))) + 1  # a fast sample
+    side = np.array([-step[k, 1], step[k, 0], 0.0]) / speed[k]
+    xyz[k] += 0.1 * side
+    bad = _replace_uav(plan, 0, trajectory=Trajectory(t, xyz))
+    report = validate(scenario, bad)
+    thrust = [v for v in report.violations if v.rule == "thrust"]
+    assert thrust and abs(thrust[0].time_s - t[k]) < 0.5, rules(report)
+    assert "thrust" not in rules(validate(scenario, plan))
+
+
 def test_task_dropped(single):
     """A task dropped from the visits is reported as served 0 times."""
     scenario, plan = single
