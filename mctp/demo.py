@@ -35,12 +35,14 @@ def run_demo(output: str | Path, seed: int = 7, console=None) -> Path:
     from mctp.figures.state_time import plot_state_time, schedule_without_holds
     from mctp.geometry.flight_data import FlightData, flight_summary
     from mctp.geometry.network import network_for
+    from mctp.kernel_warmup import warm_upper_kernels
     from mctp.scenario import save_scenario
     from mctp.scenario_presets import paper_virtual
 
     console = console if console is not None else Console()
     out = Path(output)
     t0 = time.perf_counter()
+    warm_upper_kernels()  # first run: the GA compiles while the geometry builds
     scenario = paper_virtual(seed=seed)
     # a 10 s temporal buffer, so that the lower level has holding to do (README)
     scenario = dataclasses.replace(scenario, conflicts=dataclasses.replace(

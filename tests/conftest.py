@@ -53,6 +53,20 @@ def _private_geometry_cache(tmp_path_factory):
         os.environ["MCTP_CACHE_DIR"] = old
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _no_kernel_warmup():
+    """No GA warm-up process per in-process solve (mctp.kernel_warmup; tested on its own)."""
+    import os
+
+    old = os.environ.get("MCTP_WARMUP")
+    os.environ["MCTP_WARMUP"] = "0"
+    yield
+    if old is None:
+        os.environ.pop("MCTP_WARMUP", None)
+    else:
+        os.environ["MCTP_WARMUP"] = old
+
+
 #: The backend matrix's settings: small, fast GA settings (a backend not listed runs on
 #: its defaults), a short limit and one seed.
 MATRIX_UPPER_PARAMS = {"deap": {"population": 40, "generations": 25}}

@@ -23,7 +23,7 @@ LAYERS = (
     ("scenario", ("mctp.scenario",)),
     ("models", ("mctp.models", "mctp.scenario_presets", "mctp.scenario_builder")),
     ("solvers", ("mctp.solvers",)),
-    ("bilevel", ("mctp.bilevel", "mctp.validate", "mctp.robustness")),
+    ("bilevel", ("mctp.bilevel", "mctp.validate", "mctp.robustness", "mctp.kernel_warmup")),
     ("applications", ("mctp.experiments", "mctp.figures", "mctp.export", "mctp.demo")),
     ("cli", ("mctp.cli",)),
 )

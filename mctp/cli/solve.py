@@ -73,9 +73,11 @@ def register(sub) -> None:
 def cmd_solve(args: argparse.Namespace) -> int:
     """Solve a scenario end to end and write its plan file."""
     from mctp.bilevel import solve
+    from mctp.kernel_warmup import warm_upper_kernels
     from mctp.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
+    warm_upper_kernels(args.upper)  # first run: the GA compiles while the geometry builds
     schedule = solve(scenario, upper=args.upper, lower=args.lower, seed=args.seed,
                      time_limit_s=args.time_limit, params=parse_params(args.param),
                      progress=True, loop_lower=args.loop_lower,

@@ -1,0 +1,39 @@
+"""The GA's kernel warm-up (mctp.kernel_warmup)."""
+
+from __future__ import annotations
+
+import pytest
+
+from mctp.geometry.compile_notice import uncompiled_kernels
+from mctp.kernel_warmup import (
+    UPPER_ENTRY_KERNELS,
+    UPPER_KERNEL_MODULES,
+    compile_upper_kernels,
+    warm_upper_kernels,
+)
+
+
+def test_tiny_problem_runs_every_entry_kernel(monkeypatch):
+    """After the warm-up's own GA run, every entry kernel has a cache index, so a warm-up
+    is not started again (and none for another backend or when switched off)."""
+    monkeypatch.setenv("MCTP_WARMUP", "1")
+    compile_upper_kernels()
+    missing = {name.rsplit(".", 1)[1] for name in uncompiled_kernels(UPPER_KERNEL_MODULES)}
+    assert not missing & set(UPPER_ENTRY_KERNELS)
+    assert warm_upper_kernels("deap") is None
+    assert warm_upper_kernels("ortools") is None
+
+
+def test_warm_up_process_finishes(monkeypatch):
+    """With the kernels reported missing, the forked warm-up runs the GA and exits 0."""
+    import mctp.geometry.compile_notice as notice
+
+    monkeypatch.setenv("MCTP_WARMUP", "1")
+    monkeypatch.setattr(notice, "uncompiled_kernels",
+                        lambda modules: [f"{UPPER_KERNEL_MODULES[0]}.decode_population"])
+    process = warm_upper_kernels("deap")
+    if process is None:
+        pytest.skip("no fork start method here")
+    process.join(120)
+    assert process.exitcode == 0
+
