@@ -155,3 +155,43 @@ def test_holding_problem_build_stops_at_its_deadline(small):
     free = build_holding_problem(*args)
     assert timed.n_disjunctions == free.n_disjunctions > 0
     assert np.array_equal(timed.disjunctions, free.disjunctions)
+
+
+def test_screened_hold_oracle_keeps_valid_holds_no_worse_than_the_screen(small):
+    """With priority planning as its screen the oracle answers valid holds for every plan
+    that has some, never more holding than the screen found, and solves exactly every
+    plan that the screen's bounds do not settle."""
+    import numpy as np
+
+    pytest.importorskip("ortools")
+
+    from mctp.bilevel import HoldOracle
+    from mctp.geometry.conflicts import ForbiddenOffsetCache
+    from mctp.models.lower import check_holds
+    from mctp.models.upper import AllocationProblem
+    from mctp.solvers.registry import get_lower
+
+    scenario, data = small
+    problem = AllocationProblem.from_flight_data(scenario, data)
+    xyz = np.array([t.xyz for t in scenario.terminals])
+    cache = ForbiddenOffsetCache(lambda key: data.leg(*key))
+    greedy = get_lower("greedy").load()
+    oracle = HoldOracle(problem, cache, xyz, scenario.conflicts, get_lower("cpsat").load(),
+                        screen=greedy)
+    held = 0
+    for seed in range(8):
+        plan = solve_deap(problem, seed=seed, params={"population": 4, "generations": 0}).plan
+        holds = oracle(plan)
+        holding = oracle.holding(plan)
+        if holds is None:
+            continue
+        array = oracle.holds[plan]
+        assert check_holds(holding, array)[0]
+        assert holding.plan_holds(array) == holds
+        screen = greedy(holding)
+        if screen.holds_s is not None:
+            assert holding.objective(array) <= holding.objective(screen.holds_s) + 1e-6
+        held += holding.objective(array) > 0
+    assert held
+    assert oracle.screened == oracle.settled + oracle.solves
+    assert oracle.solves >= 1  # the first plan that needs holds has no best to settle it
