@@ -260,7 +260,10 @@ def test_grid_misses_a_conflict_that_exact_mode_removes(setting):
 
 
 def test_holds_keep_every_sortie_within_endurance(virtual_scenario, virtual_flight_data):
-    """With a tight endurance the holds respect it (recharges in the plan), by the validator."""
+    """With a tight endurance the holds respect it (recharges in the plan), by the validator.
+
+    The search is hold-free (``loop_lower="none"``): with holds in its fitness the GA finds
+    plans here that need none, and the holds would go untested."""
     from mctp.bilevel import solve as solve_all
 
     scenario = dataclasses.replace(virtual_scenario, uav=dataclasses.replace(
@@ -268,7 +271,7 @@ def test_holds_keep_every_sortie_within_endurance(virtual_scenario, virtual_flig
     holding_seen = 0.0
     for lower in ("highs", "greedy"):
         schedule = solve_all(scenario, "deap", lower, seed=1, flight_data=virtual_flight_data,
-                             params={"population": 30, "generations": 20})
+                             params={"population": 30, "generations": 20}, loop_lower="none")
         assert schedule.conflicts["after"] == 0
         assert validate(scenario, schedule).valid
         holding_seen += schedule.objective["f4_hold_s"]
