@@ -149,8 +149,8 @@ class HoldOracle:
         holds = None
         if self.screen is not None:
             self.screened += 1
-            found = self.screen(holding, time_limit_s=min(self.time_limit_s, left))
-            holds = None if found.holds_s is None else np.asarray(found.holds_s, dtype=float)
+            holds = _valid(holding, self.screen(holding,
+                                                time_limit_s=min(self.time_limit_s, left)))
             if holds is not None:
                 low_f = evaluate(self.problem, plan).F  # hold-free: a lower bound
                 high_f = evaluate(self.problem, plan, holding.plan_holds(holds)).F
@@ -166,12 +166,21 @@ class HoldOracle:
         # without the screen's holds at least half the time left stays for other plans
         cut = left if holds is not None else left / 2.0
         self.solves += 1
-        result = self.solve_lower(holding, time_limit_s=min(self.time_limit_s, cut))
-        if result.holds_s is not None:
-            exact = np.asarray(result.holds_s, dtype=float)
-            if holds is None or holding.objective(exact) <= holding.objective(holds):
-                holds = exact
+        exact = _valid(holding, self.solve_lower(holding,
+                                                 time_limit_s=min(self.time_limit_s, cut)))
+        if exact is not None and (holds is None or
+                                  holding.objective(exact) <= holding.objective(holds)):
+            holds = exact
         return holds
+
+
+def _valid(holding, result) -> np.ndarray | None:
+    """The holds of a lower-level ``result`` if it has some that pass
+    :func:`~mctp.models.lower.check_holds` on ``holding``, else ``None``."""
+    if result.holds_s is None:
+        return None
+    holds = np.asarray(result.holds_s, dtype=float)
+    return holds if check_holds(holding, holds)[0] else None
 
 
 def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
