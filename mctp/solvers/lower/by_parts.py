@@ -32,8 +32,10 @@ FALLBACK_MIN_S = 5.0
 FALLBACK_SHARE = 0.25
 #: Share of the time limit the first incumbent (priority planning, polished) may take.
 INCUMBENT_SHARE = 0.2
-#: Time (s) the repair of one round's holds into an incumbent may take.
+#: Time (s) the repair of one round's holds into an incumbent may take, and at most this
+#: share of the time limit (a 2 s solve in the bilevel loop gives it 0.1 s).
 REPAIR_S = 1.0
+REPAIR_SHARE = 0.05
 #: Row generation adds, with the disjunctions a round's holds break, those they keep by
 #: less than this margin (s) on either side: fewer rounds on dense parts (the dense
 #: random case of ``benchmarks/lower.py``: 4 rounds instead of 9, 38 s instead of 55 s
@@ -288,8 +290,10 @@ def solve_by_parts(problem: HoldingProblem, solve_one, solver: str, config, *,
                     return lower_result(solver, best.tolist(), "optimal", elapsed(), value,
                                         value, extras={"parts": len(proven), "rounds": rounds,
                                                        "incumbent_optimal": True})
+            budget = REPAIR_S if time_limit_s is None else min(REPAIR_S,
+                                                                REPAIR_SHARE * time_limit_s)
             better = repair_holds(problem, holds, keep=active,
-                                  deadline=time.perf_counter() + REPAIR_S)
+                                  deadline=time.perf_counter() + budget)
             if better is not None and problem.objective(better) < problem.objective(best):
                 best = better
         if time_limit_s is not None and time.perf_counter() - start > time_limit_s:
