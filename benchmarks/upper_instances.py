@@ -5,6 +5,11 @@ Instances (names as ``upper_quality.py --instances`` takes them):
 - ``pv-q0.05``, ``pv-q0.5``: paper-virtual (50 tasks, 10 stations), q1 = 0.05 and 0.5;
 - ``rs20``: real-city-scale, 20 tasks, 5 stations, q1 = 0.05 (issue 15's table);
 - ``rs200``: real-city-scale, 200 tasks, 20 stations, q1 = 0.05;
+- ``euclid200``, ``euclid500``, ``euclid1000``: the real-scale preset's tasks and p-median
+  stations (seed 1, stations = tasks / 10) with flight data from a straight-line model
+  fitted on ``rs200``'s built legs (distance 1.006 d + 2.7 m, time 0.0674 d + 1.74 s plus
+  the climb and descent asymmetry): the upper level at city scale without building the
+  legs (issue 11: the GA's scaling is measured on these);
 - ``rand8-1`` .. ``rand8-10``: random 8-task, 3-station instances (1 km square, 10 m/s,
   work 10-60 s, no endurance limit, q1 = 0.05), the seed being the instance number; small
   enough for the MILP to prove optima.
@@ -33,7 +38,8 @@ from mctp.scenario import ObjectiveWeights
 CACHE = Path(os.environ.get("MCTP_UPPER_CACHE", "/tmp/mctp_upper_instances"))
 
 RANDOM8 = tuple(f"rand8-{k}" for k in range(1, 11))
-INSTANCES = ("pv-q0.05", "pv-q0.5", "rs20", *RANDOM8, "rs200")
+EUCLID = ("euclid200", "euclid500", "euclid1000")
+INSTANCES = ("pv-q0.05", "pv-q0.5", "rs20", *RANDOM8, "rs200", *EUCLID)
 
 
 def random_problem(seed: int, n_tasks: int = 8, n_stations: int = 3) -> AllocationProblem:
@@ -47,6 +53,23 @@ def random_problem(seed: int, n_tasks: int = 8, n_stations: int = 3) -> Allocati
         station_ids=tuple(f"s{k}" for k in range(m)), task_ids=tuple(f"t{k}" for k in range(n)),
         distance_m=dist, time_s=dist / 10.0, work_s=work, endurance_s=math.inf, swap_s=30.0,
         weights=ObjectiveWeights(q1=0.05, q2=1.0, q3=1.0, q4=0.0))
+
+
+def euclid_problem(n_tasks: int, n_stations: int, seed: int = 1) -> AllocationProblem:
+    """The real-scale preset's terminals with straight-line flight data (see above)."""
+    from mctp.scenario_presets import real_scale
+
+    scenario = real_scale(seed=seed, n_tasks=n_tasks, n_stations=n_stations)
+    xyz = np.array([s.xyz for s in scenario.stations] + [t.xyz for t in scenario.tasks])
+    d = np.linalg.norm(xyz[:, None] - xyz[None], axis=2)
+    dz = xyz[None, :, 2] - xyz[:, None, 2]  # climb of the leg a -> b
+    uav = scenario.uav
+    asym = 0.5 * (np.maximum(dz, 0.0) / uav.v_up + np.maximum(-dz, 0.0) / uav.v_down)
+    off = d > 0
+    dist = np.where(off, 1.006 * d + 2.7, 0.0)
+    time_s = np.where(off, 0.0674 * d + 1.74 + asym, 0.0)
+    return AllocationProblem.from_flight_data(
+        scenario, type("Matrices", (), {"distance_m": dist, "time_s": time_s}))
 
 
 def _scenario_problem(name: str) -> AllocationProblem:
@@ -98,6 +121,10 @@ def instance(name: str) -> AllocationProblem:
     """The instance called ``name`` (built, or read from the cache)."""
     if name.startswith("rand8-"):
         return random_problem(int(name.split("-")[1]))
+    path = CACHE / f"{name}.npz"
+    if name.startswith("euclid") and not path.exists():
+        n = int(name[len("euclid"):])
+        save_problem(euclid_problem(n, n // 10), path)
     path = CACHE / f"{name}.npz"
     if path.exists():
         return load_problem(path)

@@ -183,6 +183,7 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
         raise InputError(f"deap: neighbours must be >= 1, got {cfg['neighbours']}")
     lo, hi = problem.min_uavs, min(problem.max_uavs, n)
     neighbours = local_search.granular_neighbours(problem.time_s, m, int(cfg["neighbours"]))
+    near_stations = local_search.station_neighbours(problem.time_s, m, int(cfg["neighbours"]))
 
     def new_individual() -> list:
         order = list(range(n))
@@ -263,7 +264,7 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
         order = np.array(ind[0], dtype=np.int64)
         alloc = np.array(ind[1], dtype=np.int64)
         local_search.improve_chromosome(order, alloc, *data.args(), iterations,
-                                        rng.randrange(1 << 62), neighbours)
+                                        rng.randrange(1 << 62), neighbours, near_stations)
         return [order.tolist(), alloc.tolist()]
 
     def distinct_best(fit: np.ndarray, count: int) -> list[int]:

@@ -25,6 +25,11 @@ from numba import njit
 #: Added to F for every violated hard rule.
 PENALTY = 1e6
 
+#: Up to this many flying drones the end exchange prices every pair of drones (O(k^2) per
+#: exchange); above it only the pairs with the longest drone, the ones that can shorten
+#: the makespan (O(k)), so that decoding a 100-drone plan stays cheap.
+EXCHANGE_ALL_PAIRS = 24
+
 
 @njit(cache=True)
 def _hungarian(cost: np.ndarray) -> np.ndarray:
@@ -121,7 +126,8 @@ def _exchange_ends(match, flyers, k, cur, sortie, distance, total, time, dist, v
     The assignment minimises a sum over the final legs, but F weighs the makespan, the
     longest drone's total: a swap that shortens the longest drone at some extra distance
     can pay. Takes the best exchange (distance term plus makespan term, exact) until
-    none improves; ``match[i]`` is the flyer index drone ``flyers[i]`` ends at.
+    none improves; ``match[i]`` is the flyer index drone ``flyers[i]`` ends at. With more
+    than :data:`EXCHANGE_ALL_PAIRS` flyers only exchanges with the longest drone are tried.
     """
     if k < 2:
         return
@@ -146,8 +152,12 @@ def _exchange_ends(match, flyers, k, cur, sortie, distance, total, time, dist, v
                 t3 = v
         best, bi, bj = -1e-12 * (1.0 + wt * t1), -1, -1
         bdi, bti, bdj, btj = 0.0, 0.0, 0.0, 0.0
-        for i in range(k):
-            for j in range(i + 1, k):
+        all_pairs = k <= EXCHANGE_ALL_PAIRS
+        for a in range(k if all_pairs else 1):
+            i = a if all_pairs else i1
+            for j in range(i + 1 if all_pairs else 0, k):
+                if j == i:
+                    continue
                 di, ti = _final_leg(flyers[i], flyers[match[j]], cur, sortie, time, dist,
                                     vacant, endurance, swap, m)
                 dj, tj = _final_leg(flyers[j], flyers[match[i]], cur, sortie, time, dist,

@@ -187,11 +187,12 @@ def _acceptable(dp, ds, tol):
 
 @njit(cache=True)
 def _new_state(m, n):
-    """Empty route state: R, K, PF, WK, TOT (see the comment above)."""
-    R = np.zeros((m, n + 2), dtype=np.int64)
+    """Route state: R, K, PF, WK, TOT (see the comment above); only ``K`` and ``TOT`` are
+    zeroed, a route's entries beyond its length are never read."""
+    R = np.empty((m, n + 2), dtype=np.int64)
     K = np.zeros(m, dtype=np.int64)
-    PF = np.zeros((4, m, n + 2))
-    WK = np.zeros((m, n + 2))
+    PF = np.empty((4, m, n + 2))
+    WK = np.empty((m, n + 2))
     TOT = np.zeros((4, m))
     return R, K, PF, WK, TOT
 
@@ -306,14 +307,15 @@ def _max_excl(v, ix, r1, r2):
 
 @njit(cache=True)
 def _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
-                 budget, wq, lo, hi, may_open, may_empty, buf, NB, RT, PS, CR, CP):
+                 budget, wq, lo, hi, may_open, may_empty, buf, NB, SN, RT, PS, CR, CP):
     """Or-opt of segments of 1-3 tasks, best insertion per segment start; moves applied.
 
     A move may empty its route (when ``may_empty``; a drone fewer, while at least ``lo``
     fly) or give an idle drone its first tasks (when ``may_open``; a drone more, while
     at most ``hi`` fly); each drone costs ``wq``. Insertion places (granular): after or
     before each of the segment's first task's neighbours ``NB[task - m]`` (terminals),
-    and first in every route.
+    and first in the routes of its nearest stations ``SN[task - m]`` (every route when
+    ``SN`` holds all stations).
     """
     moves = 0
     n = RT.shape[0]
@@ -334,10 +336,16 @@ def _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
             # candidate places (route, position after which to insert)
             nc = 0
             s_first = R[r1, i]
-            for d in range(m):
-                CR[nc] = d
-                CP[nc] = 0
-                nc += 1
+            if SN.shape[1] >= m:
+                for d in range(m):
+                    CR[nc] = d
+                    CP[nc] = 0
+                    nc += 1
+            else:
+                for t in range(SN.shape[1]):
+                    CR[nc] = SN[s_first - m, t]
+                    CP[nc] = 0
+                    nc += 1
             for t in range(kn):
                 u = NB[s_first - m, t]
                 if u < 0 or u >= n:
@@ -642,13 +650,142 @@ def _two_opt_star_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
     return moves
 
 
+@njit(cache=True)
+def _star_gain(R, K, PF, WK, TOT, dist, time, r1, i, r2, j, variant, wd, wt, omax, curmax):
+    """(objective, tie-break) change of the 2-opt* move cutting r1 after i and r2 after j
+    (:func:`_apply_star`), both routes flying; the same sums as
+    :func:`_two_opt_star_pass`."""
+    k1 = K[r1]
+    k2 = K[r2]
+    a1 = R[r1, i]
+    end1 = R[r1, k1 + 1]
+    start2 = R[r2, 0]
+    end2 = R[r2, k2 + 1]
+    hd_d = PF[0, r1, i]
+    hd_t = PF[2, r1, i] + WK[r1, i]
+    w_tail1 = WK[r1, k1] - WK[r1, i]
+    c2 = R[r2, j]
+    nx2 = R[r2, j + 1]
+    if variant == 0:
+        if j < k2:
+            z2 = R[r2, k2]
+            d1 = hd_d + dist[a1, nx2] + PF[0, r2, k2] - PF[0, r2, j + 1] + dist[z2, end1]
+            t1 = hd_t + time[a1, nx2] + PF[2, r2, k2] - PF[2, r2, j + 1] \
+                + time[z2, end1] + WK[r2, k2] - WK[r2, j]
+        else:
+            d1 = hd_d + dist[a1, end1]
+            t1 = hd_t + time[a1, end1]
+        if i < k1:
+            z1 = R[r1, k1]
+            d2 = PF[0, r2, j] + dist[c2, R[r1, i + 1]] + PF[0, r1, k1] - PF[0, r1, i + 1] \
+                + dist[z1, end2]
+            t2 = PF[2, r2, j] + WK[r2, j] + time[c2, R[r1, i + 1]] + PF[2, r1, k1] \
+                - PF[2, r1, i + 1] + time[z1, end2] + w_tail1
+        else:
+            d2 = PF[0, r2, j] + dist[c2, end2]
+            t2 = PF[2, r2, j] + WK[r2, j] + time[c2, end2]
+    else:
+        if j >= 1:
+            f2 = R[r2, 1]
+            d1 = hd_d + dist[a1, c2] + PF[1, r2, j] - PF[1, r2, 1] + dist[f2, end1]
+            t1 = hd_t + time[a1, c2] + PF[3, r2, j] - PF[3, r2, 1] + time[f2, end1] \
+                + WK[r2, j]
+        else:
+            d1 = hd_d + dist[a1, end1]
+            t1 = hd_t + time[a1, end1]
+        if i < k1:
+            b1 = R[r1, i + 1]
+            z1 = R[r1, k1]
+            d2 = dist[start2, z1] + PF[1, r1, k1] - PF[1, r1, i + 1] + dist[b1, nx2]
+            t2 = time[start2, z1] + PF[3, r1, k1] - PF[3, r1, i + 1] + w_tail1 \
+                + time[b1, nx2]
+        else:
+            d2 = dist[start2, nx2]
+            t2 = time[start2, nx2]
+        d2 += PF[0, r2, k2 + 1] - PF[0, r2, j + 1]
+        t2 += PF[2, r2, k2 + 1] - PF[2, r2, j + 1] + WK[r2, k2] - WK[r2, j]
+    return _gain(wd, wt, d1 + d2 - TOT[2, r1] - TOT[2, r2], t1 + t2 - TOT[3, r1] - TOT[3, r2],
+                 t1, t2, omax, curmax)
+
+
+@njit(cache=True)
+def _star_valid(k1, i, k2, j, variant):
+    """Whether the 2-opt* move leaves both routes with a task and changes them."""
+    if j < 0 or j > k2:
+        return False
+    if variant == 0:
+        return not (i == k1 and j == k2) and i + k2 - j > 0 and j + k1 - i > 0
+    return not (i == k1 and j == 0) and i + j > 0 and k1 - i + k2 - j > 0
+
+
+@njit(cache=True)
+def _two_opt_star_granular(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol, budget, NB,
+                           RT, PS, buf1, buf2):
+    """2-opt* between flying routes on granular neighbourhoods; returns the moves applied.
+
+    For each cut of the first route (after ``a``, before ``b``) only the cuts of another
+    route that create an edge from ``a`` or ``b`` to one of its neighbours ``NB`` are
+    priced (as PyVRP and HGS do), so a pass costs O(n |NB|) instead of O(n^2).
+    """
+    moves = 0
+    n = RT.shape[0]
+    kn = NB.shape[1]
+    for d in range(m):
+        _locate(R, K, m, d, RT, PS)
+    for r1 in range(m):
+        i = np.int64(0)
+        while i <= K[r1] and moves < budget:
+            k1 = K[r1]
+            if k1 == 0:
+                break
+            tv, tix = _top3(TOT, m)
+            curmax = max(tv[0], 0.0)
+            bdp, bds, br2, bj, bv = 0.0, 0.0, np.int64(-1), np.int64(-1), np.int64(-1)
+            for side in range(2):
+                # side 0: new edges from a = R[r1, i]; side 1: from b = R[r1, i + 1]
+                x = R[r1, i + side]
+                if x < m or (side == 1 and i == k1):
+                    continue
+                for t in range(kn):
+                    v = NB[x - m, t]
+                    if v < m or v >= n:
+                        continue
+                    r2 = RT[v]
+                    if r2 == r1 or K[r2] == 0:
+                        continue
+                    omax = _max_excl(tv, tix, r1, r2)
+                    for variant in range(2):
+                        # the cut of r2 that makes the edge x - v
+                        j = PS[v] - 1 if (variant == 0) == (side == 0) else PS[v]
+                        if not _star_valid(k1, i, K[r2], j, variant):
+                            continue
+                        dp, ds = _star_gain(R, K, PF, WK, TOT, dist, time, r1, i, r2, j,
+                                            variant, wd, wt, omax, curmax)
+                        if _acceptable(dp, ds, tol) and _better(dp, ds, bdp, bds, tol):
+                            bdp, bds, br2, bj, bv = dp, ds, r2, j, np.int64(variant)
+            if br2 < 0:
+                i += 1
+                continue
+            _apply_star(R, K, r1, i, br2, bj, bv, buf1, buf2)
+            _prefix(r1, R, K, PF, WK, TOT, dist, time, work, m)
+            _prefix(br2, R, K, PF, WK, TOT, dist, time, work, m)
+            _locate(R, K, m, r1, RT, PS)
+            _locate(R, K, m, br2, RT, PS)
+            moves += 1
+    return moves
+
+
 # ------------------------------------------------------------------------------- descent
 
 
 @njit(cache=True)
 def _descend(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
-             max_moves, allow_new, buf1, buf2, wq, lo, hi, NB, fleet_moves):
+             max_moves, allow_new, buf1, buf2, wq, lo, hi, NB, SN, fleet_moves):
     """Apply the neighbourhoods in turn until none improves or ``max_moves`` are made.
+
+    ``NB``/``SN``: the granular neighbour tasks and stations of every task. When ``NB``
+    holds fewer than all other tasks and no idle drone may get tasks, 2-opt* is the
+    granular one (:func:`_two_opt_star_granular`).
 
     With ``fleet_moves`` Or-opt may empty a route or open an idle drone, keeping ``lo`` to
     ``hi`` drones flying at ``wq`` each; without, no route empties. Idle drones get
@@ -659,13 +796,15 @@ def _descend(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
     PS = np.zeros(RT.shape[0], dtype=np.int64)
     CR = np.empty(m + 2 * NB.shape[1], dtype=np.int64)
     CP = np.empty(m + 2 * NB.shape[1], dtype=np.int64)
+    granular = NB.shape[1] < NB.shape[0] - 1 and not allow_new
     while moves < max_moves:
         before = moves
         moves += _two_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd,
                                wt, tol, max_moves - moves)
         moves += _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd,
                               wt, tol, max_moves - moves, wq, lo, hi,
-                              fleet_moves or allow_new, fleet_moves, buf1, NB, RT, PS, CR, CP)
+                              fleet_moves or allow_new, fleet_moves, buf1, NB, SN, RT, PS, CR,
+                              CP)
         flying = 0
         for d in range(m):
             if K[d] > 0:
@@ -673,7 +812,12 @@ def _descend(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
         if flying >= 2:
             moves += _swap_pass(R, K, PF, WK, TOT, dist, time, work, m, wd,
                                 wt, tol, max_moves - moves, NB, RT, PS)
-        if flying >= 2 or (allow_new and flying < m):
+        if granular:
+            if flying >= 2:
+                moves += _two_opt_star_granular(R, K, PF, WK, TOT, dist, time, work, m, wd,
+                                                wt, tol, max_moves - moves, NB, RT, PS, buf1,
+                                                buf2)
+        elif flying >= 2 or (allow_new and flying < m):
             moves += _two_opt_star_pass(R, K, PF, WK, TOT, dist, time, work,
                                         m, wd, wt, tol, max_moves - moves, allow_new, buf1,
                                         buf2)
@@ -694,6 +838,44 @@ def _all_neighbours(m, n):
                 NB[a, c] = m + b
                 c += 1
     return NB
+
+
+@njit(cache=True)
+def _all_stations(m, n):
+    """Every station as a neighbour of each task."""
+    SN = np.empty((n, m), dtype=np.int64)
+    for a in range(n):
+        for d in range(m):
+            SN[a, d] = d
+    return SN
+
+
+def station_neighbours(time_s: np.ndarray, m: int, k: int) -> np.ndarray:
+    """The ``k`` nearest stations of each task, by mean flight time both ways.
+
+    Parameters
+    ----------
+    time_s
+        ``(m+n, m+n)`` leg times; stations first.
+    m
+        Number of stations.
+    k
+        Stations per task (all of them when ``k >= m``).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(n, min(k, m))`` int64 station indices, nearest first: where Or-opt may put a
+        segment first in a route (or open an idle drone).
+    """
+    t = np.asarray(time_s, dtype=np.float64)
+    sym = t[m:, :m] + t[:m, m:].T
+    k = max(1, min(int(k), m))
+    if k == m:
+        return np.ascontiguousarray(np.broadcast_to(np.arange(m), sym.shape), dtype=np.int64)
+    near = np.argpartition(sym, k - 1, axis=1)[:, :k]
+    order = np.take_along_axis(sym, near, axis=1).argsort(axis=1, kind="stable")
+    return np.ascontiguousarray(np.take_along_axis(near, order, axis=1), dtype=np.int64)
 
 
 def granular_neighbours(time_s: np.ndarray, m: int, k: int) -> np.ndarray:
@@ -784,7 +966,7 @@ def improve_routes(order, alloc, time, dist, work, fixed_end, m, q2_over_D, q3_o
     fly = _flying(K, m)
     _descend(R, K, PF, WK, TOT, dist, time, work, m, q2_over_D, q3_over_T,
              tol, max_moves, allow_new, buf1, buf2, 0.0, fly, m if allow_new else fly,
-             _all_neighbours(m, n), False)
+             _all_neighbours(m, n), _all_stations(m, n), False)
     _store(R, K, m, order, alloc)
     _refresh(R, K, PF, WK, TOT, dist, time, work, m)
     return _objective(TOT, m, q2_over_D, q3_over_T)
@@ -920,12 +1102,13 @@ def iterated_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_
     return fleet_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_D,
                               q3_over_T, 0.0, fly, m if allow_new else fly, closed,
                               iterations, seed, allow_new,
-                              _all_neighbours(m, order.shape[0]), False)
+                              _all_neighbours(m, order.shape[0]),
+                              _all_stations(m, order.shape[0]), False)
 
 
 @njit(cache=True)
 def fleet_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_D, q3_over_T,
-                       wq, lo, hi, closed, iterations, seed, allow_new, NB, fleet_moves):
+                       wq, lo, hi, closed, iterations, seed, allow_new, NB, SN, fleet_moves):
     """:func:`iterated_local_search` with the fleet size in the objective.
 
     Each flying drone costs ``wq``; with ``fleet_moves`` Or-opt may empty a route or give
@@ -947,18 +1130,23 @@ def fleet_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_D, 
     buf2 = np.empty(n + 2, dtype=np.int64)
     big = np.int64(1 << 40)
     _descend(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol, big,
-             allow_new, buf1, buf2, wq, lo, hi, NB, fleet_moves)
+             allow_new, buf1, buf2, wq, lo, hi, NB, SN, fleet_moves)
     cur = _full_objective(TOT, K, m, wd, wt, wq)
-    cur_R = R.copy()
-    cur_K = K.copy()
     best = cur
-    best_R = R.copy()
-    best_K = K.copy()
+    best_R, best_K = R, K  # copies only when there are perturbation rounds
+    cur_R, cur_K = R, K
+    if iterations > 0:
+        cur_R = np.empty_like(R)
+        cur_K = np.empty_like(K)
+        best_R = np.empty_like(R)
+        best_K = np.empty_like(K)
+        _copy_routes(R, K, cur_R, cur_K)
+        _copy_routes(R, K, best_R, best_K)
     for _ in range(iterations):
         _perturb(R, K, m, allow_new and _flying(K, m) < hi, buf1, rng)
         _refresh(R, K, PF, WK, TOT, dist, time, work, m)
         _descend(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol, big,
-                 allow_new, buf1, buf2, wq, lo, hi, NB, fleet_moves)
+                 allow_new, buf1, buf2, wq, lo, hi, NB, SN, fleet_moves)
         f = _full_objective(TOT, K, m, wd, wt, wq)
         if f <= cur + tol or f < best * (1.0 + ACCEPT_SLACK):
             cur = f
@@ -978,7 +1166,7 @@ def fleet_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_D, 
 
 @njit(cache=True)
 def improve_chromosome(order, alloc, time, dist, work, endurance, swap, m, closed, min_uavs,
-                       max_uavs, q, scales, iterations, seed, NB):
+                       max_uavs, q, scales, iterations, seed, NB, SN):
     """The GA's memetic step: descent or ILS on one chromosome; return its decoded F.
 
     The end stations are the decoder's for the chromosome as given, kept fixed during the
@@ -999,6 +1187,8 @@ def improve_chromosome(order, alloc, time, dist, work, endurance, swap, m, close
         Seed of the perturbations.
     NB
         Granular neighbour lists (:func:`granular_neighbours`).
+    SN
+        Nearest stations of each task (:func:`station_neighbours`).
 
     Returns
     -------
@@ -1018,7 +1208,7 @@ def improve_chromosome(order, alloc, time, dist, work, endurance, swap, m, close
         fleet_local_search(new_order, new_alloc, time, dist, work, ends, m, wd, wt, wq,
                            np.int64(min_uavs), np.int64(max_uavs), closed,
                            iterations if rnd == 0 else 0, seed + rnd, np.bool_(False), NB,
-                           np.bool_(True))
+                           SN, np.bool_(True))
         f1, _, _, ends = decode_one(new_order, new_alloc, time, dist, work, endurance, swap,
                                     m, closed, min_uavs, max_uavs, q, scales)
         if not f1 < best - 1e-12 * (1.0 + abs(best)):

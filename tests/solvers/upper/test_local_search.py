@@ -14,6 +14,7 @@ from mctp.solvers.upper.local_search import (
     improve_chromosome,
     improve_routes,
     iterated_local_search,
+    station_neighbours,
 )
 
 
@@ -253,7 +254,8 @@ def test_improve_chromosome_never_worsens_the_decoded_objective():
             args = (time, dist, work, endurance, 5.0, m, False, 1, m, q, scales)
             f0 = decode_one(order, alloc, *args)[0]
             nb = granular_neighbours(time, m, 5)
-            got = improve_chromosome(order, alloc, *args, it, 1, nb)
+            sn = station_neighbours(time, m, 2)
+            got = improve_chromosome(order, alloc, *args, it, 1, nb, sn)
             assert sorted(order.tolist()) == list(range(n))
             assert got == pytest.approx(decode_one(order, alloc, *args)[0])
             assert got <= f0
