@@ -41,6 +41,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from upper_instances import INSTANCES, instance  # noqa: E402
 
 from mctp.solvers.registry import UPPER_BACKENDS  # noqa: E402
+from mctp.solvers.upper.deap_ga import resolved_config  # noqa: E402
 
 BEST_KNOWN = Path(__file__).resolve().parent / "upper_best_known.json"
 
@@ -95,7 +96,6 @@ def main() -> None:
     ort_seeds = [int(s) for s in (args.ortools_seeds or args.seeds).split(",")]
     x10_seeds = [int(s) for s in (args.x10_seeds or args.seeds).split(",")]
     best_known = json.loads(BEST_KNOWN.read_text()) if BEST_KNOWN.exists() else {}
-    deap_gens = UPPER_BACKENDS["deap"].parameters()["generations"]
     # compile the numba code before anything is timed
     UPPER_BACKENDS["deap"].load()(instance("rand8-1"), params={"generations": 2})
     out = {"machine": {"cores": os.cpu_count(), "load_avg": os.getloadavg()},
@@ -115,7 +115,8 @@ def main() -> None:
             results["deap"] = [_run("deap", problem, s) for s in seeds]
         if not args.skip_10x and not large:
             results["deap-10x"] = [_run("deap", problem, s,
-                                        params={"generations": 10 * deap_gens})
+                                        params={"generations": 10 * resolved_config(
+                                            None, problem.n_tasks).generations})
                                    for s in x10_seeds]
         if large:
             results["deap-60s"] = [_run("deap", problem, s, time_limit=60) for s in seeds]

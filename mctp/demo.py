@@ -70,12 +70,12 @@ def run_demo(output: str | Path, seed: int = 7, console=None) -> Path:
     fig = plot_city_map(scenario.city, out / "city.png", scenario.stations, scenario.tasks,
                         example, title="paper-virtual: tasks, stations and three legs")
     console.print(f"figure -> {fig}")
-    from mctp.solvers.upper.deap_ga import DeapConfig
+    from mctp.solvers.upper.deap_ga import resolved_config
 
     schedule = solve(scenario, upper="deap", lower="highs", seed=seed, flight_data=data)
     plan_path = schedule.save(out / "plan.json")
     o, c = schedule.objective, schedule.conflicts
-    ga = DeapConfig()
+    ga = resolved_config(None, len(scenario.tasks))
     console.print(f"deap ({ga.population} x {ga.generations}) + highs: {o['f1_uavs']} drones, "
                   f"{o['f2_distance_m']:.0f} m flown, makespan {o['f3_makespan_s']:.1f} s, "
                   f"{c['before']} conflict(s) before holding, {c['after']} after, "

@@ -26,7 +26,9 @@ Parameters (:class:`DeapConfig`, ``--param KEY=VALUE``): ``population`` (100),
 (0.2), ``fleet_mut_prob`` (0.1), ``tournament`` (3), ``elite`` (2), ``memetic`` (2),
 ``ils_iterations`` (5; 0 is a plain descent), ``offspring_ls`` (0.3), ``neighbours``
 (20), ``restart_generations`` (40; 0: never), ``stall_generations`` (none: stop after
-that many generations without improvement), ``hold_elite`` (2).
+that many generations without improvement), ``hold_elite`` (2). The defaults of
+``population``, ``generations`` and ``offspring_ls`` are those up to 100 tasks; above,
+they shrink with the size (:mod:`.ga_budget`, :func:`resolved_config`).
 
 The bilevel loop (paper section 4.2): given a ``hold_oracle`` (a callable from an
 :class:`~mctp.models.upper.AllocationPlan` to its holds ``{(route, position): s}``, or
@@ -54,15 +56,15 @@ from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute, evalu
 from mctp.progress import progress_steps
 from mctp.solvers.results import Result
 from mctp.solvers.stop import MaxIterations, NoImprovement, NoLimit, StoppingCriterion
-from mctp.solvers.upper import decoder, local_search
+from mctp.solvers.upper import decoder, ga_budget, local_search
 
 
 @dataclass(frozen=True)
 class DeapConfig:
     """The GA's parameters (``--param KEY=VALUE``); see the module docstring."""
 
-    population: int = 100
-    generations: int = 200
+    population: int | None = None  # None: by size (ga_budget.sized_defaults)
+    generations: int | None = None
     cx_prob: float = 0.8
     mut_prob: float = 0.3
     alloc_mut_prob: float = 0.2
@@ -71,7 +73,7 @@ class DeapConfig:
     elite: int = 2
     memetic: int = 2
     ils_iterations: int = 5
-    offspring_ls: float = 0.3
+    offspring_ls: float | None = None
     restart_generations: int = 40
     neighbours: int = 20
     stall_generations: int | None = None
@@ -112,6 +114,14 @@ class _Data:
         return AllocationPlan(tuple(routes))
 
 
+def resolved_config(config: DeapConfig | None, n_tasks: int) -> DeapConfig:
+    """``config`` with the size-dependent defaults filled in (:mod:`.ga_budget`)."""
+    config = config or DeapConfig()
+    sized = ga_budget.sized_defaults(n_tasks)
+    return dataclasses.replace(config, **{k: v for k, v in sized.items()
+                                          if getattr(config, k) is None})
+
+
 def _initial_alloc(rng: random.Random, n: int, m: int, k: int) -> list[int]:
     """An allocation over ``k`` random drones, every one of them with a task."""
     drones = rng.sample(range(m), k)
@@ -142,7 +152,7 @@ def solve(problem: AllocationProblem, config: DeapConfig | None = None, *, seed:
     hold_oracle
         The lower level in the loop (see the module docstring); ``None``: no holds.
     """
-    cfg = dataclasses.asdict(config or DeapConfig())
+    cfg = dataclasses.asdict(resolved_config(config, problem.n_tasks))
     start = time.perf_counter()
     rng = random.Random(seed)
     with _operator_random(random.Random(seed)):

@@ -204,15 +204,68 @@ def _refresh(R, K, PF, WK, TOT, dist, time, work, m):
         _prefix(d, R, K, PF, WK, TOT, dist, time, work, m)
 
 
+# ------------------------------------------------------------------ don't-look marks
+#
+# MK (int64): MK[0] the move clock, MK[1] the clock of the last change that concerns every
+# anchor (the number of drones flying changed), MK[2 + r] the clock of route r's last
+# change, MK[2 + m + op * T + x] the clock at which operator op last found no move for
+# anchor terminal x (T terminals). An anchor whose candidate routes are all unchanged
+# since then is skipped (route-level don't-look bits, as in HGS; the longest route's
+# changes are not tracked: only moves that could gain from a longer makespan elsewhere
+# are missed). An empty MK disables the marks (every anchor is tested).
+
+
+@njit(cache=True)
+def _new_marks(m, terminals):
+    """Marks with every anchor untested."""
+    MK = np.zeros(2 + m + 4 * terminals, dtype=np.int64)
+    MK[2 + m:] = -1
+    return MK
+
+
+@njit(cache=True)
+def _stamp(MK, r):
+    """Route ``r`` changed now."""
+    if MK.shape[0] > 0:
+        MK[0] += 1
+        MK[2 + r] = MK[0]
+
+
+@njit(cache=True)
+def _stamp_all(MK):
+    """A change that concerns every anchor (the fleet size changed)."""
+    if MK.shape[0] > 0:
+        MK[0] += 1
+        MK[1] = MK[0]
+
+
+@njit(cache=True)
+def _unchanged(MK, m, op, x, r):
+    """Whether route ``r`` is unchanged since operator ``op`` last tested anchor ``x``."""
+    if MK.shape[0] == 0:
+        return False
+    t = MK[2 + m + op * ((MK.shape[0] - 2 - m) // 4) + x]
+    return t >= MK[2 + r] and t >= MK[1]
+
+
+@njit(cache=True)
+def _tested(MK, m, op, x):
+    """Operator ``op`` found no move for anchor ``x`` now."""
+    if MK.shape[0] > 0:
+        MK[2 + m + op * ((MK.shape[0] - 2 - m) // 4) + x] = MK[0]
+
+
 # ------------------------------------------------------------------------------- 2-opt
 
 
 @njit(cache=True)
 def _two_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
-                  budget):
+                  budget, MK):
     """2-opt inside every route, best reversal per first edge; returns moves applied."""
     moves = 0
     for r in range(m):
+        if _unchanged(MK, m, 0, r, r):
+            continue
         i = np.int64(0)
         while i < K[r] - 1 and moves < budget:
             k = K[r]
@@ -243,7 +296,10 @@ def _two_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
                 lo += 1
                 hi -= 1
             _prefix(r, R, K, PF, WK, TOT, dist, time, work, m)
+            _stamp(MK, r)
             moves += 1
+        if moves < budget:
+            _tested(MK, m, 0, r)
     return moves
 
 
@@ -307,7 +363,8 @@ def _max_excl(v, ix, r1, r2):
 
 @njit(cache=True)
 def _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
-                 budget, wq, lo, hi, may_open, may_empty, buf, NB, SN, RT, PS, CR, CP):
+                 budget, wq, lo, hi, may_open, may_empty, buf, NB, SN, RT, PS, CR, CP,
+                 MK):
     """Or-opt of segments of 1-3 tasks, best insertion per segment start; moves applied.
 
     A move may empty its route (when ``may_empty``; a drone fewer, while at least ``lo``
@@ -358,6 +415,15 @@ def _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
                     CR[nc] = ru
                     CP[nc] = PS[u] - 1
                     nc += 1
+            if _unchanged(MK, m, 1, s_first, r1):
+                fresh = True
+                for c in range(nc):
+                    if not _unchanged(MK, m, 1, s_first, CR[c]):
+                        fresh = False
+                        break
+                if fresh:
+                    i += 1
+                    continue
             for L in range(1, 4):
                 if i + L - 1 > k1:
                     break
@@ -435,10 +501,16 @@ def _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
                             bdp, bds = dp, ds
                             bL, br2, bp, brev = L, r2, p, rev
             if bL < 0:
+                _tested(MK, m, 1, s_first)
                 i += 1
                 continue
             if br2 != r1:
-                fly += (1 if K[br2] == 0 else 0) - (1 if K[r1] == bL else 0)
+                dfly = (1 if K[br2] == 0 else 0) - (1 if K[r1] == bL else 0)
+                fly += dfly
+                if dfly != 0:
+                    _stamp_all(MK)
+            _stamp(MK, r1)
+            _stamp(MK, br2)
             _move_segment(R, K, r1, i, bL, br2, bp, brev == 1, buf)
             _prefix(r1, R, K, PF, WK, TOT, dist, time, work, m)
             _locate(R, K, m, r1, RT, PS)
@@ -454,7 +526,7 @@ def _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
 
 @njit(cache=True)
 def _swap_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
-               budget, NB, RT, PS):
+               budget, NB, RT, PS, MK):
     """Exchange two single tasks of different routes, best partner per task among the
     task's neighbours ``NB`` (granular)."""
     moves = 0
@@ -469,6 +541,16 @@ def _swap_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
             p1 = R[r1, i - 1]
             n1 = R[r1, i + 1]
             wx = work[x - m]
+            if _unchanged(MK, m, 2, x, r1):
+                fresh = True
+                for t in range(kn):
+                    y = NB[x - m, t]
+                    if m <= y < n and not _unchanged(MK, m, 2, x, RT[y]):
+                        fresh = False
+                        break
+                if fresh:
+                    i += 1
+                    continue
             tv, tix = _top3(TOT, m)
             curmax = max(tv[0], 0.0)
             bdp, bds, br2, bj = 0.0, 0.0, np.int64(-1), np.int64(-1)
@@ -493,8 +575,11 @@ def _swap_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
                 if _acceptable(dp, ds, tol) and _better(dp, ds, bdp, bds, tol):
                     bdp, bds, br2, bj = dp, ds, r2, j
             if br2 < 0:
+                _tested(MK, m, 2, x)
                 i += 1
                 continue
+            _stamp(MK, r1)
+            _stamp(MK, br2)
             R[r1, i] = R[br2, bj]
             R[br2, bj] = x
             _prefix(r1, R, K, PF, WK, TOT, dist, time, work, m)
@@ -559,7 +644,7 @@ def _apply_star(R, K, r1, i, r2, j, variant, buf1, buf2):
 
 @njit(cache=True)
 def _two_opt_star_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
-                       budget, allow_new, buf1, buf2):
+                       budget, allow_new, buf1, buf2, MK):
     """2-opt* between routes (see :func:`_apply_star`); returns the moves applied.
 
     For each cut of the first route the best cut of another route is taken.
@@ -646,6 +731,8 @@ def _two_opt_star_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
             _apply_star(R, K, r1, i, br2, bj, bv, buf1, buf2)
             _prefix(r1, R, K, PF, WK, TOT, dist, time, work, m)
             _prefix(br2, R, K, PF, WK, TOT, dist, time, work, m)
+            _stamp(MK, r1)
+            _stamp(MK, br2)
             moves += 1
     return moves
 
@@ -720,7 +807,7 @@ def _star_valid(k1, i, k2, j, variant):
 
 @njit(cache=True)
 def _two_opt_star_granular(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol, budget, NB,
-                           RT, PS, buf1, buf2):
+                           RT, PS, buf1, buf2, MK):
     """2-opt* between flying routes on granular neighbourhoods; returns the moves applied.
 
     For each cut of the first route (after ``a``, before ``b``) only the cuts of another
@@ -738,6 +825,21 @@ def _two_opt_star_granular(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol, 
             k1 = K[r1]
             if k1 == 0:
                 break
+            a1 = R[r1, i]
+            if _unchanged(MK, m, 3, a1, r1):
+                fresh = True
+                for side in range(2):
+                    x = R[r1, i + side]
+                    if x < m or (side == 1 and i == k1):
+                        continue
+                    for t in range(kn):
+                        v = NB[x - m, t]
+                        if m <= v < n and not _unchanged(MK, m, 3, a1, RT[v]):
+                            fresh = False
+                            break
+                if fresh:
+                    i += 1
+                    continue
             tv, tix = _top3(TOT, m)
             curmax = max(tv[0], 0.0)
             bdp, bds, br2, bj, bv = 0.0, 0.0, np.int64(-1), np.int64(-1), np.int64(-1)
@@ -764,8 +866,11 @@ def _two_opt_star_granular(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol, 
                         if _acceptable(dp, ds, tol) and _better(dp, ds, bdp, bds, tol):
                             bdp, bds, br2, bj, bv = dp, ds, r2, j, np.int64(variant)
             if br2 < 0:
+                _tested(MK, m, 3, a1)
                 i += 1
                 continue
+            _stamp(MK, r1)
+            _stamp(MK, br2)
             _apply_star(R, K, r1, i, br2, bj, bv, buf1, buf2)
             _prefix(r1, R, K, PF, WK, TOT, dist, time, work, m)
             _prefix(br2, R, K, PF, WK, TOT, dist, time, work, m)
@@ -780,12 +885,13 @@ def _two_opt_star_granular(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol, 
 
 @njit(cache=True)
 def _descend(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
-             max_moves, allow_new, buf1, buf2, wq, lo, hi, NB, SN, fleet_moves):
+             max_moves, allow_new, buf1, buf2, wq, lo, hi, NB, SN, fleet_moves, MK):
     """Apply the neighbourhoods in turn until none improves or ``max_moves`` are made.
 
     ``NB``/``SN``: the granular neighbour tasks and stations of every task. When ``NB``
     holds fewer than all other tasks and no idle drone may get tasks, 2-opt* is the
-    granular one (:func:`_two_opt_star_granular`).
+    granular one (:func:`_two_opt_star_granular`). ``MK``: the don't-look marks (empty:
+    none).
 
     With ``fleet_moves`` Or-opt may empty a route or open an idle drone, keeping ``lo`` to
     ``hi`` drones flying at ``wq`` each; without, no route empties. Idle drones get
@@ -800,27 +906,27 @@ def _descend(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
     while moves < max_moves:
         before = moves
         moves += _two_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd,
-                               wt, tol, max_moves - moves)
+                               wt, tol, max_moves - moves, MK)
         moves += _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd,
                               wt, tol, max_moves - moves, wq, lo, hi,
                               fleet_moves or allow_new, fleet_moves, buf1, NB, SN, RT, PS, CR,
-                              CP)
+                              CP, MK)
         flying = 0
         for d in range(m):
             if K[d] > 0:
                 flying += 1
         if flying >= 2:
             moves += _swap_pass(R, K, PF, WK, TOT, dist, time, work, m, wd,
-                                wt, tol, max_moves - moves, NB, RT, PS)
+                                wt, tol, max_moves - moves, NB, RT, PS, MK)
         if granular:
             if flying >= 2:
                 moves += _two_opt_star_granular(R, K, PF, WK, TOT, dist, time, work, m, wd,
                                                 wt, tol, max_moves - moves, NB, RT, PS, buf1,
-                                                buf2)
+                                                buf2, MK)
         elif flying >= 2 or (allow_new and flying < m):
             moves += _two_opt_star_pass(R, K, PF, WK, TOT, dist, time, work,
                                         m, wd, wt, tol, max_moves - moves, allow_new, buf1,
-                                        buf2)
+                                        buf2, MK)
         if moves == before:
             break
     return moves
@@ -966,7 +1072,7 @@ def improve_routes(order, alloc, time, dist, work, fixed_end, m, q2_over_D, q3_o
     fly = _flying(K, m)
     _descend(R, K, PF, WK, TOT, dist, time, work, m, q2_over_D, q3_over_T,
              tol, max_moves, allow_new, buf1, buf2, 0.0, fly, m if allow_new else fly,
-             _all_neighbours(m, n), _all_stations(m, n), False)
+             _all_neighbours(m, n), _all_stations(m, n), False, np.empty(0, dtype=np.int64))
     _store(R, K, m, order, alloc)
     _refresh(R, K, PF, WK, TOT, dist, time, work, m)
     return _objective(TOT, m, q2_over_D, q3_over_T)
@@ -1018,7 +1124,7 @@ def _double_bridge(R, K, r, buf, rng):
 
 
 @njit(cache=True)
-def _perturb(R, K, m, allow_new, buf, rng):
+def _perturb(R, K, m, allow_new, buf, rng, MK):
     """Random kick: a double bridge inside a route or a segment moved to another route."""
     n_fly = np.int64(0)
     n_big = np.int64(0)
@@ -1033,6 +1139,7 @@ def _perturb(R, K, m, allow_new, buf, rng):
             if K[d] >= 4:
                 if pick == 0:
                     _double_bridge(R, K, d, buf, rng)
+                    _stamp(MK, d)
                     return
                 pick -= 1
     # segment relocations between routes, never emptying one
@@ -1068,6 +1175,10 @@ def _perturb(R, K, m, allow_new, buf, rng):
         L = 1 + _rand_int(rng, min(3, K[r1] - 1))
         i = 1 + _rand_int(rng, K[r1] - L + 1)
         p = _rand_int(rng, K[r2] + 1)
+        if K[r2] == 0:
+            _stamp_all(MK)
+        _stamp(MK, r1)
+        _stamp(MK, r2)
         _move_segment(R, K, r1, i, L, r2, p, _rand_unit(rng) < 0.5, buf)
 
 
@@ -1129,8 +1240,11 @@ def fleet_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_D, 
     buf1 = np.empty(n + 2, dtype=np.int64)
     buf2 = np.empty(n + 2, dtype=np.int64)
     big = np.int64(1 << 40)
+    # don't-look marks on granular neighbourhoods (large instances), none on complete ones
+    granular = NB.shape[1] < NB.shape[0] - 1 and not allow_new
+    MK = _new_marks(m, dist.shape[0]) if granular else np.empty(0, dtype=np.int64)
     _descend(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol, big,
-             allow_new, buf1, buf2, wq, lo, hi, NB, SN, fleet_moves)
+             allow_new, buf1, buf2, wq, lo, hi, NB, SN, fleet_moves, MK)
     cur = _full_objective(TOT, K, m, wd, wt, wq)
     best = cur
     best_R, best_K = R, K  # copies only when there are perturbation rounds
@@ -1143,10 +1257,11 @@ def fleet_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_D, 
         _copy_routes(R, K, cur_R, cur_K)
         _copy_routes(R, K, best_R, best_K)
     for _ in range(iterations):
-        _perturb(R, K, m, allow_new and _flying(K, m) < hi, buf1, rng)
+        clock = MK[0] if MK.shape[0] > 0 else 0
+        _perturb(R, K, m, allow_new and _flying(K, m) < hi, buf1, rng, MK)
         _refresh(R, K, PF, WK, TOT, dist, time, work, m)
         _descend(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol, big,
-                 allow_new, buf1, buf2, wq, lo, hi, NB, SN, fleet_moves)
+                 allow_new, buf1, buf2, wq, lo, hi, NB, SN, fleet_moves, MK)
         f = _full_objective(TOT, K, m, wd, wt, wq)
         if f <= cur + tol or f < best * (1.0 + ACCEPT_SLACK):
             cur = f
@@ -1156,6 +1271,10 @@ def fleet_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_D, 
                 _copy_routes(R, K, best_R, best_K)
         else:
             _copy_routes(cur_R, cur_K, R, K)
+            # the routes the trial changed are back as they were: changed again
+            for d in range(m if MK.shape[0] > 0 else 0):
+                if MK[2 + d] > clock:
+                    _stamp(MK, d)
     _store(best_R, best_K, m, order, alloc)
     _refresh(best_R, best_K, PF, WK, TOT, dist, time, work, m)
     return _full_objective(TOT, best_K, m, wd, wt, wq)

@@ -72,3 +72,22 @@ def test_q1_changes_fleet_size(virtual_scenario, virtual_flight_data):
         assert result.evaluation.feasible
         fleets[q1] = result.evaluation.f1_uavs
     assert fleets[0.05] > fleets[0.5] + 1, fleets
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_decoder_above_the_all_pairs_exchange_agrees_with_the_evaluator(seed):
+    """With more flying drones than the decoder's all-pairs end exchange handles (only
+    exchanges with the longest drone), its F is still the evaluator's, on a valid plan."""
+    from mctp.solvers.upper import deap_ga
+
+    m, n = decoder.EXCHANGE_ALL_PAIRS + 8, 80
+    problem = random_problem(seed, m, n)
+    data = deap_ga._Data(problem)
+    rng = np.random.default_rng(seed)
+    order = rng.permutation(n).astype(np.int64)
+    alloc = np.concatenate([np.arange(m), rng.integers(0, m, n - m)]).astype(np.int64)
+    plan = data.plan(order, alloc)
+    assert len(plan.routes) == m
+    ev = evaluate(problem, plan)
+    assert ev.feasible
+    assert data.fitness(order[None], alloc[None])[0] == pytest.approx(ev.F, rel=1e-9)

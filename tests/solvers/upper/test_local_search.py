@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mctp.solvers.upper.local_search import (
+    fleet_local_search,
     granular_neighbours,
     improve_chromosome,
     improve_routes,
@@ -259,3 +260,46 @@ def test_improve_chromosome_never_worsens_the_decoded_objective():
             assert sorted(order.tolist()) == list(range(n))
             assert got == pytest.approx(decode_one(order, alloc, *args)[0])
             assert got <= f0
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 10**6), m=st.integers(2, 5), n=st.integers(8, 30),
+       k=st.integers(2, 5), ks=st.integers(1, 3), iterations=st.sampled_from([0, 8]),
+       weights=st.sampled_from([(1.0, 0.0), (0.0, 1.0), (0.3, 0.7)]))
+def test_granular_search_matches_a_recount_and_never_worsens(seed, m, n, k, ks, iterations,
+                                                             weights):
+    """On granular neighbourhoods (k nearest tasks, ks nearest stations: the granular
+    2-opt* and the don't-look marks on) the GA's search keeps a valid chromosome and the
+    fleet bounds, returns the recomputed objective and never worsens it."""
+    dist, time, work = _instance(seed, m, n, symmetric=False)
+    rng = np.random.default_rng(seed + 3)
+    order = rng.permutation(n).astype(np.int64)
+    alloc = rng.integers(0, m, n).astype(np.int64)
+    ends = rng.permutation(m).astype(np.int64)
+    wd, wt = weights
+    wq, lo, hi = 0.05, 1, m
+
+    def full(o, a):
+        return _objective(o, a, time, dist, work, ends, m, wd, wt, False) + \
+            wq * len(set(a.tolist()))
+
+    start = full(order, alloc)
+    nb = granular_neighbours(time, m, k)
+    assert nb.shape[1] < n - 1  # granular
+    got = fleet_local_search(order, alloc, time, dist, work, ends, m, wd, wt, wq, lo, hi,
+                             False, iterations, seed, False, nb, station_neighbours(time, m, ks),
+                             True)
+    assert sorted(order.tolist()) == list(range(n))
+    assert lo <= len(set(alloc.tolist())) <= hi
+    assert got == pytest.approx(full(order, alloc), rel=1e-9, abs=1e-9)
+    assert got <= start + 1e-9 * (1 + start)
+
+
+def test_station_neighbours_are_the_nearest_stations():
+    """The nearest stations of each task by mean time both ways; all of them when k >= m."""
+    dist, time, work = _instance(3, 6, 10, symmetric=False)
+    sn = station_neighbours(time, 6, 2)
+    mean = time[6:, :6] + time[:6, 6:].T
+    for task in range(10):
+        assert sorted(sn[task].tolist()) == sorted(np.argsort(mean[task])[:2].tolist())
+    assert (station_neighbours(time, 6, 9) == np.arange(6)).all()
