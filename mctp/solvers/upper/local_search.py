@@ -210,9 +210,9 @@ def _refresh(R, K, PF, WK, TOT, dist, time, work, m):
 # anchor (the number of drones flying changed), MK[2 + r] the clock of route r's last
 # change, MK[2 + m + op * T + x] the clock at which operator op last found no move for
 # anchor terminal x (T terminals). An anchor whose candidate routes are all unchanged
-# since then is skipped (route-level don't-look bits, as in HGS; the longest route's
-# changes are not tracked: only moves that could gain from a longer makespan elsewhere
-# are missed). An empty MK disables the marks (every anchor is tested).
+# since then, none of them the longest route, is skipped (route-level don't-look bits,
+# as in HGS; a move's gain depends on other routes only through the makespan, so moves
+# touching the longest route are always priced). An empty MK disables the marks.
 
 
 @njit(cache=True)
@@ -263,8 +263,9 @@ def _two_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
                   budget, MK):
     """2-opt inside every route, best reversal per first edge; returns moves applied."""
     moves = 0
+    crit = _top3(TOT, m)[1][0] if MK.shape[0] > 0 else _NONE
     for r in range(m):
-        if _unchanged(MK, m, 0, r, r):
+        if r != crit and _unchanged(MK, m, 0, r, r):
             continue
         i = np.int64(0)
         while i < K[r] - 1 and moves < budget:
@@ -415,10 +416,10 @@ def _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
                     CR[nc] = ru
                     CP[nc] = PS[u] - 1
                     nc += 1
-            if _unchanged(MK, m, 1, s_first, r1):
+            if r1 != tix[0] and _unchanged(MK, m, 1, s_first, r1):
                 fresh = True
                 for c in range(nc):
-                    if not _unchanged(MK, m, 1, s_first, CR[c]):
+                    if CR[c] == tix[0] or not _unchanged(MK, m, 1, s_first, CR[c]):
                         fresh = False
                         break
                 if fresh:
@@ -541,17 +542,17 @@ def _swap_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
             p1 = R[r1, i - 1]
             n1 = R[r1, i + 1]
             wx = work[x - m]
-            if _unchanged(MK, m, 2, x, r1):
+            tv, tix = _top3(TOT, m)
+            if r1 != tix[0] and _unchanged(MK, m, 2, x, r1):
                 fresh = True
                 for t in range(kn):
                     y = NB[x - m, t]
-                    if m <= y < n and not _unchanged(MK, m, 2, x, RT[y]):
+                    if m <= y < n and (RT[y] == tix[0] or not _unchanged(MK, m, 2, x, RT[y])):
                         fresh = False
                         break
                 if fresh:
                     i += 1
                     continue
-            tv, tix = _top3(TOT, m)
             curmax = max(tv[0], 0.0)
             bdp, bds, br2, bj = 0.0, 0.0, np.int64(-1), np.int64(-1)
             for t in range(kn):
@@ -826,7 +827,8 @@ def _two_opt_star_granular(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol, 
             if k1 == 0:
                 break
             a1 = R[r1, i]
-            if _unchanged(MK, m, 3, a1, r1):
+            tv, tix = _top3(TOT, m)
+            if r1 != tix[0] and _unchanged(MK, m, 3, a1, r1):
                 fresh = True
                 for side in range(2):
                     x = R[r1, i + side]
@@ -834,13 +836,13 @@ def _two_opt_star_granular(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol, 
                         continue
                     for t in range(kn):
                         v = NB[x - m, t]
-                        if m <= v < n and not _unchanged(MK, m, 3, a1, RT[v]):
+                        if m <= v < n and (RT[v] == tix[0]
+                                           or not _unchanged(MK, m, 3, a1, RT[v])):
                             fresh = False
                             break
                 if fresh:
                     i += 1
                     continue
-            tv, tix = _top3(TOT, m)
             curmax = max(tv[0], 0.0)
             bdp, bds, br2, bj, bv = 0.0, 0.0, np.int64(-1), np.int64(-1), np.int64(-1)
             for side in range(2):
