@@ -27,7 +27,7 @@ Parameters (:class:`DeapConfig`, ``--param KEY=VALUE``): ``population`` (100),
 ``ils_iterations`` (5; 0 is a plain descent), ``offspring_ls`` (0.3), ``neighbours``
 (20), ``restart_generations`` (40; 0: never), ``stall_generations`` (none: stop after
 that many generations without improvement), ``hold_elite`` (2). The defaults of
-``population``, ``generations`` and ``offspring_ls`` are those up to 100 tasks; above,
+``population``, ``generations`` and ``offspring_ls`` are those up to 200 tasks; above,
 they shrink with the size (:mod:`.ga_budget`, :func:`resolved_config`).
 
 The bilevel loop (paper section 4.2): given a ``hold_oracle`` (a callable from an
@@ -56,7 +56,7 @@ from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute, evalu
 from mctp.progress import progress_steps
 from mctp.solvers.results import Result
 from mctp.solvers.stop import MaxIterations, NoImprovement, NoLimit, StoppingCriterion
-from mctp.solvers.upper import decoder, ga_budget, local_search
+from mctp.solvers.upper import decoder, ga_budget, local_search, locality
 
 
 @dataclass(frozen=True)
@@ -82,14 +82,20 @@ class DeapConfig:
 
 
 class _Data:
-    """The problem's arrays in the decoder's layout."""
+    """The problem's arrays in the decoder's layout, tasks renumbered for locality
+    (:func:`~.locality.locality_order`; chromosomes use that numbering, plans do not)."""
 
     def __init__(self, problem: AllocationProblem) -> None:
         m = problem.n_stations
         self.m = m
-        self.time = np.ascontiguousarray(problem.time_s, dtype=np.float64)
-        self.dist = np.ascontiguousarray(problem.distance_m, dtype=np.float64)
-        self.work = np.ascontiguousarray(problem.work_s, dtype=np.float64)
+        self.task_order = locality.locality_order(problem.time_s, m)
+        terminals = np.concatenate([np.arange(m), m + self.task_order])
+        self.terminal = terminals  # internal terminal -> the problem's
+        self.time = np.ascontiguousarray(problem.time_s[np.ix_(terminals, terminals)],
+                                         dtype=np.float64)
+        self.dist = np.ascontiguousarray(problem.distance_m[np.ix_(terminals, terminals)],
+                                         dtype=np.float64)
+        self.work = np.ascontiguousarray(problem.work_s[self.task_order], dtype=np.float64)
         self.endurance = float(min(problem.endurance_s, 1e300))
         self.swap = float(problem.swap_s)
         self.closed = bool(problem.closed)
@@ -109,7 +115,8 @@ class _Data:
 
     def plan(self, order: np.ndarray, alloc: np.ndarray) -> AllocationPlan:
         _, stops, n_stops, ends = decoder.decode_one(order, alloc, *self.args())
-        routes = [UavRoute(d, tuple(int(v) for v in stops[d, :n_stops[d]]), int(ends[d]))
+        routes = [UavRoute(d, tuple(int(self.terminal[v]) for v in stops[d, :n_stops[d]]),
+                           int(ends[d]))
                   for d in range(self.m) if n_stops[d] > 0]
         return AllocationPlan(tuple(routes))
 
@@ -192,8 +199,8 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
     if int(cfg["neighbours"]) < 1:
         raise InputError(f"deap: neighbours must be >= 1, got {cfg['neighbours']}")
     lo, hi = problem.min_uavs, min(problem.max_uavs, n)
-    neighbours = local_search.granular_neighbours(problem.time_s, m, int(cfg["neighbours"]))
-    near_stations = local_search.station_neighbours(problem.time_s, m, int(cfg["neighbours"]))
+    neighbours = local_search.granular_neighbours(data.time, m, int(cfg["neighbours"]))
+    near_stations = local_search.station_neighbours(data.time, m, int(cfg["neighbours"]))
 
     def new_individual() -> list:
         order = list(range(n))

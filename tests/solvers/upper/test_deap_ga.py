@@ -91,3 +91,22 @@ def test_decoder_above_the_all_pairs_exchange_agrees_with_the_evaluator(seed):
     ev = evaluate(problem, plan)
     assert ev.feasible
     assert data.fitness(order[None], alloc[None])[0] == pytest.approx(ev.F, rel=1e-9)
+
+
+def test_renumbered_tasks_map_back_to_the_problem():
+    """Above LOCALITY_TASKS the GA works on renumbered tasks: a decoded chromosome's F is
+    the evaluator's F of the plan it maps back to, on the problem's own numbering."""
+    from mctp.solvers.upper import deap_ga
+    from mctp.solvers.upper.locality import LOCALITY_TASKS, locality_order
+
+    m, n = 5, LOCALITY_TASKS + 20
+    problem = random_problem(4, m, n)
+    order = locality_order(problem.time_s, m)
+    assert sorted(order.tolist()) == list(range(n)) and (order != np.arange(n)).any()
+    assert (locality_order(problem.time_s[:m + 30, :m + 30], m) == np.arange(30)).all()
+    data = deap_ga._Data(problem)
+    rng = np.random.default_rng(4)
+    chrom = rng.permutation(n).astype(np.int64), rng.integers(0, m, n).astype(np.int64)
+    ev = evaluate(problem, data.plan(*chrom))
+    assert ev.feasible
+    assert data.fitness(chrom[0][None], chrom[1][None])[0] == pytest.approx(ev.F, rel=1e-9)
