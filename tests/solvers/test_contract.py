@@ -204,7 +204,7 @@ def test_config_types_and_ranges():
     deap = registry.get_upper("deap")
     assert deap.make_config({"population": 30.0}).population == 30  # an integral float
     assert deap.make_config({"stall_generations": None}).stall_generations is None
-    with pytest.raises(InputError, match="'population' must be an integer, got 'many'"):
+    with pytest.raises(InputError, match="'population' must be an integer or null, got 'many'"):
         deap.make_config({"population": "many"})
     with pytest.raises(InputError, match="unknown parameter 'populaton'; did you mean "
                                          "'population'"):

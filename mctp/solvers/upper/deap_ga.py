@@ -281,7 +281,8 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
         order = np.array(ind[0], dtype=np.int64)
         alloc = np.array(ind[1], dtype=np.int64)
         local_search.improve_chromosome(order, alloc, *data.args(), iterations,
-                                        rng.randrange(1 << 62), neighbours, near_stations)
+                                        rng.randrange(1 << 62), neighbours, near_stations,
+                                        n > local_search.GRANULAR_TASKS)
         return [order.tolist(), alloc.tolist()]
 
     def distinct_best(fit: np.ndarray, count: int) -> list[int]:

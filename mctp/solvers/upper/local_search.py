@@ -60,6 +60,12 @@ from mctp.solvers.upper.decoder import decode_one
 #: The iterated local search accepts a trial within this fraction above the best so far.
 ACCEPT_SLACK = 0.005
 
+#: Above this many tasks the GA's search is granular everywhere: 2-opt* on neighbour
+#: edges (:func:`_two_opt_star_granular`) and the don't-look marks; below, the full
+#: 2-opt* pass is cheap (O(n^2) = 40,000 cut pairs at 200 tasks) and the search runs as
+#: it did before issue 11.
+GRANULAR_TASKS = 200
+
 #: "No route" as a typed value (an untyped ``-1`` makes numba compile literal variants).
 _NONE = np.int64(-1)
 
@@ -887,13 +893,13 @@ def _two_opt_star_granular(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol, 
 
 @njit(cache=True)
 def _descend(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
-             max_moves, allow_new, buf1, buf2, wq, lo, hi, NB, SN, fleet_moves, MK):
+             max_moves, allow_new, buf1, buf2, wq, lo, hi, NB, SN, fleet_moves, MK,
+             granular):
     """Apply the neighbourhoods in turn until none improves or ``max_moves`` are made.
 
-    ``NB``/``SN``: the granular neighbour tasks and stations of every task. When ``NB``
-    holds fewer than all other tasks and no idle drone may get tasks, 2-opt* is the
-    granular one (:func:`_two_opt_star_granular`). ``MK``: the don't-look marks (empty:
-    none).
+    ``NB``/``SN``: the granular neighbour tasks and stations of every task. With
+    ``granular`` and no idle drone allowed tasks, 2-opt* is the granular one
+    (:func:`_two_opt_star_granular`). ``MK``: the don't-look marks (empty: none).
 
     With ``fleet_moves`` Or-opt may empty a route or open an idle drone, keeping ``lo`` to
     ``hi`` drones flying at ``wq`` each; without, no route empties. Idle drones get
@@ -904,7 +910,7 @@ def _descend(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
     PS = np.zeros(RT.shape[0], dtype=np.int64)
     CR = np.empty(m + 2 * NB.shape[1], dtype=np.int64)
     CP = np.empty(m + 2 * NB.shape[1], dtype=np.int64)
-    granular = NB.shape[1] < NB.shape[0] - 1 and not allow_new
+    granular = granular and not allow_new
     while moves < max_moves:
         before = moves
         moves += _two_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd,
@@ -1074,7 +1080,8 @@ def improve_routes(order, alloc, time, dist, work, fixed_end, m, q2_over_D, q3_o
     fly = _flying(K, m)
     _descend(R, K, PF, WK, TOT, dist, time, work, m, q2_over_D, q3_over_T,
              tol, max_moves, allow_new, buf1, buf2, 0.0, fly, m if allow_new else fly,
-             _all_neighbours(m, n), _all_stations(m, n), False, np.empty(0, dtype=np.int64))
+             _all_neighbours(m, n), _all_stations(m, n), False, np.empty(0, dtype=np.int64),
+             False)
     _store(R, K, m, order, alloc)
     _refresh(R, K, PF, WK, TOT, dist, time, work, m)
     return _objective(TOT, m, q2_over_D, q3_over_T)
@@ -1216,20 +1223,22 @@ def iterated_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_
                               q3_over_T, 0.0, fly, m if allow_new else fly, closed,
                               iterations, seed, allow_new,
                               _all_neighbours(m, order.shape[0]),
-                              _all_stations(m, order.shape[0]), False)
+                              _all_stations(m, order.shape[0]), False, False)
 
 
 @njit(cache=True)
 def fleet_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_D, q3_over_T,
-                       wq, lo, hi, closed, iterations, seed, allow_new, NB, SN, fleet_moves):
+                       wq, lo, hi, closed, iterations, seed, allow_new, NB, SN, fleet_moves,
+                       granular):
     """:func:`iterated_local_search` with the fleet size in the objective.
 
     Each flying drone costs ``wq``; with ``fleet_moves`` Or-opt may empty a route or give
     an idle drone tasks, while ``lo`` to ``hi`` drones fly. ``allow_new`` lets
     2-opt* and the perturbations give idle drones tasks too (2-opt* then ignores ``wq``;
     the descent's other moves and the acceptance test count it). ``NB``: the granular
-    neighbour lists (:func:`granular_neighbours`). Returns the objective with ``wq`` per
-    flying drone.
+    neighbour lists (:func:`granular_neighbours`), ``SN`` the nearest stations
+    (:func:`station_neighbours`); ``granular``: 2-opt* on neighbour edges and the
+    don't-look marks. Returns the objective with ``wq`` per flying drone.
     """
     rng = np.empty(1, dtype=np.uint64)
     rng[0] = np.uint64(seed)
@@ -1242,11 +1251,11 @@ def fleet_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_D, 
     buf1 = np.empty(n + 2, dtype=np.int64)
     buf2 = np.empty(n + 2, dtype=np.int64)
     big = np.int64(1 << 40)
-    # don't-look marks on granular neighbourhoods (large instances), none on complete ones
-    granular = NB.shape[1] < NB.shape[0] - 1 and not allow_new
-    MK = _new_marks(m, dist.shape[0]) if granular else np.empty(0, dtype=np.int64)
+    # don't-look marks when granular (large instances)
+    MK = _new_marks(m, dist.shape[0]) if granular and not allow_new else \
+        np.empty(0, dtype=np.int64)
     _descend(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol, big,
-             allow_new, buf1, buf2, wq, lo, hi, NB, SN, fleet_moves, MK)
+             allow_new, buf1, buf2, wq, lo, hi, NB, SN, fleet_moves, MK, granular)
     cur = _full_objective(TOT, K, m, wd, wt, wq)
     best = cur
     best_R, best_K = R, K  # copies only when there are perturbation rounds
@@ -1263,7 +1272,7 @@ def fleet_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_D, 
         _perturb(R, K, m, allow_new and _flying(K, m) < hi, buf1, rng, MK)
         _refresh(R, K, PF, WK, TOT, dist, time, work, m)
         _descend(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol, big,
-                 allow_new, buf1, buf2, wq, lo, hi, NB, SN, fleet_moves, MK)
+                 allow_new, buf1, buf2, wq, lo, hi, NB, SN, fleet_moves, MK, granular)
         f = _full_objective(TOT, K, m, wd, wt, wq)
         if f <= cur + tol or f < best * (1.0 + ACCEPT_SLACK):
             cur = f
@@ -1287,7 +1296,7 @@ def fleet_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_D, 
 
 @njit(cache=True)
 def improve_chromosome(order, alloc, time, dist, work, endurance, swap, m, closed, min_uavs,
-                       max_uavs, q, scales, iterations, seed, NB, SN):
+                       max_uavs, q, scales, iterations, seed, NB, SN, granular):
     """The GA's memetic step: descent or ILS on one chromosome; return its decoded F.
 
     The end stations are the decoder's for the chromosome as given, kept fixed during the
@@ -1310,6 +1319,8 @@ def improve_chromosome(order, alloc, time, dist, work, endurance, swap, m, close
         Granular neighbour lists (:func:`granular_neighbours`).
     SN
         Nearest stations of each task (:func:`station_neighbours`).
+    granular
+        Granular 2-opt* and don't-look marks (the GA: above :data:`GRANULAR_TASKS`).
 
     Returns
     -------
@@ -1329,7 +1340,7 @@ def improve_chromosome(order, alloc, time, dist, work, endurance, swap, m, close
         fleet_local_search(new_order, new_alloc, time, dist, work, ends, m, wd, wt, wq,
                            np.int64(min_uavs), np.int64(max_uavs), closed,
                            iterations if rnd == 0 else 0, seed + rnd, np.bool_(False), NB,
-                           SN, np.bool_(True))
+                           SN, np.bool_(True), granular)
         f1, _, _, ends = decode_one(new_order, new_alloc, time, dist, work, endurance, swap,
                                     m, closed, min_uavs, max_uavs, q, scales)
         if not f1 < best - 1e-12 * (1.0 + abs(best)):

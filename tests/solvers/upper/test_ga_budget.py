@@ -15,13 +15,13 @@ def test_paper_sizes_keep_the_paper_scale_defaults():
 
 def test_larger_instances_get_a_budget_that_shrinks_with_size():
     """Above: a smaller population, and generations that never grow with n (>= 10)."""
-    sizes = (PAPER_TASKS + 1, 200, 500, 1000, 2000, 10**5)
+    sizes = (PAPER_TASKS + 1, 500, 1000, 2000, 10**5)
     gens = [sized_defaults(n)["generations"] for n in sizes]
     assert gens == sorted(gens, reverse=True) and min(gens) >= 10
     assert all(sized_defaults(n)["population"] < 100 for n in sizes)
     # work ~ population x generations x n: about linear, not quadratic, in n
     work = [sized_defaults(n)["population"] * sized_defaults(n)["generations"] * n
-            for n in (200, 1000)]
+            for n in (PAPER_TASKS + 1, 5 * (PAPER_TASKS + 1))]
     assert work[1] / work[0] <= 5.0 + 1e-9
 
 

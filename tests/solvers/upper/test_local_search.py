@@ -256,7 +256,7 @@ def test_improve_chromosome_never_worsens_the_decoded_objective():
             f0 = decode_one(order, alloc, *args)[0]
             nb = granular_neighbours(time, m, 5)
             sn = station_neighbours(time, m, 2)
-            got = improve_chromosome(order, alloc, *args, it, 1, nb, sn)
+            got = improve_chromosome(order, alloc, *args, it, 1, nb, sn, it > 0)
             assert sorted(order.tolist()) == list(range(n))
             assert got == pytest.approx(decode_one(order, alloc, *args)[0])
             assert got <= f0
@@ -288,7 +288,7 @@ def test_granular_search_matches_a_recount_and_never_worsens(seed, m, n, k, ks, 
     assert nb.shape[1] < n - 1  # granular
     got = fleet_local_search(order, alloc, time, dist, work, ends, m, wd, wt, wq, lo, hi,
                              False, iterations, seed, False, nb, station_neighbours(time, m, ks),
-                             True)
+                             True, True)
     assert sorted(order.tolist()) == list(range(n))
     assert lo <= len(set(alloc.tolist())) <= hi
     assert got == pytest.approx(full(order, alloc), rel=1e-9, abs=1e-9)
