@@ -29,7 +29,7 @@ import time
 
 import numpy as np
 
-from mctp.errors import SolverError
+from mctp.errors import OutOfTimeError, SolverError
 from mctp.fingerprint import combine, fingerprint_parts
 from mctp.geometry.conflicts import ForbiddenOffsetCache, conflict_report
 from mctp.geometry.flight_data import FlightData
@@ -75,45 +75,112 @@ class HoldOracle:
         Limit of each lower solve.
     deadline
         ``time.perf_counter()`` value when the upper search's time is up (its time limit):
-        each solve is cut to the time left, and past it a plan's holds are priority
-        planning's.
+        the holding problem's build stops at it and each solve is cut to the time left;
+        past it a plan that needs holds raises :class:`~mctp.errors.OutOfTimeError`, not
+        memoised, and the GA keeps its hold-free F. A call thus overruns the deadline by
+        at most one step of the build and the lower backends' own overruns of their cut
+        limits.
+    screen
+        A fast lower backend's ``solve`` (priority planning) tried first: see
+        :meth:`__call__`; ``None``: the lower backend alone.
     """
 
     def __init__(self, problem, cache, terminal_xyz, rules, solve_lower,
-                 time_limit_s: float = LOOP_TIME_LIMIT_S, deadline: float | None = None
-                 ) -> None:
+                 time_limit_s: float = LOOP_TIME_LIMIT_S, deadline: float | None = None,
+                 screen=None) -> None:
         self.problem, self.cache, self.xyz, self.rules = problem, cache, terminal_xyz, rules
         self.solve_lower, self.time_limit_s = solve_lower, time_limit_s
-        self.deadline = deadline  # perf_counter time; past it, priority planning only
+        self.screen = screen
+        self.deadline = deadline  # perf_counter time; past it, OutOfTimeError
         self.memo: dict = {}
-        self.calls = self.solves = 0
+        self.holds: dict = {}  # plan -> its holds as the lower level's array (if any)
+        self.calls = self.solves = self.screened = self.settled = 0
         self.seconds = 0.0
+        self.best_f = math.inf  # the best true F of a plan answered so far
 
     def holding(self, plan):
-        """The :class:`~mctp.models.lower.HoldingProblem` of ``plan``."""
-        return build_holding_problem(self.problem, plan, self.cache, self.xyz, self.rules)
+        """The :class:`~mctp.models.lower.HoldingProblem` of ``plan``, built by the
+        deadline (else :class:`~mctp.errors.OutOfTimeError`)."""
+        return build_holding_problem(self.problem, plan, self.cache, self.xyz, self.rules,
+                                     deadline=self.deadline)
+
+    def _left(self) -> float:
+        return math.inf if self.deadline is None else self.deadline - time.perf_counter()
 
     def __call__(self, plan) -> dict | None:
-        """``{(route, position): seconds}`` of ``plan``, or ``None`` if none is found."""
+        """``{(route, position): seconds}`` of ``plan``, or ``None`` if none is found.
+
+        A plan conflict-free at zero hold needs no solver. Else the screen's holds (valid,
+        so its F is an upper bound of the plan's true F) settle it when its hold-free F (a
+        lower bound) cannot beat the best true F answered so far, or its screened F beats
+        it; otherwise (or without screen holds) the lower backend solves it, within
+        ``time_limit_s`` and the time left (half of it without screen holds, so that one
+        hard plan cannot take the whole budget), and the better holds are kept.
+
+        Raises
+        ------
+        OutOfTimeError
+            Past :attr:`deadline`, when the plan needs holds.
+        """
         self.calls += 1
         if plan in self.memo:
             return self.memo[plan]
         t0 = time.perf_counter()
-        holding = self.holding(plan)
-        zero = np.zeros(holding.n_holds)
-        if check_holds(holding, zero)[0]:
-            out = holding.plan_holds(zero)
-        else:
-            self.solves += 1
-            left = math.inf if self.deadline is None else self.deadline - time.perf_counter()
-            if left > 0.0:
-                result = self.solve_lower(holding, time_limit_s=min(self.time_limit_s, left))
-            else:  # the search's time is up: priority planning's holds
-                result = get_lower("greedy").load()(holding)
-            out = None if result.holds_s is None else holding.plan_holds(result.holds_s)
-        self.seconds += time.perf_counter() - t0
+        try:
+            holding = self.holding(plan)
+            holds = np.zeros(holding.n_holds)
+            if not check_holds(holding, holds)[0]:
+                holds = self._solve(plan, holding)
+        finally:
+            self.seconds += time.perf_counter() - t0
+        out = None if holds is None else holding.plan_holds(holds)
+        if holds is not None:
+            self.holds[plan] = holds
+            self.best_f = min(self.best_f, evaluate(self.problem, plan, out).F)
         self.memo[plan] = out
         return out
+
+    def _solve(self, plan, holding) -> np.ndarray | None:
+        """Holds of a plan that needs some: the screen's, then the lower backend's when
+        the screen found none or cannot tell whether the plan beats the best so far."""
+        left = self._left()
+        if left <= 0.0:  # the search's time is up: no answer, and none memoised
+            raise OutOfTimeError(f"no time left for the holds of {len(plan.routes)} routes")
+        holds = None
+        if self.screen is not None:
+            self.screened += 1
+            holds = _valid(holding, self.screen(holding,
+                                                time_limit_s=min(self.time_limit_s, left)))
+            if holds is not None:
+                low_f = evaluate(self.problem, plan).F  # hold-free: a lower bound
+                high_f = evaluate(self.problem, plan, holding.plan_holds(holds)).F
+                if low_f >= self.best_f or high_f < self.best_f:
+                    # it cannot beat the best so far, or beats it with the screen's holds
+                    self.settled += 1
+                    return holds
+        left = self._left()
+        if left <= 0.0:
+            if holds is None:
+                raise OutOfTimeError("no time left after the screen")
+            return holds
+        # without the screen's holds at least half the time left stays for other plans
+        cut = left if holds is not None else left / 2.0
+        self.solves += 1
+        exact = _valid(holding, self.solve_lower(holding,
+                                                 time_limit_s=min(self.time_limit_s, cut)))
+        if exact is not None and (holds is None or
+                                  holding.objective(exact) <= holding.objective(holds)):
+            holds = exact
+        return holds
+
+
+def _valid(holding, result) -> np.ndarray | None:
+    """The holds of a lower-level ``result`` if it has some that pass
+    :func:`~mctp.models.lower.check_holds` on ``holding``, else ``None``."""
+    if result.holds_s is None:
+        return None
+    holds = np.asarray(result.holds_s, dtype=float)
+    return holds if check_holds(holding, holds)[0] else None
 
 
 def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
@@ -175,8 +242,10 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
     extra = {}
     oracle = None
     if solve_loop is not None and upper_backend.holds_in_search:
-        oracle = HoldOracle(problem, cache, xyz, rules, solve_loop, deadline=None if
-                            time_limit_s is None else time.perf_counter() + time_limit_s)
+        screen = None if loop_name == "greedy" else get_lower("greedy").load()
+        oracle = HoldOracle(problem, cache, xyz, rules, solve_loop, screen=screen,
+                            deadline=None if time_limit_s is None
+                            else time.perf_counter() + time_limit_s)
         extra["hold_oracle"] = oracle
     t_upper = time.perf_counter()
     result = solve_upper(problem, seed=seed, time_limit_s=time_limit_s, params=params,
@@ -192,16 +261,25 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
     stats.update(legs_built=flight_data.legs_built, final_legs_estimated=started)
     if oracle is not None:
         stats["loop"] = {"lower": loop_name, "plans": len(oracle.memo),
-                         "solves": oracle.solves, "seconds": round(oracle.seconds, 3)}
+                         "screened": oracle.screened, "settled": oracle.settled,
+                         "solves": oracle.solves,
+                         "seconds": round(oracle.seconds, 3)}
+    known = None if oracle is None else oracle.holds.get(result.plan)
     return _schedule(scenario, problem, result.plan, flight_data, cache, lower, solve_lower,
                      lower_time_limit_s or time_limit_s,
-                     upper=upper, seed=seed, stats=stats)
+                     upper=upper, seed=seed, stats=stats, known_holds=known)
 
 
 def _schedule(scenario, problem, plan, flight_data, cache, lower, solve_lower, limit_s, *,
-              upper: str, seed, stats: dict) -> Schedule:
+              upper: str, seed, stats: dict, known_holds: np.ndarray | None = None
+              ) -> Schedule:
     """Deconflict the allocation ``plan`` with ``solve_lower`` (None: not at all) into a
-    Schedule."""
+    Schedule.
+
+    ``known_holds``: holds the loop found for ``plan`` (the lower level's array); used
+    instead of the final solve's answer when that has none or more holding, and they
+    pass :func:`~mctp.models.lower.check_holds` on the final holding problem.
+    """
     xyz = np.array([t.xyz for t in scenario.terminals])
     rules = scenario.conflicts
     schedule = build_schedule(problem, plan, flight_data.leg, xyz)
@@ -212,6 +290,12 @@ def _schedule(scenario, problem, plan, flight_data, cache, lower, solve_lower, l
     if solve_lower is not None:
         holding = build_holding_problem(problem, plan, cache, xyz, rules)
         low = solve_lower(holding, time_limit_s=limit_s)
+        if _better_known(holding, low, known_holds):  # the loop's holds for this plan
+            low = dataclasses.replace(
+                low, solution=tuple(known_holds.tolist()), solution_status="feasible",
+                objective=holding.objective(known_holds),
+                extras={**low.extras, "holds_from_loop": True},
+                message=f"the loop's holds ({low.message or low.status})")
         record = low.to_record()
         record["extras"]["disjunctions"] = holding.n_disjunctions
         lower_stats["lower"] = record
@@ -231,6 +315,14 @@ def _schedule(scenario, problem, plan, flight_data, cache, lower, solve_lower, l
         stats={**stats, **lower_stats, "time_buffer_s": float(rules.time_buffer_s),
                "feasible": evaluation.feasible,
                "violations": list(evaluation.violations)})
+
+
+def _better_known(holding, low, known) -> bool:
+    """Whether the loop's ``known`` holds beat the final solve's answer ``low``: it has
+    none or more holding, and they are valid on ``holding``."""
+    if known is None or len(known) != holding.n_holds or not check_holds(holding, known)[0]:
+        return False
+    return low.holds_s is None or holding.objective(known) < low.objective - 1e-6
 
 
 def _conflict_counts(schedule: Schedule, rules, when: str) -> dict:
