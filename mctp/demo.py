@@ -12,6 +12,11 @@ import time
 from pathlib import Path
 
 
+#: The demo's conflict rules: busy-virtual's separation and temporal buffer.
+DEMO_SEPARATION_M = 50.0
+DEMO_BUFFER_S = 10.0
+
+
 def run_demo(output: str | Path, seed: int = 7, console=None) -> Path:
     """Run the demo into ``output``; return the plan file's path.
 
@@ -44,9 +49,9 @@ def run_demo(output: str | Path, seed: int = 7, console=None) -> Path:
     t0 = time.perf_counter()
     warm_upper_kernels()  # first run: the GA compiles while the geometry builds
     scenario = paper_virtual(seed=seed)
-    # a 10 s temporal buffer, so that the lower level has holding to do (README)
+    # busy-virtual's conflict rules (50 m, 10 s buffer): the lower level has work (README)
     scenario = dataclasses.replace(scenario, conflicts=dataclasses.replace(
-        scenario.conflicts, time_buffer_s=10.0))
+        scenario.conflicts, separation_m=DEMO_SEPARATION_M, time_buffer_s=DEMO_BUFFER_S))
     path = save_scenario(scenario, out / "scenario.toml")
     console.print(f"[bold]{scenario.name}[/]: {len(scenario.city)} buildings, "
                   f"{len(scenario.tasks)} tasks, {len(scenario.stations)} stations (p-median) "
@@ -84,10 +89,11 @@ def run_demo(output: str | Path, seed: int = 7, console=None) -> Path:
                   f"{o['f4_hold_s']:.1f} s of holding, F = {o['F']:.4f} -> {plan_path}")
     loop = schedule.stats.get("loop")
     if loop:
+        held = max(loop.get("screened", 0), loop["solves"])
         console.print(f"lower level inside the GA ({loop['lower']}): {loop['plans']} candidate "
-                      f"plans scored with their holds, {loop['solves']} of them with conflicts "
-                      f"to hold out ({loop['seconds']:.1f} s); the plan kept is the best "
-                      f"after holding")
+                      f"plans scored with their holds, {held} of them with conflicts to hold "
+                      f"out ({loop['seconds']:.1f} s); the plan kept is the best after "
+                      f"holding")
     figures = [plot_plan_map(scenario, schedule, out / "plan.png"),
                plot_plan_3d(scenario, schedule, out / "plan_3d.png"),
                plot_state_time(scenario, schedule, out / "state_time.png",
