@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from mctp.bilevel import solve
-from mctp.geometry.flight_data import FlightData, legs_to_build
+from mctp.geometry.flight_data import FlightData
+from mctp.geometry.sparse_legs import legs_to_build
 from mctp.models.built_legs import on_built_legs, plan_legs
 from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute, evaluate
 from mctp.validate import validate
@@ -34,6 +35,20 @@ def test_built_legs_are_the_nearest_and_the_stations():
     assert len(sample) == 5 and build.flat[sample].all()
     dense, _ = legs_to_build(route, 2, None)
     assert dense.sum() == 12 * 11
+
+
+def test_each_task_gets_its_nearest_stations_both_ways():
+    """With station_nearest, a task's legs to and from its nearest stations are built."""
+    rng = np.random.default_rng(3)
+    route = rng.uniform(10.0, 100.0, (14, 14))
+    np.fill_diagonal(route, 0.0)
+    route[0, 5] = np.inf  # beyond 0's ball: built only if 5 asks for it
+    build, _ = legs_to_build(route, 4, 2, station_nearest=1, calibration_legs=0)
+    for task in range(4, 14):
+        nearest = int(np.argmin(route[task, :4]))
+        assert build[task, nearest] and build[nearest, task]
+    assert not build[:4, 4:].all()  # not every station leg
+    assert build.sum() < legs_to_build(route, 4, 2, calibration_legs=0)[0].sum()
 
 
 def test_sparse_entries_are_built_or_estimated(virtual_flight_data, sparse):
@@ -65,7 +80,7 @@ def test_one_or_two_workers_build_the_same_legs(virtual_scenario, virtual_networ
     assert np.array_equal(two.time_s, sparse.time_s)
     assert np.array_equal(two.distance_m, sparse.distance_m)
     assert np.array_equal(two.estimated, sparse.estimated)
-    assert np.array_equal(two.routes.predecessors, sparse.routes.predecessors)
+    assert np.array_equal(two.routes.source_limit_s, sparse.routes.source_limit_s)
     assert np.array_equal(two.route_time_s, sparse.route_time_s)
     assert two.built_pairs() and set(two.built_pairs()) <= set(sparse.built_pairs())
     for k, j in two.built_pairs():

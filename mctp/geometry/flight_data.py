@@ -9,13 +9,16 @@ and lengths, so plans and trajectories agree; :meth:`FlightData.lazy` fills the 
 from the network routes (a lower bound) and builds legs only when asked.
 
 Sparse flight data (city scale): with more than :data:`SPARSE_ABOVE_TERMINALS`
-terminals, :meth:`FlightData.compute` builds only the legs that can matter, those from
-every terminal to its ``nearest`` nearest terminals by route time and back, and every leg
-from or to a station, plus a random calibration sample of the others. Every other entry
-is an *estimate* from the network route time, ``a t_route + b`` (time) and
-``c t_route + d`` (distance), fitted on half of the calibration sample; its relative
-errors on the other half are in :attr:`FlightData.estimate`. :attr:`FlightData.estimated`
-says which entries are estimates, :meth:`FlightData.leg` builds any leg on demand and
+terminals, :meth:`FlightData.compute` builds only the legs that can matter (each
+terminal's ``nearest`` nearest terminals by route time and back, each task's
+``station_nearest`` nearest stations and back, a calibration sample), grouped by source
+with one cut Dijkstra search each, and keeps their trajectories packed
+(:class:`~mctp.geometry.leg_store.PackedLegs`); no full route table is held. Every other
+entry is an *estimate* from the straight-line speed-limit time, ``a t_line + b`` (time)
+and ``c t_line + d`` (distance), fitted on half of the calibration sample; its relative
+errors on the other half are in :attr:`FlightData.estimate`
+(:mod:`mctp.geometry.sparse_legs`). :attr:`FlightData.estimated` says which entries are
+estimates, :meth:`FlightData.leg` builds any leg on demand and
 :meth:`FlightData.with_built` returns the flight data with given legs' entries replaced
 by their built values (what a final plan is re-evaluated on).
 """
@@ -30,8 +33,11 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from mctp.errors import InputError
+from mctp.geometry import near_routes as near
+from mctp.geometry import sparse_legs as sparse
 from mctp.geometry.city import City
 from mctp.geometry.kinematics import KinematicLimits
+from mctp.geometry.leg_store import PackedLegs
 from mctp.geometry.network import ControlNetwork, network_for
 from mctp.geometry.process_pool import fork_pool_allowed
 from mctp.geometry.routing import RouteRefiner, RouteTable, best_route
@@ -51,7 +57,8 @@ class FlightData:
         ``(t, t)`` flight distance and flight time of each leg (0 on the diagonal).
     route_time_s
         ``(t, t)`` speed-limit time of the polyline each leg flies (its refined route);
-        of the network route where the leg is estimated.
+        where the leg is estimated, of the network route (dense) or of the straight line
+        (sparse).
     routes, city, limits
         What legs are built from.
     refiner
@@ -98,6 +105,13 @@ class FlightData:
     def legs_built(self) -> int:
         """How many leg trajectories have been built so far (bulk and on demand)."""
         return len(self._legs)
+
+    def packed_legs(self) -> PackedLegs:
+        """Every leg built so far, packed (:class:`~mctp.geometry.leg_store.PackedLegs`)."""
+        if isinstance(self._legs, PackedLegs):
+            return self._legs
+        pairs = self.built_pairs()
+        return PackedLegs.from_legs(pairs, [self._legs[key] for key in pairs])
 
     def built_pairs(self) -> list[tuple[int, int]]:
         """The ``(k, j)`` pairs whose leg trajectories have been built, sorted."""
@@ -173,7 +187,8 @@ class FlightData:
     @classmethod
     def compute(cls, scenario, network: ControlNetwork | None = None,
                 progress: bool = False, nearest: int | None | str = "auto",
-                workers: int | None = None) -> FlightData:
+                workers: int | None = None,
+                station_nearest: int | None | str = "auto") -> FlightData:
         """Build the legs of ``scenario`` and the matrices from them.
 
         Parameters
@@ -184,15 +199,19 @@ class FlightData:
             Show progress bars.
         nearest
             Sparse flight data: build the legs between each terminal and its ``nearest``
-            nearest terminals by route time, every leg from or to a station and a
-            calibration sample, and estimate the rest (see the module docstring).
-            ``None``: build every leg (dense). ``"auto"``: :data:`DEFAULT_NEAREST` above
-            :data:`SPARSE_ABOVE_TERMINALS` terminals, else dense.
+            nearest terminals by route time, between each task and its
+            ``station_nearest`` nearest stations, and a calibration sample, and estimate
+            the rest (see the module docstring). ``None``: build every leg (dense).
+            ``"auto"``: :data:`DEFAULT_NEAREST` above :data:`SPARSE_ABOVE_TERMINALS`
+            terminals, else dense.
         workers
             Processes that search routes and build legs (``None``: both cores when
             there are over :data:`PARALLEL_ABOVE_LEGS` legs to build, or
             :data:`mctp.geometry.routing.PARALLEL_ABOVE_TERMINALS` terminals); the
             result does not depend on it.
+        station_nearest
+            Sparse flight data: stations whose legs each task has built (``None``: every
+            station; ``"auto"``: :data:`DEFAULT_STATION_NEAREST`).
 
         Raises
         ------
@@ -210,38 +229,86 @@ class FlightData:
         t = network.n_terminals
         if nearest == "auto":
             nearest = DEFAULT_NEAREST if t > SPARSE_ABOVE_TERMINALS else None
-        # sparse: the alternative routes are searched per source, only as far as needed
+        if station_nearest == "auto":
+            station_nearest = DEFAULT_STATION_NEAREST
+        if nearest is not None and nearest < t - 1:
+            return cls._sparse(scenario, network, progress, nearest, station_nearest,
+                               workers, start)
         t_routes = time.perf_counter()
-        routes = RouteTable.compute(network, alternatives=nearest is None, workers=workers)
+        routes = RouteTable.compute(network, alternatives=True, workers=workers)
         route_time = np.array(routes.terminal_time_s)
         _check_reachable(scenario, route_time)
         t_legs = time.perf_counter()
         limits = KinematicLimits.from_uav(scenario.uav)
         refiner = RouteRefiner.for_city(scenario.city, network.margin_m,
                                         scenario.network.corner_offset_m, limits)
-        build, calibration = legs_to_build(route_time, len(scenario.stations), nearest)
-        pairs = np.argwhere(build)
+        pairs = np.argwhere(~np.eye(t, dtype=bool))
         builder = LegBuilder(routes, scenario.city, limits, refiner)
         legs, paths = build_legs(builder, pairs, workers, progress)
         distance = np.zeros((t, t))
         times = np.zeros((t, t))
         for (k, j), leg in legs.items():
             distance[k, j], times[k, j] = leg.length_m, leg.duration_s
-        estimated, estimate = None, None
-        if not build[~np.eye(t, dtype=bool)].all():
-            estimate = calibrate(route_time, times, distance, calibration)
-            estimated = ~build
-            np.fill_diagonal(estimated, False)
-            a, b = estimate["time"]
-            c, d = estimate["distance"]
-            times[estimated] = a * route_time[estimated] + b
-            distance[estimated] = c * route_time[estimated] + d
         bound = route_time.copy()  # built legs: the flown polyline's speed-limit time
         for (k, j), xyz in paths.items():
             bound[k, j] = refiner.time(xyz, limits)
         end = time.perf_counter()
         out = cls(scenario.terminal_ids, distance, times, bound, routes, scenario.city,
-                  limits, end - start, legs, paths, refiner, estimated, estimate,
+                  limits, end - start, legs, paths, refiner, None, None,
+                  {"routes_s": round(t_legs - t_routes, 3), "legs_s": round(end - t_legs, 3)})
+        check_servable(scenario, out)
+        return out
+
+    @classmethod
+    def _sparse(cls, scenario, network: ControlNetwork, progress: bool, nearest: int,
+                station_nearest: int | None, workers: int | None, start: float
+                ) -> FlightData:
+        """:meth:`compute` for sparse flight data (:mod:`mctp.geometry.sparse_legs`)."""
+        t = network.n_terminals
+        n_s = len(scenario.stations)
+        t_routes = time.perf_counter()
+        near.check_connected(network, scenario.source)
+        limits = KinematicLimits.from_uav(scenario.uav)
+        line = near.straight_time_s(np.array([x.xyz for x in scenario.terminals]), limits)
+        route_time, _ = near.near_route_times(network, line, n_s, nearest,
+                                              station_nearest or 0, workers)
+        t_legs = time.perf_counter()
+        refiner = RouteRefiner.for_city(scenario.city, network.margin_m,
+                                        scenario.network.corner_offset_m, limits)
+        build, calibration = sparse.legs_to_build(route_time, n_s, nearest, station_nearest)
+        routes = RouteTable.on_demand(network, np.full(t, np.inf))
+        builder = LegBuilder(routes, scenario.city, limits, refiner)
+        jobs = sparse.source_jobs(build, route_time, line, near.FIRST_LIMIT_FACTOR,
+                                  near.FIRST_LIMIT_PLUS_S)
+        results = sparse.build_by_source(builder, jobs, workers, progress)
+        distance, times = np.zeros((t, t)), np.zeros((t, t))
+        bound = line.copy()  # estimated legs: the straight-line bound
+        pairs = []
+        for (k, targets, _), (_, _, _, _, length, duration, flown) in zip(
+                jobs, results, strict=True):
+            distance[k, targets], times[k, targets], bound[k, targets] = length, duration, flown
+            pairs.append(np.column_stack([np.full(len(targets), k), targets]))
+        counts = np.concatenate([r[1] for r in results]) if results else np.zeros(0, int)
+        legs = PackedLegs(np.concatenate(pairs) if pairs else np.zeros((0, 2), np.int64),
+                          np.r_[0, np.cumsum(counts)].astype(np.int64),
+                          np.concatenate([r[2] for r in results]) if results else np.zeros(0),
+                          np.concatenate([r[3] for r in results]) if results
+                          else np.zeros((0, 3)))
+        del results
+        estimate = sparse.calibrate(line, times, distance, calibration)
+        estimate["basis"] = "straight-line speed-limit time"
+        estimate.update(nearest=nearest, station_nearest=station_nearest)
+        estimated = ~build
+        np.fill_diagonal(estimated, False)
+        a, b = estimate["time"]
+        c, d = estimate["distance"]
+        # an estimate never undercuts the straight-line bound (no leg is faster)
+        times[estimated] = np.maximum(a * line[estimated] + b, line[estimated])
+        distance[estimated] = c * line[estimated] + d
+        end = time.perf_counter()
+        out = cls(scenario.terminal_ids, distance, times, bound, routes, scenario.city,
+                  limits, end - start, legs, {}, refiner,
+                  estimated if estimated.any() else None, estimate,
                   {"routes_s": round(t_legs - t_routes, 3), "legs_s": round(end - t_legs, 3)})
         check_servable(scenario, out)
         return out
@@ -287,83 +354,11 @@ SPARSE_ABOVE_TERMINALS = 100
 #: Nearest terminals (by route time) whose legs sparse flight data builds.
 DEFAULT_NEAREST = 40
 
-#: Estimated legs that sparse flight data builds anyway to calibrate the estimate.
-CALIBRATION_LEGS = 200
+#: Stations whose legs sparse flight data builds for each task (``station_nearest``).
+DEFAULT_STATION_NEAREST = 5
 
 #: Legs are built on several processes from this many on (``workers=None``).
 PARALLEL_ABOVE_LEGS = 3000
-
-
-def legs_to_build(route_time: np.ndarray, n_stations: int, nearest: int | None,
-                  calibration_legs: int = CALIBRATION_LEGS, seed: int = 0
-                  ) -> tuple[np.ndarray, np.ndarray]:
-    """Which legs sparse flight data builds, and its calibration sample.
-
-    Parameters
-    ----------
-    route_time
-        ``(t, t)`` network route times.
-    n_stations
-        Terminals ``0 .. n_stations - 1`` are stations: all their legs are built.
-    nearest
-        Each terminal's legs to and from its ``nearest`` nearest terminals by route time
-        are built; ``None``: every leg.
-    calibration_legs, seed
-        Size of the random sample of the other legs that is built too.
-
-    Returns
-    -------
-    build, calibration
-        ``(t, t)`` boolean masks (the diagonal is False); ``calibration`` is within
-        ``build``, in the order the sample was drawn (an index array into the
-        flattened matrix).
-    """
-    t = route_time.shape[0]
-    off = ~np.eye(t, dtype=bool)
-    if nearest is None or nearest >= t - 1:
-        return off, np.zeros(0, dtype=np.int64)
-    if nearest < 1:
-        raise ValueError(f"flight data: nearest must be at least 1, got {nearest}")
-    ranked = np.where(off, route_time, np.inf)
-    near = np.argpartition(ranked, nearest - 1, axis=1)[:, :nearest]
-    build = np.zeros((t, t), dtype=bool)
-    build[np.repeat(np.arange(t), nearest), near.ravel()] = True
-    build |= build.T
-    build[:n_stations, :] = True
-    build[:, :n_stations] = True
-    build &= off
-    rest = np.flatnonzero(~build & off)
-    rng = np.random.default_rng(seed)
-    sample = rng.permutation(rest)[:calibration_legs]
-    build.flat[sample] = True
-    return build, sample
-
-
-def calibrate(route_time: np.ndarray, times: np.ndarray, distance: np.ndarray,
-              sample: np.ndarray) -> dict:
-    """Fit the estimates ``a t_route + b`` of leg time and distance on a built sample.
-
-    The first half of ``sample`` (flat indices of built legs) is fitted by least squares,
-    the second half measures the relative errors; fewer than 4 legs give ``a = 1, b = 0``
-    for time and the speed-limit ratio for distance.
-    """
-    x = route_time.flat[sample]
-    half = len(sample) // 2
-    out: dict = {"calibration_legs": int(len(sample))}
-    for name, y in (("time", times.flat[sample]), ("distance", distance.flat[sample])):
-        if half >= 2:
-            a, b = np.polyfit(x[:half], y[:half], 1)
-        else:
-            ratio = y / np.maximum(x, 1e-9)
-            a, b = (float(np.median(ratio)) if len(ratio) else 1.0), 0.0
-        out[name] = [float(a), float(b)]
-        test = slice(half, None) if half >= 2 else slice(None)
-        err = np.abs(a * x[test] + b - y[test]) / np.maximum(y[test], 1e-9)
-        if len(err):
-            out[f"{name}_rel_err_p50"] = float(np.median(err))
-            out[f"{name}_rel_err_p95"] = float(np.quantile(err, 0.95))
-            out[f"{name}_rel_err_max"] = float(err.max())
-    return out
 
 
 class LegBuilder:

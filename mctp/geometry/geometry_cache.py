@@ -30,9 +30,9 @@ import shapely
 
 from mctp.geometry.flight_data import FlightData
 from mctp.geometry.kinematics import KinematicLimits
+from mctp.geometry.leg_store import PackedLegs
 from mctp.geometry.network import ControlNetwork, network_for
 from mctp.geometry.routing import RouteRefiner, RouteTable
-from mctp.geometry.trajectory import Trajectory
 
 #: Environment variable naming the cache directory.
 CACHE_ENV = "MCTP_CACHE_DIR"
@@ -41,11 +41,12 @@ CACHE_ENV = "MCTP_CACHE_DIR"
 NO_CACHE_ENV = "MCTP_NO_CACHE"
 
 #: Bumped when the layout of an entry changes.
-FORMAT = 1
+FORMAT = 2
 
 #: Geometry modules whose source enters every key.
 GEOMETRY_MODULES = ("city", "network", "routing", "route_refine", "smoothing", "trajectory",
-                    "kinematics", "prism_clearance", "flight_data", "geometry_cache")
+                    "kinematics", "prism_clearance", "flight_data", "geometry_cache",
+                    "near_routes", "sparse_legs", "leg_store")
 
 
 def cache_dir() -> Path:
@@ -79,55 +80,19 @@ def geometry_key(scenario, nearest: int | None | str = "auto") -> str:
     return digest.hexdigest()
 
 
-class StoredLegs(dict):
-    """Leg trajectories read from a cache entry when first asked for (memory-mapped).
-
-    A ``dict`` of ``(k, j) -> Trajectory`` to its users: stored legs count as present;
-    legs built later are kept in memory beside them.
-    """
-
-    def __init__(self, pairs: np.ndarray, offsets: np.ndarray, t_s: np.ndarray,
-                 xyz_m: np.ndarray) -> None:
-        super().__init__()
-        self._index = {(int(k), int(j)): r for r, (k, j) in enumerate(pairs)}
-        self._offsets, self._t, self._xyz = offsets, t_s, xyz_m
-
-    def __contains__(self, key) -> bool:
-        return dict.__contains__(self, key) or key in self._index
-
-    def __missing__(self, key):
-        row = self._index[key]
-        lo, hi = self._offsets[row], self._offsets[row + 1]
-        leg = Trajectory(np.array(self._t[lo:hi]), np.array(self._xyz[lo:hi]))
-        self[key] = leg
-        return leg
-
-    def __len__(self) -> int:
-        return len(self._index) + sum(1 for key in dict.keys(self) if key not in self._index)
-
-    def __iter__(self):
-        yield from self._index
-        yield from (key for key in dict.keys(self) if key not in self._index)
-
-    def keys(self):
-        return list(iter(self))
-
-
 def _save(entry: Path, network: ControlNetwork, data: FlightData) -> None:
     """Write an entry atomically (a temporary directory renamed into place)."""
     entry.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=".tmp-", dir=entry.parent))
     try:
         network.save(tmp / "network.npz")
-        pairs = np.array(data.built_pairs(), dtype=np.int64).reshape(-1, 2)
-        legs = [data.leg(k, j) for k, j in pairs]
-        counts = np.array([len(leg.t_s) for leg in legs], dtype=np.int64)
+        pairs, offsets, t_s, xyz_m = data.packed_legs().packed()
         np.save(tmp / "leg_pairs.npy", pairs)
-        np.save(tmp / "leg_offsets.npy", np.r_[0, np.cumsum(counts)].astype(np.int64))
-        np.save(tmp / "leg_t.npy", np.concatenate([leg.t_s for leg in legs]) if legs
-                else np.zeros(0))
-        np.save(tmp / "leg_xyz.npy", np.concatenate([leg.xyz_m for leg in legs]) if legs
-                else np.zeros((0, 3)))
+        np.save(tmp / "leg_offsets.npy", offsets)
+        np.save(tmp / "leg_t.npy", t_s)
+        np.save(tmp / "leg_xyz.npy", xyz_m)
+        limit = data.routes.source_limit_s
+        np.save(tmp / "source_limit_s.npy", np.zeros(0) if limit is None else limit)
         np.savez(tmp / "matrices.npz", distance_m=data.distance_m, time_s=data.time_s,
                  route_time_s=data.route_time_s,
                  estimated=(data.estimated if data.estimated is not None
@@ -155,16 +120,18 @@ def _load(entry: Path, scenario) -> FlightData | None:
         with np.load(entry / "matrices.npz") as npz:
             distance, times = npz["distance_m"], npz["time_s"]
             route_time, estimated = npz["route_time_s"], npz["estimated"]
-        legs = StoredLegs(np.load(entry / "leg_pairs.npy"), np.load(entry / "leg_offsets.npy"),
+        legs = PackedLegs(np.load(entry / "leg_pairs.npy"), np.load(entry / "leg_offsets.npy"),
                           np.load(entry / "leg_t.npy", mmap_mode="r"),
                           np.load(entry / "leg_xyz.npy", mmap_mode="r"))
+        limit = np.load(entry / "source_limit_s.npy")
     except (OSError, ValueError, KeyError, json.JSONDecodeError):
         return None
     limits = KinematicLimits.from_uav(scenario.uav)
     refiner = RouteRefiner.for_city(scenario.city, network.margin_m,
                                     scenario.network.corner_offset_m, limits)
     return FlightData(scenario.terminal_ids, distance, times, route_time,
-                      RouteTable.on_demand(network), scenario.city, limits,
+                      RouteTable.on_demand(network, limit if limit.size else None),
+                      scenario.city, limits,
                       0.0, legs, {}, refiner, estimated if estimated.size else None,
                       meta.get("estimate"))
 

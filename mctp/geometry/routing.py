@@ -11,8 +11,10 @@ offset outline they lie on and moves them to their best clear heights.
 
 from __future__ import annotations
 
+import math
 import multiprocessing as mp
 import os
+from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -46,7 +48,13 @@ class RouteTable:
         source when first asked, as far as needed, see :meth:`alternative_node_path`).
 
     ``time_s`` and ``predecessors`` are ``None`` in a table made by :meth:`on_demand`,
-    which runs each source's Dijkstra when a route from it is first asked for.
+    which runs each source's Dijkstra when a route from it is first asked for (and keeps
+    the last :data:`ON_DEMAND_ROWS` searches).
+    source_limit_s
+        On-demand tables only: ``(t,)`` time limit of each source's search (``inf``: the
+        whole network; ``None``: all ``inf``). A route to a target within the limit comes
+        from the search cut at the limit, any other from the whole search, so every
+        route is a function of its source and target alone, wherever it is asked for.
 
     Notes
     -----
@@ -60,8 +68,9 @@ class RouteTable:
     time_s: np.ndarray | None
     predecessors: np.ndarray | None
     alternative_predecessors: np.ndarray | None = None
+    source_limit_s: np.ndarray | None = field(default=None, repr=False, compare=False)
     _alternative_rows: dict = field(default_factory=dict, repr=False, compare=False)
-    _rows: dict = field(default_factory=dict, repr=False, compare=False)
+    _rows: OrderedDict = field(default_factory=OrderedDict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("time_s", "predecessors", "alternative_predecessors"):
@@ -89,38 +98,93 @@ class RouteTable:
         return cls(network, times, pred, alt)
 
     @classmethod
-    def on_demand(cls, network: ControlNetwork) -> RouteTable:
-        """A table that runs each source's Dijkstra when a route from it is first asked."""
-        return cls(network, None, None)
+    def on_demand(cls, network: ControlNetwork, source_limit_s: np.ndarray | None = None
+                  ) -> RouteTable:
+        """A table that runs each source's Dijkstra when a route from it is first asked
+        (cut at ``source_limit_s[source]`` for the targets within it, see the class)."""
+        limits = None if source_limit_s is None else np.array(source_limit_s, dtype=float)
+        return cls(network, None, None, source_limit_s=limits)
 
-    def row(self, source: int) -> tuple[np.ndarray, np.ndarray]:
-        """Route times and predecessors from terminal ``source`` to every node."""
+    def search(self, source: int, limit: float = math.inf) -> tuple[np.ndarray, np.ndarray]:
+        """Route times and predecessors from terminal ``source``, searched up to ``limit``
+        (``inf`` beyond it); on-demand tables keep the last :data:`ON_DEMAND_ROWS`."""
+        key = (int(source), float(limit))
+        found = self._recall(key)
+        if found is None:
+            times, pred = dijkstra(self._matrix("time_s"), directed=True, indices=key[0],
+                                   return_predecessors=True, limit=key[1])
+            found = self._keep(key, (times, pred.astype(np.int32)))
+        return found
+
+    def _matrix(self, name: str):
+        """The link matrix weighted by ``name`` (``time_s`` or ``alternative``), made once."""
+        cache = self._alternative_rows
+        if name not in cache:
+            cache[name] = (_alternative_matrix(self.network) if name == "alternative"
+                           else self.network.matrix(name))
+        return cache[name]
+
+    def _recall(self, key: tuple):
+        rows = self._rows
+        if key in rows:
+            rows.move_to_end(key)
+            return rows[key]
+        return None
+
+    def _keep(self, key: tuple, value):
+        rows = self._rows
+        rows[key] = value
+        while len(rows) > ON_DEMAND_ROWS:
+            rows.popitem(last=False)
+        return value
+
+    def forget(self, source: int) -> None:
+        """Drop the searches kept for ``source`` (on-demand tables)."""
+        for key in [key for key in self._rows if key[0] == source]:
+            del self._rows[key]
+
+    def search_limit(self, source: int, target: int) -> float:
+        """The limit that the route from ``source`` to ``target`` is searched with."""
+        if self.source_limit_s is None:
+            return math.inf
+        limit = float(self.source_limit_s[source])
+        if math.isinf(limit) or np.isfinite(self.search(source, limit)[0][target]):
+            return limit
+        return math.inf
+
+    def row(self, source: int, target: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Route times and predecessors from terminal ``source`` to every node (on-demand
+        tables: of the search that serves ``target``, see the class)."""
         if self.time_s is not None:
             return self.time_s[source], self.predecessors[source]
-        if source not in self._rows:
-            times, pred = dijkstra(self.network.matrix("time_s"), directed=True,
-                                   indices=int(source), return_predecessors=True)
-            self._rows[source] = (times, pred.astype(np.int32))
-        return self._rows[source]
+        limit = math.inf if target is None else self.search_limit(source, target)
+        return self.search(source, limit)
 
     def time(self, source: int, target: int) -> float:
         """Shortest route time from terminal ``source`` to node ``target``."""
-        return float(self.row(source)[0][target])
+        return float(self.row(source, target)[0][target])
 
     def alternative_node_path(self, source: int, target: int) -> np.ndarray:
         """Node indices of the alternative route from terminal ``source`` to ``target``."""
         if self.alternative_predecessors is not None:
             return self._walk(self.alternative_predecessors[source], source, target)
+        if self.source_limit_s is not None:
+            # alternative weights never exceed link times: the route's own limit suffices
+            key = (int(source), self.search_limit(source, target), "alternative")
+            pred = self._recall(key)
+            if pred is None:
+                _, pred = dijkstra(self._matrix("alternative"), directed=True, indices=key[0],
+                                   return_predecessors=True, limit=key[1])
+                pred = self._keep(key, pred.astype(np.int32))
+            return self._walk(pred, source, target)
         # alternative weights never exceed link times, so the search can stop at the
         # network route's time: short legs explore a small ball only
         need = self.time(source, target) * (1.0 + 1e-9) + 1e-9
         cache = self._alternative_rows
-        if "matrix" not in cache:
-            cache["matrix"] = _alternative_matrix(self.network)
         limit, pred = cache.get(source, (-1.0, None))
         if limit < need:
             limit = max(need, 2.0 * limit)
-            _, pred = dijkstra(cache["matrix"], directed=True, indices=source,
+            _, pred = dijkstra(self._matrix("alternative"), directed=True, indices=source,
                                return_predecessors=True, limit=limit)
             cache[source] = (limit, pred.astype(np.int32))
             pred = cache[source][1]
@@ -133,7 +197,7 @@ class RouteTable:
 
     def node_path(self, source: int, target: int) -> np.ndarray:
         """Node indices of the route from terminal ``source`` to node ``target``."""
-        return self._walk(self.row(source)[1], source, target)
+        return self._walk(self.row(source, target)[1], source, target)
 
     def _walk(self, pred: np.ndarray, source: int, target: int) -> np.ndarray:
         if not np.isfinite(self.time(source, target)):
@@ -152,6 +216,9 @@ class RouteTable:
         xyz = self.route_xyz(source, target)
         return float(np.linalg.norm(np.diff(xyz, axis=0), axis=1).sum())
 
+
+#: Searches an on-demand :class:`RouteTable` keeps (the least recently used go first).
+ON_DEMAND_ROWS = 64
 
 #: :meth:`RouteTable.compute` splits its sources over processes from this many on.
 PARALLEL_ABOVE_TERMINALS = 300

@@ -1,0 +1,226 @@
+"""Which legs sparse flight data builds, how it builds them, and how it estimates the rest.
+
+Sparse flight data (city scale, :meth:`mctp.geometry.flight_data.FlightData.compute`)
+builds, for every terminal, the legs to and from its ``nearest`` nearest terminals by
+route time, and for every task the legs to and from its ``station_nearest`` nearest
+stations by route time (where a sortie that needs a battery swap lands and takes off
+again), plus a calibration sample of the other legs. The legs are built grouped by
+their source terminal: one Dijkstra per source, cut at the route time of its farthest
+target (:meth:`mctp.geometry.routing.RouteTable.on_demand`), so no full route table is
+ever held. Every other matrix entry is the calibrated estimate ``a t_line + b`` (time)
+and ``c t_line + d`` (distance) of the straight-line speed-limit time ``t_line``
+(:func:`mctp.geometry.near_routes.straight_time_s`), fitted by least squares on half of
+the calibration sample; its relative errors on the other half are reported.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing as mp
+import os
+
+import numpy as np
+
+from mctp.geometry.process_pool import fork_pool_allowed
+from mctp.geometry.routing import polyline_time_s
+from mctp.progress import progress_steps
+
+#: Estimated legs that sparse flight data builds anyway to calibrate the estimate.
+CALIBRATION_LEGS = 200
+
+#: Calibration legs are drawn from this many per source terminal (few sources: few
+#: Dijkstra searches beyond the balls).
+CALIBRATION_PER_SOURCE = 10
+
+#: Legs are built on several processes from this many on (``workers=None``).
+PARALLEL_ABOVE_LEGS = 3000
+
+
+def legs_to_build(route_time: np.ndarray, n_stations: int, nearest: int | None,
+                  station_nearest: int | None = None,
+                  calibration_legs: int = CALIBRATION_LEGS, seed: int = 0
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Which legs sparse flight data builds, and its calibration sample.
+
+    Parameters
+    ----------
+    route_time
+        ``(t, t)`` network route times (``inf`` where not searched: far pairs).
+    n_stations
+        Terminals ``0 .. n_stations - 1`` are stations.
+    nearest
+        Each terminal's legs to and from its ``nearest`` nearest terminals by route time
+        are built; ``None``: every leg.
+    station_nearest
+        Each task's legs to and from its ``station_nearest`` nearest stations by route
+        time are built; ``None``: every leg from or to a station.
+    calibration_legs, seed
+        Size of the random sample of the other legs that is built too, drawn
+        :data:`CALIBRATION_PER_SOURCE` from each of a few random source terminals.
+
+    Returns
+    -------
+    build, calibration
+        ``(t, t)`` boolean mask (the diagonal is False), and the calibration sample (flat
+        indices into the matrix, within ``build``) in the order it was drawn.
+    """
+    t = route_time.shape[0]
+    off = ~np.eye(t, dtype=bool)
+    if nearest is None or nearest >= t - 1:
+        return off, np.zeros(0, dtype=np.int64)
+    if nearest < 1:
+        raise ValueError(f"flight data: nearest must be at least 1, got {nearest}")
+    ranked = np.where(off, route_time, np.inf)
+    near = np.argpartition(ranked, nearest - 1, axis=1)[:, :nearest]
+    build = np.zeros((t, t), dtype=bool)
+    build[np.repeat(np.arange(t), nearest), near.ravel()] = True
+    if station_nearest is None:
+        build[:n_stations, :] = True
+        build[:, :n_stations] = True
+    elif station_nearest > 0 and n_stations > 0:
+        s = min(station_nearest, n_stations)
+        tasks = np.arange(n_stations, t)
+        to_station = ranked[n_stations:, :n_stations]
+        close = np.argpartition(to_station, s - 1, axis=1)[:, :s]
+        build[np.repeat(tasks, s), close.ravel()] = True
+    build |= build.T
+    build &= off
+    build &= np.isfinite(route_time) | build.T  # never a pair nobody searched
+    rng = np.random.default_rng(seed)
+    rest = ~build & off
+    sample: list[int] = []
+    for k in rng.permutation(t):
+        if len(sample) >= calibration_legs:
+            break
+        targets = np.flatnonzero(rest[k])
+        if len(targets):
+            take = rng.permutation(targets)[:min(CALIBRATION_PER_SOURCE,
+                                                 calibration_legs - len(sample))]
+            sample += (k * t + take).tolist()
+    sample_arr = np.array(sample, dtype=np.int64)
+    build.flat[sample_arr] = True
+    return build, sample_arr
+
+
+def calibrate(basis: np.ndarray, times: np.ndarray, distance: np.ndarray,
+              sample: np.ndarray) -> dict:
+    """Fit the estimates ``a x + b`` of leg time and distance on a built sample.
+
+    The first half of ``sample`` (flat indices of built legs) is fitted by least squares
+    on ``basis`` (``x``), the second half measures the relative errors; fewer than 4 legs
+    give ``a = median(y / x), b = 0``.
+    """
+    x = basis.flat[sample]
+    half = len(sample) // 2
+    out: dict = {"calibration_legs": int(len(sample))}
+    for name, y in (("time", times.flat[sample]), ("distance", distance.flat[sample])):
+        if half >= 2:
+            a, b = np.polyfit(x[:half], y[:half], 1)
+        else:
+            ratio = y / np.maximum(x, 1e-9)
+            a, b = (float(np.median(ratio)) if len(ratio) else 1.0), 0.0
+        out[name] = [float(a), float(b)]
+        test = slice(half, None) if half >= 2 else slice(None)
+        err = np.abs(a * x[test] + b - y[test]) / np.maximum(y[test], 1e-9)
+        if len(err):
+            out[f"{name}_rel_err_p50"] = float(np.median(err))
+            out[f"{name}_rel_err_p95"] = float(np.quantile(err, 0.95))
+            out[f"{name}_rel_err_max"] = float(err.max())
+    return out
+
+
+def source_jobs(build: np.ndarray, route_time: np.ndarray, bound: np.ndarray,
+                first_factor: float, first_plus_s: float) -> list[tuple[int, np.ndarray, float]]:
+    """Per source terminal, its targets to build and the first limit of its search.
+
+    The limit is the route time of the farthest target that the balls found
+    (``route_time``), or for targets beyond them ``first_factor`` times their
+    straight-line bound plus ``first_plus_s``; :func:`build_source` doubles it until
+    every target is reached.
+    """
+    jobs = []
+    for k in range(build.shape[0]):
+        targets = np.flatnonzero(build[k])
+        if not len(targets):
+            continue
+        known = route_time[k, targets]
+        need = np.where(np.isfinite(known), known * (1.0 + 1e-9) + 1e-6,
+                        first_factor * bound[k, targets] + first_plus_s)
+        jobs.append((k, targets, float(need.max())))
+    return jobs
+
+
+def build_source(builder, source: int, targets: np.ndarray, limit: float) -> tuple:
+    """Build the legs from ``source`` to ``targets`` with one cut Dijkstra search.
+
+    ``builder`` is a :class:`mctp.geometry.flight_data.LegBuilder` whose route table is
+    on demand with per-source limits; the limit that reaches every target is recorded
+    in it (``source_limit_s[source]``), so a later rebuild of any of these legs searches
+    the same way.
+
+    Returns
+    -------
+    tuple
+        ``(limit, counts, t_s, xyz_m, length_m, duration_s, route_time_s)``: the search
+        limit, each leg's sample count, the legs' samples one after another, and each
+        leg's length, duration and its flown polyline's speed-limit time.
+    """
+    table = builder.routes
+    while True:
+        times, _ = table.search(source, limit)
+        if np.isfinite(times[targets]).all() or math.isinf(limit):
+            break
+        limit = 2.0 * limit if limit < 1e7 else math.inf
+    table.source_limit_s[source] = limit
+    t_parts, xyz_parts, lengths, durations, bounds = [], [], [], [], []
+    for j in targets.tolist():
+        xyz, leg = builder(source, j)
+        t_parts.append(leg.t_s)
+        xyz_parts.append(leg.xyz_m)
+        lengths.append(leg.length_m)
+        durations.append(leg.duration_s)
+        bounds.append(builder.refiner.time(xyz, builder.limits) if builder.refiner
+                      else polyline_time_s(xyz, builder.limits))
+    table.forget(source)
+    return (limit, np.array([len(t) for t in t_parts], dtype=np.int64),
+            np.concatenate(t_parts), np.concatenate(xyz_parts), np.array(lengths),
+            np.array(durations), np.array(bounds))
+
+
+_WORKER_BUILDER = None
+
+
+def _build_sources(jobs: list) -> list:
+    return [build_source(_WORKER_BUILDER, k, targets, limit) for k, targets, limit in jobs]
+
+
+def build_by_source(builder, jobs: list, workers: int | None = None,
+                    progress: bool = False, chunk: int = 4) -> list:
+    """:func:`build_source` for every job, on ``workers`` forked processes.
+
+    Each source's legs are built the same way wherever they are built, so the answer
+    does not depend on ``workers``; the limits found are written into the builder's
+    route table here too. Returns the results in job order.
+    """
+    global _WORKER_BUILDER
+    n_legs = sum(len(targets) for _, targets, _ in jobs)
+    if workers is None:
+        workers = min(os.cpu_count() or 1, 2) if n_legs >= PARALLEL_ABOVE_LEGS else 1
+    groups = [jobs[lo:lo + chunk] for lo in range(0, len(jobs), chunk)]
+    out: list = []
+    if workers > 1 and len(groups) > 1 and fork_pool_allowed():
+        _WORKER_BUILDER = builder
+        try:
+            with mp.get_context("fork").Pool(workers) as pool:
+                done = pool.imap(_build_sources, groups)
+                for part in progress_steps(done, "building leg trajectories",
+                                           enabled=progress, total=len(groups)):
+                    out += part
+        finally:
+            _WORKER_BUILDER = None
+        for (k, _, _), result in zip(jobs, out, strict=True):
+            builder.routes.source_limit_s[k] = result[0]
+        return out
+    for group in progress_steps(groups, "building leg trajectories", enabled=progress):
+        out += [build_source(builder, k, targets, limit) for k, targets, limit in group]
+    return out
