@@ -34,7 +34,7 @@ from mctp.fingerprint import combine, fingerprint_parts
 from mctp.geometry.conflicts import ForbiddenOffsetCache, conflict_report
 from mctp.geometry.flight_data import FlightData
 from mctp.geometry.geometry_cache import cached_flight_data
-from mctp.models.built_legs import on_built_legs
+from mctp.models.built_legs import on_built_legs, plan_legs
 from mctp.models.lower import build_holding_problem, check_holds
 from mctp.models.schedule import (
     Schedule,
@@ -77,12 +77,17 @@ class HoldOracle:
         ``time.perf_counter()`` value when the upper search's time is up (its time limit):
         each solve is cut to the time left, and past it a plan's holds are priority
         planning's.
+    prepare_legs
+        Called with a plan's legs (``(k, j)`` pairs) before its holding problem is built,
+        e.g. :meth:`mctp.geometry.flight_data.FlightData.build_missing`, which builds the
+        estimated ones on both cores at once.
     """
 
     def __init__(self, problem, cache, terminal_xyz, rules, solve_lower,
-                 time_limit_s: float = LOOP_TIME_LIMIT_S, deadline: float | None = None
-                 ) -> None:
+                 time_limit_s: float = LOOP_TIME_LIMIT_S, deadline: float | None = None,
+                 prepare_legs=None) -> None:
         self.problem, self.cache, self.xyz, self.rules = problem, cache, terminal_xyz, rules
+        self.prepare_legs = prepare_legs
         self.solve_lower, self.time_limit_s = solve_lower, time_limit_s
         self.deadline = deadline  # perf_counter time; past it, priority planning only
         self.memo: dict = {}
@@ -91,6 +96,8 @@ class HoldOracle:
 
     def holding(self, plan):
         """The :class:`~mctp.models.lower.HoldingProblem` of ``plan``."""
+        if self.prepare_legs is not None:
+            self.prepare_legs(plan_legs(plan))
         return build_holding_problem(self.problem, plan, self.cache, self.xyz, self.rules)
 
     def __call__(self, plan) -> dict | None:
@@ -176,7 +183,8 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
     oracle = None
     if solve_loop is not None and upper_backend.holds_in_search:
         oracle = HoldOracle(problem, cache, xyz, rules, solve_loop, deadline=None if
-                            time_limit_s is None else time.perf_counter() + time_limit_s)
+                            time_limit_s is None else time.perf_counter() + time_limit_s,
+                            prepare_legs=flight_data.build_missing)
         extra["hold_oracle"] = oracle
     result = solve_upper(problem, seed=seed, time_limit_s=time_limit_s, params=params,
                          progress=progress, **extra)

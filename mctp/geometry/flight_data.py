@@ -137,6 +137,7 @@ class FlightData:
         todo = sorted({(int(k), int(j)) for k, j in pairs if k != j and self.is_estimated(k, j)})
         if not todo:
             return self
+        self.build_missing(todo)
         distance, times = self.distance_m.copy(), self.time_s.copy()
         estimated = self.estimated.copy()
         for k, j in todo:
@@ -174,6 +175,32 @@ class FlightData:
 
     def _segments_clear(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         return self.city.segments_clear(a, b, self.routes.network.margin_m)
+
+    def build_missing(self, pairs, workers: int | None = None) -> int:
+        """Build the legs of ``pairs`` that are not built yet (e.g. a plan's estimated
+        legs), grouped by source, on ``workers`` processes (``None``: both cores from
+        :data:`PARALLEL_ON_DEMAND_LEGS` legs on; the legs do not depend on it).
+
+        Returns
+        -------
+        int
+            How many legs were built.
+        """
+        todo = sorted({(int(k), int(j)) for k, j in pairs
+                       if k != j and (int(k), int(j)) not in self._legs})
+        if workers is None:
+            workers = min(os.cpu_count() or 1, 2) if len(todo) >= PARALLEL_ON_DEMAND_LEGS \
+                else 1
+        if workers <= 1 or not fork_pool_allowed():
+            for k, j in todo:
+                self.leg(k, j)
+            return len(todo)
+        builder = LegBuilder(self.routes, self.city, self.limits, self.refiner)
+        for (k, j), (xyz, t_s, xyz_m) in zip(todo, sparse.build_pairs(builder, todo, workers),
+                                             strict=True):
+            self.routes_xyz[(k, j)] = xyz
+            self._legs[(k, j)] = Trajectory(t_s, xyz_m)
+        return len(todo)
 
     def leg(self, k: int | str, j: int | str) -> Trajectory:
         """The trajectory from terminal ``k`` to terminal ``j``, built once and cached."""
@@ -276,7 +303,7 @@ class FlightData:
         refiner = RouteRefiner.for_city(scenario.city, network.margin_m,
                                         scenario.network.corner_offset_m, limits)
         build, calibration = sparse.legs_to_build(route_time, n_s, nearest, station_nearest)
-        routes = RouteTable.on_demand(network, np.full(t, np.inf))
+        routes = RouteTable.on_demand(network, np.full(t, np.inf), line)
         builder = LegBuilder(routes, scenario.city, limits, refiner)
         jobs = sparse.source_jobs(build, route_time, line, near.FIRST_LIMIT_FACTOR,
                                   near.FIRST_LIMIT_PLUS_S)
@@ -359,6 +386,9 @@ DEFAULT_STATION_NEAREST = 5
 
 #: Legs are built on several processes from this many on (``workers=None``).
 PARALLEL_ABOVE_LEGS = 3000
+
+#: :meth:`FlightData.build_missing` builds on several processes from this many legs on.
+PARALLEL_ON_DEMAND_LEGS = 60
 
 
 class LegBuilder:

@@ -31,6 +31,7 @@ import shapely
 from mctp.geometry.flight_data import FlightData
 from mctp.geometry.kinematics import KinematicLimits
 from mctp.geometry.leg_store import PackedLegs
+from mctp.geometry.near_routes import straight_time_s
 from mctp.geometry.network import ControlNetwork, network_for
 from mctp.geometry.routing import RouteRefiner, RouteTable
 
@@ -130,10 +131,16 @@ def _load(entry: Path, scenario) -> FlightData | None:
     refiner = RouteRefiner.for_city(scenario.city, network.margin_m,
                                     scenario.network.corner_offset_m, limits)
     return FlightData(scenario.terminal_ids, distance, times, route_time,
-                      RouteTable.on_demand(network, limit if limit.size else None),
+                      RouteTable.on_demand(network, limit if limit.size else None,
+                                           _line_bound(scenario, limits) if limit.size
+                                           else None),
                       scenario.city, limits,
                       0.0, legs, {}, refiner, estimated if estimated.size else None,
                       meta.get("estimate"))
+
+
+def _line_bound(scenario, limits: KinematicLimits) -> np.ndarray:
+    return straight_time_s(np.array([t.xyz for t in scenario.terminals]), limits)
 
 
 def cached_flight_data(scenario, progress: bool = False, use_cache: bool = True,

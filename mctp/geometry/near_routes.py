@@ -80,7 +80,7 @@ def ball_search(matrix, source: int, limit: float, n_terminals: int, n_stations:
                                  and found[:n_stations].sum()
                                  - (source < n_stations) >= station_need):
             return row.copy(), float(limit)
-        limit = 2.0 * limit if limit < 1e7 else math.inf
+        limit = 2.0 * limit if 0.0 < limit < 1e7 else math.inf
 
 
 _WORKER_JOB: tuple | None = None

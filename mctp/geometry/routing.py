@@ -53,8 +53,13 @@ class RouteTable:
     source_limit_s
         On-demand tables only: ``(t,)`` time limit of each source's search (``inf``: the
         whole network; ``None``: all ``inf``). A route to a target within the limit comes
-        from the search cut at the limit, any other from the whole search, so every
-        route is a function of its source and target alone, wherever it is asked for.
+        from the search cut at the limit, any other from a search cut just beyond the
+        target (:meth:`search_limit`), so every route is a function of its source and
+        target alone, wherever and whenever it is asked for.
+    line_bound_s
+        On-demand tables only: ``(t, t)`` straight-line bound of the route times
+        (:func:`mctp.geometry.near_routes.straight_time_s`), where searches beyond a
+        source's limit start.
 
     Notes
     -----
@@ -69,6 +74,7 @@ class RouteTable:
     predecessors: np.ndarray | None
     alternative_predecessors: np.ndarray | None = None
     source_limit_s: np.ndarray | None = field(default=None, repr=False, compare=False)
+    line_bound_s: np.ndarray | None = field(default=None, repr=False, compare=False)
     _alternative_rows: dict = field(default_factory=dict, repr=False, compare=False)
     _rows: OrderedDict = field(default_factory=OrderedDict, repr=False, compare=False)
 
@@ -98,12 +104,12 @@ class RouteTable:
         return cls(network, times, pred, alt)
 
     @classmethod
-    def on_demand(cls, network: ControlNetwork, source_limit_s: np.ndarray | None = None
-                  ) -> RouteTable:
+    def on_demand(cls, network: ControlNetwork, source_limit_s: np.ndarray | None = None,
+                  line_bound_s: np.ndarray | None = None) -> RouteTable:
         """A table that runs each source's Dijkstra when a route from it is first asked
         (cut at ``source_limit_s[source]`` for the targets within it, see the class)."""
         limits = None if source_limit_s is None else np.array(source_limit_s, dtype=float)
-        return cls(network, None, None, source_limit_s=limits)
+        return cls(network, None, None, source_limit_s=limits, line_bound_s=line_bound_s)
 
     def search(self, source: int, limit: float = math.inf) -> tuple[np.ndarray, np.ndarray]:
         """Route times and predecessors from terminal ``source``, searched up to ``limit``
@@ -144,13 +150,30 @@ class RouteTable:
             del self._rows[key]
 
     def search_limit(self, source: int, target: int) -> float:
-        """The limit that the route from ``source`` to ``target`` is searched with."""
+        """The limit that the route from ``source`` to ``target`` is searched with.
+
+        The source's limit when its search reaches ``target``; else the first of the
+        limits ``2 ** (i / 4)`` s above both it and :data:`ON_DEMAND_LIMIT_FACTOR` times
+        the straight-line bound (``line_bound_s``) plus :data:`ON_DEMAND_LIMIT_PLUS_S`,
+        doubled until the search reaches ``target``. It depends on the two terminals and
+        the source's limit alone, and rounding to the ladder lets legs from one source
+        share searches.
+        """
         if self.source_limit_s is None:
             return math.inf
         limit = float(self.source_limit_s[source])
         if math.isinf(limit) or np.isfinite(self.search(source, limit)[0][target]):
             return limit
-        return math.inf
+        if self.line_bound_s is not None:
+            want = ON_DEMAND_LIMIT_FACTOR * float(self.line_bound_s[source, target]) \
+                + ON_DEMAND_LIMIT_PLUS_S
+            limit = max(limit, want)
+        limit = 2.0 ** (math.ceil(4.0 * math.log2(max(limit, 1.0))) / 4.0)
+        while not math.isinf(limit):
+            if np.isfinite(self.search(source, limit)[0][target]):
+                return limit
+            limit = 2.0 * limit if limit < 1e7 else math.inf
+        return limit
 
     def row(self, source: int, target: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Route times and predecessors from terminal ``source`` to every node (on-demand
@@ -219,6 +242,14 @@ class RouteTable:
 
 #: Searches an on-demand :class:`RouteTable` keeps (the least recently used go first).
 ON_DEMAND_ROWS = 64
+
+#: A route beyond its source's limit is searched up to this factor times its
+#: straight-line bound plus :data:`ON_DEMAND_LIMIT_PLUS_S` (rounded up, see
+#: :meth:`RouteTable.search_limit`); route times exceed the bound by about 1% + 1.5 s
+#: on the real-scale city.
+ON_DEMAND_LIMIT_FACTOR = 1.1
+#: See :data:`ON_DEMAND_LIMIT_FACTOR`.
+ON_DEMAND_LIMIT_PLUS_S = 5.0
 
 #: :meth:`RouteTable.compute` splits its sources over processes from this many on.
 PARALLEL_ABOVE_TERMINALS = 300

@@ -170,7 +170,7 @@ def build_source(builder, source: int, targets: np.ndarray, limit: float) -> tup
         times, _ = table.search(source, limit)
         if np.isfinite(times[targets]).all() or math.isinf(limit):
             break
-        limit = 2.0 * limit if limit < 1e7 else math.inf
+        limit = 2.0 * limit if 0.0 < limit < 1e7 else math.inf
     table.source_limit_s[source] = limit
     t_parts, xyz_parts, lengths, durations, bounds = [], [], [], [], []
     for j in targets.tolist():
@@ -194,6 +194,35 @@ def _build_sources(jobs: list) -> list:
     return [build_source(_WORKER_BUILDER, k, targets, limit) for k, targets, limit in jobs]
 
 
+def _build_pairs(groups: list) -> list:
+    out = []
+    for k, targets in groups:
+        for j in targets:
+            xyz, leg = _WORKER_BUILDER(int(k), int(j))
+            out.append((xyz, leg.t_s, leg.xyz_m))
+    return out
+
+
+def _on_pool(builder, work, items: list, workers: int, progress: bool, label: str) -> list:
+    """``work(chunk)`` for every chunk of ``items``, on ``workers`` forked processes (or
+    here), the results concatenated in order."""
+    global _WORKER_BUILDER
+    out: list = []
+    _WORKER_BUILDER = builder
+    try:
+        if workers > 1 and len(items) > 1 and fork_pool_allowed():
+            with mp.get_context("fork").Pool(workers) as pool:
+                for part in progress_steps(pool.imap(work, items), label, enabled=progress,
+                                           total=len(items)):
+                    out += part
+        else:
+            for item in progress_steps(items, label, enabled=progress):
+                out += work(item)
+    finally:
+        _WORKER_BUILDER = None
+    return out
+
+
 def build_by_source(builder, jobs: list, workers: int | None = None,
                     progress: bool = False, chunk: int = 4) -> list:
     """:func:`build_source` for every job, on ``workers`` forked processes.
@@ -202,25 +231,28 @@ def build_by_source(builder, jobs: list, workers: int | None = None,
     does not depend on ``workers``; the limits found are written into the builder's
     route table here too. Returns the results in job order.
     """
-    global _WORKER_BUILDER
     n_legs = sum(len(targets) for _, targets, _ in jobs)
     if workers is None:
         workers = min(os.cpu_count() or 1, 2) if n_legs >= PARALLEL_ABOVE_LEGS else 1
     groups = [jobs[lo:lo + chunk] for lo in range(0, len(jobs), chunk)]
-    out: list = []
-    if workers > 1 and len(groups) > 1 and fork_pool_allowed():
-        _WORKER_BUILDER = builder
-        try:
-            with mp.get_context("fork").Pool(workers) as pool:
-                done = pool.imap(_build_sources, groups)
-                for part in progress_steps(done, "building leg trajectories",
-                                           enabled=progress, total=len(groups)):
-                    out += part
-        finally:
-            _WORKER_BUILDER = None
-        for (k, _, _), result in zip(jobs, out, strict=True):
-            builder.routes.source_limit_s[k] = result[0]
-        return out
-    for group in progress_steps(groups, "building leg trajectories", enabled=progress):
-        out += [build_source(builder, k, targets, limit) for k, targets, limit in group]
+    out = _on_pool(builder, _build_sources, groups, workers, progress,
+                   "building leg trajectories")
+    for (k, _, _), result in zip(jobs, out, strict=True):
+        builder.routes.source_limit_s[k] = result[0]
     return out
+
+
+def build_pairs(builder, pairs: list[tuple[int, int]], workers: int) -> list:
+    """The legs ``pairs`` as ``(route polyline, t_s, xyz_m)``, in the order given, built
+    grouped by source on ``workers`` forked processes (the route table's limits are
+    left as they are, so the answer does not depend on ``workers``)."""
+    by_source: dict[int, list[int]] = {}
+    for k, j in pairs:
+        by_source.setdefault(int(k), []).append(int(j))
+    groups = list(by_source.items())
+    per = max(1, len(groups) // (4 * max(workers, 1)))
+    chunks = [groups[lo:lo + per] for lo in range(0, len(groups), per)]
+    built = _on_pool(builder, _build_pairs, chunks, workers, False, "building legs")
+    order = [(k, j) for k, targets in groups for j in targets]
+    found = dict(zip(order, built, strict=True))
+    return [found[(int(k), int(j))] for k, j in pairs]
