@@ -112,3 +112,29 @@ def test_solve_on_sparse_data_reports_the_validators_objective(virtual_scenario,
     assert schedule.stats["legs_built"] >= sparse.n_terminals * 3
     report = validate(scenario, schedule)
     assert [v.message for v in report.violations if v.rule == "objective"] == []
+
+
+def test_same_seed_same_plan_on_one_worker_or_two(virtual_scenario, virtual_network,
+                                                  monkeypatch):
+    """End to end on sparse data: legs, on-demand legs and plan agree for 1 and 2 workers."""
+    import mctp.geometry.flight_data as flight_data
+
+    scenario = dataclasses.replace(virtual_scenario, objective=dataclasses.replace(
+        virtual_scenario.objective, q1=50.0))
+    plans = []
+    for workers in (1, 2):
+        # two workers: the bulk legs and every on-demand batch on the pool
+        monkeypatch.setattr(flight_data, "PARALLEL_ON_DEMAND_LEGS", 1 if workers == 2 else 10**9)
+        data = FlightData.compute(scenario, virtual_network, nearest=3, station_nearest=2,
+                                  workers=workers)
+        schedule = solve(scenario, "deap", "highs", seed=4, flight_data=data,
+                         params={"generations": 8, "population": 16})
+        assert schedule.stats["final_legs_estimated"] > 0
+        plans.append(schedule)
+    one, two = plans
+    assert one.objective == two.objective
+    assert [[(v.node, v.hold_s, v.depart_s) for v in u.visits] for u in one.uavs] == \
+        [[(v.node, v.hold_s, v.depart_s) for v in u.visits] for u in two.uavs]
+    for a, b in zip(one.uavs, two.uavs, strict=True):
+        assert np.array_equal(a.trajectory.xyz_m, b.trajectory.xyz_m)
+    assert validate(scenario, two).valid
