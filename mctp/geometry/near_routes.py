@@ -12,7 +12,6 @@ route beats.
 
 from __future__ import annotations
 
-import math
 import multiprocessing as mp
 import os
 
@@ -25,10 +24,12 @@ from mctp.geometry.network import ControlNetwork
 from mctp.geometry.process_pool import fork_pool_allowed
 
 #: The first limit of a terminal's search is this factor times the straight-line bound
-#: of the terminal it must reach, plus :data:`FIRST_LIMIT_PLUS_S`.
-FIRST_LIMIT_FACTOR = 1.5
+#: of the terminal it must reach, plus :data:`FIRST_LIMIT_PLUS_S` (route times exceed
+#: the bound by about 1% + 1.5 s on the real-scale city; a ball that falls short is
+#: searched again at twice the limit).
+FIRST_LIMIT_FACTOR = 1.15
 #: See :data:`FIRST_LIMIT_FACTOR`.
-FIRST_LIMIT_PLUS_S = 10.0
+FIRST_LIMIT_PLUS_S = 5.0
 
 #: :func:`near_route_times` searches on several processes from this many terminals on.
 PARALLEL_ABOVE_TERMINALS = 300
@@ -60,27 +61,48 @@ def first_limit_s(bound: np.ndarray, n_stations: int, need: int, station_need: i
     return FIRST_LIMIT_FACTOR * reach + FIRST_LIMIT_PLUS_S
 
 
-def ball_search(matrix, source: int, limit: float, n_terminals: int, n_stations: int,
-                need: int, station_need: int) -> tuple[np.ndarray, float]:
-    """Route times from ``source`` to the terminals within the first limit, doubled from
-    ``limit`` until ``need`` terminals and ``station_need`` stations are in the ball.
+def rung_s(limit: np.ndarray | float) -> np.ndarray:
+    """``limit`` rounded up to the ladder ``2 ** (i / 4)`` s (searches with one limit run
+    in one call)."""
+    return 2.0 ** (np.ceil(4.0 * np.log2(np.maximum(limit, 1.0))) / 4.0)
+
+
+def ball_searches(matrix, sources: np.ndarray, limits: np.ndarray, n_terminals: int,
+                  n_stations: int, need: int, station_need: int
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Route times from each of ``sources`` to the terminals of its ball.
+
+    Each source's search starts at its limit (rounded up to the ladder of
+    :func:`rung_s`) and doubles until ``need`` terminals and ``station_need`` stations
+    are in the ball; sources with the same limit are searched in one call.
 
     Returns
     -------
-    times, limit
-        ``(t,)`` route times (``inf`` beyond the ball) and the limit that was searched.
+    times, limits
+        ``(len(sources), t)`` route times (``inf`` beyond the ball) and the limits.
     """
+    sources = np.asarray(sources, dtype=np.int64)
+    rows = np.full((len(sources), n_terminals), np.inf)
+    used = rung_s(np.asarray(limits, dtype=float))
     need = min(need, n_terminals - 1)
-    station_need = min(station_need, n_stations - (1 if source < n_stations else 0))
-    while True:
-        times = dijkstra(matrix, directed=True, indices=int(source), limit=limit)
-        row = times[:n_terminals]
-        found = np.isfinite(row)
-        if math.isinf(limit) or (found.sum() - 1 >= need
-                                 and found[:n_stations].sum()
-                                 - (source < n_stations) >= station_need):
-            return row.copy(), float(limit)
-        limit = 2.0 * limit if 0.0 < limit < 1e7 else math.inf
+    own_station = sources < n_stations
+    station_need_of = np.minimum(station_need, n_stations - own_station)
+    pending = np.arange(len(sources))
+    while len(pending):
+        keep = []
+        for limit in np.unique(used[pending]):
+            group = pending[used[pending] == limit]
+            found = dijkstra(matrix, directed=True, indices=sources[group],
+                             limit=float(limit))[:, :n_terminals].reshape(len(group), -1)
+            reached = np.isfinite(found)
+            done = ((reached.sum(axis=1) - 1 >= need)
+                    & (reached[:, :n_stations].sum(axis=1) - own_station[group]
+                       >= station_need_of[group])) | np.isinf(limit)
+            rows[group[done]] = found[done]
+            keep.append(group[~done])
+        pending = np.concatenate(keep) if keep else pending[:0]
+        used[pending] = np.where(used[pending] < 1e7, 2.0 * used[pending], np.inf)
+    return rows, used
 
 
 _WORKER_JOB: tuple | None = None
@@ -88,12 +110,7 @@ _WORKER_JOB: tuple | None = None
 
 def _search_chunk(chunk: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     matrix, limits, t, n_s, need, station_need = _WORKER_JOB
-    rows, used = [], []
-    for k in chunk:
-        row, lim = ball_search(matrix, int(k), float(limits[k]), t, n_s, need, station_need)
-        rows.append(row)
-        used.append(lim)
-    return np.array(rows).reshape(len(chunk), t), np.array(used)
+    return ball_searches(matrix, chunk, limits[chunk], t, n_s, need, station_need)
 
 
 def near_route_times(network: ControlNetwork, bound: np.ndarray, n_stations: int, need: int,

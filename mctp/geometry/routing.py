@@ -122,6 +122,23 @@ class RouteTable:
             found = self._keep(key, (times, pred.astype(np.int32)))
         return found
 
+    def search_many(self, sources, limit: float, alternative: bool = False) -> None:
+        """Run the searches of ``sources`` cut at ``limit`` (of the alternative routes with
+        ``alternative``) in one call and keep them, as :meth:`search` would one by one."""
+        tag = ("alternative",) if alternative else ()
+        todo = [int(k) for k in sources
+                if (int(k), float(limit), *tag) not in self._rows]
+        if not todo:
+            return
+        times, pred = dijkstra(self._matrix("alternative" if alternative else "time_s"),
+                               directed=True, indices=todo, return_predecessors=True,
+                               limit=float(limit))
+        times, pred = times.reshape(len(todo), -1), pred.reshape(len(todo), -1)
+        for r, k in enumerate(todo):
+            key = (k, float(limit), *tag)
+            self._keep(key, pred[r].astype(np.int32) if alternative
+                       else (times[r], pred[r].astype(np.int32)))
+
     def _matrix(self, name: str):
         """The link matrix weighted by ``name`` (``time_s`` or ``alternative``), made once."""
         cache = self._alternative_rows

@@ -21,6 +21,7 @@ import os
 
 import numpy as np
 
+from mctp.geometry.near_routes import rung_s
 from mctp.geometry.process_pool import fork_pool_allowed
 from mctp.geometry.routing import polyline_time_s
 from mctp.progress import progress_steps
@@ -190,8 +191,40 @@ def build_source(builder, source: int, targets: np.ndarray, limit: float) -> tup
 _WORKER_BUILDER = None
 
 
+def search_sources(table, jobs: list) -> list[float]:
+    """The searches of a group of jobs, run together: each source's limit rounded up to
+    the ladder of :func:`mctp.geometry.near_routes.rung_s` and doubled until the search
+    reaches all its targets, sources with one limit in one call (routes and alternative
+    routes). Returns the limits."""
+    limits = [float(x) for x in rung_s(np.array([limit for _, _, limit in jobs]))]
+    pending = list(range(len(jobs)))
+    while pending:
+        for limit in sorted({limits[i] for i in pending}):
+            table.search_many([jobs[i][0] for i in pending if limits[i] == limit], limit)
+        left = []
+        for i in pending:
+            k, targets, _ = jobs[i]
+            times, _ = table.search(k, limits[i])
+            if not (np.isfinite(times[targets]).all() or math.isinf(limits[i])):
+                limits[i] = 2.0 * limits[i] if limits[i] < 1e7 else math.inf
+                left.append(i)
+        pending = left
+    for limit in sorted(set(limits)):
+        table.search_many([jobs[i][0] for i in range(len(jobs)) if limits[i] == limit], limit,
+                          alternative=True)
+    return limits
+
+
+def build_sources(builder, jobs: list) -> list:
+    """:func:`build_source` for a group of jobs, their searches run together first
+    (:func:`search_sources`)."""
+    limits = search_sources(builder.routes, jobs)
+    return [build_source(builder, k, targets, limit)
+            for (k, targets, _), limit in zip(jobs, limits, strict=True)]
+
+
 def _build_sources(jobs: list) -> list:
-    return [build_source(_WORKER_BUILDER, k, targets, limit) for k, targets, limit in jobs]
+    return build_sources(_WORKER_BUILDER, jobs)
 
 
 def _build_pairs(groups: list) -> list:
@@ -224,7 +257,7 @@ def _on_pool(builder, work, items: list, workers: int, progress: bool, label: st
 
 
 def build_by_source(builder, jobs: list, workers: int | None = None,
-                    progress: bool = False, chunk: int = 4) -> list:
+                    progress: bool = False, chunk: int = 8) -> list:
     """:func:`build_source` for every job, on ``workers`` forked processes.
 
     Each source's legs are built the same way wherever they are built, so the answer
