@@ -10,7 +10,13 @@ the sizes of the sparse runs, and at the ``--dense-at`` size the sparse/dense ra
 and of total time (mean over the seeds)::
 
     .venv/bin/python benchmarks/scale.py [--sizes 50 200 500 1000 2000] [--seeds 1 2 3]
-        [--dense-at 200] [--param generations=50 ...] [--validate]
+        [--dense-at 200] [--param generations=50 ...] [--validate] [--loop-lower none]
+
+``total_s`` is what ``mctp solve`` does with a scenario file: network, flight data (with
+their stages ``routes_s`` and ``legs_s``), the solve (``upper_s`` with its lower-level
+loop ``loop_s``, the final ``lower_s``) and writing the plan (``write_s``); making the
+scenario is ``scenario_s`` apart. ``peak_rss_mb`` is the run's own peak resident memory,
+``worker_peak_rss_mb`` the largest of its worker processes'.
 
 Targets (2 cores): 1,000 / 100 <= 120 s and <= 4 GB; 200 / 20 <= 30 s; 2,000 / 200
 <= 300 s; total time from 200 to 1,000 tasks <= 6x; at 200 tasks sparse F within 1% of
@@ -28,7 +34,10 @@ import time
 
 
 def _run(n_tasks: int, seed: int, dense: bool, params: dict, validate_plan: bool,
-         queue) -> None:
+         loop_lower: str | None, queue) -> None:
+    import tempfile
+    from pathlib import Path
+
     from mctp.bilevel import solve
     from mctp.geometry.flight_data import FlightData
     from mctp.geometry.network import network_for
@@ -42,29 +51,37 @@ def _run(n_tasks: int, seed: int, dense: bool, params: dict, validate_plan: bool
     data = FlightData.compute(scenario, network, nearest=None if dense else "auto")
     t3 = time.perf_counter()
     schedule = solve(scenario, upper="deap", lower="highs", seed=seed, params=params or None,
-                     flight_data=data)
+                     flight_data=data, loop_lower=loop_lower)
     t4 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        schedule.save(Path(tmp) / "plan.json")
+    t5 = time.perf_counter()
     stats = schedule.stats
+    upper = stats.get("upper", {})
+    lower = stats.get("lower", {})
     row = {
         "tasks": n_tasks, "stations": len(scenario.stations), "seed": seed,
         "pipeline": "dense" if dense else "sparse", "nodes": network.n_nodes,
         "links": network.n_links, "scenario_s": round(t1 - start, 2),
-        "network_s": round(t2 - t1, 2), "legs_s": round(t3 - t2, 2),
-        "upper_s": stats.get("upper_runtime_s"), "loop_s": stats.get("loop_s"),
-        "lower_s": stats.get("lower_runtime_s"), "solve_s": round(t4 - t3, 2),
-        "total_s": round(t4 - start, 2), "legs_built": stats.get("legs_built"),
+        "network_s": round(t2 - t1, 2), "flight_data_s": round(t3 - t2, 2),
+        **(data.stage_s or {}), "upper_s": upper.get("runtime_s"),
+        "loop_s": stats.get("loop", {}).get("seconds"), "lower_s": lower.get("runtime_s"),
+        "solve_s": round(t4 - t3, 2), "write_s": round(t5 - t4, 2),
+        "total_s": round(t5 - t1, 2), "legs_built": stats.get("legs_built"),
         "final_legs_estimated": stats.get("final_legs_estimated"),
         "estimate": data.estimate, **schedule.objective,
-        "conflicts": schedule.conflicts, "lower_gap": stats.get("lower_gap"),
+        "conflicts": schedule.conflicts, "lower_gap": lower.get("gap"),
         "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
+        "worker_peak_rss_mb": round(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+                                    / 1024, 1),
     }
     if validate_plan:
         from mctp.validate import validate
 
-        t5 = time.perf_counter()
+        t6 = time.perf_counter()
         report = validate(scenario, schedule)
         row.update(violations=len(report.violations), validate_s=round(
-            time.perf_counter() - t5, 2))
+            time.perf_counter() - t6, 2))
     queue.put(row)
 
 
@@ -86,6 +103,8 @@ def main() -> None:
     parser.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
                         help="GA parameter, e.g. generations=50")
     parser.add_argument("--validate", action="store_true", help="validate every plan")
+    parser.add_argument("--loop-lower", default=None,
+                        help="lower backend inside the GA (default: highs; none: final only)")
     args = parser.parse_args()
     params = {}
     for item in args.param:
@@ -94,13 +113,13 @@ def main() -> None:
     rows = []
     for n in args.sizes:
         for seed in args.seeds:
-            row = _fresh(n, seed, False, params, args.validate)
+            row = _fresh(n, seed, False, params, args.validate, args.loop_lower)
             row["load_avg"] = os.getloadavg()[0]
             print(json.dumps(row), flush=True)
             rows.append(row)
         if args.dense_at == n:
             for seed in args.seeds:
-                row = _fresh(n, seed, True, params, args.validate)
+                row = _fresh(n, seed, True, params, args.validate, args.loop_lower)
                 row["load_avg"] = os.getloadavg()[0]
                 print(json.dumps(row), flush=True)
                 rows.append(row)
