@@ -192,6 +192,13 @@ class RouteTable:
             limit = 2.0 * limit if limit < 1e7 else math.inf
         return limit
 
+    def within_source_limit(self, source: int, target: int) -> bool:
+        """Whether the route to ``target`` comes from ``source``'s own search (always, but
+        in an on-demand table with source limits, for targets beyond the limit)."""
+        if self.source_limit_s is None:
+            return True
+        return self.search_limit(source, target) == float(self.source_limit_s[source])
+
     def row(self, source: int, target: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Route times and predecessors from terminal ``source`` to every node (on-demand
         tables: of the search that serves ``target``, see the class)."""
@@ -511,7 +518,7 @@ class RouteRefiner:
 
 
 def best_route(routes: RouteTable, source: int, target: int, segments_clear, limits,
-               refiner: RouteRefiner | None = None, alternative: bool = True
+               refiner: RouteRefiner | None = None, alternative: bool | None = None
                ) -> tuple[np.ndarray, float]:
     """The polyline to fly from ``source`` to ``target`` and its speed-limit time.
 
@@ -534,8 +541,12 @@ def best_route(routes: RouteTable, source: int, target: int, segments_clear, lim
     refiner
         Refines the chosen polyline (``None``: no refinement).
     alternative
-        Consider the alternative route too.
+        Consider the alternative route too (``None``: unless the route is searched beyond
+        its source's limit, :meth:`RouteTable.within_source_limit`: a leg far beyond the
+        nearest ones, built on demand, then costs one search instead of two).
     """
+    if alternative is None:
+        alternative = routes.within_source_limit(source, target)
     xyz = routes.route_xyz(source, target)
     t = routes.time(source, target)
     if len(xyz) <= 2:
