@@ -10,6 +10,7 @@ the entity, for example::
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -144,6 +145,12 @@ def _coerce(value: Any, hint: Any, name: str) -> Any:
     raise TypeError(f"unsupported field type {hint!r}")  # pragma: no cover - programming error
 
 
+@functools.cache
+def _fields_of(cls: type) -> tuple[dict, dict]:
+    """The type hints and fields of the dataclass ``cls`` (read once per class)."""
+    return get_type_hints(cls), {f.name: f for f in dataclasses.fields(cls)}
+
+
 def read_table(table: Any, cls: type, where: str) -> Any:
     """Build the dataclass ``cls`` from a TOML table, naming ``where`` in any error.
 
@@ -151,10 +158,10 @@ def read_table(table: Any, cls: type, where: str) -> Any:
     fields and wrong types are named.
     """
     require(isinstance(table, dict), f"{where}: must be a table, got {table!r}")
-    hints = get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls)}
+    hints, fields = _fields_of(cls)
     for key in table:
-        require(key in fields, f"{where}: unknown key '{key}'" + closest_hint(key, fields))
+        if key not in fields:  # the hint only when needed (thousands of tasks)
+            raise InputError(f"{where}: unknown key '{key}'" + closest_hint(key, fields))
     kwargs = {}
     for name, f in fields.items():
         if name in table:

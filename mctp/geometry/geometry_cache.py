@@ -94,6 +94,8 @@ def _save(entry: Path, network: ControlNetwork, data: FlightData) -> None:
         np.save(tmp / "leg_xyz.npy", xyz_m)
         limit = data.routes.source_limit_s
         np.save(tmp / "source_limit_s.npy", np.zeros(0) if limit is None else limit)
+        if data.refiner is not None:  # its outlines take a second to make on a big city
+            np.save(tmp / "outline_edges.npy", data.refiner.outline_edges)
         np.savez(tmp / "matrices.npz", distance_m=data.distance_m, time_s=data.time_s,
                  route_time_s=data.route_time_s,
                  estimated=(data.estimated if data.estimated is not None
@@ -125,11 +127,15 @@ def _load(entry: Path, scenario) -> FlightData | None:
                           np.load(entry / "leg_t.npy", mmap_mode="r"),
                           np.load(entry / "leg_xyz.npy", mmap_mode="r"))
         limit = np.load(entry / "source_limit_s.npy")
+        edges = entry / "outline_edges.npy"
+        outline = np.load(edges) if edges.exists() else None
     except (OSError, ValueError, KeyError, json.JSONDecodeError):
         return None
     limits = KinematicLimits.from_uav(scenario.uav)
-    refiner = RouteRefiner.for_city(scenario.city, network.margin_m,
-                                    scenario.network.corner_offset_m, limits)
+    refiner = (RouteRefiner(outline, scenario.city, network.margin_m, limits)
+               if outline is not None else
+               RouteRefiner.for_city(scenario.city, network.margin_m,
+                                     scenario.network.corner_offset_m, limits))
     return FlightData(scenario.terminal_ids, distance, times, route_time,
                       RouteTable.on_demand(network, limit if limit.size else None,
                                            _line_bound(scenario, limits) if limit.size
