@@ -434,11 +434,7 @@ class RouteRefiner:
                                              np.maximum(e[:, 1], e[:, 3])])
         self._reach = float(np.hypot(e[:, 2] - e[:, 0], e[:, 3] - e[:, 1]).max()) \
             if len(e) else 0.0
-        self._edge_tree = None
-        if self._n_buildings > self.NEAR_FILTER_BUILDINGS and len(e):
-            import shapely
-
-            self._edge_tree = shapely.STRtree(shapely.box(*self._outline_box.T))
+        self._edge_tree = None  # made on first use (:meth:`_near`)
 
     @classmethod
     def for_city(cls, city, margin_m: float, corner_offset_m: float, limits,
@@ -513,6 +509,8 @@ class RouteRefiner:
         grow = self._reach + self.margin_m + 1.0
         lo, hi = xyz[:, :2].min(axis=0) - grow, xyz[:, :2].max(axis=0) + grow
         # the edges whose boxes meet the grown box, in index order (an STRtree query)
+        if self._edge_tree is None:
+            self._edge_tree = shapely.STRtree(shapely.box(*self._outline_box.T))
         close = np.sort(self._edge_tree.query(shapely.box(lo[0], lo[1], hi[0], hi[1])))
         return np.ascontiguousarray(self.outline_edges[close])
 
