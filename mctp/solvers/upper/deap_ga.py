@@ -26,7 +26,9 @@ Parameters (:class:`DeapConfig`, ``--param KEY=VALUE``): ``population`` (100),
 (0.2), ``fleet_mut_prob`` (0.1), ``tournament`` (3), ``elite`` (2), ``memetic`` (2),
 ``ils_iterations`` (5; 0 is a plain descent), ``offspring_ls`` (0.3), ``neighbours``
 (20), ``restart_generations`` (40; 0: never), ``stall_generations`` (none: stop after
-that many generations without improvement), ``hold_elite`` (2), ``hold_from`` (1).
+that many generations without improvement), ``hold_elite`` (2), ``hold_from`` (1). The
+defaults of ``population``, ``generations`` and ``offspring_ls`` are those up to 200
+tasks; above, they shrink with the size (:mod:`.ga_budget`, :func:`resolved_config`).
 
 The bilevel loop (paper section 4.2): given a ``hold_oracle`` (a callable from an
 :class:`~mctp.models.upper.AllocationPlan` to its holds ``{(route, position): s}``, or
@@ -68,15 +70,15 @@ from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute, evalu
 from mctp.progress import progress_steps
 from mctp.solvers.results import Result
 from mctp.solvers.stop import MaxIterations, NoImprovement, NoLimit, StoppingCriterion
-from mctp.solvers.upper import decoder, local_search
+from mctp.solvers.upper import decoder, ga_budget, local_search, locality
 
 
 @dataclass(frozen=True)
 class DeapConfig:
     """The GA's parameters (``--param KEY=VALUE``); see the module docstring."""
 
-    population: int = 100
-    generations: int = 200
+    population: int | None = None  # None: by size (ga_budget.sized_defaults)
+    generations: int | None = None
     cx_prob: float = 0.8
     mut_prob: float = 0.3
     alloc_mut_prob: float = 0.2
@@ -85,7 +87,7 @@ class DeapConfig:
     elite: int = 2
     memetic: int = 2
     ils_iterations: int = 5
-    offspring_ls: float = 0.3
+    offspring_ls: float | None = None
     restart_generations: int = 40
     neighbours: int = 20
     stall_generations: int | None = None
@@ -95,14 +97,20 @@ class DeapConfig:
 
 
 class _Data:
-    """The problem's arrays in the decoder's layout."""
+    """The problem's arrays in the decoder's layout, tasks renumbered for locality
+    (:func:`~.locality.locality_order`; chromosomes use that numbering, plans do not)."""
 
     def __init__(self, problem: AllocationProblem) -> None:
         m = problem.n_stations
         self.m = m
-        self.time = np.ascontiguousarray(problem.time_s, dtype=np.float64)
-        self.dist = np.ascontiguousarray(problem.distance_m, dtype=np.float64)
-        self.work = np.ascontiguousarray(problem.work_s, dtype=np.float64)
+        self.task_order = locality.locality_order(problem.time_s, m)
+        terminals = np.concatenate([np.arange(m), m + self.task_order])
+        self.terminal = terminals  # internal terminal -> the problem's
+        self.time = np.ascontiguousarray(problem.time_s[np.ix_(terminals, terminals)],
+                                         dtype=np.float64)
+        self.dist = np.ascontiguousarray(problem.distance_m[np.ix_(terminals, terminals)],
+                                         dtype=np.float64)
+        self.work = np.ascontiguousarray(problem.work_s[self.task_order], dtype=np.float64)
         self.endurance = float(min(problem.endurance_s, 1e300))
         self.swap = float(problem.swap_s)
         self.closed = bool(problem.closed)
@@ -122,9 +130,18 @@ class _Data:
 
     def plan(self, order: np.ndarray, alloc: np.ndarray) -> AllocationPlan:
         _, stops, n_stops, ends = decoder.decode_one(order, alloc, *self.args())
-        routes = [UavRoute(d, tuple(int(v) for v in stops[d, :n_stops[d]]), int(ends[d]))
+        routes = [UavRoute(d, tuple(int(self.terminal[v]) for v in stops[d, :n_stops[d]]),
+                           int(ends[d]))
                   for d in range(self.m) if n_stops[d] > 0]
         return AllocationPlan(tuple(routes))
+
+
+def resolved_config(config: DeapConfig | None, n_tasks: int) -> DeapConfig:
+    """``config`` with the size-dependent defaults filled in (:mod:`.ga_budget`)."""
+    config = config or DeapConfig()
+    sized = ga_budget.sized_defaults(n_tasks)
+    return dataclasses.replace(config, **{k: v for k, v in sized.items()
+                                          if getattr(config, k) is None})
 
 
 def _initial_alloc(rng: random.Random, n: int, m: int, k: int) -> list[int]:
@@ -159,7 +176,7 @@ def solve(problem: AllocationProblem, config: DeapConfig | None = None, *, seed:
     hold_oracle
         The lower level in the loop (see the module docstring); ``None``: no holds.
     """
-    cfg = dataclasses.asdict(config or DeapConfig())
+    cfg = dataclasses.asdict(resolved_config(config, problem.n_tasks))
     start = time.perf_counter()
     rng = random.Random(seed)
     with _operator_random(random.Random(seed)):
@@ -199,7 +216,8 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
     if int(cfg["neighbours"]) < 1:
         raise InputError(f"deap: neighbours must be >= 1, got {cfg['neighbours']}")
     lo, hi = problem.min_uavs, min(problem.max_uavs, n)
-    neighbours = local_search.granular_neighbours(problem.time_s, m, int(cfg["neighbours"]))
+    neighbours = local_search.granular_neighbours(data.time, m, int(cfg["neighbours"]))
+    near_stations = local_search.station_neighbours(data.time, m, int(cfg["neighbours"]))
 
     def new_individual() -> list:
         order = list(range(n))
@@ -310,7 +328,8 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
         order = np.array(ind[0], dtype=np.int64)
         alloc = np.array(ind[1], dtype=np.int64)
         local_search.improve_chromosome(order, alloc, *data.args(), iterations,
-                                        rng.randrange(1 << 62), neighbours)
+                                        rng.randrange(1 << 62), neighbours, near_stations,
+                                        n > local_search.GRANULAR_TASKS)
         return [order.tolist(), alloc.tolist()]
 
     def distinct_best(fit: np.ndarray, count: int) -> list[int]:
