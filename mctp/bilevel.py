@@ -34,7 +34,7 @@ from mctp.fingerprint import combine, fingerprint_parts
 from mctp.geometry.conflicts import ForbiddenOffsetCache, conflict_report
 from mctp.geometry.flight_data import FlightData
 from mctp.geometry.geometry_cache import cached_flight_data
-from mctp.models.built_legs import on_built_legs
+from mctp.models.built_legs import on_built_legs, plan_legs
 from mctp.models.lower import build_holding_problem, check_holds
 from mctp.models.schedule import (
     Schedule,
@@ -83,12 +83,17 @@ class HoldOracle:
     screen
         A fast lower backend's ``solve`` (priority planning) tried first: see
         :meth:`__call__`; ``None``: the lower backend alone.
+    prepare_legs
+        Called with a plan's legs (``(k, j)`` pairs) before its holding problem is built,
+        e.g. :meth:`mctp.geometry.flight_data.FlightData.build_missing`, which builds the
+        estimated ones on both cores at once.
     """
 
     def __init__(self, problem, cache, terminal_xyz, rules, solve_lower,
                  time_limit_s: float = LOOP_TIME_LIMIT_S, deadline: float | None = None,
-                 screen=None) -> None:
+                 screen=None, prepare_legs=None) -> None:
         self.problem, self.cache, self.xyz, self.rules = problem, cache, terminal_xyz, rules
+        self.prepare_legs = prepare_legs
         self.solve_lower, self.time_limit_s = solve_lower, time_limit_s
         self.screen = screen
         self.deadline = deadline  # perf_counter time; past it, OutOfTimeError
@@ -100,7 +105,10 @@ class HoldOracle:
 
     def holding(self, plan):
         """The :class:`~mctp.models.lower.HoldingProblem` of ``plan``, built by the
-        deadline (else :class:`~mctp.errors.OutOfTimeError`)."""
+        deadline (else :class:`~mctp.errors.OutOfTimeError`); its legs are prepared first
+        (``prepare_legs``)."""
+        if self.prepare_legs is not None and self._left() > 0.0:
+            self.prepare_legs(plan_legs(plan))
         return build_holding_problem(self.problem, plan, self.cache, self.xyz, self.rules,
                                      deadline=self.deadline)
 
@@ -245,7 +253,8 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
         screen = None if loop_name == "greedy" else get_lower("greedy").load()
         oracle = HoldOracle(problem, cache, xyz, rules, solve_loop, screen=screen,
                             deadline=None if time_limit_s is None
-                            else time.perf_counter() + time_limit_s)
+                            else time.perf_counter() + time_limit_s,
+                            prepare_legs=flight_data.build_missing)
         extra["hold_oracle"] = oracle
     t_upper = time.perf_counter()
     result = solve_upper(problem, seed=seed, time_limit_s=time_limit_s, params=params,

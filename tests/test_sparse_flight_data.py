@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from mctp.bilevel import solve
-from mctp.geometry.flight_data import FlightData, legs_to_build
+from mctp.geometry.flight_data import FlightData
+from mctp.geometry.sparse_legs import legs_to_build
 from mctp.models.built_legs import on_built_legs, plan_legs
 from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute, evaluate
 from mctp.validate import validate
@@ -34,6 +35,20 @@ def test_built_legs_are_the_nearest_and_the_stations():
     assert len(sample) == 5 and build.flat[sample].all()
     dense, _ = legs_to_build(route, 2, None)
     assert dense.sum() == 12 * 11
+
+
+def test_each_task_gets_its_nearest_stations_both_ways():
+    """With station_nearest, a task's legs to and from its nearest stations are built."""
+    rng = np.random.default_rng(3)
+    route = rng.uniform(10.0, 100.0, (14, 14))
+    np.fill_diagonal(route, 0.0)
+    route[0, 5] = np.inf  # beyond 0's ball: built only if 5 asks for it
+    build, _ = legs_to_build(route, 4, 2, station_nearest=1, calibration_legs=0)
+    for task in range(4, 14):
+        nearest = int(np.argmin(route[task, :4]))
+        assert build[task, nearest] and build[nearest, task]
+    assert not build[:4, 4:].all()  # not every station leg
+    assert build.sum() < legs_to_build(route, 4, 2, calibration_legs=0)[0].sum()
 
 
 def test_sparse_entries_are_built_or_estimated(virtual_flight_data, sparse):
@@ -65,7 +80,7 @@ def test_one_or_two_workers_build_the_same_legs(virtual_scenario, virtual_networ
     assert np.array_equal(two.time_s, sparse.time_s)
     assert np.array_equal(two.distance_m, sparse.distance_m)
     assert np.array_equal(two.estimated, sparse.estimated)
-    assert np.array_equal(two.routes.predecessors, sparse.routes.predecessors)
+    assert np.array_equal(two.routes.source_limit_s, sparse.routes.source_limit_s)
     assert np.array_equal(two.route_time_s, sparse.route_time_s)
     assert two.built_pairs() and set(two.built_pairs()) <= set(sparse.built_pairs())
     for k, j in two.built_pairs():
@@ -97,3 +112,29 @@ def test_solve_on_sparse_data_reports_the_validators_objective(virtual_scenario,
     assert schedule.stats["legs_built"] >= sparse.n_terminals * 3
     report = validate(scenario, schedule)
     assert [v.message for v in report.violations if v.rule == "objective"] == []
+
+
+def test_same_seed_same_plan_on_one_worker_or_two(virtual_scenario, virtual_network,
+                                                  monkeypatch):
+    """End to end on sparse data: legs, on-demand legs and plan agree for 1 and 2 workers."""
+    import mctp.geometry.flight_data as flight_data
+
+    scenario = dataclasses.replace(virtual_scenario, objective=dataclasses.replace(
+        virtual_scenario.objective, q1=50.0))
+    plans = []
+    for workers in (1, 2):
+        # two workers: the bulk legs and every on-demand batch on the pool
+        monkeypatch.setattr(flight_data, "PARALLEL_ON_DEMAND_LEGS", 1 if workers == 2 else 10**9)
+        data = FlightData.compute(scenario, virtual_network, nearest=3, station_nearest=2,
+                                  workers=workers)
+        schedule = solve(scenario, "deap", "highs", seed=4, flight_data=data,
+                         params={"generations": 8, "population": 16})
+        assert schedule.stats["final_legs_estimated"] > 0
+        plans.append(schedule)
+    one, two = plans
+    assert one.objective == two.objective
+    assert [[(v.node, v.hold_s, v.depart_s) for v in u.visits] for u in one.uavs] == \
+        [[(v.node, v.hold_s, v.depart_s) for v in u.visits] for u in two.uavs]
+    for a, b in zip(one.uavs, two.uavs, strict=True):
+        assert np.array_equal(a.trajectory.xyz_m, b.trajectory.xyz_m)
+    assert validate(scenario, two).valid

@@ -11,8 +11,10 @@ offset outline they lie on and moves them to their best clear heights.
 
 from __future__ import annotations
 
+import math
 import multiprocessing as mp
 import os
+from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -46,7 +48,18 @@ class RouteTable:
         source when first asked, as far as needed, see :meth:`alternative_node_path`).
 
     ``time_s`` and ``predecessors`` are ``None`` in a table made by :meth:`on_demand`,
-    which runs each source's Dijkstra when a route from it is first asked for.
+    which runs each source's Dijkstra when a route from it is first asked for (and keeps
+    the last :data:`ON_DEMAND_ROWS` searches).
+    source_limit_s
+        On-demand tables only: ``(t,)`` time limit of each source's search (``inf``: the
+        whole network; ``None``: all ``inf``). A route to a target within the limit comes
+        from the search cut at the limit, any other from a search cut just beyond the
+        target (:meth:`search_limit`), so every route is a function of its source and
+        target alone, wherever and whenever it is asked for.
+    line_bound_s
+        On-demand tables only: ``(t, t)`` straight-line bound of the route times
+        (:func:`mctp.geometry.near_routes.straight_time_s`), where searches beyond a
+        source's limit start.
 
     Notes
     -----
@@ -60,8 +73,10 @@ class RouteTable:
     time_s: np.ndarray | None
     predecessors: np.ndarray | None
     alternative_predecessors: np.ndarray | None = None
+    source_limit_s: np.ndarray | None = field(default=None, repr=False, compare=False)
+    line_bound_s: np.ndarray | None = field(default=None, repr=False, compare=False)
     _alternative_rows: dict = field(default_factory=dict, repr=False, compare=False)
-    _rows: dict = field(default_factory=dict, repr=False, compare=False)
+    _rows: OrderedDict = field(default_factory=OrderedDict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("time_s", "predecessors", "alternative_predecessors"):
@@ -89,38 +104,134 @@ class RouteTable:
         return cls(network, times, pred, alt)
 
     @classmethod
-    def on_demand(cls, network: ControlNetwork) -> RouteTable:
-        """A table that runs each source's Dijkstra when a route from it is first asked."""
-        return cls(network, None, None)
+    def on_demand(cls, network: ControlNetwork, source_limit_s: np.ndarray | None = None,
+                  line_bound_s: np.ndarray | None = None) -> RouteTable:
+        """A table that runs each source's Dijkstra when a route from it is first asked
+        (cut at ``source_limit_s[source]`` for the targets within it, see the class)."""
+        limits = None if source_limit_s is None else np.array(source_limit_s, dtype=float)
+        return cls(network, None, None, source_limit_s=limits, line_bound_s=line_bound_s)
 
-    def row(self, source: int) -> tuple[np.ndarray, np.ndarray]:
-        """Route times and predecessors from terminal ``source`` to every node."""
+    def search(self, source: int, limit: float = math.inf) -> tuple[np.ndarray, np.ndarray]:
+        """Route times and predecessors from terminal ``source``, searched up to ``limit``
+        (``inf`` beyond it); on-demand tables keep the last :data:`ON_DEMAND_ROWS`."""
+        key = (int(source), float(limit))
+        found = self._recall(key)
+        if found is None:
+            times, pred = dijkstra(self._matrix("time_s"), directed=True, indices=key[0],
+                                   return_predecessors=True, limit=key[1])
+            found = self._keep(key, (times, pred.astype(np.int32)))
+        return found
+
+    def search_many(self, sources, limit: float, alternative: bool = False) -> None:
+        """Run the searches of ``sources`` cut at ``limit`` (of the alternative routes with
+        ``alternative``) in one call and keep them, as :meth:`search` would one by one."""
+        tag = ("alternative",) if alternative else ()
+        todo = [int(k) for k in sources
+                if (int(k), float(limit), *tag) not in self._rows]
+        if not todo:
+            return
+        times, pred = dijkstra(self._matrix("alternative" if alternative else "time_s"),
+                               directed=True, indices=todo, return_predecessors=True,
+                               limit=float(limit))
+        times, pred = times.reshape(len(todo), -1), pred.reshape(len(todo), -1)
+        for r, k in enumerate(todo):
+            key = (k, float(limit), *tag)
+            self._keep(key, pred[r].astype(np.int32) if alternative
+                       else (times[r], pred[r].astype(np.int32)))
+
+    def _matrix(self, name: str):
+        """The link matrix weighted by ``name`` (``time_s`` or ``alternative``), made once."""
+        cache = self._alternative_rows
+        if name not in cache:
+            cache[name] = (_alternative_matrix(self.network) if name == "alternative"
+                           else self.network.matrix(name))
+        return cache[name]
+
+    def _recall(self, key: tuple):
+        rows = self._rows
+        if key in rows:
+            rows.move_to_end(key)
+            return rows[key]
+        return None
+
+    def _keep(self, key: tuple, value):
+        rows = self._rows
+        rows[key] = value
+        while len(rows) > ON_DEMAND_ROWS:
+            rows.popitem(last=False)
+        return value
+
+    def forget(self, source: int) -> None:
+        """Drop the searches kept for ``source`` (on-demand tables)."""
+        for key in [key for key in self._rows if key[0] == source]:
+            del self._rows[key]
+
+    def search_limit(self, source: int, target: int) -> float:
+        """The limit that the route from ``source`` to ``target`` is searched with.
+
+        The source's limit when its search reaches ``target``; else the first of the
+        limits ``2 ** (i / 4)`` s above both it and :data:`ON_DEMAND_LIMIT_FACTOR` times
+        the straight-line bound (``line_bound_s``) plus :data:`ON_DEMAND_LIMIT_PLUS_S`,
+        doubled until the search reaches ``target``. It depends on the two terminals and
+        the source's limit alone, and rounding to the ladder lets legs from one source
+        share searches.
+        """
+        if self.source_limit_s is None:
+            return math.inf
+        limit = float(self.source_limit_s[source])
+        if math.isinf(limit) or np.isfinite(self.search(source, limit)[0][target]):
+            return limit
+        if self.line_bound_s is not None:
+            want = ON_DEMAND_LIMIT_FACTOR * float(self.line_bound_s[source, target]) \
+                + ON_DEMAND_LIMIT_PLUS_S
+            limit = max(limit, want)
+        limit = 2.0 ** (math.ceil(4.0 * math.log2(max(limit, 1.0))) / 4.0)
+        while not math.isinf(limit):
+            if np.isfinite(self.search(source, limit)[0][target]):
+                return limit
+            limit = 2.0 * limit if limit < 1e7 else math.inf
+        return limit
+
+    def within_source_limit(self, source: int, target: int) -> bool:
+        """Whether the route to ``target`` comes from ``source``'s own search (always, but
+        in an on-demand table with source limits, for targets beyond the limit)."""
+        if self.source_limit_s is None:
+            return True
+        return self.search_limit(source, target) == float(self.source_limit_s[source])
+
+    def row(self, source: int, target: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Route times and predecessors from terminal ``source`` to every node (on-demand
+        tables: of the search that serves ``target``, see the class)."""
         if self.time_s is not None:
             return self.time_s[source], self.predecessors[source]
-        if source not in self._rows:
-            times, pred = dijkstra(self.network.matrix("time_s"), directed=True,
-                                   indices=int(source), return_predecessors=True)
-            self._rows[source] = (times, pred.astype(np.int32))
-        return self._rows[source]
+        limit = math.inf if target is None else self.search_limit(source, target)
+        return self.search(source, limit)
 
     def time(self, source: int, target: int) -> float:
         """Shortest route time from terminal ``source`` to node ``target``."""
-        return float(self.row(source)[0][target])
+        return float(self.row(source, target)[0][target])
 
     def alternative_node_path(self, source: int, target: int) -> np.ndarray:
         """Node indices of the alternative route from terminal ``source`` to ``target``."""
         if self.alternative_predecessors is not None:
             return self._walk(self.alternative_predecessors[source], source, target)
+        if self.source_limit_s is not None:
+            # alternative weights never exceed link times: the route's own limit suffices
+            key = (int(source), self.search_limit(source, target), "alternative")
+            pred = self._recall(key)
+            if pred is None:
+                _, pred = dijkstra(self._matrix("alternative"), directed=True, indices=key[0],
+                                   return_predecessors=True, limit=key[1])
+                pred = self._keep(key, pred.astype(np.int32))
+            return self._walk(pred, source, target)
         # alternative weights never exceed link times, so the search can stop at the
         # network route's time: short legs explore a small ball only
         need = self.time(source, target) * (1.0 + 1e-9) + 1e-9
         cache = self._alternative_rows
-        if "matrix" not in cache:
-            cache["matrix"] = _alternative_matrix(self.network)
         limit, pred = cache.get(source, (-1.0, None))
         if limit < need:
             limit = max(need, 2.0 * limit)
-            _, pred = dijkstra(cache["matrix"], directed=True, indices=source,
+            _, pred = dijkstra(self._matrix("alternative"), directed=True, indices=source,
                                return_predecessors=True, limit=limit)
             cache[source] = (limit, pred.astype(np.int32))
             pred = cache[source][1]
@@ -133,7 +244,7 @@ class RouteTable:
 
     def node_path(self, source: int, target: int) -> np.ndarray:
         """Node indices of the route from terminal ``source`` to node ``target``."""
-        return self._walk(self.row(source)[1], source, target)
+        return self._walk(self.row(source, target)[1], source, target)
 
     def _walk(self, pred: np.ndarray, source: int, target: int) -> np.ndarray:
         if not np.isfinite(self.time(source, target)):
@@ -152,6 +263,17 @@ class RouteTable:
         xyz = self.route_xyz(source, target)
         return float(np.linalg.norm(np.diff(xyz, axis=0), axis=1).sum())
 
+
+#: Searches an on-demand :class:`RouteTable` keeps (the least recently used go first).
+ON_DEMAND_ROWS = 64
+
+#: A route beyond its source's limit is searched up to this factor times its
+#: straight-line bound plus :data:`ON_DEMAND_LIMIT_PLUS_S` (rounded up, see
+#: :meth:`RouteTable.search_limit`); route times exceed the bound by about 1% + 1.5 s
+#: on the real-scale city.
+ON_DEMAND_LIMIT_FACTOR = 1.1
+#: See :data:`ON_DEMAND_LIMIT_FACTOR`.
+ON_DEMAND_LIMIT_PLUS_S = 5.0
 
 #: :meth:`RouteTable.compute` splits its sources over processes from this many on.
 PARALLEL_ABOVE_TERMINALS = 300
@@ -312,6 +434,7 @@ class RouteRefiner:
                                              np.maximum(e[:, 1], e[:, 3])])
         self._reach = float(np.hypot(e[:, 2] - e[:, 0], e[:, 3] - e[:, 1]).max()) \
             if len(e) else 0.0
+        self._edge_tree = None  # made on first use (:meth:`_near`)
 
     @classmethod
     def for_city(cls, city, margin_m: float, corner_offset_m: float, limits,
@@ -381,16 +504,19 @@ class RouteRefiner:
         """
         if self._n_buildings <= self.NEAR_FILTER_BUILDINGS:
             return self.outline_edges
+        import shapely
+
         grow = self._reach + self.margin_m + 1.0
         lo, hi = xyz[:, :2].min(axis=0) - grow, xyz[:, :2].max(axis=0) + grow
-        ob = self._outline_box
-        close = ((ob[:, 0] <= hi[0]) & (ob[:, 2] >= lo[0])
-                 & (ob[:, 1] <= hi[1]) & (ob[:, 3] >= lo[1]))
+        # the edges whose boxes meet the grown box, in index order (an STRtree query)
+        if self._edge_tree is None:
+            self._edge_tree = shapely.STRtree(shapely.box(*self._outline_box.T))
+        close = np.sort(self._edge_tree.query(shapely.box(lo[0], lo[1], hi[0], hi[1])))
         return np.ascontiguousarray(self.outline_edges[close])
 
 
 def best_route(routes: RouteTable, source: int, target: int, segments_clear, limits,
-               refiner: RouteRefiner | None = None, alternative: bool = True
+               refiner: RouteRefiner | None = None, alternative: bool | None = None
                ) -> tuple[np.ndarray, float]:
     """The polyline to fly from ``source`` to ``target`` and its speed-limit time.
 
@@ -413,8 +539,12 @@ def best_route(routes: RouteTable, source: int, target: int, segments_clear, lim
     refiner
         Refines the chosen polyline (``None``: no refinement).
     alternative
-        Consider the alternative route too.
+        Consider the alternative route too (``None``: unless the route is searched beyond
+        its source's limit, :meth:`RouteTable.within_source_limit`: a leg far beyond the
+        nearest ones, built on demand, then costs one search instead of two).
     """
+    if alternative is None:
+        alternative = routes.within_source_limit(source, target)
     xyz = routes.route_xyz(source, target)
     t = routes.time(source, target)
     if len(xyz) <= 2:
