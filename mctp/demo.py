@@ -11,7 +11,6 @@ import dataclasses
 import time
 from pathlib import Path
 
-
 #: The demo's conflict rules: busy-virtual's separation and temporal buffer.
 DEMO_SEPARATION_M = 50.0
 DEMO_BUFFER_S = 10.0

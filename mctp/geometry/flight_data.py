@@ -457,6 +457,11 @@ def build_legs(builder: LegBuilder, pairs: np.ndarray, workers: int | None = Non
     routes: dict = {}
     chunks = [pairs[lo:lo + chunk] for lo in range(0, len(pairs), chunk)]
     if workers > 1 and len(chunks) > 1 and fork_pool_allowed():
+        # the first leg here: on a first run it compiles the numba kernels once, in this
+        # process, and the forked workers inherit them (else each compiles its own copy)
+        k0, j0 = pairs[0].tolist()
+        routes[(k0, j0)], legs[(k0, j0)] = builder(k0, j0)
+        chunks = [pairs[lo:lo + chunk] for lo in range(1, len(pairs), chunk)]
         _WORKER_BUILDER = builder
         try:
             with mp.get_context("fork").Pool(workers) as pool:
