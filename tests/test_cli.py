@@ -10,18 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mctp.cli import main
 from mctp.geometry.city import City
-
-
-def run(capsys, *argv):
-    """Run ``mctp argv`` in-process; return (exit code, stdout, stderr)."""
-    try:
-        code = main(list(map(str, argv)))
-    except SystemExit as exc:  # argparse
-        code = exc.code
-    out, err = capsys.readouterr()
-    return code, out, err
+from tests.cli_run import run
 
 
 def assert_one_line_error(code, err, *fragments):

@@ -8,21 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mctp.cli import main
 from mctp.geo import Georef
 from mctp.geometry.city import City
 from mctp.geometry.city_presets import virtual_city
 from mctp.scenario import load_scenario
-
-
-def run(capsys, *argv):
-    """Run ``mctp argv``; return (exit code, stdout, stderr)."""
-    try:
-        code = main(list(map(str, argv)))
-    except SystemExit as exc:
-        code = exc.code
-    out, err = capsys.readouterr()
-    return code, out, err
+from tests.cli_run import run
 
 
 def one_line(code, err, *fragments):

@@ -4,17 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from mctp.cli import main
 from mctp.scenario import load_scenario
-
-
-def _run(capsys, *argv):
-    try:
-        code = main(list(map(str, argv)))
-    except SystemExit as exc:  # argparse
-        code = exc.code
-    out, err = capsys.readouterr()
-    return code, out, err
+from tests.cli_run import run as _run
 
 
 def test_sizes_are_honoured(capsys, tmp_path):

@@ -147,6 +147,18 @@ def _corrupt(doc, draw, node_ids) -> str:
 @settings(max_examples=150, deadline=None, phases=(Phase.explicit, Phase.reuse, Phase.generate),
           suppress_health_check=[HealthCheck.function_scoped_fixture,
                                  HealthCheck.too_slow])
+def _read_or_refused(doc: dict, folder, done):
+    """``doc`` written to ``folder`` and read back: the plan, or ``None`` when the reader
+    refused it, which it must do in one line."""
+    path = folder / "plan.json"
+    path.write_text(json.dumps(doc))
+    try:
+        return load_schedule(path)
+    except InputError as exc:
+        assert "\n" not in str(exc), done
+        return None
+
+
 @given(data=st.data())
 def test_corrupted_plan_is_refused_or_reported(data, base, tmp_path_factory):
     """The reader raises only a one-line InputError; the validator always returns a report."""
@@ -154,12 +166,8 @@ def test_corrupted_plan_is_refused_or_reported(data, base, tmp_path_factory):
     doc = copy.deepcopy(doc)
     node_ids = [t.id for t in scenario.terminals]
     done = [_corrupt(doc, data.draw, node_ids) for _ in range(data.draw(st.integers(1, 3)))]
-    path = tmp_path_factory.mktemp("fuzz") / "plan.json"
-    path.write_text(json.dumps(doc))
-    try:
-        schedule = load_schedule(path)
-    except InputError as exc:
-        assert "\n" not in str(exc), done
+    schedule = _read_or_refused(doc, tmp_path_factory.mktemp("fuzz"), done)
+    if schedule is None:
         return
     report = validate(scenario, schedule)
     assert isinstance(report, ValidationReport), done
@@ -237,12 +245,8 @@ def test_unit_mistakes_in_plans_are_reported(data, base, tmp_path_factory):
     done = _unit_mistake(doc, data.draw)
     if done.endswith("none"):
         return
-    path = tmp_path_factory.mktemp("units") / "plan.json"
-    path.write_text(json.dumps(doc))
-    try:
-        schedule = load_schedule(path)
-    except InputError as exc:
-        assert "\n" not in str(exc), done
+    schedule = _read_or_refused(doc, tmp_path_factory.mktemp("units"), done)
+    if schedule is None:
         return
     report = validate(scenario, schedule)
     assert not report.valid, done

@@ -20,20 +20,11 @@ from mctp.cli import main
 from mctp.geometry.city import City
 from mctp.models.plan_file import read_plan_file as load_schedule
 from mctp.scenario import load_scenario
+from tests.cli_run import run
 
 START = "2026-12-16T09:00:00Z"
 T0 = dt.datetime(2026, 12, 16, 9, tzinfo=dt.UTC)
 TOL_M = 0.5
-
-
-def run(capsys, *argv):
-    """Run ``mctp argv`` in-process; return (exit code, stdout, stderr)."""
-    try:
-        code = main(list(map(str, argv)))
-    except SystemExit as exc:
-        code = exc.code
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def assert_one_line_error(code, err, *fragments):

@@ -4,17 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from mctp.cli import main
-
-
-def run(capsys, *argv):
-    """Run ``mctp argv`` in-process; return (exit code, stdout, stderr)."""
-    try:
-        code = main(list(map(str, argv)))
-    except SystemExit as exc:  # argparse
-        code = exc.code
-    out, err = capsys.readouterr()
-    return code, out, err
+from tests.cli_run import run
 
 
 @pytest.fixture(scope="module")

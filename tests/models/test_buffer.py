@@ -17,7 +17,7 @@ from mctp.models.lower import build_holding_problem, check_holds
 from mctp.models.schedule import build_schedule, timelines
 from mctp.solvers.registry import get_lower
 from mctp.validate import validate
-from tests.solvers.lower.setting import holding_inputs
+from tests.solvers.lower.setting import separated_setting
 from tests.solvers.lower.test_backends import random_plan
 
 BUFFER_S = 6.0
@@ -28,10 +28,7 @@ TIMING_RULES = ("separation", "stations", "buffer")
 @pytest.fixture(scope="module")
 def setting(virtual_scenario, virtual_flight_data):
     """Paper-virtual at 40 m separation, its problem, leg cache and flight data."""
-    scenario = dataclasses.replace(virtual_scenario, conflicts=dataclasses.replace(
-        virtual_scenario.conflicts, separation_m=40.0))
-    problem, xyz, cache = holding_inputs(scenario, virtual_flight_data)
-    return scenario, problem, xyz, cache, virtual_flight_data
+    return separated_setting(virtual_scenario, virtual_flight_data)
 
 
 def _airborne(uav) -> list[tuple[float, float]]:

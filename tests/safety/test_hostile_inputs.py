@@ -14,21 +14,11 @@ from pathlib import Path
 
 import pytest
 
-from mctp.cli import main
+from tests.cli_run import run
 from tests.safety.conftest import edit
 
 S1 = "xyz = [330.0, 330.0, 46.0]"
 I1 = "xyz = [500.0, 500.0, 30.0]"
-
-
-def run(capsys, *argv):
-    """Run ``mctp argv`` in-process; return (exit code, stdout, stderr)."""
-    try:
-        code = main([str(a) for a in argv])
-    except SystemExit as exc:  # argparse
-        code = exc.code
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def _all_in_degrees(folder: Path) -> None:

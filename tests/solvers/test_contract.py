@@ -10,13 +10,13 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from mctp.cli import main
 from mctp.errors import InputError
 from mctp.models.lower import HoldingProblem, check_holds
 from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute, evaluate
 from mctp.solvers import registry
 from mctp.solvers.registry import Backend
 from mctp.solvers.results import SOLUTIONS, STATUSES, TERMINATIONS, Result, upper_result
+from tests.cli_run import run
 from tests.solvers.test_time_limits import _random_problem
 
 # ------------------------------------------------------------------ the dummy backend
@@ -62,12 +62,6 @@ def with_dummy(monkeypatch):
     """The registry with the two dummies added (nothing else changed)."""
     monkeypatch.setitem(registry.UPPER_BACKENDS, "dummy", DUMMY)
     monkeypatch.setitem(registry.LOWER_BACKENDS, "dummy-lower", DUMMY_LOWER)
-
-
-def run(capsys, *args) -> tuple[int, str, str]:
-    code = main([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def test_dummy_is_listed_and_accepted_by_solve(with_dummy, capsys, virtual_scenario_file,

@@ -964,6 +964,14 @@ def _all_stations(m, n):
     return SN
 
 
+def _nearest_columns(cost: np.ndarray, k: int) -> np.ndarray:
+    """Per row of ``cost``, the columns of its ``k`` smallest entries, smallest first
+    (ties in column order), as C-contiguous int64."""
+    near = np.argpartition(cost, k - 1, axis=1)[:, :k]
+    order = np.take_along_axis(cost, near, axis=1).argsort(axis=1, kind="stable")
+    return np.ascontiguousarray(np.take_along_axis(near, order, axis=1), dtype=np.int64)
+
+
 def station_neighbours(time_s: np.ndarray, m: int, k: int) -> np.ndarray:
     """The ``k`` nearest stations of each task, by mean flight time both ways.
 
@@ -987,9 +995,7 @@ def station_neighbours(time_s: np.ndarray, m: int, k: int) -> np.ndarray:
     k = max(1, min(int(k), m))
     if k == m:
         return np.ascontiguousarray(np.broadcast_to(np.arange(m), sym.shape), dtype=np.int64)
-    near = np.argpartition(sym, k - 1, axis=1)[:, :k]
-    order = np.take_along_axis(sym, near, axis=1).argsort(axis=1, kind="stable")
-    return np.ascontiguousarray(np.take_along_axis(near, order, axis=1), dtype=np.int64)
+    return _nearest_columns(sym, k)
 
 
 def granular_neighbours(time_s: np.ndarray, m: int, k: int) -> np.ndarray:
@@ -1017,9 +1023,7 @@ def granular_neighbours(time_s: np.ndarray, m: int, k: int) -> np.ndarray:
     sym = t + t.T
     np.fill_diagonal(sym, np.inf)
     k = max(1, min(int(k), n - 1))
-    near = np.argpartition(sym, k - 1, axis=1)[:, :k]
-    order = np.take_along_axis(sym, near, axis=1).argsort(axis=1, kind="stable")
-    return np.ascontiguousarray(np.take_along_axis(near, order, axis=1) + m, dtype=np.int64)
+    return _nearest_columns(sym, k) + m
 
 
 @njit(cache=True)

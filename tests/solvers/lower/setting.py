@@ -15,3 +15,14 @@ def holding_inputs(scenario, flight_data):
     xyz = np.array([t.xyz for t in scenario.terminals])
     cache = ForbiddenOffsetCache(lambda key: flight_data.leg(*key))
     return problem, xyz, cache
+
+
+def separated_setting(virtual_scenario, virtual_flight_data, separation_m: float = 40.0):
+    """Paper-virtual at a wider separation (more conflicts): ``(scenario, problem, terminal
+    xyz, cache, flight data)``."""
+    import dataclasses
+
+    scenario = dataclasses.replace(virtual_scenario, conflicts=dataclasses.replace(
+        virtual_scenario.conflicts, separation_m=separation_m))
+    problem, xyz, cache = holding_inputs(scenario, virtual_flight_data)
+    return scenario, problem, xyz, cache, virtual_flight_data

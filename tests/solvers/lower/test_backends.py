@@ -16,7 +16,7 @@ from mctp.models.state_time import state_time_graph
 from mctp.models.upper import AllocationPlan, UavRoute
 from mctp.solvers.registry import get_lower
 from mctp.validate import validate
-from tests.solvers.lower.setting import holding_inputs
+from tests.solvers.lower.setting import separated_setting
 
 EXACT = ("highs", "cbc", "cpsat")
 
@@ -24,10 +24,7 @@ EXACT = ("highs", "cbc", "cpsat")
 @pytest.fixture(scope="module")
 def setting(virtual_scenario, virtual_flight_data):
     """Paper-virtual with a 40 m separation (more conflicts), its problem and leg cache."""
-    scenario = dataclasses.replace(virtual_scenario, conflicts=dataclasses.replace(
-        virtual_scenario.conflicts, separation_m=40.0))
-    problem, xyz, cache = holding_inputs(scenario, virtual_flight_data)
-    return scenario, problem, xyz, cache, virtual_flight_data
+    return separated_setting(virtual_scenario, virtual_flight_data)
 
 
 def random_plan(rng: random.Random, problem, drones: int, per: int) -> AllocationPlan:
