@@ -28,6 +28,12 @@ def add_strict(parser) -> None:
                         help="treat plausibility warnings (unusual values) as errors")
 
 
+def add_no_cache(parser) -> None:
+    """Add ``--no-cache`` to a subcommand that builds geometry through the cache."""
+    parser.add_argument("--no-cache", action="store_true",
+                        help="build the network and legs afresh (no geometry cache)")
+
+
 def add_force(parser) -> None:
     """Add ``--force`` to a subcommand that reads a plan against a scenario."""
     parser.add_argument("--force", action="store_true",

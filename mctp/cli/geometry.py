@@ -7,7 +7,7 @@ import json
 
 from mctp.cli.output import console, dump_json
 from mctp.cli.parser import add_group
-from mctp.cli_guards import add_strict
+from mctp.cli_guards import add_no_cache, add_strict
 from mctp.errors import InputError
 
 
@@ -28,8 +28,7 @@ def register(sub) -> None:
     p.add_argument("--network", help="a NET.npz built for this scenario (else built now)")
     p.add_argument("-o", "--output", help="write the trajectory JSON here")
     p.add_argument("--json", action="store_true")
-    p.add_argument("--no-cache", action="store_true",
-                   help="build the network and legs afresh (no geometry cache)")
+    add_no_cache(p)
     add_strict(p)
     p.set_defaults(func=cmd_route)
 
@@ -37,8 +36,7 @@ def register(sub) -> None:
     p.add_argument("scenario")
     p.add_argument("-o", "--output", help="write the matrices as .npz")
     p.add_argument("--json", action="store_true")
-    p.add_argument("--no-cache", action="store_true",
-                   help="build the network and legs afresh (no geometry cache)")
+    add_no_cache(p)
     add_strict(p)
     p.set_defaults(func=cmd_flight_data)
 

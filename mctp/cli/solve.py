@@ -7,7 +7,7 @@ from pathlib import Path
 
 from mctp.cli.output import report_plan
 from mctp.cli.parser import parse_params
-from mctp.cli_guards import add_force, add_strict
+from mctp.cli_guards import add_force, add_no_cache, add_strict
 
 
 def backend_name(level: str, with_none: bool = False):
@@ -51,8 +51,7 @@ def register(sub) -> None:
     p.add_argument("--param", action="append", metavar="KEY=VALUE",
                    help="backend parameter, e.g. population=200 (repeatable)")
     p.add_argument("-o", "--output", required=True, help="PLAN.json")
-    p.add_argument("--no-cache", action="store_true",
-                   help="build the network and legs afresh (no geometry cache)")
+    add_no_cache(p)
     add_strict(p)
     p.set_defaults(func=cmd_solve)
 
@@ -63,8 +62,7 @@ def register(sub) -> None:
                    help=f"one of {lowers}")
     p.add_argument("--time-limit", type=float, default=None, help="seconds (default 60)")
     p.add_argument("-o", "--output", required=True, help="PLAN2.json")
-    p.add_argument("--no-cache", action="store_true",
-                   help="build the network and legs afresh (no geometry cache)")
+    add_no_cache(p)
     add_strict(p)
     add_force(p)
     p.set_defaults(func=cmd_hold)
