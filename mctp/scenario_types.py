@@ -161,6 +161,11 @@ class NetworkSettings:
     point to its ``neighbours`` nearest points (within ``radius_m``) on its own and the
     adjacent layers; terminals link to everything within ``radius_m``. Links keep
     ``margin_m`` of clearance from every building.
+
+    ``detail_radius_m > 0`` builds a reduced network for large cities: beyond that
+    distance (horizontally) from every terminal only each building's roof-clearance ring
+    is kept, and the network is the full network's subgraph on the kept nodes (every
+    link between two of them, and no other). ``0`` (the default) builds the full network.
     """
 
     margin_m: float = 5.0
@@ -171,10 +176,11 @@ class NetworkSettings:
     neighbours: int = 40
     radius_m: float = 300.0
     terminal_neighbours: int = 250
+    detail_radius_m: float = 0.0
 
     def __post_init__(self) -> None:
         check_positive(self, "margin_m", "layer_step_m", "min_altitude_m", "radius_m")
-        check_non_negative(self, "corner_offset_m", "edge_spacing_m")
+        check_non_negative(self, "corner_offset_m", "edge_spacing_m", "detail_radius_m")
         require(self.neighbours >= 1, f"neighbours must be >= 1, got {self.neighbours}")
         require(self.terminal_neighbours >= 1,
                  f"terminal_neighbours must be >= 1, got {self.terminal_neighbours}")

@@ -14,7 +14,8 @@ import os
 import sys
 
 #: Modules whose kernels the geometry commands use.
-KERNEL_MODULES = ("mctp.geometry.prism_clearance", "mctp.geometry.route_refine",
+KERNEL_MODULES = ("mctp.geometry.prism_clearance", "mctp.geometry.network_kernels",
+                  "mctp.geometry.route_refine",
                   "mctp.geometry.smoothing", "mctp.geometry.kinematics",
                   "mctp.geometry.trajectory")
 

@@ -47,7 +47,7 @@ FORMAT = 2
 #: Geometry modules whose source enters every key.
 GEOMETRY_MODULES = ("city", "network", "routing", "route_refine", "smoothing", "trajectory",
                     "kinematics", "prism_clearance", "flight_data", "geometry_cache",
-                    "near_routes", "sparse_legs", "leg_store")
+                    "near_routes", "sparse_legs", "leg_store", "network_kernels")
 
 
 def cache_dir() -> Path:

@@ -20,6 +20,7 @@ both directions, as CSR arrays.
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,6 +33,7 @@ from scipy.spatial import cKDTree
 from mctp.errors import InputError
 from mctp.geometry.city import City
 from mctp.geometry.kinematics import KinematicLimits, min_link_time
+from mctp.geometry.network_kernels import pairs_to_csr, sector_pairs, unique_pairs
 from mctp.progress import progress_steps
 
 #: Height is stretched by this factor when looking for a point's nearest neighbours.
@@ -69,8 +71,10 @@ class ControlNetwork:
 
     def __post_init__(self) -> None:
         for name in ("nodes_xyz", "indptr", "indices", "length_m", "time_s"):
-            arr = np.array(getattr(self, name))
-            arr.setflags(write=False)
+            arr = getattr(self, name)
+            if not isinstance(arr, np.ndarray) or arr.flags.writeable:
+                arr = np.array(arr)  # a private copy; a read-only array is taken as is
+                arr.setflags(write=False)
             object.__setattr__(self, name, arr)
         object.__setattr__(self, "terminal_ids", tuple(self.terminal_ids))
         if len(self.indptr) != len(self.nodes_xyz) + 1:
@@ -165,19 +169,32 @@ def corner_points(city: City, offset_m: float, edge_spacing_m: float = 0.0) -> l
 def control_points(city: City, margin_m: float, corner_offset_m: float, layer_step_m: float,
                    min_altitude_m: float, edge_spacing_m: float = 0.0) -> np.ndarray:
     """All control points (n, 3): corners on layers below each roof, and above each roof."""
+    return layered_points(city, margin_m, corner_offset_m, layer_step_m, min_altitude_m,
+                          edge_spacing_m)[0]
+
+
+def layered_points(city: City, margin_m: float, corner_offset_m: float, layer_step_m: float,
+                   min_altitude_m: float, edge_spacing_m: float = 0.0
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`control_points` and, for each, whether it is a roof-clearance point."""
     layers = np.arange(min_altitude_m, city.heights_m.max() + margin_m, layer_step_m)
-    chunks = []
+    chunks, roof_flags = [], []
     for ring, h in zip(corner_points(city, margin_m + corner_offset_m, edge_spacing_m),
                        city.heights_m, strict=True):
         zs = layers[layers < h + margin_m]
         roof = h + margin_m + corner_offset_m
         zs = np.append(zs, roof)
         chunks.append(np.column_stack([np.tile(ring, (len(zs), 1)), np.repeat(zs, len(ring))]))
+        flag = np.zeros(len(zs) * len(ring), dtype=bool)
+        flag[-len(ring):] = True
+        roof_flags.append(flag)
     pts = np.concatenate(chunks)
+    is_roof = np.concatenate(roof_flags)
     x0, y0, x1, y1 = city.bounds
     inside = (pts[:, 0] >= x0) & (pts[:, 0] <= x1) & (pts[:, 1] >= y0) & (pts[:, 1] <= y1)
-    pts = pts[inside]
-    return pts[city.points_clear(pts, margin_m)]
+    pts, is_roof = pts[inside], is_roof[inside]
+    clear = city.points_clear(pts, margin_m)
+    return pts[clear], is_roof[clear]
 
 
 #: Spacing of the exit points around the roof of a building that holds a terminal.
@@ -208,8 +225,29 @@ def layer_index(z: np.ndarray, min_altitude_m: float, layer_step_m: float) -> np
     return np.maximum(0, np.rint((np.asarray(z) - min_altitude_m) / layer_step_m)).astype(int)
 
 
+#: ``detail_radius_m`` that ``benchmarks/big_city.py`` measures by default (see the README).
+LARGE_CITY_DETAIL_RADIUS_M = 300.0
+
 #: Angular sectors of the direction links (see :func:`_candidate_links`).
 LINK_SECTORS = 16
+
+#: Query rows per KD-tree call (bounds the memory of a query on a large city).
+QUERY_CHUNK = 16_384
+
+#: Candidate links per clearance call (one call per thread at a time).
+CLEAR_CHUNK = 100_000
+
+
+def build_workers() -> int:
+    """Threads of the KD-tree queries and clearance tests (at most 2; same links)."""
+    return max(1, min(os.cpu_count() or 1, 2))
+
+
+def _query(tree: cKDTree, points: np.ndarray, k: int, radius_m: float
+           ) -> tuple[np.ndarray, np.ndarray]:
+    dist, hit = tree.query(points, k=k, distance_upper_bound=radius_m,
+                           workers=build_workers())
+    return dist.reshape(len(points), k), hit.reshape(len(points), k)
 
 
 def _sector_links(nodes: np.ndarray, rows: np.ndarray, tree: cKDTree, targets: np.ndarray,
@@ -217,22 +255,39 @@ def _sector_links(nodes: np.ndarray, rows: np.ndarray, tree: cKDTree, targets: n
     """Pairs from each node of ``rows`` to its horizontally nearest ``targets`` node in
     each of ``sectors`` equal angular sectors, among its ``k`` nearest within ``radius_m``.
     """
+    a, b = _sector_pairs(nodes, rows, tree, targets, k, sectors, radius_m)
+    return np.column_stack([a, b]).astype(np.int64)
+
+
+def _sector_pairs(nodes, rows, tree, targets, k, sectors, radius_m):
     k = min(k, len(targets))
-    dist, hit = tree.query(nodes[rows, :2], k=k, distance_upper_bound=radius_m)
-    dist, hit = dist.reshape(len(rows), k), hit.reshape(len(rows), k)
-    ok = np.isfinite(dist) & (dist > 1e-9)
-    r, c = np.nonzero(ok)  # row-major: per row, nearest first
-    other = targets[hit[r, c]]
-    delta = nodes[other, :2] - nodes[rows[r], :2]
-    sector = ((np.arctan2(delta[:, 1], delta[:, 0]) + np.pi) / (2 * np.pi) * sectors)
-    key = r.astype(np.int64) * sectors + np.minimum(sector.astype(np.int64), sectors - 1)
-    _, first = np.unique(key, return_index=True)
-    return np.column_stack([rows[r[first]], other[first]])
+    xy = np.ascontiguousarray(nodes[:, :2])
+    firsts, seconds = [np.empty(0, np.int32)], [np.empty(0, np.int32)]
+    for lo in range(0, len(rows), QUERY_CHUNK):
+        part = rows[lo:lo + QUERY_CHUNK]
+        dist, hit = _query(tree, xy[part], k, radius_m)
+        a, b = sector_pairs(xy, part, targets, dist, hit, sectors)
+        firsts.append(a)
+        seconds.append(b)
+    return np.concatenate(firsts), np.concatenate(seconds)
+
+
+def _nearest_pairs(nodes, rows, tree, targets, k, radius_m):
+    """Pairs from each node of ``rows`` to its ``k`` horizontally nearest ``targets``."""
+    firsts, seconds = [np.empty(0, np.int32)], [np.empty(0, np.int32)]
+    for lo in range(0, len(rows), QUERY_CHUNK):
+        part = rows[lo:lo + QUERY_CHUNK]
+        dist, hit = _query(tree, nodes[part, :2], k, radius_m)
+        ok = np.isfinite(dist)
+        firsts.append(np.broadcast_to(part[:, None], ok.shape)[ok].astype(np.int32))
+        seconds.append(targets[hit[ok]].astype(np.int32))
+    return np.concatenate(firsts), np.concatenate(seconds)
 
 
 def _candidate_links(nodes: np.ndarray, layers: np.ndarray, n_terminals: int, neighbours: int,
                      terminal_neighbours: int, radius_m: float,
-                     free_slope: float = 0.0, sectors: int = LINK_SECTORS) -> np.ndarray:
+                     free_slope: float = 0.0, sectors: int = LINK_SECTORS,
+                     keep: np.ndarray | None = None) -> np.ndarray:
     """Undirected candidate pairs (m, 2) with ``i < j``, before the collision test.
 
     Every node pairs with its ``neighbours`` nearest nodes (horizontal distance, within
@@ -245,48 +300,108 @@ def _candidate_links(nodes: np.ndarray, layers: np.ndarray, n_terminals: int, ne
     the layer above, with the nearest node in each of ``sectors`` angular sectors among
     its ``4 x neighbours`` nearest (direction links: long sight lines along streets,
     which the nearest neighbours alone miss).
+
+    ``keep`` (a mask over the nodes; terminals must be kept) gives the pairs of the
+    kept nodes among those of all nodes: the same queries over all nodes, made only from
+    kept nodes, and the pairs with a dropped end left out.
     """
-    pairs = []
+    firsts, seconds = [], []
+
+    def add(a: np.ndarray, b: np.ndarray) -> None:
+        if keep is not None:
+            both = keep[a] & keep[b]
+            a, b = a[both], b[both]
+        firsts.append(np.asarray(a, dtype=np.int32))
+        seconds.append(np.asarray(b, dtype=np.int32))
+
     by_layer = {int(lv): np.flatnonzero(layers == lv) for lv in np.unique(layers)}
     trees = {lv: cKDTree(nodes[idx, :2]) for lv, idx in by_layer.items()}
     for lv, idx in by_layer.items():
+        rows = idx if keep is None else idx[keep[idx]]
+        if not len(rows):
+            continue
         for other in (lv, lv + 1):
             if other not in trees:
                 continue
             k = min(neighbours + (other == lv), len(by_layer[other]))
-            dist, hit = trees[other].query(nodes[idx, :2], k=k, distance_upper_bound=radius_m)
-            dist, hit = dist.reshape(len(idx), k), hit.reshape(len(idx), k)
-            ok = np.isfinite(dist)
-            rows = np.broadcast_to(idx[:, None], ok.shape)[ok]
-            pairs.append(np.column_stack([rows, by_layer[other][hit[ok]]]))
+            add(*_nearest_pairs(nodes, rows, trees[other], by_layer[other], k, radius_m))
             if sectors > 0:
-                pairs.append(_sector_links(nodes, idx, trees[other], by_layer[other],
-                                           4 * neighbours, sectors, radius_m))
+                add(*_sector_pairs(nodes, rows, trees[other], by_layer[other],
+                                   4 * neighbours, sectors, radius_m))
     stretched = nodes * np.array([1.0, 1.0, LAYER_STRETCH])
     kt = min(terminal_neighbours + 1, len(nodes))
-    dist, hit = cKDTree(stretched).query(stretched[:n_terminals], k=kt,
-                                         distance_upper_bound=radius_m)
-    dist, hit = dist.reshape(n_terminals, kt), hit.reshape(n_terminals, kt)
+    dist, hit = _query(cKDTree(stretched), stretched[:n_terminals], kt, radius_m)
     ok = np.isfinite(dist)
-    rows = np.broadcast_to(np.arange(n_terminals)[:, None], ok.shape)[ok]
-    pairs.append(np.column_stack([rows, hit[ok]]))
+    add(np.broadcast_to(np.arange(n_terminals)[:, None], ok.shape)[ok], hit[ok])
     # links along which a climb or descent costs no time: |dz| within the free slope
     kc = min(4 * terminal_neighbours, len(nodes))
-    dist, hit = cKDTree(nodes[:, :2]).query(nodes[:n_terminals, :2], k=kc,
-                                            distance_upper_bound=radius_m)
-    dist, hit = dist.reshape(n_terminals, kc), hit.reshape(n_terminals, kc)
+    dist, hit = _query(cKDTree(nodes[:, :2]), nodes[:n_terminals, :2], kc, radius_m)
     ok = np.isfinite(dist)
     dz = np.abs(nodes[np.where(ok, hit, 0), 2] - nodes[:n_terminals, None, 2])
     ok &= dz <= free_slope * dist
-    rows = np.broadcast_to(np.arange(n_terminals)[:, None], ok.shape)[ok]
-    pairs.append(np.column_stack([rows, hit[ok]]))
+    add(np.broadcast_to(np.arange(n_terminals)[:, None], ok.shape)[ok], hit[ok])
     tt = cKDTree(nodes[:n_terminals]).query_pairs(radius_m, output_type="ndarray")
     if len(tt):
-        pairs.append(tt)
-    pairs = np.sort(np.concatenate(pairs), axis=1).astype(np.int64)
-    pairs = pairs[pairs[:, 0] != pairs[:, 1]]
-    key = np.unique(pairs[:, 0] * len(nodes) + pairs[:, 1])  # lexicographic order
-    return np.column_stack([key // len(nodes), key % len(nodes)])
+        add(tt[:, 0], tt[:, 1])
+    a, b = np.concatenate(firsts), np.concatenate(seconds)
+    firsts.clear()
+    seconds.clear()
+    first, second = unique_pairs(a, b, len(nodes))
+    return np.column_stack([first, second])
+
+
+def detail_mask(nodes: np.ndarray, is_roof: np.ndarray, n_terminals: int,
+                detail_radius_m: float) -> np.ndarray | None:
+    """Which nodes a network with ``detail_radius_m`` keeps (``None``: all, when 0).
+
+    The terminals, every node within ``detail_radius_m`` (horizontally) of a terminal and,
+    farther away, each building's roof-clearance ring (``is_roof``): far from the
+    terminals routes fly over the roofs, so the corners on the layers below are left out.
+    """
+    if detail_radius_m <= 0:
+        return None
+    dist, _ = cKDTree(nodes[:n_terminals, :2]).query(
+        nodes[:, :2], k=1, distance_upper_bound=detail_radius_m, workers=build_workers())
+    keep = np.isfinite(dist) | is_roof
+    keep[:n_terminals] = True
+    return keep
+
+
+def _clear_pairs(city: City, nodes: np.ndarray, pairs: np.ndarray, margin_m: float,
+                 progress: bool) -> np.ndarray:
+    """Whether each candidate pair's segment keeps the margin (chunks on both cores)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    index = city.prism_index(margin_m)
+    clear = np.empty(len(pairs), dtype=bool)
+
+    def test(lo: int) -> None:
+        part = pairs[lo:lo + CLEAR_CHUNK]
+        clear[lo:lo + len(part)] = index.segments_clear(nodes[part[:, 0]], nodes[part[:, 1]])
+
+    starts = range(0, len(pairs), CLEAR_CHUNK)
+    with ThreadPoolExecutor(build_workers()) as pool:
+        for _ in progress_steps(pool.map(test, starts), "collision-testing links",
+                                enabled=progress, total=len(starts)):
+            pass
+    return clear
+
+
+def _link_costs(nodes: np.ndarray, indptr: np.ndarray, indices: np.ndarray,
+                limits: KinematicLimits, rows_per_chunk: int = 65_536
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Length and minimum flight time of every directed CSR link (in row chunks)."""
+    length = np.empty(len(indices))
+    times = np.empty(len(indices))
+    n = len(indptr) - 1
+    for r0 in range(0, n, rows_per_chunk):
+        r1 = min(n, r0 + rows_per_chunk)
+        lo, hi = indptr[r0], indptr[r1]
+        src = np.repeat(np.arange(r0, r1), np.diff(indptr[r0:r1 + 1]))
+        delta = nodes[indices[lo:hi]] - nodes[src]
+        length[lo:hi] = np.linalg.norm(delta, axis=1)
+        times[lo:hi] = min_link_time(np.hypot(delta[:, 0], delta[:, 1]), delta[:, 2], limits)
+    return length, times
 
 
 def build_network(city: City, terminals_xyz: np.ndarray, terminal_ids, limits: KinematicLimits,
@@ -294,7 +409,7 @@ def build_network(city: City, terminals_xyz: np.ndarray, terminal_ids, limits: K
                   layer_step_m: float = 10.0, min_altitude_m: float = 10.0,
                   edge_spacing_m: float = 0.0, neighbours: int = 40,
                   terminal_neighbours: int = 120, radius_m: float = 300.0,
-                  progress: bool = False) -> ControlNetwork:
+                  detail_radius_m: float = 0.0, progress: bool = False) -> ControlNetwork:
     """Build the control network of ``city`` with the given terminals.
 
     Parameters
@@ -306,8 +421,10 @@ def build_network(city: City, terminals_xyz: np.ndarray, terminal_ids, limits: K
     limits
         Speed limits for the link times.
     margin_m, corner_offset_m, layer_step_m, min_altitude_m, edge_spacing_m, neighbours, \
-terminal_neighbours, radius_m
-        See :class:`mctp.scenario.NetworkSettings`.
+terminal_neighbours, radius_m, detail_radius_m
+        See :class:`mctp.scenario.NetworkSettings`. With ``detail_radius_m > 0`` the
+        network is the full network's subgraph on the nodes of :func:`detail_mask`
+        (every link between two kept nodes, and no other).
     progress
         Show a progress bar on the collision tests.
 
@@ -325,33 +442,28 @@ terminal_neighbours, radius_m
         bld = city.building_at(terminals_xyz[k], margin_m)
         raise InputError(f"terminal '{terminal_ids[k]}' at {terminals_xyz[k].round(2).tolist()} "
                          f"is within the {margin_m:g} m safety margin of building '{bld}'")
-    points = control_points(city, margin_m, corner_offset_m, layer_step_m, min_altitude_m,
-                            edge_spacing_m)
+    points, is_roof = layered_points(city, margin_m, corner_offset_m, layer_step_m,
+                                     min_altitude_m, edge_spacing_m)
     exits = rooftop_exit_points(city, terminals_xyz, margin_m + corner_offset_m)
     nodes = np.concatenate([terminals_xyz, points, exits])
+    keep = detail_mask(nodes, np.concatenate([np.zeros(len(terminals_xyz), dtype=bool),
+                                              is_roof, np.ones(len(exits), dtype=bool)]),
+                       len(terminals_xyz), detail_radius_m)
     layers = layer_index(nodes[:, 2], min_altitude_m, layer_step_m)
     pairs = _candidate_links(nodes, layers, len(terminals_xyz), neighbours, terminal_neighbours,
-                             radius_m, min(limits.v_down, limits.v_up) / limits.v_horizontal)
-    keep = np.zeros(len(pairs), dtype=bool)
-    chunk = 100_000
-    for lo in progress_steps(range(0, len(pairs), chunk), "collision-testing links",
-                             enabled=progress):
-        hi = min(lo + chunk, len(pairs))
-        keep[lo:hi] = city.segments_clear(nodes[pairs[lo:hi, 0]], nodes[pairs[lo:hi, 1]],
-                                          margin_m)
-    pairs = pairs[keep]
-    src = np.concatenate([pairs[:, 0], pairs[:, 1]])
-    dst = np.concatenate([pairs[:, 1], pairs[:, 0]])
-    delta = nodes[dst] - nodes[src]
-    length = np.linalg.norm(delta, axis=1)
-    times = min_link_time(np.hypot(delta[:, 0], delta[:, 1]), delta[:, 2], limits)
-    order = np.lexsort((dst, src))
-    src, dst, length, times = src[order], dst[order], length[order], times[order]
-    indptr = np.zeros(len(nodes) + 1, dtype=np.int64)
-    np.add.at(indptr, src + 1, 1)
-    indptr = np.cumsum(indptr)
-    return ControlNetwork(nodes, indptr, dst.astype(np.int32), length, times, terminal_ids,
-                          margin_m, time.perf_counter() - start)
+                             radius_m, min(limits.v_down, limits.v_up) / limits.v_horizontal,
+                             keep=keep)
+    pairs = pairs[_clear_pairs(city, nodes, pairs, margin_m, progress)]
+    if keep is not None:  # number the kept nodes in order (terminals stay first)
+        new_index = np.cumsum(keep) - 1
+        nodes, pairs = nodes[keep], new_index[pairs]
+    indptr, indices = pairs_to_csr(pairs[:, 0], pairs[:, 1], len(nodes))
+    del pairs
+    length, times = _link_costs(nodes, indptr, indices, limits)
+    for arr in (nodes, indptr, indices, length, times):  # handed over, not copied
+        arr.setflags(write=False)
+    return ControlNetwork(nodes, indptr, indices, length, times, terminal_ids, margin_m,
+                          time.perf_counter() - start)
 
 
 def network_for(scenario, progress: bool = False) -> ControlNetwork:
@@ -371,7 +483,7 @@ def network_for(scenario, progress: bool = False) -> ControlNetwork:
         corner_offset_m=s.corner_offset_m, layer_step_m=s.layer_step_m,
         min_altitude_m=s.min_altitude_m, edge_spacing_m=s.edge_spacing_m,
         neighbours=s.neighbours, terminal_neighbours=s.terminal_neighbours,
-        radius_m=s.radius_m, progress=progress)
+        radius_m=s.radius_m, detail_radius_m=s.detail_radius_m, progress=progress)
 
 
 def denser_settings(settings):

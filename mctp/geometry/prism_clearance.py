@@ -11,21 +11,23 @@ radius ``margin`` (not a polygonal approximation), raised by ``margin``.
 from __future__ import annotations
 
 import numpy as np
+import shapely
 from numba import njit
 
 
 def polygon_edges(footprints) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Edges (e, 4) as x0 y0 x1 y1 of every ring, offsets (b + 1,) and boxes (b, 4)."""
-    edges, offsets, boxes = [], [0], []
-    for poly in footprints:
-        for ring in (poly.exterior, *poly.interiors):
-            xy = np.asarray(ring.coords)[:, :2]
-            edges.append(np.column_stack([xy[:-1], xy[1:]]))
-        offsets.append(offsets[-1] + sum(len(r.coords) - 1 for r in (poly.exterior,
-                                                                       *poly.interiors)))
-        boxes.append(poly.bounds)
-    return (np.concatenate(edges).astype(np.float64), np.array(offsets, dtype=np.int64),
-            np.array(boxes, dtype=np.float64))
+    """Edges (e, 4) as x0 y0 x1 y1 of every ring, offsets (b + 1,) and boxes (b, 4).
+
+    Per polygon its exterior ring's edges, then each hole's, in ring order.
+    """
+    polys = np.asarray(footprints, dtype=object)
+    rings, owner = shapely.get_rings(polys, return_index=True)
+    xy, ring_of = shapely.get_coordinates(rings, return_index=True)
+    same = ring_of[1:] == ring_of[:-1]  # consecutive vertices of one ring: an edge
+    edges = np.column_stack([xy[:-1][same], xy[1:][same]]).astype(np.float64)
+    per_poly = np.bincount(owner[ring_of[:-1][same]], minlength=len(polys))
+    offsets = np.concatenate([[0], np.cumsum(per_poly)]).astype(np.int64)
+    return edges, offsets, shapely.bounds(polys).astype(np.float64)
 
 
 @njit(cache=True, inline="always")
@@ -135,14 +137,32 @@ def _crosses_cell(px, py, qx, qy, x0, y0, x1, y1):
     return True
 
 
-@njit(cache=True)
-def segment_blocked(ax, ay, az, bx, by, bz, grid, cell_start, cell_items, stamp, tag,
-                     edges, offsets, roofs, margin):
-    """Whether segment a->b breaks the margin of a building listed in the cells it crosses.
+@njit(cache=True, inline="always")
+def _hits_boxed(ax, ay, az, bx, by, bz, k, boxes, edges, offsets, roofs, margin):
+    """:func:`_hits` after a cheap rejection: the part of a->b below the raised roof must
+    meet building ``k``'s footprint box grown by the margin (``boxes``), else it keeps
+    the margin (every point within the margin of the footprint lies in that box)."""
+    top = roofs[k] + margin
+    if az > top and bz > top:
+        return False
+    dz = bz - az
+    t0, t1 = 0.0, 1.0
+    if abs(dz) > 1e-12:
+        tc = (top - az) / dz
+        if az > top:
+            t0 = min(1.0, max(0.0, tc))
+        if bz > top:
+            t1 = min(1.0, max(0.0, tc))
+    if not _crosses_cell(ax + t0 * (bx - ax), ay + t0 * (by - ay), ax + t1 * (bx - ax),
+                         ay + t1 * (by - ay), boxes[k, 0], boxes[k, 1], boxes[k, 2],
+                         boxes[k, 3]):
+        return False
+    return _hits(ax, ay, az, bx, by, bz, k, edges, offsets, roofs, margin)
 
-    ``grid`` is ``x0, y0, cell, nx, ny``; ``stamp[k] == tag`` marks building ``k`` as
-    tested for this segment already.
-    """
+
+@njit(cache=True, inline="always")
+def _blocked(ax, ay, az, bx, by, bz, grid, cell_start, cell_items, stamp, tag, boxes,
+             use_boxes, edges, offsets, roofs, margin):
     gx, gy, cell = grid[0], grid[1], grid[2]
     nx, ny = int(grid[3]), int(grid[4])
     i0 = max(int((min(ax, bx) - gx) // cell), 0)
@@ -164,27 +184,54 @@ def segment_blocked(ax, ay, az, bx, by, bz, grid, cell_start, cell_items, stamp,
                 if stamp[k] == tag:
                     continue
                 stamp[k] = tag
-                if _hits(ax, ay, az, bx, by, bz, k, edges, offsets, roofs, margin):
+                if use_boxes:
+                    if _hits_boxed(ax, ay, az, bx, by, bz, k, boxes, edges, offsets, roofs,
+                                   margin):
+                        return True
+                elif _hits(ax, ay, az, bx, by, bz, k, edges, offsets, roofs, margin):
                     return True
     return False
 
 
 @njit(cache=True)
-def grid_segments_clear(a, b, grid, cell_start, cell_items, edges, offsets, roofs, margin):
+def segment_blocked(ax, ay, az, bx, by, bz, grid, cell_start, cell_items, stamp, tag,
+                    edges, offsets, roofs, margin):
+    """Whether segment a->b breaks the margin of a building listed in the cells it crosses.
+
+    ``grid`` is ``x0, y0, cell, nx, ny``; ``stamp[k] == tag`` marks building ``k`` as
+    tested for this segment already.
+    """
+    return _blocked(ax, ay, az, bx, by, bz, grid, cell_start, cell_items, stamp, tag, edges,
+                    False, edges, offsets, roofs, margin)
+
+
+@njit(cache=True)
+def segment_blocked_boxed(ax, ay, az, bx, by, bz, grid, cell_start, cell_items, stamp, tag,
+                          boxes, edges, offsets, roofs, margin):
+    """:func:`segment_blocked` with each building first rejected by its grown box
+    (``boxes``, :attr:`PrismIndex.boxes`): the same answer, fewer exact tests."""
+    return _blocked(ax, ay, az, bx, by, bz, grid, cell_start, cell_items, stamp, tag, boxes,
+                    True, edges, offsets, roofs, margin)
+
+
+@njit(cache=True, nogil=True)
+def grid_segments_clear(a, b, grid, cell_start, cell_items, boxes, edges, offsets, roofs,
+                        margin):
     """Clearance of every segment ``a[s] -> b[s]`` through the grid index."""
     n = a.shape[0]
     out = np.ones(n, dtype=np.bool_)
     stamp = np.full(roofs.shape[0], -1, dtype=np.int64)
     for s in range(n):
-        if segment_blocked(a[s, 0], a[s, 1], a[s, 2], b[s, 0], b[s, 1], b[s, 2], grid,
-                            cell_start, cell_items, stamp, s, edges, offsets, roofs, margin):
+        if segment_blocked_boxed(a[s, 0], a[s, 1], a[s, 2], b[s, 0], b[s, 1], b[s, 2], grid,
+                                 cell_start, cell_items, stamp, s, boxes, edges, offsets,
+                                 roofs, margin):
             out[s] = False
     return out
 
 
 @njit(cache=True)
-def grid_ranges_clear(xyz, first, last, grid, cell_start, cell_items, edges, offsets, roofs,
-                      margin):
+def grid_ranges_clear(xyz, first, last, grid, cell_start, cell_items, boxes, edges, offsets,
+                      roofs, margin):
     """For each range ``r``, whether the polyline ``xyz[first[r]:last[r] + 1]`` is clear."""
     out = np.ones(first.shape[0], dtype=np.bool_)
     stamp = np.full(roofs.shape[0], -1, dtype=np.int64)
@@ -192,9 +239,10 @@ def grid_ranges_clear(xyz, first, last, grid, cell_start, cell_items, edges, off
     for r in range(first.shape[0]):
         for s in range(first[r], last[r]):
             tag += 1
-            if segment_blocked(xyz[s, 0], xyz[s, 1], xyz[s, 2], xyz[s + 1, 0],
-                                xyz[s + 1, 1], xyz[s + 1, 2], grid, cell_start, cell_items,
-                                stamp, tag, edges, offsets, roofs, margin):
+            if segment_blocked_boxed(xyz[s, 0], xyz[s, 1], xyz[s, 2], xyz[s + 1, 0],
+                                     xyz[s + 1, 1], xyz[s + 1, 2], grid, cell_start,
+                                     cell_items, stamp, tag, boxes, edges, offsets, roofs,
+                                     margin):
                 out[r] = False
                 break
     return out
@@ -226,6 +274,7 @@ class PrismIndex:
         self.roofs = np.ascontiguousarray(heights_m, dtype=np.float64)
         self.margin_m = float(margin_m)
         grown = boxes + np.array([-1.0, -1.0, 1.0, 1.0]) * (self.margin_m + 1e-6)
+        self.boxes = np.ascontiguousarray(grown)
         x0, y0 = grown[:, 0].min(), grown[:, 1].min()
         nx = int((grown[:, 2].max() - x0) // cell_m) + 1
         ny = int((grown[:, 3].max() - y0) // cell_m) + 1
@@ -233,22 +282,20 @@ class PrismIndex:
         i1 = ((grown[:, 2] - x0) // cell_m).astype(np.int64)
         j0 = ((grown[:, 1] - y0) // cell_m).astype(np.int64)
         j1 = ((grown[:, 3] - y0) // cell_m).astype(np.int64)
-        cells, items = [], []
-        for k in range(len(boxes)):
-            ii, jj = np.meshgrid(np.arange(i0[k], i1[k] + 1), np.arange(j0[k], j1[k] + 1),
-                                 indexing="ij")
-            cells.append((ii * ny + jj).ravel())
-            items.append(np.full(ii.size, k, dtype=np.int64))
-        cells = np.concatenate(cells)
-        items = np.concatenate(items)
+        # every cell (i, j) of each building's box, building by building, i then j
+        wide, tall = i1 - i0 + 1, j1 - j0 + 1
+        items = np.repeat(np.arange(len(boxes), dtype=np.int64), wide * tall)
+        rank = np.arange(len(items)) - np.repeat(np.cumsum(wide * tall) - wide * tall,
+                                                 wide * tall)
+        cells = ((i0[items] + rank // tall[items]) * ny + j0[items] + rank % tall[items])
         order = np.argsort(cells, kind="stable")
         self.cell_items = np.ascontiguousarray(items[order])
         self.cell_start = np.searchsorted(cells[order], np.arange(nx * ny + 1)).astype(np.int64)
         self.grid = np.array([x0, y0, float(cell_m), float(nx), float(ny)])
 
     def _args(self) -> tuple:
-        return (self.grid, self.cell_start, self.cell_items, self.edges, self.offsets,
-                self.roofs, self.margin_m)
+        return (self.grid, self.cell_start, self.cell_items, self.boxes, self.edges,
+                self.offsets, self.roofs, self.margin_m)
 
     def segments_clear(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """True for each segment ``a[s] -> b[s]`` that keeps the margin."""

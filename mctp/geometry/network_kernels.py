@@ -1,0 +1,124 @@
+"""Compiled steps of the control network's build (numba): sector choice, pair dedupe, CSR.
+
+The network's candidate links come from KD-tree queries (scipy); what follows them was
+numpy sorting and ``np.unique`` over tens of millions of pairs on a large city. These
+kernels do the same in one pass each, with the same results:
+
+- :func:`sector_pairs`: per row of a nearest-neighbour query, the first (nearest)
+  valid column in each angular sector;
+- :func:`unique_pairs`: the distinct undirected pairs ``i < j`` of a list of pairs, in
+  lexicographic order (a counting sort by ``i``, then a sort of each row's few ``j``);
+- :func:`pairs_to_csr`: both directions of the undirected pairs as CSR rows with sorted
+  columns (row ``r``: the ``i`` of pairs ``(i, r)``, then the ``j`` of pairs ``(r, j)``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, nogil=True)
+def sector_pairs(xy, rows, targets, dist, hit, sectors):
+    """Per row, the first valid query column in each angular sector: ``(row, target)``.
+
+    ``dist, hit`` are a KD-tree query's ``(r, k)`` results for the points ``xy[rows]``
+    over ``xy[targets]`` (nearest first; ``hit == len(targets)`` where none). A column is
+    valid when finite and farther than 1e-9; its sector is ``floor((atan2(dy, dx) + pi)
+    / (2 pi) * sectors)`` (at most ``sectors - 1``) of its offset ``(dx, dy)``, the same
+    arithmetic as the numpy build's.
+    """
+    r, k = dist.shape
+    out_a = np.empty(r * min(k, sectors), dtype=np.int32)
+    out_b = np.empty(r * min(k, sectors), dtype=np.int32)
+    seen = np.zeros(sectors, dtype=np.bool_)
+    n = 0
+    two_pi = 2 * np.pi
+    for i in range(r):
+        seen[:] = False
+        found = 0
+        src = rows[i]
+        for c in range(k):
+            if found == sectors:
+                break
+            d = dist[i, c]
+            if not (np.isfinite(d) and d > 1e-9):
+                continue
+            other = targets[hit[i, c]]
+            dx = xy[other, 0] - xy[src, 0]
+            dy = xy[other, 1] - xy[src, 1]
+            s = int((np.arctan2(dy, dx) + np.pi) / two_pi * sectors)
+            s = min(s, sectors - 1)
+            if not seen[s]:
+                seen[s] = True
+                found += 1
+                out_a[n] = src
+                out_b[n] = other
+                n += 1
+    return out_a[:n], out_b[:n]
+
+
+@njit(cache=True, nogil=True)
+def unique_pairs(a, b, n):
+    """The distinct pairs ``(min, max)`` of ``a[e], b[e]`` without loops, sorted.
+
+    Returns ``(i, j)`` int64 arrays with ``i < j``, in lexicographic order (what
+    ``np.unique`` of the keys ``i * n + j`` gives).
+    """
+    m = a.shape[0]
+    start = np.zeros(n + 1, dtype=np.int64)
+    for e in range(m):
+        if a[e] != b[e]:
+            start[min(a[e], b[e]) + 1] += 1
+    for v in range(n):
+        start[v + 1] += start[v]
+    fill = start[:-1].copy()
+    col = np.empty(start[n], dtype=np.int64)
+    for e in range(m):
+        i, j = a[e], b[e]
+        if i == j:
+            continue
+        lo, hi = (i, j) if i < j else (j, i)
+        col[fill[lo]] = hi
+        fill[lo] += 1
+    out_i = np.empty(start[n], dtype=np.int64)
+    out_j = np.empty(start[n], dtype=np.int64)
+    count = 0
+    for v in range(n):
+        row = np.sort(col[start[v]:start[v + 1]])
+        last = -1
+        for x in row:
+            if x != last:
+                out_i[count] = v
+                out_j[count] = x
+                count += 1
+                last = x
+    return out_i[:count], out_j[:count]
+
+
+@njit(cache=True, nogil=True)
+def pairs_to_csr(pi, pj, n):
+    """CSR ``indptr, indices`` of both directions of the sorted undirected pairs.
+
+    ``pi < pj`` and the pairs in lexicographic order (:func:`unique_pairs`); each row's
+    columns come out sorted: the smaller neighbours (pairs ``(i, r)``, by ``i``), then the
+    larger ones (pairs ``(r, j)``, by ``j``).
+    """
+    m = pi.shape[0]
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    for e in range(m):
+        indptr[pi[e] + 1] += 1
+        indptr[pj[e] + 1] += 1
+    for v in range(n):
+        indptr[v + 1] += indptr[v]
+    fill = indptr[:-1].copy()
+    indices = np.empty(2 * m, dtype=np.int32)
+    for e in range(m):
+        r = pj[e]
+        indices[fill[r]] = pi[e]
+        fill[r] += 1
+    for e in range(m):
+        r = pi[e]
+        indices[fill[r]] = pj[e]
+        fill[r] += 1
+    return indptr, indices
