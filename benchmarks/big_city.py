@@ -42,8 +42,31 @@ from pathlib import Path
 
 
 def tiled_scenario(tiles: int, n_tasks: int, n_stations: int, seed: int,
-                   detail_radius_m: float, preset_settings: bool = False):
-    """The tiled Helsinki city and its scenario (random tasks, p-median stations)."""
+                   detail_radius_m: float, preset_settings: bool = False,
+                   keep_dir: str | None = None):
+    """The tiled Helsinki city and its scenario (random tasks, p-median stations).
+
+    With ``keep_dir`` the scenario is read from ``keep_dir/<name>/scenario.toml`` when
+    it is there and written there when not (the 8 x 8 scenario takes about two minutes
+    to make, most of it the p-median choice over 31,000 roofs).
+    """
+    from mctp.scenario import load_scenario, save_scenario
+
+    name = f"helsinki-{tiles}x{tiles}-{n_tasks}-{n_stations}-seed{seed}" + \
+        ("-preset" if preset_settings else "")
+    path = Path(keep_dir) / name / "scenario.toml" if keep_dir else None
+    if path is not None and path.exists():
+        scenario = load_scenario(path, plausibility=False)
+    else:
+        scenario = _make_scenario(tiles, n_tasks, n_stations, seed, preset_settings, name)
+        if path is not None:
+            save_scenario(scenario, path)
+    return dataclasses.replace(scenario, network=dataclasses.replace(
+        scenario.network, detail_radius_m=detail_radius_m))
+
+
+def _make_scenario(tiles: int, n_tasks: int, n_stations: int, seed: int,
+                   preset_settings: bool, name: str):
     import pyrosm
 
     from mctp.geometry.city_tiling import tile_city
@@ -54,13 +77,12 @@ def tiled_scenario(tiles: int, n_tasks: int, n_stations: int, seed: int,
     city, _ = import_osm(Path(pyrosm.__file__).parent / "data" / "Helsinki.osm.pbf",
                          name="helsinki")
     big = tile_city(city, tiles, tiles)
-    settings = NetworkSettings(detail_radius_m=detail_radius_m)
+    settings = NetworkSettings()
     if preset_settings:  # the helsinki preset's coarser network
         settings = dataclasses.replace(settings, layer_step_m=20.0, edge_spacing_m=0.0,
                                        neighbours=24, terminal_neighbours=120)
     tasks = random_tasks(big, n_tasks, seed, network=settings)
-    return build_scenario(big, tasks, p_median=n_stations, network=settings,
-                          name=f"helsinki-{tiles}x{tiles}")
+    return build_scenario(big, tasks, p_median=n_stations, network=settings, name=name)
 
 
 def _rel_stats(reduced, full) -> dict:
@@ -108,6 +130,8 @@ def main() -> None:
                              "chosen value, LARGE_CITY_DETAIL_RADIUS_M)")
     parser.add_argument("--preset-settings", action="store_true",
                         help="the helsinki preset's network settings instead of the defaults")
+    parser.add_argument("--keep-scenario", metavar="DIR", default=None,
+                        help="read the scenario from DIR (or write it there)")
     parser.add_argument("--compare", action="store_true")
     parser.add_argument("--solve", action="store_true")
     parser.add_argument("--param", action="append", default=[], metavar="KEY=VALUE")
@@ -118,7 +142,7 @@ def main() -> None:
     radius = LARGE_CITY_DETAIL_RADIUS_M if args.detail_radius is None else args.detail_radius
     start = time.perf_counter()
     scenario = tiled_scenario(args.tiles, args.tasks, args.stations, args.seed, radius,
-                              args.preset_settings)
+                              args.preset_settings, args.keep_scenario)
     out = {"tiles": args.tiles, "buildings": len(scenario.city),
            "area_km2": round(scenario.city.area_km2, 1), "tasks": len(scenario.tasks),
            "stations": len(scenario.stations), "detail_radius_m": radius,

@@ -164,8 +164,9 @@ class NetworkSettings:
 
     ``detail_radius_m > 0`` builds a reduced network for large cities: beyond that
     distance (horizontally) from every terminal only each building's roof-clearance ring
-    is kept, and the network is the full network's subgraph on the kept nodes (every
-    link between two of them, and no other). ``0`` (the default) builds the full network.
+    and the nodes above 90% of the roofs (plus the margin) are kept, and the network is
+    the full network's subgraph on the kept nodes (every link between two of them, and
+    no other). ``0`` (the default) builds the full network.
     """
 
     margin_m: float = 5.0

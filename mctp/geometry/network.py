@@ -176,25 +176,24 @@ def control_points(city: City, margin_m: float, corner_offset_m: float, layer_st
 def layered_points(city: City, margin_m: float, corner_offset_m: float, layer_step_m: float,
                    min_altitude_m: float, edge_spacing_m: float = 0.0
                    ) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`control_points` and, for each, whether it is a roof-clearance point."""
+    """:func:`control_points` and each one's ring counted from its building's top (0: the
+    roof-clearance ring, 1: the highest layer below it, ...)."""
     layers = np.arange(min_altitude_m, city.heights_m.max() + margin_m, layer_step_m)
-    chunks, roof_flags = [], []
+    chunks, ranks = [], []
     for ring, h in zip(corner_points(city, margin_m + corner_offset_m, edge_spacing_m),
                        city.heights_m, strict=True):
         zs = layers[layers < h + margin_m]
         roof = h + margin_m + corner_offset_m
         zs = np.append(zs, roof)
         chunks.append(np.column_stack([np.tile(ring, (len(zs), 1)), np.repeat(zs, len(ring))]))
-        flag = np.zeros(len(zs) * len(ring), dtype=bool)
-        flag[-len(ring):] = True
-        roof_flags.append(flag)
+        ranks.append(np.repeat(np.arange(len(zs) - 1, -1, -1), len(ring)))
     pts = np.concatenate(chunks)
-    is_roof = np.concatenate(roof_flags)
+    rank = np.concatenate(ranks)
     x0, y0, x1, y1 = city.bounds
     inside = (pts[:, 0] >= x0) & (pts[:, 0] <= x1) & (pts[:, 1] >= y0) & (pts[:, 1] <= y1)
-    pts, is_roof = pts[inside], is_roof[inside]
+    pts, rank = pts[inside], rank[inside]
     clear = city.points_clear(pts, margin_m)
-    return pts[clear], is_roof[clear]
+    return pts[clear], rank[clear]
 
 
 #: Spacing of the exit points around the roof of a building that holds a terminal.
@@ -350,19 +349,27 @@ def _candidate_links(nodes: np.ndarray, layers: np.ndarray, n_terminals: int, ne
     return np.column_stack([first, second])
 
 
+#: Far from the terminals a reduced network keeps the nodes above this quantile of the
+#: roof heights plus the margin (see :func:`detail_mask`).
+FAR_ROOF_QUANTILE = 0.9
+
+
 def detail_mask(nodes: np.ndarray, is_roof: np.ndarray, n_terminals: int,
-                detail_radius_m: float) -> np.ndarray | None:
+                detail_radius_m: float, floor_z: float = np.inf) -> np.ndarray | None:
     """Which nodes a network with ``detail_radius_m`` keeps (``None``: all, when 0).
 
-    The terminals, every node within ``detail_radius_m`` (horizontally) of a terminal and,
-    farther away, each building's roof-clearance ring (``is_roof``): far from the
-    terminals routes fly over the roofs, so the corners on the layers below are left out.
+    The terminals and every node within ``detail_radius_m`` (horizontally) of a terminal;
+    farther away, each building's roof-clearance ring (``is_roof``) and the nodes at or
+    above ``floor_z``. Far from the terminals routes fly over the roofs and around the
+    tall buildings (in the full network 96% of the nodes that routes between terminals
+    use more than 300 m from every terminal are roof-clearance points, on Helsinki
+    tiled 3 x 3), so the corners on the layers below the roofscape are left out.
     """
     if detail_radius_m <= 0:
         return None
     dist, _ = cKDTree(nodes[:n_terminals, :2]).query(
         nodes[:, :2], k=1, distance_upper_bound=detail_radius_m, workers=build_workers())
-    keep = np.isfinite(dist) | is_roof
+    keep = np.isfinite(dist) | is_roof | (nodes[:, 2] >= floor_z)
     keep[:n_terminals] = True
     return keep
 
@@ -442,13 +449,14 @@ terminal_neighbours, radius_m, detail_radius_m
         bld = city.building_at(terminals_xyz[k], margin_m)
         raise InputError(f"terminal '{terminal_ids[k]}' at {terminals_xyz[k].round(2).tolist()} "
                          f"is within the {margin_m:g} m safety margin of building '{bld}'")
-    points, is_roof = layered_points(city, margin_m, corner_offset_m, layer_step_m,
-                                     min_altitude_m, edge_spacing_m)
+    points, rank = layered_points(city, margin_m, corner_offset_m, layer_step_m,
+                                  min_altitude_m, edge_spacing_m)
     exits = rooftop_exit_points(city, terminals_xyz, margin_m + corner_offset_m)
     nodes = np.concatenate([terminals_xyz, points, exits])
     keep = detail_mask(nodes, np.concatenate([np.zeros(len(terminals_xyz), dtype=bool),
-                                              is_roof, np.ones(len(exits), dtype=bool)]),
-                       len(terminals_xyz), detail_radius_m)
+                                              rank == 0, np.ones(len(exits), dtype=bool)]),
+                       len(terminals_xyz), detail_radius_m,
+                       float(np.quantile(city.heights_m, FAR_ROOF_QUANTILE)) + margin_m)
     layers = layer_index(nodes[:, 2], min_altitude_m, layer_step_m)
     pairs = _candidate_links(nodes, layers, len(terminals_xyz), neighbours, terminal_neighbours,
                              radius_m, min(limits.v_down, limits.v_up) / limits.v_horizontal,

@@ -53,3 +53,51 @@ def test_links_identical_to_the_numpy_build(seed, spacing, neighbours):
     assert np.array_equal(net.indices, indices)
     assert np.array_equal(net.length_m, length)
     assert np.array_equal(net.time_s, times)
+
+
+def test_reduced_network_is_the_full_network_on_the_kept_nodes():
+    """``detail_radius_m``: the full network's subgraph on :func:`detail_mask`'s nodes.
+
+    Every link between two kept nodes is there with its length and time, no other link
+    is; so a route of the full network through kept nodes only is a route of the reduced
+    one (same time), and no reduced route is faster than the full one.
+    """
+    from scipy.sparse.csgraph import dijkstra
+
+    from mctp.geometry.network import FAR_ROOF_QUANTILE, detail_mask
+
+    city, terminals = _small_case(5)
+    terminals = terminals[:4]
+    limits = KinematicLimits.from_uav(UavModel())
+    ids = [f"t{k}" for k in range(len(terminals))]
+    common = dict(neighbours=12, terminal_neighbours=60, radius_m=250.0, edge_spacing_m=0.0)
+    full = build_network(city, terminals, ids, limits, **common)
+    reduced = build_network(city, terminals, ids, limits, detail_radius_m=150.0, **common)
+    points, rank = layered_points(city, 5.0, 2.0, 10.0, 10.0, 0.0)
+    n_exits = full.n_nodes - len(terminals) - len(points)
+    is_roof = np.concatenate([np.zeros(len(terminals), bool), rank == 0, np.ones(n_exits, bool)])
+    keep = detail_mask(full.nodes_xyz, is_roof, len(terminals), 150.0,
+                       np.quantile(city.heights_m, FAR_ROOF_QUANTILE) + 5.0)
+    assert 0.2 < keep.mean() < 0.9  # the case reduces something, and keeps something
+    assert np.array_equal(reduced.nodes_xyz, full.nodes_xyz[keep])
+    idx = np.flatnonzero(keep)
+    for weight in ("time_s", "length_m"):
+        sub = full.matrix(weight)[idx][:, idx]
+        mine = reduced.matrix(weight)
+        assert (sub != mine).nnz == 0
+        assert np.array_equal(sub.indptr, mine.indptr)
+    t = len(terminals)
+    dist_full, pred = dijkstra(full.matrix(), indices=np.arange(t), return_predecessors=True)
+    dist_red = dijkstra(reduced.matrix(), indices=np.arange(t))
+    inside = 0
+    for i in range(t):
+        for j in range(t):
+            assert dist_red[i, j] >= dist_full[i, j] - 1e-9
+            v, path_kept = j, True
+            while v != i:
+                path_kept &= bool(keep[v])
+                v = pred[i, v]
+            if path_kept and i != j:
+                inside += 1
+                assert dist_red[i, j] == pytest.approx(dist_full[i, j], rel=1e-12)
+    assert inside > 0
