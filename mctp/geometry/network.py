@@ -32,8 +32,13 @@ from scipy.spatial import cKDTree
 
 from mctp.errors import InputError
 from mctp.geometry.city import City
-from mctp.geometry.kinematics import KinematicLimits, min_link_time
-from mctp.geometry.network_kernels import pairs_to_csr, sector_pairs, unique_pairs
+from mctp.geometry.kinematics import KinematicLimits
+from mctp.geometry.network_kernels import (
+    csr_link_costs,
+    pairs_to_csr,
+    sector_pairs,
+    unique_pairs,
+)
 from mctp.progress import progress_steps
 
 #: Height is stretched by this factor when looking for a point's nearest neighbours.
@@ -258,7 +263,15 @@ def _sector_links(nodes: np.ndarray, rows: np.ndarray, tree: cKDTree, targets: n
     return np.column_stack([a, b]).astype(np.int64)
 
 
-def _sector_pairs(nodes, rows, tree, targets, k, sectors, radius_m):
+def _sector_pairs(nodes, rows, tree, targets, k, sectors, radius_m, nearest_k=0):
+    """:func:`_sector_links` as two int32 arrays, and with ``nearest_k > 0`` also the
+    pairs of :func:`_nearest_pairs` with ``k = nearest_k`` from the same query.
+
+    A row's ``nearest_k`` nearest are the first ``nearest_k`` columns of its ``k``
+    nearest unless the two columns around that cut are equally far (then which of the
+    tied points the smaller query returns is the KD-tree's choice): such rows are queried
+    again with ``nearest_k``, so the pairs are exactly those of the separate query.
+    """
     k = min(k, len(targets))
     xy = np.ascontiguousarray(nodes[:, :2])
     firsts, seconds = [np.empty(0, np.int32)], [np.empty(0, np.int32)]
@@ -268,6 +281,17 @@ def _sector_pairs(nodes, rows, tree, targets, k, sectors, radius_m):
         a, b = sector_pairs(xy, part, targets, dist, hit, sectors)
         firsts.append(a)
         seconds.append(b)
+        if nearest_k > 0:
+            kn = min(nearest_k, k)
+            tied = (dist[:, kn - 1] == dist[:, kn]) if kn < k else np.zeros(len(part), bool)
+            tied &= np.isfinite(dist[:, kn - 1])
+            ok = np.isfinite(dist[:, :kn]) & ~tied[:, None]
+            firsts.append(np.broadcast_to(part[:, None], ok.shape)[ok].astype(np.int32))
+            seconds.append(targets[hit[:, :kn][ok]].astype(np.int32))
+            if tied.any():
+                a, b = _nearest_pairs(nodes, part[tied], tree, targets, kn, radius_m)
+                firsts.append(a)
+                seconds.append(b)
     return np.concatenate(firsts), np.concatenate(seconds)
 
 
@@ -323,6 +347,10 @@ def _candidate_links(nodes: np.ndarray, layers: np.ndarray, n_terminals: int, ne
             if other not in trees:
                 continue
             k = min(neighbours + (other == lv), len(by_layer[other]))
+            if sectors > 0 and 4 * neighbours > k:  # one query for both kinds of links
+                add(*_sector_pairs(nodes, rows, trees[other], by_layer[other],
+                                   4 * neighbours, sectors, radius_m, nearest_k=k))
+                continue
             add(*_nearest_pairs(nodes, rows, trees[other], by_layer[other], k, radius_m))
             if sectors > 0:
                 add(*_sector_pairs(nodes, rows, trees[other], by_layer[other],
@@ -394,23 +422,6 @@ def _clear_pairs(city: City, nodes: np.ndarray, pairs: np.ndarray, margin_m: flo
     return clear
 
 
-def _link_costs(nodes: np.ndarray, indptr: np.ndarray, indices: np.ndarray,
-                limits: KinematicLimits, rows_per_chunk: int = 65_536
-                ) -> tuple[np.ndarray, np.ndarray]:
-    """Length and minimum flight time of every directed CSR link (in row chunks)."""
-    length = np.empty(len(indices))
-    times = np.empty(len(indices))
-    n = len(indptr) - 1
-    for r0 in range(0, n, rows_per_chunk):
-        r1 = min(n, r0 + rows_per_chunk)
-        lo, hi = indptr[r0], indptr[r1]
-        src = np.repeat(np.arange(r0, r1), np.diff(indptr[r0:r1 + 1]))
-        delta = nodes[indices[lo:hi]] - nodes[src]
-        length[lo:hi] = np.linalg.norm(delta, axis=1)
-        times[lo:hi] = min_link_time(np.hypot(delta[:, 0], delta[:, 1]), delta[:, 2], limits)
-    return length, times
-
-
 def build_network(city: City, terminals_xyz: np.ndarray, terminal_ids, limits: KinematicLimits,
                   margin_m: float = 5.0, corner_offset_m: float = 2.0,
                   layer_step_m: float = 10.0, min_altitude_m: float = 10.0,
@@ -467,7 +478,8 @@ terminal_neighbours, radius_m, detail_radius_m
         nodes, pairs = nodes[keep], new_index[pairs]
     indptr, indices = pairs_to_csr(pairs[:, 0], pairs[:, 1], len(nodes))
     del pairs
-    length, times = _link_costs(nodes, indptr, indices, limits)
+    length, times = csr_link_costs(np.ascontiguousarray(nodes), indptr, indices,
+                                   limits.v_horizontal, limits.v_up, limits.v_down)
     for arr in (nodes, indptr, indices, length, times):  # handed over, not copied
         arr.setflags(write=False)
     return ControlNetwork(nodes, indptr, indices, length, times, terminal_ids, margin_m,

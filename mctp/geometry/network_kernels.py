@@ -122,3 +122,26 @@ def pairs_to_csr(pi, pj, n):
         indices[fill[r]] = pj[e]
         fill[r] += 1
     return indptr, indices
+
+
+@njit(cache=True, nogil=True)
+def csr_link_costs(nodes, indptr, indices, v_horizontal, v_up, v_down):
+    """Length and minimum flight time of every directed CSR link.
+
+    The arithmetic of the numpy build: ``sqrt((dx^2 + dy^2) + dz^2)`` and
+    ``max(hypot(dx, dy) / v_h, dz / v_up if dz > 0 else -dz / v_down)``
+    (:func:`mctp.geometry.kinematics.min_link_time`).
+    """
+    m = indices.shape[0]
+    length = np.empty(m)
+    times = np.empty(m)
+    for r in range(indptr.shape[0] - 1):
+        for e in range(indptr[r], indptr[r + 1]):
+            o = indices[e]
+            dx = nodes[o, 0] - nodes[r, 0]
+            dy = nodes[o, 1] - nodes[r, 1]
+            dz = nodes[o, 2] - nodes[r, 2]
+            length[e] = np.sqrt(dx * dx + dy * dy + dz * dz)
+            vertical = dz / v_up if dz > 0.0 else -dz / v_down
+            times[e] = max(np.hypot(dx, dy) / v_horizontal, vertical)
+    return length, times
