@@ -101,3 +101,19 @@ def test_reduced_network_is_the_full_network_on_the_kept_nodes():
                 inside += 1
                 assert dist_red[i, j] == pytest.approx(dist_full[i, j], rel=1e-12)
     assert inside > 0
+
+
+def test_detail_radius_is_a_checked_setting_in_the_cache_key(virtual_scenario):
+    """``detail_radius_m``: refused below 0, written to the scenario, part of the key."""
+    import dataclasses
+
+    from mctp.errors import InputError
+    from mctp.geometry.geometry_cache import geometry_key
+    from mctp.scenario import NetworkSettings, scenario_to_dict
+
+    with pytest.raises(InputError, match="detail_radius_m"):
+        NetworkSettings(detail_radius_m=-1.0)
+    reduced = dataclasses.replace(virtual_scenario, network=dataclasses.replace(
+        virtual_scenario.network, detail_radius_m=300.0))
+    assert scenario_to_dict(reduced)["network"]["detail_radius_m"] == 300.0
+    assert geometry_key(reduced) != geometry_key(virtual_scenario)
