@@ -15,7 +15,13 @@ then an exact segment-versus-prism test with the margin keeps the collision-free
 
 Link cost is the minimum flight time under the horizontal, climb and descent speed
 limits (:func:`mctp.geometry.kinematics.min_link_time`); links store length and time,
-both directions, as CSR arrays.
+both directions, as CSR arrays. The KD-tree queries and the clearance tests run on both
+cores (threads), the per-pair steps in :mod:`mctp.geometry.network_kernels`.
+
+For large cities ``detail_radius_m > 0`` keeps only the nodes of :func:`detail_mask`
+(all near the terminals; far from them the roof rings and the points above the
+roofscape) and the links between them: the full network's subgraph on those nodes,
+built without making the rest.
 """
 
 from __future__ import annotations

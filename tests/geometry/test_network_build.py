@@ -117,3 +117,20 @@ def test_detail_radius_is_a_checked_setting_in_the_cache_key(virtual_scenario):
         virtual_scenario.network, detail_radius_m=300.0))
     assert scenario_to_dict(reduced)["network"]["detail_radius_m"] == 300.0
     assert geometry_key(reduced) != geometry_key(virtual_scenario)
+
+
+def test_same_links_on_one_thread_or_two(monkeypatch):
+    """The queries and clearance tests split over threads give the same network."""
+    import mctp.geometry.network as network
+
+    city, terminals = _small_case(11)
+    limits = KinematicLimits.from_uav(UavModel())
+    ids = [f"t{k}" for k in range(len(terminals))]
+    monkeypatch.setattr(network, "CLEAR_CHUNK", 997)  # many chunks for the threads
+    built = []
+    for workers in (1, 2):
+        monkeypatch.setattr(network, "build_workers", lambda w=workers: w)
+        built.append(build_network(city, terminals, ids, limits, neighbours=10,
+                                   terminal_neighbours=40, radius_m=200.0))
+    for name in ("nodes_xyz", "indptr", "indices", "length_m", "time_s"):
+        assert np.array_equal(getattr(built[0], name), getattr(built[1], name))
