@@ -7,7 +7,7 @@ kernels do the same in one pass each, with the same results:
 - :func:`sector_pairs`: per row of a nearest-neighbour query, the first (nearest)
   valid column in each angular sector;
 - :func:`unique_pairs`: the distinct undirected pairs ``i < j`` of a list of pairs, in
-  lexicographic order (a counting sort by ``i``, then a sort of each row's few ``j``);
+  lexicographic order (two stable counting sorts);
 - :func:`pairs_to_csr`: both directions of the undirected pairs as CSR rows with sorted
   columns (row ``r``: the ``i`` of pairs ``(i, r)``, then the ``j`` of pairs ``(r, j)``).
 """
@@ -63,37 +63,49 @@ def unique_pairs(a, b, n):
     """The distinct pairs ``(min, max)`` of ``a[e], b[e]`` without loops, sorted.
 
     Returns ``(i, j)`` int64 arrays with ``i < j``, in lexicographic order (what
-    ``np.unique`` of the keys ``i * n + j`` gives).
+    ``np.unique`` of the keys ``i * n + j`` gives): two stable counting sorts (by ``j``,
+    then by ``i``), then equal neighbours dropped; O(m + n), no comparison sort.
     """
     m = a.shape[0]
-    start = np.zeros(n + 1, dtype=np.int64)
+    count = np.zeros(n + 1, dtype=np.int64)
+    kept = 0
     for e in range(m):
         if a[e] != b[e]:
-            start[min(a[e], b[e]) + 1] += 1
+            count[max(a[e], b[e]) + 1] += 1
+            kept += 1
     for v in range(n):
-        start[v + 1] += start[v]
-    fill = start[:-1].copy()
-    col = np.empty(start[n], dtype=np.int64)
+        count[v + 1] += count[v]
+    by_hi = np.empty(kept, dtype=np.int64)  # pair indices ordered by their larger end
     for e in range(m):
-        i, j = a[e], b[e]
-        if i == j:
-            continue
-        lo, hi = (i, j) if i < j else (j, i)
-        col[fill[lo]] = hi
-        fill[lo] += 1
-    out_i = np.empty(start[n], dtype=np.int64)
-    out_j = np.empty(start[n], dtype=np.int64)
-    count = 0
+        if a[e] != b[e]:
+            hi = max(a[e], b[e])
+            by_hi[count[hi]] = e
+            count[hi] += 1
+    count[:] = 0
+    for e in range(m):
+        if a[e] != b[e]:
+            count[min(a[e], b[e]) + 1] += 1
     for v in range(n):
-        row = np.sort(col[start[v]:start[v + 1]])
-        last = -1
-        for x in row:
-            if x != last:
-                out_i[count] = v
-                out_j[count] = x
-                count += 1
-                last = x
-    return out_i[:count], out_j[:count]
+        count[v + 1] += count[v]
+    order = np.empty(kept, dtype=np.int64)  # then stably by the smaller end
+    for q in range(kept):
+        e = by_hi[q]
+        lo = min(a[e], b[e])
+        order[count[lo]] = e
+        count[lo] += 1
+    out_i = np.empty(kept, dtype=np.int64)
+    out_j = np.empty(kept, dtype=np.int64)
+    found = 0
+    last_i, last_j = -1, -1
+    for q in range(kept):
+        e = order[q]
+        i, j = min(a[e], b[e]), max(a[e], b[e])
+        if i != last_i or j != last_j:
+            out_i[found] = i
+            out_j[found] = j
+            found += 1
+            last_i, last_j = i, j
+    return out_i[:found], out_j[:found]
 
 
 @njit(cache=True, nogil=True)
