@@ -1,4 +1,4 @@
-"""The control network's link generation as it was before the compiled rewrite (session 5).
+"""The control network's link generation as it was before the compiled rewrite (issue 11).
 
 A plain numpy copy kept as the oracle of ``tests/geometry/test_network_build.py``: the
 compiled candidate generation and CSR assembly of :mod:`mctp.geometry.network` must give
