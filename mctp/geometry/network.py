@@ -399,7 +399,7 @@ def detail_mask(nodes: np.ndarray, is_roof: np.ndarray, n_terminals: int,
     use more than 300 m from every terminal are roof-clearance points, on Helsinki
     tiled 3 x 3), so the corners on the layers below the roofscape are left out.
     """
-    if detail_radius_m <= 0:
+    if detail_radius_m <= 0 or n_terminals == 0:
         return None
     dist, _ = cKDTree(nodes[:n_terminals, :2]).query(
         nodes[:, :2], k=1, distance_upper_bound=detail_radius_m, workers=build_workers())
