@@ -9,7 +9,8 @@ control network with ``--detail-radius`` (``NetworkSettings.detail_radius_m``; 0
 full network). Prints one JSON line::
 
     .venv/bin/python benchmarks/big_city.py [--tiles 8] [--tasks 200] [--stations 20]
-        [--seed 1] [--detail-radius M] [--compare] [--solve] [--param K=V ...]
+        [--seed 1] [--detail-radius M] [--keep-scenario DIR] [--compare [--compare-legs]]
+        [--solve] [--param K=V ...]
 
 ``network_s`` is the network's build alone (``network_for``); ``peak_rss_mb`` the
 process's peak resident memory after it (the scenario is built first, in the same
@@ -22,6 +23,9 @@ by route time on the full network, each task's 5 nearest stations, both ways:
 difference ``reduced / full - 1`` at p50, p95 and max, and how many pairs are unchanged.
 The reduced network is a subgraph of the full one, so no difference is negative. Run it
 on a tiling small enough for the full network (2 or 3).
+
+``--compare-legs`` (with ``--compare``) also builds the flight data on both networks and
+compares the built legs' times (``leg_quality``; every leg up to 100 terminals).
 
 ``--solve`` then runs the scenario end to end as ``mctp solve --upper deap --lower
 highs`` does (sparse flight data, the GA with ``--param`` settings, the final holds) and
@@ -119,6 +123,27 @@ def compare_routes(scenario, reduced, full) -> dict:
             "lost": int(np.sum(off & ~np.isfinite(red_t)))}
 
 
+def compare_legs(scenario, reduced, full) -> dict:
+    """Built leg times (smoothed trajectories) on the reduced vs the full network."""
+    import numpy as np
+
+    from mctp.geometry.flight_data import FlightData
+
+    full_scenario = dataclasses.replace(
+        scenario, network=dataclasses.replace(scenario.network, detail_radius_m=0.0))
+    red = FlightData.compute(scenario, reduced)
+    ref = FlightData.compute(full_scenario, full)
+    built = ~np.eye(len(ref.time_s), dtype=bool)
+    for data in (red, ref):
+        if data.estimated is not None:
+            built &= ~data.estimated
+    rel = red.time_s[built] / ref.time_s[built] - 1.0
+    return {"legs": int(built.sum()), "unchanged": int(np.sum(np.abs(rel) < 1e-12)),
+            "p50": float(np.median(rel)), "p95": float(np.quantile(rel, 0.95)),
+            "max": float(rel.max()), "min": float(rel.min()),
+            "over_0.1%": int(np.sum(rel > 1e-3)), "over_1%": int(np.sum(rel > 1e-2))}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tiles", type=int, default=8)
@@ -133,6 +158,7 @@ def main() -> None:
     parser.add_argument("--keep-scenario", metavar="DIR", default=None,
                         help="read the scenario from DIR (or write it there)")
     parser.add_argument("--compare", action="store_true")
+    parser.add_argument("--compare-legs", action="store_true")
     parser.add_argument("--solve", action="store_true")
     parser.add_argument("--param", action="append", default=[], metavar="KEY=VALUE")
     args = parser.parse_args()
@@ -162,6 +188,8 @@ def main() -> None:
         out.update(full_network_s=round(time.perf_counter() - t0, 2), full_nodes=full.n_nodes,
                    full_links=full.n_links)
         out["quality"] = compare_routes(scenario, network, full)
+        if args.compare_legs:
+            out["leg_quality"] = compare_legs(scenario, network, full)
     if args.solve:
         out["solve"] = solve_end_to_end(scenario, network, args.seed, args.param)
     print(json.dumps(out), flush=True)
