@@ -69,6 +69,9 @@ class ControlNetwork:
         Clearance that every link keeps from every building.
     build_s
         Wall time of the build.
+
+    Arrays are kept read-only: a writable one is copied, a read-only one (the builder's
+    own, tens of millions of links on a large city) is taken as is.
     """
 
     nodes_xyz: np.ndarray
