@@ -34,7 +34,7 @@ import time
 
 
 def _run(n_tasks: int, seed: int, dense: bool, params: dict, validate_plan: bool,
-         loop_lower: str | None, queue) -> None:
+         loop_lower: str | None, sizes: dict, queue) -> None:
     import tempfile
     from pathlib import Path
 
@@ -48,7 +48,8 @@ def _run(n_tasks: int, seed: int, dense: bool, params: dict, validate_plan: bool
     t1 = time.perf_counter()
     network = network_for(scenario)
     t2 = time.perf_counter()
-    data = FlightData.compute(scenario, network, nearest=None if dense else "auto")
+    data = FlightData.compute(scenario, network, nearest=None if dense else sizes["nearest"],
+                              station_nearest=sizes["station_nearest"])
     t3 = time.perf_counter()
     schedule = solve(scenario, upper="deap", lower="highs", seed=seed, params=params or None,
                      flight_data=data, loop_lower=loop_lower)
@@ -103,6 +104,12 @@ def main() -> None:
     parser.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
                         help="GA parameter, e.g. generations=50")
     parser.add_argument("--validate", action="store_true", help="validate every plan")
+    parser.add_argument("--nearest", type=int, default=None,
+                        help="sparse runs: nearest terminals whose legs are built "
+                             "(default: the scenario's [flight_data] nearest)")
+    parser.add_argument("--station-nearest", type=int, default=None,
+                        help="sparse runs: nearest stations whose legs each task has built "
+                             "(default: the scenario's)")
     parser.add_argument("--loop-lower", default=None,
                         help="lower backend inside the GA (default: highs; none: final only)")
     args = parser.parse_args()
@@ -110,16 +117,19 @@ def main() -> None:
     for item in args.param:
         key, _, value = item.partition("=")
         params[key] = float(value) if "." in value else int(value)
+    sizes = {"nearest": "auto" if args.nearest is None else args.nearest,
+             "station_nearest": "auto" if args.station_nearest is None
+             else args.station_nearest}
     rows = []
     for n in args.sizes:
         for seed in args.seeds:
-            row = _fresh(n, seed, False, params, args.validate, args.loop_lower)
+            row = _fresh(n, seed, False, params, args.validate, args.loop_lower, sizes)
             row["load_avg"] = os.getloadavg()[0]
             print(json.dumps(row), flush=True)
             rows.append(row)
         if args.dense_at == n:
             for seed in args.seeds:
-                row = _fresh(n, seed, True, params, args.validate, args.loop_lower)
+                row = _fresh(n, seed, True, params, args.validate, args.loop_lower, sizes)
                 row["load_avg"] = os.getloadavg()[0]
                 print(json.dumps(row), flush=True)
                 rows.append(row)

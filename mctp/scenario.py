@@ -23,6 +23,7 @@ from mctp.input_files import load_toml
 from mctp.scenario_types import (
     ConflictRules,
     Fleet,
+    FlightDataSettings,
     NetworkSettings,
     ObjectiveWeights,
     Station,
@@ -35,8 +36,8 @@ from mctp.scenario_types import (
 
 SCENARIO_FORMAT = "mctp.scenario/1"
 
-__all__ = ["SCENARIO_FORMAT", "ConflictRules", "Fleet", "NetworkSettings", "ObjectiveWeights",
-           "Scenario", "Station", "Task", "UavModel", "Xyz", "load_scenario",
+__all__ = ["SCENARIO_FORMAT", "ConflictRules", "FlightDataSettings", "Fleet", "NetworkSettings",
+           "ObjectiveWeights", "Scenario", "Station", "Task", "UavModel", "Xyz", "load_scenario",
            "save_scenario", "scenario_to_dict", "scenario_to_toml", "within"]
 
 
@@ -55,6 +56,7 @@ class Scenario:
     city_file: str = "city.geojson"
     source: str = "<scenario>"
     fleet: Fleet = field(default_factory=Fleet)
+    flight_data: FlightDataSettings = field(default_factory=FlightDataSettings)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "stations", tuple(self.stations))
@@ -178,7 +180,7 @@ def read_table(table: Any, cls: type, where: str) -> Any:
 
 
 _TOP_KEYS = ("format", "name", "city", "uav", "objective", "conflicts", "network", "fleet",
-             "stations", "tasks")
+             "flight_data", "stations", "tasks")
 
 
 def _entities(doc: dict, key: str, cls: type, where: str) -> list:
@@ -234,6 +236,8 @@ def load_scenario(path: str | Path, plausibility: bool = True) -> Scenario:
         city_file=city_table["file"],
         source=where,
         fleet=read_table(doc.get("fleet", {}), Fleet, f"{where}: fleet"),
+        flight_data=read_table(doc.get("flight_data", {}), FlightDataSettings,
+                               f"{where}: flight_data"),
     )
     if plausibility:
         from mctp.plausibility import enforce
@@ -244,7 +248,8 @@ def load_scenario(path: str | Path, plausibility: bool = True) -> Scenario:
 
 
 def scenario_to_dict(scenario: Scenario) -> dict:
-    """The TOML document of ``scenario`` as a plain dict (``fleet`` only when set)."""
+    """The TOML document of ``scenario`` as a plain dict (``fleet`` and ``flight_data``
+    only when set)."""
     doc = {
         "format": SCENARIO_FORMAT,
         "name": scenario.name,
@@ -259,6 +264,8 @@ def scenario_to_dict(scenario: Scenario) -> dict:
     if scenario.fleet != Fleet():
         doc["fleet"] = {k: v for k, v in dataclasses.asdict(scenario.fleet).items()
                         if v is not None}
+    if scenario.flight_data != FlightDataSettings():
+        doc["flight_data"] = dataclasses.asdict(scenario.flight_data)
     return doc
 
 
@@ -278,7 +285,7 @@ def scenario_to_toml(scenario: Scenario) -> str:
     """The scenario as TOML text, one line per value and ``xyz`` arrays inline."""
     doc = scenario_to_dict(scenario)
     lines = [f"{k} = {_toml_value(doc[k])}" for k in ("format", "name")]
-    for table in ("city", "uav", "objective", "conflicts", "network", "fleet"):
+    for table in ("city", "uav", "objective", "conflicts", "network", "fleet", "flight_data"):
         if table not in doc:
             continue
         lines += ["", f"[{table}]"] + [f"{k} = {_toml_value(v)}" for k, v in doc[table].items()]

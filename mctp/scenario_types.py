@@ -181,6 +181,28 @@ class NetworkSettings:
 
 
 @dataclass(frozen=True)
+class FlightDataSettings:
+    """Which legs sparse flight data builds up front (scenarios above 100 terminals).
+
+    Each terminal's legs to and from its ``nearest`` nearest terminals, and each task's
+    legs to and from its ``station_nearest`` nearest stations, are built (nearest by the
+    straight-line flight time); every other leg is a calibrated estimate until a plan
+    uses it, when it is built (:meth:`mctp.geometry.flight_data.FlightData.compute`).
+    Larger values build more legs up front: slower, and the search sees fewer estimates.
+    """
+
+    nearest: int = 10
+    station_nearest: int = 3
+
+    def __post_init__(self) -> None:
+        for name in ("nearest", "station_nearest"):
+            value = getattr(self, name)
+            require(isinstance(value, int) and not isinstance(value, bool),
+                     f"{name} must be an integer, got {value!r}")
+            require(value >= 1, f"{name} must be >= 1, got {value}")
+
+
+@dataclass(frozen=True)
 class Fleet:
     """How many drones may fly: ``min_uavs`` to ``max_uavs`` (``None``: one per station).
 

@@ -6,7 +6,7 @@ import argparse
 import json
 
 from mctp.cli.output import console, dump_json
-from mctp.cli.parser import add_group
+from mctp.cli.parser import add_group, add_sparse_sizes, with_sparse_sizes
 from mctp.cli_guards import add_no_cache, add_strict
 from mctp.errors import InputError
 
@@ -37,6 +37,7 @@ def register(sub) -> None:
     p.add_argument("-o", "--output", help="write the matrices as .npz")
     p.add_argument("--json", action="store_true")
     add_no_cache(p)
+    add_sparse_sizes(p)
     add_strict(p)
     p.set_defaults(func=cmd_flight_data)
 
@@ -108,7 +109,7 @@ def cmd_flight_data(args: argparse.Namespace) -> int:
     from mctp.geometry.geometry_cache import cached_flight_data
     from mctp.scenario import load_scenario
 
-    scenario = load_scenario(args.scenario)
+    scenario = with_sparse_sizes(load_scenario(args.scenario), args)
     data, _ = cached_flight_data(scenario, progress=not args.json, use_cache=not args.no_cache)
     summary = flight_summary(data)
     if args.output:

@@ -35,3 +35,39 @@ def parse_params(pairs: list[str] | None) -> dict:
         except json.JSONDecodeError:
             out[key] = value
     return out
+
+
+def _at_least_one(text: str) -> int:
+    """An ``argparse`` type: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got '{text}'") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got '{text}'")
+    return value
+
+
+def add_sparse_sizes(parser) -> None:
+    """Add ``--nearest K`` and ``--station-nearest S``: the scenario's ``[flight_data]``
+    sizes of sparse flight data, overridden for this run."""
+    parser.add_argument("--nearest", type=_at_least_one, metavar="K",
+                        help="sparse flight data: build each terminal's legs to and from its "
+                             "K nearest terminals (default: the scenario's [flight_data] "
+                             "nearest, 10)")
+    parser.add_argument("--station-nearest", type=_at_least_one, metavar="S",
+                        help="sparse flight data: build each task's legs to and from its S "
+                             "nearest stations (default: [flight_data] station_nearest, 3)")
+
+
+def with_sparse_sizes(scenario, args: argparse.Namespace):
+    """``scenario`` with ``--nearest`` / ``--station-nearest`` (when given) as its
+    ``[flight_data]`` settings."""
+    import dataclasses
+
+    change = {name: getattr(args, name) for name in ("nearest", "station_nearest")
+              if getattr(args, name, None) is not None}
+    if not change:
+        return scenario
+    return dataclasses.replace(scenario, flight_data=dataclasses.replace(
+        scenario.flight_data, **change))

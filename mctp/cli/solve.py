@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from mctp.cli.output import report_plan
-from mctp.cli.parser import parse_params
+from mctp.cli.parser import add_sparse_sizes, parse_params, with_sparse_sizes
 from mctp.cli_guards import add_force, add_no_cache, add_strict
 
 
@@ -52,6 +52,7 @@ def register(sub) -> None:
                    help="backend parameter, e.g. population=200 (repeatable)")
     p.add_argument("-o", "--output", required=True, help="PLAN.json")
     add_no_cache(p)
+    add_sparse_sizes(p)
     add_strict(p)
     p.set_defaults(func=cmd_solve)
 
@@ -63,6 +64,7 @@ def register(sub) -> None:
     p.add_argument("--time-limit", type=float, default=None, help="seconds (default 60)")
     p.add_argument("-o", "--output", required=True, help="PLAN2.json")
     add_no_cache(p)
+    add_sparse_sizes(p)
     add_strict(p)
     add_force(p)
     p.set_defaults(func=cmd_hold)
@@ -74,7 +76,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
     from mctp.kernel_warmup import warm_upper_kernels
     from mctp.scenario import load_scenario
 
-    scenario = load_scenario(args.scenario)
+    scenario = with_sparse_sizes(load_scenario(args.scenario), args)
     warm_upper_kernels(args.upper)  # first run: the GA compiles while the geometry builds
     schedule = solve(scenario, upper=args.upper, lower=args.lower, seed=args.seed,
                      time_limit_s=args.time_limit, params=parse_params(args.param),
@@ -91,7 +93,7 @@ def cmd_hold(args: argparse.Namespace) -> int:
     from mctp.models.plan_binding import load_plan_for
     from mctp.scenario import load_scenario
 
-    scenario = load_scenario(args.scenario)
+    scenario = with_sparse_sizes(load_scenario(args.scenario), args)
     schedule = hold(scenario, load_plan_for(scenario, args.plan, args.force), args.lower,
                     time_limit_s=args.time_limit, progress=True, cache=not args.no_cache)
     schedule.save(args.output)

@@ -43,6 +43,7 @@ from mctp.geometry.process_pool import fork_pool_allowed
 from mctp.geometry.routing import RouteRefiner, RouteTable, best_route
 from mctp.geometry.trajectory import Trajectory, time_optimal_trajectory
 from mctp.progress import progress_steps
+from mctp.scenario_types import FlightDataSettings
 
 
 @dataclass(frozen=True)
@@ -229,8 +230,8 @@ class FlightData:
             nearest terminals by route time, between each task and its
             ``station_nearest`` nearest stations, and a calibration sample, and estimate
             the rest (see the module docstring). ``None``: build every leg (dense).
-            ``"auto"``: :data:`DEFAULT_NEAREST` above :data:`SPARSE_ABOVE_TERMINALS`
-            terminals, else dense.
+            ``"auto"``: the scenario's ``[flight_data] nearest`` above
+            :data:`SPARSE_ABOVE_TERMINALS` terminals, else dense (:func:`sparse_sizes`).
         workers
             Processes that search routes and build legs (``None``: both cores when
             there are over :data:`PARALLEL_ABOVE_LEGS` legs to build, or
@@ -238,7 +239,7 @@ class FlightData:
             result does not depend on it.
         station_nearest
             Sparse flight data: stations whose legs each task has built (``None``: every
-            station; ``"auto"``: :data:`DEFAULT_STATION_NEAREST`).
+            station; ``"auto"``: the scenario's ``[flight_data] station_nearest``).
 
         Raises
         ------
@@ -254,10 +255,7 @@ class FlightData:
             raise InputError("network: its terminals differ from the scenario's; rebuild it")
         announce_compilation(progress)
         t = network.n_terminals
-        if nearest == "auto":
-            nearest = DEFAULT_NEAREST if t > SPARSE_ABOVE_TERMINALS else None
-        if station_nearest == "auto":
-            station_nearest = DEFAULT_STATION_NEAREST
+        nearest, station_nearest = sparse_sizes(scenario, nearest, station_nearest)
         if nearest is not None and nearest < t - 1:
             return cls._sparse(scenario, network, progress, nearest, station_nearest,
                                workers, start)
@@ -297,24 +295,24 @@ class FlightData:
         near.check_connected(network, scenario.source)
         limits = KinematicLimits.from_uav(scenario.uav)
         line = near.straight_time_s(np.array([x.xyz for x in scenario.terminals]), limits)
-        route_time, _ = near.near_route_times(network, line, n_s, nearest,
-                                              station_nearest or 0, workers)
         t_legs = time.perf_counter()
         refiner = RouteRefiner.for_city(scenario.city, network.margin_m,
                                         scenario.network.corner_offset_m, limits)
-        build, calibration = sparse.legs_to_build(route_time, n_s, nearest, station_nearest)
-        routes = RouteTable.on_demand(network, np.full(t, np.inf), line)
+        # nearest by the straight-line bound: no search needed to rank (see sparse_legs)
+        build, calibration = sparse.legs_to_build(line, n_s, nearest, station_nearest)
+        # legs into a station are searched backwards from it (one search per station)
+        routes = RouteTable.on_demand(network, np.full(t, np.inf), line,
+                                      np.r_[np.ones(n_s), np.full(t - n_s, np.inf)])
         builder = LegBuilder(routes, scenario.city, limits, refiner)
-        jobs = sparse.source_jobs(build, route_time, line, near.FIRST_LIMIT_FACTOR,
-                                  near.FIRST_LIMIT_PLUS_S)
-        results = sparse.build_by_source(builder, jobs, workers, progress)
+        jobs = sparse.leg_jobs(build, line, n_s, near.FIRST_LIMIT_FACTOR,
+                               near.FIRST_LIMIT_PLUS_S)
+        results = sparse.build_by_job(builder, jobs, workers, progress)
         distance, times = np.zeros((t, t)), np.zeros((t, t))
         bound = line.copy()  # estimated legs: the straight-line bound
-        pairs = []
-        for (k, targets, _), (_, _, _, _, length, duration, flown) in zip(
-                jobs, results, strict=True):
-            distance[k, targets], times[k, targets], bound[k, targets] = length, duration, flown
-            pairs.append(np.column_stack([np.full(len(targets), k), targets]))
+        pairs = [job.pairs for job in jobs]
+        for p, (_, _, _, _, length, duration, flown) in zip(pairs, results, strict=True):
+            distance[p[:, 0], p[:, 1]], times[p[:, 0], p[:, 1]] = length, duration
+            bound[p[:, 0], p[:, 1]] = flown
         counts = np.concatenate([r[1] for r in results]) if results else np.zeros(0, int)
         legs = PackedLegs(np.concatenate(pairs) if pairs else np.zeros((0, 2), np.int64),
                           np.r_[0, np.cumsum(counts)].astype(np.int64),
@@ -378,11 +376,35 @@ class FlightData:
 #: :meth:`FlightData.compute` is sparse above this many terminals (``nearest="auto"``).
 SPARSE_ABOVE_TERMINALS = 100
 
-#: Nearest terminals (by route time) whose legs sparse flight data builds.
-DEFAULT_NEAREST = 40
+#: Nearest terminals whose legs sparse flight data builds, unless the scenario says
+#: (``[flight_data] nearest``).
+DEFAULT_NEAREST = FlightDataSettings().nearest
 
-#: Stations whose legs sparse flight data builds for each task (``station_nearest``).
-DEFAULT_STATION_NEAREST = 5
+#: Stations whose legs sparse flight data builds for each task, unless the scenario says
+#: (``[flight_data] station_nearest``).
+DEFAULT_STATION_NEAREST = FlightDataSettings().station_nearest
+
+
+def sparse_sizes(scenario, nearest: int | None | str = "auto",
+                 station_nearest: int | None | str = "auto") -> tuple[int | None, int | None]:
+    """The ``nearest`` and ``station_nearest`` that :meth:`FlightData.compute` uses.
+
+    ``"auto"`` takes the scenario's ``[flight_data]`` settings (``nearest`` only above
+    :data:`SPARSE_ABOVE_TERMINALS` terminals; dense, ``None``, at or below); ``nearest``
+    at or above the terminals less one is dense too.
+    """
+    settings = getattr(scenario, "flight_data", None) or FlightDataSettings()
+    t = len(scenario.terminal_ids)
+    if nearest == "auto":
+        nearest = settings.nearest if t > SPARSE_ABOVE_TERMINALS else None
+    if station_nearest == "auto":
+        station_nearest = settings.station_nearest
+    if nearest is not None and nearest >= t - 1:
+        nearest = None
+    if nearest is None:
+        station_nearest = None
+    return nearest, station_nearest
+
 
 #: Legs are built on several processes from this many on (``workers=None``).
 PARALLEL_ABOVE_LEGS = 3000

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 import shapely
 
-from mctp.geometry.flight_data import FlightData
+from mctp.geometry.flight_data import FlightData, sparse_sizes
 from mctp.geometry.kinematics import KinematicLimits
 from mctp.geometry.leg_store import PackedLegs
 from mctp.geometry.near_routes import straight_time_s
@@ -64,8 +64,11 @@ def _code_version() -> str:
     return digest.hexdigest()
 
 
-def geometry_key(scenario, nearest: int | None | str = "auto") -> str:
-    """The SHA-256 key of a scenario's geometry: everything its network and legs use."""
+def geometry_key(scenario, nearest: int | None | str = "auto",
+                 station_nearest: int | None | str = "auto") -> str:
+    """The SHA-256 key of a scenario's geometry: everything its network and legs use
+    (the sparse sizes as :func:`mctp.geometry.flight_data.sparse_sizes` resolves them)."""
+    nearest, station_nearest = sparse_sizes(scenario, nearest, station_nearest)
     digest = hashlib.sha256(_code_version().encode())
     city = scenario.city
     digest.update(b"".join(shapely.to_wkb(np.array(city.footprints, dtype=object),
@@ -76,7 +79,8 @@ def geometry_key(scenario, nearest: int | None | str = "auto") -> str:
     settings = {"ids": list(city.ids), "bounds": list(city.bounds),
                 "terminals": list(scenario.terminal_ids), "n_stations": len(scenario.stations),
                 "network": dataclasses.asdict(scenario.network),
-                "uav": dataclasses.asdict(scenario.uav), "nearest": nearest}
+                "uav": dataclasses.asdict(scenario.uav), "nearest": nearest,
+                "station_nearest": station_nearest}
     digest.update(json.dumps(settings, sort_keys=True, default=str).encode())
     return digest.hexdigest()
 
@@ -94,6 +98,8 @@ def _save(entry: Path, network: ControlNetwork, data: FlightData) -> None:
         np.save(tmp / "leg_xyz.npy", xyz_m)
         limit = data.routes.source_limit_s
         np.save(tmp / "source_limit_s.npy", np.zeros(0) if limit is None else limit)
+        into = data.routes.target_limit_s
+        np.save(tmp / "target_limit_s.npy", np.zeros(0) if into is None else into)
         if data.refiner is not None:  # its outlines take a second to make on a big city
             np.save(tmp / "outline_edges.npy", data.refiner.outline_edges)
         np.savez(tmp / "matrices.npz", distance_m=data.distance_m, time_s=data.time_s,
@@ -127,6 +133,7 @@ def _load(entry: Path, scenario) -> FlightData | None:
                           np.load(entry / "leg_t.npy", mmap_mode="r"),
                           np.load(entry / "leg_xyz.npy", mmap_mode="r"))
         limit = np.load(entry / "source_limit_s.npy")
+        into = np.load(entry / "target_limit_s.npy")
         edges = entry / "outline_edges.npy"
         outline = np.load(edges) if edges.exists() else None
     except (OSError, ValueError, KeyError, json.JSONDecodeError):
@@ -139,7 +146,7 @@ def _load(entry: Path, scenario) -> FlightData | None:
     return FlightData(scenario.terminal_ids, distance, times, route_time,
                       RouteTable.on_demand(network, limit if limit.size else None,
                                            _line_bound(scenario, limits) if limit.size
-                                           else None),
+                                           else None, into if into.size else None),
                       scenario.city, limits,
                       0.0, legs, {}, refiner, estimated if estimated.size else None,
                       meta.get("estimate"))
@@ -150,7 +157,8 @@ def _line_bound(scenario, limits: KinematicLimits) -> np.ndarray:
 
 
 def cached_flight_data(scenario, progress: bool = False, use_cache: bool = True,
-                       nearest: int | None | str = "auto", workers: int | None = None
+                       nearest: int | None | str = "auto", workers: int | None = None,
+                       station_nearest: int | None | str = "auto"
                        ) -> tuple[FlightData, dict]:
     """The flight data of ``scenario``, from the cache when it holds them.
 
@@ -162,8 +170,8 @@ def cached_flight_data(scenario, progress: bool = False, use_cache: bool = True,
         Show progress bars while building.
     use_cache
         ``False`` (or ``$MCTP_NO_CACHE`` set): build afresh and do not write the cache.
-    nearest, workers
-        As for :meth:`FlightData.compute`.
+    nearest, workers, station_nearest
+        As for :meth:`FlightData.compute` (``"auto"``: the scenario's ``[flight_data]``).
 
     Returns
     -------
@@ -174,7 +182,7 @@ def cached_flight_data(scenario, progress: bool = False, use_cache: bool = True,
     """
     if os.environ.get(NO_CACHE_ENV, "") not in ("", "0"):
         use_cache = False
-    key = geometry_key(scenario, nearest)
+    key = geometry_key(scenario, nearest, station_nearest)
     entry = cache_dir() / "geometry" / key[:40]
     info = {"cache": "off", "key": key[:16]}
     if use_cache:
@@ -189,7 +197,7 @@ def cached_flight_data(scenario, progress: bool = False, use_cache: bool = True,
     network = network_for(scenario, progress=progress)
     t1 = time.perf_counter()
     data = FlightData.compute(scenario, network, progress=progress, nearest=nearest,
-                              workers=workers)
+                              workers=workers, station_nearest=station_nearest)
     info.update(network_s=round(t1 - t0, 3), **(data.stage_s or {}))
     if use_cache:
         _save(entry, network, data)

@@ -60,6 +60,14 @@ class RouteTable:
         On-demand tables only: ``(t, t)`` straight-line bound of the route times
         (:func:`mctp.geometry.near_routes.straight_time_s`), where searches beyond a
         source's limit start.
+    target_limit_s
+        On-demand tables only, ``None`` or ``(t,)``: a route *into* terminal ``j`` with a
+        finite ``target_limit_s[j]`` comes from a search backwards from ``j`` (on the
+        reversed links) cut at that limit, as :attr:`source_limit_s` does forwards (cut
+        just beyond the source when it lies beyond, :meth:`target_search_limit`). Sparse
+        flight data routes the legs into stations so: one search per station serves
+        every task that returns to it, where a search from each task would have to
+        reach as far as its nearest stations.
 
     Notes
     -----
@@ -75,6 +83,7 @@ class RouteTable:
     alternative_predecessors: np.ndarray | None = None
     source_limit_s: np.ndarray | None = field(default=None, repr=False, compare=False)
     line_bound_s: np.ndarray | None = field(default=None, repr=False, compare=False)
+    target_limit_s: np.ndarray | None = field(default=None, repr=False, compare=False)
     _alternative_rows: dict = field(default_factory=dict, repr=False, compare=False)
     _rows: OrderedDict = field(default_factory=OrderedDict, repr=False, compare=False)
 
@@ -105,11 +114,66 @@ class RouteTable:
 
     @classmethod
     def on_demand(cls, network: ControlNetwork, source_limit_s: np.ndarray | None = None,
-                  line_bound_s: np.ndarray | None = None) -> RouteTable:
+                  line_bound_s: np.ndarray | None = None,
+                  target_limit_s: np.ndarray | None = None) -> RouteTable:
         """A table that runs each source's Dijkstra when a route from it is first asked
-        (cut at ``source_limit_s[source]`` for the targets within it, see the class)."""
+        (cut at ``source_limit_s[source]`` for the targets within it; routes into a
+        terminal with a finite ``target_limit_s`` searched backwards from it; see the
+        class)."""
         limits = None if source_limit_s is None else np.array(source_limit_s, dtype=float)
-        return cls(network, None, None, source_limit_s=limits, line_bound_s=line_bound_s)
+        into = None if target_limit_s is None else np.array(target_limit_s, dtype=float)
+        return cls(network, None, None, source_limit_s=limits, line_bound_s=line_bound_s,
+                   target_limit_s=into)
+
+    def backwards(self, target: int) -> bool:
+        """Whether routes into terminal ``target`` are searched backwards from it."""
+        return (self.target_limit_s is not None and target < len(self.target_limit_s)
+                and math.isfinite(self.target_limit_s[target]))
+
+    def search_to(self, target: int, limit: float, alternative: bool = False
+                  ) -> tuple[np.ndarray, np.ndarray] | np.ndarray:
+        """Route times to terminal ``target`` from every node and each node's successor
+        on its route, searched backwards up to ``limit`` (``alternative``: the alternative
+        routes' successors alone); kept as :meth:`search` keeps its searches."""
+        key = (int(target), float(limit), "to", *(("alternative",) if alternative else ()))
+        found = self._recall(key)
+        if found is None:
+            times, succ = dijkstra(self._matrix("alternative_to" if alternative else "to"),
+                                   directed=True, indices=key[0], return_predecessors=True,
+                                   limit=key[1])
+            found = self._keep(key, succ.astype(np.int32) if alternative
+                               else (times, succ.astype(np.int32)))
+        return found
+
+    def search_many_to(self, targets, limit: float, alternative: bool = False) -> None:
+        """:meth:`search_to` for several targets with one limit, in one call."""
+        tag = ("to", "alternative") if alternative else ("to",)
+        todo = [int(j) for j in targets if (int(j), float(limit), *tag) not in self._rows]
+        if not todo:
+            return
+        times, succ = dijkstra(self._matrix("alternative_to" if alternative else "to"),
+                               directed=True, indices=todo, return_predecessors=True,
+                               limit=float(limit))
+        times, succ = times.reshape(len(todo), -1), succ.reshape(len(todo), -1)
+        for r, j in enumerate(todo):
+            self._keep((j, float(limit), *tag), succ[r].astype(np.int32) if alternative
+                       else (times[r], succ[r].astype(np.int32)))
+
+    def target_search_limit(self, source: int, target: int) -> float:
+        """:meth:`search_limit` of a route searched backwards from ``target``: the
+        target's limit when its search reaches ``source``, else the ladder above it."""
+        limit = float(self.target_limit_s[target])
+        if np.isfinite(self.search_to(target, limit)[0][source]):
+            return limit
+        if self.line_bound_s is not None:
+            limit = max(limit, ON_DEMAND_LIMIT_FACTOR * float(self.line_bound_s[source, target])
+                        + ON_DEMAND_LIMIT_PLUS_S)
+        limit = 2.0 ** (math.ceil(4.0 * math.log2(max(limit, 1.0))) / 4.0)
+        while not math.isinf(limit):
+            if np.isfinite(self.search_to(target, limit)[0][source]):
+                return limit
+            limit = 2.0 * limit if limit < 1e7 else math.inf
+        return limit
 
     def search(self, source: int, limit: float = math.inf) -> tuple[np.ndarray, np.ndarray]:
         """Route times and predecessors from terminal ``source``, searched up to ``limit``
@@ -143,8 +207,12 @@ class RouteTable:
         """The link matrix weighted by ``name`` (``time_s`` or ``alternative``), made once."""
         cache = self._alternative_rows
         if name not in cache:
-            cache[name] = (_alternative_matrix(self.network) if name == "alternative"
-                           else self.network.matrix(name))
+            if name in ("to", "alternative_to"):  # the reversed links
+                cache[name] = self._matrix(
+                    "time_s" if name == "to" else "alternative").T.tocsr()
+            else:
+                cache[name] = (_alternative_matrix(self.network) if name == "alternative"
+                               else self.network.matrix(name))
         return cache[name]
 
     def _recall(self, key: tuple):
@@ -161,9 +229,11 @@ class RouteTable:
             rows.popitem(last=False)
         return value
 
-    def forget(self, source: int) -> None:
-        """Drop the searches kept for ``source`` (on-demand tables)."""
-        for key in [key for key in self._rows if key[0] == source]:
+    def forget(self, terminal: int, backwards: bool = False) -> None:
+        """Drop the searches kept from ``terminal`` (``backwards``: to it) (on-demand
+        tables)."""
+        for key in [key for key in self._rows
+                    if key[0] == terminal and ("to" in key[2:]) == backwards]:
             del self._rows[key]
 
     def search_limit(self, source: int, target: int) -> float:
@@ -195,6 +265,9 @@ class RouteTable:
     def within_source_limit(self, source: int, target: int) -> bool:
         """Whether the route to ``target`` comes from ``source``'s own search (always, but
         in an on-demand table with source limits, for targets beyond the limit)."""
+        if self.backwards(target):
+            return self.target_search_limit(source, target) == float(
+                self.target_limit_s[target])
         if self.source_limit_s is None:
             return True
         return self.search_limit(source, target) == float(self.source_limit_s[source])
@@ -209,12 +282,18 @@ class RouteTable:
 
     def time(self, source: int, target: int) -> float:
         """Shortest route time from terminal ``source`` to node ``target``."""
+        if self.backwards(target):
+            return float(self.search_to(target, self.target_search_limit(source, target))[0][
+                source])
         return float(self.row(source, target)[0][target])
 
     def alternative_node_path(self, source: int, target: int) -> np.ndarray:
         """Node indices of the alternative route from terminal ``source`` to ``target``."""
         if self.alternative_predecessors is not None:
             return self._walk(self.alternative_predecessors[source], source, target)
+        if self.backwards(target):
+            succ = self.search_to(target, self.target_search_limit(source, target), True)
+            return self._walk_forward(succ, source, target)
         if self.source_limit_s is not None:
             # alternative weights never exceed link times: the route's own limit suffices
             key = (int(source), self.search_limit(source, target), "alternative")
@@ -244,7 +323,19 @@ class RouteTable:
 
     def node_path(self, source: int, target: int) -> np.ndarray:
         """Node indices of the route from terminal ``source`` to node ``target``."""
+        if self.backwards(target):
+            succ = self.search_to(target, self.target_search_limit(source, target))[1]
+            return self._walk_forward(succ, source, target)
         return self._walk(self.row(source, target)[1], source, target)
+
+    def _walk_forward(self, succ: np.ndarray, source: int, target: int) -> np.ndarray:
+        """The path from ``source`` along the successors of a backwards search."""
+        if not np.isfinite(self.time(source, target)):
+            raise ValueError(f"no route from terminal {source} to node {target}")
+        path = [source]
+        while path[-1] != target:
+            path.append(int(succ[path[-1]]))
+        return np.array(path, dtype=np.int64)
 
     def _walk(self, pred: np.ndarray, source: int, target: int) -> np.ndarray:
         if not np.isfinite(self.time(source, target)):

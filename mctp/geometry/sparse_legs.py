@@ -1,13 +1,18 @@
 """Which legs sparse flight data builds, how it builds them, and how it estimates the rest.
 
 Sparse flight data (city scale, :meth:`mctp.geometry.flight_data.FlightData.compute`)
-builds, for every terminal, the legs to and from its ``nearest`` nearest terminals by
-route time, and for every task the legs to and from its ``station_nearest`` nearest
-stations by route time (where a sortie that needs a battery swap lands and takes off
-again), plus a calibration sample of the other legs. The legs are built grouped by
-their source terminal: one Dijkstra per source, cut at the route time of its farthest
-target (:meth:`mctp.geometry.routing.RouteTable.on_demand`), so no full route table is
-ever held. Every other matrix entry is the calibrated estimate ``a t_line + b`` (time)
+builds, for every terminal, the legs to and from its ``nearest`` nearest terminals, and
+for every task the legs to and from its ``station_nearest`` nearest stations (where a
+sortie that needs a battery swap lands and takes off again), plus a calibration sample
+of the other legs. *Nearest* is by the straight-line speed-limit time
+(:func:`mctp.geometry.near_routes.straight_time_s`), which needs no search: on the
+real-scale city with 200 tasks, 98-99.5% of each terminal's 5-40 nearest by route time
+are among its nearest by that bound, and the legs where the two disagree most (a
+building in the way of a short hop: the estimate is worst there) are the ones it ranks
+near, so they are built. The legs are built grouped by their source terminal: one
+Dijkstra per source, cut just beyond its farthest target
+(:meth:`mctp.geometry.routing.RouteTable.on_demand`), so no full route table is ever
+held. Every other matrix entry is the calibrated estimate ``a t_line + b`` (time)
 and ``c t_line + d`` (distance) of the straight-line speed-limit time ``t_line``
 (:func:`mctp.geometry.near_routes.straight_time_s`), fitted by least squares on half of
 the calibration sample; its relative errors on the other half are reported.
@@ -18,6 +23,7 @@ from __future__ import annotations
 import math
 import multiprocessing as mp
 import os
+from typing import NamedTuple
 
 import numpy as np
 
@@ -29,15 +35,15 @@ from mctp.progress import progress_steps
 #: Estimated legs that sparse flight data builds anyway to calibrate the estimate.
 CALIBRATION_LEGS = 200
 
-#: Calibration legs are drawn from this many per source terminal (few sources: few
-#: Dijkstra searches beyond the balls).
-CALIBRATION_PER_SOURCE = 10
+#: Calibration legs are drawn this many per source terminal: few sources, so few
+#: searches over most of the network (each costs about as much as 50 near legs).
+CALIBRATION_PER_SOURCE = 40
 
 #: Legs are built on several processes from this many on (``workers=None``).
 PARALLEL_ABOVE_LEGS = 3000
 
 
-def legs_to_build(route_time: np.ndarray, n_stations: int, nearest: int | None,
+def legs_to_build(rank_time: np.ndarray, n_stations: int, nearest: int | None,
                   station_nearest: int | None = None,
                   calibration_legs: int = CALIBRATION_LEGS, seed: int = 0
                   ) -> tuple[np.ndarray, np.ndarray]:
@@ -45,19 +51,22 @@ def legs_to_build(route_time: np.ndarray, n_stations: int, nearest: int | None,
 
     Parameters
     ----------
-    route_time
-        ``(t, t)`` network route times (``inf`` where not searched: far pairs).
+    rank_time
+        ``(t, t)`` times that rank the terminals (the straight-line bound; ``inf``: never
+        built unless the reverse leg is).
     n_stations
         Terminals ``0 .. n_stations - 1`` are stations.
     nearest
-        Each terminal's legs to and from its ``nearest`` nearest terminals by route time
-        are built; ``None``: every leg.
+        Each terminal's legs to and from its ``nearest`` nearest terminals by
+        ``rank_time`` are built; ``None``: every leg.
     station_nearest
-        Each task's legs to and from its ``station_nearest`` nearest stations by route
-        time are built; ``None``: every leg from or to a station.
+        Each task's legs to and from its ``station_nearest`` nearest stations by
+        ``rank_time`` are built; ``None``: every leg from or to a station.
     calibration_legs, seed
         Size of the random sample of the other legs that is built too, drawn
-        :data:`CALIBRATION_PER_SOURCE` from each of a few random source terminals.
+        :data:`CALIBRATION_PER_SOURCE` from each of a few random source terminals to
+        tasks (a leg into a station is searched backwards from it, and a far one would
+        make that station's search span the city).
 
     Returns
     -------
@@ -65,6 +74,7 @@ def legs_to_build(route_time: np.ndarray, n_stations: int, nearest: int | None,
         ``(t, t)`` boolean mask (the diagonal is False), and the calibration sample (flat
         indices into the matrix, within ``build``) in the order it was drawn.
     """
+    route_time = rank_time
     t = route_time.shape[0]
     off = ~np.eye(t, dtype=bool)
     if nearest is None or nearest >= t - 1:
@@ -89,6 +99,7 @@ def legs_to_build(route_time: np.ndarray, n_stations: int, nearest: int | None,
     build &= np.isfinite(route_time) | build.T  # never a pair nobody searched
     rng = np.random.default_rng(seed)
     rest = ~build & off
+    rest[:, :n_stations] = False  # legs into a station: its search would span the city
     sample: list[int] = []
     for k in rng.permutation(t):
         if len(sample) >= calibration_legs:
@@ -130,34 +141,56 @@ def calibrate(basis: np.ndarray, times: np.ndarray, distance: np.ndarray,
     return out
 
 
-def source_jobs(build: np.ndarray, route_time: np.ndarray, bound: np.ndarray,
-                first_factor: float, first_plus_s: float) -> list[tuple[int, np.ndarray, float]]:
-    """Per source terminal, its targets to build and the first limit of its search.
+class LegJob(NamedTuple):
+    """Legs that one cut search serves: from ``terminal`` to each of ``others``, or with
+    ``backwards`` from each of ``others`` into ``terminal`` (a search on the reversed
+    links, :meth:`mctp.geometry.routing.RouteTable.search_to`); ``limit`` is where the
+    search starts (:func:`search_jobs` doubles it until every leg is reached)."""
 
-    The limit is the route time of the farthest target that the balls found
-    (``route_time``), or for targets beyond them ``first_factor`` times their
-    straight-line bound plus ``first_plus_s``; :func:`build_source` doubles it until
-    every target is reached.
+    terminal: int
+    others: np.ndarray
+    limit: float
+    backwards: bool = False
+
+    @property
+    def pairs(self) -> np.ndarray:
+        """``(len(others), 2)`` the legs' ``(from, to)`` terminal pairs."""
+        mine = np.full(len(self.others), self.terminal)
+        return np.column_stack([self.others, mine] if self.backwards
+                               else [mine, self.others]).astype(np.int64)
+
+
+def leg_jobs(build: np.ndarray, bound: np.ndarray, n_backwards: int, first_factor: float,
+             first_plus_s: float) -> list[LegJob]:
+    """The searches that build the legs of ``build``.
+
+    Legs into terminals ``0 .. n_backwards - 1`` (the stations) are searched backwards
+    from them, one search per station for all its legs in; every other leg from its
+    source, one search per source. A search's first limit is ``first_factor`` times the
+    straight-line bound of its farthest leg plus ``first_plus_s``. The backward jobs
+    (the widest searches) come first.
     """
     jobs = []
+    for j in range(min(n_backwards, build.shape[0])):
+        sources = np.flatnonzero(build[:, j])
+        if len(sources):
+            jobs.append(LegJob(j, sources, float(first_factor * bound[sources, j].max()
+                                                 + first_plus_s), True))
     for k in range(build.shape[0]):
-        targets = np.flatnonzero(build[k])
-        if not len(targets):
-            continue
-        known = route_time[k, targets]
-        need = np.where(np.isfinite(known), known * (1.0 + 1e-9) + 1e-6,
-                        first_factor * bound[k, targets] + first_plus_s)
-        jobs.append((k, targets, float(need.max())))
+        targets = np.flatnonzero(build[k, n_backwards:]) + n_backwards
+        if len(targets):
+            jobs.append(LegJob(k, targets, float(first_factor * bound[k, targets].max()
+                                                 + first_plus_s)))
     return jobs
 
 
-def build_source(builder, source: int, targets: np.ndarray, limit: float) -> tuple:
-    """Build the legs from ``source`` to ``targets`` with one cut Dijkstra search.
+def build_job(builder, job: LegJob, limit: float) -> tuple:
+    """Build the legs of ``job`` with its one cut search, searched up to ``limit``.
 
     ``builder`` is a :class:`mctp.geometry.flight_data.LegBuilder` whose route table is
-    on demand with per-source limits; the limit that reaches every target is recorded
-    in it (``source_limit_s[source]``), so a later rebuild of any of these legs searches
-    the same way.
+    on demand with per-terminal limits; the limit that reaches every leg is recorded in
+    it (``source_limit_s[terminal]``, or ``target_limit_s`` backwards), so a later
+    rebuild of any of these legs searches the same way.
 
     Returns
     -------
@@ -167,22 +200,17 @@ def build_source(builder, source: int, targets: np.ndarray, limit: float) -> tup
         leg's length, duration and its flown polyline's speed-limit time.
     """
     table = builder.routes
-    while True:
-        times, _ = table.search(source, limit)
-        if np.isfinite(times[targets]).all() or math.isinf(limit):
-            break
-        limit = 2.0 * limit if 0.0 < limit < 1e7 else math.inf
-    table.source_limit_s[source] = limit
+    (table.target_limit_s if job.backwards else table.source_limit_s)[job.terminal] = limit
     t_parts, xyz_parts, lengths, durations, bounds = [], [], [], [], []
-    for j in targets.tolist():
-        xyz, leg = builder(source, j)
+    for k, j in job.pairs.tolist():
+        xyz, leg = builder(k, j)
         t_parts.append(leg.t_s)
         xyz_parts.append(leg.xyz_m)
         lengths.append(leg.length_m)
         durations.append(leg.duration_s)
         bounds.append(builder.refiner.time(xyz, builder.limits) if builder.refiner
                       else polyline_time_s(xyz, builder.limits))
-    table.forget(source)
+    table.forget(job.terminal, job.backwards)
     return (limit, np.array([len(t) for t in t_parts], dtype=np.int64),
             np.concatenate(t_parts), np.concatenate(xyz_parts), np.array(lengths),
             np.array(durations), np.array(bounds))
@@ -191,40 +219,49 @@ def build_source(builder, source: int, targets: np.ndarray, limit: float) -> tup
 _WORKER_BUILDER = None
 
 
-def search_sources(table, jobs: list) -> list[float]:
-    """The searches of a group of jobs, run together: each source's limit rounded up to
-    the ladder of :func:`mctp.geometry.near_routes.rung_s` and doubled until the search
-    reaches all its targets, sources with one limit in one call (routes and alternative
-    routes). Returns the limits."""
-    limits = [float(x) for x in rung_s(np.array([limit for _, _, limit in jobs]))]
+def _reached(table, job: LegJob, limit: float) -> bool:
+    if job.backwards:
+        return bool(np.isfinite(table.search_to(job.terminal, limit)[0][job.others]).all())
+    return bool(np.isfinite(table.search(job.terminal, limit)[0][job.others]).all())
+
+
+def search_jobs(table, jobs: list[LegJob]) -> list[float]:
+    """The searches of a group of jobs, run together: each job's limit rounded up to
+    the ladder of :func:`mctp.geometry.near_routes.rung_s` and doubled until its search
+    reaches all its legs, searches with one limit and direction in one call (routes and
+    alternative routes). Returns the limits."""
+    limits = [float(x) for x in rung_s(np.array([job.limit for job in jobs]))]
+
+    def run(indices, alternative=False):
+        for back in (True, False):
+            for limit in sorted({limits[i] for i in indices if jobs[i].backwards == back}):
+                group = [jobs[i].terminal for i in indices
+                         if jobs[i].backwards == back and limits[i] == limit]
+                many = table.search_many_to if back else table.search_many
+                many(group, limit, alternative=alternative)
+
     pending = list(range(len(jobs)))
     while pending:
-        for limit in sorted({limits[i] for i in pending}):
-            table.search_many([jobs[i][0] for i in pending if limits[i] == limit], limit)
+        run(pending)
         left = []
         for i in pending:
-            k, targets, _ = jobs[i]
-            times, _ = table.search(k, limits[i])
-            if not (np.isfinite(times[targets]).all() or math.isinf(limits[i])):
+            if not (_reached(table, jobs[i], limits[i]) or math.isinf(limits[i])):
                 limits[i] = 2.0 * limits[i] if limits[i] < 1e7 else math.inf
                 left.append(i)
         pending = left
-    for limit in sorted(set(limits)):
-        table.search_many([jobs[i][0] for i in range(len(jobs)) if limits[i] == limit], limit,
-                          alternative=True)
+    run(range(len(jobs)), alternative=True)
     return limits
 
 
-def build_sources(builder, jobs: list) -> list:
-    """:func:`build_source` for a group of jobs, their searches run together first
-    (:func:`search_sources`)."""
-    limits = search_sources(builder.routes, jobs)
-    return [build_source(builder, k, targets, limit)
-            for (k, targets, _), limit in zip(jobs, limits, strict=True)]
+def build_jobs(builder, jobs: list[LegJob]) -> list:
+    """:func:`build_job` for a group of jobs, their searches run together first
+    (:func:`search_jobs`)."""
+    limits = search_jobs(builder.routes, jobs)
+    return [build_job(builder, job, limit) for job, limit in zip(jobs, limits, strict=True)]
 
 
-def _build_sources(jobs: list) -> list:
-    return build_sources(_WORKER_BUILDER, jobs)
+def _build_jobs(jobs: list) -> list:
+    return build_jobs(_WORKER_BUILDER, jobs)
 
 
 def _build_pairs(groups: list) -> list:
@@ -256,22 +293,30 @@ def _on_pool(builder, work, items: list, workers: int, progress: bool, label: st
     return out
 
 
-def build_by_source(builder, jobs: list, workers: int | None = None,
-                    progress: bool = False, chunk: int = 8) -> list:
-    """:func:`build_source` for every job, on ``workers`` forked processes.
+def build_by_job(builder, jobs: list[LegJob], workers: int | None = None,
+                 progress: bool = False, chunk: int = 8) -> list:
+    """:func:`build_job` for every job, on ``workers`` forked processes.
 
-    Each source's legs are built the same way wherever they are built, so the answer
-    does not depend on ``workers``; the limits found are written into the builder's
-    route table here too. Returns the results in job order.
+    Each job's legs are built the same way wherever they are built, so the answer does
+    not depend on ``workers``; the limits found are written into the builder's route
+    table here too. Returns the results in job order.
     """
-    n_legs = sum(len(targets) for _, targets, _ in jobs)
+    n_legs = sum(len(job.others) for job in jobs)
     if workers is None:
         workers = min(os.cpu_count() or 1, 2) if n_legs >= PARALLEL_ABOVE_LEGS else 1
     groups = [jobs[lo:lo + chunk] for lo in range(0, len(jobs), chunk)]
-    out = _on_pool(builder, _build_sources, groups, workers, progress,
-                   "building leg trajectories")
-    for (k, _, _), result in zip(jobs, out, strict=True):
-        builder.routes.source_limit_s[k] = result[0]
+    last: list = []
+    if workers > 1 and len(groups) > 2 and fork_pool_allowed():
+        # the last group (small searches) here first: numba's kernels are loaded (or
+        # compiled) once, in this process, and the forked workers inherit them instead
+        # of each loading its own
+        last = build_jobs(builder, groups.pop())
+    out = _on_pool(builder, _build_jobs, groups, workers, progress,
+                   "building leg trajectories") + last
+    table = builder.routes
+    for job, result in zip(jobs, out, strict=True):
+        (table.target_limit_s if job.backwards else table.source_limit_s)[job.terminal] = \
+            result[0]
     return out
 
 

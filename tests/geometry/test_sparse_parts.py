@@ -1,4 +1,4 @@
-"""Parts of sparse flight data: ball searches, on-demand route limits, packed legs."""
+"""Parts of sparse flight data: backward searches, on-demand route limits, packed legs."""
 
 from __future__ import annotations
 
@@ -11,30 +11,39 @@ from scipy.sparse.csgraph import dijkstra
 from mctp.errors import InputError
 from mctp.geometry.kinematics import KinematicLimits
 from mctp.geometry.leg_store import PackedLegs
-from mctp.geometry.near_routes import check_connected, near_route_times, straight_time_s
+from mctp.geometry.near_routes import check_connected, straight_time_s
 from mctp.geometry.routing import RouteTable
 from mctp.geometry.trajectory import Trajectory
 
 
-def test_balls_hold_exact_route_times_of_the_nearest(virtual_scenario, virtual_network):
-    """Each ball's times equal the full Dijkstra's and hold the nearest terminals."""
+def test_routes_searched_backwards_are_shortest_and_flyable(virtual_scenario,
+                                                            virtual_network):
+    """Routes into a terminal searched backwards from it have the full Dijkstra's times,
+    run along links from source to target, and do not depend on what was asked before."""
     limits = KinematicLimits.from_uav(virtual_scenario.uav)
-    xyz = np.array([t.xyz for t in virtual_scenario.terminals])
-    line = straight_time_s(xyz, limits)
-    n_s = len(virtual_scenario.stations)
-    times, limit = near_route_times(virtual_network, line, n_s, 5, 2, workers=1)
+    line = straight_time_s(np.array([t.xyz for t in virtual_scenario.terminals]), limits)
     t = virtual_network.n_terminals
     full = dijkstra(virtual_network.matrix("time_s"), directed=True,
                     indices=np.arange(t))[:, :t]
-    found = np.isfinite(times)
-    assert np.array_equal(times[found], full[found])
     assert (full >= line - 1e-9).all()  # the straight line bounds every route
-    for k in range(t):
-        assert found[k].sum() - 1 >= 5 and found[k, :n_s].sum() - (k < n_s) >= 2
-        # every terminal within the searched limit is found
-        assert found[k][full[k] <= limit[k]].all()
-    two, _ = near_route_times(virtual_network, line, n_s, 5, 2, workers=2)
-    assert np.array_equal(two, times)
+    into = np.full(t, np.inf)
+    into[:3] = 15.0  # routes into terminals 0-2 backwards, cut at 15 s (then the ladder)
+    table = RouteTable.on_demand(virtual_network, np.full(t, np.inf), line, into)
+    assert table.backwards(1) and not table.backwards(3)
+    matrix = virtual_network.matrix("time_s")
+    pairs = [(k, j) for j in range(3) for k in range(t) if k != j]
+    paths = {}
+    for k, j in pairs:
+        assert table.time(k, j) == pytest.approx(full[k, j], rel=1e-12, abs=1e-9)
+        path = table.node_path(k, j)
+        assert path[0] == k and path[-1] == j
+        assert sum(matrix[a, b] for a, b in zip(path[:-1], path[1:], strict=True)) == \
+            pytest.approx(full[k, j], rel=1e-9)
+        paths[(k, j)] = path
+    again = RouteTable.on_demand(virtual_network, np.full(t, np.inf), line, into)
+    for k, j in reversed(pairs):
+        assert np.array_equal(again.node_path(k, j), paths[(k, j)])
+        assert len(again.alternative_node_path(k, j)) >= 2
 
 
 def test_on_demand_routes_do_not_depend_on_what_was_asked_before(virtual_network):
