@@ -11,12 +11,17 @@ and of total time (mean over the seeds)::
 
     .venv/bin/python benchmarks/scale.py [--sizes 50 200 500 1000 2000] [--seeds 1 2 3]
         [--dense-at 200] [--param generations=50 ...] [--validate] [--loop-lower none]
+        [--nearest K] [--station-nearest S]
 
 ``total_s`` is what ``mctp solve`` does with a scenario file: network, flight data (with
 their stages ``routes_s`` and ``legs_s``), the solve (``upper_s`` with its lower-level
 loop ``loop_s``, the final ``lower_s``) and writing the plan (``write_s``); making the
 scenario is ``scenario_s`` apart. ``peak_rss_mb`` is the run's own peak resident memory,
-``worker_peak_rss_mb`` the largest of its worker processes'.
+``worker_peak_rss_mb`` the largest of its worker processes'. ``cpu_s`` (the whole run,
+scenario included) and ``flight_data_cpu_s`` are CPU seconds of the run and its worker
+processes: on a shared machine they show the work where wall times show the load.
+Sparse runs build the scenario's ``[flight_data]`` sizes unless ``--nearest`` /
+``--station-nearest`` say otherwise.
 
 Targets (2 cores): 1,000 / 100 <= 120 s and <= 4 GB; 200 / 20 <= 30 s; 2,000 / 200
 <= 300 s; total time from 200 to 1,000 tasks <= 6x; at 200 tasks sparse F within 1% of
@@ -44,19 +49,23 @@ def _run(n_tasks: int, seed: int, dense: bool, params: dict, validate_plan: bool
     from mctp.scenario_presets import real_scale
 
     start = time.perf_counter()
+    cpu0 = _cpu_s()
     scenario = real_scale(seed=seed, n_tasks=n_tasks, n_stations=max(n_tasks // 10, 1))
     t1 = time.perf_counter()
     network = network_for(scenario)
     t2 = time.perf_counter()
+    cpu2 = _cpu_s()
     data = FlightData.compute(scenario, network, nearest=None if dense else sizes["nearest"],
                               station_nearest=sizes["station_nearest"])
     t3 = time.perf_counter()
+    cpu3 = _cpu_s()
     schedule = solve(scenario, upper="deap", lower="highs", seed=seed, params=params or None,
                      flight_data=data, loop_lower=loop_lower)
     t4 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         schedule.save(Path(tmp) / "plan.json")
     t5 = time.perf_counter()
+    cpu5 = _cpu_s()
     stats = schedule.stats
     upper = stats.get("upper", {})
     lower = stats.get("lower", {})
@@ -68,7 +77,8 @@ def _run(n_tasks: int, seed: int, dense: bool, params: dict, validate_plan: bool
         **(data.stage_s or {}), "upper_s": upper.get("runtime_s"),
         "loop_s": stats.get("loop", {}).get("seconds"), "lower_s": lower.get("runtime_s"),
         "solve_s": round(t4 - t3, 2), "write_s": round(t5 - t4, 2),
-        "total_s": round(t5 - t1, 2), "legs_built": stats.get("legs_built"),
+        "total_s": round(t5 - t1, 2), "flight_data_cpu_s": round(cpu3 - cpu2, 2),
+        "cpu_s": round(cpu5 - cpu0, 2), "legs_built": stats.get("legs_built"),
         "final_legs_estimated": stats.get("final_legs_estimated"),
         "estimate": data.estimate, **schedule.objective,
         "conflicts": schedule.conflicts, "lower_gap": lower.get("gap"),
@@ -84,6 +94,13 @@ def _run(n_tasks: int, seed: int, dense: bool, params: dict, validate_plan: bool
         row.update(violations=len(report.violations), validate_s=round(
             time.perf_counter() - t6, 2))
     queue.put(row)
+
+
+def _cpu_s() -> float:
+    """CPU seconds of this process and its finished workers (user + system)."""
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
 
 def _fresh(*args) -> dict:

@@ -86,6 +86,7 @@ class RouteTable:
     target_limit_s: np.ndarray | None = field(default=None, repr=False, compare=False)
     _alternative_rows: dict = field(default_factory=dict, repr=False, compare=False)
     _rows: OrderedDict = field(default_factory=OrderedDict, repr=False, compare=False)
+    _limits: dict = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("time_s", "predecessors", "alternative_predecessors"):
@@ -163,6 +164,13 @@ class RouteTable:
         """:meth:`search_limit` of a route searched backwards from ``target``: the
         target's limit when its search reaches ``source``, else the ladder above it."""
         limit = float(self.target_limit_s[target])
+        key = (source, target, limit, "to")
+        found = self._limits.get(key)
+        if found is None:
+            found = self._limits[key] = self._target_search_limit(source, target, limit)
+        return found
+
+    def _target_search_limit(self, source: int, target: int, limit: float) -> float:
         if np.isfinite(self.search_to(target, limit)[0][source]):
             return limit
         if self.line_bound_s is not None:
@@ -202,6 +210,15 @@ class RouteTable:
             key = (k, float(limit), *tag)
             self._keep(key, pred[r].astype(np.int32) if alternative
                        else (times[r], pred[r].astype(np.int32)))
+
+    def prepare(self) -> None:
+        """Make the link matrices that on-demand searches use now (before forking
+        workers: they share them instead of each making its own)."""
+        names = ["time_s", "alternative"]
+        if self.target_limit_s is not None:
+            names += ["to", "alternative_to"]
+        for name in names:
+            self._matrix(name)
 
     def _matrix(self, name: str):
         """The link matrix weighted by ``name`` (``time_s`` or ``alternative``), made once."""
@@ -249,6 +266,13 @@ class RouteTable:
         if self.source_limit_s is None:
             return math.inf
         limit = float(self.source_limit_s[source])
+        key = (source, target, limit)
+        found = self._limits.get(key)
+        if found is None:
+            found = self._limits[key] = self._search_limit(source, target, limit)
+        return found
+
+    def _search_limit(self, source: int, target: int, limit: float) -> float:
         if math.isinf(limit) or np.isfinite(self.search(source, limit)[0][target]):
             return limit
         if self.line_bound_s is not None:

@@ -294,25 +294,33 @@ def _on_pool(builder, work, items: list, workers: int, progress: bool, label: st
 
 
 def build_by_job(builder, jobs: list[LegJob], workers: int | None = None,
-                 progress: bool = False, chunk: int = 8) -> list:
+                 progress: bool = False, chunk: int = 16) -> list:
     """:func:`build_job` for every job, on ``workers`` forked processes.
 
-    Each job's legs are built the same way wherever they are built, so the answer does
-    not depend on ``workers``; the limits found are written into the builder's route
-    table here too. Returns the results in job order.
+    Jobs are handed out ``chunk`` at a time, widest searches first and jobs with one
+    search limit together (one call searches them all). Each job's legs are built the
+    same way wherever and with whichever others they are built, so the answer does not
+    depend on ``workers``; the limits found are written into the builder's route table
+    here too. Returns the results in job order.
     """
     n_legs = sum(len(job.others) for job in jobs)
     if workers is None:
         workers = min(os.cpu_count() or 1, 2) if n_legs >= PARALLEL_ABOVE_LEGS else 1
-    groups = [jobs[lo:lo + chunk] for lo in range(0, len(jobs), chunk)]
-    last: list = []
-    if workers > 1 and len(groups) > 2 and fork_pool_allowed():
-        # the last group (small searches) here first: numba's kernels are loaded (or
-        # compiled) once, in this process, and the forked workers inherit them instead
-        # of each loading its own
-        last = build_jobs(builder, groups.pop())
-    out = _on_pool(builder, _build_jobs, groups, workers, progress,
-                   "building leg trajectories") + last
+    rungs = rung_s(np.array([job.limit for job in jobs])) if jobs else np.zeros(0)
+    order = sorted(range(len(jobs)), key=lambda i: (-rungs[i], not jobs[i].backwards, i))
+    first: dict = {}
+    if workers > 1 and len(order) > 2 * chunk and fork_pool_allowed():
+        # one small job here first: numba's kernels are loaded (or compiled) once, in
+        # this process, and the forked workers inherit them (and the link matrices)
+        # instead of each loading its own
+        builder.routes.prepare()
+        i = order.pop()
+        first[i] = build_jobs(builder, [jobs[i]])[0]
+    groups = [order[lo:lo + chunk] for lo in range(0, len(order), chunk)]
+    done = _on_pool(builder, _build_jobs, [[jobs[i] for i in g] for g in groups], workers,
+                    progress, "building leg trajectories")
+    found = dict(zip([i for g in groups for i in g], done, strict=True)) | first
+    out = [found[i] for i in range(len(jobs))]
     table = builder.routes
     for job, result in zip(jobs, out, strict=True):
         (table.target_limit_s if job.backwards else table.source_limit_s)[job.terminal] = \
