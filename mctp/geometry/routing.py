@@ -348,21 +348,25 @@ class RouteTable:
     def node_path(self, source: int, target: int) -> np.ndarray:
         """Node indices of the route from terminal ``source`` to node ``target``."""
         if self.backwards(target):
-            succ = self.search_to(target, self.target_search_limit(source, target))[1]
-            return self._walk_forward(succ, source, target)
-        return self._walk(self.row(source, target)[1], source, target)
+            times, succ = self.search_to(target, self.target_search_limit(source, target))
+            return self._walk_forward(succ, source, target, float(times[source]))
+        times, pred = self.row(source, target)
+        return self._walk(pred, source, target, float(times[target]))
 
-    def _walk_forward(self, succ: np.ndarray, source: int, target: int) -> np.ndarray:
-        """The path from ``source`` along the successors of a backwards search."""
-        if not np.isfinite(self.time(source, target)):
+    def _walk_forward(self, succ: np.ndarray, source: int, target: int,
+                      time_s: float | None = None) -> np.ndarray:
+        """The path from ``source`` along the successors of a backwards search
+        (``time_s``: the route's time, when known)."""
+        if not np.isfinite(self.time(source, target) if time_s is None else time_s):
             raise ValueError(f"no route from terminal {source} to node {target}")
         path = [source]
         while path[-1] != target:
             path.append(int(succ[path[-1]]))
         return np.array(path, dtype=np.int64)
 
-    def _walk(self, pred: np.ndarray, source: int, target: int) -> np.ndarray:
-        if not np.isfinite(self.time(source, target)):
+    def _walk(self, pred: np.ndarray, source: int, target: int,
+              time_s: float | None = None) -> np.ndarray:
+        if not np.isfinite(self.time(source, target) if time_s is None else time_s):
             raise ValueError(f"no route from terminal {source} to node {target}")
         path = [target]
         while path[-1] != source:

@@ -110,7 +110,9 @@ class Trajectory:
     @property
     def length_m(self) -> float:
         """Length of the polyline through the samples (m)."""
-        return float(np.linalg.norm(np.diff(self.xyz_m, axis=0), axis=1).sum())
+        d = np.diff(self.xyz_m, axis=0)
+        # numpy.linalg.norm(d, axis=1) to the bit, without its overhead (called per leg)
+        return float(np.sqrt(np.add.reduce(d * d, axis=1)).sum())
 
     def _interval(self, t: np.ndarray) -> np.ndarray:
         """Index of the interval holding each time, clamped to the existing intervals."""
