@@ -17,8 +17,8 @@ and of total time (mean over the seeds)::
 their stages ``routes_s`` and ``legs_s``), the solve (``upper_s`` with its lower-level
 loop ``loop_s``, the final ``lower_s``) and writing the plan (``write_s``); making the
 scenario is ``scenario_s`` apart. ``peak_rss_mb`` is the run's own peak resident memory,
-``worker_peak_rss_mb`` the largest of its worker processes'. ``cpu_s`` (the whole run,
-scenario included) and ``flight_data_cpu_s`` are CPU seconds of the run and its worker
+``worker_peak_rss_mb`` the largest of its worker processes'. ``cpu_s`` (what ``total_s``
+times) and ``flight_data_cpu_s`` are CPU seconds of the run and its worker
 processes: on a shared machine they show the work where wall times show the load.
 Sparse runs build the scenario's ``[flight_data]`` sizes unless ``--nearest`` /
 ``--station-nearest`` say otherwise.
@@ -49,9 +49,9 @@ def _run(n_tasks: int, seed: int, dense: bool, params: dict, validate_plan: bool
     from mctp.scenario_presets import real_scale
 
     start = time.perf_counter()
-    cpu0 = _cpu_s()
     scenario = real_scale(seed=seed, n_tasks=n_tasks, n_stations=max(n_tasks // 10, 1))
     t1 = time.perf_counter()
+    cpu1 = _cpu_s()
     network = network_for(scenario)
     t2 = time.perf_counter()
     cpu2 = _cpu_s()
@@ -78,7 +78,7 @@ def _run(n_tasks: int, seed: int, dense: bool, params: dict, validate_plan: bool
         "loop_s": stats.get("loop", {}).get("seconds"), "lower_s": lower.get("runtime_s"),
         "solve_s": round(t4 - t3, 2), "write_s": round(t5 - t4, 2),
         "total_s": round(t5 - t1, 2), "flight_data_cpu_s": round(cpu3 - cpu2, 2),
-        "cpu_s": round(cpu5 - cpu0, 2), "legs_built": stats.get("legs_built"),
+        "cpu_s": round(cpu5 - cpu1, 2), "legs_built": stats.get("legs_built"),
         "final_legs_estimated": stats.get("final_legs_estimated"),
         "estimate": data.estimate, **schedule.objective,
         "conflicts": schedule.conflicts, "lower_gap": lower.get("gap"),
