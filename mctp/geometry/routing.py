@@ -389,10 +389,10 @@ ON_DEMAND_ROWS = 64
 #: A route beyond its source's limit is searched up to this factor times its
 #: straight-line bound plus :data:`ON_DEMAND_LIMIT_PLUS_S` (rounded up, see
 #: :meth:`RouteTable.search_limit`); route times exceed the bound by about 1% + 1.5 s
-#: on the real-scale city.
-ON_DEMAND_LIMIT_FACTOR = 1.1
+#: on the real-scale city (as :data:`mctp.geometry.near_routes.FIRST_LIMIT_FACTOR`).
+ON_DEMAND_LIMIT_FACTOR = 1.05
 #: See :data:`ON_DEMAND_LIMIT_FACTOR`.
-ON_DEMAND_LIMIT_PLUS_S = 5.0
+ON_DEMAND_LIMIT_PLUS_S = 3.0
 
 #: :meth:`RouteTable.compute` splits its sources over processes from this many on.
 PARALLEL_ABOVE_TERMINALS = 300

@@ -74,14 +74,13 @@ def legs_to_build(rank_time: np.ndarray, n_stations: int, nearest: int | None,
         ``(t, t)`` boolean mask (the diagonal is False), and the calibration sample (flat
         indices into the matrix, within ``build``) in the order it was drawn.
     """
-    route_time = rank_time
-    t = route_time.shape[0]
+    t = rank_time.shape[0]
     off = ~np.eye(t, dtype=bool)
     if nearest is None or nearest >= t - 1:
         return off, np.zeros(0, dtype=np.int64)
     if nearest < 1:
         raise ValueError(f"flight data: nearest must be at least 1, got {nearest}")
-    ranked = np.where(off, route_time, np.inf)
+    ranked = np.where(off, rank_time, np.inf)
     near = np.argpartition(ranked, nearest - 1, axis=1)[:, :nearest]
     build = np.zeros((t, t), dtype=bool)
     build[np.repeat(np.arange(t), nearest), near.ravel()] = True
@@ -96,7 +95,7 @@ def legs_to_build(rank_time: np.ndarray, n_stations: int, nearest: int | None,
         build[np.repeat(tasks, s), close.ravel()] = True
     build |= build.T
     build &= off
-    build &= np.isfinite(route_time) | build.T  # never a pair nobody searched
+    build &= np.isfinite(rank_time) | build.T  # never a pair ranked out (inf)
     rng = np.random.default_rng(seed)
     rest = ~build & off
     rest[:, :n_stations] = False  # legs into a station: its search would span the city
