@@ -191,8 +191,8 @@ class FlightDataSettings:
     Larger values build more legs up front: slower, and the search sees fewer estimates.
     """
 
-    nearest: int = 10
-    station_nearest: int = 3
+    nearest: int = 20
+    station_nearest: int = 5
 
     def __post_init__(self) -> None:
         for name in ("nearest", "station_nearest"):

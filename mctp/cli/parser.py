@@ -54,10 +54,10 @@ def add_sparse_sizes(parser) -> None:
     parser.add_argument("--nearest", type=_at_least_one, metavar="K",
                         help="sparse flight data: build each terminal's legs to and from its "
                              "K nearest terminals (default: the scenario's [flight_data] "
-                             "nearest, 10)")
+                             "nearest, 20)")
     parser.add_argument("--station-nearest", type=_at_least_one, metavar="S",
                         help="sparse flight data: build each task's legs to and from its S "
-                             "nearest stations (default: [flight_data] station_nearest, 3)")
+                             "nearest stations (default: [flight_data] station_nearest, 5)")
 
 
 def with_sparse_sizes(scenario, args: argparse.Namespace):

@@ -10,9 +10,10 @@ from the network routes (a lower bound) and builds legs only when asked.
 
 Sparse flight data (city scale): with more than :data:`SPARSE_ABOVE_TERMINALS`
 terminals, :meth:`FlightData.compute` builds only the legs that can matter (each
-terminal's ``nearest`` nearest terminals by route time and back, each task's
-``station_nearest`` nearest stations and back, a calibration sample), grouped by source
-with one cut Dijkstra search each, and keeps their trajectories packed
+terminal's ``nearest`` nearest terminals by the straight-line bound and back, each
+task's ``station_nearest`` nearest stations and back, a calibration sample; the
+scenario's ``[flight_data]`` settings), grouped by source with one cut Dijkstra search
+each (legs into a station: one search backwards from it), and keeps their trajectories packed
 (:class:`~mctp.geometry.leg_store.PackedLegs`); no full route table is held. Every other
 entry is an *estimate* from the straight-line speed-limit time, ``a t_line + b`` (time)
 and ``c t_line + d`` (distance), fitted on half of the calibration sample; its relative
@@ -227,7 +228,7 @@ class FlightData:
             Show progress bars.
         nearest
             Sparse flight data: build the legs between each terminal and its ``nearest``
-            nearest terminals by route time, between each task and its
+            nearest terminals (by the straight-line bound), between each task and its
             ``station_nearest`` nearest stations, and a calibration sample, and estimate
             the rest (see the module docstring). ``None``: build every leg (dense).
             ``"auto"``: the scenario's ``[flight_data] nearest`` above
