@@ -97,6 +97,9 @@ def test_changed_sizes_never_reuse_stale_legs(small, tmp_path, monkeypatch):
     assert data_b.n_estimated < data_a.n_estimated
     again, info = cached_flight_data(a)
     assert info["cache"] == "hit" and np.array_equal(again.estimated, data_a.estimated)
+    summary = flight_data.flight_summary(data_b)["sparse"]
+    assert summary == {"nearest": 4, "station_nearest": 1, "legs_built": data_b.legs_built,
+                       "estimated": data_b.n_estimated}
     # at or below the sparse threshold the sizes do not matter: one dense entry
     monkeypatch.setattr(flight_data, "SPARSE_ABOVE_TERMINALS", 100)
     assert geometry_key(a) == geometry_key(b) == geometry_key(small)

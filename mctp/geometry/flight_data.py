@@ -533,9 +533,17 @@ def check_servable(scenario, data: FlightData) -> None:
 
 
 def flight_summary(data: FlightData) -> dict:
-    """Counts and min / mean / max of the legs' times and distances (``mctp flight-data``)."""
+    """Counts and min / mean / max of the legs' times and distances (``mctp flight-data``);
+    for sparse flight data also ``sparse``: its sizes, the legs built and the entries
+    estimated."""
     off = ~np.eye(data.n_terminals, dtype=bool)
-    return {"terminals": data.n_terminals, "legs": int(off.sum()),
+    sparse_part = {}
+    if data.estimate is not None:
+        sparse_part = {"sparse": {"nearest": data.estimate.get("nearest"),
+                                  "station_nearest": data.estimate.get("station_nearest"),
+                                  "legs_built": data.legs_built,
+                                  "estimated": data.n_estimated}}
+    return {"terminals": data.n_terminals, "legs": int(off.sum()), **sparse_part,
             "time_s": {"min": round(float(data.time_s[off].min()), 2),
                        "mean": round(float(data.time_s[off].mean()), 2),
                        "max": round(float(data.time_s[off].max()), 2)},
