@@ -70,7 +70,7 @@ from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute, evalu
 from mctp.progress import progress_steps
 from mctp.solvers.results import Result
 from mctp.solvers.stop import MaxIterations, NoImprovement, NoLimit, StoppingCriterion
-from mctp.solvers.upper import decoder, ga_budget, local_search, locality
+from mctp.solvers.upper import decoder, ga_budget, local_search, locality, route_crossover
 
 
 @dataclass(frozen=True)
@@ -93,6 +93,7 @@ class DeapConfig:
     stall_generations: int | None = None
     hold_elite: int = 2
     hold_from: int = 1
+    crossover: str | None = None  # "paper" | "routes"; None: by size (ga_budget)
 
 
 
@@ -224,7 +225,39 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
         rng.shuffle(order)
         return [order, _initial_alloc(rng, n, m, rng.randint(lo, hi))]
 
+    kind = str(cfg["crossover"])
+    if kind not in ("paper", "routes"):
+        raise InputError(f"deap: crossover must be paper or routes, got {kind!r}")
+    by_routes = kind == "routes"
+    # stations by mean flight time from each station, nearest first (itself first)
+    st = data.time[:m, :m] + data.time[:m, :m].T
+    np.fill_diagonal(st, -1.0)
+    near_station = np.argsort(st, axis=1, kind="stable")
+    wd_wt = (float(data.q[1] / data.scales[1]), float(data.q[2] / data.scales[2]))
+
+    def exchange(a: list, b: list) -> list:
+        """Route exchange: A with the routes of a few of B's neighbouring drones."""
+        flying_b = set(b[1])
+        centre = rng.choice(sorted(flying_b))
+        count = rng.randint(1, max(1, len(flying_b) // 3))
+        take = np.zeros(m, dtype=np.bool_)
+        for d in near_station[centre]:
+            if d in flying_b:
+                take[d] = True
+                count -= 1
+                if count == 0:
+                    break
+        order, alloc = route_crossover.route_exchange(
+            np.array(a[0], dtype=np.int64), np.array(a[1], dtype=np.int64),
+            np.array(b[0], dtype=np.int64), np.array(b[1], dtype=np.int64), take,
+            data.time, data.dist, data.work, m, *wd_wt, neighbours)
+        return [order.tolist(), alloc.tolist()]
+
     def crossover(a: list, b: list) -> None:
+        if by_routes:
+            child_a, child_b = exchange(a, b), exchange(b, a)
+            a[:], b[:] = child_a, child_b
+            return
         tools.cxPartialyMatched(a[0], b[0])
         tools.cxTwoPoint(a[1], b[1])
 

@@ -1,27 +1,35 @@
-"""The GA's default budget by instance size (issue 11: the upper level at city scale).
+"""The GA's default budget and crossover by instance size (issue 11: the upper level at
+city scale).
 
 Up to :data:`PAPER_TASKS` tasks the defaults are the paper-scale ones, population 100,
-200 generations and a descent for 30% of the offspring (the paper's cases, 8-50 tasks,
-and the 200-task real-scale case keep exactly the plans they had). Above, a
-generation's cost grows faster than the number of tasks n (every descent is O(n) a pass
-over granular neighbourhoods, and the matrices stop fitting in the cache), so the
-defaults shrink to keep a default solve about linear in n:
+200 generations, a descent for 30% of the offspring and the paper's crossover (the
+paper's cases, 8-50 tasks, keep exactly the plans they had). From there to
+:data:`ROUTE_TASKS` tasks the crossover is route exchange (:mod:`.route_crossover`):
+children start near their parents, so the offspring descents are short and far fewer
+generations reach a better F. Above, a generation's cost grows faster than the number
+of tasks n (every descent is O(n) a pass over granular neighbourhoods, and the matrices
+stop fitting in the cache), so the defaults shrink to keep a default solve about linear
+in n:
 
-==========  ==========  =======================  ============  =========================
-tasks       population  generations              offspring_ls  CPU s (hold-free, measured)
-==========  ==========  =======================  ============  =========================
-<= 200      100         200                      0.3           ~6 at 50, ~100 at 200
-> 200       20          20 sqrt(1000 / n), >= 10 0.1           ~11 at 500, ~40 at 1,000
-==========  ==========  =======================  ============  =========================
+===========  ==========  =======================  ============  =========  ==================
+tasks        population  generations              offspring_ls  crossover  CPU s (hold-free)
+===========  ==========  =======================  ============  =========  ==================
+<= 100       100         200                      0.3           paper      ~6 at 50
+101-200      100         30                       0.3           routes     ~11 at 200
+> 200        20          20 sqrt(1000 / n), >= 10 0.1           paper      ~11 at 500, ~25 at
+                                                                           1,000
+===========  ==========  =======================  ============  =========  ==================
 
-Why not smaller already at 200 tasks: on rs200 (200 tasks, 20 stations, seeds 1-3) the
-paper-scale defaults average F 4.085 in about 100 CPU s; population 30 with 60
-generations averages 4.279 in 7 CPU s (+4.7%) and with 200 generations 4.194 in 25 CPU
-s: the population's diversity matters there, and the issue asks for no worse F at 200
-tasks. ``--param population=30 --param generations=60 --param offspring_ls=0.2`` is the
-fast setting at that size. At 1,000 tasks the memetic search of the best pays more than
-the offspring descents (euclid1000, seed 1, at about 40 CPU s: 20 x 20 with 10%
-offspring descents F 7.326, 12 x 20 with 25% 7.340, 30 x 12 with 20% 7.436).
+Measured on rs200 (200 tasks, 20 stations, hold-free, seeds 1-3; benchmarks/upper_scale.py):
+the paper-scale defaults (paper crossover, 100 x 200) averaged F 4.0850 in about 100 CPU
+s; route exchange with 100 x 30 averages 3.9858 in 10-11 CPU s (100 x 20: 4.065; 60 x
+40: 4.023; 100 x 20 with 50% descents: 4.006; all with the granular search). Above 200
+tasks the paper's crossover stays: with 20 individuals and a descent for only 10% of the
+offspring route exchange lost there (euclid1000, 20 x 20, seeds 1-3: F 7.44 against
+7.22; euclid500, seed 1: 5.647 against 5.701). At 1,000 tasks the memetic search of
+the best pays more than the offspring descents (euclid1000, seed 1, at about 40 CPU s:
+20 x 20 with 10% offspring descents F 7.326, 12 x 20 with 25% 7.340, 30 x 12 with 20%
+7.436).
 
 Every value is only a default: ``--param population=...`` etc. override it, and a time
 limit is honoured whatever the budget. The budget is a number of generations, not
@@ -33,11 +41,14 @@ from __future__ import annotations
 import math
 
 #: Instances up to this many tasks get the paper-scale defaults.
-PAPER_TASKS = 200
+PAPER_TASKS = 100
+
+#: Instances above :data:`PAPER_TASKS` up to this many get route exchange, 100 x 30.
+ROUTE_TASKS = 200
 
 
-def sized_defaults(n_tasks: int) -> dict[str, float]:
-    """The default ``population``, ``generations`` and ``offspring_ls`` for ``n_tasks``.
+def sized_defaults(n_tasks: int) -> dict[str, float | int | str]:
+    """The default ``population``, ``generations``, ``offspring_ls`` and ``crossover``.
 
     Parameters
     ----------
@@ -47,9 +58,14 @@ def sized_defaults(n_tasks: int) -> dict[str, float]:
     Returns
     -------
     dict
-        ``{"population": int, "generations": int, "offspring_ls": float}``.
+        ``{"population": int, "generations": int, "offspring_ls": float,
+        "crossover": "paper" | "routes"}``.
     """
     if n_tasks <= PAPER_TASKS:
-        return {"population": 100, "generations": 200, "offspring_ls": 0.3}
+        return {"population": 100, "generations": 200, "offspring_ls": 0.3,
+                "crossover": "paper"}
+    if n_tasks <= ROUTE_TASKS:
+        return {"population": 100, "generations": 30, "offspring_ls": 0.3,
+                "crossover": "routes"}
     return {"population": 20, "generations": max(10, round(20 * math.sqrt(1000 / n_tasks))),
-            "offspring_ls": 0.1}
+            "offspring_ls": 0.1, "crossover": "paper"}

@@ -62,9 +62,11 @@ ACCEPT_SLACK = 0.005
 
 #: Above this many tasks the GA's search is granular everywhere: 2-opt* on neighbour
 #: edges (:func:`_two_opt_star_granular`) and the don't-look marks; below, the full
-#: 2-opt* pass is cheap (O(n^2) = 40,000 cut pairs at 200 tasks) and the search runs as
-#: it did before issue 11.
-GRANULAR_TASKS = 200
+#: 2-opt* pass is cheap (O(n^2) cut pairs) and the search at the paper's sizes (8-50
+#: tasks) runs as it did before issue 11. (It was 200 until the route-exchange
+#: crossover: on rs200 the granular search then gives the same F, mean of 3 seeds
+#: 3.986 against 3.995, in 15% less time.)
+GRANULAR_TASKS = 100
 
 #: "No route" as a typed value (an untyped ``-1`` makes numba compile literal variants).
 _NONE = np.int64(-1)
@@ -149,16 +151,6 @@ def _objective(TOT, m, wd, wt):
         if TOT[3, d] > mx:
             mx = TOT[3, d]
     return wd * s + wt * mx
-
-
-@njit(cache=True)
-def _max_time(TOT, m, skip1, skip2):
-    """Longest effective route time over the routes other than ``skip1`` and ``skip2``."""
-    mx = 0.0
-    for d in range(m):
-        if d != skip1 and d != skip2 and TOT[3, d] > mx:
-            mx = TOT[3, d]
-    return mx
 
 
 @njit(cache=True)
@@ -269,7 +261,8 @@ def _two_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
                   budget, MK):
     """2-opt inside every route, best reversal per first edge; returns moves applied."""
     moves = 0
-    crit = _top3(TOT, m)[1][0] if MK.shape[0] > 0 else _NONE
+    tv, tix = _top3(TOT, m)  # kept current: recomputed after each move only
+    crit = tix[0] if MK.shape[0] > 0 else _NONE
     for r in range(m):
         if r != crit and _unchanged(MK, m, 0, r, r):
             continue
@@ -278,7 +271,7 @@ def _two_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
             k = K[r]
             a = R[r, i]
             b = R[r, i + 1]
-            omax = _max_time(TOT, m, r, _NONE)
+            omax = _max_excl(tv, tix, r, _NONE)
             curmax = max(omax, TOT[3, r])
             bdp, bds, bj = 0.0, 0.0, np.int64(-1)
             for j in range(i + 2, k + 1):
@@ -303,6 +296,7 @@ def _two_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
                 lo += 1
                 hi -= 1
             _prefix(r, R, K, PF, WK, TOT, dist, time, work, m)
+            tv, tix = _top3(TOT, m)
             _stamp(MK, r)
             moves += 1
         if moves < budget:
@@ -389,11 +383,11 @@ def _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
             fly += 1
         _locate(R, K, m, d, RT, PS)
     kn = NB.shape[1]
+    tv, tix = _top3(TOT, m)  # kept current: recomputed after each move only
     for r1 in range(m):
         i = np.int64(1)
         while i <= K[r1] and moves < budget:
             k1 = K[r1]
-            tv, tix = _top3(TOT, m)
             curmax = max(tv[0], 0.0)
             bdp, bds = 0.0, 0.0
             bL, br2, bp, brev = np.int64(-1), np.int64(-1), np.int64(-1), np.int64(0)
@@ -524,6 +518,7 @@ def _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
             if br2 != r1:
                 _prefix(br2, R, K, PF, WK, TOT, dist, time, work, m)
                 _locate(R, K, m, br2, RT, PS)
+            tv, tix = _top3(TOT, m)
             moves += 1
     return moves
 
@@ -541,6 +536,7 @@ def _swap_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
     for d in range(m):
         _locate(R, K, m, d, RT, PS)
     kn = NB.shape[1]
+    tv, tix = _top3(TOT, m)  # kept current: recomputed after each move only
     for r1 in range(m):
         i = np.int64(1)
         while i <= K[r1] and moves < budget:
@@ -548,7 +544,6 @@ def _swap_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
             p1 = R[r1, i - 1]
             n1 = R[r1, i + 1]
             wx = work[x - m]
-            tv, tix = _top3(TOT, m)
             if r1 != tix[0] and _unchanged(MK, m, 2, x, r1):
                 fresh = True
                 for t in range(kn):
@@ -593,6 +588,7 @@ def _swap_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
             _prefix(br2, R, K, PF, WK, TOT, dist, time, work, m)
             RT[x], PS[x] = br2, bj
             RT[R[r1, i]], PS[R[r1, i]] = r1, i
+            tv, tix = _top3(TOT, m)
             moves += 1
     return moves
 
@@ -657,6 +653,7 @@ def _two_opt_star_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
     For each cut of the first route the best cut of another route is taken.
     """
     moves = 0
+    tv, tix = _top3(TOT, m)  # kept current: recomputed after each move only
     for r1 in range(m):
         if K[r1] == 0:
             continue
@@ -668,13 +665,13 @@ def _two_opt_star_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
             hd_d = PF[0, r1, i]
             hd_t = PF[2, r1, i] + WK[r1, i]
             w_tail1 = WK[r1, k1] - WK[r1, i]
-            curmax = _max_time(TOT, m, _NONE, _NONE)
+            curmax = max(tv[0], 0.0)
             bdp, bds, br2, bj, bv = 0.0, 0.0, np.int64(-1), np.int64(-1), np.int64(-1)
             for r2 in range(m):
                 k2 = K[r2]
                 if r2 == r1 or (k2 == 0 and not allow_new):
                     continue
-                omax = _max_time(TOT, m, r1, r2)
+                omax = _max_excl(tv, tix, r1, r2)
                 start2 = R[r2, 0]
                 end2 = R[r2, k2 + 1]
                 base_d = TOT[2, r1] + TOT[2, r2]
@@ -738,6 +735,7 @@ def _two_opt_star_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
             _apply_star(R, K, r1, i, br2, bj, bv, buf1, buf2)
             _prefix(r1, R, K, PF, WK, TOT, dist, time, work, m)
             _prefix(br2, R, K, PF, WK, TOT, dist, time, work, m)
+            tv, tix = _top3(TOT, m)
             _stamp(MK, r1)
             _stamp(MK, br2)
             moves += 1
@@ -826,6 +824,7 @@ def _two_opt_star_granular(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol, 
     kn = NB.shape[1]
     for d in range(m):
         _locate(R, K, m, d, RT, PS)
+    tv, tix = _top3(TOT, m)  # kept current: recomputed after each move only
     for r1 in range(m):
         i = np.int64(0)
         while i <= K[r1] and moves < budget:
@@ -833,7 +832,6 @@ def _two_opt_star_granular(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol, 
             if k1 == 0:
                 break
             a1 = R[r1, i]
-            tv, tix = _top3(TOT, m)
             if r1 != tix[0] and _unchanged(MK, m, 3, a1, r1):
                 fresh = True
                 for side in range(2):
@@ -884,6 +882,7 @@ def _two_opt_star_granular(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol, 
             _prefix(br2, R, K, PF, WK, TOT, dist, time, work, m)
             _locate(R, K, m, r1, RT, PS)
             _locate(R, K, m, br2, RT, PS)
+            tv, tix = _top3(TOT, m)
             moves += 1
     return moves
 
