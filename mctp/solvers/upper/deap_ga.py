@@ -6,7 +6,10 @@ Chromosome: two layers over the tasks, the visiting ``order`` (a permutation) an
 partially matched crossover, a two-point crossover that repairs duplicates) and
 two-point crossover on the allocation; two-point swap mutation of the order and
 allocation mutation (a gene set to another drone). Tournament selection with elitism.
-The whole population is decoded in one numba call (:mod:`.decoder`).
+The whole population is decoded in one numba call (:mod:`.decoder`). From 101 to 200
+tasks (:mod:`.ga_budget`) the crossover is route exchange instead
+(:mod:`.route_crossover`, ``crossover=routes``): a child is one parent with a few of
+the other's neighbouring drones' routes put in, so it starts near its parents.
 
 Memetic additions (issue 15; the paper's GA alone stalled 3-13% above OR-Tools on the
 real-scale preset and missed MILP optima): every generation the ``memetic`` best
@@ -26,9 +29,10 @@ Parameters (:class:`DeapConfig`, ``--param KEY=VALUE``): ``population`` (100),
 (0.2), ``fleet_mut_prob`` (0.1), ``tournament`` (3), ``elite`` (2), ``memetic`` (2),
 ``ils_iterations`` (5; 0 is a plain descent), ``offspring_ls`` (0.3), ``neighbours``
 (20), ``restart_generations`` (40; 0: never), ``stall_generations`` (none: stop after
-that many generations without improvement), ``hold_elite`` (2), ``hold_from`` (1). The
-defaults of ``population``, ``generations`` and ``offspring_ls`` are those up to 200
-tasks; above, they shrink with the size (:mod:`.ga_budget`, :func:`resolved_config`).
+that many generations without improvement), ``hold_elite`` (2), ``hold_from`` (1),
+``crossover`` (``paper`` or ``routes``). The defaults of ``population``, ``generations``,
+``offspring_ls``, ``crossover`` and ``neighbours`` are those up to 100 tasks; above, they
+change with the size (:mod:`.ga_budget`, :func:`resolved_config`).
 
 The bilevel loop (paper section 4.2): given a ``hold_oracle`` (a callable from an
 :class:`~mctp.models.upper.AllocationPlan` to its holds ``{(route, position): s}``, or
@@ -89,7 +93,7 @@ class DeapConfig:
     ils_iterations: int = 5
     offspring_ls: float | None = None
     restart_generations: int = 40
-    neighbours: int = 20
+    neighbours: int | None = None  # None: by size (20; 12 from 101 to 200 tasks)
     stall_generations: int | None = None
     hold_elite: int = 2
     hold_from: int = 1

@@ -11,7 +11,8 @@ def test_paper_sizes_keep_the_paper_scale_defaults():
     the paper's crossover."""
     for n in (1, 8, 50, PAPER_TASKS):
         assert sized_defaults(n) == {"population": 100, "generations": 200,
-                                     "offspring_ls": 0.3, "crossover": "paper"}
+                                     "offspring_ls": 0.3, "crossover": "paper",
+                                     "neighbours": 20}
 
 
 def test_route_exchange_sizes_run_fewer_generations():
