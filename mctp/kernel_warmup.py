@@ -21,10 +21,12 @@ import os
 import sys
 
 #: Modules whose cached kernels the warm-up compiles.
-UPPER_KERNEL_MODULES = ("mctp.solvers.upper.decoder", "mctp.solvers.upper.local_search")
+UPPER_KERNEL_MODULES = ("mctp.solvers.upper.decoder", "mctp.solvers.upper.local_search",
+                        "mctp.solvers.upper.route_crossover")
 #: Kernels that every GA run compiles (some of those modules' kernels serve other callers
 #: and may never be compiled by a GA run, so they are not what decides).
-UPPER_ENTRY_KERNELS = ("decode_population", "improve_chromosome", "fleet_local_search")
+UPPER_ENTRY_KERNELS = ("decode_population", "improve_chromosome", "fleet_local_search",
+                       "route_exchange")
 
 
 def tiny_problem():
@@ -44,13 +46,15 @@ def tiny_problem():
 
 
 def compile_upper_kernels() -> None:
-    """The child: run the GA briefly with its default operators (output discarded)."""
+    """The child: run the GA briefly with each of its crossovers (output discarded)."""
     with open(os.devnull, "w") as null:
         sys.stdout = sys.stderr = null
         from mctp.solvers.registry import get_upper
 
-        get_upper("deap").load()(tiny_problem(), seed=0, time_limit_s=None,
-                                 params={"population": 8, "generations": 3})
+        solve = get_upper("deap").load()
+        for crossover in ("paper", "routes"):  # routes: the default from 101 to 200 tasks
+            solve(tiny_problem(), seed=0, time_limit_s=None,
+                  params={"population": 8, "generations": 3, "crossover": crossover})
 
 
 def warm_upper_kernels(upper: str = "deap"):
