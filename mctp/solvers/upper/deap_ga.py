@@ -6,7 +6,10 @@ Chromosome: two layers over the tasks, the visiting ``order`` (a permutation) an
 partially matched crossover, a two-point crossover that repairs duplicates) and
 two-point crossover on the allocation; two-point swap mutation of the order and
 allocation mutation (a gene set to another drone). Tournament selection with elitism.
-The whole population is decoded in one numba call (:mod:`.decoder`).
+The whole population is decoded in one numba call (:mod:`.decoder`). From 101 to 200
+tasks (:mod:`.ga_budget`) the crossover is route exchange instead
+(:mod:`.route_crossover`, ``crossover=routes``): a child is one parent with a few of
+the other's neighbouring drones' routes put in, so it starts near its parents.
 
 Memetic additions (issue 15; the paper's GA alone stalled 3-13% above OR-Tools on the
 real-scale preset and missed MILP optima): every generation the ``memetic`` best
@@ -26,9 +29,10 @@ Parameters (:class:`DeapConfig`, ``--param KEY=VALUE``): ``population`` (100),
 (0.2), ``fleet_mut_prob`` (0.1), ``tournament`` (3), ``elite`` (2), ``memetic`` (2),
 ``ils_iterations`` (5; 0 is a plain descent), ``offspring_ls`` (0.3), ``neighbours``
 (20), ``restart_generations`` (40; 0: never), ``stall_generations`` (none: stop after
-that many generations without improvement), ``hold_elite`` (2), ``hold_from`` (1). The
-defaults of ``population``, ``generations`` and ``offspring_ls`` are those up to 200
-tasks; above, they shrink with the size (:mod:`.ga_budget`, :func:`resolved_config`).
+that many generations without improvement), ``hold_elite`` (2), ``hold_from`` (1),
+``crossover`` (``paper`` or ``routes``). The defaults of ``population``, ``generations``,
+``offspring_ls``, ``crossover`` and ``neighbours`` are those up to 100 tasks; above, they
+change with the size (:mod:`.ga_budget`, :func:`resolved_config`).
 
 The bilevel loop (paper section 4.2): given a ``hold_oracle`` (a callable from an
 :class:`~mctp.models.upper.AllocationPlan` to its holds ``{(route, position): s}``, or
@@ -70,7 +74,7 @@ from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute, evalu
 from mctp.progress import progress_steps
 from mctp.solvers.results import Result
 from mctp.solvers.stop import MaxIterations, NoImprovement, NoLimit, StoppingCriterion
-from mctp.solvers.upper import decoder, ga_budget, local_search, locality
+from mctp.solvers.upper import decoder, ga_budget, local_search, locality, route_crossover
 
 
 @dataclass(frozen=True)
@@ -89,10 +93,11 @@ class DeapConfig:
     ils_iterations: int = 5
     offspring_ls: float | None = None
     restart_generations: int = 40
-    neighbours: int = 20
+    neighbours: int | None = None  # None: by size (20; 12 from 101 to 200 tasks)
     stall_generations: int | None = None
     hold_elite: int = 2
     hold_from: int = 1
+    crossover: str | None = None  # "paper" | "routes"; None: by size (ga_budget)
 
 
 
@@ -224,7 +229,39 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
         rng.shuffle(order)
         return [order, _initial_alloc(rng, n, m, rng.randint(lo, hi))]
 
+    kind = str(cfg["crossover"])
+    if kind not in ("paper", "routes"):
+        raise InputError(f"deap: crossover must be paper or routes, got {kind!r}")
+    by_routes = kind == "routes"
+    # stations by mean flight time from each station, nearest first (itself first)
+    st = data.time[:m, :m] + data.time[:m, :m].T
+    np.fill_diagonal(st, -1.0)
+    near_station = np.argsort(st, axis=1, kind="stable")
+    wd_wt = (float(data.q[1] / data.scales[1]), float(data.q[2] / data.scales[2]))
+
+    def exchange(a: list, b: list) -> list:
+        """Route exchange: A with the routes of a few of B's neighbouring drones."""
+        flying_b = set(b[1])
+        centre = rng.choice(sorted(flying_b))
+        count = rng.randint(1, max(1, len(flying_b) // 3))
+        take = np.zeros(m, dtype=np.bool_)
+        for d in near_station[centre]:
+            if d in flying_b:
+                take[d] = True
+                count -= 1
+                if count == 0:
+                    break
+        order, alloc = route_crossover.route_exchange(
+            np.array(a[0], dtype=np.int64), np.array(a[1], dtype=np.int64),
+            np.array(b[0], dtype=np.int64), np.array(b[1], dtype=np.int64), take,
+            data.time, data.dist, data.work, m, *wd_wt, neighbours)
+        return [order.tolist(), alloc.tolist()]
+
     def crossover(a: list, b: list) -> None:
+        if by_routes:
+            child_a, child_b = exchange(a, b), exchange(b, a)
+            a[:], b[:] = child_a, child_b
+            return
         tools.cxPartialyMatched(a[0], b[0])
         tools.cxTwoPoint(a[1], b[1])
 
