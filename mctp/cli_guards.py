@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import os
 import sys
@@ -20,6 +21,17 @@ from mctp.errors import InputWarning, OverrideWarning
 
 #: Exit code after the output pipe closed: 128 + SIGPIPE, as the shell reports it.
 BROKEN_PIPE_EXIT = 141
+
+
+def at_least_one(text: str) -> int:
+    """An ``argparse`` type: an integer >= 1 (else a one-line usage error)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got '{text}'") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got '{text}'")
+    return value
 
 
 def add_strict(parser) -> None:

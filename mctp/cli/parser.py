@@ -6,6 +6,7 @@ import argparse
 import json
 import sys
 
+from mctp.cli_guards import at_least_one
 from mctp.errors import InputError
 
 
@@ -37,25 +38,14 @@ def parse_params(pairs: list[str] | None) -> dict:
     return out
 
 
-def _at_least_one(text: str) -> int:
-    """An ``argparse`` type: an integer >= 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got '{text}'") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got '{text}'")
-    return value
-
-
 def add_sparse_sizes(parser) -> None:
     """Add ``--nearest K`` and ``--station-nearest S``: the scenario's ``[flight_data]``
     sizes of sparse flight data, overridden for this run."""
-    parser.add_argument("--nearest", type=_at_least_one, metavar="K",
+    parser.add_argument("--nearest", type=at_least_one, metavar="K",
                         help="sparse flight data: build each terminal's legs to and from its "
                              "K nearest terminals (default: the scenario's [flight_data] "
                              "nearest, 20)")
-    parser.add_argument("--station-nearest", type=_at_least_one, metavar="S",
+    parser.add_argument("--station-nearest", type=at_least_one, metavar="S",
                         help="sparse flight data: build each task's legs to and from its S "
                              "nearest stations (default: [flight_data] station_nearest, 5)")
 

@@ -11,18 +11,8 @@ import argparse
 import json
 import sys
 
-from mctp.cli_guards import add_strict
+from mctp.cli_guards import add_strict, at_least_one
 from mctp.errors import InputError
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got '{text}'") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
-    return value
 
 
 def _describe_record(record: dict) -> str:
@@ -141,7 +131,7 @@ def register(sub) -> None:
     p.add_argument("config", metavar="CONFIG.toml", help="the experiment config")
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="output folder")
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=_positive_int, default=1, metavar="N",
+    where.add_argument("--workers", type=at_least_one, default=1, metavar="N",
                        help="local worker processes (default 1: this process)")
     where.add_argument("--cluster", metavar="ADDRESS",
                        help="a Dask scheduler address, e.g. tcp://host:8786")

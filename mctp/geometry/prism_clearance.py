@@ -49,12 +49,9 @@ def _segments_cross(ax, ay, bx, by, cx, cy, dx, dy):
     return ((d1 > 0) != (d2 > 0)) and ((d3 > 0) != (d4 > 0))
 
 
-@njit(cache=True)
-def _hits(ax, ay, az, bx, by, bz, k, edges, offsets, roofs, margin):
-    """Whether segment a->b comes within ``margin`` of building ``k``'s inflated prism."""
-    top = roofs[k] + margin
-    if az > top and bz > top:
-        return False
+@njit(cache=True, inline="always")
+def _below_roof_span(az, bz, top):
+    """Parameters ``t0 <= t1`` of the part of a->b at or below height ``top``."""
     dz = bz - az
     t0, t1 = 0.0, 1.0
     if abs(dz) > 1e-12:
@@ -63,6 +60,16 @@ def _hits(ax, ay, az, bx, by, bz, k, edges, offsets, roofs, margin):
             t0 = min(1.0, max(0.0, tc))
         if bz > top:
             t1 = min(1.0, max(0.0, tc))
+    return t0, t1
+
+
+@njit(cache=True)
+def _hits(ax, ay, az, bx, by, bz, k, edges, offsets, roofs, margin):
+    """Whether segment a->b comes within ``margin`` of building ``k``'s inflated prism."""
+    top = roofs[k] + margin
+    if az > top and bz > top:
+        return False
+    t0, t1 = _below_roof_span(az, bz, top)
     px, py = ax + t0 * (bx - ax), ay + t0 * (by - ay)
     qx, qy = ax + t1 * (bx - ax), ay + t1 * (by - ay)
     m2 = margin * margin
@@ -145,14 +152,7 @@ def _hits_boxed(ax, ay, az, bx, by, bz, k, boxes, edges, offsets, roofs, margin)
     top = roofs[k] + margin
     if az > top and bz > top:
         return False
-    dz = bz - az
-    t0, t1 = 0.0, 1.0
-    if abs(dz) > 1e-12:
-        tc = (top - az) / dz
-        if az > top:
-            t0 = min(1.0, max(0.0, tc))
-        if bz > top:
-            t1 = min(1.0, max(0.0, tc))
+    t0, t1 = _below_roof_span(az, bz, top)
     if not _crosses_cell(ax + t0 * (bx - ax), ay + t0 * (by - ay), ax + t1 * (bx - ax),
                          ay + t1 * (by - ay), boxes[k, 0], boxes[k, 1], boxes[k, 2],
                          boxes[k, 3]):

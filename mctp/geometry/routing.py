@@ -152,13 +152,8 @@ class RouteTable:
         todo = [int(j) for j in targets if (int(j), float(limit), *tag) not in self._rows]
         if not todo:
             return
-        times, succ = dijkstra(self._matrix("alternative_to" if alternative else "to"),
-                               directed=True, indices=todo, return_predecessors=True,
-                               limit=float(limit))
-        times, succ = times.reshape(len(todo), -1), succ.reshape(len(todo), -1)
-        for r, j in enumerate(todo):
-            self._keep((j, float(limit), *tag), succ[r].astype(np.int32) if alternative
-                       else (times[r], succ[r].astype(np.int32)))
+        self._search_batch(todo, "alternative_to" if alternative else "to", limit, tag,
+                           alternative)
 
     def target_search_limit(self, source: int, target: int) -> float:
         """:meth:`search_limit` of a route searched backwards from ``target``: the
@@ -202,13 +197,19 @@ class RouteTable:
                 if (int(k), float(limit), *tag) not in self._rows]
         if not todo:
             return
-        times, pred = dijkstra(self._matrix("alternative" if alternative else "time_s"),
-                               directed=True, indices=todo, return_predecessors=True,
-                               limit=float(limit))
+        self._search_batch(todo, "alternative" if alternative else "time_s", limit, tag,
+                           alternative)
+
+    def _search_batch(self, todo: list[int], matrix: str, limit: float, tag: tuple,
+                      alternative: bool) -> None:
+        """One Dijkstra call over ``todo`` on link matrix ``matrix``, cut at ``limit``;
+        each row is kept under ``(terminal, limit, *tag)`` (only its predecessors or
+        successors for the alternative routes)."""
+        times, pred = dijkstra(self._matrix(matrix), directed=True, indices=todo,
+                               return_predecessors=True, limit=float(limit))
         times, pred = times.reshape(len(todo), -1), pred.reshape(len(todo), -1)
         for r, k in enumerate(todo):
-            key = (k, float(limit), *tag)
-            self._keep(key, pred[r].astype(np.int32) if alternative
+            self._keep((k, float(limit), *tag), pred[r].astype(np.int32) if alternative
                        else (times[r], pred[r].astype(np.int32)))
 
     def prepare(self) -> None:
