@@ -255,7 +255,7 @@ def _settle_plan(scenario, flight_data, order, alloc, min_uavs: int, rounds: int
     done = 0
     while True:
         done += 1
-        plan = deap_ga._Data(problem_now()).plan(order, alloc)
+        plan = deap_ga.DecoderData(problem_now()).plan(order, alloc)
         if not settle(plan) or done == rounds:
             break
     return problem_now(), plan, done

@@ -101,7 +101,7 @@ class DeapConfig:
 
 
 
-class _Data:
+class DecoderData:
     """The problem's arrays in the decoder's layout, tasks renumbered for locality
     (:func:`~.locality.locality_order`; chromosomes use that numbering, plans do not)."""
 
@@ -211,7 +211,7 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
     """The GA loop of :func:`solve` (see there)."""
     from deap import tools
 
-    data = _Data(problem)
+    data = DecoderData(problem)
     n, m = problem.n_tasks, problem.n_stations
     pop_size, generations = int(cfg["population"]), int(cfg["generations"])
     if pop_size < 2 or generations < 0:

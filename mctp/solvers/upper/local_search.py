@@ -1312,7 +1312,7 @@ def improve_chromosome(order, alloc, time, dist, work, endurance, swap, m, close
     order, alloc
         The chromosome (int64), improved in place.
     time, dist, work, endurance, swap, m, closed, min_uavs, max_uavs, q, scales
-        The decoder's arguments, in its order (``_Data.args()`` in :mod:`.deap_ga`).
+        The decoder's arguments, in its order (``DecoderData.args()`` in :mod:`.deap_ga`).
     iterations
         0 for a plain descent (:func:`improve_routes`), else the rounds of
         :func:`iterated_local_search`.

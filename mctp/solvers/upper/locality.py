@@ -6,7 +6,7 @@ a pass of the local search cost 15 times what it does at 200 tasks for 5 times t
 work. Numbering the tasks along a nearest-neighbour chain puts a task's granular
 neighbours near it in the matrices' rows and columns: on the 1,000-task instance a pass
 took 13 ms instead of 22 ms and a 100-round iterated local search 9.4 s instead of 13.9 s.
-The GA works in this numbering and maps its plans back (:class:`~.deap_ga` ``_Data``);
+The GA works in this numbering and maps its plans back (:class:`~.deap_ga` ``DecoderData``);
 up to :data:`LOCALITY_TASKS` tasks the numbering is the identity, so the paper-scale
 runs are exactly as before.
 """

@@ -82,7 +82,7 @@ def test_decoder_above_the_all_pairs_exchange_agrees_with_the_evaluator(seed):
 
     m, n = decoder.EXCHANGE_ALL_PAIRS + 8, 80
     problem = random_problem(seed, m, n)
-    data = deap_ga._Data(problem)
+    data = deap_ga.DecoderData(problem)
     rng = np.random.default_rng(seed)
     order = rng.permutation(n).astype(np.int64)
     alloc = np.concatenate([np.arange(m), rng.integers(0, m, n - m)]).astype(np.int64)
@@ -104,7 +104,7 @@ def test_renumbered_tasks_map_back_to_the_problem():
     order = locality_order(problem.time_s, m)
     assert sorted(order.tolist()) == list(range(n)) and (order != np.arange(n)).any()
     assert (locality_order(problem.time_s[:m + 30, :m + 30], m) == np.arange(30)).all()
-    data = deap_ga._Data(problem)
+    data = deap_ga.DecoderData(problem)
     rng = np.random.default_rng(4)
     chrom = rng.permutation(n).astype(np.int64), rng.integers(0, m, n).astype(np.int64)
     ev = evaluate(problem, data.plan(*chrom))

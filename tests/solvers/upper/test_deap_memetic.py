@@ -79,7 +79,7 @@ def test_end_stations_optimise_the_true_objective():
     assignment of the final legs, and with two or three flyers the best over every
     permutation."""
     problem = random_problem(21, 9, 3, weights=ObjectiveWeights(q1=0.0, q2=0.2, q3=1.0, q4=0.0))
-    data = deap_ga._Data(problem)
+    data = deap_ga.DecoderData(problem)
     rng = np.random.default_rng(0)
     m, n = problem.n_stations, problem.n_tasks
     strict = 0
@@ -110,7 +110,7 @@ def test_memetic_step_can_empty_a_drone():
     """With drones expensive (q1 = 5) a chromosome spread over three drones is merged by
     the local search into fewer routes (Or-opt empties a route), lowering the decoded F."""
     problem = random_problem(8, 6, 3, weights=ObjectiveWeights(q1=5.0, q2=1.0, q3=1.0, q4=0.0))
-    data = deap_ga._Data(problem)
+    data = deap_ga.DecoderData(problem)
     order = np.arange(6, dtype=np.int64)
     alloc = np.array([0, 1, 2, 0, 1, 2], dtype=np.int64)
     f0 = data.fitness(order[None], alloc[None])[0]
@@ -127,7 +127,7 @@ def test_memetic_step_respects_the_fleet_bounds():
     """min_uavs = 3: however costly drones are, the local search keeps three flying."""
     problem = random_problem(8, 6, 3, weights=ObjectiveWeights(q1=5.0, q2=1.0, q3=1.0, q4=0.0),
                              min_uavs=3)
-    data = deap_ga._Data(problem)
+    data = deap_ga.DecoderData(problem)
     order = np.arange(6, dtype=np.int64)
     alloc = np.array([0, 1, 2, 0, 1, 2], dtype=np.int64)
     nb = local_search.granular_neighbours(problem.time_s, 3, 5)
