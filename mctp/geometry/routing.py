@@ -166,17 +166,9 @@ class RouteTable:
         return found
 
     def _target_search_limit(self, source: int, target: int, limit: float) -> float:
-        if np.isfinite(self.search_to(target, limit)[0][source]):
-            return limit
-        if self.line_bound_s is not None:
-            limit = max(limit, ON_DEMAND_LIMIT_FACTOR * float(self.line_bound_s[source, target])
-                        + ON_DEMAND_LIMIT_PLUS_S)
-        limit = 2.0 ** (math.ceil(4.0 * math.log2(max(limit, 1.0))) / 4.0)
-        while not math.isinf(limit):
-            if np.isfinite(self.search_to(target, limit)[0][source]):
-                return limit
-            limit = 2.0 * limit if limit < 1e7 else math.inf
-        return limit
+        return self._reaching_limit(
+            source, target, limit,
+            lambda lim: bool(np.isfinite(self.search_to(target, lim)[0][source])))
 
     def search(self, source: int, limit: float = math.inf) -> tuple[np.ndarray, np.ndarray]:
         """Route times and predecessors from terminal ``source``, searched up to ``limit``
@@ -274,15 +266,24 @@ class RouteTable:
         return found
 
     def _search_limit(self, source: int, target: int, limit: float) -> float:
-        if math.isinf(limit) or np.isfinite(self.search(source, limit)[0][target]):
+        return self._reaching_limit(
+            source, target, limit,
+            lambda lim: bool(np.isfinite(self.search(source, lim)[0][target])))
+
+    def _reaching_limit(self, source: int, target: int, limit: float, reaches) -> float:
+        """``limit`` when ``reaches(limit)`` (the route source -> target is found by a
+        search cut there), else the first limit that reaches it on the ladder: at least
+        :data:`ON_DEMAND_LIMIT_FACTOR` times the straight-line bound plus
+        :data:`ON_DEMAND_LIMIT_PLUS_S`, rounded up to a quarter power of two, then
+        doubled (``inf`` past 1e7 s)."""
+        if math.isinf(limit) or reaches(limit):
             return limit
         if self.line_bound_s is not None:
-            want = ON_DEMAND_LIMIT_FACTOR * float(self.line_bound_s[source, target]) \
-                + ON_DEMAND_LIMIT_PLUS_S
-            limit = max(limit, want)
+            limit = max(limit, ON_DEMAND_LIMIT_FACTOR * float(self.line_bound_s[source, target])
+                        + ON_DEMAND_LIMIT_PLUS_S)
         limit = 2.0 ** (math.ceil(4.0 * math.log2(max(limit, 1.0))) / 4.0)
         while not math.isinf(limit):
-            if np.isfinite(self.search(source, limit)[0][target]):
+            if reaches(limit):
                 return limit
             limit = 2.0 * limit if limit < 1e7 else math.inf
         return limit
