@@ -377,14 +377,6 @@ class FlightData:
 #: :meth:`FlightData.compute` is sparse above this many terminals (``nearest="auto"``).
 SPARSE_ABOVE_TERMINALS = 100
 
-#: Nearest terminals whose legs sparse flight data builds, unless the scenario says
-#: (``[flight_data] nearest``).
-DEFAULT_NEAREST = FlightDataSettings().nearest
-
-#: Stations whose legs sparse flight data builds for each task, unless the scenario says
-#: (``[flight_data] station_nearest``).
-DEFAULT_STATION_NEAREST = FlightDataSettings().station_nearest
-
 
 def sparse_sizes(scenario, nearest: int | None | str = "auto",
                  station_nearest: int | None | str = "auto") -> tuple[int | None, int | None]:
