@@ -46,11 +46,23 @@ from mctp.models.schedule import (
 from mctp.models.state_time import state_time_graph
 from mctp.models.upper import AllocationProblem, evaluate
 from mctp.solvers.registry import get_lower, get_upper
+from mctp.solvers.stop import WorkLimit
 
-#: Seconds of each lower solve inside the upper search (a plan's holds need not be proven
-#: optimal to rank it; on the limit the exact backends return their best or priority
-#: planning's holds, an upper bound on the plan's holding).
-LOOP_TIME_LIMIT_S = 2.0
+#: Work of each lower solve inside the upper search, per model it solves (a plan's holds
+#: need not be proven optimal to rank it; on the limit the exact backends return their
+#: best or priority planning's holds, an upper bound on the plan's holding): a
+#: deterministic limit, so that the search's plan does not depend on the machine's load
+#: (the loop's lower solves used to stop at 2 s of wall time: two runs of the same
+#: busy-virtual solve gave F 3.8586 and 3.7740). Measured on the 229 holding problems of
+#: three busy-virtual loop runs (``benchmarks/loop.py``): HiGHS's parts took at most 33
+#: nodes; a limit of 5 nodes gave more holding on 8 of them, 20 on 1, 100 on none; CP-SAT
+#: took at most 1.05 s of deterministic time.
+LOOP_WORK_LIMIT = WorkLimit(nodes=200, deterministic_s=2.0)
+#: Wall-clock backstop (s) of each lower solve inside the upper search: far above what
+#: one takes under :data:`LOOP_WORK_LIMIT` (busy-virtual: at most 2.4 s at load 2.3), so
+#: that a normal run never reaches it; a solve that does is counted in the plan's
+#: ``stats["loop"]["wall_stops"]`` (its holds then depend on the load).
+LOOP_TIME_LIMIT_S = 30.0
 #: Rows of the upper level's convergence history kept in a plan file.
 HISTORY_ROWS = 200
 
@@ -72,7 +84,11 @@ class HoldOracle:
     solve_lower
         A lower backend's ``solve`` (:meth:`mctp.solvers.registry.Backend.solve`).
     time_limit_s
-        Limit of each lower solve.
+        Wall-clock limit (backstop) of each lower solve; the calls that reach it are
+        counted in :attr:`wall_stops`.
+    work_limit
+        Deterministic work limit of each lower solve (:class:`~mctp.solvers.stop.WorkLimit`;
+        ``None``: the wall-clock limit alone).
     deadline
         ``time.perf_counter()`` value when the upper search's time is up (its time limit):
         the holding problem's build stops at it and each solve is cut to the time left;
@@ -91,15 +107,18 @@ class HoldOracle:
 
     def __init__(self, problem, cache, terminal_xyz, rules, solve_lower,
                  time_limit_s: float = LOOP_TIME_LIMIT_S, deadline: float | None = None,
-                 screen=None, prepare_legs=None) -> None:
+                 screen=None, prepare_legs=None,
+                 work_limit: WorkLimit | None = LOOP_WORK_LIMIT) -> None:
         self.problem, self.cache, self.xyz, self.rules = problem, cache, terminal_xyz, rules
         self.prepare_legs = prepare_legs
         self.solve_lower, self.time_limit_s = solve_lower, time_limit_s
+        self.work_limit = work_limit
         self.screen = screen
         self.deadline = deadline  # perf_counter time; past it, OutOfTimeError
         self.memo: dict = {}
         self.holds: dict = {}  # plan -> its holds as the lower level's array (if any)
         self.calls = self.solves = self.screened = self.settled = 0
+        self.wall_stops = 0  # lower calls that ran to their wall-clock limit
         self.seconds = 0.0
         self.best_f = math.inf  # the best true F of a plan answered so far
 
@@ -157,8 +176,8 @@ class HoldOracle:
         holds = None
         if self.screen is not None:
             self.screened += 1
-            holds = _valid(holding, self.screen(holding,
-                                                time_limit_s=min(self.time_limit_s, left)))
+            holds = _valid(holding, self._lower(self.screen, holding,
+                                                min(self.time_limit_s, left)))
             if holds is not None:
                 low_f = evaluate(self.problem, plan).F  # hold-free: a lower bound
                 high_f = evaluate(self.problem, plan, holding.plan_holds(holds)).F
@@ -174,12 +193,23 @@ class HoldOracle:
         # without the screen's holds at least half the time left stays for other plans
         cut = left if holds is not None else left / 2.0
         self.solves += 1
-        exact = _valid(holding, self.solve_lower(holding,
-                                                 time_limit_s=min(self.time_limit_s, cut)))
+        exact = _valid(holding, self._lower(self.solve_lower, holding,
+                                            min(self.time_limit_s, cut)))
         if exact is not None and (holds is None or
                                   holding.objective(exact) <= holding.objective(holds)):
             holds = exact
         return holds
+
+    def _lower(self, solve_lower, holding, limit_s: float):
+        """``solve_lower`` on ``holding`` within ``limit_s`` and :attr:`work_limit`; a
+        call that ran for ``limit_s`` or more counts in :attr:`wall_stops` (under a work
+        limit every wall-clock check of a lower solve is against that one deadline, so a
+        call that stopped on the clock is counted)."""
+        t0 = time.perf_counter()
+        result = solve_lower(holding, time_limit_s=limit_s, work_limit=self.work_limit)
+        if time.perf_counter() - t0 >= limit_s:
+            self.wall_stops += 1
+        return result
 
 
 def _valid(holding, result) -> np.ndarray | None:
@@ -252,6 +282,7 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
     if solve_loop is not None and upper_backend.holds_in_search:
         screen = None if loop_name == "greedy" else get_lower("greedy").load()
         oracle = HoldOracle(problem, cache, xyz, rules, solve_loop, screen=screen,
+                            time_limit_s=LOOP_TIME_LIMIT_S, work_limit=LOOP_WORK_LIMIT,
                             deadline=None if time_limit_s is None
                             else time.perf_counter() + time_limit_s,
                             prepare_legs=flight_data.build_missing)
@@ -271,7 +302,7 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
     if oracle is not None:
         stats["loop"] = {"lower": loop_name, "plans": len(oracle.memo),
                          "screened": oracle.screened, "settled": oracle.settled,
-                         "solves": oracle.solves,
+                         "solves": oracle.solves, "wall_stops": oracle.wall_stops,
                          "seconds": round(oracle.seconds, 3)}
     known = None if oracle is None else oracle.holds.get(result.plan)
     return _schedule(scenario, problem, result.plan, flight_data, cache, lower, solve_lower,

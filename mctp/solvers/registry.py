@@ -114,7 +114,8 @@ class Backend:
 
         ``time_limit_s=None`` is :attr:`default_time_limit_s`; ``params`` become its
         config; ``extra`` (the ``hold_oracle``) goes to upper backends that take it. A
-        lower backend is solved by parts (:func:`solve_by_parts`).
+        lower backend is solved by parts (:func:`solve_by_parts`), under ``extra``'s
+        ``work_limit`` (a :class:`~mctp.solvers.stop.WorkLimit`) if given.
         """
         function, config = self.entry(), self.make_config(params)
         limit = self.default_time_limit_s if time_limit_s is None else float(time_limit_s)
@@ -122,7 +123,8 @@ class Backend:
             return function(problem, config, seed=seed, stop=time_limit(limit),
                             progress=progress, **extra)
         result = solve_by_parts(problem, function, self.name, config, seed=seed,
-                                time_limit_s=limit, exact=self.exact)
+                                time_limit_s=limit, exact=self.exact,
+                                work_limit=extra.get("work_limit"))
         return result if result.solver == self.name else dataclasses.replace(
             result, solver=self.name)
 

@@ -2,7 +2,10 @@
 
 The registry passes every backend a criterion (:func:`time_limit`): a backend with its
 own loop (the GA) calls it once per iteration and stops when it says so; a backend that
-hands the limit to a library (MILP, CP-SAT, OR-Tools) reads its :attr:`time_limit_s`.
+hands the limit to a library (MILP, CP-SAT, OR-Tools) reads its :attr:`time_limit_s`,
+and a lower backend also its :attr:`work_limit` (:class:`WorkLimit`: a budget of the
+solver's own deterministic work, so that the answer does not depend on the machine's
+load).
 A criterion that fired names the termination reason of the result in :attr:`reason`
 (``time_limit``, ``iteration_limit``, ``converged``).
 """
@@ -11,6 +14,8 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+
+from mctp.errors import InputError
 
 
 class StoppingCriterion:
@@ -31,6 +36,11 @@ class StoppingCriterion:
     @property
     def time_limit_s(self) -> float | None:
         """The wall-clock limit this criterion enforces, if any."""
+        return None
+
+    @property
+    def work_limit(self) -> WorkLimit | None:
+        """The deterministic work limit this criterion carries, if any."""
         return None
 
 
@@ -111,6 +121,42 @@ class AnyOf(StoppingCriterion):
     def time_limit_s(self) -> float | None:
         limits = [c.time_limit_s for c in self.criteria if c.time_limit_s is not None]
         return min(limits) if limits else None
+
+    @property
+    def work_limit(self) -> WorkLimit | None:
+        limits = [c.work_limit for c in self.criteria if c.work_limit is not None]
+        return limits[0] if limits else None
+
+
+@dataclass(frozen=True)
+class WorkLimit(StoppingCriterion):
+    """A lower backend's budget of its own deterministic work, per model it solves.
+
+    ``nodes``: branch-and-bound nodes of one MILP (HiGHS ``mip_max_nodes``, CBC
+    ``maxNodes``); ``deterministic_s``: CP-SAT's deterministic time of one model
+    (``max_deterministic_time``, its work measure in "seconds" that do not depend on the
+    load). Priority planning needs none (it is deterministic). A lower solve given one
+    (:func:`mctp.solvers.lower.by_parts.solve_by_parts`) answers the same on a busy
+    machine as on an idle one as long as its wall-clock limit is not reached; the bilevel
+    loop uses one (:data:`mctp.bilevel.LOOP_WORK_LIMIT`). As an iteration criterion it
+    never fires; a solve stopped by it ends as ``iteration_limit``.
+    """
+
+    nodes: int
+    deterministic_s: float
+    reason = "iteration_limit"
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.nodes, int) and self.nodes >= 1 and self.deterministic_s > 0):
+            raise InputError(f"a work limit needs nodes >= 1 and deterministic_s > 0, got "
+                             f"{self.nodes!r} and {self.deterministic_s!r}")
+
+    def __call__(self, best: float) -> bool:
+        return False
+
+    @property
+    def work_limit(self) -> WorkLimit | None:
+        return self
 
 
 @dataclass

@@ -20,7 +20,7 @@ from mctp.models.lower import HoldingProblem, check_holds, rows_hold
 from mctp.solvers.lower import greedy
 from mctp.solvers.lower.fixed_sides import least_holds, repair_holds
 from mctp.solvers.results import Result, lower_result
-from mctp.solvers.stop import time_limit
+from mctp.solvers.stop import StoppingCriterion, WorkLimit, time_limit
 
 #: Priority planning's own budget (s) when an exact backend runs out of time without
 #: holds that keep every row: at least this long (or a quarter of the time limit, if
@@ -168,7 +168,7 @@ def split_components(problem: HoldingProblem
 
 def solve_by_parts(problem: HoldingProblem, solve_one, solver: str, config, *,
                    seed: int = 0, time_limit_s: float | None = None,
-                   exact: bool = True) -> Result:
+                   exact: bool = True, work_limit: WorkLimit | None = None) -> Result:
     """Solve ``problem`` part by part with ``solve_one(part, config, seed=, stop=)``.
 
     ``exact`` backends (each part solved to optimality) use row generation: the parts
@@ -197,23 +197,39 @@ def solve_by_parts(problem: HoldingProblem, solve_one, solver: str, config, *,
     HiGHS uses it as a cutoff. Once the parts' optima sum to the incumbent's total (the
     relaxation's optimum is a lower bound), the incumbent is proven optimal and returned;
     on a time-out it is the answer kept.
+
+    ``work_limit`` (:class:`~mctp.solvers.stop.WorkLimit`): every model ``solve_one``
+    solves stops on that much of its solver's deterministic work, and ``time_limit_s``
+    becomes a backstop: no step gets a share of it (the first incumbent, the repairs and
+    the backend's own priority planning run to their deterministic end, or to the one
+    deadline ``time_limit_s`` from the start), so that the answer depends on the machine's
+    load only once that deadline is reached.
     """
     start = time.perf_counter()
     takes_incumbent = exact and "incumbent" in inspect.signature(solve_one).parameters
 
+    def stop_at(limit: float | None) -> StoppingCriterion:
+        timer = time_limit(limit)
+        return timer if work_limit is None else timer | work_limit
+
     def run(part: HoldingProblem, limit: float | None, incumbent=None) -> Result:
         if takes_incumbent:
-            return solve_one(part, config, seed=seed, stop=time_limit(limit),
+            return solve_one(part, config, seed=seed, stop=stop_at(limit),
                              incumbent=incumbent)
-        return solve_one(part, config, seed=seed, stop=time_limit(limit))
+        return solve_one(part, config, seed=seed, stop=stop_at(limit))
+
+    def share(fraction: float) -> float | None:
+        """``fraction`` of the time limit (all of it under a work limit: one deadline)."""
+        if time_limit_s is None:
+            return None
+        return time_limit_s if work_limit is not None else fraction * time_limit_s
 
     if split_components(problem) is None:
         return run(problem, time_limit_s)
     best = None  # holds of the whole problem that keep every row (takes_incumbent)
     if takes_incumbent:
         first = solve_by_parts(problem, greedy.solve_one, "greedy", greedy.GreedyConfig(),
-                               time_limit_s=None if time_limit_s is None else
-                               INCUMBENT_SHARE * time_limit_s, exact=False)
+                               time_limit_s=share(INCUMBENT_SHARE), exact=False)
         if first.holds_s is not None and first.is_feasible():
             best = least_holds(problem, np.array(first.holds_s))
 
@@ -225,16 +241,21 @@ def solve_by_parts(problem: HoldingProblem, solve_one, solver: str, config, *,
         return time.perf_counter() - start
 
     def fallback(result=None):
-        """Out of time without holds that keep every row: the incumbent or else priority
-        planning's holds, with the relaxation's bound (each part's, 0 where unknown)."""
+        """Out of time (or work) without holds that keep every row: the incumbent or else
+        priority planning's holds, with the relaxation's bound (each part's, 0 where
+        unknown)."""
         if result is not None and result.termination == "infeasible":
             return lower_result(solver, None, "infeasible", elapsed(), message=result.message)
         bound = float(sum(r.bound or 0.0 for _, r in results.values()))
         if result is not None and result.bound is not None:
             bound += result.bound
+        stopped = "time_limit"
+        if work_limit is not None and (time_limit_s is None or elapsed() < time_limit_s):
+            stopped = "iteration_limit"  # the work limit, not the clock
+        reached = "time limit" if stopped == "time_limit" else "work limit"
         if best is not None:
-            return lower_result(solver, best.tolist(), "time_limit", elapsed(),
-                                problem.objective(best), bound, "time limit reached: the "
+            return lower_result(solver, best.tolist(), stopped, elapsed(),
+                                problem.objective(best), bound, f"{reached} reached: the "
                                 "best holds found (priority planning's, improved), with the "
                                 "bound of the parts")
         rescue = solve_by_parts(problem, greedy.solve_one, "greedy", greedy.GreedyConfig(),
@@ -242,10 +263,10 @@ def solve_by_parts(problem: HoldingProblem, solve_one, solver: str, config, *,
                                 max(FALLBACK_SHARE * time_limit_s, FALLBACK_MIN_S),
                                 exact=False)
         if rescue.holds_s is None:
-            return lower_result(solver, None, "time_limit", elapsed(),
-                                message="no feasible hold found within the time limit")
-        return lower_result(solver, rescue.holds_s, "time_limit", elapsed(), rescue.objective,
-                            bound, "time limit reached: priority planning's holds, with the "
+            return lower_result(solver, None, stopped, elapsed(),
+                                message=f"no feasible hold found within the {reached}")
+        return lower_result(solver, rescue.holds_s, stopped, elapsed(), rescue.objective,
+                            bound, f"{reached} reached: priority planning's holds, with the "
                             "bound of the parts")
 
     holds = np.zeros(problem.n_holds)
@@ -290,10 +311,13 @@ def solve_by_parts(problem: HoldingProblem, solve_one, solver: str, config, *,
                     return lower_result(solver, best.tolist(), "optimal", elapsed(), value,
                                         value, extras={"parts": len(proven), "rounds": rounds,
                                                        "incumbent_optimal": True})
-            budget = REPAIR_S if time_limit_s is None else min(REPAIR_S,
-                                                                REPAIR_SHARE * time_limit_s)
-            better = repair_holds(problem, holds, keep=active,
-                                  deadline=time.perf_counter() + budget)
+            if work_limit is not None:  # deterministic: its own steps, the one deadline
+                deadline = None if time_limit_s is None else start + time_limit_s
+            else:
+                deadline = time.perf_counter() + (
+                    REPAIR_S if time_limit_s is None else
+                    min(REPAIR_S, REPAIR_SHARE * time_limit_s))
+            better = repair_holds(problem, holds, keep=active, deadline=deadline)
             if better is not None and problem.objective(better) < problem.objective(best):
                 best = better
         if time_limit_s is not None and time.perf_counter() - start > time_limit_s:
@@ -322,11 +346,14 @@ def solve_by_parts(problem: HoldingProblem, solve_one, solver: str, config, *,
 
 def _worst(parts: list[Result], best: str) -> str:
     """The termination of the whole from its parts': the worst of their statuses
-    (``error`` over ``timeout`` over ``feasible`` over ``optimal``)."""
+    (``error`` over ``timeout`` over a work limit's stop over ``feasible`` over
+    ``optimal``)."""
     statuses = {r.status for r in parts}
     out = best
     if "feasible" in statuses:
         out = "converged" if best == "converged" else "unknown"
+    if any(r.termination == "iteration_limit" for r in parts):
+        out = "iteration_limit"
     if "timeout" in statuses:
         out = "time_limit"
     if "error" in statuses:

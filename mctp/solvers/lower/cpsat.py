@@ -47,7 +47,9 @@ def solve_one(problem: HoldingProblem, config: CpsatConfig | None = None, *, see
               stop: StoppingCriterion | None = None, incumbent=None) -> Result:
     """One CP-SAT model of the whole of ``problem``; holds are returned in seconds.
 
-    ``seed`` is CP-SAT's random seed; ``stop``'s time limit its ``max_time_in_seconds``;
+    ``seed`` is CP-SAT's random seed; ``stop``'s time limit its ``max_time_in_seconds``
+    and its work limit's ``deterministic_s`` its ``max_deterministic_time`` (with one
+    worker CP-SAT is then deterministic; a stop there ends as ``iteration_limit``);
     ``incumbent`` (feasible holds known beforehand) becomes CP-SAT's solution hint.
     The registry solves by parts around it
     (:func:`~mctp.solvers.lower.by_parts.solve_by_parts`).
@@ -56,6 +58,7 @@ def solve_one(problem: HoldingProblem, config: CpsatConfig | None = None, *, see
 
     config = config or CpsatConfig()
     time_limit_s = None if stop is None else stop.time_limit_s
+    work = None if stop is None else stop.work_limit
     start = time.perf_counter()
     if problem.n_holds == 0:
         return lower_result("cpsat", (), "optimal", 0.0, 0.0, 0.0)
@@ -102,21 +105,26 @@ def solve_one(problem: HoldingProblem, config: CpsatConfig | None = None, *, see
     solver = cp_model.CpSolver()
     if time_limit_s is not None:
         solver.parameters.max_time_in_seconds = float(time_limit_s)
+    if work is not None:
+        solver.parameters.max_deterministic_time = float(work.deterministic_s)
     solver.parameters.num_workers = config.workers
     if seed:
         solver.parameters.random_seed = int(seed)
     solver.parameters.linearization_level = 2
     code = solver.Solve(model)
     runtime = time.perf_counter() - start
+    stopped = "time_limit"
+    if work is not None and solver.deterministic_time >= 0.999 * work.deterministic_s:
+        stopped = "iteration_limit"
     if code == cp_model.INFEASIBLE:
         return lower_result("cpsat", None, "infeasible", runtime, message="no hold assignment "
                             "avoids every conflict within the hold cap")
     if code not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
-        return lower_result("cpsat", None, "time_limit", runtime,
+        return lower_result("cpsat", None, stopped, runtime,
                             message="no feasible hold found")
     holds = np.array([solver.Value(v) for v in h], dtype=float) / scale
     ok, broken = check_holds(problem, holds, tol=1e-6)
-    termination = "optimal" if code == cp_model.OPTIMAL else "time_limit"
+    termination = "optimal" if code == cp_model.OPTIMAL else stopped
     if not ok:
         termination = "error"
     bound = solver.BestObjectiveBound() / scale

@@ -46,7 +46,7 @@ from mctp.models.lower import HoldingProblem, check_holds
 from mctp.solvers.lower import greedy
 from mctp.solvers.pyomo_support import cbc_executable
 from mctp.solvers.results import Result, lower_result
-from mctp.solvers.stop import StoppingCriterion, time_limit
+from mctp.solvers.stop import StoppingCriterion, WorkLimit, time_limit
 
 
 @dataclass(frozen=True)
@@ -80,6 +80,15 @@ def solve_cbc(problem: HoldingProblem, config: MilpConfig | None = None, *, seed
 MIP_START = False
 #: The cutoff lies this far (s), or the relative MIP gap if more, below the incumbent.
 CUTOFF_ABS_S = 1e-6
+#: Share of the time limit priority planning's first holds may take (no work limit).
+GREEDY_SHARE = 0.2
+#: HiGHS options under a work limit (the bilevel loop's solves): without the RINS and
+#: RENS sub-MIPs, which took most of the time on the loop's parts (the 229 holding
+#: problems of three busy-virtual loop runs: 37 s instead of 67 s uncapped, the same
+#: optimum on every one; one 295-column part: 0.5 s instead of 1.7 s, 0.86 s of it in
+#: 41 sub-MIPs). The incumbent is already HiGHS's cutoff, so they rarely find better.
+WORK_LIMIT_HIGHS_OPTIONS = {"mip_heuristic_run_rins": False,
+                            "mip_heuristic_run_rens": False}
 
 
 @dataclass(frozen=True)
@@ -258,6 +267,7 @@ def solve_one(problem: HoldingProblem, config: MilpConfig | None = None, *,
         raise InputError(f"unknown MILP solver '{solver}'; choose from: highs, cbc")
     config = config or MilpConfig()
     time_limit_s = None if stop is None else stop.time_limit_s
+    work = None if stop is None else stop.work_limit
     start = time.perf_counter()
     if problem.n_holds == 0:
         return lower_result(solver, (), "optimal", 0.0, 0.0, 0.0)
@@ -268,8 +278,10 @@ def solve_one(problem: HoldingProblem, config: MilpConfig | None = None, *,
             warm = incumbent
     if warm is None:
         # priority planning's total hold bounds the optimum's: tighter windows and big-M
+        # (under a work limit it has the whole time: one deadline, see by_parts)
         first = greedy.solve_one(problem, stop=time_limit(
-            None if time_limit_s is None else 0.2 * time_limit_s))
+            None if time_limit_s is None else
+            time_limit_s if work is not None else GREEDY_SHARE * time_limit_s))
         if first.holds_s is not None and first.is_feasible():
             warm = np.array(first.holds_s)
     total_cap = None if warm is None or problem.makespan_weight else problem.objective(warm)
@@ -285,10 +297,11 @@ def solve_one(problem: HoldingProblem, config: MilpConfig | None = None, *,
         if warm is not None and start_x is None:
             value = problem.objective(warm)
             cutoff = value - max(config.mip_gap * abs(value), CUTOFF_ABS_S)
-        state, x, bound = _run_highs(milp, start_x, left, config.mip_gap, cutoff)
+        state, x, bound = _run_highs(milp, start_x, left, config.mip_gap, cutoff, work)
     else:
-        state, x, bound = _run_cbc(milp, left, config.mip_gap)
+        state, x, bound = _run_cbc(milp, left, config.mip_gap, work)
     runtime = time.perf_counter() - start
+    stopped = "iteration_limit" if state == "work_limit" else "time_limit"
     if state == "infeasible" and cutoff is not None:
         # nothing better than the incumbent, within the gap: it is the optimum
         value = problem.objective(warm)
@@ -305,17 +318,18 @@ def solve_one(problem: HoldingProblem, config: MilpConfig | None = None, *,
             holds = np.rint(holds / problem.dt_s) * problem.dt_s
     ok, broken = (False, []) if holds is None else check_holds(problem, holds, tol=1e-5)
     if holds is None or (not ok and not optimal):  # none, or an aborted run's broken point
+        reached = "time limit" if stopped == "time_limit" else "work limit"
         if warm is not None:  # the incumbent or priority planning's holds are feasible
-            return lower_result(solver, warm.tolist(), "time_limit", runtime,
-                                problem.objective(warm), bound, "time limit reached: "
+            return lower_result(solver, warm.tolist(), stopped, runtime,
+                                problem.objective(warm), bound, f"{reached} reached: "
                                 "the best holds known before the solve")
-        return lower_result(solver, None, "time_limit", runtime,
+        return lower_result(solver, None, stopped, runtime,
                             message="no feasible hold found")
     value = problem.objective(holds)
     if warm is not None and not optimal and problem.objective(warm) < value:
         holds, value = warm, problem.objective(warm)
     return lower_result(solver, holds.tolist(), "optimal" if optimal and ok else (
-        "error" if not ok else "time_limit"), runtime, value, value if optimal else bound,
+        "error" if not ok else stopped), runtime, value, value if optimal else bound,
         "" if ok else f"{len(broken)} disjunctions broken by the solution", feasible=ok)
 
 
@@ -346,16 +360,23 @@ def _quiet_highs():
 
 
 def _run_highs(milp: HoldingMilp, start: np.ndarray | None, time_limit_s: float | None,
-               mip_gap: float, cutoff: float | None = None
+               mip_gap: float, cutoff: float | None = None, work: WorkLimit | None = None
                ) -> tuple[str, np.ndarray | None, float | None]:
-    """Solve with highspy: ``(optimal|infeasible|stopped, column values or None, bound)``.
+    """Solve with highspy: ``(optimal|infeasible|stopped|work_limit, column values or None,
+    bound)``.
 
-    ``cutoff``: only solutions below it are sought (``infeasible``: none is).
+    ``cutoff``: only solutions below it are sought (``infeasible``: none is). ``work``: at
+    most ``work.nodes`` branch-and-bound nodes (``work_limit`` when that stopped it), and
+    without the RINS and RENS sub-MIP heuristics (:data:`WORK_LIMIT_HIGHS_OPTIONS`).
     """
     import highspy
 
     h = _quiet_highs()
     h.setOptionValue("mip_rel_gap", float(mip_gap))
+    if work is not None:
+        h.setOptionValue("mip_max_nodes", int(work.nodes))
+        for name, value in WORK_LIMIT_HIGHS_OPTIONS.items():
+            h.setOptionValue(name, value)
     if cutoff is not None:
         h.setOptionValue("objective_bound", float(cutoff))
     # rows within 1e-8 s (the default 1e-6 can leave a row just outside check_holds)
@@ -395,12 +416,15 @@ def _run_highs(milp: HoldingMilp, start: np.ndarray | None, time_limit_s: float 
     has = info.primal_solution_status == 2  # feasible
     x = np.array(h.getSolution().col_value) if has else None
     state = "optimal" if status == highspy.HighsModelStatus.kOptimal else "stopped"
+    if work is not None and status == highspy.HighsModelStatus.kSolutionLimit:
+        state = "work_limit"  # mip_max_nodes (the only solution-type limit set)
     return state, x, bound
 
 
-def _run_cbc(milp: HoldingMilp, time_limit_s: float | None, mip_gap: float
-             ) -> tuple[str, np.ndarray | None, float | None]:
-    """Solve with CBC through Pyomo, on a model built from the arrays."""
+def _run_cbc(milp: HoldingMilp, time_limit_s: float | None, mip_gap: float,
+             work: WorkLimit | None = None) -> tuple[str, np.ndarray | None, float | None]:
+    """Solve with CBC through Pyomo, on a model built from the arrays (``work``: at most
+    ``work.nodes`` nodes, ``maxNodes``; ``work_limit`` when that stopped it)."""
     import pyomo.environ as pyo
     from pyomo.opt import TerminationCondition
 
@@ -432,6 +456,8 @@ def _run_cbc(milp: HoldingMilp, time_limit_s: float | None, mip_gap: float
     options = {"ratioGap": mip_gap}
     if time_limit_s is not None:
         options["sec"] = float(time_limit_s)
+    if work is not None:
+        options["maxNodes"] = int(work.nodes)
     res = opt.solve(m, options=options, load_solutions=False)
     term = res.solver.termination_condition
     if term in (TerminationCondition.infeasible, TerminationCondition.infeasibleOrUnbounded):
@@ -442,4 +468,14 @@ def _run_cbc(milp: HoldingMilp, time_limit_s: float | None, mip_gap: float
         return "stopped", None, bound
     m.solutions.load_from(res)
     x = np.array([pyo.value(m.x[j]) if m.x[j].value is not None else 0.0 for j in range(n)])
-    return ("optimal" if term == TerminationCondition.optimal else "stopped"), x, bound
+    return ("optimal" if term == TerminationCondition.optimal else _cbc_stop(term, work)), x, \
+        bound
+
+
+def _cbc_stop(term, work: WorkLimit | None) -> str:
+    """``work_limit`` when CBC stopped on its node limit (Pyomo reports it as an
+    evaluation or iteration limit), else ``stopped``."""
+    from pyomo.opt import TerminationCondition
+
+    limits = (TerminationCondition.maxEvaluations, TerminationCondition.maxIterations)
+    return "work_limit" if work is not None and term in limits else "stopped"
