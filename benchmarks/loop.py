@@ -6,10 +6,17 @@ geometry from the cache, built on the first run), and prints one JSON line per s
 seconds of the whole solve and of its parts (geometry, upper level, the loop's lower
 solves, final lower level), the loop's counts (plans asked, screened by priority planning,
 settled by the screen, solved by HiGHS), F, holding, conflicts before and after, the GA's
-generations, and the load average when it ended::
+generations, a fingerprint of the plan (its drones' visits and holds: equal fingerprints,
+equal plans), the loop's lower calls that reached their wall-clock backstop
+(``loop.wall_stops``; 0: the loop's answers did not depend on the load) and the load
+average when it ended::
 
     .venv/bin/python benchmarks/loop.py [--seeds 1] [--time-limit S] [--param K=V ...]
-        [--loop-lower NAME]
+        [--loop-lower NAME] [--hog N]
+
+``--hog N`` runs N busy processes beside the solve (a loaded machine): the loop's lower
+solves stop on a deterministic work limit (``mctp.bilevel.LOOP_WORK_LIMIT``), so the plan
+of a solve without a time limit is the same with or without them.
 
 Target (2 cores, issue 12): the default solve (no time limit, GA 100 x 200) <= 60 s wall.
 """
@@ -17,7 +24,9 @@ Target (2 cores, issue 12): the default solve (no time limit, GA 100 x 200) <= 6
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
+import multiprocessing
 import os
 import time
 
@@ -34,6 +43,8 @@ def run(seed: int, time_limit_s: float | None, params: dict, loop_lower: str | N
                      loop_lower=loop_lower)
     wall = time.perf_counter() - start
     stats = schedule.stats
+    visits = [[u.id, [v.to_json() for v in u.visits]] for u in schedule.uavs]
+    fingerprint = hashlib.sha256(json.dumps(visits, sort_keys=True).encode()).hexdigest()
     upper, lower = stats["upper"], stats.get("lower", {})
     return {"seed": seed, "time_limit_s": time_limit_s, "params": params,
             "wall_s": round(wall, 2), "geometry_s": stats["geometry_s"],
@@ -43,7 +54,7 @@ def run(seed: int, time_limit_s: float | None, params: dict, loop_lower: str | N
             "lower_s": lower.get("runtime_s"), "F": round(schedule.objective["F"], 4),
             "f1_uavs": schedule.objective["f1_uavs"],
             "f4_hold_s": round(schedule.objective["f4_hold_s"], 1),
-            "conflicts": schedule.conflicts,
+            "conflicts": schedule.conflicts, "plan": fingerprint[:12],
             "load_average": [round(x, 2) for x in os.getloadavg()]}
 
 
@@ -53,13 +64,30 @@ def main() -> None:
     parser.add_argument("--time-limit", type=float, default=None)
     parser.add_argument("--param", action="append", default=[], metavar="K=V")
     parser.add_argument("--loop-lower", default=None)
+    parser.add_argument("--hog", type=int, default=0, metavar="N",
+                        help="busy processes to run beside the solve (load)")
     args = parser.parse_args()
     params = {}
     for item in args.param:
         key, _, value = item.partition("=")
         params[key] = json.loads(value)
-    for seed in args.seeds:
-        print(json.dumps(run(seed, args.time_limit, params, args.loop_lower)), flush=True)
+    hogs = [multiprocessing.get_context("spawn").Process(target=_spin, daemon=True)
+            for _ in range(args.hog)]
+    for hog in hogs:
+        hog.start()
+    try:
+        for seed in args.seeds:
+            print(json.dumps({**run(seed, args.time_limit, params, args.loop_lower),
+                              "hogs": args.hog}), flush=True)
+    finally:
+        for hog in hogs:
+            hog.terminate()
+
+
+def _spin() -> None:
+    """A busy process (``--hog``)."""
+    while True:
+        pass
 
 
 if __name__ == "__main__":

@@ -34,6 +34,7 @@ from mctp.fingerprint import combine, fingerprint_parts
 from mctp.geometry.conflicts import ForbiddenOffsetCache, conflict_report
 from mctp.geometry.flight_data import FlightData
 from mctp.geometry.geometry_cache import cached_flight_data
+from mctp.kernel_warmup import wait_for_warm_up
 from mctp.models.built_legs import on_built_legs, plan_legs
 from mctp.models.lower import build_holding_problem, check_holds
 from mctp.models.schedule import (
@@ -277,6 +278,10 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
     xyz = np.array([t.xyz for t in scenario.terminals])
     cache = ForbiddenOffsetCache(lambda key: flight_data.leg(*key))
     rules = scenario.conflicts
+    if time_limit_s is not None:  # a first run's kernels compile before the time starts
+        extra_stats = {"warm_up_wait_s": round(wait_for_warm_up(), 3)}
+    else:
+        extra_stats = {}
     extra = {}
     oracle = None
     if solve_loop is not None and upper_backend.holds_in_search:
@@ -295,7 +300,7 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
         raise SolverError(f"upper solver '{upper}' found no plan ({result.status}: "
                           f"{result.message})")
     stats = {"upper": result.to_record(HISTORY_ROWS), "geometry_s": round(geometry_s, 3),
-             **geometry, "upper_s": round(upper_s, 3)}
+             **geometry, **extra_stats, "upper_s": round(upper_s, 3)}
     # sparse flight data (issue 11): the final plan is scored on built legs
     problem, flight_data, started = on_built_legs(problem, result.plan, flight_data)
     stats.update(legs_built=flight_data.legs_built, final_legs_estimated=started)

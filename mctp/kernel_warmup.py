@@ -1,17 +1,24 @@
-"""Compile the GA's numba kernels on the second core while the geometry is being built.
+"""Compile the GA's and the hold loop's numba kernels on the second core while the
+geometry is being built.
 
-On a fresh checkout the first ``mctp solve --upper deap`` (and ``mctp demo``) compiles two
-sets of numba kernels one after the other: the geometry's (network, refinement,
-smoothing, kinematics) and then the GA's (decoder and local search), about half of the
-first run's time. They do not depend on each other, so :func:`warm_upper_kernels` starts
-one forked process that runs the GA for a few generations on a tiny made-up problem of
-the same types, which writes the GA's kernels to numba's on-disk cache while the parent
-builds the geometry; when the parent's GA starts it loads them instead of compiling.
+On a fresh checkout the first ``mctp solve --upper deap`` (and ``mctp demo``) compiles
+three sets of numba kernels one after the other: the geometry's (network, refinement,
+smoothing, kinematics), then the GA's (decoder and local search) and, at the end of the
+GA's first generation, the hold loop's (the exact conflicts' broad phase and interval
+union, :mod:`mctp.geometry.conflicts_exact`), about half of the first run's time; the
+last two inside the search's time limit. They do not depend on each other, so
+:func:`warm_upper_kernels` starts one forked process that runs the GA for a few
+generations on a tiny made-up problem of the same types and then the forbidden offsets of
+two made-up crossing trajectories, which writes those kernels to numba's on-disk cache
+while the parent builds the geometry; when the parent's GA and loop start they load them
+instead of compiling.
 
 Nothing here changes a result: the warm-up's problem and plans are thrown away, and if it
 has not finished when the parent's GA starts, the parent compiles as it would have
 (numba's cache files are written whole, so a half-finished warm-up leaves nothing
-behind that the parent could read).
+behind that the parent could read). A search with a time limit waits for it instead
+(:func:`wait_for_warm_up`, called by :func:`mctp.bilevel.solve`), so that a first run's
+compilation is not charged to the search's time limit.
 """
 
 from __future__ import annotations
@@ -19,6 +26,7 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import sys
+import time
 
 #: Modules whose cached kernels the warm-up compiles.
 UPPER_KERNEL_MODULES = ("mctp.solvers.upper.decoder", "mctp.solvers.upper.local_search",
@@ -27,6 +35,10 @@ UPPER_KERNEL_MODULES = ("mctp.solvers.upper.decoder", "mctp.solvers.upper.local_
 #: and may never be compiled by a GA run, so they are not what decides).
 UPPER_ENTRY_KERNELS = ("decode_population", "improve_chromosome", "fleet_local_search",
                        "route_exchange")
+#: Modules of the hold loop's kernels (the holding problem's conflicts).
+LOOP_KERNEL_MODULES = ("mctp.geometry.conflicts_exact",)
+#: Kernels that the hold loop's first holding problem compiles.
+LOOP_ENTRY_KERNELS = ("_candidate_segment_pairs", "_merge_sorted")
 
 
 def tiny_problem():
@@ -45,8 +57,21 @@ def tiny_problem():
                              endurance_s=300.0, swap_s=30.0)
 
 
+def compile_loop_kernels() -> None:
+    """The hold loop's kernels: the forbidden offsets of two crossing straight flights,
+    through the public entry the holding problem's build uses (the same argument types)."""
+    from mctp.geometry.conflicts_exact import forbidden_offsets_many
+    from mctp.geometry.trajectory import Trajectory
+    from mctp.scenario_types import ConflictRules
+
+    east = Trajectory([0.0, 100.0], [[0.0, 0.0, 30.0], [1000.0, 0.0, 30.0]])
+    north = Trajectory([0.0, 100.0], [[500.0, -500.0, 30.0], [500.0, 500.0, 30.0]])
+    forbidden_offsets_many([(east, north), (north, east)], ConflictRules())
+
+
 def compile_upper_kernels() -> None:
-    """The child: run the GA briefly with each of its crossovers (output discarded)."""
+    """The child: run the GA briefly with each of its crossovers, then the hold loop's
+    kernels (output discarded)."""
     with open(os.devnull, "w") as null:
         sys.stdout = sys.stderr = null
         from mctp.solvers.registry import get_upper
@@ -55,10 +80,12 @@ def compile_upper_kernels() -> None:
         for crossover in ("paper", "routes"):  # routes: the default from 101 to 200 tasks
             solve(tiny_problem(), seed=0, time_limit_s=None,
                   params={"population": 8, "generations": 3, "crossover": crossover})
+        compile_loop_kernels()  # needed at the end of the GA's first generation
 
 
 def warm_upper_kernels(upper: str = "deap"):
-    """Start compiling the GA's kernels in a forked process when they are not cached.
+    """Start compiling the GA's and the hold loop's kernels in a forked process when some
+    are not cached.
 
     Parameters
     ----------
@@ -79,12 +106,30 @@ def warm_upper_kernels(upper: str = "deap"):
     if upper != "deap" or os.environ.get("MCTP_WARMUP", "1") == "0" or not fork_pool_allowed():
         return None
     try:
-        missing = uncompiled_kernels(UPPER_KERNEL_MODULES)
-        if not any(name.rsplit(".", 1)[1] in UPPER_ENTRY_KERNELS for name in missing):
+        missing = {name.rsplit(".", 1)[1] for name in
+                   uncompiled_kernels(UPPER_KERNEL_MODULES + LOOP_KERNEL_MODULES)}
+        if not missing & set(UPPER_ENTRY_KERNELS + LOOP_ENTRY_KERNELS):
             return None
     except Exception:  # noqa: BLE001 - a warm-up must never break a run
         return None
+    global _process
     process = mp.get_context("fork").Process(target=compile_upper_kernels, name="mctp-warmup",
                                              daemon=True)
     process.start()
+    _process = process
     return process
+
+
+_process = None  # the warm-up started by this process, if any
+
+
+def wait_for_warm_up() -> float:
+    """Wait until the warm-up this process started (if any) has finished; the seconds
+    waited (0.0 when none runs)."""
+    global _process
+    process, _process = _process, None
+    if process is None or not process.is_alive():
+        return 0.0
+    start = time.perf_counter()
+    process.join()
+    return time.perf_counter() - start

@@ -6,20 +6,25 @@ import pytest
 
 from mctp.geometry.compile_notice import uncompiled_kernels
 from mctp.kernel_warmup import (
+    LOOP_ENTRY_KERNELS,
+    LOOP_KERNEL_MODULES,
     UPPER_ENTRY_KERNELS,
     UPPER_KERNEL_MODULES,
     compile_upper_kernels,
+    wait_for_warm_up,
     warm_upper_kernels,
 )
 
 
 def test_tiny_problem_runs_every_entry_kernel(monkeypatch):
-    """After the warm-up's own GA run, every entry kernel has a cache index, so a warm-up
-    is not started again (and none for another backend or when switched off)."""
+    """After the warm-up's own GA run and conflicts, every entry kernel of the GA and of
+    the hold loop has a cache index, so a warm-up is not started again (and none for
+    another backend or when switched off)."""
     monkeypatch.setenv("MCTP_WARMUP", "1")
     compile_upper_kernels()
-    missing = {name.rsplit(".", 1)[1] for name in uncompiled_kernels(UPPER_KERNEL_MODULES)}
-    assert not missing & set(UPPER_ENTRY_KERNELS)
+    missing = {name.rsplit(".", 1)[1]
+               for name in uncompiled_kernels(UPPER_KERNEL_MODULES + LOOP_KERNEL_MODULES)}
+    assert not missing & set(UPPER_ENTRY_KERNELS + LOOP_ENTRY_KERNELS)
     assert warm_upper_kernels("deap") is None
     assert warm_upper_kernels("ortools") is None
 
@@ -34,6 +39,7 @@ def test_warm_up_process_finishes(monkeypatch):
     process = warm_upper_kernels("deap")
     if process is None:
         pytest.skip("no fork start method here")
-    process.join(120)
+    assert wait_for_warm_up() >= 0.0  # what a time-limited solve calls first
     assert process.exitcode == 0
+    assert wait_for_warm_up() == 0.0  # nothing left to wait for
 

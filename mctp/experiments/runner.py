@@ -153,7 +153,9 @@ def execute_run(spec: RunSpec) -> RunOutcome:
     when this process had it already).
     """
     from mctp.bilevel import solve
+    from mctp.kernel_warmup import warm_upper_kernels
 
+    warm_upper_kernels(spec.solver.upper)  # first run: compiles beside the geometry
     t0 = time.perf_counter()
     runtime_s = None
     record = base_record(spec, spec.scenario.preset or Path(spec.scenario.file).stem)
