@@ -207,7 +207,8 @@ class HoldOracle:
         limit every wall-clock check of a lower solve is against that one deadline, so a
         call that stopped on the clock is counted)."""
         t0 = time.perf_counter()
-        result = solve_lower(holding, time_limit_s=limit_s, work_limit=self.work_limit)
+        extra = {} if self.work_limit is None else {"work_limit": self.work_limit}
+        result = solve_lower(holding, time_limit_s=limit_s, **extra)
         if time.perf_counter() - t0 >= limit_s:
             self.wall_stops += 1
         return result
