@@ -64,6 +64,13 @@ LOOP_WORK_LIMIT = WorkLimit(nodes=200, deterministic_s=2.0)
 #: that a normal run never reaches it; a solve that does is counted in the plan's
 #: ``stats["loop"]["wall_stops"]`` (its holds then depend on the load).
 LOOP_TIME_LIMIT_S = 30.0
+#: Under a search time limit (``--time-limit``) each lower solve of the loop is also cut
+#: at this many seconds, as before the work limit: such a search depends on the clock
+#: anyway (how many generations it runs), and the cap keeps one hard plan of an early
+#: generation from taking a large share of its budget (busy-virtual's 45 s searches of
+#: ``experiments/busy_loop.toml`` at load 7-8: 3-13 generations with solves of 3.4 s on
+#: average without it). A solve stopped there counts in ``wall_stops`` too.
+LOOP_TIMED_LIMIT_S = 2.0
 #: Rows of the upper level's convergence history kept in a plan file.
 HISTORY_ROWS = 200
 
@@ -86,10 +93,12 @@ class HoldOracle:
         A lower backend's ``solve`` (:meth:`mctp.solvers.registry.Backend.solve`).
     time_limit_s
         Wall-clock limit (backstop) of each lower solve; the calls that reach it are
-        counted in :attr:`wall_stops`.
+        counted in :attr:`wall_stops`. With a ``deadline`` at most ``timed_limit_s``.
     work_limit
         Deterministic work limit of each lower solve (:class:`~mctp.solvers.stop.WorkLimit`;
         ``None``: the wall-clock limit alone).
+    timed_limit_s
+        Cap of each lower solve when there is a ``deadline`` (:data:`LOOP_TIMED_LIMIT_S`).
     deadline
         ``time.perf_counter()`` value when the upper search's time is up (its time limit):
         the holding problem's build stops at it and each solve is cut to the time left;
@@ -109,10 +118,14 @@ class HoldOracle:
     def __init__(self, problem, cache, terminal_xyz, rules, solve_lower,
                  time_limit_s: float = LOOP_TIME_LIMIT_S, deadline: float | None = None,
                  screen=None, prepare_legs=None,
-                 work_limit: WorkLimit | None = LOOP_WORK_LIMIT) -> None:
+                 work_limit: WorkLimit | None = LOOP_WORK_LIMIT,
+                 timed_limit_s: float = LOOP_TIMED_LIMIT_S) -> None:
         self.problem, self.cache, self.xyz, self.rules = problem, cache, terminal_xyz, rules
         self.prepare_legs = prepare_legs
-        self.solve_lower, self.time_limit_s = solve_lower, time_limit_s
+        self.solve_lower = solve_lower
+        # a time-limited search (a deadline) also caps each solve (LOOP_TIMED_LIMIT_S)
+        self.time_limit_s = time_limit_s if deadline is None else min(time_limit_s,
+                                                                      timed_limit_s)
         self.work_limit = work_limit
         self.screen = screen
         self.deadline = deadline  # perf_counter time; past it, OutOfTimeError
