@@ -42,6 +42,7 @@ from mctp.geometry.kinematics import KinematicLimits
 from mctp.geometry.network_kernels import (
     csr_link_costs,
     pairs_to_csr,
+    query_pairs,
     sector_pairs,
     unique_pairs,
 )
@@ -316,6 +317,57 @@ def _nearest_pairs(nodes, rows, tree, targets, k, radius_m):
     return np.concatenate(firsts), np.concatenate(seconds)
 
 
+def _layer_pairs(nodes: np.ndarray, by_layer: dict, other: int, keep: np.ndarray | None,
+                 neighbours: int, sectors: int, radius_m: float
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """The pairs into layer ``other`` from its own nodes and from those one layer below.
+
+    Each of those rows pairs with its ``neighbours`` nearest nodes of ``other`` (plus
+    one on its own layer: itself) and with the nearest in each of ``sectors`` angular
+    sectors among its ``4 x neighbours`` nearest, within ``radius_m``
+    (:func:`_sector_pairs` with ``nearest_k``). A KD-tree query depends only on the
+    point queried, so rows at the same position (a corner on both layers, or on one
+    layer twice) share one query.
+    """
+    targets = by_layer[other]
+    parts, kns = [], []
+    for lv, extra in ((other, 1), (other - 1, 0)):
+        if lv in by_layer:
+            rows = by_layer[lv] if keep is None else by_layer[lv][keep[by_layer[lv]]]
+            parts.append(rows)
+            kns.append(np.full(len(rows), min(neighbours + extra, len(targets))))
+    rows = np.concatenate(parts)
+    if not len(rows):
+        return np.empty(0, np.int32), np.empty(0, np.int32)
+    kn_of = np.concatenate(kns)
+    xy = np.ascontiguousarray(nodes[:, :2])
+    bits = np.ascontiguousarray(xy[rows]).view(np.dtype((np.void, 16))).ravel()
+    _, first, query_of = np.unique(bits, return_index=True, return_inverse=True)
+    tree = cKDTree(xy[targets])
+    k = min(4 * neighbours, len(targets))
+    firsts, seconds = [np.empty(0, np.int32)], [np.empty(0, np.int32)]
+    order = np.argsort(query_of, kind="stable")  # rows grouped by query, chunk by chunk
+    bounds = np.searchsorted(query_of[order], np.arange(0, len(first) + QUERY_CHUNK,
+                                                         QUERY_CHUNK))
+    for lo, hi in zip(bounds[:-1], bounds[1:], strict=False):
+        if hi <= lo:
+            continue
+        sel = order[lo:hi]
+        q0 = query_of[sel[0]]
+        n_q = int(query_of[sel[-1]]) - int(q0) + 1
+        dist, hit = _query(tree, xy[rows[first[q0:q0 + n_q]]], k, radius_m)
+        a, b, tied = query_pairs(xy, rows[sel], (query_of[sel] - q0).astype(np.int64),
+                                 kn_of[sel], targets, dist, hit, sectors)
+        firsts.append(a)
+        seconds.append(b)
+        for kn in np.unique(kn_of[sel][tied]):
+            again = rows[sel][tied][kn_of[sel][tied] == kn]
+            a, b = _nearest_pairs(nodes, again, tree, targets, int(kn), radius_m)
+            firsts.append(a)
+            seconds.append(b)
+    return np.concatenate(firsts), np.concatenate(seconds)
+
+
 def _candidate_links(nodes: np.ndarray, layers: np.ndarray, n_terminals: int, neighbours: int,
                      terminal_neighbours: int, radius_m: float,
                      free_slope: float = 0.0, sectors: int = LINK_SECTORS,
@@ -347,23 +399,23 @@ def _candidate_links(nodes: np.ndarray, layers: np.ndarray, n_terminals: int, ne
         seconds.append(np.asarray(b, dtype=np.int32))
 
     by_layer = {int(lv): np.flatnonzero(layers == lv) for lv in np.unique(layers)}
-    trees = {lv: cKDTree(nodes[idx, :2]) for lv, idx in by_layer.items()}
-    for lv, idx in by_layer.items():
-        rows = idx if keep is None else idx[keep[idx]]
-        if not len(rows):
-            continue
-        for other in (lv, lv + 1):
-            if other not in trees:
+    if sectors > 0 and neighbours > 0:
+        for other in by_layer:
+            add(*_layer_pairs(nodes, by_layer, other, keep, neighbours, sectors, radius_m))
+    else:
+        trees = {lv: cKDTree(nodes[idx, :2]) for lv, idx in by_layer.items()}
+        for lv, idx in by_layer.items():
+            rows = idx if keep is None else idx[keep[idx]]
+            if not len(rows):
                 continue
-            k = min(neighbours + (other == lv), len(by_layer[other]))
-            if sectors > 0 and 4 * neighbours > k:  # one query for both kinds of links
-                add(*_sector_pairs(nodes, rows, trees[other], by_layer[other],
-                                   4 * neighbours, sectors, radius_m, nearest_k=k))
-                continue
-            add(*_nearest_pairs(nodes, rows, trees[other], by_layer[other], k, radius_m))
-            if sectors > 0:
-                add(*_sector_pairs(nodes, rows, trees[other], by_layer[other],
-                                   4 * neighbours, sectors, radius_m))
+            for other in (lv, lv + 1):
+                if other not in trees:
+                    continue
+                k = min(neighbours + (other == lv), len(by_layer[other]))
+                add(*_nearest_pairs(nodes, rows, trees[other], by_layer[other], k, radius_m))
+                if sectors > 0:
+                    add(*_sector_pairs(nodes, rows, trees[other], by_layer[other],
+                                       4 * neighbours, sectors, radius_m))
     stretched = nodes * np.array([1.0, 1.0, LAYER_STRETCH])
     kt = min(terminal_neighbours + 1, len(nodes))
     dist, hit = _query(cKDTree(stretched), stretched[:n_terminals], kt, radius_m)

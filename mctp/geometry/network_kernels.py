@@ -157,3 +157,79 @@ def csr_link_costs(nodes, indptr, indices, v_horizontal, v_up, v_down):
             vertical = dz / v_up if dz > 0.0 else -dz / v_down
             times[e] = max(np.hypot(dx, dy) / v_horizontal, vertical)
     return length, times
+
+
+@njit(cache=True, nogil=True)
+def query_pairs(xy, rows, query_of, kn_of, targets, dist, hit, sectors):
+    """Nearest and sector pairs of rows that share KD-tree queries.
+
+    ``dist, hit`` are ``(u, k)`` query results (nearest first; ``hit == len(targets)``
+    where none) over the points ``xy[targets]``; row ``rows[i]`` sits where query
+    ``query_of[i]`` was made (the same coordinates, bit for bit), and pairs with:
+
+    - the valid columns among the first ``kn_of[i]`` of its query (the
+      ``kn_of[i]`` nearest), unless the columns ``kn_of[i] - 1`` and ``kn_of[i]`` are
+      equally far (then which of the tied points a ``kn_of[i]``-query returns is the
+      KD-tree's choice: the row is returned in ``tied`` for that query);
+    - the first valid column farther than 1e-9 in each angular sector
+      (:func:`sector_pairs`, computed once per query).
+
+    Returns ``(a, b, tied)``: the pairs ``a[e] -> b[e]`` and the indices ``i`` of the
+    tied rows.
+    """
+    u, k = dist.shape
+    n_rows = rows.shape[0]
+    picks = np.empty((u, max(min(k, sectors), 1)), dtype=np.int32)
+    n_picks = np.zeros(u, dtype=np.int64)
+    seen = np.zeros(max(sectors, 1), dtype=np.bool_)
+    done = np.zeros(u, dtype=np.bool_)
+    two_pi = 2 * np.pi
+    for i in range(n_rows):
+        q = query_of[i]
+        if done[q] or sectors == 0:
+            continue
+        done[q] = True
+        src = rows[i]
+        seen[:] = False
+        found = 0
+        for c in range(k):
+            if found == sectors:
+                break
+            d = dist[q, c]
+            if not (np.isfinite(d) and d > 1e-9):
+                continue
+            other = targets[hit[q, c]]
+            dx = xy[other, 0] - xy[src, 0]
+            dy = xy[other, 1] - xy[src, 1]
+            s = int((np.arctan2(dy, dx) + np.pi) / two_pi * sectors)
+            s = min(s, sectors - 1)
+            if not seen[s]:
+                seen[s] = True
+                picks[q, found] = other
+                found += 1
+        n_picks[q] = found
+    cap = 0
+    for i in range(n_rows):
+        cap += min(kn_of[i], k) + n_picks[query_of[i]]
+    out_a = np.empty(cap, dtype=np.int32)
+    out_b = np.empty(cap, dtype=np.int32)
+    tied = np.empty(n_rows, dtype=np.int64)
+    n, n_tied = 0, 0
+    for i in range(n_rows):
+        q = query_of[i]
+        src = rows[i]
+        kn = min(kn_of[i], k)
+        if kn < k and dist[q, kn - 1] == dist[q, kn] and np.isfinite(dist[q, kn - 1]):
+            tied[n_tied] = i
+            n_tied += 1
+        else:
+            for c in range(kn):
+                if np.isfinite(dist[q, c]):
+                    out_a[n] = src
+                    out_b[n] = targets[hit[q, c]]
+                    n += 1
+        for p in range(n_picks[q]):
+            out_a[n] = src
+            out_b[n] = picks[q, p]
+            n += 1
+    return out_a[:n], out_b[:n], tied[:n_tied]
