@@ -26,8 +26,10 @@ built without making the rest.
 
 from __future__ import annotations
 
+import functools
 import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -169,16 +171,25 @@ def corner_points(city: City, offset_m: float, edge_spacing_m: float = 0.0) -> l
     Footprints are simplified by 0.5 m first; ``edge_spacing_m > 0`` adds points along
     the offset edges at most that far apart.
     """
+    xy, start = offset_vertices(city, offset_m, edge_spacing_m)
+    return np.split(xy, start[1:-1])
+
+
+def offset_vertices(city: City, offset_m: float, edge_spacing_m: float = 0.0
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`corner_points` as one array: the vertices ``(v, 2)`` of every building's
+    offset footprint, building ``b``'s at ``start[b]:start[b + 1]`` (its rings' vertices
+    without each ring's closing repeat, parts of a multipart outline in order)."""
     polys = shapely.simplify(np.array(city.footprints, dtype=object), 0.5)
     offset = shapely.buffer(polys, offset_m, join_style="mitre", mitre_limit=2.0)
     if edge_spacing_m > 0:
         offset = shapely.segmentize(offset, edge_spacing_m)
-    out = []
-    for poly in offset:
-        ring = np.asarray(poly.exterior.coords)[:-1] if poly.geom_type == "Polygon" else \
-            np.concatenate([np.asarray(g.exterior.coords)[:-1] for g in poly.geoms])
-        out.append(ring)
-    return out
+    parts, owner = shapely.get_parts(offset, return_index=True)
+    xy, ring = shapely.get_coordinates(shapely.get_exterior_ring(parts), return_index=True)
+    closing = np.ones(len(ring), dtype=bool)  # each ring's last vertex repeats its first
+    closing[:-1] = ring[1:] != ring[:-1]
+    count = np.bincount(owner[ring[~closing]], minlength=len(polys))
+    return xy[~closing], np.concatenate([[0], np.cumsum(count)])
 
 
 def control_points(city: City, margin_m: float, corner_offset_m: float, layer_step_m: float,
@@ -192,23 +203,52 @@ def layered_points(city: City, margin_m: float, corner_offset_m: float, layer_st
                    min_altitude_m: float, edge_spacing_m: float = 0.0
                    ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`control_points` and each one's ring counted from its building's top (0: the
-    roof-clearance ring, 1: the highest layer below it, ...)."""
+    roof-clearance ring, 1: the highest layer below it, ...).
+
+    See :func:`layered_corner_points` (which also says which corner each point is over).
+    """
+    return layered_corner_points(city, margin_m, corner_offset_m, layer_step_m,
+                                 min_altitude_m, edge_spacing_m)[:2]
+
+
+def layered_corner_points(city: City, margin_m: float, corner_offset_m: float,
+                          layer_step_m: float, min_altitude_m: float,
+                          edge_spacing_m: float = 0.0
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`layered_points` and the corner each point is over (an index into
+    :func:`offset_vertices`; points over one corner have the same ``x, y``, bit for bit).
+
+    Building by building, its offset corners on each altitude layer below its roof plus
+    the margin, lowest first, then above its roof; the points outside the city's bounds
+    or within the margin of a building left out. A corner's clearance is tested once:
+    a point at height ``z`` is within the margin of a building exactly when its corner
+    is inside that building's inflated footprint and ``z`` is at most the raised roof.
+    """
     layers = np.arange(min_altitude_m, city.heights_m.max() + margin_m, layer_step_m)
-    chunks, ranks = [], []
-    for ring, h in zip(corner_points(city, margin_m + corner_offset_m, edge_spacing_m),
-                       city.heights_m, strict=True):
-        zs = layers[layers < h + margin_m]
-        roof = h + margin_m + corner_offset_m
-        zs = np.append(zs, roof)
-        chunks.append(np.column_stack([np.tile(ring, (len(zs), 1)), np.repeat(zs, len(ring))]))
-        ranks.append(np.repeat(np.arange(len(zs) - 1, -1, -1), len(ring)))
-    pts = np.concatenate(chunks)
-    rank = np.concatenate(ranks)
+    corners, start = offset_vertices(city, margin_m + corner_offset_m, edge_spacing_m)
+    heights = city.heights_m
     x0, y0, x1, y1 = city.bounds
-    inside = (pts[:, 0] >= x0) & (pts[:, 0] <= x1) & (pts[:, 1] >= y0) & (pts[:, 1] <= y1)
-    pts, rank = pts[inside], rank[inside]
-    clear = city.points_clear(pts, margin_m)
-    return pts[clear], rank[clear]
+    inside = ((corners[:, 0] >= x0) & (corners[:, 0] <= x1) & (corners[:, 1] >= y0)
+              & (corners[:, 1] <= y1))
+    polys, roofs, tree = city.inflated(margin_m)
+    pt, bld = tree.query(shapely.points(corners), predicate="intersects")
+    ceiling = np.full(len(corners), -np.inf)  # highest raised roof over each corner
+    np.maximum.at(ceiling, pt, roofs[bld])
+    # building b: its ring of c corners on each of its n levels (layers, then the roof)
+    ring = np.diff(start)
+    levels = np.searchsorted(layers, heights + margin_m, side="left") + 1
+    size = ring * levels
+    owner = np.repeat(np.arange(len(heights)), size)
+    offset = np.arange(int(size.sum())) - np.repeat(np.cumsum(size) - size, size)
+    level = offset // ring[owner]
+    corner = start[owner] + offset % ring[owner]
+    roof = heights + margin_m + corner_offset_m
+    z = roof[owner]
+    below = level < levels[owner] - 1
+    z[below] = layers[level[below]]
+    keep = inside[corner] & (z > ceiling[corner])
+    pts = np.column_stack([corners[corner[keep]], z[keep]])
+    return pts, (levels[owner] - 1 - level)[keep], corner[keep]
 
 
 #: Spacing of the exit points around the roof of a building that holds a terminal.
@@ -257,10 +297,11 @@ def build_workers() -> int:
     return max(1, min(os.cpu_count() or 1, 2))
 
 
-def _query(tree: cKDTree, points: np.ndarray, k: int, radius_m: float
+def _query(tree: cKDTree, points: np.ndarray, k: int, radius_m: float, workers: int = 0
            ) -> tuple[np.ndarray, np.ndarray]:
+    """``tree.query`` shaped ``(len(points), k)``; ``workers`` threads (0: the build's)."""
     dist, hit = tree.query(points, k=k, distance_upper_bound=radius_m,
-                           workers=build_workers())
+                           workers=workers or build_workers())
     return dist.reshape(len(points), k), hit.reshape(len(points), k)
 
 
@@ -305,29 +346,36 @@ def _sector_pairs(nodes, rows, tree, targets, k, sectors, radius_m, nearest_k=0)
     return np.concatenate(firsts), np.concatenate(seconds)
 
 
-def _nearest_pairs(nodes, rows, tree, targets, k, radius_m):
+def _nearest_pairs(nodes, rows, tree, targets, k, radius_m, workers=0):
     """Pairs from each node of ``rows`` to its ``k`` horizontally nearest ``targets``."""
     firsts, seconds = [np.empty(0, np.int32)], [np.empty(0, np.int32)]
     for lo in range(0, len(rows), QUERY_CHUNK):
         part = rows[lo:lo + QUERY_CHUNK]
-        dist, hit = _query(tree, nodes[part, :2], k, radius_m)
+        dist, hit = _query(tree, nodes[part, :2], k, radius_m, workers)
         ok = np.isfinite(dist)
         firsts.append(np.broadcast_to(part[:, None], ok.shape)[ok].astype(np.int32))
         seconds.append(targets[hit[ok]].astype(np.int32))
     return np.concatenate(firsts), np.concatenate(seconds)
 
 
-def _layer_pairs(nodes: np.ndarray, by_layer: dict, other: int, keep: np.ndarray | None,
-                 neighbours: int, sectors: int, radius_m: float
-                 ) -> tuple[np.ndarray, np.ndarray]:
-    """The pairs into layer ``other`` from its own nodes and from those one layer below.
+#: Queries per task of the candidate search (tasks share the build's threads).
+TASK_QUERIES = 4096
+
+
+def _layer_tasks(nodes: np.ndarray, by_layer: dict, other: int, keep: np.ndarray | None,
+                 neighbours: int, sectors: int, radius_m: float,
+                 sites: np.ndarray | None = None) -> list:
+    """Tasks giving the pairs into layer ``other`` from its own nodes and from those one
+    layer below; each task returns ``(a, b)`` int32 arrays.
 
     Each of those rows pairs with its ``neighbours`` nearest nodes of ``other`` (plus
     one on its own layer: itself) and with the nearest in each of ``sectors`` angular
     sectors among its ``4 x neighbours`` nearest, within ``radius_m``
     (:func:`_sector_pairs` with ``nearest_k``). A KD-tree query depends only on the
     point queried, so rows at the same position (a corner on both layers, or on one
-    layer twice) share one query.
+    layer twice) share one query; a task makes up to :data:`TASK_QUERIES` of them.
+    Rows share a query when their ``sites`` (integer labels, equal only for equal
+    ``x, y``) are equal, or by default when their ``x, y`` are equal bit for bit.
     """
     targets = by_layer[other]
     parts, kns = [], []
@@ -338,41 +386,114 @@ def _layer_pairs(nodes: np.ndarray, by_layer: dict, other: int, keep: np.ndarray
             kns.append(np.full(len(rows), min(neighbours + extra, len(targets))))
     rows = np.concatenate(parts)
     if not len(rows):
-        return np.empty(0, np.int32), np.empty(0, np.int32)
+        return []
     kn_of = np.concatenate(kns)
     xy = np.ascontiguousarray(nodes[:, :2])
-    bits = np.ascontiguousarray(xy[rows]).view(np.dtype((np.void, 16))).ravel()
-    _, first, query_of = np.unique(bits, return_index=True, return_inverse=True)
+    if sites is None:
+        label = np.ascontiguousarray(xy[rows]).view(np.dtype((np.void, 16))).ravel()
+    else:
+        label = sites[rows]
+    _, first, query_of = np.unique(label, return_index=True, return_inverse=True)
     tree = cKDTree(xy[targets])
     k = min(4 * neighbours, len(targets))
-    firsts, seconds = [np.empty(0, np.int32)], [np.empty(0, np.int32)]
-    order = np.argsort(query_of, kind="stable")  # rows grouped by query, chunk by chunk
-    bounds = np.searchsorted(query_of[order], np.arange(0, len(first) + QUERY_CHUNK,
-                                                         QUERY_CHUNK))
-    for lo, hi in zip(bounds[:-1], bounds[1:], strict=False):
-        if hi <= lo:
-            continue
+    order = np.argsort(query_of, kind="stable")  # rows grouped by query
+    bounds = np.searchsorted(query_of[order], np.arange(0, len(first) + TASK_QUERIES,
+                                                         TASK_QUERIES))
+
+    def task(lo: int, hi: int) -> tuple[np.ndarray, np.ndarray]:
         sel = order[lo:hi]
         q0 = query_of[sel[0]]
         n_q = int(query_of[sel[-1]]) - int(q0) + 1
-        dist, hit = _query(tree, xy[rows[first[q0:q0 + n_q]]], k, radius_m)
+        dist, hit = _query(tree, xy[rows[first[q0:q0 + n_q]]], k, radius_m, workers=1)
         a, b, tied = query_pairs(xy, rows[sel], (query_of[sel] - q0).astype(np.int64),
                                  kn_of[sel], targets, dist, hit, sectors)
-        firsts.append(a)
-        seconds.append(b)
+        firsts, seconds = [a], [b]
         for kn in np.unique(kn_of[sel][tied]):
             again = rows[sel][tied][kn_of[sel][tied] == kn]
-            a, b = _nearest_pairs(nodes, again, tree, targets, int(kn), radius_m)
+            a, b = _nearest_pairs(nodes, again, tree, targets, int(kn), radius_m, workers=1)
             firsts.append(a)
             seconds.append(b)
+        return np.concatenate(firsts), np.concatenate(seconds)
+
+    return [functools.partial(task, lo, hi)
+            for lo, hi in zip(bounds[:-1], bounds[1:], strict=False) if hi > lo]
+
+
+def _terminal_tasks(nodes: np.ndarray, n_terminals: int, terminal_neighbours: int,
+                    radius_m: float, free_slope: float) -> list:
+    """Tasks giving the terminals' pairs (see :func:`_candidate_links`)."""
+    terminals = np.arange(n_terminals)
+
+    def nearest() -> tuple[np.ndarray, np.ndarray]:
+        stretched = nodes * np.array([1.0, 1.0, LAYER_STRETCH])
+        kt = min(terminal_neighbours + 1, len(nodes))
+        dist, hit = _query(cKDTree(stretched), stretched[:n_terminals], kt, radius_m,
+                           workers=1)
+        ok = np.isfinite(dist)
+        return np.broadcast_to(terminals[:, None], ok.shape)[ok], hit[ok]
+
+    def level() -> tuple[np.ndarray, np.ndarray]:
+        # links along which a climb or descent costs no time: |dz| within the free slope
+        kc = min(4 * terminal_neighbours, len(nodes))
+        dist, hit = _query(cKDTree(nodes[:, :2]), nodes[:n_terminals, :2], kc, radius_m,
+                           workers=1)
+        ok = np.isfinite(dist)
+        dz = np.abs(nodes[np.where(ok, hit, 0), 2] - nodes[:n_terminals, None, 2])
+        ok &= dz <= free_slope * dist
+        return np.broadcast_to(terminals[:, None], ok.shape)[ok], hit[ok]
+
+    def each_other() -> tuple[np.ndarray, np.ndarray]:
+        tt = cKDTree(nodes[:n_terminals]).query_pairs(radius_m, output_type="ndarray")
+        return tt[:, 0], tt[:, 1]
+
+    return [level, nearest, each_other]
+
+
+def _plain_layer_pairs(nodes, by_layer, keep, neighbours, sectors, radius_m):
+    """The layer pairs of :func:`_candidate_links` one query at a time (no sector links,
+    or no neighbours): each node's nearest on its own layer and on the layer above."""
+    trees = {lv: cKDTree(nodes[idx, :2]) for lv, idx in by_layer.items()}
+    firsts, seconds = [np.empty(0, np.int32)], [np.empty(0, np.int32)]
+    for lv, idx in by_layer.items():
+        rows = idx if keep is None else idx[keep[idx]]
+        if not len(rows):
+            continue
+        for other in (lv, lv + 1):
+            if other not in trees:
+                continue
+            k = min(neighbours + (other == lv), len(by_layer[other]))
+            pairs = [_nearest_pairs(nodes, rows, trees[other], by_layer[other], k, radius_m)]
+            if sectors > 0:
+                pairs.append(_sector_pairs(nodes, rows, trees[other], by_layer[other],
+                                           4 * neighbours, sectors, radius_m))
+            for a, b in pairs:
+                firsts.append(a)
+                seconds.append(b)
     return np.concatenate(firsts), np.concatenate(seconds)
 
 
 def _candidate_links(nodes: np.ndarray, layers: np.ndarray, n_terminals: int, neighbours: int,
                      terminal_neighbours: int, radius_m: float,
                      free_slope: float = 0.0, sectors: int = LINK_SECTORS,
-                     keep: np.ndarray | None = None) -> np.ndarray:
+                     keep: np.ndarray | None = None,
+                     pool: ThreadPoolExecutor | None = None) -> np.ndarray:
     """Undirected candidate pairs (m, 2) with ``i < j``, before the collision test.
+
+    :func:`_candidate_pairs` as one array.
+    """
+    return np.column_stack(_candidate_pairs(nodes, layers, n_terminals, neighbours,
+                                            terminal_neighbours, radius_m, free_slope,
+                                            sectors, keep, pool))
+
+
+def _candidate_pairs(nodes: np.ndarray, layers: np.ndarray, n_terminals: int, neighbours: int,
+                     terminal_neighbours: int, radius_m: float,
+                     free_slope: float = 0.0, sectors: int = LINK_SECTORS,
+                     keep: np.ndarray | None = None,
+                     pool: ThreadPoolExecutor | None = None,
+                     sites: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Undirected candidate pairs ``(i, j)``, ``i < j``, lexicographically sorted, before
+    the collision test.
 
     Every node pairs with its ``neighbours`` nearest nodes (horizontal distance, within
     ``radius_m``) on its own layer and on the layer above; every terminal also pairs with
@@ -387,55 +508,40 @@ def _candidate_links(nodes: np.ndarray, layers: np.ndarray, n_terminals: int, ne
 
     ``keep`` (a mask over the nodes; terminals must be kept) gives the pairs of the
     kept nodes among those of all nodes: the same queries over all nodes, made only from
-    kept nodes, and the pairs with a dropped end left out.
+    kept nodes, and the pairs with a dropped end left out. The queries run as tasks on
+    ``pool`` (default: a pool of :func:`build_workers` threads); ``sites`` see
+    :func:`_layer_tasks`.
     """
-    firsts, seconds = [], []
-
-    def add(a: np.ndarray, b: np.ndarray) -> None:
+    def kept(pair: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        a, b = pair
         if keep is not None:
             both = keep[a] & keep[b]
             a, b = a[both], b[both]
-        firsts.append(np.asarray(a, dtype=np.int32))
-        seconds.append(np.asarray(b, dtype=np.int32))
+        return np.asarray(a, dtype=np.int32), np.asarray(b, dtype=np.int32)
 
     by_layer = {int(lv): np.flatnonzero(layers == lv) for lv in np.unique(layers)}
+    tasks = _terminal_tasks(nodes, n_terminals, terminal_neighbours, radius_m, free_slope)
     if sectors > 0 and neighbours > 0:
         for other in by_layer:
-            add(*_layer_pairs(nodes, by_layer, other, keep, neighbours, sectors, radius_m))
+            tasks += _layer_tasks(nodes, by_layer, other, keep, neighbours, sectors,
+                                  radius_m, sites)
     else:
-        trees = {lv: cKDTree(nodes[idx, :2]) for lv, idx in by_layer.items()}
-        for lv, idx in by_layer.items():
-            rows = idx if keep is None else idx[keep[idx]]
-            if not len(rows):
-                continue
-            for other in (lv, lv + 1):
-                if other not in trees:
-                    continue
-                k = min(neighbours + (other == lv), len(by_layer[other]))
-                add(*_nearest_pairs(nodes, rows, trees[other], by_layer[other], k, radius_m))
-                if sectors > 0:
-                    add(*_sector_pairs(nodes, rows, trees[other], by_layer[other],
-                                       4 * neighbours, sectors, radius_m))
-    stretched = nodes * np.array([1.0, 1.0, LAYER_STRETCH])
-    kt = min(terminal_neighbours + 1, len(nodes))
-    dist, hit = _query(cKDTree(stretched), stretched[:n_terminals], kt, radius_m)
-    ok = np.isfinite(dist)
-    add(np.broadcast_to(np.arange(n_terminals)[:, None], ok.shape)[ok], hit[ok])
-    # links along which a climb or descent costs no time: |dz| within the free slope
-    kc = min(4 * terminal_neighbours, len(nodes))
-    dist, hit = _query(cKDTree(nodes[:, :2]), nodes[:n_terminals, :2], kc, radius_m)
-    ok = np.isfinite(dist)
-    dz = np.abs(nodes[np.where(ok, hit, 0), 2] - nodes[:n_terminals, None, 2])
-    ok &= dz <= free_slope * dist
-    add(np.broadcast_to(np.arange(n_terminals)[:, None], ok.shape)[ok], hit[ok])
-    tt = cKDTree(nodes[:n_terminals]).query_pairs(radius_m, output_type="ndarray")
-    if len(tt):
-        add(tt[:, 0], tt[:, 1])
+        tasks.append(functools.partial(_plain_layer_pairs, nodes, by_layer, keep,
+                                       neighbours, sectors, radius_m))
+    own_pool = pool is None
+    pool = ThreadPoolExecutor(build_workers()) if own_pool else pool
+    try:
+        pairs = list(pool.map(lambda task: kept(task()), tasks))
+    finally:
+        if own_pool:
+            pool.shutdown()
+    firsts = [p[0] for p in pairs]
+    seconds = [p[1] for p in pairs]
+    del pairs
     a, b = np.concatenate(firsts), np.concatenate(seconds)
     firsts.clear()
     seconds.clear()
-    first, second = unique_pairs(a, b, len(nodes))
-    return np.column_stack([first, second])
+    return unique_pairs(a, b, len(nodes))
 
 
 #: Far from the terminals a reduced network keeps the nodes above this quantile of the
@@ -463,23 +569,30 @@ def detail_mask(nodes: np.ndarray, is_roof: np.ndarray, n_terminals: int,
     return keep
 
 
-def _clear_pairs(city: City, nodes: np.ndarray, pairs: np.ndarray, margin_m: float,
-                 progress: bool) -> np.ndarray:
-    """Whether each candidate pair's segment keeps the margin (chunks on both cores)."""
-    from concurrent.futures import ThreadPoolExecutor
-
+def _clear_pairs(city: City, nodes: np.ndarray, first: np.ndarray, second: np.ndarray,
+                 margin_m: float, progress: bool, pool: ThreadPoolExecutor | None = None
+                 ) -> np.ndarray:
+    """Whether each candidate pair's segment ``first[e] -> second[e]`` keeps the margin
+    (chunks on ``pool``'s threads; default: a pool of :func:`build_workers`)."""
     index = city.prism_index(margin_m)
-    clear = np.empty(len(pairs), dtype=bool)
+    xyz = np.ascontiguousarray(nodes, dtype=np.float64)
+    first = np.ascontiguousarray(first, dtype=np.int64)
+    second = np.ascontiguousarray(second, dtype=np.int64)
+    clear = np.empty(len(first), dtype=bool)
 
     def test(lo: int) -> None:
-        part = pairs[lo:lo + CLEAR_CHUNK]
-        clear[lo:lo + len(part)] = index.segments_clear(nodes[part[:, 0]], nodes[part[:, 1]])
+        index.pairs_clear(xyz, first, second, clear, lo, min(lo + CLEAR_CHUNK, len(first)))
 
-    starts = range(0, len(pairs), CLEAR_CHUNK)
-    with ThreadPoolExecutor(build_workers()) as pool:
+    starts = range(0, len(first), CLEAR_CHUNK)
+    own_pool = pool is None
+    pool = ThreadPoolExecutor(build_workers()) if own_pool else pool
+    try:
         for _ in progress_steps(pool.map(test, starts), "collision-testing links",
                                 enabled=progress, total=len(starts)):
             pass
+    finally:
+        if own_pool:
+            pool.shutdown()
     return clear
 
 
@@ -521,26 +634,36 @@ terminal_neighbours, radius_m, detail_radius_m
         bld = city.building_at(terminals_xyz[k], margin_m)
         raise InputError(f"terminal '{terminal_ids[k]}' at {terminals_xyz[k].round(2).tolist()} "
                          f"is within the {margin_m:g} m safety margin of building '{bld}'")
-    points, rank = layered_points(city, margin_m, corner_offset_m, layer_step_m,
-                                  min_altitude_m, edge_spacing_m)
+    points, rank, corner = layered_corner_points(city, margin_m, corner_offset_m,
+                                                 layer_step_m, min_altitude_m, edge_spacing_m)
     exits = rooftop_exit_points(city, terminals_xyz, margin_m + corner_offset_m)
     nodes = np.concatenate([terminals_xyz, points, exits])
+    n_t, n_c = len(terminals_xyz), int(corner.max(initial=-1)) + 1
+    sites = np.concatenate([n_c + np.arange(n_t), corner, n_c + n_t + np.arange(len(exits))])
     keep = detail_mask(nodes, np.concatenate([np.zeros(len(terminals_xyz), dtype=bool),
                                               rank == 0, np.ones(len(exits), dtype=bool)]),
                        len(terminals_xyz), detail_radius_m,
                        float(np.quantile(city.heights_m, FAR_ROOF_QUANTILE)) + margin_m)
     layers = layer_index(nodes[:, 2], min_altitude_m, layer_step_m)
-    pairs = _candidate_links(nodes, layers, len(terminals_xyz), neighbours, terminal_neighbours,
-                             radius_m, min(limits.v_down, limits.v_up) / limits.v_horizontal,
-                             keep=keep)
-    pairs = pairs[_clear_pairs(city, nodes, pairs, margin_m, progress)]
-    if keep is not None:  # number the kept nodes in order (terminals stay first)
-        new_index = np.cumsum(keep) - 1
-        nodes, pairs = nodes[keep], new_index[pairs]
-    indptr, indices = pairs_to_csr(pairs[:, 0], pairs[:, 1], len(nodes))
-    del pairs
-    length, times = csr_link_costs(np.ascontiguousarray(nodes), indptr, indices,
-                                   limits.v_horizontal, limits.v_up, limits.v_down)
+    with ThreadPoolExecutor(build_workers()) as pool:
+        first, second = _candidate_pairs(nodes, layers, len(terminals_xyz), neighbours,
+                                         terminal_neighbours, radius_m,
+                                         min(limits.v_down, limits.v_up) / limits.v_horizontal,
+                                         keep=keep, pool=pool, sites=sites)
+        clear = _clear_pairs(city, nodes, first, second, margin_m, progress, pool)
+        first, second = first[clear], second[clear]
+        del clear
+        if keep is not None:  # number the kept nodes in order (terminals stay first)
+            new_index = np.cumsum(keep) - 1
+            nodes, first, second = nodes[keep], new_index[first], new_index[second]
+        nodes = np.ascontiguousarray(nodes)
+        indptr, indices = pairs_to_csr(first, second, len(nodes))
+        del first, second
+        length, times = np.empty(len(indices)), np.empty(len(indices))
+        cut = int(np.searchsorted(indptr, indptr[-1] // 2))  # rows halved by links
+        list(pool.map(lambda rows: csr_link_costs(
+            nodes, indptr, indices, limits.v_horizontal, limits.v_up, limits.v_down,
+            rows[0], rows[1], length, times), [(0, cut), (cut, len(nodes))]))
     for arr in (nodes, indptr, indices, length, times):  # handed over, not copied
         arr.setflags(write=False)
     return ControlNetwork(nodes, indptr, indices, length, times, terminal_ids, margin_m,

@@ -63,8 +63,9 @@ def unique_pairs(a, b, n):
     """The distinct pairs ``(min, max)`` of ``a[e], b[e]`` without loops, sorted.
 
     Returns ``(i, j)`` int64 arrays with ``i < j``, in lexicographic order (what
-    ``np.unique`` of the keys ``i * n + j`` gives): two stable counting sorts (by ``j``,
-    then by ``i``), then equal neighbours dropped; O(m + n), no comparison sort.
+    ``np.unique`` of the keys ``i * n + j`` gives): the keys ``i << 32 | j`` counting-
+    sorted twice (by ``j``, then stably by ``i``), then equal neighbours dropped;
+    O(m + n), no comparison sort.
     """
     m = a.shape[0]
     count = np.zeros(n + 1, dtype=np.int64)
@@ -75,36 +76,36 @@ def unique_pairs(a, b, n):
             kept += 1
     for v in range(n):
         count[v + 1] += count[v]
-    by_hi = np.empty(kept, dtype=np.int64)  # pair indices ordered by their larger end
+    by_hi = np.empty(kept, dtype=np.int64)  # keys ordered by their larger end
     for e in range(m):
-        if a[e] != b[e]:
-            hi = max(a[e], b[e])
-            by_hi[count[hi]] = e
+        x, y = a[e], b[e]
+        if x != y:
+            hi = max(x, y)
+            by_hi[count[hi]] = (np.int64(min(x, y)) << 32) | hi
             count[hi] += 1
     count[:] = 0
-    for e in range(m):
-        if a[e] != b[e]:
-            count[min(a[e], b[e]) + 1] += 1
+    for q in range(kept):
+        count[(by_hi[q] >> 32) + 1] += 1
     for v in range(n):
         count[v + 1] += count[v]
-    order = np.empty(kept, dtype=np.int64)  # then stably by the smaller end
+    keys = np.empty(kept, dtype=np.int64)  # then stably by the smaller end
     for q in range(kept):
-        e = by_hi[q]
-        lo = min(a[e], b[e])
-        order[count[lo]] = e
+        key = by_hi[q]
+        lo = key >> 32
+        keys[count[lo]] = key
         count[lo] += 1
     out_i = np.empty(kept, dtype=np.int64)
     out_j = np.empty(kept, dtype=np.int64)
+    low_bits = (np.int64(1) << 32) - 1
     found = 0
-    last_i, last_j = -1, -1
+    last = -1
     for q in range(kept):
-        e = order[q]
-        i, j = min(a[e], b[e]), max(a[e], b[e])
-        if i != last_i or j != last_j:
-            out_i[found] = i
-            out_j[found] = j
+        key = keys[q]
+        if key != last:
+            out_i[found] = key >> 32
+            out_j[found] = key & low_bits
             found += 1
-            last_i, last_j = i, j
+            last = key
     return out_i[:found], out_j[:found]
 
 
@@ -137,17 +138,15 @@ def pairs_to_csr(pi, pj, n):
 
 
 @njit(cache=True, nogil=True)
-def csr_link_costs(nodes, indptr, indices, v_horizontal, v_up, v_down):
-    """Length and minimum flight time of every directed CSR link.
+def csr_link_costs(nodes, indptr, indices, v_horizontal, v_up, v_down, r0, r1, length, times):
+    """Length and minimum flight time of the directed CSR links of rows ``r0 .. r1 - 1``,
+    written into ``length`` and ``times`` (a thread each over disjoint rows).
 
     The arithmetic of the numpy build: ``sqrt((dx^2 + dy^2) + dz^2)`` and
     ``max(hypot(dx, dy) / v_h, dz / v_up if dz > 0 else -dz / v_down)``
     (:func:`mctp.geometry.kinematics.min_link_time`).
     """
-    m = indices.shape[0]
-    length = np.empty(m)
-    times = np.empty(m)
-    for r in range(indptr.shape[0] - 1):
+    for r in range(r0, r1):
         for e in range(indptr[r], indptr[r + 1]):
             o = indices[e]
             dx = nodes[o, 0] - nodes[r, 0]
@@ -156,7 +155,6 @@ def csr_link_costs(nodes, indptr, indices, v_horizontal, v_up, v_down):
             length[e] = np.sqrt(dx * dx + dy * dy + dz * dz)
             vertical = dz / v_up if dz > 0.0 else -dz / v_down
             times[e] = max(np.hypot(dx, dy) / v_horizontal, vertical)
-    return length, times
 
 
 @njit(cache=True, nogil=True)
@@ -174,12 +172,12 @@ def query_pairs(xy, rows, query_of, kn_of, targets, dist, hit, sectors):
     - the first valid column farther than 1e-9 in each angular sector
       (:func:`sector_pairs`, computed once per query).
 
-    Returns ``(a, b, tied)``: the pairs ``a[e] -> b[e]`` and the indices ``i`` of the
-    tied rows.
+    Returns ``(a, b, tied)``: the pairs ``a[e] -> b[e]`` (a row's sector pair left out
+    when it is among its nearest pairs) and the indices ``i`` of the tied rows.
     """
     u, k = dist.shape
     n_rows = rows.shape[0]
-    picks = np.empty((u, max(min(k, sectors), 1)), dtype=np.int32)
+    picks = np.empty((u, max(min(k, sectors), 1)), dtype=np.int64)  # hit indices
     n_picks = np.zeros(u, dtype=np.int64)
     seen = np.zeros(max(sectors, 1), dtype=np.bool_)
     done = np.zeros(u, dtype=np.bool_)
@@ -205,7 +203,7 @@ def query_pairs(xy, rows, query_of, kn_of, targets, dist, hit, sectors):
             s = min(s, sectors - 1)
             if not seen[s]:
                 seen[s] = True
-                picks[q, found] = other
+                picks[q, found] = hit[q, c]
                 found += 1
         n_picks[q] = found
     cap = 0
@@ -214,6 +212,7 @@ def query_pairs(xy, rows, query_of, kn_of, targets, dist, hit, sectors):
     out_a = np.empty(cap, dtype=np.int32)
     out_b = np.empty(cap, dtype=np.int32)
     tied = np.empty(n_rows, dtype=np.int64)
+    stamp = np.full(targets.shape[0] + 1, -1, dtype=np.int64)  # a row's nearest, by hit
     n, n_tied = 0, 0
     for i in range(n_rows):
         q = query_of[i]
@@ -225,11 +224,13 @@ def query_pairs(xy, rows, query_of, kn_of, targets, dist, hit, sectors):
         else:
             for c in range(kn):
                 if np.isfinite(dist[q, c]):
+                    stamp[hit[q, c]] = i
                     out_a[n] = src
                     out_b[n] = targets[hit[q, c]]
                     n += 1
         for p in range(n_picks[q]):
-            out_a[n] = src
-            out_b[n] = picks[q, p]
-            n += 1
+            if stamp[picks[q, p]] != i:  # not among the row's nearest already
+                out_a[n] = src
+                out_b[n] = targets[picks[q, p]]
+                n += 1
     return out_a[:n], out_b[:n], tied[:n_tied]

@@ -229,6 +229,83 @@ def grid_segments_clear(a, b, grid, cell_start, cell_items, boxes, edges, offset
     return out
 
 
+@njit(cache=True, inline="always")
+def _cell_index(v, origin, cell, inv):
+    """``int((v - origin) // cell)``, by a multiplication where that is exact (the
+    quotient farther than 1e-9 from a whole number), else by the floor division."""
+    t = (v - origin) * inv
+    f = np.floor(t)
+    if t - f < 1e-9 or f + 1.0 - t < 1e-9:
+        return int((v - origin) // cell)
+    return int(f)
+
+
+@njit(cache=True, nogil=True)
+def grid_pairs_clear(xyz, first, second, lo, hi, out, grid, cell_start, cell_items, cell_top,
+                     boxes, edges, offsets, roofs, margin):
+    """``out[s]``, ``lo <= s < hi``: whether segment ``xyz[first[s]] -> xyz[second[s]]``
+    keeps the margin; the answer of :func:`grid_segments_clear`, with less work.
+
+    The same buildings are tested: those of the cells of the segment's box that it
+    crosses (:func:`_crosses_cell`, the same test), but the cells are looked at column
+    by column only over the rows of cells the segment spans in that column (widened by
+    1e-6 of a cell, so no crossed cell is missed); and a cell whose highest raised roof
+    (``cell_top``) is below both ends is passed over (each of its buildings would be
+    cleared by :func:`_hits`'s first test).
+    """
+    gx, gy, cell = grid[0], grid[1], grid[2]
+    nx, ny = int(grid[3]), int(grid[4])
+    inv = 1.0 / cell
+    eps = 1e-9 * cell
+    widen = 1e-6 * cell
+    stamp = np.full(roofs.shape[0], -1, dtype=np.int64)
+    for s in range(lo, hi):
+        u, w = first[s], second[s]
+        ax, ay, az = xyz[u, 0], xyz[u, 1], xyz[u, 2]
+        bx, by, bz = xyz[w, 0], xyz[w, 1], xyz[w, 2]
+        low = min(az, bz)
+        i0 = max(_cell_index(min(ax, bx), gx, cell, inv), 0)
+        i1 = min(_cell_index(max(ax, bx), gx, cell, inv), nx - 1)
+        j0 = max(_cell_index(min(ay, by), gy, cell, inv), 0)
+        j1 = min(_cell_index(max(ay, by), gy, cell, inv), ny - 1)
+        several = i1 > i0 or j1 > j0
+        dx = bx - ax
+        steep = abs(dx) <= widen
+        slope = 0.0 if steep else (by - ay) / dx
+        blocked = False
+        for i in range(i0, i1 + 1):
+            jlo, jhi = j0, j1
+            if several and not steep:
+                xa = max(min(ax, bx), gx + i * cell - eps)
+                xb = min(max(ax, bx), gx + (i + 1) * cell + eps)
+                ya = ay + (xa - ax) * slope
+                yb = ay + (xb - ax) * slope
+                jlo = max(j0, int(np.floor((min(ya, yb) - widen - gy) * inv)))
+                jhi = min(j1, int(np.floor((max(ya, yb) + widen - gy) * inv)))
+            for j in range(jlo, jhi + 1):
+                c = i * ny + j
+                if cell_start[c] == cell_start[c + 1] or low > cell_top[c]:
+                    continue
+                if several and not _crosses_cell(
+                        ax, ay, bx, by, gx + i * cell - eps, gy + j * cell - eps,
+                        gx + (i + 1) * cell + eps, gy + (j + 1) * cell + eps):
+                    continue
+                for q in range(cell_start[c], cell_start[c + 1]):
+                    k = cell_items[q]
+                    if stamp[k] == s:
+                        continue
+                    stamp[k] = s
+                    if _hits_boxed(ax, ay, az, bx, by, bz, k, boxes, edges, offsets, roofs,
+                                   margin):
+                        blocked = True
+                        break
+                if blocked:
+                    break
+            if blocked:
+                break
+        out[s] = not blocked
+
+
 @njit(cache=True)
 def grid_ranges_clear(xyz, first, last, grid, cell_start, cell_items, boxes, edges, offsets,
                       roofs, margin):
@@ -292,6 +369,9 @@ class PrismIndex:
         self.cell_items = np.ascontiguousarray(items[order])
         self.cell_start = np.searchsorted(cells[order], np.arange(nx * ny + 1)).astype(np.int64)
         self.grid = np.array([x0, y0, float(cell_m), float(nx), float(ny)])
+        top = np.full(nx * ny, -np.inf)  # per cell its buildings' highest raised roof
+        np.maximum.at(top, cells, self.roofs[items] + self.margin_m)
+        self.cell_top = top
 
     def _args(self) -> tuple:
         return (self.grid, self.cell_start, self.cell_items, self.boxes, self.edges,
@@ -302,6 +382,23 @@ class PrismIndex:
         a = np.ascontiguousarray(np.asarray(a, dtype=np.float64).reshape(-1, 3))
         b = np.ascontiguousarray(np.asarray(b, dtype=np.float64).reshape(-1, 3))
         return grid_segments_clear(a, b, *self._args())
+
+    def pairs_clear(self, xyz: np.ndarray, first: np.ndarray, second: np.ndarray,
+                    out: np.ndarray | None = None, lo: int = 0, hi: int | None = None
+                    ) -> np.ndarray:
+        """Whether each segment ``xyz[first[s]] -> xyz[second[s]]`` keeps the margin.
+
+        The answers of :meth:`segments_clear` on the gathered ends, without gathering
+        them (:func:`grid_pairs_clear`); with ``out``, only ``out[lo:hi]`` is written (a
+        thread each over disjoint ranges, the kernel holds no GIL).
+        """
+        if out is None:
+            out = np.empty(len(first), dtype=bool)
+        hi = len(first) if hi is None else hi
+        grid_pairs_clear(xyz, first, second, lo, hi, out, self.grid, self.cell_start,
+                         self.cell_items, self.cell_top, self.boxes, self.edges, self.offsets,
+                         self.roofs, self.margin_m)
+        return out
 
     def ranges_clear(self, xyz: np.ndarray, first: np.ndarray, last: np.ndarray) -> np.ndarray:
         """For each ``r``, whether the polyline ``xyz[first[r]:last[r] + 1]`` keeps the margin."""
