@@ -366,7 +366,8 @@ def _layer_tasks(nodes: np.ndarray, by_layer: dict, other: int, keep: np.ndarray
                  neighbours: int, sectors: int, radius_m: float,
                  sites: np.ndarray | None = None) -> list:
     """Tasks giving the pairs into layer ``other`` from its own nodes and from those one
-    layer below; each task returns ``(a, b)`` int32 arrays.
+    layer below: ``(query, pairs)`` each, ``pairs(*query())`` the ``(a, b)`` int32 arrays
+    (``query`` the KD-tree part, ``pairs`` the compiled one).
 
     Each of those rows pairs with its ``neighbours`` nearest nodes of ``other`` (plus
     one on its own layer: itself) and with the nearest in each of ``sectors`` angular
@@ -400,11 +401,14 @@ def _layer_tasks(nodes: np.ndarray, by_layer: dict, other: int, keep: np.ndarray
     bounds = np.searchsorted(query_of[order], np.arange(0, len(first) + TASK_QUERIES,
                                                          TASK_QUERIES))
 
-    def task(lo: int, hi: int) -> tuple[np.ndarray, np.ndarray]:
+    def query(lo: int, hi: int) -> tuple[np.ndarray, np.ndarray]:
+        q0, q1 = query_of[order[lo]], query_of[order[hi - 1]] + 1
+        return _query(tree, xy[rows[first[q0:q1]]], k, radius_m, workers=1)
+
+    def pairs(lo: int, hi: int, dist: np.ndarray, hit: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray]:
         sel = order[lo:hi]
         q0 = query_of[sel[0]]
-        n_q = int(query_of[sel[-1]]) - int(q0) + 1
-        dist, hit = _query(tree, xy[rows[first[q0:q0 + n_q]]], k, radius_m, workers=1)
         a, b, tied = query_pairs(xy, rows[sel], (query_of[sel] - q0).astype(np.int64),
                                  kn_of[sel], targets, dist, hit, sectors)
         firsts, seconds = [a], [b]
@@ -415,7 +419,7 @@ def _layer_tasks(nodes: np.ndarray, by_layer: dict, other: int, keep: np.ndarray
             seconds.append(b)
         return np.concatenate(firsts), np.concatenate(seconds)
 
-    return [functools.partial(task, lo, hi)
+    return [(functools.partial(query, lo, hi), functools.partial(pairs, lo, hi))
             for lo, hi in zip(bounds[:-1], bounds[1:], strict=False) if hi > lo]
 
 
@@ -472,6 +476,45 @@ def _plain_layer_pairs(nodes, by_layer, keep, neighbours, sectors, radius_m):
     return np.concatenate(firsts), np.concatenate(seconds)
 
 
+#: KD-tree queries made ahead of the compiled step (bounds the memory of their results).
+LOOKAHEAD = 8
+
+
+def _pipelined(pool: ThreadPoolExecutor, stages: list, ready=None) -> list:
+    """``pairs(*query())`` of every ``(query, pairs)`` stage, on ``pool`` and this thread.
+
+    A pool thread makes the query (up to :data:`LOOKAHEAD` ahead), then its compiled
+    step too when ``ready`` (a future: the kernels are loaded, :func:`warm_kernels`) is
+    done, else hands the results to this thread, which runs the step once they are; the
+    queries hold no GIL, so they go on while the kernels load.
+    """
+    from collections import deque
+
+    def stage(query, pairs):
+        dist, hit = query()
+        if ready is None or ready.done():
+            return pairs(dist, hit), None
+        return None, (pairs, dist, hit)
+
+    ahead: deque = deque()
+    waiting = iter(stages)
+    out = []
+
+    def refill() -> None:
+        while len(ahead) < LOOKAHEAD:
+            nxt = next(waiting, None)
+            if nxt is None:
+                return
+            ahead.append(pool.submit(stage, *nxt))
+
+    refill()
+    while ahead:
+        done, rest = ahead.popleft().result()
+        refill()
+        out.append(done if rest is None else rest[0](*rest[1:]))
+    return out
+
+
 def _candidate_links(nodes: np.ndarray, layers: np.ndarray, n_terminals: int, neighbours: int,
                      terminal_neighbours: int, radius_m: float,
                      free_slope: float = 0.0, sectors: int = LINK_SECTORS,
@@ -491,7 +534,8 @@ def _candidate_pairs(nodes: np.ndarray, layers: np.ndarray, n_terminals: int, ne
                      free_slope: float = 0.0, sectors: int = LINK_SECTORS,
                      keep: np.ndarray | None = None,
                      pool: ThreadPoolExecutor | None = None,
-                     sites: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                     sites: np.ndarray | None = None, ready=None
+                     ) -> tuple[np.ndarray, np.ndarray]:
     """Undirected candidate pairs ``(i, j)``, ``i < j``, lexicographically sorted, before
     the collision test.
 
@@ -510,7 +554,7 @@ def _candidate_pairs(nodes: np.ndarray, layers: np.ndarray, n_terminals: int, ne
     kept nodes among those of all nodes: the same queries over all nodes, made only from
     kept nodes, and the pairs with a dropped end left out. The queries run as tasks on
     ``pool`` (default: a pool of :func:`build_workers` threads); ``sites`` see
-    :func:`_layer_tasks`.
+    :func:`_layer_tasks`, ``ready`` :func:`_pipelined`.
     """
     def kept(pair: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         a, b = pair
@@ -520,18 +564,19 @@ def _candidate_pairs(nodes: np.ndarray, layers: np.ndarray, n_terminals: int, ne
         return np.asarray(a, dtype=np.int32), np.asarray(b, dtype=np.int32)
 
     by_layer = {int(lv): np.flatnonzero(layers == lv) for lv in np.unique(layers)}
-    tasks = _terminal_tasks(nodes, n_terminals, terminal_neighbours, radius_m, free_slope)
-    if sectors > 0 and neighbours > 0:
-        for other in by_layer:
-            tasks += _layer_tasks(nodes, by_layer, other, keep, neighbours, sectors,
-                                  radius_m, sites)
-    else:
-        tasks.append(functools.partial(_plain_layer_pairs, nodes, by_layer, keep,
-                                       neighbours, sectors, radius_m))
     own_pool = pool is None
     pool = ThreadPoolExecutor(build_workers()) if own_pool else pool
     try:
-        pairs = list(pool.map(lambda task: kept(task()), tasks))
+        done = [pool.submit(lambda task=task: kept(task()))
+                for task in _terminal_tasks(nodes, n_terminals, terminal_neighbours, radius_m,
+                                            free_slope)]
+        if sectors > 0 and neighbours > 0:
+            stages = [stage for other in by_layer for stage in _layer_tasks(
+                nodes, by_layer, other, keep, neighbours, sectors, radius_m, sites)]
+            pairs = _pipelined(pool, stages, ready)
+        else:
+            pairs = [_plain_layer_pairs(nodes, by_layer, keep, neighbours, sectors, radius_m)]
+        pairs = [kept(p) for p in pairs] + [d.result() for d in done]
     finally:
         if own_pool:
             pool.shutdown()
@@ -596,6 +641,24 @@ def _clear_pairs(city: City, nodes: np.ndarray, first: np.ndarray, second: np.nd
     return clear
 
 
+def warm_kernels(city: City, margin_m: float) -> None:
+    """Load the build's compiled kernels: each called once on empty input of the types
+    the build passes (so the cached machine code is what loads), and build the city's
+    prism index for ``margin_m``.
+
+    numba's first call in a process also sets up its compiler (about 0.25 s of Python,
+    holding the GIL); :func:`build_network` runs this on a pool thread at its start, so
+    that this overlaps the node making and the KD-tree queries (which release the GIL).
+    """
+    xy, one, empty = np.zeros((1, 2)), np.zeros(1, dtype=np.int64), np.zeros(0, np.int64)
+    query_pairs(xy, one, one, one + 1, one, np.zeros((1, 1)), np.zeros((1, 1), np.int64), 1)
+    unique_pairs(np.zeros(1, np.int32), np.zeros(1, np.int32), 1)
+    indptr, indices = pairs_to_csr(empty, empty, 1)
+    csr_link_costs(np.zeros((1, 3)), indptr, indices, 1.0, 1.0, 1.0, 0, 0, np.empty(0),
+                   np.empty(0))
+    city.prism_index(margin_m).pairs_clear(np.zeros((1, 3)), empty, empty)
+
+
 def build_network(city: City, terminals_xyz: np.ndarray, terminal_ids, limits: KinematicLimits,
                   margin_m: float = 5.0, corner_offset_m: float = 2.0,
                   layer_step_m: float = 10.0, min_altitude_m: float = 10.0,
@@ -634,22 +697,25 @@ terminal_neighbours, radius_m, detail_radius_m
         bld = city.building_at(terminals_xyz[k], margin_m)
         raise InputError(f"terminal '{terminal_ids[k]}' at {terminals_xyz[k].round(2).tolist()} "
                          f"is within the {margin_m:g} m safety margin of building '{bld}'")
-    points, rank, corner = layered_corner_points(city, margin_m, corner_offset_m,
-                                                 layer_step_m, min_altitude_m, edge_spacing_m)
-    exits = rooftop_exit_points(city, terminals_xyz, margin_m + corner_offset_m)
-    nodes = np.concatenate([terminals_xyz, points, exits])
-    n_t, n_c = len(terminals_xyz), int(corner.max(initial=-1)) + 1
-    sites = np.concatenate([n_c + np.arange(n_t), corner, n_c + n_t + np.arange(len(exits))])
-    keep = detail_mask(nodes, np.concatenate([np.zeros(len(terminals_xyz), dtype=bool),
-                                              rank == 0, np.ones(len(exits), dtype=bool)]),
-                       len(terminals_xyz), detail_radius_m,
-                       float(np.quantile(city.heights_m, FAR_ROOF_QUANTILE)) + margin_m)
-    layers = layer_index(nodes[:, 2], min_altitude_m, layer_step_m)
     with ThreadPoolExecutor(build_workers()) as pool:
+        warm = pool.submit(warm_kernels, city, margin_m)
+        points, rank, corner = layered_corner_points(
+            city, margin_m, corner_offset_m, layer_step_m, min_altitude_m, edge_spacing_m)
+        exits = rooftop_exit_points(city, terminals_xyz, margin_m + corner_offset_m)
+        nodes = np.concatenate([terminals_xyz, points, exits])
+        n_t, n_c = len(terminals_xyz), int(corner.max(initial=-1)) + 1
+        sites = np.concatenate([n_c + np.arange(n_t), corner,
+                                n_c + n_t + np.arange(len(exits))])
+        keep = detail_mask(nodes, np.concatenate([np.zeros(n_t, dtype=bool), rank == 0,
+                                                  np.ones(len(exits), dtype=bool)]),
+                           n_t, detail_radius_m,
+                           float(np.quantile(city.heights_m, FAR_ROOF_QUANTILE)) + margin_m)
+        layers = layer_index(nodes[:, 2], min_altitude_m, layer_step_m)
         first, second = _candidate_pairs(nodes, layers, len(terminals_xyz), neighbours,
                                          terminal_neighbours, radius_m,
                                          min(limits.v_down, limits.v_up) / limits.v_horizontal,
-                                         keep=keep, pool=pool, sites=sites)
+                                         keep=keep, pool=pool, sites=sites, ready=warm)
+        warm.result()
         clear = _clear_pairs(city, nodes, first, second, margin_m, progress, pool)
         first, second = first[clear], second[clear]
         del clear

@@ -134,3 +134,70 @@ def test_same_links_on_one_thread_or_two(monkeypatch):
                                    terminal_neighbours=40, radius_m=200.0))
     for name in ("nodes_xyz", "indptr", "indices", "length_m", "time_s"):
         assert np.array_equal(getattr(built[0], name), getattr(built[1], name))
+
+
+def test_shared_queries_and_pipeline_give_the_reference_pairs(monkeypatch):
+    """Rows sharing queries (by position or by site label), many small query tasks, and
+    the compiled step in the pool or in the calling thread: the reference's pairs."""
+    from concurrent.futures import Future, ThreadPoolExecutor
+
+    import mctp.geometry.network as network
+
+    city, terminals = _small_case(3)
+    points, _, corner = network.layered_corner_points(city, 5.0, 2.0, 10.0, 10.0, 0.0)
+    exits = rooftop_exit_points(city, terminals, 7.0)
+    nodes = np.concatenate([terminals, points, exits])
+    n_t, n_c = len(terminals), int(corner.max()) + 1
+    sites = np.concatenate([n_c + np.arange(n_t), corner, n_c + n_t + np.arange(len(exits))])
+    assert len(np.unique(sites)) < len(sites)  # some rows do share a query
+    layers = layer_index(nodes[:, 2], 10.0, 10.0)
+    args = (nodes, layers, len(terminals), 12, 60, 250.0, 0.3)
+    expected = candidate_links(*args)
+    monkeypatch.setattr(network, "TASK_QUERIES", 37)
+    monkeypatch.setattr(network, "LOOKAHEAD", 3)
+    never = Future()  # the kernels "still loading": every compiled step in this thread
+    with ThreadPoolExecutor(2) as pool:
+        for kwargs in ({}, {"sites": sites}, {"ready": never}, {"sites": sites, "pool": pool}):
+            first, second = network._candidate_pairs(*args, **kwargs)
+            assert np.array_equal(np.column_stack([first, second]), expected), kwargs
+
+
+def test_warm_kernels_load_what_the_build_calls():
+    """After :func:`warm_kernels` a build compiles no new kernel signature (the warm-up
+    loads the machine code the build then uses, not some other)."""
+    from mctp.geometry import network_kernels, prism_clearance
+    from mctp.geometry.network import warm_kernels
+
+    city, terminals = _small_case(7)
+    warm_kernels(city, 5.0)
+    kernels = [network_kernels.query_pairs, network_kernels.unique_pairs,
+               network_kernels.pairs_to_csr, network_kernels.csr_link_costs,
+               prism_clearance.grid_pairs_clear]
+    before = [list(k.signatures) for k in kernels]
+    build_network(city, terminals, [f"t{k}" for k in range(len(terminals))],
+                  KinematicLimits.from_uav(UavModel()), neighbours=8, terminal_neighbours=20,
+                  radius_m=200.0, detail_radius_m=150.0)
+    assert [list(k.signatures) for k in kernels] == before
+
+
+def test_pairs_clear_agrees_with_segments_clear():
+    """The build's clearance kernel gives :meth:`PrismIndex.segments_clear`'s answers on
+    random segments, axis-parallel ones and ones ending on grid-cell lines."""
+    city = virtual_city(5)
+    index = city.prism_index(5.0)
+    rng = np.random.default_rng(4)
+    x0, y0, x1, y1 = city.bounds
+    n = 20_000
+    xyz = np.column_stack([rng.uniform(x0, x1, n), rng.uniform(y0, y1, n),
+                           rng.uniform(0.0, 1.3 * city.heights_m.max(), n)])
+    gx, gy, cell = index.grid[:3]
+    xyz[:2000, 0] = gx + cell * rng.integers(0, 20, 2000)  # on cell lines
+    xyz[2000:4000, 1] = gy + cell * rng.integers(0, 20, 2000)
+    first = rng.integers(0, n, 3 * n)
+    second = np.where(rng.random(3 * n) < 0.5, rng.integers(0, n, 3 * n),
+                      (first + rng.integers(1, 40, 3 * n)) % n)
+    xyz[second[:5000], 0] = xyz[first[:5000], 0]  # axis-parallel segments
+    xyz[second[5000:10000], 1] = xyz[first[5000:10000], 1]
+    expected = index.segments_clear(xyz[first], xyz[second])
+    assert 0.05 < expected.mean() < 0.95
+    assert np.array_equal(index.pairs_clear(xyz, first, second), expected)
