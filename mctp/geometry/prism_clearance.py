@@ -264,10 +264,11 @@ def grid_pairs_clear(xyz, first, second, lo, hi, out, grid, cell_start, cell_ite
         ax, ay, az = xyz[u, 0], xyz[u, 1], xyz[u, 2]
         bx, by, bz = xyz[w, 0], xyz[w, 1], xyz[w, 2]
         low = min(az, bz)
-        i0 = max(_cell_index(min(ax, bx), gx, cell, inv), 0)
-        i1 = min(_cell_index(max(ax, bx), gx, cell, inv), nx - 1)
-        j0 = max(_cell_index(min(ay, by), gy, cell, inv), 0)
-        j1 = min(_cell_index(max(ay, by), gy, cell, inv), ny - 1)
+        lox, hix, loy, hiy = min(ax, bx), max(ax, bx), min(ay, by), max(ay, by)
+        i0 = max(_cell_index(lox, gx, cell, inv), 0)
+        i1 = min(_cell_index(hix, gx, cell, inv), nx - 1)
+        j0 = max(_cell_index(loy, gy, cell, inv), 0)
+        j1 = min(_cell_index(hiy, gy, cell, inv), ny - 1)
         several = i1 > i0 or j1 > j0
         dx = bx - ax
         steep = abs(dx) <= widen
@@ -276,8 +277,8 @@ def grid_pairs_clear(xyz, first, second, lo, hi, out, grid, cell_start, cell_ite
         for i in range(i0, i1 + 1):
             jlo, jhi = j0, j1
             if several and not steep:
-                xa = max(min(ax, bx), gx + i * cell - eps)
-                xb = min(max(ax, bx), gx + (i + 1) * cell + eps)
+                xa = max(lox, gx + i * cell - eps)
+                xb = min(hix, gx + (i + 1) * cell + eps)
                 ya = ay + (xa - ax) * slope
                 yb = ay + (xb - ax) * slope
                 jlo = max(j0, int(np.floor((min(ya, yb) - widen - gy) * inv)))
@@ -292,6 +293,9 @@ def grid_pairs_clear(xyz, first, second, lo, hi, out, grid, cell_start, cell_ite
                     continue
                 for q in range(cell_start[c], cell_start[c + 1]):
                     k = cell_items[q]
+                    if (boxes[k, 0] > hix or boxes[k, 2] < lox or boxes[k, 1] > hiy
+                            or boxes[k, 3] < loy or low > roofs[k] + margin):
+                        continue
                     if stamp[k] == s:
                         continue
                     stamp[k] = s
