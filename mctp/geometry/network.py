@@ -476,14 +476,15 @@ def _plain_layer_pairs(nodes, by_layer, keep, neighbours, sectors, radius_m):
     return np.concatenate(firsts), np.concatenate(seconds)
 
 
-#: KD-tree queries made ahead of the compiled step (bounds the memory of their results).
-LOOKAHEAD = 8
+#: Bytes of KD-tree query results made ahead of the compiled step (see :func:`_pipelined`).
+LOOKAHEAD_BYTES = 256 * 2**20
 
 
-def _pipelined(pool: ThreadPoolExecutor, stages: list, ready=None) -> list:
+def _pipelined(pool: ThreadPoolExecutor, stages: list, ready=None,
+               lookahead: int = 8) -> list:
     """``pairs(*query())`` of every ``(query, pairs)`` stage, on ``pool`` and this thread.
 
-    A pool thread makes the query (up to :data:`LOOKAHEAD` ahead), then its compiled
+    A pool thread makes the query (up to ``lookahead`` stages ahead), then its compiled
     step too when ``ready`` (a future: the kernels are loaded, :func:`warm_kernels`) is
     done, else hands the results to this thread, which runs the step once they are; the
     queries hold no GIL, so they go on while the kernels load.
@@ -501,7 +502,7 @@ def _pipelined(pool: ThreadPoolExecutor, stages: list, ready=None) -> list:
     out = []
 
     def refill() -> None:
-        while len(ahead) < LOOKAHEAD:
+        while len(ahead) < lookahead:
             nxt = next(waiting, None)
             if nxt is None:
                 return
@@ -573,7 +574,8 @@ def _candidate_pairs(nodes: np.ndarray, layers: np.ndarray, n_terminals: int, ne
         if sectors > 0 and neighbours > 0:
             stages = [stage for other in by_layer for stage in _layer_tasks(
                 nodes, by_layer, other, keep, neighbours, sectors, radius_m, sites)]
-            pairs = _pipelined(pool, stages, ready)
+            ahead = LOOKAHEAD_BYTES // (16 * TASK_QUERIES * 4 * neighbours)  # dist + hit
+            pairs = _pipelined(pool, stages, ready, max(2, ahead))
         else:
             pairs = [_plain_layer_pairs(nodes, by_layer, keep, neighbours, sectors, radius_m)]
         pairs = [kept(p) for p in pairs] + [d.result() for d in done]

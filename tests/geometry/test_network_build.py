@@ -154,7 +154,7 @@ def test_shared_queries_and_pipeline_give_the_reference_pairs(monkeypatch):
     args = (nodes, layers, len(terminals), 12, 60, 250.0, 0.3)
     expected = candidate_links(*args)
     monkeypatch.setattr(network, "TASK_QUERIES", 37)
-    monkeypatch.setattr(network, "LOOKAHEAD", 3)
+    monkeypatch.setattr(network, "LOOKAHEAD_BYTES", 1)  # two stages ahead
     never = Future()  # the kernels "still loading": every compiled step in this thread
     with ThreadPoolExecutor(2) as pool:
         for kwargs in ({}, {"sites": sites}, {"ready": never}, {"sites": sites, "pool": pool}):
