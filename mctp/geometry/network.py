@@ -643,22 +643,28 @@ def _clear_pairs(city: City, nodes: np.ndarray, first: np.ndarray, second: np.nd
     return clear
 
 
-def warm_kernels(city: City, margin_m: float) -> None:
-    """Load the build's compiled kernels: each called once on empty input of the types
-    the build passes (so the cached machine code is what loads), and build the city's
-    prism index for ``margin_m``.
+def warm_kernels() -> None:
+    """Load the build's compiled kernels: each called once on tiny input of the types the
+    build passes, so the cached machine code is what loads (no city is touched).
 
     numba's first call in a process also sets up its compiler (about 0.25 s of Python,
-    holding the GIL); :func:`build_network` runs this on a pool thread at its start, so
-    that this overlaps the node making and the KD-tree queries (which release the GIL).
+    holding the GIL); the build runs this on a pool thread at its start, so that this
+    overlaps the checks, the node making and the KD-tree queries (which release the GIL).
     """
+    from shapely.geometry import box
+
+    from mctp.geometry.prism_clearance import PrismIndex
+
     xy, one, empty = np.zeros((1, 2)), np.zeros(1, dtype=np.int64), np.zeros(0, np.int64)
     query_pairs(xy, one, one, one + 1, one, np.zeros((1, 1)), np.zeros((1, 1), np.int64), 1)
     unique_pairs(np.zeros(1, np.int32), np.zeros(1, np.int32), 1)
     indptr, indices = pairs_to_csr(empty, empty, 1)
     csr_link_costs(np.zeros((1, 3)), indptr, indices, 1.0, 1.0, 1.0, 0, 0, np.empty(0),
                    np.empty(0))
-    city.prism_index(margin_m).pairs_clear(np.zeros((1, 3)), empty, empty)
+    heights = np.ones(1)
+    heights.setflags(write=False)  # as a City's
+    PrismIndex([box(0.0, 0.0, 1.0, 1.0)], heights, 1.0).pairs_clear(np.zeros((1, 3)), empty,
+                                                                    empty)
 
 
 def build_network(city: City, terminals_xyz: np.ndarray, terminal_ids, limits: KinematicLimits,
@@ -691,6 +697,22 @@ terminal_neighbours, radius_m, detail_radius_m
         When a terminal is inside a building's margin.
     """
     start = time.perf_counter()
+    with ThreadPoolExecutor(build_workers()) as pool:
+        warm = pool.submit(warm_kernels)
+        return _build_network(
+            pool, warm, start, city, terminals_xyz, terminal_ids, limits, margin_m,
+            corner_offset_m, layer_step_m, min_altitude_m, edge_spacing_m, neighbours,
+            terminal_neighbours, radius_m, detail_radius_m, progress)
+
+
+def _build_network(pool: ThreadPoolExecutor, warm, start: float, city: City,
+                   terminals_xyz: np.ndarray, terminal_ids, limits: KinematicLimits,
+                   margin_m: float, corner_offset_m: float, layer_step_m: float,
+                   min_altitude_m: float, edge_spacing_m: float, neighbours: int,
+                   terminal_neighbours: int, radius_m: float, detail_radius_m: float,
+                   progress: bool) -> ControlNetwork:
+    """:func:`build_network` on ``pool``, ``warm`` the future of :func:`warm_kernels`
+    running on it, ``start`` the build's start time."""
     terminals_xyz = np.asarray(terminals_xyz, dtype=float).reshape(-1, 3)
     terminal_ids = tuple(terminal_ids)
     blocked = ~city.points_clear(terminals_xyz, margin_m)
@@ -699,39 +721,37 @@ terminal_neighbours, radius_m, detail_radius_m
         bld = city.building_at(terminals_xyz[k], margin_m)
         raise InputError(f"terminal '{terminal_ids[k]}' at {terminals_xyz[k].round(2).tolist()} "
                          f"is within the {margin_m:g} m safety margin of building '{bld}'")
-    with ThreadPoolExecutor(build_workers()) as pool:
-        warm = pool.submit(warm_kernels, city, margin_m)
-        points, rank, corner = layered_corner_points(
-            city, margin_m, corner_offset_m, layer_step_m, min_altitude_m, edge_spacing_m)
-        exits = rooftop_exit_points(city, terminals_xyz, margin_m + corner_offset_m)
-        nodes = np.concatenate([terminals_xyz, points, exits])
-        n_t, n_c = len(terminals_xyz), int(corner.max(initial=-1)) + 1
-        sites = np.concatenate([n_c + np.arange(n_t), corner,
-                                n_c + n_t + np.arange(len(exits))])
-        keep = detail_mask(nodes, np.concatenate([np.zeros(n_t, dtype=bool), rank == 0,
-                                                  np.ones(len(exits), dtype=bool)]),
-                           n_t, detail_radius_m,
-                           float(np.quantile(city.heights_m, FAR_ROOF_QUANTILE)) + margin_m)
-        layers = layer_index(nodes[:, 2], min_altitude_m, layer_step_m)
-        first, second = _candidate_pairs(nodes, layers, len(terminals_xyz), neighbours,
-                                         terminal_neighbours, radius_m,
-                                         min(limits.v_down, limits.v_up) / limits.v_horizontal,
-                                         keep=keep, pool=pool, sites=sites, ready=warm)
-        warm.result()
-        clear = _clear_pairs(city, nodes, first, second, margin_m, progress, pool)
-        first, second = first[clear], second[clear]
-        del clear
-        if keep is not None:  # number the kept nodes in order (terminals stay first)
-            new_index = np.cumsum(keep) - 1
-            nodes, first, second = nodes[keep], new_index[first], new_index[second]
-        nodes = np.ascontiguousarray(nodes)
-        indptr, indices = pairs_to_csr(first, second, len(nodes))
-        del first, second
-        length, times = np.empty(len(indices)), np.empty(len(indices))
-        cut = int(np.searchsorted(indptr, indptr[-1] // 2))  # rows halved by links
-        list(pool.map(lambda rows: csr_link_costs(
-            nodes, indptr, indices, limits.v_horizontal, limits.v_up, limits.v_down,
-            rows[0], rows[1], length, times), [(0, cut), (cut, len(nodes))]))
+    points, rank, corner = layered_corner_points(
+        city, margin_m, corner_offset_m, layer_step_m, min_altitude_m, edge_spacing_m)
+    exits = rooftop_exit_points(city, terminals_xyz, margin_m + corner_offset_m)
+    nodes = np.concatenate([terminals_xyz, points, exits])
+    n_t, n_c = len(terminals_xyz), int(corner.max(initial=-1)) + 1
+    sites = np.concatenate([n_c + np.arange(n_t), corner,
+                            n_c + n_t + np.arange(len(exits))])
+    keep = detail_mask(nodes, np.concatenate([np.zeros(n_t, dtype=bool), rank == 0,
+                                              np.ones(len(exits), dtype=bool)]),
+                       n_t, detail_radius_m,
+                       float(np.quantile(city.heights_m, FAR_ROOF_QUANTILE)) + margin_m)
+    layers = layer_index(nodes[:, 2], min_altitude_m, layer_step_m)
+    first, second = _candidate_pairs(nodes, layers, len(terminals_xyz), neighbours,
+                                     terminal_neighbours, radius_m,
+                                     min(limits.v_down, limits.v_up) / limits.v_horizontal,
+                                     keep=keep, pool=pool, sites=sites, ready=warm)
+    warm.result()
+    clear = _clear_pairs(city, nodes, first, second, margin_m, progress, pool)
+    first, second = first[clear], second[clear]
+    del clear
+    if keep is not None:  # number the kept nodes in order (terminals stay first)
+        new_index = np.cumsum(keep) - 1
+        nodes, first, second = nodes[keep], new_index[first], new_index[second]
+    nodes = np.ascontiguousarray(nodes)
+    indptr, indices = pairs_to_csr(first, second, len(nodes))
+    del first, second
+    length, times = np.empty(len(indices)), np.empty(len(indices))
+    cut = int(np.searchsorted(indptr, indptr[-1] // 2))  # rows halved by links
+    list(pool.map(lambda rows: csr_link_costs(
+        nodes, indptr, indices, limits.v_horizontal, limits.v_up, limits.v_down,
+        rows[0], rows[1], length, times), [(0, cut), (cut, len(nodes))]))
     for arr in (nodes, indptr, indices, length, times):  # handed over, not copied
         arr.setflags(write=False)
     return ControlNetwork(nodes, indptr, indices, length, times, terminal_ids, margin_m,
@@ -746,16 +766,17 @@ def network_for(scenario, progress: bool = False) -> ControlNetwork:
     """
     from mctp.geometry.compile_notice import announce_compilation
 
-    scenario.check_against_city()
+    start = time.perf_counter()
     announce_compilation(progress)
     s = scenario.network
-    return build_network(
-        scenario.city, np.array([t.xyz for t in scenario.terminals]), scenario.terminal_ids,
-        KinematicLimits.from_uav(scenario.uav), margin_m=s.margin_m,
-        corner_offset_m=s.corner_offset_m, layer_step_m=s.layer_step_m,
-        min_altitude_m=s.min_altitude_m, edge_spacing_m=s.edge_spacing_m,
-        neighbours=s.neighbours, terminal_neighbours=s.terminal_neighbours,
-        radius_m=s.radius_m, detail_radius_m=s.detail_radius_m, progress=progress)
+    with ThreadPoolExecutor(build_workers()) as pool:
+        warm = pool.submit(warm_kernels)  # while the scenario is checked
+        scenario.check_against_city()
+        return _build_network(
+            pool, warm, start, scenario.city, np.array([t.xyz for t in scenario.terminals]),
+            scenario.terminal_ids, KinematicLimits.from_uav(scenario.uav), s.margin_m,
+            s.corner_offset_m, s.layer_step_m, s.min_altitude_m, s.edge_spacing_m,
+            s.neighbours, s.terminal_neighbours, s.radius_m, s.detail_radius_m, progress)
 
 
 def denser_settings(settings):

@@ -163,21 +163,21 @@ def test_shared_queries_and_pipeline_give_the_reference_pairs(monkeypatch):
 
 
 def test_warm_kernels_load_what_the_build_calls():
-    """After :func:`warm_kernels` a build compiles no new kernel signature (the warm-up
-    loads the machine code the build then uses, not some other)."""
+    """:func:`warm_kernels` calls each kernel with the types a build passes: after both,
+    every kernel has one compiled signature (a mismatch would compile a second one, and
+    the warm-up would load code the build does not use)."""
     from mctp.geometry import network_kernels, prism_clearance
     from mctp.geometry.network import warm_kernels
 
     city, terminals = _small_case(7)
-    warm_kernels(city, 5.0)
-    kernels = [network_kernels.query_pairs, network_kernels.unique_pairs,
-               network_kernels.pairs_to_csr, network_kernels.csr_link_costs,
-               prism_clearance.grid_pairs_clear]
-    before = [list(k.signatures) for k in kernels]
+    warm_kernels()
     build_network(city, terminals, [f"t{k}" for k in range(len(terminals))],
                   KinematicLimits.from_uav(UavModel()), neighbours=8, terminal_neighbours=20,
                   radius_m=200.0, detail_radius_m=150.0)
-    assert [list(k.signatures) for k in kernels] == before
+    for kernel in (network_kernels.query_pairs, network_kernels.unique_pairs,
+                   network_kernels.pairs_to_csr, network_kernels.csr_link_costs,
+                   prism_clearance.grid_pairs_clear):
+        assert len(kernel.signatures) == 1, (kernel, kernel.signatures)
 
 
 def test_pairs_clear_agrees_with_segments_clear():
