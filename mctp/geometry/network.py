@@ -15,8 +15,15 @@ then an exact segment-versus-prism test with the margin keeps the collision-free
 
 Link cost is the minimum flight time under the horizontal, climb and descent speed
 limits (:func:`mctp.geometry.kinematics.min_link_time`); links store length and time,
-both directions, as CSR arrays. The KD-tree queries and the clearance tests run on both
-cores (threads), the per-pair steps in :mod:`mctp.geometry.network_kernels`.
+both directions, as CSR arrays.
+
+The build runs on one pool of :func:`build_workers` threads: the compiled kernels load
+(:func:`warm_kernels`) while the nodes are made and the KD-tree queries run (rows at the
+same position share a query; :func:`_pipelined`), then the per-query steps
+(:mod:`mctp.geometry.network_kernels`), the clearance tests
+(:meth:`mctp.geometry.prism_clearance.PrismIndex.pairs_clear`) and the link costs in
+chunks. The links are those of the one-query-per-row numpy build it replaced, on any
+number of threads (``tests/geometry/test_network_build.py``).
 
 For large cities ``detail_radius_m > 0`` keeps only the nodes of :func:`detail_mask`
 (all near the terminals; far from them the roof rings and the points above the

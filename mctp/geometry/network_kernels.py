@@ -4,12 +4,17 @@ The network's candidate links come from KD-tree queries (scipy); what follows th
 numpy sorting and ``np.unique`` over tens of millions of pairs on a large city. These
 kernels do the same in one pass each, with the same results:
 
+- :func:`query_pairs`: the nearest and sector pairs of rows that share KD-tree queries
+  (rows at the same position), the sector choice made once per query;
 - :func:`sector_pairs`: per row of a nearest-neighbour query, the first (nearest)
-  valid column in each angular sector;
+  valid column in each angular sector (the one-row-one-query path);
 - :func:`unique_pairs`: the distinct undirected pairs ``i < j`` of a list of pairs, in
-  lexicographic order (two stable counting sorts);
+  lexicographic order (two stable counting sorts of packed keys);
 - :func:`pairs_to_csr`: both directions of the undirected pairs as CSR rows with sorted
-  columns (row ``r``: the ``i`` of pairs ``(i, r)``, then the ``j`` of pairs ``(r, j)``).
+  columns (row ``r``: the ``i`` of pairs ``(i, r)``, then the ``j`` of pairs ``(r, j)``);
+- :func:`csr_link_costs`: the links' lengths and minimum flight times, by row ranges.
+
+All hold no GIL, so the build runs them on its threads.
 """
 
 from __future__ import annotations
