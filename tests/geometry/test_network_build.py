@@ -201,3 +201,14 @@ def test_pairs_clear_agrees_with_segments_clear():
     expected = index.segments_clear(xyz[first], xyz[second])
     assert 0.05 < expected.mean() < 0.95
     assert np.array_equal(index.pairs_clear(xyz, first, second), expected)
+
+
+@pytest.mark.parametrize("sectors", [0, 8])
+def test_other_sector_counts_give_the_reference_pairs(sectors):
+    """No sector links (the one-query-per-row path) and 8 sectors: the reference's pairs."""
+    city, terminals = _small_case(3)
+    points, _ = layered_points(city, 5.0, 2.0, 10.0, 10.0, 0.0)
+    nodes = np.concatenate([terminals, points, rooftop_exit_points(city, terminals, 7.0)])
+    args = (nodes, layer_index(nodes[:, 2], 10.0, 10.0), len(terminals), 12, 60, 250.0, 0.3)
+    assert np.array_equal(_candidate_links(*args, sectors=sectors),
+                          candidate_links(*args, sectors=sectors))
