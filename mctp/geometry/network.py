@@ -371,7 +371,7 @@ TASK_QUERIES = 4096
 
 def _layer_tasks(nodes: np.ndarray, by_layer: dict, other: int, keep: np.ndarray | None,
                  neighbours: int, sectors: int, radius_m: float,
-                 sites: np.ndarray | None = None) -> list:
+                 sites: np.ndarray | None = None, xy: np.ndarray | None = None) -> list:
     """Tasks giving the pairs into layer ``other`` from its own nodes and from those one
     layer below: ``(query, pairs)`` each, ``pairs(*query())`` the ``(a, b)`` int32 arrays
     (``query`` the KD-tree part, ``pairs`` the compiled one).
@@ -384,6 +384,7 @@ def _layer_tasks(nodes: np.ndarray, by_layer: dict, other: int, keep: np.ndarray
     layer twice) share one query; a task makes up to :data:`TASK_QUERIES` of them.
     Rows share a query when their ``sites`` (integer labels, equal only for equal
     ``x, y``) are equal, or by default when their ``x, y`` are equal bit for bit.
+    ``xy`` is ``nodes[:, :2]`` as a contiguous array (made when not given).
     """
     targets = by_layer[other]
     parts, kns = [], []
@@ -396,7 +397,7 @@ def _layer_tasks(nodes: np.ndarray, by_layer: dict, other: int, keep: np.ndarray
     if not len(rows):
         return []
     kn_of = np.concatenate(kns)
-    xy = np.ascontiguousarray(nodes[:, :2])
+    xy = np.ascontiguousarray(nodes[:, :2]) if xy is None else xy
     if sites is None:
         label = np.ascontiguousarray(xy[rows]).view(np.dtype((np.void, 16))).ravel()
     else:
@@ -579,8 +580,9 @@ def _candidate_pairs(nodes: np.ndarray, layers: np.ndarray, n_terminals: int, ne
                 for task in _terminal_tasks(nodes, n_terminals, terminal_neighbours, radius_m,
                                             free_slope)]
         if sectors > 0 and neighbours > 0:
+            xy = np.ascontiguousarray(nodes[:, :2])
             stages = [stage for other in by_layer for stage in _layer_tasks(
-                nodes, by_layer, other, keep, neighbours, sectors, radius_m, sites)]
+                nodes, by_layer, other, keep, neighbours, sectors, radius_m, sites, xy)]
             ahead = LOOKAHEAD_BYTES // (16 * TASK_QUERIES * 4 * neighbours)  # dist + hit
             pairs = _pipelined(pool, stages, ready, max(2, ahead))
         else:
