@@ -127,6 +127,7 @@ def test_same_links_on_one_thread_or_two(monkeypatch):
     limits = KinematicLimits.from_uav(UavModel())
     ids = [f"t{k}" for k in range(len(terminals))]
     monkeypatch.setattr(network, "CLEAR_CHUNK", 997)  # many chunks for the threads
+    monkeypatch.setattr(network, "TASK_QUERIES", 101)  # and many query tasks
     built = []
     for workers in (1, 2):
         monkeypatch.setattr(network, "build_workers", lambda w=workers: w)
