@@ -146,14 +146,26 @@ class RouteTable:
                                else (times, succ.astype(np.int32)))
         return found
 
-    def search_many_to(self, targets, limit: float, alternative: bool = False) -> None:
-        """:meth:`search_to` for several targets with one limit, in one call."""
+    def _alternative_kept(self, key: tuple, node: int) -> np.ndarray | None:
+        """The kept alternative search ``key`` (predecessors, or successors backwards)
+        when it reaches ``node`` (a search kept cut short of its limit, see
+        :meth:`search_many`, may not), else ``None`` (dropped: run it again in full)."""
+        found = self._recall(key)
+        if found is not None and found[node] < 0 and node != key[0]:
+            del self._rows[key]
+            return None
+        return found
+
+    def search_many_to(self, targets, limit: float, alternative: bool = False,
+                       cut: float | None = None) -> None:
+        """:meth:`search_to` for several targets with one limit, in one call (``cut``:
+        the alternative searches cut there, see :meth:`search_many`)."""
         tag = ("to", "alternative") if alternative else ("to",)
         todo = [int(j) for j in targets if (int(j), float(limit), *tag) not in self._rows]
         if not todo:
             return
         self._search_batch(todo, "alternative_to" if alternative else "to", limit, tag,
-                           alternative)
+                           alternative, cut)
 
     def target_search_limit(self, source: int, target: int) -> float:
         """:meth:`search_limit` of a route searched backwards from ``target``: the
@@ -181,24 +193,37 @@ class RouteTable:
             found = self._keep(key, (times, pred.astype(np.int32)))
         return found
 
-    def search_many(self, sources, limit: float, alternative: bool = False) -> None:
+    def search_many(self, sources, limit: float, alternative: bool = False,
+                    cut: float | None = None) -> None:
         """Run the searches of ``sources`` cut at ``limit`` (of the alternative routes with
-        ``alternative``) in one call and keep them, as :meth:`search` would one by one."""
+        ``alternative``) in one call and keep them, as :meth:`search` would one by one.
+
+        ``cut`` (alternative routes only, at most ``limit``): run the searches cut there
+        instead and keep them as the searches at ``limit``. They hold the same
+        alternative route to every node they reach: a Dijkstra search cut earlier scans
+        the same nodes in the same order up to its cut (checked on the real-scale and
+        virtual cities: the same predecessors to the bit). The caller cuts them beyond
+        every route that is asked for (alternative routes are never slower than the
+        routes, :func:`_alternative_matrix`); a route asked for beyond the cut runs the
+        full search (:meth:`alternative_node_path`).
+        """
         tag = ("alternative",) if alternative else ()
         todo = [int(k) for k in sources
                 if (int(k), float(limit), *tag) not in self._rows]
         if not todo:
             return
         self._search_batch(todo, "alternative" if alternative else "time_s", limit, tag,
-                           alternative)
+                           alternative, cut)
 
     def _search_batch(self, todo: list[int], matrix: str, limit: float, tag: tuple,
-                      alternative: bool) -> None:
-        """One Dijkstra call over ``todo`` on link matrix ``matrix``, cut at ``limit``;
-        each row is kept under ``(terminal, limit, *tag)`` (only its predecessors or
-        successors for the alternative routes)."""
+                      alternative: bool, cut: float | None = None) -> None:
+        """One Dijkstra call over ``todo`` on link matrix ``matrix``, cut at ``limit``
+        (or at ``cut``, see :meth:`search_many`); each row is kept under
+        ``(terminal, limit, *tag)`` (only its predecessors or successors for the
+        alternative routes)."""
         times, pred = dijkstra(self._matrix(matrix), directed=True, indices=todo,
-                               return_predecessors=True, limit=float(limit))
+                               return_predecessors=True,
+                               limit=float(limit if cut is None else min(cut, limit)))
         times, pred = times.reshape(len(todo), -1), pred.reshape(len(todo), -1)
         for r, k in enumerate(todo):
             self._keep((k, float(limit), *tag), pred[r].astype(np.int32) if alternative
@@ -318,12 +343,16 @@ class RouteTable:
         if self.alternative_predecessors is not None:
             return self._walk(self.alternative_predecessors[source], source, target)
         if self.backwards(target):
-            succ = self.search_to(target, self.target_search_limit(source, target), True)
+            limit = self.target_search_limit(source, target)
+            succ = self._alternative_kept((int(target), float(limit), "to", "alternative"),
+                                          int(source))
+            if succ is None:
+                succ = self.search_to(target, limit, True)
             return self._walk_forward(succ, source, target)
         if self.source_limit_s is not None:
             # alternative weights never exceed link times: the route's own limit suffices
             key = (int(source), self.search_limit(source, target), "alternative")
-            pred = self._recall(key)
+            pred = self._alternative_kept(key, int(target))
             if pred is None:
                 _, pred = dijkstra(self._matrix("alternative"), directed=True, indices=key[0],
                                    return_predecessors=True, limit=key[1])
@@ -432,8 +461,8 @@ def _alternative_matrix(network: ControlNetwork):
     vertical part alone scaled by :data:`ALTERNATIVE_VERTICAL_WEIGHT`.
     """
     src, dst = network.link_endpoints()
-    delta = network.nodes_xyz[dst] - network.nodes_xyz[src]
-    horizontal = _horizontal_time(network, np.hypot(delta[:, 0], delta[:, 1]))
+    x, y = (np.ascontiguousarray(network.nodes_xyz[:, axis]) for axis in (0, 1))
+    horizontal = _horizontal_time(network, np.hypot(x[dst] - x[src], y[dst] - y[src]))
     matrix = network.matrix("time_s").copy()
     matrix.data = np.maximum(np.maximum(horizontal, ALTERNATIVE_VERTICAL_WEIGHT
                                         * network.time_s), 1e-9)
@@ -564,19 +593,20 @@ class RouteRefiner:
         :func:`mctp.geometry.network.build_network` lie on (margin plus corner offset)."""
         import shapely
 
-        from mctp.geometry.network import corner_points
-
         offset = margin_m + corner_offset_m
-        rings = corner_points(city, offset)
-        # rooftop exit points lie on the outline of the unsimplified footprint
-        polys = shapely.buffer(np.array(city.footprints, dtype=object), offset,
-                               join_style="mitre", mitre_limit=2.0)
-        for poly in polys:
-            parts = poly.geoms if poly.geom_type == "MultiPolygon" else [poly]
-            rings += [np.asarray(p.exterior.coords)[:-1] for p in parts]
-        edges = [np.column_stack([r, np.roll(r, -1, axis=0)]) for r in rings if len(r) > 1]
-        return cls(np.concatenate(edges) if edges else np.zeros((0, 4)), city, margin_m,
-                   limits, rounds)
+        footprints = np.array(city.footprints, dtype=object)
+        # the outlines that mctp.geometry.network.corner_points puts the corners on (of
+        # the footprints simplified by 0.5 m; a multipolygon's parts one after another,
+        # as one ring) ...
+        corners = shapely.buffer(shapely.simplify(footprints, 0.5), offset,
+                                 join_style="mitre", mitre_limit=2.0)
+        # ... and rooftop exit points lie on the outline of the unsimplified footprint
+        exits = shapely.buffer(footprints, offset, join_style="mitre", mitre_limit=2.0)
+        xy_a, ring_a = _exterior_points(corners, by_part=False)
+        xy_b, ring_b = _exterior_points(exits, by_part=True)
+        return cls(_ring_edges(np.concatenate([xy_a, xy_b]),
+                               np.concatenate([ring_a, ring_b + len(corners)])),
+                   city, margin_m, limits, rounds)
 
     @staticmethod
     def time(xyz: np.ndarray, limits) -> float:
@@ -634,6 +664,34 @@ class RouteRefiner:
             self._edge_tree = shapely.STRtree(shapely.box(*self._outline_box.T))
         close = np.sort(self._edge_tree.query(shapely.box(lo[0], lo[1], hi[0], hi[1])))
         return np.ascontiguousarray(self.outline_edges[close])
+
+
+def _exterior_points(polygons: np.ndarray, by_part: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The exterior vertices of (multi)polygons, each ring's closing vertex dropped, and
+    the ring each belongs to: the polygon's index, or with ``by_part`` its part's (the
+    parts numbered in order)."""
+    import shapely
+
+    parts, owner = shapely.get_parts(polygons, return_index=True)
+    xy, index = shapely.get_coordinates(shapely.get_exterior_ring(parts), return_index=True)
+    closing = np.r_[index[1:] != index[:-1], True] if len(index) else np.zeros(0, bool)
+    ring = index if by_part else owner[index]
+    return xy[~closing], ring[~closing]
+
+
+def _ring_edges(xy: np.ndarray, ring: np.ndarray) -> np.ndarray:
+    """``(e, 4)`` edges ``x0 y0 x1 y1`` of closed rings given as points and ring numbers
+    (non-decreasing): each point to the next of its ring, the last back to the first;
+    rings of one point have none."""
+    if not len(xy):
+        return np.zeros((0, 4))
+    start = np.r_[True, ring[1:] != ring[:-1]]
+    first = np.flatnonzero(start)
+    size = np.diff(np.r_[first, len(ring)])
+    following = np.arange(1, len(ring) + 1)
+    following[first + size - 1] = first  # last point of each ring: back to its first
+    keep = np.repeat(size > 1, size)
+    return np.column_stack([xy, xy[following]])[keep]
 
 
 def best_route(routes: RouteTable, source: int, target: int, segments_clear, limits,

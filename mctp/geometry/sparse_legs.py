@@ -29,7 +29,7 @@ import numpy as np
 
 from mctp.geometry.near_routes import rung_s
 from mctp.geometry.process_pool import fork_pool_allowed
-from mctp.geometry.routing import polyline_time_s
+from mctp.geometry.routing import REFINE_ABOVE_BOUND, polyline_time_s
 from mctp.progress import progress_steps
 
 #: Estimated legs that sparse flight data builds anyway to calibrate the estimate.
@@ -224,20 +224,45 @@ def _reached(table, job: LegJob, limit: float) -> bool:
     return bool(np.isfinite(table.search(job.terminal, limit)[0][job.others]).all())
 
 
+def alternative_cut(table, job: LegJob, limit: float) -> float:
+    """Where the alternative search of ``job`` (searched up to ``limit``) can stop: on
+    the ladder of :func:`mctp.geometry.near_routes.rung_s`, just beyond the slowest of
+    its routes that :func:`mctp.geometry.routing.best_route` may polish (those over
+    :data:`~mctp.geometry.routing.REFINE_ABOVE_BOUND` times the straight-line bound,
+    which alone ask for an alternative route; alternative routes are never slower), at
+    most ``limit``; 0 when there is none."""
+    if job.backwards:
+        times = table.search_to(job.terminal, limit)[0][job.others]
+        bound = table.line_bound_s[job.others, job.terminal]
+    else:
+        times = table.search(job.terminal, limit)[0][job.others]
+        bound = table.line_bound_s[job.terminal, job.others]
+    # the bound a little low: best_route times the chord of the network route itself
+    asked = times[times > REFINE_ABOVE_BOUND * bound * (1.0 - 1e-6)]
+    if not len(asked):
+        return 0.0
+    return min(float(rung_s(float(asked.max()) * (1.0 + 1e-9) + 1e-9)), limit)
+
+
 def search_jobs(table, jobs: list[LegJob]) -> list[float]:
     """The searches of a group of jobs, run together: each job's limit rounded up to
     the ladder of :func:`mctp.geometry.near_routes.rung_s` and doubled until its search
     reaches all its legs, searches with one limit and direction in one call (routes and
-    alternative routes). Returns the limits."""
+    alternative routes, these cut at :func:`alternative_cut`). Returns the limits."""
     limits = [float(x) for x in rung_s(np.array([job.limit for job in jobs]))]
+    cuts = list(limits)
 
     def run(indices, alternative=False):
         for back in (True, False):
-            for limit in sorted({limits[i] for i in indices if jobs[i].backwards == back}):
-                group = [jobs[i].terminal for i in indices
-                         if jobs[i].backwards == back and limits[i] == limit]
+            for limit, cut in sorted({(limits[i], cuts[i]) for i in indices
+                                      if jobs[i].backwards == back}):
+                group = [jobs[i].terminal for i in indices if jobs[i].backwards == back
+                         and limits[i] == limit and cuts[i] == cut]
                 many = table.search_many_to if back else table.search_many
-                many(group, limit, alternative=alternative)
+                if not alternative:
+                    many(group, limit)
+                elif cut > 0:
+                    many(group, limit, alternative=True, cut=cut)
 
     pending = list(range(len(jobs)))
     while pending:
@@ -248,6 +273,9 @@ def search_jobs(table, jobs: list[LegJob]) -> list[float]:
                 limits[i] = 2.0 * limits[i] if limits[i] < 1e7 else math.inf
                 left.append(i)
         pending = left
+    if table.line_bound_s is not None:
+        cuts = [alternative_cut(table, job, limit) for job, limit in zip(jobs, limits,
+                                                                         strict=True)]
     run(range(len(jobs)), alternative=True)
     return limits
 
