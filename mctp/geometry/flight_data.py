@@ -41,7 +41,7 @@ from mctp.geometry.kinematics import KinematicLimits
 from mctp.geometry.leg_store import PackedLegs
 from mctp.geometry.network import ControlNetwork, network_for
 from mctp.geometry.process_pool import fork_pool_allowed
-from mctp.geometry.routing import RouteRefiner, RouteTable, best_route
+from mctp.geometry.routing import RouteRefiner, RouteTable, best_route, flown_route
 from mctp.geometry.trajectory import Trajectory, time_optimal_trajectory
 from mctp.progress import progress_steps
 from mctp.scenario_types import FlightDataSettings
@@ -436,6 +436,14 @@ class LegBuilder:
         """The route polyline and the trajectory from terminal ``k`` to ``j``."""
         xyz = self.route(k, j)
         return xyz, time_optimal_trajectory(xyz, self.clearance, self.limits)
+
+    def build(self, k: int, j: int) -> tuple[np.ndarray, Trajectory, float]:
+        """:meth:`__call__` and the speed-limit time of the route polyline (as
+        :meth:`mctp.geometry.routing.RouteRefiner.time`, or ``polyline_time_s`` without
+        a refiner)."""
+        xyz, _, flown = flown_route(self.routes, k, j, self.clearance.segments_clear,
+                                    self.limits, self.refiner)
+        return xyz, time_optimal_trajectory(xyz, self.clearance, self.limits), flown
 
 
 _WORKER_BUILDER: LegBuilder | None = None

@@ -297,6 +297,12 @@ class PrismIndex:
         return (self.grid, self.cell_start, self.cell_items, self.boxes, self.edges,
                 self.offsets, self.roofs, self.margin_m)
 
+    @property
+    def grid_args(self) -> tuple:
+        """The index as the trailing arguments of :func:`grid_ranges_clear` and
+        :func:`grid_segments_clear` (for compiled callers)."""
+        return self._args()
+
     def segments_clear(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """True for each segment ``a[s] -> b[s]`` that keeps the margin."""
         a = np.ascontiguousarray(np.asarray(a, dtype=np.float64).reshape(-1, 3))

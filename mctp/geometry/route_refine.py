@@ -15,6 +15,57 @@ from mctp.geometry.prism_clearance import segment_blocked
 
 
 @njit(cache=True)
+def walk_back(pred, source, target):
+    """Nodes of the path from ``source`` to ``target`` along a search's predecessors."""
+    count = 1
+    v = target
+    while v != source:
+        v = pred[v]
+        count += 1
+    out = np.empty(count, dtype=np.int64)
+    v = target
+    for i in range(count - 1, -1, -1):
+        out[i] = v
+        if i:
+            v = pred[v]
+    return out
+
+
+@njit(cache=True)
+def walk_forward(succ, source, target):
+    """Nodes of the path from ``source`` to ``target`` along a backward search's
+    successors."""
+    count = 1
+    v = source
+    while v != target:
+        v = succ[v]
+        count += 1
+    out = np.empty(count, dtype=np.int64)
+    v = source
+    for i in range(count):
+        out[i] = v
+        if i < count - 1:
+            v = succ[v]
+    return out
+
+
+@njit(cache=True)
+def edges_meeting(edges, boxes, x0, y0, x1, y1):
+    """The rows of ``edges`` (in order) whose ``boxes`` (``min x, min y, max x, max y``)
+    meet the box ``x0 .. x1, y0 .. y1`` (touching counts, as an STRtree query)."""
+    keep = np.empty(boxes.shape[0], dtype=np.int64)
+    count = 0
+    for e in range(boxes.shape[0]):
+        if boxes[e, 0] <= x1 and boxes[e, 2] >= x0 and boxes[e, 1] <= y1 and boxes[e, 3] >= y0:
+            keep[count] = e
+            count += 1
+    out = np.empty((count, edges.shape[1]))
+    for r in range(count):
+        out[r] = edges[keep[r]]
+    return out
+
+
+@njit(cache=True)
 def first_blocked(xyz, lo, hi, grid, cell_start, cell_items, edges, offsets, roofs, margin):
     """Index of the first segment ``k`` in ``lo .. hi - 1`` that breaks the margin, or -1."""
     stamp = np.full(roofs.shape[0], -1, dtype=np.int64)

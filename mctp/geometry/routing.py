@@ -22,6 +22,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from mctp.geometry.network import ControlNetwork
 from mctp.geometry.process_pool import fork_pool_allowed
+from mctp.geometry.route_refine import edges_meeting, polyline_time, walk_back, walk_forward
 
 #: Vertical costs are multiplied by this in the alternative Dijkstra of :class:`RouteTable`.
 ALTERNATIVE_VERTICAL_WEIGHT = 0.6
@@ -378,31 +379,31 @@ class RouteTable:
 
     def node_path(self, source: int, target: int) -> np.ndarray:
         """Node indices of the route from terminal ``source`` to node ``target``."""
+        return self.route_nodes(source, target)[0]
+
+    def route_nodes(self, source: int, target: int) -> tuple[np.ndarray, float]:
+        """:meth:`node_path` and :meth:`time` of the route, from one look-up."""
         if self.backwards(target):
             times, succ = self.search_to(target, self.target_search_limit(source, target))
-            return self._walk_forward(succ, source, target, float(times[source]))
+            t = float(times[source])
+            return self._walk_forward(succ, source, target, t), t
         times, pred = self.row(source, target)
-        return self._walk(pred, source, target, float(times[target]))
+        t = float(times[target])
+        return self._walk(pred, source, target, t), t
 
     def _walk_forward(self, succ: np.ndarray, source: int, target: int,
                       time_s: float | None = None) -> np.ndarray:
         """The path from ``source`` along the successors of a backwards search
         (``time_s``: the route's time, when known)."""
-        if not np.isfinite(self.time(source, target) if time_s is None else time_s):
+        if not math.isfinite(self.time(source, target) if time_s is None else time_s):
             raise ValueError(f"no route from terminal {source} to node {target}")
-        path = [source]
-        while path[-1] != target:
-            path.append(int(succ[path[-1]]))
-        return np.array(path, dtype=np.int64)
+        return walk_forward(succ, int(source), int(target))
 
     def _walk(self, pred: np.ndarray, source: int, target: int,
               time_s: float | None = None) -> np.ndarray:
-        if not np.isfinite(self.time(source, target) if time_s is None else time_s):
+        if not math.isfinite(self.time(source, target) if time_s is None else time_s):
             raise ValueError(f"no route from terminal {source} to node {target}")
-        path = [target]
-        while path[-1] != source:
-            path.append(int(pred[path[-1]]))
-        return np.array(path[::-1], dtype=np.int64)
+        return walk_back(pred, int(source), int(target))
 
     def route_xyz(self, source: int, target: int) -> np.ndarray:
         """``(m, 3)`` polyline of the route from terminal ``source`` to node ``target``."""
@@ -584,7 +585,6 @@ class RouteRefiner:
                                              np.maximum(e[:, 1], e[:, 3])])
         self._reach = float(np.hypot(e[:, 2] - e[:, 0], e[:, 3] - e[:, 1]).max()) \
             if len(e) else 0.0
-        self._edge_tree = None  # made on first use (:meth:`_near`)
 
     @classmethod
     def for_city(cls, city, margin_m: float, corner_offset_m: float, limits,
@@ -611,8 +611,6 @@ class RouteRefiner:
     @staticmethod
     def time(xyz: np.ndarray, limits) -> float:
         """:func:`polyline_time_s`, compiled."""
-        from mctp.geometry.route_refine import polyline_time
-
         return float(polyline_time(np.ascontiguousarray(xyz, dtype=np.float64),
                                    float(limits.v_horizontal), float(limits.v_up),
                                    float(limits.v_down)))
@@ -655,15 +653,11 @@ class RouteRefiner:
         """
         if self._n_buildings <= self.NEAR_FILTER_BUILDINGS:
             return self.outline_edges
-        import shapely
-
         grow = self._reach + self.margin_m + 1.0
         lo, hi = xyz[:, :2].min(axis=0) - grow, xyz[:, :2].max(axis=0) + grow
-        # the edges whose boxes meet the grown box, in index order (an STRtree query)
-        if self._edge_tree is None:
-            self._edge_tree = shapely.STRtree(shapely.box(*self._outline_box.T))
-        close = np.sort(self._edge_tree.query(shapely.box(lo[0], lo[1], hi[0], hi[1])))
-        return np.ascontiguousarray(self.outline_edges[close])
+        # the edges whose boxes meet the grown box, in index order
+        return edges_meeting(self.outline_edges, self._outline_box, float(lo[0]),
+                             float(lo[1]), float(hi[0]), float(hi[1]))
 
 
 def _exterior_points(polygons: np.ndarray, by_part: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -722,13 +716,23 @@ def best_route(routes: RouteTable, source: int, target: int, segments_clear, lim
         its source's limit, :meth:`RouteTable.within_source_limit`: a leg far beyond the
         nearest ones, built on demand, then costs one search instead of two).
     """
+    return flown_route(routes, source, target, segments_clear, limits, refiner,
+                       alternative)[:2]
+
+
+def flown_route(routes: RouteTable, source: int, target: int, segments_clear, limits,
+                refiner: RouteRefiner | None = None, alternative: bool | None = None
+                ) -> tuple[np.ndarray, float, float]:
+    """:func:`best_route` and the speed-limit time of the polyline it returns
+    (``polyline_time_s``, or with a refiner ``refiner.time``; :func:`best_route`'s time
+    is the network route's own when that is kept)."""
     if alternative is None:
         alternative = routes.within_source_limit(source, target)
-    xyz = routes.route_xyz(source, target)
-    t = routes.time(source, target)
-    if len(xyz) <= 2:
-        return xyz, t
+    nodes, t = routes.route_nodes(source, target)
+    xyz = routes.network.nodes_xyz[nodes]
     timed = polyline_time_s if refiner is None else refiner.time
+    if len(xyz) <= 2:
+        return xyz, t, timed(xyz, limits)
     straight = timed(xyz[[0, -1]], limits)
     candidates = [xyz]
     polish = t > REFINE_ABOVE_BOUND * straight
@@ -736,15 +740,15 @@ def best_route(routes: RouteTable, source: int, target: int, segments_clear, lim
         path = routes.network.nodes_xyz[routes.alternative_node_path(source, target)]
         if path.shape != xyz.shape or not np.array_equal(path, xyz):
             candidates.append(path)
-    best, best_t = xyz, t
+    best, best_t, flown_t = xyz, t, None
     for cand in candidates:
         if len(cand) > 2:
             cand = relevelled(cand, segments_clear) if refiner is None else refiner.relevel(cand)
         t_cand = timed(cand, limits)
         if t_cand < best_t - 1e-9:
-            best, best_t = cand, t_cand
+            best, best_t, flown_t = cand, t_cand, t_cand
     if polish and refiner is not None and len(best) > 2:
         refined, t_refined = refiner.refine(best)
-        if t_refined < best_t - 1e-9:
-            best, best_t = refined, t_refined
-    return best, best_t
+        if t_refined < best_t - 1e-9:  # refine's time is refiner.time of its polyline
+            best, best_t, flown_t = refined, t_refined, t_refined
+    return best, best_t, timed(best, limits) if flown_t is None else flown_t

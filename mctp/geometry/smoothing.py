@@ -29,6 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from mctp.geometry.prism_clearance import grid_ranges_clear
+
 STRAIGHT_FIRST_STEP_M = 0.1
 """Spacing of the two samples nearest each end of a straight (m)."""
 
@@ -47,7 +49,8 @@ ClearanceTest = Callable[[np.ndarray], bool]
 
 A test that also has a method ``ranges_clear(xyz, first, last) -> bool array`` (as
 :class:`mctp.geometry.prism_clearance.PrismIndex`) gets every arc of a pass in one call:
-arc ``r`` is the polyline ``xyz[first[r]:last[r] + 1]``."""
+arc ``r`` is the polyline ``xyz[first[r]:last[r] + 1]``; one with ``grid_args`` (a
+:class:`~mctp.geometry.prism_clearance.PrismIndex`) has every pass run compiled."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -338,6 +341,55 @@ def _assemble_path(points: np.ndarray, tangent_request: np.ndarray, arc_step: fl
     return xyz, s, tangents, curvature, normals, tangent_lengths, arc_first, arc_last
 
 
+@njit(cache=True, error_model="numpy")
+def _smooth_in_grid(points: np.ndarray, max_tangent: float, arc_step: float,
+                    max_halvings: int, max_step: float, grid, cell_start, cell_items, boxes,
+                    edges, offsets, roofs, margin) -> tuple:
+    """:func:`smooth_samples`'s passes, compiled, with the arcs tested by
+    :func:`mctp.geometry.prism_clearance.grid_ranges_clear` (a
+    :class:`~mctp.geometry.prism_clearance.PrismIndex`'s ``grid_args``): the same passes,
+    in one call. Returns ``xyz, s, tangents, curvature, normals, tangent_lengths``."""
+    k = points.shape[0]
+    request = np.full(k, max_tangent)
+    request[0] = 0.0
+    request[k - 1] = 0.0
+    unchecked = np.zeros(k, dtype=np.bool_)
+    for c in range(1, k - 1):
+        unchecked[c] = True
+    halvings = 0
+    while True:
+        (xyz, s, tangents, curvature, normals, tangent_lengths, arc_first,
+         arc_last) = _assemble_path(points, request, arc_step, STRAIGHT_FIRST_STEP_M,
+                                    STRAIGHT_STEP_GROWTH, max_step)
+        count = 0
+        for c in range(k):
+            if unchecked[c] and tangent_lengths[c] > 0.0:
+                count += 1
+        corners = np.empty(count, dtype=np.int64)
+        first = np.empty(count, dtype=np.int64)
+        last = np.empty(count, dtype=np.int64)
+        count = 0
+        for c in range(k):
+            if unchecked[c] and tangent_lengths[c] > 0.0:
+                corners[count], first[count], last[count] = c, arc_first[c], arc_last[c]
+                count += 1
+            unchecked[c] = False
+        blocked = False
+        if count > 0:
+            clear = grid_ranges_clear(xyz, first, last, grid, cell_start, cell_items, boxes,
+                                      edges, offsets, roofs, margin)
+            for r in range(count):
+                if not clear[r]:
+                    blocked = True
+                    unchecked[corners[r]] = True
+        if not blocked:
+            return xyz, s, tangents, curvature, normals, tangent_lengths
+        halvings += 1
+        for c in range(k):
+            if unchecked[c]:
+                request[c] = 0.5 * tangent_lengths[c] if halvings <= max_halvings else 0.0
+
+
 def _positive(name: str, value: float) -> float:
     value = float(value)
     if not (math.isfinite(value) and value > 0.0):
@@ -365,6 +417,11 @@ def smooth_samples(route_xyz: np.ndarray, is_clear: ClearanceTest | None,
         raise ValueError(f"smooth corners: max_halvings must be a non-negative integer, "
                          f"got {max_halvings!r}")
     points = _clean_route(route if route.flags.writeable else route.copy())
+    grid_args = getattr(is_clear, "grid_args", None)
+    if grid_args is not None:  # a PrismIndex: every pass in one compiled call
+        xyz, s, tangents, curvature, normals, tangent_lengths = _smooth_in_grid(
+            points, max_tangent, arc_step, int(max_halvings), max_step, *grid_args)
+        return xyz, s, tangents, curvature, normals, points, tangent_lengths
     k = points.shape[0]
     request = np.full(k, max_tangent)
     request[[0, -1]] = 0.0

@@ -29,7 +29,7 @@ import numpy as np
 
 from mctp.geometry.near_routes import rung_s
 from mctp.geometry.process_pool import fork_pool_allowed
-from mctp.geometry.routing import REFINE_ABOVE_BOUND, polyline_time_s
+from mctp.geometry.routing import REFINE_ABOVE_BOUND
 from mctp.progress import progress_steps
 
 #: Estimated legs that sparse flight data builds anyway to calibrate the estimate.
@@ -200,19 +200,28 @@ def build_job(builder, job: LegJob, limit: float) -> tuple:
     """
     table = builder.routes
     (table.target_limit_s if job.backwards else table.source_limit_s)[job.terminal] = limit
-    t_parts, xyz_parts, lengths, durations, bounds = [], [], [], [], []
+    t_parts, xyz_parts, durations, bounds = [], [], [], []
     for k, j in job.pairs.tolist():
-        xyz, leg = builder(k, j)
+        _, leg, flown = builder.build(k, j)
         t_parts.append(leg.t_s)
         xyz_parts.append(leg.xyz_m)
-        lengths.append(leg.length_m)
         durations.append(leg.duration_s)
-        bounds.append(builder.refiner.time(xyz, builder.limits) if builder.refiner
-                      else polyline_time_s(xyz, builder.limits))
+        bounds.append(flown)
     table.forget(job.terminal, job.backwards)
-    return (limit, np.array([len(t) for t in t_parts], dtype=np.int64),
-            np.concatenate(t_parts), np.concatenate(xyz_parts), np.array(lengths),
+    counts = np.array([len(t) for t in t_parts], dtype=np.int64)
+    xyz_all = np.concatenate(xyz_parts)
+    return (limit, counts, np.concatenate(t_parts), xyz_all, leg_lengths(xyz_all, counts),
             np.array(durations), np.array(bounds))
+
+
+def leg_lengths(xyz: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """Each leg's :attr:`~mctp.geometry.trajectory.Trajectory.length_m` (to the bit),
+    of legs whose samples (``counts`` each) lie one after another in ``xyz``."""
+    d = xyz[1:] - xyz[:-1]
+    step = np.sqrt(np.add.reduce(d * d, axis=1))
+    ends = np.cumsum(counts)
+    return np.array([step[end - count:end - 1].sum() for count, end
+                     in zip(counts.tolist(), ends.tolist(), strict=True)])
 
 
 _WORKER_BUILDER = None
