@@ -396,12 +396,20 @@ def _explicit_reach(known: float, double_ds: float, curvature: float, tangent_z:
 def _forward_bound(known: float, limit: float, i: int, ds: np.ndarray, tangent_z: np.ndarray,
                    normal_z: np.ndarray, curvature: np.ndarray, thrust: float,
                    gravity: float, max_down: float) -> float:
-    """Bound on ``b_{i+1}`` given ``b_i = known``: both ends of interval ``i`` checked."""
+    """Bound on ``b_{i+1}`` given ``b_i = known``: both ends of interval ``i`` checked.
+
+    :func:`_explicit_reach` is never below the plain step from ``known``
+    (:func:`_step_from`): when the far end's bound is not above that step, it is the
+    answer, and the search for the best start is skipped (the same bound, sooner).
+    """
     double_ds = 2.0 * ds[i]
-    bound = min(_reach(known, double_ds, curvature[i + 1], tangent_z[i + 1],
-                       normal_z[i + 1], limit, thrust, gravity, max_down),
-                _explicit_reach(known, double_ds, curvature[i], tangent_z[i], normal_z[i],
-                                thrust, gravity, max_down))
+    implicit = _reach(known, double_ds, curvature[i + 1], tangent_z[i + 1], normal_z[i + 1],
+                      limit, thrust, gravity, max_down)
+    if implicit <= _step_from(known, double_ds, curvature[i], tangent_z[i], normal_z[i],
+                              thrust, gravity, max_down):
+        return max(implicit, 0.0)
+    bound = min(implicit, _explicit_reach(known, double_ds, curvature[i], tangent_z[i],
+                                          normal_z[i], thrust, gravity, max_down))
     return max(bound, 0.0)
 
 
@@ -409,12 +417,17 @@ def _forward_bound(known: float, limit: float, i: int, ds: np.ndarray, tangent_z
 def _backward_bound(known: float, limit: float, i: int, ds: np.ndarray,
                     tangent_z: np.ndarray, normal_z: np.ndarray, curvature: np.ndarray,
                     thrust: float, gravity: float, max_down: float) -> float:
-    """Bound on ``b_i`` given ``b_{i+1} = known``: both ends of interval ``i`` checked."""
+    """Bound on ``b_i`` given ``b_{i+1} = known``: both ends of interval ``i`` checked
+    (the search skipped as in :func:`_forward_bound`)."""
     double_ds = 2.0 * ds[i]
-    bound = min(_reach(known, double_ds, curvature[i], -tangent_z[i], normal_z[i], limit,
-                       thrust, gravity, max_down),
-                _explicit_reach(known, double_ds, curvature[i + 1], -tangent_z[i + 1],
-                                normal_z[i + 1], thrust, gravity, max_down))
+    implicit = _reach(known, double_ds, curvature[i], -tangent_z[i], normal_z[i], limit,
+                      thrust, gravity, max_down)
+    if implicit <= _step_from(known, double_ds, curvature[i + 1], -tangent_z[i + 1],
+                              normal_z[i + 1], thrust, gravity, max_down):
+        return max(implicit, 0.0)
+    bound = min(implicit, _explicit_reach(known, double_ds, curvature[i + 1],
+                                          -tangent_z[i + 1], normal_z[i + 1], thrust,
+                                          gravity, max_down))
     return max(bound, 0.0)
 
 

@@ -68,10 +68,21 @@ def edges_meeting(edges, boxes, x0, y0, x1, y1):
 @njit(cache=True)
 def first_blocked(xyz, lo, hi, grid, cell_start, cell_items, edges, offsets, roofs, margin):
     """Index of the first segment ``k`` in ``lo .. hi - 1`` that breaks the margin, or -1."""
-    stamp = np.full(roofs.shape[0], -1, dtype=np.int64)
+    return _first_blocked(xyz, lo, hi, grid, cell_start, cell_items, edges, offsets, roofs,
+                          margin, np.full(roofs.shape[0], -1, dtype=np.int64),
+                          np.zeros(1, dtype=np.int64))
+
+
+@njit(cache=True)
+def _first_blocked(xyz, lo, hi, grid, cell_start, cell_items, edges, offsets, roofs, margin,
+                   stamp, tags):
+    """:func:`first_blocked` with the caller's marks: ``stamp[b] == tag`` says building
+    ``b`` is tested for the segment of that tag already; each segment takes the next
+    tag of the counter ``tags[0]`` (one mark array serves every test of a refinement)."""
     for k in range(lo, hi):
+        tags[0] += 1
         if segment_blocked(xyz[k, 0], xyz[k, 1], xyz[k, 2], xyz[k + 1, 0], xyz[k + 1, 1],
-                           xyz[k + 1, 2], grid, cell_start, cell_items, stamp, k, edges,
+                           xyz[k + 1, 2], grid, cell_start, cell_items, stamp, tags[0], edges,
                            offsets, roofs, margin):
             return k
     return -1
@@ -83,6 +94,14 @@ def relevel(original, grid, cell_start, cell_items, edges, offsets, roofs, margi
 
     Same rule as :func:`mctp.geometry.routing.relevelled`.
     """
+    return _relevel(original, grid, cell_start, cell_items, edges, offsets, roofs, margin,
+                    np.full(roofs.shape[0], -1, dtype=np.int64), np.zeros(1, dtype=np.int64))
+
+
+@njit(cache=True)
+def _relevel(original, grid, cell_start, cell_items, edges, offsets, roofs, margin, stamp,
+             tags):
+    """:func:`relevel` with the caller's marks (:func:`_first_blocked`)."""
     m = original.shape[0]
     xyz = original.copy()
     ground = np.zeros(m)
@@ -102,8 +121,8 @@ def relevel(original, grid, cell_start, cell_items, edges, offsets, roofs, margi
             continue
         for v in range(lo + 1, hi):
             xyz[v, 2] = xyz[lo, 2] + (xyz[hi, 2] - xyz[lo, 2]) * (ground[v] - ground[lo]) / span
-        bad = first_blocked(xyz, lo, hi, grid, cell_start, cell_items,
-                            edges, offsets, roofs, margin)
+        bad = _first_blocked(xyz, lo, hi, grid, cell_start, cell_items,
+                             edges, offsets, roofs, margin, stamp, tags)
         if bad < 0:
             continue
         pin = -1
@@ -152,12 +171,14 @@ def shortest_via(ax, ay, bx, by, x0, y0, x1, y1):
 
 @njit(cache=True)
 def _accept(candidate, best_t, grid, cell_start, cell_items,
-            edges, offsets, roofs, margin, v_h, v_up, v_down):
+            edges, offsets, roofs, margin, v_h, v_up, v_down, stamp, tags):
     """The relevelled candidate and its time if clear and faster (else an empty array)."""
-    level = relevel(candidate, grid, cell_start, cell_items, edges, offsets, roofs, margin)
+    level = _relevel(candidate, grid, cell_start, cell_items, edges, offsets, roofs, margin,
+                     stamp, tags)
     t = polyline_time(level, v_h, v_up, v_down)
-    if t < best_t - 1e-9 and first_blocked(level, 0, level.shape[0] - 1, grid, cell_start,
-                                           cell_items, edges, offsets, roofs, margin) < 0:
+    if t < best_t - 1e-9 and _first_blocked(level, 0, level.shape[0] - 1, grid, cell_start,
+                                            cell_items, edges, offsets, roofs, margin,
+                                            stamp, tags) < 0:
         return level, t
     return np.empty((0, 3)), best_t
 
@@ -181,6 +202,16 @@ def polish_altitudes(xyz, grid, cell_start, cell_items,
     nearest least one, as far as its two segments stay clear (bisection). Returns
     whether some vertex moved.
     """
+    return _polish_altitudes(xyz, grid, cell_start, cell_items, edges, offsets, roofs,
+                             margin, v_h, v_up, v_down,
+                             np.full(roofs.shape[0], -1, dtype=np.int64),
+                             np.zeros(1, dtype=np.int64))
+
+
+@njit(cache=True)
+def _polish_altitudes(xyz, grid, cell_start, cell_items, edges, offsets, roofs, margin, v_h,
+                      v_up, v_down, stamp, tags):
+    """:func:`polish_altitudes` with the caller's marks (:func:`_first_blocked`)."""
     moved_any = False
     cand = np.empty(6)
     seg = np.empty((3, 3))
@@ -201,16 +232,16 @@ def polish_altitudes(xyz, grid, cell_start, cell_items,
             continue
         seg[0], seg[1], seg[2] = xyz[i - 1], xyz[i], xyz[i + 1]
         seg[1, 2] = target
-        if first_blocked(seg, 0, 2, grid, cell_start, cell_items,
-                         edges, offsets, roofs, margin) < 0:
+        if _first_blocked(seg, 0, 2, grid, cell_start, cell_items,
+                          edges, offsets, roofs, margin, stamp, tags) < 0:
             reach = target
         else:
             lo, hi = z0, target  # lo clear, hi blocked
             for _ in range(14):
                 mid = 0.5 * (lo + hi)
                 seg[1, 2] = mid
-                if first_blocked(seg, 0, 2, grid, cell_start, cell_items,
-                                 edges, offsets, roofs, margin) < 0:
+                if _first_blocked(seg, 0, 2, grid, cell_start, cell_items,
+                                  edges, offsets, roofs, margin, stamp, tags) < 0:
                     lo = mid
                 else:
                     hi = mid
@@ -245,6 +276,8 @@ def refine(xyz, outline, grid, cell_start, cell_items,
     """
     best = xyz.copy()
     best_t = polyline_time(best, v_h, v_up, v_down)
+    stamp = np.full(roofs.shape[0], -1, dtype=np.int64)
+    tags = np.zeros(1, dtype=np.int64)
     shares = np.array([1.0, 0.5, 0.25])
     for _ in range(rounds):
         changed = False
@@ -253,7 +286,7 @@ def refine(xyz, outline, grid, cell_start, cell_items,
             cand = np.concatenate((best[:i], best[i + 1:]))
             level, t = _accept(cand, best_t, grid, cell_start, cell_items,
                                edges, offsets, roofs, margin, v_h, v_up,
-                               v_down)
+                               v_down, stamp, tags)
             if level.shape[0] > 0:
                 best, best_t, changed = level, t, True
                 continue
@@ -281,13 +314,13 @@ def refine(xyz, outline, grid, cell_start, cell_items,
                     moved[i, 1] = vy + share * (ty - vy)
                     level, t = _accept(moved, best_t, grid, cell_start, cell_items,
                                        edges, offsets, roofs, margin,
-                                       v_h, v_up, v_down)
+                                       v_h, v_up, v_down, stamp, tags)
                     if level.shape[0] > 0:
                         best, best_t, changed = level, t, True
                         break
                 vx, vy = best[i, 0], best[i, 1]
-        if polish_altitudes(best, grid, cell_start, cell_items,
-                            edges, offsets, roofs, margin, v_h, v_up, v_down):
+        if _polish_altitudes(best, grid, cell_start, cell_items,
+                             edges, offsets, roofs, margin, v_h, v_up, v_down, stamp, tags):
             best_t = polyline_time(best, v_h, v_up, v_down)
             changed = True
         if not changed:

@@ -160,7 +160,7 @@ class RouteTable:
     def search_many_to(self, targets, limit: float, alternative: bool = False,
                        cut: float | None = None) -> None:
         """:meth:`search_to` for several targets with one limit, in one call (``cut``:
-        the alternative searches cut there, see :meth:`search_many`)."""
+        the searches cut there, see :meth:`search_many`)."""
         tag = ("to", "alternative") if alternative else ("to",)
         todo = [int(j) for j in targets if (int(j), float(limit), *tag) not in self._rows]
         if not todo:
@@ -199,14 +199,14 @@ class RouteTable:
         """Run the searches of ``sources`` cut at ``limit`` (of the alternative routes with
         ``alternative``) in one call and keep them, as :meth:`search` would one by one.
 
-        ``cut`` (alternative routes only, at most ``limit``): run the searches cut there
-        instead and keep them as the searches at ``limit``. They hold the same
-        alternative route to every node they reach: a Dijkstra search cut earlier scans
-        the same nodes in the same order up to its cut (checked on the real-scale and
-        virtual cities: the same predecessors to the bit). The caller cuts them beyond
-        every route that is asked for (alternative routes are never slower than the
-        routes, :func:`_alternative_matrix`); a route asked for beyond the cut runs the
-        full search (:meth:`alternative_node_path`).
+        ``cut`` (at most ``limit``): run the searches cut there instead and keep them as
+        the searches at ``limit``. They hold the same route to every node they reach: a
+        Dijkstra search cut earlier scans the same nodes in the same order up to its cut
+        (checked on the real-scale and virtual cities: the same times and predecessors
+        to the bit). The caller cuts them beyond every route that is asked for
+        (:func:`mctp.geometry.sparse_legs.search_jobs`; alternative routes are never
+        slower than the routes, :func:`_alternative_matrix`); an alternative route asked
+        for beyond the cut runs the full search (:meth:`alternative_node_path`).
         """
         tag = ("alternative",) if alternative else ()
         todo = [int(k) for k in sources
@@ -264,6 +264,10 @@ class RouteTable:
         while len(rows) > ON_DEMAND_ROWS:
             rows.popitem(last=False)
         return value
+
+    def discard(self, terminal: int, limit: float, backwards: bool = False) -> None:
+        """Drop the kept search from ``terminal`` (``backwards``: to it) at ``limit``."""
+        self._rows.pop((int(terminal), float(limit), *(("to",) if backwards else ())), None)
 
     def forget(self, terminal: int, backwards: bool = False) -> None:
         """Drop the searches kept from ``terminal`` (``backwards``: to it) (on-demand

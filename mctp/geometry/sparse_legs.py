@@ -233,10 +233,21 @@ def _reached(table, job: LegJob, limit: float) -> bool:
     return bool(np.isfinite(table.search(job.terminal, limit)[0][job.others]).all())
 
 
+#: Searches are cut on the ladder ``2 ** (i / CUT_RUNGS)`` s (finer than the limits'
+#: :func:`~mctp.geometry.near_routes.rung_s`): searches with one cut run in one call,
+#: and each call costs about a millisecond whatever its size.
+CUT_RUNGS = 16
+
+
+def cut_rung(seconds: float) -> float:
+    """``seconds`` rounded up to the ladder of :data:`CUT_RUNGS`."""
+    return 2.0 ** (math.ceil(CUT_RUNGS * math.log2(max(seconds, 1.0))) / CUT_RUNGS)
+
+
 def alternative_cut(table, job: LegJob, limit: float) -> float:
-    """Where the alternative search of ``job`` (searched up to ``limit``) can stop: on
-    the ladder of :func:`mctp.geometry.near_routes.rung_s`, just beyond the slowest of
-    its routes that :func:`mctp.geometry.routing.best_route` may polish (those over
+    """Where the alternative search of ``job`` (searched up to ``limit``) can stop
+    (:func:`cut_rung`): just beyond the slowest of its routes that
+    :func:`mctp.geometry.routing.best_route` may polish (those over
     :data:`~mctp.geometry.routing.REFINE_ABOVE_BOUND` times the straight-line bound,
     which alone ask for an alternative route; alternative routes are never slower), at
     most ``limit``; 0 when there is none."""
@@ -250,16 +261,22 @@ def alternative_cut(table, job: LegJob, limit: float) -> float:
     asked = times[times > REFINE_ABOVE_BOUND * bound * (1.0 - 1e-6)]
     if not len(asked):
         return 0.0
-    return min(float(rung_s(float(asked.max()) * (1.0 + 1e-9) + 1e-9)), limit)
+    return min(cut_rung(float(asked.max()) * (1.0 + 1e-9) + 1e-9), limit)
 
 
 def search_jobs(table, jobs: list[LegJob]) -> list[float]:
     """The searches of a group of jobs, run together: each job's limit rounded up to
     the ladder of :func:`mctp.geometry.near_routes.rung_s` and doubled until its search
-    reaches all its legs, searches with one limit and direction in one call (routes and
-    alternative routes, these cut at :func:`alternative_cut`). Returns the limits."""
+    reaches all its legs, searches with one limit, cut and direction in one call
+    (routes, and alternative routes cut at :func:`alternative_cut`). Returns the limits.
+
+    A job's first search is cut at its own first limit (:func:`cut_rung` of
+    :attr:`LegJob.limit`, at most the rounded limit) and kept as the search at the
+    rounded limit when it reaches every leg (the same routes,
+    :meth:`mctp.geometry.routing.RouteTable.search_many`); else it runs in full.
+    """
     limits = [float(x) for x in rung_s(np.array([job.limit for job in jobs]))]
-    cuts = list(limits)
+    cuts = [min(cut_rung(job.limit), limit) for job, limit in zip(jobs, limits, strict=True)]
 
     def run(indices, alternative=False):
         for back in (True, False):
@@ -268,18 +285,23 @@ def search_jobs(table, jobs: list[LegJob]) -> list[float]:
                 group = [jobs[i].terminal for i in indices if jobs[i].backwards == back
                          and limits[i] == limit and cuts[i] == cut]
                 many = table.search_many_to if back else table.search_many
-                if not alternative:
-                    many(group, limit)
-                elif cut > 0:
-                    many(group, limit, alternative=True, cut=cut)
+                if cut > 0:
+                    many(group, limit, alternative=alternative, cut=cut)
 
-    pending = list(range(len(jobs)))
+    run(range(len(jobs)))
+    pending = []
+    for i, job in enumerate(jobs):
+        if cuts[i] < limits[i] and not _reached(table, job, limits[i]):
+            table.discard(job.terminal, limits[i], job.backwards)  # short: run it in full
+            pending.append(i)
+    cuts = list(limits)
     while pending:
         run(pending)
         left = []
         for i in pending:
             if not (_reached(table, jobs[i], limits[i]) or math.isinf(limits[i])):
                 limits[i] = 2.0 * limits[i] if limits[i] < 1e7 else math.inf
+                cuts[i] = limits[i]
                 left.append(i)
         pending = left
     if table.line_bound_s is not None:
