@@ -18,6 +18,7 @@ from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 
 from mctp.geometry.network import ControlNetwork
@@ -244,8 +245,19 @@ class RouteTable:
         cache = self._alternative_rows
         if name not in cache:
             if name in ("to", "alternative_to"):  # the reversed links
-                cache[name] = self._matrix(
-                    "time_s" if name == "to" else "alternative").T.tocsr()
+                # one transpose of the links' positions serves both weights: the two
+                # matrices share their index arrays (as the forward ones do)
+                if "reversed_order" not in cache:
+                    links = self._matrix("time_s")
+                    order = sp.csr_matrix((np.arange(links.nnz, dtype=np.float64),
+                                           links.indices, links.indptr),
+                                          shape=links.shape).T.tocsr()
+                    cache["reversed_order"] = order
+                order = cache["reversed_order"]
+                forward = self._matrix("time_s" if name == "to" else "alternative")
+                cache[name] = sp.csr_matrix((forward.data[order.data.astype(np.int64)],
+                                             order.indices, order.indptr),
+                                            shape=forward.shape)
             else:
                 cache[name] = (_alternative_matrix(self.network) if name == "alternative"
                                else self.network.matrix(name))
@@ -468,10 +480,11 @@ def _alternative_matrix(network: ControlNetwork):
     src, dst = network.link_endpoints()
     x, y = (np.ascontiguousarray(network.nodes_xyz[:, axis]) for axis in (0, 1))
     horizontal = _horizontal_time(network, np.hypot(x[dst] - x[src], y[dst] - y[src]))
-    matrix = network.matrix("time_s").copy()
-    matrix.data = np.maximum(np.maximum(horizontal, ALTERNATIVE_VERTICAL_WEIGHT
-                                        * network.time_s), 1e-9)
-    return matrix
+    links = network.matrix("time_s")
+    data = np.maximum(np.maximum(horizontal, ALTERNATIVE_VERTICAL_WEIGHT * network.time_s),
+                      1e-9)
+    # the links' own index arrays, shared with the time-weighted matrix
+    return sp.csr_matrix((data, links.indices, links.indptr), shape=links.shape)
 
 
 def _horizontal_time(network: ControlNetwork, ground: np.ndarray) -> np.ndarray:
