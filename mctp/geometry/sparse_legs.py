@@ -21,6 +21,7 @@ the calibration sample; its relative errors on the other half are reported.
 from __future__ import annotations
 
 import math
+import mmap
 import multiprocessing as mp
 import os
 from typing import NamedTuple
@@ -318,8 +319,60 @@ def build_jobs(builder, jobs: list[LegJob]) -> list:
     return [build_job(builder, job, limit) for job, limit in zip(jobs, limits, strict=True)]
 
 
+class SharedSamples:
+    """Room for legs' samples in memory shared with forked workers.
+
+    A worker puts each job's samples here (:meth:`put`) and sends back only where they
+    lie, so tens of megabytes of samples are not pickled through the pool's pipes;
+    :meth:`get` reads them back. When the room is full, :meth:`put` declines and the
+    samples travel the usual way.
+
+    Parameters
+    ----------
+    capacity
+        Samples the room holds (address space only: untouched pages cost nothing).
+    """
+
+    def __init__(self, capacity: int) -> None:
+        self.capacity = max(int(capacity), 1)
+        self._buffers = (mmap.mmap(-1, 8 * self.capacity), mmap.mmap(-1, 24 * self.capacity))
+        self.t_s = np.frombuffer(self._buffers[0], dtype=np.float64)
+        self.xyz_m = np.frombuffer(self._buffers[1], dtype=np.float64).reshape(-1, 3)
+        self._used = mp.get_context("fork").Value("q", 0)
+
+    def put(self, t_s: np.ndarray, xyz_m: np.ndarray) -> int | None:
+        """Store samples; their first row, or ``None`` when they do not fit."""
+        n = len(t_s)
+        with self._used.get_lock():
+            start = self._used.value
+            if start + n > self.capacity:
+                return None
+            self._used.value = start + n
+        self.t_s[start:start + n] = t_s
+        self.xyz_m[start:start + n] = xyz_m
+        return start
+
+    def get(self, start: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """The ``n`` samples stored from row ``start`` (views)."""
+        return self.t_s[start:start + n], self.xyz_m[start:start + n]
+
+
+#: :class:`SharedSamples` room per leg to build (the real-scale city's legs average
+#: about 210 samples).
+SHARED_SAMPLES_PER_LEG = 512
+
+_WORKER_SHARED: SharedSamples | None = None
+
+
 def _build_jobs(jobs: list) -> list:
-    return build_jobs(_WORKER_BUILDER, jobs)
+    out = build_jobs(_WORKER_BUILDER, jobs)
+    if _WORKER_SHARED is None:
+        return out
+    for r, result in enumerate(out):
+        start = _WORKER_SHARED.put(result[2], result[3])
+        if start is not None:  # the samples stay here: send where they are
+            out[r] = (result[0], result[1], start, None, *result[4:])
+    return out
 
 
 def _build_pairs(groups: list) -> list:
@@ -375,8 +428,17 @@ def build_by_job(builder, jobs: list[LegJob], workers: int | None = None,
         i = order.pop()
         first[i] = build_jobs(builder, [jobs[i]])[0]
     groups = [order[lo:lo + chunk] for lo in range(0, len(order), chunk)]
-    done = _on_pool(builder, _build_jobs, [[jobs[i] for i in g] for g in groups], workers,
-                    progress, "building leg trajectories")
+    global _WORKER_SHARED
+    if first:  # on forked workers: their samples come back through shared memory
+        _WORKER_SHARED = SharedSamples(SHARED_SAMPLES_PER_LEG * n_legs)
+    try:
+        done = _on_pool(builder, _build_jobs, [[jobs[i] for i in g] for g in groups],
+                        workers, progress, "building leg trajectories")
+        shared = _WORKER_SHARED
+    finally:
+        _WORKER_SHARED = None
+    done = [(r[0], r[1], *shared.get(r[2], int(r[1].sum())), *r[4:]) if r[3] is None
+            else r for r in done]
     found = dict(zip([i for g in groups for i in g], done, strict=True)) | first
     out = [found[i] for i in range(len(jobs))]
     table = builder.routes
