@@ -90,3 +90,137 @@ def test_packed_legs_give_back_the_trajectories():
     for key in packed:
         assert np.array_equal(again[key].t_s, packed[key].t_s)
         assert np.array_equal(again[key].xyz_m, packed[key].xyz_m)
+
+
+def test_cut_searches_keep_the_routes_they_reach(virtual_network):
+    """A search cut short of its limit and kept as the search at the limit (forwards,
+    backwards and on the alternative weights) has the full search's times and
+    predecessors wherever it reaches; an alternative route beyond its cut is searched
+    in full."""
+    t = virtual_network.n_terminals
+    terminals = [0, 3, t - 1]
+    full = RouteTable.on_demand(virtual_network, np.full(t, np.inf))
+    cut = RouteTable.on_demand(virtual_network, np.full(t, np.inf))
+    for back in (False, True):
+        for alternative in (False, True):
+            many = (RouteTable.search_many_to if back else RouteTable.search_many)
+            many(full, terminals, 60.0, alternative=alternative)
+            many(cut, terminals, 60.0, alternative=alternative, cut=25.0)
+            for k in terminals:
+                if back:
+                    whole = full.search_to(k, 60.0, alternative)
+                    part = cut.search_to(k, 60.0, alternative)
+                    times = full.search_to(k, 60.0)[0]
+                else:
+                    key = (k, 60.0, "alternative") if alternative else (k, 60.0)
+                    whole, part = full._rows[key], cut._rows[key]
+                    times = full.search(k, 60.0)[0]
+                whole_pred = whole if alternative else whole[1]
+                part_pred = part if alternative else part[1]
+                reached = part_pred >= 0
+                assert reached.sum() > 1 and (~reached & (whole_pred >= 0)).any()
+                assert np.array_equal(part_pred[reached], whole_pred[reached])
+                if not alternative:
+                    assert np.array_equal(part[0][reached], times[reached])
+    # a route beyond the alternative cut: searched again in full, the same route
+    limits = np.full(t, 60.0)
+    near = RouteTable.on_demand(virtual_network, limits)
+    far = RouteTable.on_demand(virtual_network, limits)
+    far.search_many([0], 60.0, alternative=True, cut=1.0)
+    for j in range(1, t):
+        if np.isfinite(near.time(0, j)) and near.within_source_limit(0, j):
+            assert np.array_equal(far.alternative_node_path(0, j),
+                                  near.alternative_node_path(0, j))
+
+
+def test_reversed_matrices_share_links_and_equal_transposes(virtual_network):
+    """The reversed link matrices are the transposes of the forward ones, with one set
+    of index arrays for both weights."""
+    table = RouteTable.on_demand(virtual_network, np.full(virtual_network.n_terminals, 1.0))
+    for forward, backward in (("time_s", "to"), ("alternative", "alternative_to")):
+        a, b = table._matrix(forward).T.tocsr(), table._matrix(backward)
+        assert np.array_equal(a.indptr, b.indptr) and np.array_equal(a.indices, b.indices)
+        assert np.array_equal(a.data, b.data)
+    assert np.shares_memory(table._matrix("to").indices,
+                            table._matrix("alternative_to").indices)
+
+
+def test_compiled_smoothing_passes_match_the_python_passes(virtual_flight_data):
+    """Smoothing with a prism index (every pass compiled) gives the arrays that the
+    Python passes give with the same clearance test."""
+    from mctp.geometry.smoothing import smooth_samples
+
+    index = virtual_flight_data.city.prism_index(virtual_flight_data.routes.network.margin_m)
+
+    class RangesOnly:  # the clearance test without grid_args: the Python passes
+        def __call__(self, points):
+            return index(points)
+
+        def ranges_clear(self, xyz, first, last):
+            return index.ranges_clear(xyz, first, last)
+
+    pairs = virtual_flight_data.built_pairs()[::7]
+    for k, j in pairs:
+        route = virtual_flight_data.route_xyz(k, j)
+        for tangent in (20.0, 60.0):  # long tangents: arcs blocked, halved, kept sharp
+            fast = smooth_samples(route, index, tangent, 1.0, 3, 20.0)
+            slow = smooth_samples(route, RangesOnly(), tangent, 1.0, 3, 20.0)
+            for a, b in zip(fast, slow, strict=True):
+                assert np.array_equal(a, b)
+
+
+def test_near_outline_edges_are_those_whose_boxes_meet():
+    """The compiled box scan returns the edges whose boxes meet the query box, in
+    order (touching counts), as an STRtree query of the boxes does."""
+    import shapely
+
+    from mctp.geometry.route_refine import edges_meeting
+
+    rng = np.random.default_rng(3)
+    edges = np.round(rng.uniform(0, 100, (400, 4)))  # integer ends: many touching boxes
+    edges[::9, 2] = edges[::9, 0]  # and vertical edges (boxes of zero width)
+    boxes = np.column_stack([np.minimum(edges[:, 0], edges[:, 2]),
+                             np.minimum(edges[:, 1], edges[:, 3]),
+                             np.maximum(edges[:, 0], edges[:, 2]),
+                             np.maximum(edges[:, 1], edges[:, 3])])
+    tree = shapely.STRtree(shapely.box(*boxes.T))
+    for _ in range(50):
+        x0, y0 = np.round(rng.uniform(0, 90, 2))
+        x1, y1 = x0 + np.round(rng.uniform(0, 30)), y0 + np.round(rng.uniform(0, 30))
+        expected = edges[np.sort(tree.query(shapely.box(x0, y0, x1, y1)))]
+        assert np.array_equal(edges_meeting(edges, boxes, x0, y0, x1, y1), expected)
+
+
+def test_shared_samples_give_back_what_was_put():
+    """Samples put into shared memory come back as they were; a put that does not fit
+    is declined."""
+    from mctp.geometry.sparse_legs import SharedSamples
+
+    room = SharedSamples(10)
+    a, b = np.arange(4.0), np.arange(12.0).reshape(4, 3)
+    first = room.put(a, b)
+    second = room.put(a + 1, b + 1)
+    assert (first, second) == (0, 4)
+    assert room.put(np.zeros(3), np.zeros((3, 3))) is None
+    t_s, xyz_m = room.get(second, 4)
+    assert np.array_equal(t_s, a + 1) and np.array_equal(xyz_m, b + 1)
+
+
+def test_refiner_outlines_are_every_offset_ring_edge(virtual_scenario):
+    """The refiner's outline edges: each ring of the offset footprints (simplified, as
+    the network's corners, then unsimplified), vertex to next, closing back."""
+    import shapely
+
+    from mctp.geometry.routing import RouteRefiner
+
+    city, settings = virtual_scenario.city, virtual_scenario.network
+    offset = settings.margin_m + settings.corner_offset_m
+    refiner = RouteRefiner.for_city(city, settings.margin_m, settings.corner_offset_m,
+                                    KinematicLimits.from_uav(virtual_scenario.uav))
+    footprints = np.array(city.footprints, dtype=object)
+    expected = []
+    for polys in (shapely.simplify(footprints, 0.5), footprints):
+        for poly in shapely.buffer(polys, offset, join_style="mitre", mitre_limit=2.0):
+            ring = np.asarray(poly.exterior.coords)[:-1]
+            expected.append(np.column_stack([ring, np.roll(ring, -1, axis=0)]))
+    assert np.array_equal(refiner.outline_edges, np.concatenate(expected))
