@@ -28,7 +28,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from mctp.geometry.near_routes import rung_s
+from mctp.geometry.near_routes import FIRST_LIMIT_FACTOR, FIRST_LIMIT_PLUS_S, rung_s
 from mctp.geometry.process_pool import fork_pool_allowed
 from mctp.geometry.routing import REFINE_ABOVE_BOUND
 from mctp.progress import progress_steps
@@ -245,6 +245,24 @@ def cut_rung(seconds: float) -> float:
     return 2.0 ** (math.ceil(CUT_RUNGS * math.log2(max(seconds, 1.0))) / CUT_RUNGS)
 
 
+#: A job's first search is cut at this factor times its farthest leg's straight-line
+#: bound plus :data:`FIRST_CUT_PLUS_S` (never beyond its first limit; a search that falls
+#: short runs again in full). On the real-scale city with 200 tasks and the
+#: paper-virtual one with 130, no first search falls short at 1.02 and 2 s, and the
+#: searches scan about 5% fewer nodes than at the first limit (1.05 and 3 s).
+FIRST_CUT_FACTOR = 1.02
+#: See :data:`FIRST_CUT_FACTOR`.
+FIRST_CUT_PLUS_S = 2.0
+
+
+def first_cut_s(job: LegJob) -> float:
+    """Where the first search of ``job`` is cut (before :func:`cut_rung`): its
+    farthest leg's bound recovered from its first limit (made with
+    :data:`~mctp.geometry.near_routes.FIRST_LIMIT_FACTOR` and ``_PLUS_S``)."""
+    farthest = (job.limit - FIRST_LIMIT_PLUS_S) / FIRST_LIMIT_FACTOR
+    return min(FIRST_CUT_FACTOR * farthest + FIRST_CUT_PLUS_S, job.limit)
+
+
 def alternative_cut(table, job: LegJob, limit: float) -> float:
     """Where the alternative search of ``job`` (searched up to ``limit``) can stop
     (:func:`cut_rung`): just beyond the slowest of its routes that
@@ -271,13 +289,14 @@ def search_jobs(table, jobs: list[LegJob]) -> list[float]:
     reaches all its legs, searches with one limit, cut and direction in one call
     (routes, and alternative routes cut at :func:`alternative_cut`). Returns the limits.
 
-    A job's first search is cut at its own first limit (:func:`cut_rung` of
-    :attr:`LegJob.limit`, at most the rounded limit) and kept as the search at the
-    rounded limit when it reaches every leg (the same routes,
+    A job's first search is cut just beyond its farthest leg (:func:`first_cut_s`, on
+    the ladder of :func:`cut_rung`, at most the rounded limit) and kept as the search at
+    the rounded limit when it reaches every leg (the same routes,
     :meth:`mctp.geometry.routing.RouteTable.search_many`); else it runs in full.
     """
     limits = [float(x) for x in rung_s(np.array([job.limit for job in jobs]))]
-    cuts = [min(cut_rung(job.limit), limit) for job, limit in zip(jobs, limits, strict=True)]
+    cuts = [min(cut_rung(first_cut_s(job)), limit) for job, limit in zip(jobs, limits,
+                                                                        strict=True)]
 
     def run(indices, alternative=False):
         for back in (True, False):
