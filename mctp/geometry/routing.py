@@ -23,7 +23,14 @@ from scipy.sparse.csgraph import dijkstra
 
 from mctp.geometry.network import ControlNetwork
 from mctp.geometry.process_pool import fork_pool_allowed
-from mctp.geometry.route_refine import edges_meeting, polyline_time, walk_back, walk_forward
+from mctp.geometry.route_refine import (
+    edges_meeting,
+    polyline_time,
+    refine,
+    relevel,
+    walk_back,
+    walk_forward,
+)
 
 #: Vertical costs are multiplied by this in the alternative Dijkstra of :class:`RouteTable`.
 ALTERNATIVE_VERTICAL_WEIGHT = 0.6
@@ -634,8 +641,6 @@ class RouteRefiner:
 
     def relevel(self, xyz: np.ndarray) -> np.ndarray:
         """:func:`relevelled` with the compiled exact clearance test."""
-        from mctp.geometry.route_refine import relevel
-
         return relevel(np.ascontiguousarray(xyz, dtype=np.float64), *self._prisms,
                        self.margin_m)
 
@@ -647,8 +652,6 @@ class RouteRefiner:
         xyz
             ``(m, 3)`` collision-free route polyline; its ends stay where they are.
         """
-        from mctp.geometry.route_refine import refine
-
         xyz = np.ascontiguousarray(xyz, dtype=np.float64)
         lim = self.limits
         speeds = (float(lim.v_horizontal), float(lim.v_up), float(lim.v_down))
@@ -737,6 +740,9 @@ def best_route(routes: RouteTable, source: int, target: int, segments_clear, lim
                        alternative)[:2]
 
 
+_ENDS = np.array([0, -1])
+
+
 def flown_route(routes: RouteTable, source: int, target: int, segments_clear, limits,
                 refiner: RouteRefiner | None = None, alternative: bool | None = None
                 ) -> tuple[np.ndarray, float, float]:
@@ -750,7 +756,7 @@ def flown_route(routes: RouteTable, source: int, target: int, segments_clear, li
     timed = polyline_time_s if refiner is None else refiner.time
     if len(xyz) <= 2:
         return xyz, t, timed(xyz, limits)
-    straight = timed(xyz[[0, -1]], limits)
+    straight = timed(xyz[_ENDS], limits)
     candidates = [xyz]
     polish = t > REFINE_ABOVE_BOUND * straight
     if polish and alternative:
