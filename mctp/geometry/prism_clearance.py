@@ -232,20 +232,82 @@ def grid_segments_clear(a, b, grid, cell_start, cell_items, boxes, edges, offset
 @njit(cache=True)
 def grid_ranges_clear(xyz, first, last, grid, cell_start, cell_items, boxes, edges, offsets,
                       roofs, margin):
-    """For each range ``r``, whether the polyline ``xyz[first[r]:last[r] + 1]`` is clear."""
+    """For each range ``r``, whether the polyline ``xyz[first[r]:last[r] + 1]`` is clear.
+
+    Each range first marks the buildings that can break its margin at all: those in the
+    cells under its box whose grown box meets its box (grown by 1 nm) and whose raised
+    roof is not below its lowest point (no segment of the range comes near any other:
+    every segment lies in that box). A range near none is clear; the others' segments
+    are tested as :func:`segment_blocked_boxed` does, against the marked buildings only.
+    """
     out = np.ones(first.shape[0], dtype=np.bool_)
     stamp = np.full(roofs.shape[0], -1, dtype=np.int64)
+    near = np.full(roofs.shape[0], -1, dtype=np.int64)  # near[k] == r: k may block r
+    gx, gy, cell = grid[0], grid[1], grid[2]
+    nx, ny = int(grid[3]), int(grid[4])
     tag = 0
     for r in range(first.shape[0]):
-        for s in range(first[r], last[r]):
+        lo, hi = first[r], last[r]
+        x0, y0, z0 = xyz[lo, 0], xyz[lo, 1], xyz[lo, 2]
+        x1, y1 = x0, y0
+        for v in range(lo + 1, hi + 1):
+            x0, x1 = min(x0, xyz[v, 0]), max(x1, xyz[v, 0])
+            y0, y1 = min(y0, xyz[v, 1]), max(y1, xyz[v, 1])
+            z0 = min(z0, xyz[v, 2])
+        x0, y0, x1, y1 = x0 - 1e-9, y0 - 1e-9, x1 + 1e-9, y1 + 1e-9
+        marked = False
+        for i in range(max(int((x0 - gx) // cell), 0), min(int((x1 - gx) // cell), nx - 1) + 1):
+            for j in range(max(int((y0 - gy) // cell), 0),
+                           min(int((y1 - gy) // cell), ny - 1) + 1):
+                c = i * ny + j
+                for q in range(cell_start[c], cell_start[c + 1]):
+                    k = cell_items[q]
+                    if (near[k] != r and boxes[k, 0] <= x1 and boxes[k, 2] >= x0
+                            and boxes[k, 1] <= y1 and boxes[k, 3] >= y0
+                            and not z0 > roofs[k] + margin):
+                        near[k] = r
+                        marked = True
+        if not marked:
+            continue
+        for s in range(lo, hi):
             tag += 1
-            if segment_blocked_boxed(xyz[s, 0], xyz[s, 1], xyz[s, 2], xyz[s + 1, 0],
-                                     xyz[s + 1, 1], xyz[s + 1, 2], grid, cell_start,
-                                     cell_items, stamp, tag, boxes, edges, offsets, roofs,
-                                     margin):
+            if _blocked_near(xyz[s, 0], xyz[s, 1], xyz[s, 2], xyz[s + 1, 0], xyz[s + 1, 1],
+                             xyz[s + 1, 2], grid, cell_start, cell_items, stamp, tag, near, r,
+                             boxes, edges, offsets, roofs, margin):
                 out[r] = False
                 break
     return out
+
+
+@njit(cache=True, inline="always")
+def _blocked_near(ax, ay, az, bx, by, bz, grid, cell_start, cell_items, stamp, tag, near,
+                  mark, boxes, edges, offsets, roofs, margin):
+    """:func:`segment_blocked_boxed` over the buildings with ``near[k] == mark`` only."""
+    gx, gy, cell = grid[0], grid[1], grid[2]
+    nx, ny = int(grid[3]), int(grid[4])
+    i0 = max(int((min(ax, bx) - gx) // cell), 0)
+    i1 = min(int((max(ax, bx) - gx) // cell), nx - 1)
+    j0 = max(int((min(ay, by) - gy) // cell), 0)
+    j1 = min(int((max(ay, by) - gy) // cell), ny - 1)
+    eps = 1e-9 * cell
+    for i in range(i0, i1 + 1):
+        for j in range(j0, j1 + 1):
+            c = i * ny + j
+            if cell_start[c] == cell_start[c + 1]:
+                continue
+            if (i1 > i0 or j1 > j0) and not _crosses_cell(
+                    ax, ay, bx, by, gx + i * cell - eps, gy + j * cell - eps,
+                    gx + (i + 1) * cell + eps, gy + (j + 1) * cell + eps):
+                continue
+            for q in range(cell_start[c], cell_start[c + 1]):
+                k = cell_items[q]
+                if near[k] != mark or stamp[k] == tag:
+                    continue
+                stamp[k] = tag
+                if _hits_boxed(ax, ay, az, bx, by, bz, k, boxes, edges, offsets, roofs,
+                               margin):
+                    return True
+    return False
 
 
 class PrismIndex:

@@ -224,3 +224,33 @@ def test_refiner_outlines_are_every_offset_ring_edge(virtual_scenario):
             ring = np.asarray(poly.exterior.coords)[:-1]
             expected.append(np.column_stack([ring, np.roll(ring, -1, axis=0)]))
     assert np.array_equal(refiner.outline_edges, np.concatenate(expected))
+
+
+def test_ranges_clear_agrees_with_the_brute_force(virtual_scenario):
+    """A polyline range is clear exactly when each of its segments is, by the
+    box-prefiltered test against every building (short wiggly ranges around the
+    buildings' corners, low and high: near some buildings, near none)."""
+    from mctp.geometry.prism_clearance import segments_clear_brute
+
+    city = virtual_scenario.city
+    index = city.prism_index(5.0)
+    rng = np.random.default_rng(5)
+    corners = np.concatenate([np.asarray(f.exterior.coords)[:-1] for f in city.footprints])
+    pieces, first, last = [], [], []
+    start = 0
+    for _ in range(600):
+        n = int(rng.integers(2, 12))
+        base = corners[rng.integers(len(corners))] + rng.normal(0.0, 8.0, 2)
+        xy = base + np.cumsum(rng.normal(0.0, 1.5, (n, 2)), axis=0)
+        z = rng.uniform(0.0, 1.3 * city.heights_m.max(), 1) + np.cumsum(rng.normal(0, 1, n))
+        pieces.append(np.column_stack([xy, z]))
+        first.append(start)
+        last.append(start + n - 1)
+        start += n
+    xyz = np.concatenate(pieces)
+    fast = index.ranges_clear(xyz, np.array(first), np.array(last))
+    seg = segments_clear_brute(xyz[:-1], xyz[1:], index.boxes, index.edges, index.offsets,
+                               index.roofs, index.margin_m)
+    expected = np.array([seg[lo:hi].all() for lo, hi in zip(first, last, strict=True)])
+    assert 50 < expected.sum() < 550  # both kinds are there
+    assert np.array_equal(fast, expected)
