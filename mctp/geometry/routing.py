@@ -18,10 +18,19 @@ from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 
 from mctp.geometry.network import ControlNetwork
 from mctp.geometry.process_pool import fork_pool_allowed
+from mctp.geometry.route_refine import (
+    edges_meeting,
+    polyline_time,
+    refine,
+    relevel,
+    walk_back,
+    walk_forward,
+)
 
 #: Vertical costs are multiplied by this in the alternative Dijkstra of :class:`RouteTable`.
 ALTERNATIVE_VERTICAL_WEIGHT = 0.6
@@ -146,14 +155,26 @@ class RouteTable:
                                else (times, succ.astype(np.int32)))
         return found
 
-    def search_many_to(self, targets, limit: float, alternative: bool = False) -> None:
-        """:meth:`search_to` for several targets with one limit, in one call."""
+    def _alternative_kept(self, key: tuple, node: int) -> np.ndarray | None:
+        """The kept alternative search ``key`` (predecessors, or successors backwards)
+        when it reaches ``node`` (a search kept cut short of its limit, see
+        :meth:`search_many`, may not), else ``None`` (dropped: run it again in full)."""
+        found = self._recall(key)
+        if found is not None and found[node] < 0 and node != key[0]:
+            del self._rows[key]
+            return None
+        return found
+
+    def search_many_to(self, targets, limit: float, alternative: bool = False,
+                       cut: float | None = None) -> None:
+        """:meth:`search_to` for several targets with one limit, in one call (``cut``:
+        the searches cut there, see :meth:`search_many`)."""
         tag = ("to", "alternative") if alternative else ("to",)
         todo = [int(j) for j in targets if (int(j), float(limit), *tag) not in self._rows]
         if not todo:
             return
         self._search_batch(todo, "alternative_to" if alternative else "to", limit, tag,
-                           alternative)
+                           alternative, cut)
 
     def target_search_limit(self, source: int, target: int) -> float:
         """:meth:`search_limit` of a route searched backwards from ``target``: the
@@ -181,24 +202,37 @@ class RouteTable:
             found = self._keep(key, (times, pred.astype(np.int32)))
         return found
 
-    def search_many(self, sources, limit: float, alternative: bool = False) -> None:
+    def search_many(self, sources, limit: float, alternative: bool = False,
+                    cut: float | None = None) -> None:
         """Run the searches of ``sources`` cut at ``limit`` (of the alternative routes with
-        ``alternative``) in one call and keep them, as :meth:`search` would one by one."""
+        ``alternative``) in one call and keep them, as :meth:`search` would one by one.
+
+        ``cut`` (at most ``limit``): run the searches cut there instead and keep them as
+        the searches at ``limit``. They hold the same route to every node they reach: a
+        Dijkstra search cut earlier scans the same nodes in the same order up to its cut
+        (checked on the real-scale and virtual cities: the same times and predecessors
+        to the bit). The caller cuts them beyond every route that is asked for
+        (:func:`mctp.geometry.sparse_legs.search_jobs`; alternative routes are never
+        slower than the routes, :func:`_alternative_matrix`); an alternative route asked
+        for beyond the cut runs the full search (:meth:`alternative_node_path`).
+        """
         tag = ("alternative",) if alternative else ()
         todo = [int(k) for k in sources
                 if (int(k), float(limit), *tag) not in self._rows]
         if not todo:
             return
         self._search_batch(todo, "alternative" if alternative else "time_s", limit, tag,
-                           alternative)
+                           alternative, cut)
 
     def _search_batch(self, todo: list[int], matrix: str, limit: float, tag: tuple,
-                      alternative: bool) -> None:
-        """One Dijkstra call over ``todo`` on link matrix ``matrix``, cut at ``limit``;
-        each row is kept under ``(terminal, limit, *tag)`` (only its predecessors or
-        successors for the alternative routes)."""
+                      alternative: bool, cut: float | None = None) -> None:
+        """One Dijkstra call over ``todo`` on link matrix ``matrix``, cut at ``limit``
+        (or at ``cut``, see :meth:`search_many`); each row is kept under
+        ``(terminal, limit, *tag)`` (only its predecessors or successors for the
+        alternative routes)."""
         times, pred = dijkstra(self._matrix(matrix), directed=True, indices=todo,
-                               return_predecessors=True, limit=float(limit))
+                               return_predecessors=True,
+                               limit=float(limit if cut is None else min(cut, limit)))
         times, pred = times.reshape(len(todo), -1), pred.reshape(len(todo), -1)
         for r, k in enumerate(todo):
             self._keep((k, float(limit), *tag), pred[r].astype(np.int32) if alternative
@@ -218,8 +252,19 @@ class RouteTable:
         cache = self._alternative_rows
         if name not in cache:
             if name in ("to", "alternative_to"):  # the reversed links
-                cache[name] = self._matrix(
-                    "time_s" if name == "to" else "alternative").T.tocsr()
+                # one transpose of the links' positions serves both weights: the two
+                # matrices share their index arrays (as the forward ones do)
+                if "reversed_order" not in cache:
+                    links = self._matrix("time_s")
+                    order = sp.csr_matrix((np.arange(links.nnz, dtype=np.float64),
+                                           links.indices, links.indptr),
+                                          shape=links.shape).T.tocsr()
+                    cache["reversed_order"] = order
+                order = cache["reversed_order"]
+                forward = self._matrix("time_s" if name == "to" else "alternative")
+                cache[name] = sp.csr_matrix((forward.data[order.data.astype(np.int64)],
+                                             order.indices, order.indptr),
+                                            shape=forward.shape)
             else:
                 cache[name] = (_alternative_matrix(self.network) if name == "alternative"
                                else self.network.matrix(name))
@@ -238,6 +283,10 @@ class RouteTable:
         while len(rows) > ON_DEMAND_ROWS:
             rows.popitem(last=False)
         return value
+
+    def discard(self, terminal: int, limit: float, backwards: bool = False) -> None:
+        """Drop the kept search from ``terminal`` (``backwards``: to it) at ``limit``."""
+        self._rows.pop((int(terminal), float(limit), *(("to",) if backwards else ())), None)
 
     def forget(self, terminal: int, backwards: bool = False) -> None:
         """Drop the searches kept from ``terminal`` (``backwards``: to it) (on-demand
@@ -318,12 +367,16 @@ class RouteTable:
         if self.alternative_predecessors is not None:
             return self._walk(self.alternative_predecessors[source], source, target)
         if self.backwards(target):
-            succ = self.search_to(target, self.target_search_limit(source, target), True)
+            limit = self.target_search_limit(source, target)
+            succ = self._alternative_kept((int(target), float(limit), "to", "alternative"),
+                                          int(source))
+            if succ is None:
+                succ = self.search_to(target, limit, True)
             return self._walk_forward(succ, source, target)
         if self.source_limit_s is not None:
             # alternative weights never exceed link times: the route's own limit suffices
             key = (int(source), self.search_limit(source, target), "alternative")
-            pred = self._recall(key)
+            pred = self._alternative_kept(key, int(target))
             if pred is None:
                 _, pred = dijkstra(self._matrix("alternative"), directed=True, indices=key[0],
                                    return_predecessors=True, limit=key[1])
@@ -349,31 +402,31 @@ class RouteTable:
 
     def node_path(self, source: int, target: int) -> np.ndarray:
         """Node indices of the route from terminal ``source`` to node ``target``."""
+        return self.route_nodes(source, target)[0]
+
+    def route_nodes(self, source: int, target: int) -> tuple[np.ndarray, float]:
+        """:meth:`node_path` and :meth:`time` of the route, from one look-up."""
         if self.backwards(target):
             times, succ = self.search_to(target, self.target_search_limit(source, target))
-            return self._walk_forward(succ, source, target, float(times[source]))
+            t = float(times[source])
+            return self._walk_forward(succ, source, target, t), t
         times, pred = self.row(source, target)
-        return self._walk(pred, source, target, float(times[target]))
+        t = float(times[target])
+        return self._walk(pred, source, target, t), t
 
     def _walk_forward(self, succ: np.ndarray, source: int, target: int,
                       time_s: float | None = None) -> np.ndarray:
         """The path from ``source`` along the successors of a backwards search
         (``time_s``: the route's time, when known)."""
-        if not np.isfinite(self.time(source, target) if time_s is None else time_s):
+        if not math.isfinite(self.time(source, target) if time_s is None else time_s):
             raise ValueError(f"no route from terminal {source} to node {target}")
-        path = [source]
-        while path[-1] != target:
-            path.append(int(succ[path[-1]]))
-        return np.array(path, dtype=np.int64)
+        return walk_forward(succ, int(source), int(target))
 
     def _walk(self, pred: np.ndarray, source: int, target: int,
               time_s: float | None = None) -> np.ndarray:
-        if not np.isfinite(self.time(source, target) if time_s is None else time_s):
+        if not math.isfinite(self.time(source, target) if time_s is None else time_s):
             raise ValueError(f"no route from terminal {source} to node {target}")
-        path = [target]
-        while path[-1] != source:
-            path.append(int(pred[path[-1]]))
-        return np.array(path[::-1], dtype=np.int64)
+        return walk_back(pred, int(source), int(target))
 
     def route_xyz(self, source: int, target: int) -> np.ndarray:
         """``(m, 3)`` polyline of the route from terminal ``source`` to node ``target``."""
@@ -432,12 +485,13 @@ def _alternative_matrix(network: ControlNetwork):
     vertical part alone scaled by :data:`ALTERNATIVE_VERTICAL_WEIGHT`.
     """
     src, dst = network.link_endpoints()
-    delta = network.nodes_xyz[dst] - network.nodes_xyz[src]
-    horizontal = _horizontal_time(network, np.hypot(delta[:, 0], delta[:, 1]))
-    matrix = network.matrix("time_s").copy()
-    matrix.data = np.maximum(np.maximum(horizontal, ALTERNATIVE_VERTICAL_WEIGHT
-                                        * network.time_s), 1e-9)
-    return matrix
+    x, y = (np.ascontiguousarray(network.nodes_xyz[:, axis]) for axis in (0, 1))
+    horizontal = _horizontal_time(network, np.hypot(x[dst] - x[src], y[dst] - y[src]))
+    links = network.matrix("time_s")
+    data = np.maximum(np.maximum(horizontal, ALTERNATIVE_VERTICAL_WEIGHT * network.time_s),
+                      1e-9)
+    # the links' own index arrays, shared with the time-weighted matrix
+    return sp.csr_matrix((data, links.indices, links.indptr), shape=links.shape)
 
 
 def _horizontal_time(network: ControlNetwork, ground: np.ndarray) -> np.ndarray:
@@ -555,7 +609,6 @@ class RouteRefiner:
                                              np.maximum(e[:, 1], e[:, 3])])
         self._reach = float(np.hypot(e[:, 2] - e[:, 0], e[:, 3] - e[:, 1]).max()) \
             if len(e) else 0.0
-        self._edge_tree = None  # made on first use (:meth:`_near`)
 
     @classmethod
     def for_city(cls, city, margin_m: float, corner_offset_m: float, limits,
@@ -564,33 +617,30 @@ class RouteRefiner:
         :func:`mctp.geometry.network.build_network` lie on (margin plus corner offset)."""
         import shapely
 
-        from mctp.geometry.network import corner_points
-
         offset = margin_m + corner_offset_m
-        rings = corner_points(city, offset)
-        # rooftop exit points lie on the outline of the unsimplified footprint
-        polys = shapely.buffer(np.array(city.footprints, dtype=object), offset,
-                               join_style="mitre", mitre_limit=2.0)
-        for poly in polys:
-            parts = poly.geoms if poly.geom_type == "MultiPolygon" else [poly]
-            rings += [np.asarray(p.exterior.coords)[:-1] for p in parts]
-        edges = [np.column_stack([r, np.roll(r, -1, axis=0)]) for r in rings if len(r) > 1]
-        return cls(np.concatenate(edges) if edges else np.zeros((0, 4)), city, margin_m,
-                   limits, rounds)
+        footprints = np.array(city.footprints, dtype=object)
+        # the outlines that mctp.geometry.network.corner_points puts the corners on (of
+        # the footprints simplified by 0.5 m; a multipolygon's parts one after another,
+        # as one ring) ...
+        corners = shapely.buffer(shapely.simplify(footprints, 0.5), offset,
+                                 join_style="mitre", mitre_limit=2.0)
+        # ... and rooftop exit points lie on the outline of the unsimplified footprint
+        exits = shapely.buffer(footprints, offset, join_style="mitre", mitre_limit=2.0)
+        xy_a, ring_a = _exterior_points(corners, by_part=False)
+        xy_b, ring_b = _exterior_points(exits, by_part=True)
+        return cls(_ring_edges(np.concatenate([xy_a, xy_b]),
+                               np.concatenate([ring_a, ring_b + len(corners)])),
+                   city, margin_m, limits, rounds)
 
     @staticmethod
     def time(xyz: np.ndarray, limits) -> float:
         """:func:`polyline_time_s`, compiled."""
-        from mctp.geometry.route_refine import polyline_time
-
         return float(polyline_time(np.ascontiguousarray(xyz, dtype=np.float64),
                                    float(limits.v_horizontal), float(limits.v_up),
                                    float(limits.v_down)))
 
     def relevel(self, xyz: np.ndarray) -> np.ndarray:
         """:func:`relevelled` with the compiled exact clearance test."""
-        from mctp.geometry.route_refine import relevel
-
         return relevel(np.ascontiguousarray(xyz, dtype=np.float64), *self._prisms,
                        self.margin_m)
 
@@ -602,8 +652,6 @@ class RouteRefiner:
         xyz
             ``(m, 3)`` collision-free route polyline; its ends stay where they are.
         """
-        from mctp.geometry.route_refine import refine
-
         xyz = np.ascontiguousarray(xyz, dtype=np.float64)
         lim = self.limits
         speeds = (float(lim.v_horizontal), float(lim.v_up), float(lim.v_down))
@@ -625,15 +673,39 @@ class RouteRefiner:
         """
         if self._n_buildings <= self.NEAR_FILTER_BUILDINGS:
             return self.outline_edges
-        import shapely
-
         grow = self._reach + self.margin_m + 1.0
         lo, hi = xyz[:, :2].min(axis=0) - grow, xyz[:, :2].max(axis=0) + grow
-        # the edges whose boxes meet the grown box, in index order (an STRtree query)
-        if self._edge_tree is None:
-            self._edge_tree = shapely.STRtree(shapely.box(*self._outline_box.T))
-        close = np.sort(self._edge_tree.query(shapely.box(lo[0], lo[1], hi[0], hi[1])))
-        return np.ascontiguousarray(self.outline_edges[close])
+        # the edges whose boxes meet the grown box, in index order
+        return edges_meeting(self.outline_edges, self._outline_box, float(lo[0]),
+                             float(lo[1]), float(hi[0]), float(hi[1]))
+
+
+def _exterior_points(polygons: np.ndarray, by_part: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The exterior vertices of (multi)polygons, each ring's closing vertex dropped, and
+    the ring each belongs to: the polygon's index, or with ``by_part`` its part's (the
+    parts numbered in order)."""
+    import shapely
+
+    parts, owner = shapely.get_parts(polygons, return_index=True)
+    xy, index = shapely.get_coordinates(shapely.get_exterior_ring(parts), return_index=True)
+    closing = np.r_[index[1:] != index[:-1], True] if len(index) else np.zeros(0, bool)
+    ring = index if by_part else owner[index]
+    return xy[~closing], ring[~closing]
+
+
+def _ring_edges(xy: np.ndarray, ring: np.ndarray) -> np.ndarray:
+    """``(e, 4)`` edges ``x0 y0 x1 y1`` of closed rings given as points and ring numbers
+    (non-decreasing): each point to the next of its ring, the last back to the first;
+    rings of one point have none."""
+    if not len(xy):
+        return np.zeros((0, 4))
+    start = np.r_[True, ring[1:] != ring[:-1]]
+    first = np.flatnonzero(start)
+    size = np.diff(np.r_[first, len(ring)])
+    following = np.arange(1, len(ring) + 1)
+    following[first + size - 1] = first  # last point of each ring: back to its first
+    keep = np.repeat(size > 1, size)
+    return np.column_stack([xy, xy[following]])[keep]
 
 
 def best_route(routes: RouteTable, source: int, target: int, segments_clear, limits,
@@ -664,29 +736,42 @@ def best_route(routes: RouteTable, source: int, target: int, segments_clear, lim
         its source's limit, :meth:`RouteTable.within_source_limit`: a leg far beyond the
         nearest ones, built on demand, then costs one search instead of two).
     """
+    return flown_route(routes, source, target, segments_clear, limits, refiner,
+                       alternative)[:2]
+
+
+_ENDS = np.array([0, -1])
+
+
+def flown_route(routes: RouteTable, source: int, target: int, segments_clear, limits,
+                refiner: RouteRefiner | None = None, alternative: bool | None = None
+                ) -> tuple[np.ndarray, float, float]:
+    """:func:`best_route` and the speed-limit time of the polyline it returns
+    (``polyline_time_s``, or with a refiner ``refiner.time``; :func:`best_route`'s time
+    is the network route's own when that is kept)."""
     if alternative is None:
         alternative = routes.within_source_limit(source, target)
-    xyz = routes.route_xyz(source, target)
-    t = routes.time(source, target)
-    if len(xyz) <= 2:
-        return xyz, t
+    nodes, t = routes.route_nodes(source, target)
+    xyz = routes.network.nodes_xyz[nodes]
     timed = polyline_time_s if refiner is None else refiner.time
-    straight = timed(xyz[[0, -1]], limits)
+    if len(xyz) <= 2:
+        return xyz, t, timed(xyz, limits)
+    straight = timed(xyz[_ENDS], limits)
     candidates = [xyz]
     polish = t > REFINE_ABOVE_BOUND * straight
     if polish and alternative:
         path = routes.network.nodes_xyz[routes.alternative_node_path(source, target)]
         if path.shape != xyz.shape or not np.array_equal(path, xyz):
             candidates.append(path)
-    best, best_t = xyz, t
+    best, best_t, flown_t = xyz, t, None
     for cand in candidates:
         if len(cand) > 2:
             cand = relevelled(cand, segments_clear) if refiner is None else refiner.relevel(cand)
         t_cand = timed(cand, limits)
         if t_cand < best_t - 1e-9:
-            best, best_t = cand, t_cand
+            best, best_t, flown_t = cand, t_cand, t_cand
     if polish and refiner is not None and len(best) > 2:
         refined, t_refined = refiner.refine(best)
-        if t_refined < best_t - 1e-9:
-            best, best_t = refined, t_refined
-    return best, best_t
+        if t_refined < best_t - 1e-9:  # refine's time is refiner.time of its polyline
+            best, best_t, flown_t = refined, t_refined, t_refined
+    return best, best_t, timed(best, limits) if flown_t is None else flown_t
