@@ -21,15 +21,16 @@ the calibration sample; its relative errors on the other half are reported.
 from __future__ import annotations
 
 import math
+import mmap
 import multiprocessing as mp
 import os
 from typing import NamedTuple
 
 import numpy as np
 
-from mctp.geometry.near_routes import rung_s
+from mctp.geometry.near_routes import FIRST_LIMIT_FACTOR, FIRST_LIMIT_PLUS_S, rung_s
 from mctp.geometry.process_pool import fork_pool_allowed
-from mctp.geometry.routing import polyline_time_s
+from mctp.geometry.routing import REFINE_ABOVE_BOUND
 from mctp.progress import progress_steps
 
 #: Estimated legs that sparse flight data builds anyway to calibrate the estimate.
@@ -200,19 +201,28 @@ def build_job(builder, job: LegJob, limit: float) -> tuple:
     """
     table = builder.routes
     (table.target_limit_s if job.backwards else table.source_limit_s)[job.terminal] = limit
-    t_parts, xyz_parts, lengths, durations, bounds = [], [], [], [], []
+    t_parts, xyz_parts, durations, bounds = [], [], [], []
     for k, j in job.pairs.tolist():
-        xyz, leg = builder(k, j)
+        _, leg, flown = builder.build(k, j)
         t_parts.append(leg.t_s)
         xyz_parts.append(leg.xyz_m)
-        lengths.append(leg.length_m)
         durations.append(leg.duration_s)
-        bounds.append(builder.refiner.time(xyz, builder.limits) if builder.refiner
-                      else polyline_time_s(xyz, builder.limits))
+        bounds.append(flown)
     table.forget(job.terminal, job.backwards)
-    return (limit, np.array([len(t) for t in t_parts], dtype=np.int64),
-            np.concatenate(t_parts), np.concatenate(xyz_parts), np.array(lengths),
+    counts = np.array([len(t) for t in t_parts], dtype=np.int64)
+    xyz_all = np.concatenate(xyz_parts)
+    return (limit, counts, np.concatenate(t_parts), xyz_all, leg_lengths(xyz_all, counts),
             np.array(durations), np.array(bounds))
+
+
+def leg_lengths(xyz: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """Each leg's :attr:`~mctp.geometry.trajectory.Trajectory.length_m` (to the bit),
+    of legs whose samples (``counts`` each) lie one after another in ``xyz``."""
+    d = xyz[1:] - xyz[:-1]
+    step = np.sqrt(np.add.reduce(d * d, axis=1))
+    ends = np.cumsum(counts)
+    return np.array([step[end - count:end - 1].sum() for count, end
+                     in zip(counts.tolist(), ends.tolist(), strict=True)])
 
 
 _WORKER_BUILDER = None
@@ -224,30 +234,99 @@ def _reached(table, job: LegJob, limit: float) -> bool:
     return bool(np.isfinite(table.search(job.terminal, limit)[0][job.others]).all())
 
 
+#: Searches are cut on the ladder ``2 ** (i / CUT_RUNGS)`` s (finer than the limits'
+#: :func:`~mctp.geometry.near_routes.rung_s`): searches with one cut run in one call,
+#: and each call costs about a millisecond whatever its size.
+CUT_RUNGS = 16
+
+
+def cut_rung(seconds: float) -> float:
+    """``seconds`` rounded up to the ladder of :data:`CUT_RUNGS`."""
+    return 2.0 ** (math.ceil(CUT_RUNGS * math.log2(max(seconds, 1.0))) / CUT_RUNGS)
+
+
+#: A job's first search is cut at this factor times its farthest leg's straight-line
+#: bound plus :data:`FIRST_CUT_PLUS_S` (never beyond its first limit; a search that falls
+#: short runs again in full). On the real-scale city with 200 tasks and the
+#: paper-virtual one with 130, no first search falls short at 1.02 and 2 s, and the
+#: searches scan about 5% fewer nodes than at the first limit (1.05 and 3 s).
+FIRST_CUT_FACTOR = 1.02
+#: See :data:`FIRST_CUT_FACTOR`.
+FIRST_CUT_PLUS_S = 2.0
+
+
+def first_cut_s(job: LegJob) -> float:
+    """Where the first search of ``job`` is cut (before :func:`cut_rung`): its
+    farthest leg's bound recovered from its first limit (made with
+    :data:`~mctp.geometry.near_routes.FIRST_LIMIT_FACTOR` and ``_PLUS_S``)."""
+    farthest = (job.limit - FIRST_LIMIT_PLUS_S) / FIRST_LIMIT_FACTOR
+    return min(FIRST_CUT_FACTOR * farthest + FIRST_CUT_PLUS_S, job.limit)
+
+
+def alternative_cut(table, job: LegJob, limit: float) -> float:
+    """Where the alternative search of ``job`` (searched up to ``limit``) can stop
+    (:func:`cut_rung`): just beyond the slowest of its routes that
+    :func:`mctp.geometry.routing.best_route` may polish (those over
+    :data:`~mctp.geometry.routing.REFINE_ABOVE_BOUND` times the straight-line bound,
+    which alone ask for an alternative route; alternative routes are never slower), at
+    most ``limit``; 0 when there is none."""
+    if job.backwards:
+        times = table.search_to(job.terminal, limit)[0][job.others]
+        bound = table.line_bound_s[job.others, job.terminal]
+    else:
+        times = table.search(job.terminal, limit)[0][job.others]
+        bound = table.line_bound_s[job.terminal, job.others]
+    # the bound a little low: best_route times the chord of the network route itself
+    asked = times[times > REFINE_ABOVE_BOUND * bound * (1.0 - 1e-6)]
+    if not len(asked):
+        return 0.0
+    return min(cut_rung(float(asked.max()) * (1.0 + 1e-9) + 1e-9), limit)
+
+
 def search_jobs(table, jobs: list[LegJob]) -> list[float]:
     """The searches of a group of jobs, run together: each job's limit rounded up to
     the ladder of :func:`mctp.geometry.near_routes.rung_s` and doubled until its search
-    reaches all its legs, searches with one limit and direction in one call (routes and
-    alternative routes). Returns the limits."""
+    reaches all its legs, searches with one limit, cut and direction in one call
+    (routes, and alternative routes cut at :func:`alternative_cut`). Returns the limits.
+
+    A job's first search is cut just beyond its farthest leg (:func:`first_cut_s`, on
+    the ladder of :func:`cut_rung`, at most the rounded limit) and kept as the search at
+    the rounded limit when it reaches every leg (the same routes,
+    :meth:`mctp.geometry.routing.RouteTable.search_many`); else it runs in full.
+    """
     limits = [float(x) for x in rung_s(np.array([job.limit for job in jobs]))]
+    cuts = [min(cut_rung(first_cut_s(job)), limit) for job, limit in zip(jobs, limits,
+                                                                        strict=True)]
 
     def run(indices, alternative=False):
         for back in (True, False):
-            for limit in sorted({limits[i] for i in indices if jobs[i].backwards == back}):
-                group = [jobs[i].terminal for i in indices
-                         if jobs[i].backwards == back and limits[i] == limit]
+            for limit, cut in sorted({(limits[i], cuts[i]) for i in indices
+                                      if jobs[i].backwards == back}):
+                group = [jobs[i].terminal for i in indices if jobs[i].backwards == back
+                         and limits[i] == limit and cuts[i] == cut]
                 many = table.search_many_to if back else table.search_many
-                many(group, limit, alternative=alternative)
+                if cut > 0:
+                    many(group, limit, alternative=alternative, cut=cut)
 
-    pending = list(range(len(jobs)))
+    run(range(len(jobs)))
+    pending = []
+    for i, job in enumerate(jobs):
+        if cuts[i] < limits[i] and not _reached(table, job, limits[i]):
+            table.discard(job.terminal, limits[i], job.backwards)  # short: run it in full
+            pending.append(i)
+    cuts = list(limits)
     while pending:
         run(pending)
         left = []
         for i in pending:
             if not (_reached(table, jobs[i], limits[i]) or math.isinf(limits[i])):
                 limits[i] = 2.0 * limits[i] if limits[i] < 1e7 else math.inf
+                cuts[i] = limits[i]
                 left.append(i)
         pending = left
+    if table.line_bound_s is not None:
+        cuts = [alternative_cut(table, job, limit) for job, limit in zip(jobs, limits,
+                                                                         strict=True)]
     run(range(len(jobs)), alternative=True)
     return limits
 
@@ -259,8 +338,60 @@ def build_jobs(builder, jobs: list[LegJob]) -> list:
     return [build_job(builder, job, limit) for job, limit in zip(jobs, limits, strict=True)]
 
 
+class SharedSamples:
+    """Room for legs' samples in memory shared with forked workers.
+
+    A worker puts each job's samples here (:meth:`put`) and sends back only where they
+    lie, so tens of megabytes of samples are not pickled through the pool's pipes;
+    :meth:`get` reads them back. When the room is full, :meth:`put` declines and the
+    samples travel the usual way.
+
+    Parameters
+    ----------
+    capacity
+        Samples the room holds (address space only: untouched pages cost nothing).
+    """
+
+    def __init__(self, capacity: int) -> None:
+        self.capacity = max(int(capacity), 1)
+        self._buffers = (mmap.mmap(-1, 8 * self.capacity), mmap.mmap(-1, 24 * self.capacity))
+        self.t_s = np.frombuffer(self._buffers[0], dtype=np.float64)
+        self.xyz_m = np.frombuffer(self._buffers[1], dtype=np.float64).reshape(-1, 3)
+        self._used = mp.get_context("fork").Value("q", 0)
+
+    def put(self, t_s: np.ndarray, xyz_m: np.ndarray) -> int | None:
+        """Store samples; their first row, or ``None`` when they do not fit."""
+        n = len(t_s)
+        with self._used.get_lock():
+            start = self._used.value
+            if start + n > self.capacity:
+                return None
+            self._used.value = start + n
+        self.t_s[start:start + n] = t_s
+        self.xyz_m[start:start + n] = xyz_m
+        return start
+
+    def get(self, start: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """The ``n`` samples stored from row ``start`` (views)."""
+        return self.t_s[start:start + n], self.xyz_m[start:start + n]
+
+
+#: :class:`SharedSamples` room per leg to build (the real-scale city's legs average
+#: about 210 samples).
+SHARED_SAMPLES_PER_LEG = 512
+
+_WORKER_SHARED: SharedSamples | None = None
+
+
 def _build_jobs(jobs: list) -> list:
-    return build_jobs(_WORKER_BUILDER, jobs)
+    out = build_jobs(_WORKER_BUILDER, jobs)
+    if _WORKER_SHARED is None:
+        return out
+    for r, result in enumerate(out):
+        start = _WORKER_SHARED.put(result[2], result[3])
+        if start is not None:  # the samples stay here: send where they are
+            out[r] = (result[0], result[1], start, None, *result[4:])
+    return out
 
 
 def _build_pairs(groups: list) -> list:
@@ -316,8 +447,17 @@ def build_by_job(builder, jobs: list[LegJob], workers: int | None = None,
         i = order.pop()
         first[i] = build_jobs(builder, [jobs[i]])[0]
     groups = [order[lo:lo + chunk] for lo in range(0, len(order), chunk)]
-    done = _on_pool(builder, _build_jobs, [[jobs[i] for i in g] for g in groups], workers,
-                    progress, "building leg trajectories")
+    global _WORKER_SHARED
+    if first:  # on forked workers: their samples come back through shared memory
+        _WORKER_SHARED = SharedSamples(SHARED_SAMPLES_PER_LEG * n_legs)
+    try:
+        done = _on_pool(builder, _build_jobs, [[jobs[i] for i in g] for g in groups],
+                        workers, progress, "building leg trajectories")
+        shared = _WORKER_SHARED
+    finally:
+        _WORKER_SHARED = None
+    done = [(r[0], r[1], *shared.get(r[2], int(r[1].sum())), *r[4:]) if r[3] is None
+            else r for r in done]
     found = dict(zip([i for g in groups for i in g], done, strict=True)) | first
     out = [found[i] for i in range(len(jobs))]
     table = builder.routes
