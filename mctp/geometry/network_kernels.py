@@ -37,30 +37,41 @@ def sector_pairs(xy, rows, targets, dist, hit, sectors):
     out_a = np.empty(r * min(k, sectors), dtype=np.int32)
     out_b = np.empty(r * min(k, sectors), dtype=np.int32)
     seen = np.zeros(sectors, dtype=np.bool_)
+    picks = np.empty(max(min(k, sectors), 1), dtype=np.int64)
     n = 0
-    two_pi = 2 * np.pi
     for i in range(r):
-        seen[:] = False
-        found = 0
         src = rows[i]
-        for c in range(k):
-            if found == sectors:
-                break
-            d = dist[i, c]
-            if not (np.isfinite(d) and d > 1e-9):
-                continue
-            other = targets[hit[i, c]]
-            dx = xy[other, 0] - xy[src, 0]
-            dy = xy[other, 1] - xy[src, 1]
-            s = int((np.arctan2(dy, dx) + np.pi) / two_pi * sectors)
-            s = min(s, sectors - 1)
-            if not seen[s]:
-                seen[s] = True
-                found += 1
-                out_a[n] = src
-                out_b[n] = other
-                n += 1
+        found = _sector_picks(xy, src, targets, dist[i], hit[i], sectors, seen, picks)
+        for f in range(found):
+            out_a[n] = src
+            out_b[n] = targets[picks[f]]
+            n += 1
     return out_a[:n], out_b[:n]
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _sector_picks(xy, src, targets, dist_row, hit_row, sectors, seen, picks_row):
+    """Into ``picks_row``, the hit index of the first valid column of each angular sector
+    around ``xy[src]`` (the :func:`sector_pairs` rule), nearest first; returns how many."""
+    seen[:] = False
+    found = 0
+    two_pi = 2 * np.pi
+    for c in range(dist_row.shape[0]):
+        if found == sectors:
+            break
+        d = dist_row[c]
+        if not (np.isfinite(d) and d > 1e-9):
+            continue
+        other = targets[hit_row[c]]
+        dx = xy[other, 0] - xy[src, 0]
+        dy = xy[other, 1] - xy[src, 1]
+        s = int((np.arctan2(dy, dx) + np.pi) / two_pi * sectors)
+        s = min(s, sectors - 1)
+        if not seen[s]:
+            seen[s] = True
+            picks_row[found] = hit_row[c]
+            found += 1
+    return found
 
 
 @njit(cache=True, nogil=True)
@@ -186,31 +197,13 @@ def query_pairs(xy, rows, query_of, kn_of, targets, dist, hit, sectors):
     n_picks = np.zeros(u, dtype=np.int64)
     seen = np.zeros(max(sectors, 1), dtype=np.bool_)
     done = np.zeros(u, dtype=np.bool_)
-    two_pi = 2 * np.pi
     for i in range(n_rows):
         q = query_of[i]
         if done[q] or sectors == 0:
             continue
         done[q] = True
-        src = rows[i]
-        seen[:] = False
-        found = 0
-        for c in range(k):
-            if found == sectors:
-                break
-            d = dist[q, c]
-            if not (np.isfinite(d) and d > 1e-9):
-                continue
-            other = targets[hit[q, c]]
-            dx = xy[other, 0] - xy[src, 0]
-            dy = xy[other, 1] - xy[src, 1]
-            s = int((np.arctan2(dy, dx) + np.pi) / two_pi * sectors)
-            s = min(s, sectors - 1)
-            if not seen[s]:
-                seen[s] = True
-                picks[q, found] = hit[q, c]
-                found += 1
-        n_picks[q] = found
+        n_picks[q] = _sector_picks(xy, rows[i], targets, dist[q], hit[q], sectors, seen,
+                                   picks[q])
     cap = 0
     for i in range(n_rows):
         cap += min(kn_of[i], k) + n_picks[query_of[i]]

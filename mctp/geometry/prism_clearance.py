@@ -162,7 +162,10 @@ def _hits_boxed(ax, ay, az, bx, by, bz, k, boxes, edges, offsets, roofs, margin)
 
 @njit(cache=True, inline="always")
 def _blocked(ax, ay, az, bx, by, bz, grid, cell_start, cell_items, stamp, tag, boxes,
-             use_boxes, edges, offsets, roofs, margin):
+             use_boxes, near, mark, edges, offsets, roofs, margin):
+    """Whether a->b breaks a building's margin, over the buildings of the cells it crosses
+    (only those with ``near[k] == mark`` when ``mark >= 0``; each first rejected by its
+    grown box when ``use_boxes``)."""
     gx, gy, cell = grid[0], grid[1], grid[2]
     nx, ny = int(grid[3]), int(grid[4])
     i0 = max(int((min(ax, bx) - gx) // cell), 0)
@@ -181,7 +184,7 @@ def _blocked(ax, ay, az, bx, by, bz, grid, cell_start, cell_items, stamp, tag, b
                 continue
             for q in range(cell_start[c], cell_start[c + 1]):
                 k = cell_items[q]
-                if stamp[k] == tag:
+                if stamp[k] == tag or (mark >= 0 and near[k] != mark):
                     continue
                 stamp[k] = tag
                 if use_boxes:
@@ -202,7 +205,7 @@ def segment_blocked(ax, ay, az, bx, by, bz, grid, cell_start, cell_items, stamp,
     tested for this segment already.
     """
     return _blocked(ax, ay, az, bx, by, bz, grid, cell_start, cell_items, stamp, tag, edges,
-                    False, edges, offsets, roofs, margin)
+                    False, stamp, -1, edges, offsets, roofs, margin)
 
 
 @njit(cache=True)
@@ -211,7 +214,7 @@ def segment_blocked_boxed(ax, ay, az, bx, by, bz, grid, cell_start, cell_items, 
     """:func:`segment_blocked` with each building first rejected by its grown box
     (``boxes``, :attr:`PrismIndex.boxes`): the same answer, fewer exact tests."""
     return _blocked(ax, ay, az, bx, by, bz, grid, cell_start, cell_items, stamp, tag, boxes,
-                    True, edges, offsets, roofs, margin)
+                    True, stamp, -1, edges, offsets, roofs, margin)
 
 
 @njit(cache=True, nogil=True)
@@ -352,43 +355,12 @@ def grid_ranges_clear(xyz, first, last, grid, cell_start, cell_items, boxes, edg
             continue
         for s in range(lo, hi):
             tag += 1
-            if _blocked_near(xyz[s, 0], xyz[s, 1], xyz[s, 2], xyz[s + 1, 0], xyz[s + 1, 1],
-                             xyz[s + 1, 2], grid, cell_start, cell_items, stamp, tag, near, r,
-                             boxes, edges, offsets, roofs, margin):
+            if _blocked(xyz[s, 0], xyz[s, 1], xyz[s, 2], xyz[s + 1, 0], xyz[s + 1, 1],
+                        xyz[s + 1, 2], grid, cell_start, cell_items, stamp, tag, boxes, True,
+                        near, r, edges, offsets, roofs, margin):
                 out[r] = False
                 break
     return out
-
-
-@njit(cache=True, inline="always")
-def _blocked_near(ax, ay, az, bx, by, bz, grid, cell_start, cell_items, stamp, tag, near,
-                  mark, boxes, edges, offsets, roofs, margin):
-    """:func:`segment_blocked_boxed` over the buildings with ``near[k] == mark`` only."""
-    gx, gy, cell = grid[0], grid[1], grid[2]
-    nx, ny = int(grid[3]), int(grid[4])
-    i0 = max(int((min(ax, bx) - gx) // cell), 0)
-    i1 = min(int((max(ax, bx) - gx) // cell), nx - 1)
-    j0 = max(int((min(ay, by) - gy) // cell), 0)
-    j1 = min(int((max(ay, by) - gy) // cell), ny - 1)
-    eps = 1e-9 * cell
-    for i in range(i0, i1 + 1):
-        for j in range(j0, j1 + 1):
-            c = i * ny + j
-            if cell_start[c] == cell_start[c + 1]:
-                continue
-            if (i1 > i0 or j1 > j0) and not _crosses_cell(
-                    ax, ay, bx, by, gx + i * cell - eps, gy + j * cell - eps,
-                    gx + (i + 1) * cell + eps, gy + (j + 1) * cell + eps):
-                continue
-            for q in range(cell_start[c], cell_start[c + 1]):
-                k = cell_items[q]
-                if near[k] != mark or stamp[k] == tag:
-                    continue
-                stamp[k] = tag
-                if _hits_boxed(ax, ay, az, bx, by, bz, k, boxes, edges, offsets, roofs,
-                               margin):
-                    return True
-    return False
 
 
 class PrismIndex:
