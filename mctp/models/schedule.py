@@ -17,7 +17,6 @@ schedule is in :mod:`mctp.models.state_time`.
 from __future__ import annotations
 
 import importlib
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -26,6 +25,7 @@ import numpy as np
 from mctp.errors import InputError
 from mctp.geo import Georef
 from mctp.geometry.trajectory import Trajectory, concatenate_trajectories, hover
+from mctp.models.plan_text import indented_json
 from mctp.models.upper import AllocationPlan, AllocationProblem
 
 PLAN_FORMAT = "mctp.plan/1"
@@ -96,10 +96,11 @@ class Schedule:
         return doc
 
     def save(self, path: str | Path) -> Path:
-        """Write the plan file."""
+        """Write the plan file (the text of ``json.dumps(self.to_json(), indent=1)``,
+        :func:`mctp.models.plan_text.indented_json`)."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(self.to_json(), indent=1), encoding="utf-8")
+        path.write_text(indented_json(self.to_json()), encoding="utf-8")
         return path
 
 
