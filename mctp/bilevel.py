@@ -99,6 +99,9 @@ class HoldOracle:
         self.deadline = deadline  # perf_counter time; past it, OutOfTimeError
         self.memo: dict = {}
         self.holds: dict = {}  # plan -> its holds as the lower level's array (if any)
+        #: ``(plan, HoldingProblem)`` of the best plan answered so far (the final solve
+        #: of that plan reuses it)
+        self.best_holding: tuple | None = None
         self.calls = self.solves = self.screened = self.settled = 0
         self.seconds = 0.0
         self.best_f = math.inf  # the best true F of a plan answered so far
@@ -144,7 +147,10 @@ class HoldOracle:
         out = None if holds is None else holding.plan_holds(holds)
         if holds is not None:
             self.holds[plan] = holds
-            self.best_f = min(self.best_f, evaluate(self.problem, plan, out).F)
+            f = evaluate(self.problem, plan, out).F
+            if f < self.best_f:
+                self.best_holding = (plan, holding)
+            self.best_f = min(self.best_f, f)
         self.memo[plan] = out
         return out
 
@@ -274,20 +280,28 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
                          "solves": oracle.solves,
                          "seconds": round(oracle.seconds, 3)}
     known = None if oracle is None else oracle.holds.get(result.plan)
+    holding = None
+    if oracle is not None and oracle.best_holding is not None \
+            and oracle.best_holding[0] == result.plan:
+        holding = oracle.best_holding[1]
     return _schedule(scenario, problem, result.plan, flight_data, cache, lower, solve_lower,
                      lower_time_limit_s or time_limit_s,
-                     upper=upper, seed=seed, stats=stats, known_holds=known)
+                     upper=upper, seed=seed, stats=stats, known_holds=known,
+                     known_holding=holding)
 
 
 def _schedule(scenario, problem, plan, flight_data, cache, lower, solve_lower, limit_s, *,
-              upper: str, seed, stats: dict, known_holds: np.ndarray | None = None
-              ) -> Schedule:
+              upper: str, seed, stats: dict, known_holds: np.ndarray | None = None,
+              known_holding=None) -> Schedule:
     """Deconflict the allocation ``plan`` with ``solve_lower`` (None: not at all) into a
     Schedule.
 
     ``known_holds``: holds the loop found for ``plan`` (the lower level's array); used
     instead of the final solve's answer when that has none or more holding, and they
     pass :func:`~mctp.models.lower.check_holds` on the final holding problem.
+    ``known_holding``: the loop's :class:`~mctp.models.lower.HoldingProblem` of ``plan``
+    (the same data as a build here: the same legs, rules and settings), else built here.
+    A plan whose holds are all zero keeps its hold-free schedule and conflict count.
     """
     xyz = np.array([t.xyz for t in scenario.terminals])
     rules = scenario.conflicts
@@ -297,7 +311,8 @@ def _schedule(scenario, problem, plan, flight_data, cache, lower, solve_lower, l
     lower_stats: dict = {}
     t_lower = time.perf_counter()
     if solve_lower is not None:
-        holding = build_holding_problem(problem, plan, cache, xyz, rules)
+        holding = known_holding if known_holding is not None else \
+            build_holding_problem(problem, plan, cache, xyz, rules)
         low = solve_lower(holding, time_limit_s=limit_s)
         if _better_known(holding, low, known_holds):  # the loop's holds for this plan
             low = dataclasses.replace(
@@ -312,10 +327,14 @@ def _schedule(scenario, problem, plan, flight_data, cache, lower, solve_lower, l
             raise SolverError(f"lower solver '{lower}' found no conflict-free holds "
                               f"({low.status}: {low.message})")
         holds = holding.plan_holds(low.holds_s)
-        schedule = build_schedule(problem, plan, flight_data.leg, xyz, holds_s=holds)
+        if holds:  # else the same schedule as without holds
+            schedule = build_schedule(problem, plan, flight_data.leg, xyz, holds_s=holds)
     lower_stats["lower_s"] = round(time.perf_counter() - t_lower, 3)
     evaluation = evaluate(problem, plan, holds)
-    counts.update(_conflict_counts(schedule, rules, "after"))
+    if holds:
+        counts.update(_conflict_counts(schedule, rules, "after"))
+    else:  # the schedule checked "before"
+        counts.update({key.replace("before", "after"): value for key, value in counts.items()})
     parts = fingerprint_parts(scenario)
     return dataclasses.replace(
         schedule, scenario=scenario.name, scenario_fingerprint=combine(parts),

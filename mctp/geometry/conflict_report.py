@@ -208,13 +208,21 @@ def _timeline(uav: TimedUav) -> _Timeline:
     intervals = _intervals_of(uav.intervals)
     flying = tuple(i for i in intervals if i.kind != "station")
     stations = tuple(i for i in intervals if i.kind == "station")
-    lo = np.empty((len(flying), 3))
-    hi = np.empty((len(flying), 3))
-    for k, interval in enumerate(flying):
-        points = trajectory.position_at(_window_times(trajectory, interval.t0_s,
-                                                      interval.t1_s))
-        lo[k], hi[k] = points.min(axis=0), points.max(axis=0)
-    times = np.array([[i.t0_s, i.t1_s] for i in flying]).reshape(-1, 2)
+    times = np.array([[i.t0_s, i.t1_s] for i in flying], dtype=float).reshape(-1, 2)
+    if len(flying):
+        # each interval's box: the positions at its ends and at the samples inside it
+        # (those of _window_times), all in one position_at call
+        t = trajectory.t_s
+        first = np.searchsorted(t, times[:, 0], side="right")
+        last = np.searchsorted(t, times[:, 1], side="left")
+        windows = [np.concatenate(([t0], t[a:max(a, b)], [t1])) for (t0, t1), a, b in
+                   zip(times.tolist(), first.tolist(), last.tolist(), strict=True)]
+        starts = np.cumsum([0] + [len(w) for w in windows[:-1]])
+        points = trajectory.position_at(np.concatenate(windows))
+        lo = np.minimum.reduceat(points, starts, axis=0)
+        hi = np.maximum.reduceat(points, starts, axis=0)
+    else:
+        lo = hi = np.empty((0, 3))
     return _Timeline(str(uav.id), trajectory, flying, times, lo, hi, stations)
 
 

@@ -30,9 +30,12 @@ Parameters (:class:`DeapConfig`, ``--param KEY=VALUE``): ``population`` (100),
 ``ils_iterations`` (5; 0 is a plain descent), ``offspring_ls`` (0.3), ``neighbours``
 (20), ``restart_generations`` (40; 0: never), ``stall_generations`` (none: stop after
 that many generations without improvement), ``hold_elite`` (2), ``hold_from`` (1),
-``crossover`` (``paper`` or ``routes``). The defaults of ``population``, ``generations``,
-``offspring_ls``, ``crossover`` and ``neighbours`` are those up to 100 tasks; above, they
-change with the size (:mod:`.ga_budget`, :func:`resolved_config`).
+``crossover`` (``paper`` or ``routes``), ``workers`` (threads for a generation's local
+searches: they are drawn, seeds included, in the order of one thread and run side by
+side, so the plan is the same; default one per core, at most 2). The defaults of
+``population``, ``generations``, ``offspring_ls``, ``crossover`` and ``neighbours`` are
+those up to 100 tasks; above, they change with the size (:mod:`.ga_budget`,
+:func:`resolved_config`).
 
 The bilevel loop (paper section 4.2): given a ``hold_oracle`` (a callable from an
 :class:`~mctp.models.upper.AllocationPlan` to its holds ``{(route, position): s}``, or
@@ -49,21 +52,24 @@ busy-virtual 8,500-9,500 disjunctions, 8-24 s to build, against 300-500 and 1 s 
 after one generation's local search) and none of them is the best plan for long.
 
 Time limit (``stop`` with a wall-clock limit): checked before each generation and, within
-one, before each memetic search, each offspring descent and each oracle call; past it the
+one, before each memetic search, each offspring descent (when it is drawn and again when it
+starts) and each oracle call; past it the
 generation is cut short (the searches left are skipped, its individuals decoded) and no
 oracle call is begun (an individual whose holds are unknown keeps its hold-free F, marked
 as not true, and becomes the best plan only if no plan has a true F); an oracle may raise
 :class:`~mctp.errors.OutOfTimeError` for the same effect. So the run overruns the limit
 by at most one step under way: one step of an oracle call (:class:`mctp.bilevel.HoldOracle`:
 a build checks the deadline as it goes, its solves are cut to the time left) or one
-iterated local search. Without a limit nothing changes.
+iterated local search per worker. Without a limit nothing changes.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import os
 import random
 import time
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass
 
@@ -98,7 +104,12 @@ class DeapConfig:
     hold_elite: int = 2
     hold_from: int = 1
     crossover: str | None = None  # "paper" | "routes"; None: by size (ga_budget)
+    workers: int | None = None  # threads of the local searches; None: one per core, <= 2
 
+
+#: Most threads for a generation's local searches by default (the machines this is
+#: measured on have two cores).
+MAX_WORKERS = 2
 
 
 class DecoderData:
@@ -184,18 +195,39 @@ def solve(problem: AllocationProblem, config: DeapConfig | None = None, *, seed:
     cfg = dataclasses.asdict(resolved_config(config, problem.n_tasks))
     start = time.perf_counter()
     rng = random.Random(seed)
-    with _operator_random(random.Random(seed)):
-        return _run(problem, cfg, rng, start, stop or NoLimit(), progress, hold_oracle)
+    with _operator_random(random.Random(seed), cfg["crossover"] == "paper"), \
+            _search_pool(cfg["workers"]) as pool:
+        return _run(problem, cfg, rng, start, stop or NoLimit(), progress, hold_oracle, pool)
 
 
 @contextmanager
-def _operator_random(generator: random.Random):
+def _search_pool(workers: int | None):
+    """A thread pool for a generation's local searches, or ``None`` (one thread).
+
+    ``workers``: threads (``None``: one per core, at most :data:`MAX_WORKERS`).
+    """
+    count = min(os.cpu_count() or 1, MAX_WORKERS) if workers is None else int(workers)
+    if count < 1:
+        raise InputError(f"deap: workers must be >= 1, got {workers}")
+    if count == 1:
+        yield None
+        return
+    with ThreadPoolExecutor(max_workers=count, thread_name_prefix="mctp-ls") as pool:
+        yield pool
+
+
+@contextmanager
+def _operator_random(generator: random.Random, paper: bool = True):
     """Let DEAP's crossover operators draw from ``generator`` while the GA runs.
 
     They call the ``random`` module's functions, the process-wide generator, which other
     threads may draw from too (Dask workers' heartbeats do), and which seeding would
     reset for the caller; a generator of our own keeps a seed's plan the same anywhere.
+    Without the ``paper`` crossover DEAP's operators are not used (nor imported).
     """
+    if not paper:
+        yield
+        return
     from deap.tools import crossover
 
     saved = crossover.random
@@ -207,10 +239,9 @@ def _operator_random(generator: random.Random):
 
 
 def _run(problem, cfg: dict, rng: random.Random, start: float,
-         timer: StoppingCriterion, progress: bool, hold_oracle) -> Result:
-    """The GA loop of :func:`solve` (see there)."""
-    from deap import tools
-
+         timer: StoppingCriterion, progress: bool, hold_oracle, pool=None) -> Result:
+    """The GA loop of :func:`solve` (see there); ``pool``: threads for the local
+    searches (:func:`_search_pool`)."""
     data = DecoderData(problem)
     n, m = problem.n_tasks, problem.n_stations
     pop_size, generations = int(cfg["population"]), int(cfg["generations"])
@@ -262,6 +293,8 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
             child_a, child_b = exchange(a, b), exchange(b, a)
             a[:], b[:] = child_a, child_b
             return
+        from deap import tools
+
         tools.cxPartialyMatched(a[0], b[0])
         tools.cxTwoPoint(a[1], b[1])
 
@@ -361,13 +394,24 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
                 return int(np.flatnonzero(mask)[np.argmin(fit[mask])]), rank
         return int(np.argmin(fit)), 2
 
-    def improve(ind: list, iterations: int) -> list:
+    def improve(ind: list, iterations: int, seed: int) -> list | None:
+        """``ind`` improved by a local search (``None`` when the time is up first)."""
+        if out_of_time():
+            return None
         order = np.array(ind[0], dtype=np.int64)
         alloc = np.array(ind[1], dtype=np.int64)
-        local_search.improve_chromosome(order, alloc, *data.args(), iterations,
-                                        rng.randrange(1 << 62), neighbours, near_stations,
+        local_search.improve_chromosome(order, alloc, *data.args(), iterations, seed,
+                                        neighbours, near_stations,
                                         n > local_search.GRANULAR_TASKS)
         return [order.tolist(), alloc.tolist()]
+
+    def run_searches(searches: list) -> list:
+        """:func:`improve` of every ``(individual, iterations, seed)``, in order; on the
+        thread pool when there is one (each search is independent of the others and
+        releases the GIL, so the answers are those of one thread)."""
+        if pool is None or len(searches) < 2:
+            return [improve(*job) for job in searches]
+        return list(pool.map(lambda job: improve(*job), searches))
 
     def distinct_best(fit: np.ndarray, count: int) -> list[int]:
         """Indices of the ``count`` best individuals with different F."""
@@ -407,26 +451,38 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
             break
         ranked = distinct_best(fit, max(elite_n, memetic))
         elite = [[list(pop[i][0]), list(pop[i][1])] for i in ranked[:elite_n]]
+        # the generation's local searches: drawn here in the order they always were, run
+        # together below (on the workers) once the offspring are made
+        searches = []
         for i in ranked[:memetic]:
             if out_of_time():
                 break
-            elite.append(improve(pop[i], ils))
+            searches.append((pop[i], ils, rng.randrange(1 << 62)))
+        n_memetic = len(searches)
         if restart_after and gen - last_gain > int(restart_after):
             # the population has converged: keep the elite, draw the rest afresh
-            offspring = [new_individual() for _ in range(pop_size - len(elite))]
+            offspring = [new_individual() for _ in range(pop_size - len(elite) - n_memetic)]
             last_gain = gen
         else:
-            chosen = _tournament(pop, fit, pop_size - len(elite), int(cfg["tournament"]), rng)
+            chosen = _tournament(pop, fit, pop_size - len(elite) - n_memetic,
+                                 int(cfg["tournament"]), rng)
             offspring = [[list(ind[0]), list(ind[1])] for ind in chosen]
             for a, b in zip(offspring[::2], offspring[1::2], strict=False):
                 if rng.random() < cfg["cx_prob"]:
                     crossover(a, b)
             for ind in offspring:
                 mutate(ind)
+        chosen_k = []
         for k in rng.sample(range(len(offspring)), min(n_offspring_ls, len(offspring))):
             if out_of_time():
                 break
-            offspring[k] = improve(offspring[k], 0)
+            searches.append((offspring[k], 0, rng.randrange(1 << 62)))
+            chosen_k.append(k)
+        improved = run_searches(searches)
+        elite += [ind for ind in improved[:n_memetic] if ind is not None]
+        for k, ind in zip(chosen_k, improved[n_memetic:], strict=True):
+            if ind is not None:
+                offspring[k] = ind
         # past the deadline this generation is cut short (some of its local searches not
         # run, no oracle asked), yet its improved plans are kept: one decode
         pop = elite + offspring

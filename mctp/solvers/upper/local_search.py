@@ -1297,7 +1297,7 @@ def fleet_local_search(order, alloc, time, dist, work, fixed_end, m, q2_over_D, 
 # ------------------------------------------------------------------------ the GA's entry
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def improve_chromosome(order, alloc, time, dist, work, endurance, swap, m, closed, min_uavs,
                        max_uavs, q, scales, iterations, seed, NB, SN, granular):
     """The GA's memetic step: descent or ILS on one chromosome; return its decoded F.

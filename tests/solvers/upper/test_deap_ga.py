@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
 
+from mctp.errors import InputError
 from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute, evaluate
 from mctp.scenario import ObjectiveWeights
 from mctp.solvers.registry import get_upper
@@ -110,3 +111,21 @@ def test_renumbered_tasks_map_back_to_the_problem():
     ev = evaluate(problem, data.plan(*chrom))
     assert ev.feasible
     assert data.fitness(chrom[0][None], chrom[1][None])[0] == pytest.approx(ev.F, rel=1e-9)
+
+
+@pytest.mark.parametrize("tasks", [30, 120])
+def test_same_plan_with_one_or_two_search_threads(tasks):
+    """The generation's local searches on two threads give the one-thread run's plan and
+    history (paper crossover at 30 tasks, route exchange and granular search at 120)."""
+    problem = random_problem(11, 6, tasks)
+    params = {"population": 12, "generations": 4}
+    one = solve_deap(problem, seed=3, params={**params, "workers": 1})
+    two = solve_deap(problem, seed=3, params={**params, "workers": 2})
+    assert one.plan == two.plan
+    assert one.objective == two.objective
+    assert [h[1:] for h in one.history] == [h[1:] for h in two.history]
+
+
+def test_workers_must_be_positive():
+    with pytest.raises(InputError, match="workers"):
+        solve_deap(random_problem(1, 2, 4), seed=0, params={"workers": 0, "generations": 1})
