@@ -25,7 +25,7 @@ UPPER_KERNEL_MODULES = ("mctp.solvers.upper.decoder", "mctp.solvers.upper.local_
                         "mctp.solvers.upper.route_crossover")
 #: Kernels that every GA run compiles (some of those modules' kernels serve other callers
 #: and may never be compiled by a GA run, so they are not what decides).
-UPPER_ENTRY_KERNELS = ("decode_population", "improve_chromosome", "fleet_local_search",
+UPPER_ENTRY_KERNELS = ("decode_rows", "improve_chromosome", "fleet_local_search",
                        "route_exchange")
 
 

@@ -30,7 +30,7 @@ def test_warm_up_process_finishes(monkeypatch):
 
     monkeypatch.setenv("MCTP_WARMUP", "1")
     monkeypatch.setattr(notice, "uncompiled_kernels",
-                        lambda modules: [f"{UPPER_KERNEL_MODULES[0]}.decode_population"])
+                        lambda modules: [f"{UPPER_KERNEL_MODULES[0]}.decode_rows"])
     process = warm_upper_kernels("deap")
     if process is None:
         pytest.skip("no fork start method here")

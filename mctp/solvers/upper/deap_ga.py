@@ -145,7 +145,7 @@ class DecoderData:
         return decoder.decode_population(orders, allocs, *self.args())
 
     def plan(self, order: np.ndarray, alloc: np.ndarray) -> AllocationPlan:
-        _, stops, n_stops, ends = decoder.decode_one(order, alloc, *self.args())
+        _, stops, n_stops, ends = decoder.decode_plan(order, alloc, *self.args())
         routes = [UavRoute(d, tuple(int(self.terminal[v]) for v in stops[d, :n_stops[d]]),
                            int(ends[d]))
                   for d in range(self.m) if n_stops[d] > 0]

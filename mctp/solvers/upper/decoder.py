@@ -268,16 +268,38 @@ def _decode(order, alloc, time, dist, work, endurance, swap, m, closed,
     return (q[0] * k / scales[0] + q[1] * f2 / scales[1] + q[2] * f3 / scales[2] + penalty)
 
 
-@njit(cache=True)
 def decode_population(orders, allocs, time, dist, work, endurance, swap,
                       m, closed, min_uavs, max_uavs, q, scales):
     """F of every chromosome (rows of ``orders`` and ``allocs``)."""
     pop, n = orders.shape
-    out = np.empty(pop)
     stops = np.empty((m, 2 * n + 2), dtype=np.int64)
     n_stops = np.zeros(m, dtype=np.int64)
     ends = np.zeros(m, dtype=np.int64)
-    for p in range(pop):
+    return decode_rows(orders, allocs, time, dist, work, endurance, swap, m, closed,
+                       min_uavs, max_uavs, q, scales, stops, n_stops, ends)
+
+
+def decode_plan(order, alloc, time, dist, work, endurance, swap, m, closed, min_uavs,
+                max_uavs, q, scales):
+    """:func:`decode_one` from Python, through the population's kernel
+    (:func:`decode_rows`, so that a run loads one compiled decoder, not two)."""
+    n = order.shape[0]
+    stops = np.full((m, 2 * n + 2), -1, dtype=np.int64)
+    n_stops = np.zeros(m, dtype=np.int64)
+    ends = np.zeros(m, dtype=np.int64)
+    f = decode_rows(order.reshape(1, n), alloc.reshape(1, n), time, dist, work, endurance,
+                    swap, m, closed, min_uavs, max_uavs, q, scales, stops, n_stops, ends)
+    return f[0], stops, n_stops, ends
+
+
+@njit(cache=True)
+def decode_rows(orders, allocs, time, dist, work, endurance, swap, m, closed, min_uavs,
+                max_uavs, q, scales, stops, n_stops, ends):
+    """F of every chromosome (rows of ``orders`` and ``allocs``); ``stops`` ``(m, 2n+2)``,
+    ``n_stops`` and ``ends`` ``(m,)`` are left holding the last row's routes (as
+    :func:`decode_one` returns them)."""
+    out = np.empty(orders.shape[0])
+    for p in range(orders.shape[0]):
         out[p] = _decode(orders[p], allocs[p], time, dist, work, endurance,
                          swap, m, closed, min_uavs, max_uavs, q, scales, stops, n_stops, ends)
     return out
