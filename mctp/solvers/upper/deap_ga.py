@@ -32,7 +32,8 @@ Parameters (:class:`DeapConfig`, ``--param KEY=VALUE``): ``population`` (100),
 that many generations without improvement), ``hold_elite`` (2), ``hold_from`` (1),
 ``crossover`` (``paper`` or ``routes``), ``workers`` (threads for a generation's local
 searches: they are drawn, seeds included, in the order of one thread and run side by
-side, so the plan is the same; default one per core, at most 2). The defaults of
+side, so the plan is the same; default 1: on a loaded shared machine two threads were
+slower, see :func:`_search_pool`). The defaults of
 ``population``, ``generations``, ``offspring_ls``, ``crossover`` and ``neighbours`` are
 those up to 100 tasks; above, they change with the size (:mod:`.ga_budget`,
 :func:`resolved_config`).
@@ -66,7 +67,6 @@ iterated local search per worker. Without a limit nothing changes.
 from __future__ import annotations
 
 import dataclasses
-import os
 import random
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -104,12 +104,7 @@ class DeapConfig:
     hold_elite: int = 2
     hold_from: int = 1
     crossover: str | None = None  # "paper" | "routes"; None: by size (ga_budget)
-    workers: int | None = None  # threads of the local searches; None: one per core, <= 2
-
-
-#: Most threads for a generation's local searches by default (the machines this is
-#: measured on have two cores).
-MAX_WORKERS = 2
+    workers: int = 1  # threads that run a generation's local searches (same plan)
 
 
 class DecoderData:
@@ -201,14 +196,17 @@ def solve(problem: AllocationProblem, config: DeapConfig | None = None, *, seed:
 
 
 @contextmanager
-def _search_pool(workers: int | None):
-    """A thread pool for a generation's local searches, or ``None`` (one thread).
+def _search_pool(workers: int):
+    """A thread pool of ``workers`` threads for a generation's local searches, or ``None``
+    (one thread).
 
-    ``workers``: threads (``None``: one per core, at most :data:`MAX_WORKERS`).
+    Measured (real-scale 200 / 20, the GA's defaults, load 3.6-4.0 on two cores shared
+    with other work): ``upper_s`` 6.2-8.6 s with one thread, 10.1-10.5 s with two, the
+    same plan; an idle second core is what two threads need to pay.
     """
-    count = min(os.cpu_count() or 1, MAX_WORKERS) if workers is None else int(workers)
-    if count < 1:
-        raise InputError(f"deap: workers must be >= 1, got {workers}")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise InputError(f"deap: workers must be an integer >= 1, got {workers!r}")
+    count = workers
     if count == 1:
         yield None
         return

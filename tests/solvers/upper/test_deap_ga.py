@@ -129,3 +129,5 @@ def test_same_plan_with_one_or_two_search_threads(tasks):
 def test_workers_must_be_positive():
     with pytest.raises(InputError, match="workers"):
         solve_deap(random_problem(1, 2, 4), seed=0, params={"workers": 0, "generations": 1})
+    with pytest.raises(InputError, match="workers"):
+        solve_deap(random_problem(1, 2, 4), seed=0, params={"workers": 1.5, "generations": 1})
