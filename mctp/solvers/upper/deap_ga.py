@@ -32,8 +32,8 @@ Parameters (:class:`DeapConfig`, ``--param KEY=VALUE``): ``population`` (100),
 that many generations without improvement), ``hold_elite`` (2), ``hold_from`` (1),
 ``crossover`` (``paper`` or ``routes``), ``workers`` (threads for a generation's local
 searches: they are drawn, seeds included, in the order of one thread and run side by
-side, so the plan is the same; default 1: on a loaded shared machine two threads were
-slower, see :func:`_search_pool`). The defaults of
+side, so the plan is the same; default 1: two pay only with an idle core, see
+:func:`_search_pool`). The defaults of
 ``population``, ``generations``, ``offspring_ls``, ``crossover`` and ``neighbours`` are
 those up to 100 tasks; above, they change with the size (:mod:`.ga_budget`,
 :func:`resolved_config`).
@@ -68,6 +68,7 @@ from __future__ import annotations
 
 import dataclasses
 import random
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
@@ -200,9 +201,10 @@ def _search_pool(workers: int):
     """A thread pool of ``workers`` threads for a generation's local searches, or ``None``
     (one thread).
 
-    Measured (real-scale 200 / 20, the GA's defaults, load 3.6-4.0 on two cores shared
-    with other work): ``upper_s`` 6.2-8.6 s with one thread, 10.1-10.5 s with two, the
-    same plan; an idle second core is what two threads need to pay.
+    Measured (real-scale 200 / 20, the GA's defaults, on two cores that other work kept
+    busy, load 2.2-2.5): ``solve_s`` 6.2-6.3 s with one thread, 6.4-6.6 s with two, the
+    same plan and CPU time: two threads pay only with an idle second core, hence the
+    default of one.
     """
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise InputError(f"deap: workers must be an integer >= 1, got {workers!r}")
@@ -398,10 +400,23 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
             return None
         order = np.array(ind[0], dtype=np.int64)
         alloc = np.array(ind[1], dtype=np.int64)
-        local_search.improve_chromosome(order, alloc, *data.args(), iterations, seed,
-                                        neighbours, near_stations,
-                                        n > local_search.GRANULAR_TASKS)
+        *args, near_tasks, near_st = thread_arrays()
+        local_search.improve_chromosome(order, alloc, *args, iterations, seed, near_tasks,
+                                        near_st, n > local_search.GRANULAR_TASKS)
         return [order.tolist(), alloc.tolist()]
+
+    shared = (*data.args(), neighbours, near_stations)
+    own = threading.local()
+
+    def thread_arrays() -> tuple:
+        """The local search's read-only arguments: the shared ones on the GA's thread, a
+        copy per pool thread (numba counts references to an array argument atomically,
+        and two threads counting on the same arrays made the searches far slower)."""
+        if pool is None or threading.current_thread() is threading.main_thread():
+            return shared
+        if not hasattr(own, "arrays"):
+            own.arrays = tuple(a.copy() if isinstance(a, np.ndarray) else a for a in shared)
+        return own.arrays
 
     def run_searches(searches: list) -> list:
         """:func:`improve` of every ``(individual, iterations, seed)``, in order; on the
