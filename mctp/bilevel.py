@@ -34,6 +34,7 @@ from mctp.fingerprint import combine, fingerprint_parts
 from mctp.geometry.conflicts import ForbiddenOffsetCache, conflict_report
 from mctp.geometry.flight_data import FlightData
 from mctp.geometry.geometry_cache import cached_flight_data
+from mctp.kernel_warmup import wait_for_warm_up
 from mctp.models.built_legs import on_built_legs, plan_legs
 from mctp.models.lower import build_holding_problem, check_holds
 from mctp.models.schedule import (
@@ -46,11 +47,30 @@ from mctp.models.schedule import (
 from mctp.models.state_time import state_time_graph
 from mctp.models.upper import AllocationProblem, evaluate
 from mctp.solvers.registry import get_lower, get_upper
+from mctp.solvers.stop import WorkLimit
 
-#: Seconds of each lower solve inside the upper search (a plan's holds need not be proven
-#: optimal to rank it; on the limit the exact backends return their best or priority
-#: planning's holds, an upper bound on the plan's holding).
-LOOP_TIME_LIMIT_S = 2.0
+#: Work of each lower solve inside the upper search, per model it solves (a plan's holds
+#: need not be proven optimal to rank it; on the limit the exact backends return their
+#: best or priority planning's holds, an upper bound on the plan's holding): a
+#: deterministic limit, so that the search's plan does not depend on the machine's load
+#: (the loop's lower solves used to stop at 2 s of wall time: two runs of the same
+#: busy-virtual solve gave F 3.8586 and 3.7740). Measured on the 229 holding problems of
+#: three busy-virtual loop runs (``benchmarks/loop.py``): HiGHS's parts took at most 33
+#: nodes; a limit of 5 nodes gave more holding on 8 of them, 20 on 1, 100 on none; CP-SAT
+#: took at most 1.05 s of deterministic time.
+LOOP_WORK_LIMIT = WorkLimit(nodes=200, deterministic_s=2.0)
+#: Wall-clock backstop (s) of each lower solve inside the upper search: far above what
+#: one takes under :data:`LOOP_WORK_LIMIT` (busy-virtual: at most 2.4 s at load 2.3), so
+#: that a normal run never reaches it; a solve that does is counted in the plan's
+#: ``stats["loop"]["wall_stops"]`` (its holds then depend on the load).
+LOOP_TIME_LIMIT_S = 30.0
+#: Under a search time limit (``--time-limit``) each lower solve of the loop is also cut
+#: at this many seconds, as before the work limit: such a search depends on the clock
+#: anyway (how many generations it runs), and the cap keeps one hard plan of an early
+#: generation from taking a large share of its budget (busy-virtual's 45 s searches of
+#: ``experiments/busy_loop.toml`` at load 7-8: 3-13 generations with solves of 3.4 s on
+#: average without it). A solve stopped there counts in ``wall_stops`` too.
+LOOP_TIMED_LIMIT_S = 2.0
 #: Rows of the upper level's convergence history kept in a plan file.
 HISTORY_ROWS = 200
 
@@ -72,7 +92,13 @@ class HoldOracle:
     solve_lower
         A lower backend's ``solve`` (:meth:`mctp.solvers.registry.Backend.solve`).
     time_limit_s
-        Limit of each lower solve.
+        Wall-clock limit (backstop) of each lower solve; the calls that reach it are
+        counted in :attr:`wall_stops`. With a ``deadline`` at most ``timed_limit_s``.
+    work_limit
+        Deterministic work limit of each lower solve (:class:`~mctp.solvers.stop.WorkLimit`;
+        ``None``: the wall-clock limit alone).
+    timed_limit_s
+        Cap of each lower solve when there is a ``deadline`` (:data:`LOOP_TIMED_LIMIT_S`).
     deadline
         ``time.perf_counter()`` value when the upper search's time is up (its time limit):
         the holding problem's build stops at it and each solve is cut to the time left;
@@ -91,10 +117,16 @@ class HoldOracle:
 
     def __init__(self, problem, cache, terminal_xyz, rules, solve_lower,
                  time_limit_s: float = LOOP_TIME_LIMIT_S, deadline: float | None = None,
-                 screen=None, prepare_legs=None) -> None:
+                 screen=None, prepare_legs=None,
+                 work_limit: WorkLimit | None = LOOP_WORK_LIMIT,
+                 timed_limit_s: float = LOOP_TIMED_LIMIT_S) -> None:
         self.problem, self.cache, self.xyz, self.rules = problem, cache, terminal_xyz, rules
         self.prepare_legs = prepare_legs
-        self.solve_lower, self.time_limit_s = solve_lower, time_limit_s
+        self.solve_lower = solve_lower
+        # a time-limited search (a deadline) also caps each solve (LOOP_TIMED_LIMIT_S)
+        self.time_limit_s = time_limit_s if deadline is None else min(time_limit_s,
+                                                                      timed_limit_s)
+        self.work_limit = work_limit
         self.screen = screen
         self.deadline = deadline  # perf_counter time; past it, OutOfTimeError
         self.memo: dict = {}
@@ -103,6 +135,7 @@ class HoldOracle:
         #: of that plan reuses it)
         self.best_holding: tuple | None = None
         self.calls = self.solves = self.screened = self.settled = 0
+        self.wall_stops = 0  # lower calls that ran to their wall-clock limit
         self.seconds = 0.0
         self.best_f = math.inf  # the best true F of a plan answered so far
 
@@ -163,8 +196,8 @@ class HoldOracle:
         holds = None
         if self.screen is not None:
             self.screened += 1
-            holds = _valid(holding, self.screen(holding,
-                                                time_limit_s=min(self.time_limit_s, left)))
+            holds = _valid(holding, self._lower(self.screen, holding,
+                                                min(self.time_limit_s, left)))
             if holds is not None:
                 low_f = evaluate(self.problem, plan).F  # hold-free: a lower bound
                 high_f = evaluate(self.problem, plan, holding.plan_holds(holds)).F
@@ -180,12 +213,24 @@ class HoldOracle:
         # without the screen's holds at least half the time left stays for other plans
         cut = left if holds is not None else left / 2.0
         self.solves += 1
-        exact = _valid(holding, self.solve_lower(holding,
-                                                 time_limit_s=min(self.time_limit_s, cut)))
+        exact = _valid(holding, self._lower(self.solve_lower, holding,
+                                            min(self.time_limit_s, cut)))
         if exact is not None and (holds is None or
                                   holding.objective(exact) <= holding.objective(holds)):
             holds = exact
         return holds
+
+    def _lower(self, solve_lower, holding, limit_s: float):
+        """``solve_lower`` on ``holding`` within ``limit_s`` and :attr:`work_limit`; a
+        call that ran for ``limit_s`` or more counts in :attr:`wall_stops` (under a work
+        limit every wall-clock check of a lower solve is against that one deadline, so a
+        call that stopped on the clock is counted)."""
+        t0 = time.perf_counter()
+        extra = {} if self.work_limit is None else {"work_limit": self.work_limit}
+        result = solve_lower(holding, time_limit_s=limit_s, **extra)
+        if time.perf_counter() - t0 >= limit_s:
+            self.wall_stops += 1
+        return result
 
 
 def _valid(holding, result) -> np.ndarray | None:
@@ -253,11 +298,16 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
     xyz = np.array([t.xyz for t in scenario.terminals])
     cache = ForbiddenOffsetCache(lambda key: flight_data.leg(*key))
     rules = scenario.conflicts
+    if time_limit_s is not None:  # a first run's kernels compile before the time starts
+        extra_stats = {"warm_up_wait_s": round(wait_for_warm_up(), 3)}
+    else:
+        extra_stats = {}
     extra = {}
     oracle = None
     if solve_loop is not None and upper_backend.holds_in_search:
         screen = None if loop_name == "greedy" else get_lower("greedy").load()
         oracle = HoldOracle(problem, cache, xyz, rules, solve_loop, screen=screen,
+                            time_limit_s=LOOP_TIME_LIMIT_S, work_limit=LOOP_WORK_LIMIT,
                             deadline=None if time_limit_s is None
                             else time.perf_counter() + time_limit_s,
                             prepare_legs=flight_data.build_missing)
@@ -270,14 +320,14 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
         raise SolverError(f"upper solver '{upper}' found no plan ({result.status}: "
                           f"{result.message})")
     stats = {"upper": result.to_record(HISTORY_ROWS), "geometry_s": round(geometry_s, 3),
-             **geometry, "upper_s": round(upper_s, 3)}
+             **geometry, **extra_stats, "upper_s": round(upper_s, 3)}
     # sparse flight data (issue 11): the final plan is scored on built legs
     problem, flight_data, started = on_built_legs(problem, result.plan, flight_data)
     stats.update(legs_built=flight_data.legs_built, final_legs_estimated=started)
     if oracle is not None:
         stats["loop"] = {"lower": loop_name, "plans": len(oracle.memo),
                          "screened": oracle.screened, "settled": oracle.settled,
-                         "solves": oracle.solves,
+                         "solves": oracle.solves, "wall_stops": oracle.wall_stops,
                          "seconds": round(oracle.seconds, 3)}
     known = None if oracle is None else oracle.holds.get(result.plan)
     holding = None
