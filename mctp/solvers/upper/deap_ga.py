@@ -201,10 +201,10 @@ def _search_pool(workers: int):
     """A thread pool of ``workers`` threads for a generation's local searches, or ``None``
     (one thread).
 
-    Measured (real-scale 200 / 20, the GA's defaults, on two cores that other work kept
-    busy, load 2.2-2.5): ``solve_s`` 6.2-6.3 s with one thread, 6.4-6.6 s with two, the
-    same plan and CPU time: two threads pay only with an idle second core, hence the
-    default of one.
+    Measured (real-scale 200 / 20, the GA's defaults, same plan): with an idle second
+    core (load 1.2) ``solve_s`` 5.8 s wall, 10.3 CPU s with two threads against 8.0 /
+    8.0 with one (side by side each runs at about 0.7x); with both cores kept busy by
+    other work (load 2.2-2.5) 6.4-6.6 s against 6.2-6.3 s. Hence the default of one.
     """
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise InputError(f"deap: workers must be an integer >= 1, got {workers!r}")
