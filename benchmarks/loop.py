@@ -30,6 +30,8 @@ import multiprocessing
 import os
 import time
 
+from mctp.cli.parser import parse_params
+
 
 def run(seed: int, time_limit_s: float | None, params: dict, loop_lower: str | None) -> dict:
     """One whole solve of busy-virtual; its figures."""
@@ -67,10 +69,7 @@ def main() -> None:
     parser.add_argument("--hog", type=int, default=0, metavar="N",
                         help="busy processes to run beside the solve (load)")
     args = parser.parse_args()
-    params = {}
-    for item in args.param:
-        key, _, value = item.partition("=")
-        params[key] = json.loads(value)
+    params = parse_params(args.param)  # JSON values, else strings (as `mctp solve`)
     hogs = [multiprocessing.get_context("spawn").Process(target=_spin, daemon=True)
             for _ in range(args.hog)]
     for hog in hogs:

@@ -37,6 +37,8 @@ import os
 import resource
 import time
 
+from mctp.cli.parser import parse_params
+
 
 def _run(n_tasks: int, seed: int, dense: bool, params: dict, validate_plan: bool,
          loop_lower: str | None, sizes: dict, queue) -> None:
@@ -130,10 +132,7 @@ def main() -> None:
     parser.add_argument("--loop-lower", default=None,
                         help="lower backend inside the GA (default: highs; none: final only)")
     args = parser.parse_args()
-    params = {}
-    for item in args.param:
-        key, _, value = item.partition("=")
-        params[key] = float(value) if "." in value else int(value)
+    params = parse_params(args.param)  # JSON values, else strings (as `mctp solve`)
     sizes = {"nearest": "auto" if args.nearest is None else args.nearest,
              "station_nearest": "auto" if args.station_nearest is None
              else args.station_nearest}

@@ -30,6 +30,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from mctp.cli.parser import parse_params
+
 
 def _cpu_s() -> float:
     """CPU seconds of this process, all its threads (user + system)."""
@@ -67,10 +69,7 @@ def main() -> None:
     parser.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
                         help="GA parameter, e.g. generations=5 (default: the GA's own)")
     args = parser.parse_args()
-    params = {}
-    for item in args.param:
-        key, _, value = item.partition("=")
-        params[key] = float(value) if "." in value else int(value)
+    params = parse_params(args.param)  # JSON values, else strings (as `mctp solve`)
 
     from mctp.geometry.flight_data import FlightData
     from mctp.geometry.network import network_for
