@@ -360,9 +360,11 @@ def _step_from(known: float, double_ds: float, curvature: float, tangent_z: floa
 
 
 @njit(cache=True, error_model="numpy")
-def _explicit_reach(known: float, double_ds: float, curvature: float, tangent_z: float,
-                    normal_z: float, thrust: float, gravity: float, max_down: float) -> float:
-    """Largest :func:`_step_from` over starting values up to ``known``.
+def _explicit_reach(known: float, reached: float, double_ds: float, curvature: float,
+                    tangent_z: float, normal_z: float, thrust: float, gravity: float,
+                    max_down: float) -> float:
+    """Largest :func:`_step_from` over starting values up to ``known`` (``reached``: the
+    step from ``known`` itself, which the caller has).
 
     Where a higher speed at the start forces a smaller acceleration (a limit that depends
     steeply on the speed), starting slower can end faster; bounding the far end by the
@@ -370,7 +372,6 @@ def _explicit_reach(known: float, double_ds: float, curvature: float, tangent_z:
     stable.  The step is concave in the start value: golden-section search.
     """
     args = (double_ds, curvature, tangent_z, normal_z, thrust, gravity, max_down)
-    reached = _step_from(known, *args)
     nudge = 1e-7 * (1.0 + known)
     if known <= nudge or _step_from(known - nudge, *args) <= reached:
         return reached
@@ -405,10 +406,11 @@ def _forward_bound(known: float, limit: float, i: int, ds: np.ndarray, tangent_z
     double_ds = 2.0 * ds[i]
     implicit = _reach(known, double_ds, curvature[i + 1], tangent_z[i + 1], normal_z[i + 1],
                       limit, thrust, gravity, max_down)
-    if implicit <= _step_from(known, double_ds, curvature[i], tangent_z[i], normal_z[i],
-                              thrust, gravity, max_down):
+    step = _step_from(known, double_ds, curvature[i], tangent_z[i], normal_z[i], thrust,
+                      gravity, max_down)
+    if implicit <= step:
         return max(implicit, 0.0)
-    bound = min(implicit, _explicit_reach(known, double_ds, curvature[i], tangent_z[i],
+    bound = min(implicit, _explicit_reach(known, step, double_ds, curvature[i], tangent_z[i],
                                           normal_z[i], thrust, gravity, max_down))
     return max(bound, 0.0)
 
@@ -422,10 +424,11 @@ def _backward_bound(known: float, limit: float, i: int, ds: np.ndarray,
     double_ds = 2.0 * ds[i]
     implicit = _reach(known, double_ds, curvature[i], -tangent_z[i], normal_z[i], limit,
                       thrust, gravity, max_down)
-    if implicit <= _step_from(known, double_ds, curvature[i + 1], -tangent_z[i + 1],
-                              normal_z[i + 1], thrust, gravity, max_down):
+    step = _step_from(known, double_ds, curvature[i + 1], -tangent_z[i + 1],
+                      normal_z[i + 1], thrust, gravity, max_down)
+    if implicit <= step:
         return max(implicit, 0.0)
-    bound = min(implicit, _explicit_reach(known, double_ds, curvature[i + 1],
+    bound = min(implicit, _explicit_reach(known, step, double_ds, curvature[i + 1],
                                           -tangent_z[i + 1], normal_z[i + 1], thrust,
                                           gravity, max_down))
     return max(bound, 0.0)

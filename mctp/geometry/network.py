@@ -172,21 +172,13 @@ class ControlNetwork:
             raise InputError(f"{path.name}: not a mctp network file ({exc})") from None
 
 
-def corner_points(city: City, offset_m: float, edge_spacing_m: float = 0.0) -> list[np.ndarray]:
-    """Per building, the 2D vertices of its footprint offset outwards by ``offset_m``.
-
-    Footprints are simplified by 0.5 m first; ``edge_spacing_m > 0`` adds points along
-    the offset edges at most that far apart.
-    """
-    xy, start = offset_vertices(city, offset_m, edge_spacing_m)
-    return np.split(xy, start[1:-1])
-
-
 def offset_vertices(city: City, offset_m: float, edge_spacing_m: float = 0.0
                     ) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`corner_points` as one array: the vertices ``(v, 2)`` of every building's
-    offset footprint, building ``b``'s at ``start[b]:start[b + 1]`` (its rings' vertices
-    without each ring's closing repeat, parts of a multipart outline in order)."""
+    """The vertices ``(v, 2)`` of every building's footprint, simplified by 0.5 m and
+    offset outwards by ``offset_m``, building ``b``'s at ``start[b]:start[b + 1]`` (its
+    rings' vertices without each ring's closing repeat, parts of a multipart outline in
+    order); ``edge_spacing_m > 0`` adds points along the offset edges at most that far
+    apart."""
     polys = shapely.simplify(np.array(city.footprints, dtype=object), 0.5)
     offset = shapely.buffer(polys, offset_m, join_style="mitre", mitre_limit=2.0)
     if edge_spacing_m > 0:
@@ -199,17 +191,11 @@ def offset_vertices(city: City, offset_m: float, edge_spacing_m: float = 0.0
     return xy[~closing], np.concatenate([[0], np.cumsum(count)])
 
 
-def control_points(city: City, margin_m: float, corner_offset_m: float, layer_step_m: float,
-                   min_altitude_m: float, edge_spacing_m: float = 0.0) -> np.ndarray:
-    """All control points (n, 3): corners on layers below each roof, and above each roof."""
-    return layered_points(city, margin_m, corner_offset_m, layer_step_m, min_altitude_m,
-                          edge_spacing_m)[0]
-
-
 def layered_points(city: City, margin_m: float, corner_offset_m: float, layer_step_m: float,
                    min_altitude_m: float, edge_spacing_m: float = 0.0
                    ) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`control_points` and each one's ring counted from its building's top (0: the
+    """All control points (n, 3): corners on layers below each roof, and above each roof;
+    and each one's ring counted from its building's top (0: the
     roof-clearance ring, 1: the highest layer below it, ...).
 
     See :func:`layered_corner_points` (which also says which corner each point is over).
@@ -321,15 +307,8 @@ def _sector_links(nodes: np.ndarray, rows: np.ndarray, tree: cKDTree, targets: n
     return np.column_stack([a, b]).astype(np.int64)
 
 
-def _sector_pairs(nodes, rows, tree, targets, k, sectors, radius_m, nearest_k=0):
-    """:func:`_sector_links` as two int32 arrays, and with ``nearest_k > 0`` also the
-    pairs of :func:`_nearest_pairs` with ``k = nearest_k`` from the same query.
-
-    A row's ``nearest_k`` nearest are the first ``nearest_k`` columns of its ``k``
-    nearest unless the two columns around that cut are equally far (then which of the
-    tied points the smaller query returns is the KD-tree's choice): such rows are queried
-    again with ``nearest_k``, so the pairs are exactly those of the separate query.
-    """
+def _sector_pairs(nodes, rows, tree, targets, k, sectors, radius_m):
+    """:func:`_sector_links` as two int32 arrays."""
     k = min(k, len(targets))
     xy = np.ascontiguousarray(nodes[:, :2])
     firsts, seconds = [np.empty(0, np.int32)], [np.empty(0, np.int32)]
@@ -339,17 +318,6 @@ def _sector_pairs(nodes, rows, tree, targets, k, sectors, radius_m, nearest_k=0)
         a, b = sector_pairs(xy, part, targets, dist, hit, sectors)
         firsts.append(a)
         seconds.append(b)
-        if nearest_k > 0:
-            kn = min(nearest_k, k)
-            tied = (dist[:, kn - 1] == dist[:, kn]) if kn < k else np.zeros(len(part), bool)
-            tied &= np.isfinite(dist[:, kn - 1])
-            ok = np.isfinite(dist[:, :kn]) & ~tied[:, None]
-            firsts.append(np.broadcast_to(part[:, None], ok.shape)[ok].astype(np.int32))
-            seconds.append(targets[hit[:, :kn][ok]].astype(np.int32))
-            if tied.any():
-                a, b = _nearest_pairs(nodes, part[tied], tree, targets, kn, radius_m)
-                firsts.append(a)
-                seconds.append(b)
     return np.concatenate(firsts), np.concatenate(seconds)
 
 
@@ -379,7 +347,7 @@ def _layer_tasks(nodes: np.ndarray, by_layer: dict, other: int, keep: np.ndarray
     Each of those rows pairs with its ``neighbours`` nearest nodes of ``other`` (plus
     one on its own layer: itself) and with the nearest in each of ``sectors`` angular
     sectors among its ``4 x neighbours`` nearest, within ``radius_m``
-    (:func:`_sector_pairs` with ``nearest_k``). A KD-tree query depends only on the
+    (:func:`mctp.geometry.network_kernels.query_pairs`). A KD-tree query depends only on the
     point queried, so rows at the same position (a corner on both layers, or on one
     layer twice) share one query; a task makes up to :data:`TASK_QUERIES` of them.
     Rows share a query when their ``sites`` (integer labels, equal only for equal

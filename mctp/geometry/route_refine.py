@@ -66,17 +66,10 @@ def edges_meeting(edges, boxes, x0, y0, x1, y1):
 
 
 @njit(cache=True)
-def first_blocked(xyz, lo, hi, grid, cell_start, cell_items, edges, offsets, roofs, margin):
-    """Index of the first segment ``k`` in ``lo .. hi - 1`` that breaks the margin, or -1."""
-    return _first_blocked(xyz, lo, hi, grid, cell_start, cell_items, edges, offsets, roofs,
-                          margin, np.full(roofs.shape[0], -1, dtype=np.int64),
-                          np.zeros(1, dtype=np.int64))
-
-
-@njit(cache=True)
 def _first_blocked(xyz, lo, hi, grid, cell_start, cell_items, edges, offsets, roofs, margin,
                    stamp, tags):
-    """:func:`first_blocked` with the caller's marks: ``stamp[b] == tag`` says building
+    """Index of the first segment ``k`` in ``lo .. hi - 1`` that breaks the margin, or -1,
+    with the caller's marks: ``stamp[b] == tag`` says building
     ``b`` is tested for the segment of that tag already; each segment takes the next
     tag of the counter ``tags[0]`` (one mark array serves every test of a refinement)."""
     for k in range(lo, hi):

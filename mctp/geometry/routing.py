@@ -619,7 +619,7 @@ class RouteRefiner:
 
         offset = margin_m + corner_offset_m
         footprints = np.array(city.footprints, dtype=object)
-        # the outlines that mctp.geometry.network.corner_points puts the corners on (of
+        # the outlines that mctp.geometry.network.offset_vertices puts the corners on (of
         # the footprints simplified by 0.5 m; a multipolygon's parts one after another,
         # as one ring) ...
         corners = shapely.buffer(shapely.simplify(footprints, 0.5), offset,

@@ -15,8 +15,8 @@ import json
 #: Indentation of the plan file (spaces per level).
 INDENT = 1
 
+#: Types json writes as one token (and accepts as dict keys).
 _SCALARS = (str, int, float, bool, type(None))
-_KEYS = (str, int, float, bool, type(None))
 
 
 def indented_json(doc, indent: int = INDENT) -> str:
@@ -44,7 +44,7 @@ def _encode(obj, level: int, pad: str, out: list[str], leaf: dict) -> None:
         if not obj:
             out.append("{}")
             return
-        if not all(isinstance(k, _KEYS) for k in obj):
+        if not all(isinstance(k, _SCALARS) for k in obj):
             out.append(json.dumps(obj))  # raises json's own TypeError
             return
         values = obj.values()

@@ -26,7 +26,7 @@ from mctp.errors import InputError, closest_hint
 from mctp.solvers.contract import config_fields, parse_config
 from mctp.solvers.lower.by_parts import solve_by_parts
 from mctp.solvers.results import Result
-from mctp.solvers.stop import time_limit
+from mctp.solvers.stop import WorkLimit, time_limit
 
 
 @dataclass(frozen=True)
@@ -109,13 +109,14 @@ class Backend:
         return parse_config(self.config_class(), params, self.name)
 
     def solve(self, problem, *, seed: int = 0, time_limit_s: float | None = None,
-              params: dict | None = None, progress: bool = False, **extra) -> Result:
+              params: dict | None = None, progress: bool = False,
+              work_limit: WorkLimit | None = None, **extra) -> Result:
         """Run the backend on ``problem`` (an AllocationProblem or a HoldingProblem).
 
         ``time_limit_s=None`` is :attr:`default_time_limit_s`; ``params`` become its
         config; ``extra`` (the ``hold_oracle``) goes to upper backends that take it. A
-        lower backend is solved by parts (:func:`solve_by_parts`), under ``extra``'s
-        ``work_limit`` (a :class:`~mctp.solvers.stop.WorkLimit`) if given.
+        lower backend is solved by parts (:func:`solve_by_parts`), under ``work_limit``
+        (a :class:`~mctp.solvers.stop.WorkLimit`) if given; upper backends have none.
         """
         function, config = self.entry(), self.make_config(params)
         limit = self.default_time_limit_s if time_limit_s is None else float(time_limit_s)
@@ -124,7 +125,7 @@ class Backend:
                             progress=progress, **extra)
         result = solve_by_parts(problem, function, self.name, config, seed=seed,
                                 time_limit_s=limit, exact=self.exact,
-                                work_limit=extra.get("work_limit"))
+                                work_limit=work_limit)
         return result if result.solver == self.name else dataclasses.replace(
             result, solver=self.name)
 
