@@ -279,14 +279,19 @@ class ForbiddenOffsetCache:
             found = self._boxes[key] = (xyz.min(axis=0), xyz.max(axis=0))
         return found
 
-    def near_points(self, key: Hashable, points: np.ndarray, rules: ConflictRules
+    def near_points(self, keys: list, points: np.ndarray, rules: ConflictRules
                     ) -> np.ndarray:
-        """Bool mask of ``points`` ``(n, 3)`` that leg ``key`` may come within the separation
-        of (its bounding box grown by the separation: a broad phase, never a false no)."""
-        lo, hi = self.leg_box(key)
-        margin = box_margin_m(rules)
+        """Bool ``(len(keys), n)``: the ``points`` ``(n, 3)`` that each leg of ``keys`` may
+        come within the separation of (its bounding box grown by the separation: a broad
+        phase, never a false no), as one array operation."""
         pts = np.asarray(points, dtype=float).reshape(-1, 3)
-        return ((pts >= lo - margin) & (pts <= hi + margin)).all(axis=1)
+        if not keys or not len(pts):
+            return np.zeros((len(keys), len(pts)), dtype=bool)
+        boxes = [self.leg_box(key) for key in keys]
+        margin = box_margin_m(rules)
+        lo = np.array([box[0] for box in boxes]) - margin
+        hi = np.array([box[1] for box in boxes]) + margin
+        return ((pts[None] >= lo[:, None, :]) & (pts[None] <= hi[:, None, :])).all(axis=2)
 
     def near_segments(self, key: Hashable, points: np.ndarray, rules: ConflictRules
                       ) -> np.ndarray:

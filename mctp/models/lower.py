@@ -260,21 +260,6 @@ def _close_leg_pairs(legs: list, cache, rules) -> list[tuple[int, int]]:
     return list(zip(i.tolist(), j.tolist(), strict=True))
 
 
-def _near_hovers(legs: list, cache, hover_xyz: np.ndarray, rules) -> np.ndarray:
-    """``(legs, hovers)`` bool: :meth:`~mctp.geometry.conflicts.ForbiddenOffsetCache.
-    near_points` of every leg against ``hover_xyz``, as one array operation."""
-    from mctp.geometry.conflicts_exact import box_margin_m
-
-    if not legs or not len(hover_xyz):
-        return np.zeros((len(legs), len(hover_xyz)), dtype=bool)
-    boxes = [cache.leg_box(key) for _, _, key in legs]
-    margin = box_margin_m(rules)
-    lo = np.array([box[0] for box in boxes]) - margin
-    hi = np.array([box[1] for box in boxes]) + margin
-    pts = hover_xyz[None, :, :]
-    return ((pts >= lo[:, None, :]) & (pts <= hi[:, None, :])).all(axis=2)
-
-
 def _stay_pairs(stays: list[Stay], terminal_xyz: np.ndarray, rules) -> list[tuple[int, int]]:
     """Pairs ``i < j`` of stays of different drones that must not overlap in time, sorted:
     two hovers at task points within the separation, or two stays on one station.
@@ -440,9 +425,8 @@ def build_holding_problem(problem, plan, cache, terminal_xyz: np.ndarray, rules,
     hovers = [s for s in stays if s.kind == "task"]
     hover_xyz = np.array([terminal_xyz[s.node] for s in hovers]).reshape(-1, 3)
     hover_uav = np.array([s.uav for s in hovers], dtype=np.int64)
-    # the broad phase of every leg against every hover at once (ForbiddenOffsetCache.
-    # near_points row by row)
-    near_all = _near_hovers(legs, cache, hover_xyz, rules) & (
+    # the broad phase of every leg against every hover at once
+    near_all = cache.near_points([key for _, _, key in legs], hover_xyz, rules) & (
         hover_uav[None, :] != np.array([leg[0] for leg in legs], dtype=np.int64)[:, None])
     for (r, dep, key), near in zip(legs, near_all, strict=True):
         check_time()
