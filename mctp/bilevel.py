@@ -132,21 +132,23 @@ class HoldOracle:
         self.memo: dict = {}
         self.holds: dict = {}  # plan -> its holds as the lower level's array (if any)
         #: ``(plan, HoldingProblem)`` of the best plan answered so far (the final solve
-        #: of that plan reuses it)
+        #: of that plan reuses it), the problem ``None`` when zero holds settled the plan
+        #: without the whole problem (see :meth:`__call__`)
         self.best_holding: tuple | None = None
         self.calls = self.solves = self.screened = self.settled = 0
         self.wall_stops = 0  # lower calls that ran to their wall-clock limit
         self.seconds = 0.0
         self.best_f = math.inf  # the best true F of a plan answered so far
 
-    def holding(self, plan):
+    def holding(self, plan, concurrent_only: bool = False):
         """The :class:`~mctp.models.lower.HoldingProblem` of ``plan``, built by the
         deadline (else :class:`~mctp.errors.OutOfTimeError`); its legs are prepared first
-        (``prepare_legs``)."""
+        (``prepare_legs``). ``concurrent_only``: the part of it that zero holds can break
+        (:func:`~mctp.models.lower.build_holding_problem`)."""
         if self.prepare_legs is not None and self._left() > 0.0:
             self.prepare_legs(plan_legs(plan))
         return build_holding_problem(self.problem, plan, self.cache, self.xyz, self.rules,
-                                     deadline=self.deadline)
+                                     deadline=self.deadline, concurrent_only=concurrent_only)
 
     def _left(self) -> float:
         return math.inf if self.deadline is None else self.deadline - time.perf_counter()
@@ -154,7 +156,10 @@ class HoldOracle:
     def __call__(self, plan) -> dict | None:
         """``{(route, position): seconds}`` of ``plan``, or ``None`` if none is found.
 
-        A plan conflict-free at zero hold needs no solver. Else the screen's holds (valid,
+        A plan conflict-free at zero hold needs no solver, nor its whole holding problem:
+        in ``exact`` mode the rows of the movements concurrent at zero holds tell
+        (``concurrent_only``, what at 200 tasks most plans of a search need). Else the
+        whole problem is built and the screen's holds (valid,
         so its F is an upper bound of the plan's true F) settle it when its hold-free F (a
         lower bound) cannot beat the best true F answered so far, or its screened F beats
         it; otherwise (or without screen holds) the lower backend solves it, within
@@ -170,14 +175,19 @@ class HoldOracle:
         if plan in self.memo:
             return self.memo[plan]
         t0 = time.perf_counter()
+        partial = self.rules.mode == "exact"  # else concurrent_only builds it all
         try:
-            holding = self.holding(plan)
+            holding = self.holding(plan, concurrent_only=partial)
             holds = np.zeros(holding.n_holds)
-            if not check_holds(holding, holds)[0]:
+            if check_holds(holding, holds)[0]:
+                holding = None if partial else holding  # not the plan's whole problem
+            else:
+                holding = self.holding(plan) if partial else holding
                 holds = self._solve(plan, holding)
         finally:
             self.seconds += time.perf_counter() - t0
-        out = None if holds is None else holding.plan_holds(holds)
+        # zero holds settled by the partial problem: no hold (exact mode has no offsets)
+        out = None if holds is None else {} if holding is None else holding.plan_holds(holds)
         if holds is not None:
             self.holds[plan] = holds
             f = evaluate(self.problem, plan, out).F
@@ -350,7 +360,8 @@ def _schedule(scenario, problem, plan, flight_data, cache, lower, solve_lower, l
     instead of the final solve's answer when that has none or more holding, and they
     pass :func:`~mctp.models.lower.check_holds` on the final holding problem.
     ``known_holding``: the loop's :class:`~mctp.models.lower.HoldingProblem` of ``plan``
-    (the same data as a build here: the same legs, rules and settings), else built here.
+    (the same data as a build here: the same legs, rules and settings), else (also when
+    the loop settled the plan at zero holds without it) built here.
     A plan whose holds are all zero keeps its hold-free schedule and conflict count.
     """
     xyz = np.array([t.xyz for t in scenario.terminals])

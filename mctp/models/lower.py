@@ -39,6 +39,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -51,6 +52,11 @@ PAIRS_PER_STEP = 500
 #: Strictness of every disjunction: a forbidden interval is closed, so the offset must
 #: stay this far outside it.
 EPS_S = 1e-3
+#: Movements whose times at zero holds come closer than this (s, plus the temporal
+#: buffer) are concurrent (:func:`build_holding_problem`'s ``concurrent_only``): far
+#: above :data:`EPS_S` and the rounding of event times, so no row that zero holds
+#: could break is left out.
+CONCURRENT_REACH_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -235,27 +241,35 @@ def _runs(steps: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(firsts.tolist(), lasts.tolist(), strict=True))
 
 
-def _close_leg_pairs(legs: list, cache, rules) -> list[tuple[int, int]]:
+def _close_leg_pairs(legs: list, cache, rules, concurrent: np.ndarray | None = None
+                     ) -> list[tuple[int, int]]:
     """Pairs ``i < j`` of legs of different drones whose boxes come within the separation.
 
     The same test as the exact forbidden sets' own first step
     (:func:`~mctp.geometry.conflicts_exact.box_margin_m` per axis), so the pairs left
-    out have empty forbidden sets; in row-major order.
+    out have empty forbidden sets; in row-major order. ``concurrent``: a ``(n, n)`` bool
+    mask that the pairs must also be in (see :func:`build_holding_problem`).
     """
     from mctp.geometry.conflicts_exact import box_margin_m
 
     if len(legs) < 2:
         return []
-    boxes = [cache.leg_box(key) for _, _, key in legs]
-    lo = np.array([box[0] for box in boxes])
-    hi = np.array([box[1] for box in boxes])
-    uav = np.array([leg[0] for leg in legs], dtype=np.int64)
+    uav = np.array([leg.uav for leg in legs], dtype=np.int64)
+    close = uav[:, None] != uav[None, :]
+    if concurrent is not None:
+        close &= concurrent
+    rows = np.flatnonzero(close.any(axis=1))  # only these legs' boxes are needed
+    if len(rows) == 0:
+        return []
+    boxes = [cache.leg_box(legs[k].key) for k in rows]
+    lo = np.zeros((len(legs), 3))
+    hi = np.zeros((len(legs), 3))
+    lo[rows] = [box[0] for box in boxes]
+    hi[rows] = [box[1] for box in boxes]
     margin = box_margin_m(rules) + 1e-6  # a little wider than the exact test: rounding
-    close = np.ones((len(legs), len(legs)), dtype=bool)
     for axis in range(3):
         close &= (lo[:, None, axis] <= hi[None, :, axis] + margin[axis]) & (
             lo[None, :, axis] <= hi[:, None, axis] + margin[axis])
-    close &= uav[:, None] != uav[None, :]
     i, j = np.nonzero(np.triu(close, 1))
     return list(zip(i.tolist(), j.tolist(), strict=True))
 
@@ -284,9 +298,193 @@ def _stay_pairs(stays: list[Stay], terminal_xyz: np.ndarray, rules) -> list[tupl
     return sorted((i, j) for i, j in found if stays[i].uav != stays[j].uav)
 
 
+class _Leg(NamedTuple):
+    """A leg of a plan: its drone, departure and arrival events and its leg key."""
+
+    uav: int
+    depart: int
+    arrive: int
+    key: tuple[int, int]
+
+
+@dataclass
+class _PlanEvents:
+    """A plan's events, holds, legs, stays and endurance rows: what
+    :func:`build_holding_problem` lays out before any conflict row."""
+
+    const: list[float] = field(default_factory=lambda: [0.0])
+    first: list[int] = field(default_factory=lambda: [0])
+    last: list[int] = field(default_factory=lambda: [0])
+    owner: list[tuple[int, int]] = field(default_factory=list)
+    offsets: list[float] = field(default_factory=list)
+    legs: list[_Leg] = field(default_factory=list)
+    stays: list[Stay] = field(default_factory=list)
+    linear: list[tuple[int, int]] = field(default_factory=list)
+    linear_bounds: list[float] = field(default_factory=list)
+    end_events: list[int] = field(default_factory=list)
+
+    def event(self, c: float, a: int, b: int) -> int:
+        """A new event ``c + sum(h[a:b])``; its index."""
+        self.const.append(c)
+        self.first.append(a)
+        self.last.append(b)
+        return len(self.const) - 1
+
+
+def _plan_events(problem, plan, cache, rules) -> _PlanEvents:
+    """The events of ``plan``'s timelines (eq. 7), in ``rules.mode``: see
+    :func:`build_holding_problem`."""
+    grid = rules.mode == "grid"
+    dt = float(rules.dt_s)
+
+    def span(seconds: float) -> float:
+        return math.ceil(seconds / dt - 1e-9) * dt if grid else seconds
+
+    m = problem.n_stations
+    out = _PlanEvents()
+    endurance = float(problem.endurance_s)
+    for r, route in enumerate(plan.routes):
+        nodes = [route.start, *route.stops, route.end]
+        g0 = len(out.owner)
+        t = 0.0
+        arrive = 0  # the origin: parked at the start from time 0
+        slack = 0.0  # rounding spent at the current node (grid mode)
+        sortie_start = None
+        for p, (a, b) in enumerate(zip(nodes[:-1], nodes[1:], strict=True)):
+            out.owner.append((r, p - 1))  # the hold at node p: -1 before take-off
+            out.offsets.append(slack)
+            dep = out.event(t, g0, g0 + p + 1)
+            kind = "start" if p == 0 else ("task" if a >= m else "recharge")
+            out.stays.append(Stay(r, a, arrive, dep, kind))
+            if a < m:
+                sortie_start = dep
+            flight = cache.leg((a, b)).duration_s
+            t += span(flight)
+            arrive = out.event(t, g0, g0 + p + 1)
+            out.legs.append(_Leg(r, dep, arrive, (a, b)))
+            if b < m and np.isfinite(endurance):
+                # the sortie ends on landing: real landing = the event minus the rounding
+                out.linear.append((arrive, sortie_start))
+                out.linear_bounds.append(endurance + span(flight) - flight)
+            slack = span(flight) - flight
+            if p < len(nodes) - 2:
+                stay = float(problem.work_s[b - m]) if b >= m else float(problem.swap_s)
+                t += span(stay)
+                slack += span(stay) - stay
+        out.stays.append(Stay(r, nodes[-1], arrive, None, "end"))
+        out.end_events.append(arrive)
+    return out
+
+
+@dataclass
+class _Rows:
+    """The disjunctions of a holding problem as they are added."""
+
+    rows: list[tuple[int, int, int, int]] = field(default_factory=list)
+    bounds: list[tuple[float, float]] = field(default_factory=list)
+    kinds: list[str] = field(default_factory=list)
+    labels: list[str] = field(default_factory=list)
+
+    def add(self, row, bound, kind: str, label: str) -> None:
+        """One disjunction ``E[x1] - E[y1] <= c1 or E[x2] - E[y2] <= c2``."""
+        self.rows.append(row)
+        self.bounds.append(bound)
+        self.kinds.append(kind)
+        self.labels.append(label)
+
+
+def _concurrency(events: _PlanEvents, hovers: list[Stay], reach_s: float
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Which legs fly, and which legs fly while a drone hovers, within ``reach_s`` of each
+    other at zero holds: bool ``(legs, legs)`` and ``(legs, hovers)``.
+
+    A pair left out keeps its disjunctions at zero holds: every forbidden offset of two
+    legs lies within ``[-T_b - B, T_a + B]`` (the offsets at which both fly, widened by
+    the buffer ``B``) and every window of a leg near a hover within ``[-B, T + B]`` of
+    its departure, so two movements whose times at zero holds lie more than ``eps + B``
+    apart meet each of their rows with room to spare.
+    """
+    const = np.asarray(events.const)
+    start = const[[leg.depart for leg in events.legs]]
+    end = const[[leg.arrive for leg in events.legs]]
+    legs = (start[:, None] <= end[None, :] + reach_s) & (start[None, :] <= end[:, None]
+                                                         + reach_s)
+    if not hovers:
+        return legs, np.zeros((len(start), 0), dtype=bool)
+    arrive = const[[s.arrive for s in hovers]]
+    depart = const[[s.depart for s in hovers]]
+    return legs, (start[:, None] <= depart[None, :] + reach_s) & (
+        arrive[None, :] <= end[:, None] + reach_s)
+
+
+def _leg_leg_rows(out: _Rows, legs: list[_Leg], pairs, sets, eps: float, name) -> None:
+    """Leg against leg: the offset ``D_b - D_a`` outside every forbidden interval."""
+    for (i, j), intervals in zip(pairs, sets, strict=True):
+        (ua, da, _, ka), (ub, db, _, kb) = legs[i], legs[j]
+        for lo, hi in intervals:
+            out.add((db, da, da, db), (lo - eps, -(hi + eps)), "leg-leg",
+                    f"u{ua}:{name(ka)} / u{ub}:{name(kb)}")
+
+
+def _leg_hover_rows(out: _Rows, events: _PlanEvents, hovers: list[Stay], mask: np.ndarray,
+                    cache, terminal_xyz: np.ndarray, rules, ids, name, check_time) -> None:
+    """Leg against a hover at a task: the leg near the point during ``[D + u, D + v]``;
+    ``mask`` ``(legs, hovers)``: the pairs to look at (a broad phase narrows them)."""
+    grid = rules.mode == "grid"
+    dt = float(rules.dt_s)
+    eps = dt if grid else EPS_S
+    hover_xyz = np.array([terminal_xyz[s.node] for s in hovers]).reshape(-1, 3)
+    legs = events.legs
+    rows = np.flatnonzero(mask.any(axis=1))
+    near_all = np.zeros_like(mask)
+    if len(rows):  # the broad phase of those legs against every hover at once
+        near_all[rows] = cache.near_points([legs[k].key for k in rows], hover_xyz, rules)
+    near_all &= mask
+    for (r, dep, _, key), near in zip(legs, near_all, strict=True):
+        check_time()
+        if near.any():  # then by the boxes of the leg's segments
+            near[near] = cache.near_segments(key, hover_xyz[near], rules)
+        for h in np.flatnonzero(near):
+            s = hovers[h]
+            point = terminal_xyz[s.node]
+            if grid:
+                windows = [(u * dt, v * dt) for u, v in
+                           _runs(cache.grid_hover_steps(key, point, rules))]
+            else:
+                windows = cache.hover_window(key, point, rules)
+            for u, v in windows:
+                out.add((dep, s.arrive, s.depart, dep), (-v - eps, u - eps), "leg-hover",
+                        f"u{r}:{name(key)} / u{s.uav}:{ids[s.node]}")
+
+
+def _stay_rows(out: _Rows, stays: list[Stay], terminal_xyz: np.ndarray, rules, ids) -> None:
+    """Hover against hover (rule a), and one drone per station at a time; under a
+    temporal buffer ``B`` the two stays keep ``B`` apart (in grid mode: whole steps)."""
+    grid = rules.mode == "grid"
+    dt = float(rules.dt_s)
+    buffer_s = float(rules.time_buffer_s)
+    if grid and buffer_s > 0:
+        buffer_s = math.ceil(buffer_s / dt - 1e-9) * dt
+    gap = (dt if grid else EPS_S) + buffer_s
+    for i, j in _stay_pairs(stays, terminal_xyz, rules):
+        one, other = stays[i], stays[j]
+        kind = "hover-hover" if one.kind == "task" else "station"
+        label = f"u{one.uav}:{ids[one.node]} / u{other.uav}:{ids[other.node]}"
+        if one.depart is None and other.depart is None:
+            raise ValueError(f"two drones end at station '{ids[one.node]}'")
+        a, b = one, other
+        if a.depart is None or b.kind == "start":
+            a, b = b, a  # now b ends there or a is the parked start: a must leave first
+        if a.kind == "start" or b.depart is None:
+            out.add((a.depart, b.arrive, a.depart, b.arrive), (-gap, -gap), kind, label)
+        else:
+            out.add((a.depart, b.arrive, b.depart, a.arrive), (-gap, -gap), kind, label)
+
+
 def build_holding_problem(problem, plan, cache, terminal_xyz: np.ndarray, rules,
                           hold_cap_s: float | None = None, makespan_weight: float = 0.0,
-                          deadline: float | None = None) -> HoldingProblem:
+                          deadline: float | None = None,
+                          concurrent_only: bool = False) -> HoldingProblem:
     """The holding-time assignment of an upper-level plan, in ``rules.mode``.
 
     In ``exact`` mode, event times are the plan's own and conflicts are the continuous
@@ -316,6 +514,14 @@ def build_holding_problem(problem, plan, cache, terminal_xyz: np.ndarray, rules,
     deadline
         ``time.perf_counter()`` value past which the build stops (checked every
         :data:`PAIRS_PER_STEP` leg pairs and every leg against the hovers); ``None``: none.
+    concurrent_only
+        ``exact`` mode: only the leg-leg and leg-hover disjunctions of movements whose
+        times at zero holds come within :data:`CONCURRENT_REACH_S` (plus the buffer) of
+        each other (every stay and endurance row kept). Zero holds break the same rows of
+        it as of the whole problem (:func:`_concurrency` says why), so
+        :func:`check_holds` of zero holds on it is that of the whole problem, for a
+        fraction of the build (at 200 tasks a plan's legs fly at the same time as few
+        of the legs near them). Ignored in ``grid`` mode.
 
     Raises
     ------
@@ -330,146 +536,53 @@ def build_holding_problem(problem, plan, cache, terminal_xyz: np.ndarray, rules,
     grid = rules.mode == "grid"
     dt = float(rules.dt_s)
     eps = dt if grid else EPS_S
-
-    def span(seconds: float) -> float:
-        return math.ceil(seconds / dt - 1e-9) * dt if grid else seconds
-
-    m = problem.n_stations
     ids = problem.station_ids + problem.task_ids
-    const: list[float] = [0.0]
-    first: list[int] = [0]
-    last: list[int] = [0]
-    owner: list[tuple[int, int]] = []
-    offsets: list[float] = []
-    legs: list[tuple[int, int, tuple[int, int]]] = []  # (uav, depart event, leg key)
-    stays: list[Stay] = []
-    linear: list[tuple[int, int]] = []
-    linear_bounds: list[float] = []
-    end_events: list[int] = []
-    endurance = float(problem.endurance_s)
-
-    def event(c: float, a: int, b: int) -> int:
-        const.append(c)
-        first.append(a)
-        last.append(b)
-        return len(const) - 1
-
-    for r, route in enumerate(plan.routes):
-        nodes = [route.start, *route.stops, route.end]
-        g0 = len(owner)
-        t = 0.0
-        arrive = 0  # the origin: parked at the start from time 0
-        slack = 0.0  # rounding spent at the current node (grid mode)
-        sortie_start = None
-        for p, (a, b) in enumerate(zip(nodes[:-1], nodes[1:], strict=True)):
-            owner.append((r, p - 1))  # the hold at node p: -1 before take-off
-            offsets.append(slack)
-            dep = event(t, g0, g0 + p + 1)
-            kind = "start" if p == 0 else ("task" if a >= m else "recharge")
-            stays.append(Stay(r, a, arrive, dep, kind))
-            if a < m:
-                sortie_start = dep
-            key = (a, b)
-            legs.append((r, dep, key))
-            flight = cache.leg(key).duration_s
-            t += span(flight)
-            arrive = event(t, g0, g0 + p + 1)
-            if b < m and np.isfinite(endurance):
-                # the sortie ends on landing: real landing = the event minus the rounding
-                linear.append((arrive, sortie_start))
-                linear_bounds.append(endurance + span(flight) - flight)
-            slack = span(flight) - flight
-            if p < len(nodes) - 2:
-                stay = float(problem.work_s[b - m]) if b >= m else float(problem.swap_s)
-                t += span(stay)
-                slack += span(stay) - stay
-        stays.append(Stay(r, nodes[-1], arrive, None, "end"))
-        end_events.append(arrive)
-    horizon = max(const)
+    events = _plan_events(problem, plan, cache, rules)
+    legs = events.legs
+    horizon = max(events.const)
     cap = 2.0 * horizon + 2.0 * eps if hold_cap_s is None else float(hold_cap_s)
     if grid:
         cap = math.floor(cap / dt + 1e-9) * dt
-    rows: list[tuple[int, int, int, int]] = []
-    bounds: list[tuple[float, float]] = []
-    kinds: list[str] = []
-    labels: list[str] = []
-
-    def add(row, bound, kind, label):
-        rows.append(row)
-        bounds.append(bound)
-        kinds.append(kind)
-        labels.append(label)
+    out = _Rows()
 
     def name(key):
         return f"{ids[key[0]]}->{ids[key[1]]}"
 
+    hovers = [s for s in events.stays if s.kind == "task"]
+    hover_uav = np.array([s.uav for s in hovers], dtype=np.int64)
+    hover_mask = hover_uav[None, :] != np.array([leg.uav for leg in legs],
+                                                dtype=np.int64)[:, None]
+    leg_mask = None
+    if concurrent_only and not grid:
+        leg_mask, concurrent_hovers = _concurrency(
+            events, hovers, CONCURRENT_REACH_S + float(rules.time_buffer_s))
+        hover_mask &= concurrent_hovers
     # leg against leg: the offset D_b - D_a outside every forbidden interval [lo, hi];
     # legs whose boxes (grown by the separation) do not overlap never come close
-    pairs = _close_leg_pairs(legs, cache, rules)
+    pairs = _close_leg_pairs(legs, cache, rules, leg_mask)
     if grid:
         sets = [[(lo * dt, hi * dt) for lo, hi in
-                 _runs(cache.grid_steps(legs[i][2], legs[j][2], rules))] for i, j in pairs]
+                 _runs(cache.grid_steps(legs[i].key, legs[j].key, rules))] for i, j in pairs]
     else:
-        keys = [(legs[i][2], legs[j][2]) for i, j in pairs]
+        keys = [(legs[i].key, legs[j].key) for i, j in pairs]
         step = len(keys) if deadline is None else PAIRS_PER_STEP
         sets = []
         for k in range(0, len(keys), max(step, 1)):
             check_time()
             sets.extend(cache.offsets_many(keys[k:k + step], rules))
-    for (i, j), intervals in zip(pairs, sets, strict=True):
-        (ua, da, ka), (ub, db, kb) = legs[i], legs[j]
-        for lo, hi in intervals:
-            add((db, da, da, db), (lo - eps, -(hi + eps)), "leg-leg",
-                f"u{ua}:{name(ka)} / u{ub}:{name(kb)}")
-    # leg against a hover at a task: the leg near the point during [D + u, D + v]
-    hovers = [s for s in stays if s.kind == "task"]
-    hover_xyz = np.array([terminal_xyz[s.node] for s in hovers]).reshape(-1, 3)
-    hover_uav = np.array([s.uav for s in hovers], dtype=np.int64)
-    # the broad phase of every leg against every hover at once
-    near_all = cache.near_points([key for _, _, key in legs], hover_xyz, rules) & (
-        hover_uav[None, :] != np.array([leg[0] for leg in legs], dtype=np.int64)[:, None])
-    for (r, dep, key), near in zip(legs, near_all, strict=True):
-        check_time()
-        if near.any():  # then by the boxes of the leg's segments
-            near[near] = cache.near_segments(key, hover_xyz[near], rules)
-        for h in np.flatnonzero(near):
-            s = hovers[h]
-            point = terminal_xyz[s.node]
-            if grid:
-                windows = [(u * dt, v * dt) for u, v in
-                           _runs(cache.grid_hover_steps(key, point, rules))]
-            else:
-                windows = cache.hover_window(key, point, rules)
-            for u, v in windows:
-                add((dep, s.arrive, s.depart, dep), (-v - eps, u - eps), "leg-hover",
-                    f"u{r}:{name(key)} / u{s.uav}:{ids[s.node]}")
-    # hover against hover (rule a), and one drone per station at a time; under a
-    # temporal buffer B the two stays keep B apart (in grid mode: whole steps)
-    buffer_s = float(rules.time_buffer_s)
-    if grid and buffer_s > 0:
-        buffer_s = math.ceil(buffer_s / dt - 1e-9) * dt
-    gap = eps + buffer_s
-    for i, j in _stay_pairs(stays, terminal_xyz, rules):
-        one, other = stays[i], stays[j]
-        kind = "hover-hover" if one.kind == "task" else "station"
-        label = f"u{one.uav}:{ids[one.node]} / u{other.uav}:{ids[other.node]}"
-        if one.depart is None and other.depart is None:
-            raise ValueError(f"two drones end at station '{ids[one.node]}'")
-        a, b = one, other
-        if a.depart is None or b.kind == "start":
-            a, b = b, a  # now b ends there or a is the parked start: a must leave first
-        if a.kind == "start" or b.depart is None:
-            row = (a.depart, b.arrive, a.depart, b.arrive)
-            add(row, (-gap, -gap), kind, label)
-        else:
-            add((a.depart, b.arrive, b.depart, a.arrive), (-gap, -gap), kind, label)
+    _leg_leg_rows(out, legs, pairs, sets, eps, name)
+    _leg_hover_rows(out, events, hovers, hover_mask, cache, terminal_xyz, rules, ids, name,
+                    check_time)
+    _stay_rows(out, events.stays, terminal_xyz, rules, ids)
     return HoldingProblem(
         uav_ids=tuple(f"u{route.start + 1}" for route in plan.routes),
-        hold_owner=np.array(owner, dtype=np.int64).reshape(-1, 2),
-        event_const=np.array(const), event_first=np.array(first), event_last=np.array(last),
-        disjunctions=np.array(rows, dtype=np.int64).reshape(-1, 4),
-        bounds=np.array(bounds).reshape(-1, 2), kinds=tuple(kinds), labels=tuple(labels),
-        hold_cap_s=cap, horizon_s=horizon, mode=rules.mode, dt_s=dt,
-        linear=np.array(linear, dtype=np.int64).reshape(-1, 2),
-        linear_bounds=np.array(linear_bounds), end_events=np.array(end_events, dtype=np.int64),
-        hold_offset_s=np.array(offsets), makespan_weight=float(makespan_weight))
+        hold_owner=np.array(events.owner, dtype=np.int64).reshape(-1, 2),
+        event_const=np.array(events.const), event_first=np.array(events.first),
+        event_last=np.array(events.last),
+        disjunctions=np.array(out.rows, dtype=np.int64).reshape(-1, 4),
+        bounds=np.array(out.bounds).reshape(-1, 2), kinds=tuple(out.kinds),
+        labels=tuple(out.labels), hold_cap_s=cap, horizon_s=horizon, mode=rules.mode,
+        dt_s=dt, linear=np.array(events.linear, dtype=np.int64).reshape(-1, 2),
+        linear_bounds=np.array(events.linear_bounds),
+        end_events=np.array(events.end_events, dtype=np.int64),
+        hold_offset_s=np.array(events.offsets), makespan_weight=float(makespan_weight))
