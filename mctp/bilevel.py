@@ -26,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
 
 import numpy as np
 
@@ -175,14 +176,14 @@ class HoldOracle:
         if plan in self.memo:
             return self.memo[plan]
         t0 = time.perf_counter()
-        partial = self.rules.mode == "exact"  # else concurrent_only builds it all
         try:
-            holding = self.holding(plan, concurrent_only=partial)
+            holding = self.holding(plan, concurrent_only=True)
             holds = np.zeros(holding.n_holds)
             if check_holds(holding, holds)[0]:
-                holding = None if partial else holding  # not the plan's whole problem
+                # a part of the plan's problem (exact mode) is not kept as its problem
+                holding = None if holding.concurrent_only else holding
             else:
-                holding = self.holding(plan) if partial else holding
+                holding = self.holding(plan) if holding.concurrent_only else holding
                 holds = self._solve(plan, holding)
         finally:
             self.seconds += time.perf_counter() - t0
@@ -297,6 +298,7 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
     if solve_lower is None:
         loop_name = "none"
     solve_loop = None if loop_name == "none" else get_lower(loop_name).load()
+    parts = _fingerprint_in_background(scenario)
     t0 = time.perf_counter()
     geometry = {"geometry_cache": "given"}
     if flight_data is None:  # geometry cache (issue 11)
@@ -347,12 +349,25 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
     return _schedule(scenario, problem, result.plan, flight_data, cache, lower, solve_lower,
                      lower_time_limit_s or time_limit_s,
                      upper=upper, seed=seed, stats=stats, known_holds=known,
-                     known_holding=holding)
+                     known_holding=holding, parts=parts)
+
+
+def _fingerprint_in_background(scenario) -> Future:
+    """:func:`~mctp.fingerprint.fingerprint_parts` of ``scenario`` on a thread of its own.
+
+    The city's hash (shapely's snapping of every footprint, most of it outside the GIL:
+    about 0.1 s at 200 tasks) is only needed by the plan at the end; hashed while the
+    upper level searches, mostly on one core, it costs the solve next to no wall time.
+    """
+    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="mctp-fingerprint")
+    parts = pool.submit(fingerprint_parts, scenario)
+    pool.shutdown(wait=False)  # the thread ends with its one task
+    return parts
 
 
 def _schedule(scenario, problem, plan, flight_data, cache, lower, solve_lower, limit_s, *,
               upper: str, seed, stats: dict, known_holds: np.ndarray | None = None,
-              known_holding=None) -> Schedule:
+              known_holding=None, parts: Future | None = None) -> Schedule:
     """Deconflict the allocation ``plan`` with ``solve_lower`` (None: not at all) into a
     Schedule.
 
@@ -363,17 +378,22 @@ def _schedule(scenario, problem, plan, flight_data, cache, lower, solve_lower, l
     (the same data as a build here: the same legs, rules and settings), else (also when
     the loop settled the plan at zero holds without it) built here.
     A plan whose holds are all zero keeps its hold-free schedule and conflict count.
+    ``parts``: the scenario's fingerprint parts under way (else computed here).
     """
     xyz = np.array([t.xyz for t in scenario.terminals])
     rules = scenario.conflicts
-    schedule = build_schedule(problem, plan, flight_data.leg, xyz)
+
+    def legs(k: int, j: int):  # flight_data's legs, as the cache holds them already
+        return cache.leg((k, j))
+
+    schedule = build_schedule(problem, plan, legs, xyz)
     counts = _conflict_counts(schedule, rules, "before")
     holds: dict = {}
     lower_stats: dict = {}
     t_lower = time.perf_counter()
     if solve_lower is not None:
         holding = known_holding if known_holding is not None else \
-            build_holding_problem(problem, plan, cache, xyz, rules)
+            _final_holding(problem, plan, cache, xyz, rules)
         low = solve_lower(holding, time_limit_s=limit_s)
         if _better_known(holding, low, known_holds):  # the loop's holds for this plan
             low = dataclasses.replace(
@@ -383,20 +403,22 @@ def _schedule(scenario, problem, plan, flight_data, cache, lower, solve_lower, l
                 message=f"the loop's holds ({low.message or low.status})")
         record = low.to_record()
         record["extras"]["disjunctions"] = holding.n_disjunctions
+        if holding.concurrent_only:
+            record["extras"]["concurrent_only"] = True
         lower_stats["lower"] = record
         if low.holds_s is None:
             raise SolverError(f"lower solver '{lower}' found no conflict-free holds "
                               f"({low.status}: {low.message})")
         holds = holding.plan_holds(low.holds_s)
         if holds:  # else the same schedule as without holds
-            schedule = build_schedule(problem, plan, flight_data.leg, xyz, holds_s=holds)
+            schedule = build_schedule(problem, plan, legs, xyz, holds_s=holds)
     lower_stats["lower_s"] = round(time.perf_counter() - t_lower, 3)
     evaluation = evaluate(problem, plan, holds)
     if holds:
         counts.update(_conflict_counts(schedule, rules, "after"))
     else:  # the schedule checked "before"
         counts.update({key.replace("before", "after"): value for key, value in counts.items()})
-    parts = fingerprint_parts(scenario)
+    parts = fingerprint_parts(scenario) if parts is None else parts.result()
     return dataclasses.replace(
         schedule, scenario=scenario.name, scenario_fingerprint=combine(parts),
         scenario_parts=parts, upper=upper, lower=lower, seed=seed,
@@ -404,6 +426,17 @@ def _schedule(scenario, problem, plan, flight_data, cache, lower, solve_lower, l
         stats={**stats, **lower_stats, "time_buffer_s": float(rules.time_buffer_s),
                "feasible": evaluation.feasible,
                "violations": list(evaluation.violations)})
+
+
+def _final_holding(problem, plan, cache, xyz, rules):
+    """The holding problem of the final lower solve: the rows of the concurrent movements
+    when zero holds keep them (``exact`` mode; zero holds are then the optimum of the
+    whole problem too, and every backend answers them), else the whole problem."""
+    if rules.mode == "exact":
+        part = build_holding_problem(problem, plan, cache, xyz, rules, concurrent_only=True)
+        if check_holds(part, np.zeros(part.n_holds))[0]:
+            return part
+    return build_holding_problem(problem, plan, cache, xyz, rules)
 
 
 def _better_known(holding, low, known) -> bool:

@@ -97,6 +97,10 @@ class HoldingProblem:
         Weight of the makespan (the latest end-station arrival) added to the total hold
         in the objective; 0 (default) minimises the total hold alone, a small value
         breaks ties towards the earliest finish.
+    concurrent_only
+        Whether only the rows of movements concurrent at zero holds are here
+        (:func:`build_holding_problem`'s ``concurrent_only``): a part of the plan's
+        problem that zero holds break exactly where the whole one breaks.
     """
 
     uav_ids: tuple[str, ...]
@@ -117,6 +121,7 @@ class HoldingProblem:
     end_events: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     hold_offset_s: np.ndarray | None = None
     makespan_weight: float = 0.0
+    concurrent_only: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "hold_owner", read_only(self.hold_owner, np.int64).reshape(-1, 2))
@@ -585,4 +590,5 @@ def build_holding_problem(problem, plan, cache, terminal_xyz: np.ndarray, rules,
         dt_s=dt, linear=np.array(events.linear, dtype=np.int64).reshape(-1, 2),
         linear_bounds=np.array(events.linear_bounds),
         end_events=np.array(events.end_events, dtype=np.int64),
-        hold_offset_s=np.array(events.offsets), makespan_weight=float(makespan_weight))
+        hold_offset_s=np.array(events.offsets), makespan_weight=float(makespan_weight),
+        concurrent_only=leg_mask is not None)
