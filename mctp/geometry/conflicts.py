@@ -279,19 +279,32 @@ class ForbiddenOffsetCache:
             found = self._boxes[key] = (xyz.min(axis=0), xyz.max(axis=0))
         return found
 
-    def near_points(self, keys: list, points: np.ndarray, rules: ConflictRules
-                    ) -> np.ndarray:
+    def near_points(self, keys: list, points: np.ndarray, rules: ConflictRules,
+                    mask: np.ndarray | None = None) -> np.ndarray:
         """Bool ``(len(keys), n)``: the ``points`` ``(n, 3)`` that each leg of ``keys`` may
         come within the separation of (its bounding box grown by the separation: a broad
-        phase, never a false no), as one array operation."""
+        phase, never a false no), as one array operation.
+
+        ``mask``: bool ``(len(keys), n)``, the only pairs to test (the others are
+        ``False``; the legs of rows without one are not fetched).
+        """
         pts = np.asarray(points, dtype=float).reshape(-1, 3)
         if not keys or not len(pts):
             return np.zeros((len(keys), len(pts)), dtype=bool)
-        boxes = [self.leg_box(key) for key in keys]
+        rows = range(len(keys)) if mask is None else np.flatnonzero(mask.any(axis=1))
+        boxes = [self.leg_box(keys[k]) for k in rows]
         margin = box_margin_m(rules)
-        lo = np.array([box[0] for box in boxes]) - margin
-        hi = np.array([box[1] for box in boxes]) + margin
-        return ((pts[None] >= lo[:, None, :]) & (pts[None] <= hi[:, None, :])).all(axis=2)
+        lo = np.array([box[0] for box in boxes]).reshape(-1, 3) - margin
+        hi = np.array([box[1] for box in boxes]).reshape(-1, 3) + margin
+        if mask is None:
+            return ((pts[None] >= lo[:, None, :]) & (pts[None] <= hi[:, None, :])).all(axis=2)
+        row = np.full(len(keys), -1, dtype=np.int64)
+        row[rows] = np.arange(len(rows))
+        leg, point = np.nonzero(mask)
+        near = np.zeros(mask.shape, dtype=bool)
+        near[leg, point] = ((pts[point] >= lo[row[leg]]) & (pts[point] <= hi[row[leg]])).all(
+            axis=1)
+        return near
 
     def near_segments(self, key: Hashable, points: np.ndarray, rules: ConflictRules
                       ) -> np.ndarray:

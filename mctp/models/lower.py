@@ -281,26 +281,38 @@ def _close_leg_pairs(legs: list, cache, rules, concurrent: np.ndarray | None = N
 
 def _stay_pairs(stays: list[Stay], terminal_xyz: np.ndarray, rules) -> list[tuple[int, int]]:
     """Pairs ``i < j`` of stays of different drones that must not overlap in time, sorted:
-    two hovers at task points within the separation, or two stays on one station.
+    two hovers at task points within the separation
+    (:func:`~mctp.geometry.conflicts_exact.points_conflict_matrix`'s test), or two stays
+    on one station.
 
-    Stays are grouped by node, so only the nodes close to each other are paired.
+    The hovers' candidate pairs come from a k-d tree at the 3D reach of the separation's
+    box (a superset), so only they are tested.
     """
-    from mctp.geometry.conflicts import points_conflict_matrix
+    from scipy.spatial import cKDTree
 
-    at_task: dict[int, list[int]] = {}
+    from mctp.geometry.conflicts_exact import box_margin_m, check_rules
+    from mctp.scenario_types import within
+
+    check_rules(rules)
+    uav = np.array([s.uav for s in stays], dtype=np.int64)
+    task = np.flatnonzero([s.kind == "task" for s in stays])
+    found: list[tuple[int, int]] = []
+    if len(task) > 1:
+        pts = terminal_xyz[np.array([stays[i].node for i in task])].astype(float)
+        # a pair within the separation is within each axis' margin, so this close in 3D
+        reach = float(np.sqrt((box_margin_m(rules) ** 2).sum())) * (1.0 + 1e-9) + 1e-9
+        a, b = cKDTree(pts).query_pairs(reach, output_type="ndarray").T.reshape(2, -1)
+        keep = within(pts[a] - pts[b], rules) & (uav[task[a]] != uav[task[b]])
+        i, j = task[a[keep]], task[b[keep]]
+        found = list(zip(np.minimum(i, j).tolist(), np.maximum(i, j).tolist(), strict=True))
     at_station: dict[int, list[int]] = {}
     for i, stay in enumerate(stays):
-        (at_task if stay.kind == "task" else at_station).setdefault(stay.node, []).append(i)
-    found: list[tuple[int, int]] = []
-    nodes = sorted(at_task)
-    if nodes:
-        close = points_conflict_matrix(terminal_xyz[np.array(nodes)], rules)
-        for a, b in zip(*np.nonzero(close), strict=True):
-            for i in at_task[nodes[a]]:
-                found.extend((i, j) for j in at_task[nodes[b]] if i < j)
+        if stay.kind != "task":
+            at_station.setdefault(stay.node, []).append(i)
     for group in at_station.values():
-        found.extend((i, j) for k, i in enumerate(group) for j in group[k + 1:])
-    return sorted((i, j) for i, j in found if stays[i].uav != stays[j].uav)
+        found.extend((i, j) for k, i in enumerate(group) for j in group[k + 1:]
+                     if uav[i] != uav[j])
+    return sorted(found)
 
 
 class _Leg(NamedTuple):
@@ -440,15 +452,13 @@ def _leg_hover_rows(out: _Rows, events: _PlanEvents, hovers: list[Stay], mask: n
     eps = dt if grid else EPS_S
     hover_xyz = np.array([terminal_xyz[s.node] for s in hovers]).reshape(-1, 3)
     legs = events.legs
-    rows = np.flatnonzero(mask.any(axis=1))
-    near_all = np.zeros_like(mask)
-    if len(rows):  # the broad phase of those legs against every hover at once
-        near_all[rows] = cache.near_points([legs[k].key for k in rows], hover_xyz, rules)
-    near_all &= mask
-    for (r, dep, _, key), near in zip(legs, near_all, strict=True):
+    # the broad phase of the masked pairs at once
+    near_all = cache.near_points([leg.key for leg in legs], hover_xyz, rules, mask=mask)
+    for k in np.flatnonzero(near_all.any(axis=1)).tolist():
         check_time()
-        if near.any():  # then by the boxes of the leg's segments
-            near[near] = cache.near_segments(key, hover_xyz[near], rules)
+        r, dep, _, key = legs[k]
+        near = near_all[k]
+        near[near] = cache.near_segments(key, hover_xyz[near], rules)  # segments' boxes
         for h in np.flatnonzero(near):
             s = hovers[h]
             point = terminal_xyz[s.node]

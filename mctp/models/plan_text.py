@@ -11,12 +11,16 @@ laying out only the containers above those leaves itself.
 from __future__ import annotations
 
 import json
+from itertools import chain
 
 #: Indentation of the plan file (spaces per level).
 INDENT = 1
 
 #: Types json writes as one token (and accepts as dict keys).
 _SCALARS = (str, int, float, bool, type(None))
+#: The same exact types, for tests of many values by their types at once.
+_SCALAR_TYPES = frozenset(_SCALARS)
+_NUMBER_TYPES = frozenset((int, float))
 
 
 def indented_json(doc, indent: int = INDENT) -> str:
@@ -72,7 +76,7 @@ def _encode(obj, level: int, pad: str, out: list[str], leaf: dict) -> None:
                                          + inner + "[" + deeper)
         out.append("[" + inner + "[" + deeper + text + inner + "]\n" + pad * level + "]")
         return
-    if all(isinstance(v, _SCALARS) for v in values):
+    if _all_scalars(values):
         # a leaf: the C encoder lays it out, with the next line's indentation as separator
         encode = leaf.get(level)
         if encode is None:
@@ -93,10 +97,18 @@ def _encode(obj, level: int, pad: str, out: list[str], leaf: dict) -> None:
     out.append("\n" + pad * level + close)
 
 
+def _all_scalars(values) -> bool:
+    """Whether every one of ``values`` is a scalar (:data:`_SCALARS`, subclasses too);
+    their types are looked at all at once first (a trajectory's times are thousands)."""
+    return set(map(type, values)) <= _SCALAR_TYPES or all(isinstance(v, _SCALARS)
+                                                          for v in values)
+
+
 def _number_rows(obj) -> bool:
-    """Whether ``obj`` is a list of non-empty lists of numbers (not booleans)."""
-    return all(type(row) is list and row and all(type(v) is float or type(v) is int
-                                                  for v in row) for row in obj)
+    """Whether ``obj`` is a non-empty list of non-empty lists of numbers (exactly ``int``
+    or ``float``: not booleans), tested type by type in C (the rows are thousands)."""
+    return set(map(type, obj)) == {list} and all(obj) and set(
+        map(type, chain.from_iterable(obj))) <= _NUMBER_TYPES
 
 
 def _key(key) -> str:

@@ -20,6 +20,9 @@ DOCS = [
     [[1], []],
     [[True, 1], [None]],
     {"rows": [[1.5, math.nan], [2, -1e-05, 3e300]], "t": [0.0, math.inf, -math.inf]},
+    # float subclasses: not rows of plain numbers, nor leaves by their exact types
+    [np.float64(1.5), 2, "x"], [[np.float64(0.5), 1.0], [2.0]], {"t": [np.float64(3.0)]},
+    [[1.0, 2.0], (3.0,)], [[1.0], [2.0, False]],
     {"a": [1, 2.5, None, True, "x", "a, b\n[1]"], "b": {}, "c": [], "e": (1, 2),
      "d": [[], {}, [[1]], {"k": [1, {"z": []}]}], 1: "int key", 2.5: 1, False: 2,
      None: 3, "f": [{"g": 1}, 2, "h"], "n": {"x": {"y": {"z": [1.0, 2.0]}}}},
