@@ -199,6 +199,7 @@ class _Timeline:
     flying_lo: np.ndarray  # (k, 3)
     flying_hi: np.ndarray  # (k, 3)
     stations: tuple[TimelineInterval, ...]
+    station_xyz: np.ndarray  # (s, 3): where the drone is at each station interval's start
 
 
 def _timeline(uav: TimedUav) -> _Timeline:
@@ -223,7 +224,9 @@ def _timeline(uav: TimedUav) -> _Timeline:
         hi = np.maximum.reduceat(points, starts, axis=0)
     else:
         lo = hi = np.empty((0, 3))
-    return _Timeline(str(uav.id), trajectory, flying, times, lo, hi, stations)
+    station_xyz = trajectory.position_at(np.array([i.t0_s for i in stations], dtype=float))
+    return _Timeline(str(uav.id), trajectory, flying, times, lo, hi, stations,
+                     station_xyz.reshape(-1, 3))
 
 
 def _window_times(trajectory: Trajectory, t0: float, t1: float) -> np.ndarray:
@@ -310,13 +313,11 @@ def _pair_conflicts(a: _Timeline, b: _Timeline, rules: ConflictRules,
                 out.append(_separation_conflict(a, b, ia, ib, start, end, t_closest))
             if not found and buffer_s > 0:
                 buffered.append((int(ka), int(kb)))
-    for ia in a.stations:
-        for ib in b.stations:
+    for ia, pa in zip(a.stations, a.station_xyz, strict=True):
+        for ib, pb in zip(b.stations, b.station_xyz, strict=True):
             start, end = max(ia.t0_s, ib.t0_s), min(ia.t1_s, ib.t1_s)
             if end <= start - buffer_s:
                 continue
-            pa = a.trajectory.position_at(ia.t0_s)
-            pb = b.trajectory.position_at(ib.t0_s)
             if station_occupancy_conflict(pa, pb):
                 delta = pa - pb
                 shift = 0.0 if end > start else (
