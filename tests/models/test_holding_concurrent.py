@@ -97,3 +97,32 @@ def test_oracle_settles_zero_hold_plans_without_the_whole_problem(setting):
             assert best_plan != plan or _rows(best) == _rows(full)
         seen.add(free)
     assert seen == {True, False}
+
+
+def test_final_solve_gets_the_concurrent_rows_only_when_zero_holds_keep_them(setting):
+    """The final lower solve's problem: the concurrent rows of a plan that zero holds keep
+    apart (whose optimum is zero holds, as on the whole problem), else the whole
+    problem; in grid mode always the whole problem."""
+    from mctp.bilevel import _final_holding
+    from mctp.solvers.registry import get_lower
+
+    scenario, problem, xyz, cache, _ = setting
+    highs = get_lower("highs").load()
+    rng = random.Random(9)
+    seen = set()
+    for _ in range(12):
+        plan = random_plan(rng, problem, rng.randint(2, 5), rng.randint(1, 3))
+        for rules in (scenario.conflicts, dataclasses.replace(scenario.conflicts,
+                                                               mode="grid")):
+            full = build_holding_problem(problem, plan, cache, xyz, rules)
+            free = check_holds(full, np.zeros(full.n_holds))[0]
+            final = _final_holding(problem, plan, cache, xyz, rules)
+            partial = free and rules.mode == "exact"
+            assert final.concurrent_only == partial
+            assert _rows(final) <= _rows(full) if partial else _rows(final) == _rows(full)
+            if partial:
+                result = highs(final, time_limit_s=30)
+                assert result.status == "optimal" and not any(result.holds_s)
+                assert check_holds(full, np.array(result.holds_s))[0]
+            seen.add(partial)
+    assert seen == {True, False}
