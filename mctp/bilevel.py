@@ -346,7 +346,7 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
     if oracle is not None and oracle.best_holding is not None \
             and oracle.best_holding[0] == result.plan:
         holding = oracle.best_holding[1]
-    return _schedule(scenario, problem, result.plan, flight_data, cache, lower, solve_lower,
+    return _schedule(scenario, problem, result.plan, cache, lower, solve_lower,
                      lower_time_limit_s or time_limit_s,
                      upper=upper, seed=seed, stats=stats, known_holds=known,
                      known_holding=holding, parts=parts)
@@ -365,11 +365,12 @@ def _fingerprint_in_background(scenario) -> Future:
     return parts
 
 
-def _schedule(scenario, problem, plan, flight_data, cache, lower, solve_lower, limit_s, *,
+def _schedule(scenario, problem, plan, cache, lower, solve_lower, limit_s, *,
               upper: str, seed, stats: dict, known_holds: np.ndarray | None = None,
               known_holding=None, parts: Future | None = None) -> Schedule:
     """Deconflict the allocation ``plan`` with ``solve_lower`` (None: not at all) into a
-    Schedule.
+    Schedule; its legs come from ``cache`` (:class:`~mctp.geometry.conflicts.
+    ForbiddenOffsetCache` over the flight data's legs, which holds the loop's already).
 
     ``known_holds``: holds the loop found for ``plan`` (the lower level's array); used
     instead of the final solve's answer when that has none or more holding, and they
@@ -383,7 +384,7 @@ def _schedule(scenario, problem, plan, flight_data, cache, lower, solve_lower, l
     xyz = np.array([t.xyz for t in scenario.terminals])
     rules = scenario.conflicts
 
-    def legs(k: int, j: int):  # flight_data's legs, as the cache holds them already
+    def legs(k: int, j: int):
         return cache.leg((k, j))
 
     schedule = build_schedule(problem, plan, legs, xyz)
@@ -492,6 +493,6 @@ def hold(scenario, schedule: Schedule, lower: str, time_limit_s: float | None = 
     upper_record, _ = solver_records(schedule.stats)
     stats = {"upper": upper_record, "geometry_s": round(geometry_s, 3),
              "held_from": schedule.lower}
-    return _schedule(scenario, problem, plan, flight_data, cache, lower, solve_lower,
+    return _schedule(scenario, problem, plan, cache, lower, solve_lower,
                      time_limit_s, upper=schedule.upper,
                      seed=schedule.seed, stats=stats)
