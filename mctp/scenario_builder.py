@@ -269,7 +269,7 @@ def build_scenario(city: City, tasks: PointTable, *, stations: PointTable | None
                    p_median: int | None = None, uav: UavModel | None = None,
                    name: str = "scenario", city_file: str = "city.geojson",
                    network: NetworkSettings | None = None,
-                   time_limit_s: float = 60.0) -> Scenario:
+                   time_limit_s: float | None = None) -> Scenario:
     """A scenario from a city, task points and station points or a p-median choice.
 
     Parameters
@@ -288,9 +288,11 @@ def build_scenario(city: City, tasks: PointTable, *, stations: PointTable | None
     name, city_file
         The scenario's name and its ``[city] file`` entry.
     time_limit_s
-        Limit of the p-median MILP.
+        Wall-clock backstop of the p-median MILP (``None``: its default,
+        :data:`mctp.models.p_median.TIME_BACKSTOP_S`; the result does not depend on it
+        unless it is hit).
     """
-    from mctp.models.p_median import solve_p_median
+    from mctp.models.p_median import TIME_BACKSTOP_S, solve_p_median
     from mctp.scenario_presets import rooftop_sites
 
     network = network or NetworkSettings()
@@ -308,7 +310,8 @@ def build_scenario(city: City, tasks: PointTable, *, stations: PointTable | None
             raise InputError(f"--p-median: must be between 1 and the {len(sites)} rooftop "
                              f"sites of {city.name}, got {k}")
         dist = np.linalg.norm(tasks.xyz[:, None, :] - sites[None, :, :], axis=2)
-        chosen = solve_p_median(dist, k, time_limit_s=time_limit_s)
+        chosen = solve_p_median(dist, k, TIME_BACKSTOP_S if time_limit_s is None
+                                else time_limit_s)
         station_list = [Station(f"s{n + 1}", tuple(map(float, np.round(sites[j], 3))))
                         for n, j in enumerate(chosen)]
     task_ids = _ids(tasks.ids, "i", {s.id for s in station_list}, "tasks", tasks.where)

@@ -7,6 +7,15 @@ candidates, plus a catch-all variable priced at its ``(K+1)``-th nearest distanc
 sparse problem is a relaxation of the full one, so its optimum is a lower bound; when
 the opened sites' true total distance equals it, the answer is proven optimal for the
 full problem, else ``K`` is doubled and the MILP solved again.
+
+The answer depends on the input alone, never on the machine's speed or load: each MILP
+stops at a deterministic work limit (:data:`MILP_NODE_LIMIT` branch-and-bound nodes,
+its incumbent returned with HiGHS's bound), a sparse MILP over more than
+:data:`MILP_MAX_PAIRS` demand-candidate pairs is not attempted (greedy sites instead,
+:func:`greedy_sites`), and the time limit is only a wall-clock backstop that a
+warning reports when it is hit. (With a 60 s limit alone, the real-scale preset's
+seed 3 at 200 tasks, a root LP of about 10 CPU s, got other stations on a loaded
+machine.)
 """
 
 from __future__ import annotations
@@ -22,6 +31,19 @@ logger = logging.getLogger(__name__)
 
 #: ``auto`` uses the dense Pyomo MILP up to this many demand-candidate pairs.
 DENSE_MAX_PAIRS = 20_000
+
+#: Branch-and-bound nodes of one MILP solve (a deterministic work limit; the real-scale
+#: preset's instances measured, 200 demands over 1,500 roofs, are proven at the root).
+MILP_NODE_LIMIT = 2_000
+
+#: The sparse MILP is solved up to this many demand-candidate pairs (``demands x K``);
+#: above, greedy sites (:func:`greedy_sites`). On Helsinki tiled 8 x 8 (200 demands,
+#: 31,296 roofs: 939,200 pairs at the first ``K``) HiGHS found no incumbent in 60 s.
+MILP_MAX_PAIRS = 250_000
+
+#: Default wall-clock backstop of each MILP solve, in seconds (the node limit decides;
+#: a solve cut by this instead depends on the machine, and says so in a warning).
+TIME_BACKSTOP_S = 600.0
 
 P_MEDIAN_METHODS = ("auto", "dense", "sparse")
 
@@ -39,7 +61,8 @@ class PMedianSolution:
     lower_bound
         A proven lower bound on the optimum (equal to ``objective`` when optimal).
     method
-        ``dense`` or ``sparse``: the formulation that produced the answer.
+        ``dense`` or ``sparse``: the formulation that produced the answer; ``greedy``
+        when the instance is too large for the MILP (:data:`MILP_MAX_PAIRS`).
     neighbours
         Candidates per demand in the last sparse MILP (``n_candidates`` when dense).
     """
@@ -61,7 +84,7 @@ def total_distance(distance: np.ndarray, sites: np.ndarray) -> float:
     return float(np.asarray(distance)[:, np.asarray(sites, dtype=int)].min(axis=1).sum())
 
 
-def solve_p_median(distance: np.ndarray, p: int, time_limit_s: float = 60.0,
+def solve_p_median(distance: np.ndarray, p: int, time_limit_s: float = TIME_BACKSTOP_S,
                    method: str = "auto") -> np.ndarray:
     """Indices of the ``p`` candidate sites that minimise the sum of demand distances.
 
@@ -72,7 +95,7 @@ def solve_p_median(distance: np.ndarray, p: int, time_limit_s: float = 60.0,
     p
         Number of sites to open, ``1 <= p <= n_candidates``.
     time_limit_s
-        HiGHS time limit (per MILP solve).
+        Wall-clock backstop of each MILP solve (see the module docstring).
     method
         ``dense`` (Pyomo MILP over every pair), ``sparse`` (nearest-candidate MILP,
         proven optimal a posteriori) or ``auto`` (dense up to
@@ -92,7 +115,7 @@ def solve_p_median(distance: np.ndarray, p: int, time_limit_s: float = 60.0,
     return p_median(distance, p, time_limit_s=time_limit_s, method=method).sites
 
 
-def p_median(distance: np.ndarray, p: int, time_limit_s: float = 60.0,
+def p_median(distance: np.ndarray, p: int, time_limit_s: float = TIME_BACKSTOP_S,
              method: str = "auto", neighbours: int | None = None) -> PMedianSolution:
     """Solve the p-median problem; the sites with their objective and proven bound.
 
@@ -123,8 +146,10 @@ def p_median(distance: np.ndarray, p: int, time_limit_s: float = 60.0,
     one of no greater cost (a demand served beyond N_i costs at least c_i), so the
     sparse optimum bounds the full optimum from below; the opened sites' true total
     distance bounds it from above. Equal bounds prove optimality; otherwise K doubles
-    (at ``K = n_candidates`` the sparse MILP is the full one). With a time limit hit,
-    the best incumbent is returned with HiGHS's dual bound.
+    (at ``K = n_candidates`` the sparse MILP is the full one) while the MILP stays
+    within :data:`MILP_MAX_PAIRS` pairs. With a limit hit, the best incumbent is
+    returned with HiGHS's dual bound; above :data:`MILP_MAX_PAIRS` at the first ``K``,
+    greedy sites with no bound (``lower_bound = -inf``).
     """
     distance = np.asarray(distance, dtype=float)
     if distance.ndim != 2:
@@ -146,10 +171,16 @@ def p_median(distance: np.ndarray, p: int, time_limit_s: float = 60.0,
     if neighbours < 1:
         raise InputError(f"p-median: neighbours must be >= 1, got {neighbours}")
     k = min(n_cand, neighbours)
+    if n_dem * k > MILP_MAX_PAIRS:
+        logger.warning("p-median: %d demands x %d nearest candidates is over %d pairs; "
+                       "greedy sites", n_dem, k, MILP_MAX_PAIRS)
+        sites = greedy_sites(distance, p)
+        return PMedianSolution(sites, total_distance(distance, sites), -np.inf, "greedy", k)
     while True:
         sites, bound, solved = _sparse_milp(distance, order, sorted_d, p, k, time_limit_s)
         value = total_distance(distance, sites)
-        if value <= bound + 1e-9 * max(value, 1.0) or not solved or k == n_cand:
+        if (value <= bound + 1e-9 * max(value, 1.0) or not solved or k == n_cand
+                or n_dem * min(n_cand, 2 * k) > MILP_MAX_PAIRS):
             break
         logger.info("p-median: %d nearest candidates give %.6g > %.6g; doubling", k,
                     value, bound)
@@ -173,6 +204,7 @@ def _dense_milp(distance: np.ndarray, p: int, time_limit_s: float) -> np.ndarray
     m.count = pyo.Constraint(expr=sum(m.y[j] for j in m.J) == p)
     solver = pyo.SolverFactory("appsi_highs")
     solver.config.time_limit = time_limit_s
+    solver.highs_options = {"mip_max_nodes": MILP_NODE_LIMIT}
     solver.config.load_solution = True
     solver.solve(m)
     opened = [j for j in range(n_cand) if pyo.value(m.y[j]) > 0.5]
@@ -209,12 +241,16 @@ def _sparse_milp(distance: np.ndarray, order: np.ndarray, sorted_d: np.ndarray, 
     integrality = np.concatenate([np.ones(n_cand), np.zeros(n_x + n_z)])
     res = milp(cost, constraints=LinearConstraint(a, lower, upper), integrality=integrality,
                bounds=Bounds(0.0, 1.0),
-               options={"mip_rel_gap": 0.0, "time_limit": time_limit_s, "disp": False})
+               options={"mip_rel_gap": 0.0, "time_limit": time_limit_s,
+                        "node_limit": MILP_NODE_LIMIT, "disp": False})
+    timed_out = "time limit" in str(res.message).lower()
+    if timed_out:
+        logger.warning("p-median: the %.0f s wall-clock backstop was hit (%s): these "
+                       "sites depend on this machine's speed", time_limit_s, res.message)
     if res.x is None:
-        logger.warning("p-median: HiGHS found no incumbent in %.0f s (%s); greedy sites",
-                       time_limit_s, res.message)
+        logger.warning("p-median: HiGHS found no incumbent (%s); greedy sites", res.message)
         return greedy_sites(distance, p), -np.inf, False
-    if res.status != 0:
+    if res.status != 0 and not timed_out:
         logger.warning("p-median: %s; returning the incumbent", res.message)
     sites = np.flatnonzero(res.x[:n_cand] > 0.5)
     if res.status == 0:

@@ -71,3 +71,49 @@ def test_p_median_bad_method():
     """An unknown method is refused, naming the choices."""
     with pytest.raises(InputError, match="choose from: auto, dense, sparse"):
         solve_p_median(np.ones((4, 3)), 2, method="fast")
+
+
+def test_p_median_milp_stops_on_the_node_limit(monkeypatch, caplog):
+    """Each sparse MILP gets the deterministic node limit; a solve that the wall-clock
+    backstop cut instead returns its incumbent and says that the sites depend on the
+    machine."""
+    import scipy.optimize
+
+    import mctp.models.p_median as pm
+
+    rng = np.random.default_rng(11)
+    dist = np.linalg.norm(rng.uniform(0, 1000, (30, 2))[:, None]
+                          - rng.uniform(0, 1000, (40, 2))[None], axis=2)
+    real, seen = scipy.optimize.milp, []
+
+    def recording(*args, **kwargs):
+        seen.append(dict(kwargs["options"]))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(scipy.optimize, "milp", recording)
+    proven = p_median(dist, 4, method="sparse", neighbours=40)
+    assert [o["node_limit"] for o in seen] == [pm.MILP_NODE_LIMIT]
+    assert proven.gap == pytest.approx(0.0, abs=1e-9)
+
+    def cut_by_the_clock(*args, **kwargs):
+        result = real(*args, **kwargs)
+        result.status, result.message = 1, "Time limit reached. (HiGHS Status 13)"
+        return result
+
+    monkeypatch.setattr(scipy.optimize, "milp", cut_by_the_clock)
+    with caplog.at_level("WARNING", logger="mctp.models.p_median"):
+        cut = p_median(dist, 4, method="sparse", neighbours=40, time_limit_s=5.0)
+    assert np.array_equal(cut.sites, proven.sites)
+    assert "depend on this machine's speed" in caplog.text
+
+
+def test_p_median_too_large_for_the_milp_is_greedy(monkeypatch):
+    """Above MILP_MAX_PAIRS the sites are greedy-add's, with no bound claimed."""
+    import mctp.models.p_median as pm
+
+    rng = np.random.default_rng(12)
+    dist = rng.uniform(0, 100, (40, 60))
+    monkeypatch.setattr(pm, "MILP_MAX_PAIRS", 40 * 10)
+    solution = p_median(dist, 4, method="sparse", neighbours=16)
+    assert solution.method == "greedy" and solution.lower_bound == -np.inf
+    assert np.array_equal(solution.sites, greedy_sites(dist, 4))
