@@ -32,8 +32,9 @@ Parameters (:class:`DeapConfig`, ``--param KEY=VALUE``): ``population`` (100),
 that many generations without improvement), ``hold_elite`` (2), ``hold_from`` (1),
 ``crossover`` (``paper`` or ``routes``), ``workers`` (threads for a generation's local
 searches: they are drawn, seeds included, in the order of one thread and run side by
-side, so the plan is the same; default 1: two pay only with an idle core, see
-:func:`_search_pool`). The defaults of
+side, so the plan is the same whatever the number; default none: two, if the process
+may run on two cores, above :data:`THREADS_FROM_TASKS` tasks, else one; see
+:func:`search_workers`). The defaults of
 ``population``, ``generations``, ``offspring_ls``, ``crossover`` and ``neighbours`` are
 those up to 100 tasks; above, they change with the size (:mod:`.ga_budget`,
 :func:`resolved_config`).
@@ -67,6 +68,7 @@ iterated local search per worker. Without a limit nothing changes.
 from __future__ import annotations
 
 import dataclasses
+import os
 import random
 import threading
 import time
@@ -82,6 +84,9 @@ from mctp.progress import progress_steps
 from mctp.solvers.results import Result
 from mctp.solvers.stop import MaxIterations, NoImprovement, NoLimit, StoppingCriterion
 from mctp.solvers.upper import decoder, ga_budget, local_search, locality, route_crossover
+
+#: Above this many tasks ``workers`` defaults to two threads (:func:`search_workers`).
+THREADS_FROM_TASKS = 100
 
 
 @dataclass(frozen=True)
@@ -105,7 +110,7 @@ class DeapConfig:
     hold_elite: int = 2
     hold_from: int = 1
     crossover: str | None = None  # "paper" | "routes"; None: by size (ga_budget)
-    workers: int = 1  # threads that run a generation's local searches (same plan)
+    workers: int | None = None  # local-search threads (same plan); None: search_workers
 
 
 class DecoderData:
@@ -192,22 +197,51 @@ def solve(problem: AllocationProblem, config: DeapConfig | None = None, *, seed:
     start = time.perf_counter()
     rng = random.Random(seed)
     with _operator_random(random.Random(seed), cfg["crossover"] == "paper"), \
-            _search_pool(cfg["workers"]) as pool:
+            _search_pool(search_workers(cfg["workers"], problem.n_tasks)) as pool:
         return _run(problem, cfg, rng, start, stop or NoLimit(), progress, hold_oracle, pool)
+
+
+def search_workers(workers: int | None, n_tasks: int) -> int:
+    """The number of local-search threads: ``workers``, or by default (``None``) two
+    when the instance has more than :data:`THREADS_FROM_TASKS` tasks and the process may
+    run on two cores or more, else one.
+
+    In ``mctp solve`` the second core is idle while the GA runs (the flight data's
+    workers are done), and above 100 tasks a generation's searches are long enough
+    (tens of ms each) for the second thread to pay; the plan is the same either way.
+    Measured (real-scale 200 / 20, fresh processes, ``benchmarks/solve_stage.py``): see
+    the module's tests and the commit log.
+
+    Raises
+    ------
+    InputError
+        ``workers`` is not ``None`` nor an integer >= 1.
+    """
+    if workers is None:
+        return min(2, _usable_cores()) if n_tasks > THREADS_FROM_TASKS else 1
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise InputError(f"deap: workers must be an integer >= 1, got {workers!r}")
+    return workers
+
+
+def _usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity where the system has one)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
 
 
 @contextmanager
 def _search_pool(workers: int):
     """A thread pool of ``workers`` threads for a generation's local searches, or ``None``
-    (one thread).
+    (one thread); ``workers`` from :func:`search_workers`.
 
     Measured (real-scale 200 / 20, the GA's defaults, same plan): with an idle second
     core (load 1.2) ``solve_s`` 5.8 s wall, 10.3 CPU s with two threads against 8.0 /
     8.0 with one (side by side each runs at about 0.7x); with both cores kept busy by
-    other work (load 2.2-2.5) 6.4-6.6 s against 6.2-6.3 s. Hence the default of one.
+    other work (load 2.2-2.5) 6.4-6.6 s against 6.2-6.3 s.
     """
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise InputError(f"deap: workers must be an integer >= 1, got {workers!r}")
     count = workers
     if count == 1:
         yield None

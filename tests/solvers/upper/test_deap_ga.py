@@ -121,9 +121,27 @@ def test_same_plan_with_one_or_two_search_threads(tasks):
     params = {"population": 12, "generations": 4}
     one = solve_deap(problem, seed=3, params={**params, "workers": 1})
     two = solve_deap(problem, seed=3, params={**params, "workers": 2})
-    assert one.plan == two.plan
-    assert one.objective == two.objective
-    assert [h[1:] for h in one.history] == [h[1:] for h in two.history]
+    auto = solve_deap(problem, seed=3, params=params)  # the default: two threads at 120
+    for other in (two, auto):
+        assert one.plan == other.plan
+        assert one.objective == other.objective
+        assert [h[1:] for h in one.history] == [h[1:] for h in other.history]
+
+
+def test_search_workers_default_by_size_and_cores(monkeypatch):
+    """None: one thread up to THREADS_FROM_TASKS tasks, above two if two cores are
+    usable (one on a one-core machine); an explicit number wins."""
+    from mctp.solvers.upper import deap_ga
+
+    size = deap_ga.THREADS_FROM_TASKS
+    monkeypatch.setattr(deap_ga, "_usable_cores", lambda: 8)
+    assert deap_ga.search_workers(None, size) == 1
+    assert deap_ga.search_workers(None, size + 1) == 2
+    assert deap_ga.search_workers(3, 10) == 3
+    assert deap_ga.search_workers(1, 1000) == 1
+    monkeypatch.setattr(deap_ga, "_usable_cores", lambda: 1)
+    assert deap_ga.search_workers(None, 1000) == 1
+    assert deap_ga.DeapConfig().workers is None
 
 
 def test_workers_must_be_positive():
@@ -131,3 +149,10 @@ def test_workers_must_be_positive():
         solve_deap(random_problem(1, 2, 4), seed=0, params={"workers": 0, "generations": 1})
     with pytest.raises(InputError, match="workers"):
         solve_deap(random_problem(1, 2, 4), seed=0, params={"workers": 1.5, "generations": 1})
+    with pytest.raises(InputError, match="workers"):
+        solve_deap(random_problem(1, 2, 4), seed=0, params={"workers": "auto", "generations": 1})
+    from mctp.solvers.upper import deap_ga
+
+    for bad in (0, -2, True, 2.0):
+        with pytest.raises(InputError, match="workers"):
+            deap_ga.search_workers(bad, 500)
