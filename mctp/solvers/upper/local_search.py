@@ -153,7 +153,7 @@ def _objective(TOT, m, wd, wt):
     return wd * s + wt * mx
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _gain(wd, wt, dd, dt, t1, t2, omax, curmax):
     """Change of (objective, tie-break) of a move.
 
@@ -169,7 +169,7 @@ def _gain(wd, wt, dd, dt, t1, t2, omax, curmax):
     return wd * dd + wt * (mx - curmax), wd * dd + wt * dt
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _better(dp, ds, bdp, bds, tol):
     """Whether (dp, ds) beats the best so far (lexicographic, objective first)."""
     if dp < bdp - tol:
@@ -177,7 +177,7 @@ def _better(dp, ds, bdp, bds, tol):
     return dp <= bdp + tol and ds < bds - tol
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _acceptable(dp, ds, tol):
     """Whether a move improves: the objective drops, or stays and the tie-break drops."""
     return dp < -tol or (dp <= 0.0 and ds < -tol)
@@ -221,7 +221,7 @@ def _new_marks(m, terminals):
     return MK
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _stamp(MK, r):
     """Route ``r`` changed now."""
     if MK.shape[0] > 0:
@@ -237,7 +237,7 @@ def _stamp_all(MK):
         MK[1] = MK[0]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _unchanged(MK, m, op, x, r):
     """Whether route ``r`` is unchanged since operator ``op`` last tested anchor ``x``."""
     if MK.shape[0] == 0:
@@ -246,7 +246,7 @@ def _unchanged(MK, m, op, x, r):
     return t >= MK[2 + r] and t >= MK[1]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _tested(MK, m, op, x):
     """Operator ``op`` found no move for anchor ``x`` now."""
     if MK.shape[0] > 0:
@@ -353,7 +353,7 @@ def _top3(TOT, m):
     return v, ix
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _max_excl(v, ix, r1, r2):
     """Longest route time among routes other than ``r1`` and ``r2`` from :func:`_top3`."""
     for k in range(3):
@@ -742,7 +742,7 @@ def _two_opt_star_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
     return moves
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _star_gain(R, K, PF, WK, TOT, dist, time, r1, i, r2, j, variant, wd, wt, omax, curmax):
     """(objective, tie-break) change of the 2-opt* move cutting r1 after i and r2 after j
     (:func:`_apply_star`), both routes flying; the same sums as
@@ -800,7 +800,7 @@ def _star_gain(R, K, PF, WK, TOT, dist, time, r1, i, r2, j, variant, wd, wt, oma
                  t1, t2, omax, curmax)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _star_valid(k1, i, k2, j, variant):
     """Whether the 2-opt* move leaves both routes with a task and changes them."""
     if j < 0 or j > k2:
