@@ -383,6 +383,7 @@ def _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
             fly += 1
         _locate(R, K, m, d, RT, PS)
     kn = NB.shape[1]
+    CF = np.empty((CR.shape[0], 9))  # per candidate place, see below
     tv, tix = _top3(TOT, m)  # kept current: recomputed after each move only
     for r1 in range(m):
         i = np.int64(1)
@@ -425,11 +426,27 @@ def _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
                 if fresh:
                     i += 1
                     continue
+            # what a candidate's moves share whatever the segment's length: the route's
+            # totals, the longest other route and the legs at the place and to its first
+            # task (the same values the moves would read, read once)
+            s0 = R[r1, i]
+            for c in range(nc):
+                r2 = CR[c]
+                u = R[r2, CP[c]]
+                v = R[r2, CP[c] + 1]
+                CF[c, 0] = _max_excl(tv, tix, r1, r2)
+                CF[c, 1] = TOT[0, r2] - TOT[2, r2]
+                CF[c, 2] = TOT[1, r2] - TOT[3, r2]
+                CF[c, 3] = dist[u, v]
+                CF[c, 4] = time[u, v]
+                CF[c, 5] = dist[u, s0]
+                CF[c, 6] = time[u, s0]
+                CF[c, 7] = dist[s0, v]
+                CF[c, 8] = time[s0, v]
             for L in range(1, 4):
                 if i + L - 1 > k1:
                     break
                 prev = R[r1, i - 1]
-                s0 = R[r1, i]
                 sl = R[r1, i + L - 1]
                 nxt = R[r1, i + L]
                 rem_d = dist[prev, nxt] - dist[prev, s0] - dist[sl, nxt]
@@ -468,10 +485,10 @@ def _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
                             dk += 1
                         if fly + dk < lo or fly + dk > hi:
                             continue
-                    omax = _max_excl(tv, tix, r1, r2)
+                    omax = CF[c, 0]
                     # an idle route's raw totals are its start -> end leg, its effective 0
-                    base_d = TOT[0, r2] - TOT[2, r2]
-                    base_t = TOT[1, r2] - TOT[3, r2]
+                    base_d = CF[c, 1]
+                    base_t = CF[c, 2]
                     t2_in = TOT[1, r2] + w
                     u = R[r2, p]
                     v = R[r2, p + 1]
@@ -479,12 +496,12 @@ def _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
                         if rev == 1 and L == 1:
                             break
                         if rev == 0:
-                            e_d = dist[u, s0] + dist[sl, v] - dist[u, v]
-                            e_t = time[u, s0] + time[sl, v] - time[u, v]
+                            e_d = CF[c, 5] + dist[sl, v] - CF[c, 3]
+                            e_t = CF[c, 6] + time[sl, v] - CF[c, 4]
                             sd, st = in_fd, in_ft
                         else:
-                            e_d = dist[u, sl] + dist[s0, v] - dist[u, v]
-                            e_t = time[u, sl] + time[s0, v] - time[u, v]
+                            e_d = dist[u, sl] + CF[c, 7] - CF[c, 3]
+                            e_t = time[u, sl] + CF[c, 8] - CF[c, 4]
                             sd, st = in_bd, in_bt
                         if r2 == r1:
                             dd = rem_d + e_d + sd - in_fd
