@@ -303,3 +303,27 @@ def test_station_neighbours_are_the_nearest_stations():
     for task in range(10):
         assert sorted(sn[task].tolist()) == sorted(np.argsort(mean[task])[:2].tolist())
     assert (station_neighbours(time, 6, 9) == np.arange(6)).all()
+
+
+@pytest.mark.parametrize(("seed", "iterations", "endurance", "sha", "f"), [
+    (5, 3, 1e300, "0a2aaed6cdc7d7e8", 1.1196622257118332),
+    (6, 0, 120.0, "8f6f0f38348c1608", 1.1552546273773057),
+])
+def test_improve_chromosome_gives_the_recorded_result(seed, iterations, endurance, sha, f):
+    """A granular search at 150 tasks (ILS and a descent, with recharging) gives to the
+    bit the chromosome and F recorded before the search's speed-ups (issue 11: the
+    kernel's changes must not change a move, a choice or a random draw)."""
+    import hashlib
+
+    m, n = 12, 150
+    dist, time, work = _instance(seed, m, n, symmetric=False)
+    rng = np.random.default_rng(seed)
+    order = rng.permutation(n).astype(np.int64)
+    alloc = rng.integers(0, m, n).astype(np.int64)
+    q, scales = np.array([0.05, 1.0, 1.0]), np.array([1.0, 3000.0, 300.0])
+    args = (time, dist, work, endurance, 5.0, m, False, 1, m, q, scales)
+    got = improve_chromosome(order, alloc, *args, iterations, seed,
+                             granular_neighbours(time, m, 12), station_neighbours(time, m, 6),
+                             True)
+    assert hashlib.sha256(order.tobytes() + alloc.tobytes()).hexdigest()[:16] == sha
+    assert got == f
