@@ -760,19 +760,35 @@ def _two_opt_star_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
 
 
 @njit(cache=True, inline="always")
-def _star_gain(R, K, PF, WK, TOT, dist, time, r1, i, r2, j, variant, wd, wt, omax, curmax):
-    """(objective, tie-break) change of the 2-opt* move cutting r1 after i and r2 after j
-    (:func:`_apply_star`), both routes flying; the same sums as
-    :func:`_two_opt_star_pass`."""
+def _star_anchor(R, K, PF, WK, TOT, dist, time, r1, i):
+    """What every 2-opt* move cutting r1 after i reads of r1 (:func:`_star_gain`): its
+    nodes ``(k1, a1, end1, b1, z1)`` and sums ``(hd_d, hd_t, w_tail1, d1, t1, PF[0..3, r1,
+    k1] and PF[0..3, r1, i + 1] interleaved, TOT[2, r1], TOT[3, r1])``, ``d1``/``t1`` r1's
+    distance/time when it keeps its head alone."""
     k1 = K[r1]
-    k2 = K[r2]
     a1 = R[r1, i]
     end1 = R[r1, k1 + 1]
-    start2 = R[r2, 0]
-    end2 = R[r2, k2 + 1]
     hd_d = PF[0, r1, i]
     hd_t = PF[2, r1, i] + WK[r1, i]
-    w_tail1 = WK[r1, k1] - WK[r1, i]
+    nodes = (k1, a1, end1, R[r1, i + 1], R[r1, k1])
+    sums = (hd_d, hd_t, WK[r1, k1] - WK[r1, i], hd_d + dist[a1, end1], hd_t + time[a1, end1],
+            PF[0, r1, k1], PF[0, r1, i + 1], PF[1, r1, k1], PF[1, r1, i + 1],
+            PF[2, r1, k1], PF[2, r1, i + 1], PF[3, r1, k1], PF[3, r1, i + 1],
+            TOT[2, r1], TOT[3, r1])
+    return nodes, sums
+
+
+@njit(cache=True, inline="always")
+def _star_gain(R, K, PF, WK, TOT, dist, time, nodes, sums, i, r2, j, variant, wd, wt, omax,
+               curmax):
+    """(objective, tie-break) change of the 2-opt* move cutting r1 after i and r2 after j
+    (:func:`_apply_star`), both routes flying, r1 read once per cut
+    (:func:`_star_anchor`); the same sums as :func:`_two_opt_star_pass`."""
+    k1, a1, end1, b1, z1 = nodes
+    hd_d, hd_t, w_tail1, d1_head, t1_head = sums[0], sums[1], sums[2], sums[3], sums[4]
+    k2 = K[r2]
+    start2 = R[r2, 0]
+    end2 = R[r2, k2 + 1]
     c2 = R[r2, j]
     nx2 = R[r2, j + 1]
     if variant == 0:
@@ -782,14 +798,12 @@ def _star_gain(R, K, PF, WK, TOT, dist, time, r1, i, r2, j, variant, wd, wt, oma
             t1 = hd_t + time[a1, nx2] + PF[2, r2, k2] - PF[2, r2, j + 1] \
                 + time[z2, end1] + WK[r2, k2] - WK[r2, j]
         else:
-            d1 = hd_d + dist[a1, end1]
-            t1 = hd_t + time[a1, end1]
+            d1 = d1_head
+            t1 = t1_head
         if i < k1:
-            z1 = R[r1, k1]
-            d2 = PF[0, r2, j] + dist[c2, R[r1, i + 1]] + PF[0, r1, k1] - PF[0, r1, i + 1] \
-                + dist[z1, end2]
-            t2 = PF[2, r2, j] + WK[r2, j] + time[c2, R[r1, i + 1]] + PF[2, r1, k1] \
-                - PF[2, r1, i + 1] + time[z1, end2] + w_tail1
+            d2 = PF[0, r2, j] + dist[c2, b1] + sums[5] - sums[6] + dist[z1, end2]
+            t2 = PF[2, r2, j] + WK[r2, j] + time[c2, b1] + sums[9] - sums[10] \
+                + time[z1, end2] + w_tail1
         else:
             d2 = PF[0, r2, j] + dist[c2, end2]
             t2 = PF[2, r2, j] + WK[r2, j] + time[c2, end2]
@@ -800,20 +814,17 @@ def _star_gain(R, K, PF, WK, TOT, dist, time, r1, i, r2, j, variant, wd, wt, oma
             t1 = hd_t + time[a1, c2] + PF[3, r2, j] - PF[3, r2, 1] + time[f2, end1] \
                 + WK[r2, j]
         else:
-            d1 = hd_d + dist[a1, end1]
-            t1 = hd_t + time[a1, end1]
+            d1 = d1_head
+            t1 = t1_head
         if i < k1:
-            b1 = R[r1, i + 1]
-            z1 = R[r1, k1]
-            d2 = dist[start2, z1] + PF[1, r1, k1] - PF[1, r1, i + 1] + dist[b1, nx2]
-            t2 = time[start2, z1] + PF[3, r1, k1] - PF[3, r1, i + 1] + w_tail1 \
-                + time[b1, nx2]
+            d2 = dist[start2, z1] + sums[7] - sums[8] + dist[b1, nx2]
+            t2 = time[start2, z1] + sums[11] - sums[12] + w_tail1 + time[b1, nx2]
         else:
             d2 = dist[start2, nx2]
             t2 = time[start2, nx2]
         d2 += PF[0, r2, k2 + 1] - PF[0, r2, j + 1]
         t2 += PF[2, r2, k2 + 1] - PF[2, r2, j + 1] + WK[r2, k2] - WK[r2, j]
-    return _gain(wd, wt, d1 + d2 - TOT[2, r1] - TOT[2, r2], t1 + t2 - TOT[3, r1] - TOT[3, r2],
+    return _gain(wd, wt, d1 + d2 - sums[13] - TOT[2, r2], t1 + t2 - sums[14] - TOT[3, r2],
                  t1, t2, omax, curmax)
 
 
@@ -866,6 +877,7 @@ def _two_opt_star_granular(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol, 
                     continue
             curmax = max(tv[0], 0.0)
             bdp, bds, br2, bj, bv = 0.0, 0.0, np.int64(-1), np.int64(-1), np.int64(-1)
+            nodes, sums = _star_anchor(R, K, PF, WK, TOT, dist, time, r1, i)
             for side in range(2):
                 # side 0: new edges from a = R[r1, i]; side 1: from b = R[r1, i + 1]
                 x = R[r1, i + side]
@@ -884,8 +896,8 @@ def _two_opt_star_granular(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol, 
                         j = PS[v] - 1 if (variant == 0) == (side == 0) else PS[v]
                         if not _star_valid(k1, i, K[r2], j, variant):
                             continue
-                        dp, ds = _star_gain(R, K, PF, WK, TOT, dist, time, r1, i, r2, j,
-                                            variant, wd, wt, omax, curmax)
+                        dp, ds = _star_gain(R, K, PF, WK, TOT, dist, time, nodes, sums, i,
+                                            r2, j, variant, wd, wt, omax, curmax)
                         if _acceptable(dp, ds, tol) and _better(dp, ds, bdp, bds, tol):
                             bdp, bds, br2, bj, bv = dp, ds, r2, j, np.int64(variant)
             if br2 < 0:
