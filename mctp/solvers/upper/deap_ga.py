@@ -209,8 +209,11 @@ def search_workers(workers: int | None, n_tasks: int) -> int:
     In ``mctp solve`` the second core is idle while the GA runs (the flight data's
     workers are done), and above 100 tasks a generation's searches are long enough
     (tens of ms each) for the second thread to pay; the plan is the same either way.
-    Measured (real-scale 200 / 20, fresh processes, ``benchmarks/solve_stage.py``): see
-    the module's tests and the commit log.
+    Measured (``benchmarks/solve_stage.py --tasks 200 --param generations=5 --param
+    population=20``, 5 fresh processes, the same ``plan_sha``; a shared machine, load
+    7.8-8): ``solve_s`` 5.02 s wall with two threads against 6.13 s with one, 2.67
+    against 2.49 CPU s; an idle core pays more (see :func:`_search_pool`). At 1,000
+    tasks (hold-free) the plan is the same with one thread or two.
 
     Raises
     ------
