@@ -17,6 +17,8 @@ from pathlib import Path
 from types import UnionType
 from typing import Any, Union, get_args, get_origin, get_type_hints
 
+import numpy as np
+
 from mctp.errors import InputError, closest_hint
 from mctp.geometry.city import City
 from mctp.input_files import load_toml
@@ -101,6 +103,8 @@ class Scenario:
         from mctp.plausibility import in_degree_box
 
         margin = self.network.margin_m
+        if self._clear_of_city(margin):
+            return
         for kind, items in (("stations", self.stations), ("tasks", self.tasks)):
             for k, item in enumerate(items):
                 where = f"{self.source}: {kind}[{k}] (id '{item.id}')"
@@ -117,6 +121,17 @@ class Scenario:
                 require(hit is None,
                         f"{where}: xyz {list(item.xyz)} is within the {margin:g} m safety "
                         f"margin (network.margin_m) of building '{hit}'")
+
+    def _clear_of_city(self, margin: float) -> bool:
+        """Whether every terminal passes :meth:`check_against_city`'s tests, in three
+        batched tests (in bounds, then :meth:`City.points_clear` with no margin and with
+        ``margin``: the building tests of :meth:`City.building_at`, all points at once)."""
+        xyz = np.array([t.xyz for t in self.terminals], dtype=float).reshape(-1, 3)
+        x0, y0, x1, y1 = self.city.bounds
+        in_bounds = ((x0 <= xyz[:, 0]) & (xyz[:, 0] <= x1) & (y0 <= xyz[:, 1])
+                     & (xyz[:, 1] <= y1))
+        return bool(in_bounds.all() and self.city.points_clear(xyz, 0.0).all()
+                    and self.city.points_clear(xyz, margin).all())
 
 
 # ---------------------------------------------------------------- reading TOML tables

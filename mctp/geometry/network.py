@@ -258,12 +258,14 @@ def rooftop_exit_points(city: City, terminals_xyz: np.ndarray, offset_m: float) 
     polys, roofs, tree = city.inflated(0.0)
     term, bld = tree.query(shapely.points(terminals_xyz[:, :2]), predicate="intersects")
     above = terminals_xyz[term, 2] > roofs[bld]
-    chunks = [np.empty((0, 3))]
-    for t, b in zip(term[above], bld[above], strict=True):
-        outline = shapely.buffer(polys[b], offset_m, join_style="mitre", mitre_limit=2.0)
-        xy = np.asarray(shapely.segmentize(outline, ROOF_EXIT_SPACING_M).exterior.coords)[:-1]
-        chunks.append(np.column_stack([xy, np.full(len(xy), terminals_xyz[t, 2])]))
-    pts = np.concatenate(chunks)
+    term, bld = term[above], bld[above]
+    outlines = shapely.segmentize(
+        shapely.buffer(polys[bld], offset_m, join_style="mitre", mitre_limit=2.0),
+        ROOF_EXIT_SPACING_M)
+    xy, ring = shapely.get_coordinates(shapely.get_exterior_ring(outlines), return_index=True)
+    closing = np.ones(len(ring), dtype=bool)  # each ring's last vertex repeats its first
+    closing[:-1] = ring[1:] != ring[:-1]
+    pts = np.column_stack([xy[~closing], terminals_xyz[term[ring[~closing]], 2]])
     return pts[city.points_clear(pts, offset_m / 2)]
 
 
@@ -456,14 +458,16 @@ def _plain_layer_pairs(nodes, by_layer, keep, neighbours, sectors, radius_m):
 LOOKAHEAD_BYTES = 256 * 2**20
 
 
-def _pipelined(pool: ThreadPoolExecutor, stages: list, ready=None,
-               lookahead: int = 8) -> list:
+def _pipelined(pool: ThreadPoolExecutor, stages, ready=None, lookahead: int = 8,
+               meanwhile=None) -> list:
     """``pairs(*query())`` of every ``(query, pairs)`` stage, on ``pool`` and this thread.
 
     A pool thread makes the query (up to ``lookahead`` stages ahead), then its compiled
     step too when ``ready`` (a future: the kernels are loaded, :func:`warm_kernels`) is
     done, else hands the results to this thread, which runs the step once they are; the
-    queries hold no GIL, so they go on while the kernels load.
+    queries hold no GIL, so they go on while the kernels load. ``stages`` may be an
+    iterator (each stage is submitted as soon as it is made); ``meanwhile`` (a callable)
+    runs on this thread once the first stages are submitted.
     """
     from collections import deque
 
@@ -485,6 +489,8 @@ def _pipelined(pool: ThreadPoolExecutor, stages: list, ready=None,
             ahead.append(pool.submit(stage, *nxt))
 
     refill()
+    if meanwhile is not None:
+        meanwhile()
     while ahead:
         done, rest = ahead.popleft().result()
         refill()
@@ -511,7 +517,7 @@ def _candidate_pairs(nodes: np.ndarray, layers: np.ndarray, n_terminals: int, ne
                      free_slope: float = 0.0, sectors: int = LINK_SECTORS,
                      keep: np.ndarray | None = None,
                      pool: ThreadPoolExecutor | None = None,
-                     sites: np.ndarray | None = None, ready=None
+                     sites: np.ndarray | None = None, ready=None, meanwhile=None
                      ) -> tuple[np.ndarray, np.ndarray]:
     """Undirected candidate pairs ``(i, j)``, ``i < j``, lexicographically sorted, before
     the collision test.
@@ -531,7 +537,7 @@ def _candidate_pairs(nodes: np.ndarray, layers: np.ndarray, n_terminals: int, ne
     kept nodes among those of all nodes: the same queries over all nodes, made only from
     kept nodes, and the pairs with a dropped end left out. The queries run as tasks on
     ``pool`` (default: a pool of :func:`build_workers` threads); ``sites`` see
-    :func:`_layer_tasks`, ``ready`` :func:`_pipelined`.
+    :func:`_layer_tasks`, ``ready`` and ``meanwhile`` :func:`_pipelined`.
     """
     def kept(pair: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         a, b = pair
@@ -549,11 +555,13 @@ def _candidate_pairs(nodes: np.ndarray, layers: np.ndarray, n_terminals: int, ne
                                             free_slope)]
         if sectors > 0 and neighbours > 0:
             xy = np.ascontiguousarray(nodes[:, :2])
-            stages = [stage for other in by_layer for stage in _layer_tasks(
-                nodes, by_layer, other, keep, neighbours, sectors, radius_m, sites, xy)]
+            stages = (stage for other in by_layer for stage in _layer_tasks(
+                nodes, by_layer, other, keep, neighbours, sectors, radius_m, sites, xy))
             ahead = LOOKAHEAD_BYTES // (16 * TASK_QUERIES * 4 * neighbours)  # dist + hit
-            pairs = _pipelined(pool, stages, ready, max(2, ahead))
+            pairs = _pipelined(pool, stages, ready, max(2, ahead), meanwhile)
         else:
+            if meanwhile is not None:
+                meanwhile()
             pairs = [_plain_layer_pairs(nodes, by_layer, keep, neighbours, sectors, radius_m)]
         pairs = [kept(p) for p in pairs] + [d.result() for d in done]
     finally:
@@ -713,7 +721,8 @@ def _build_network(pool: ThreadPoolExecutor, warm, start: float, city: City,
     first, second = _candidate_pairs(nodes, layers, len(terminals_xyz), neighbours,
                                      terminal_neighbours, radius_m,
                                      min(limits.v_down, limits.v_up) / limits.v_horizontal,
-                                     keep=keep, pool=pool, sites=sites, ready=warm)
+                                     keep=keep, pool=pool, sites=sites, ready=warm,
+                                     meanwhile=functools.partial(city.prism_index, margin_m))
     warm.result()
     clear = _clear_pairs(city, nodes, first, second, margin_m, progress, pool)
     first, second = first[clear], second[clear]
