@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import functools
 import os
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -460,12 +461,13 @@ LOOKAHEAD_BYTES = 256 * 2**20
 
 def _pipelined(pool: ThreadPoolExecutor, stages, ready=None, lookahead: int = 8,
                meanwhile=None) -> list:
-    """``pairs(*query())`` of every ``(query, pairs)`` stage, on ``pool`` and this thread.
+    """``pairs(*query())`` of every ``(query, pairs)`` stage, on ``pool``'s threads.
 
     A pool thread makes the query (up to ``lookahead`` stages ahead), then its compiled
-    step too when ``ready`` (a future: the kernels are loaded, :func:`warm_kernels`) is
-    done, else hands the results to this thread, which runs the step once they are; the
-    queries hold no GIL, so they go on while the kernels load. ``stages`` may be an
+    step too when ``ready`` (a :class:`threading.Event`: the step's kernel is loaded,
+    :func:`warm_kernels`) is set; else the step goes back on the pool, behind the queries
+    already submitted (so a thread waits for the kernel only when it has no query left to
+    make): the queries hold no GIL and go on while the kernels load. ``stages`` may be an
     iterator (each stage is submitted as soon as it is made); ``meanwhile`` (a callable)
     runs on this thread once the first stages are submitted.
     """
@@ -473,11 +475,14 @@ def _pipelined(pool: ThreadPoolExecutor, stages, ready=None, lookahead: int = 8,
 
     def stage(query, pairs):
         dist, hit = query()
-        if ready is None or ready.done():
+        if ready is None or ready.is_set():
             return pairs(dist, hit), None
         return None, (pairs, dist, hit)
 
-    ahead: deque = deque()
+    def step(pairs, dist, hit):
+        return pairs(dist, hit), None
+
+    ahead: deque = deque()  # stages and deferred steps, in submission order
     waiting = iter(stages)
     out = []
 
@@ -493,8 +498,11 @@ def _pipelined(pool: ThreadPoolExecutor, stages, ready=None, lookahead: int = 8,
         meanwhile()
     while ahead:
         done, rest = ahead.popleft().result()
+        if rest is None:
+            out.append(done)
+        else:
+            ahead.append(pool.submit(step, *rest))
         refill()
-        out.append(done if rest is None else rest[0](*rest[1:]))
     return out
 
 
@@ -628,20 +636,29 @@ def _clear_pairs(city: City, nodes: np.ndarray, first: np.ndarray, second: np.nd
     return clear
 
 
-def warm_kernels() -> None:
+def warm_kernels(first: threading.Event | None = None) -> None:
     """Load the build's compiled kernels: each called once on tiny input of the types the
     build passes, so the cached machine code is what loads (no city is touched).
 
-    numba's first call in a process also sets up its compiler (about 0.25 s of Python,
-    holding the GIL); the build runs this on a pool thread at its start, so that this
-    overlaps the checks, the node making and the KD-tree queries (which release the GIL).
+    numba's first call in a process also sets up its compiler (about 0.4 s of Python,
+    holding the GIL); the build runs this on a pool thread once the nodes are made, so
+    that it overlaps the KD-tree queries (which release the GIL). Run alongside the node
+    making it would share the GIL with it, each waiting on the other's switch interval at
+    every numpy and shapely call, and the queries would start later. ``first`` is set
+    once the first kernel the build calls (the per-query step,
+    :func:`~mctp.geometry.network_kernels.query_pairs`) is loaded.
     """
     from shapely.geometry import box
 
     from mctp.geometry.prism_clearance import PrismIndex
 
     xy, one, empty = np.zeros((1, 2)), np.zeros(1, dtype=np.int64), np.zeros(0, np.int64)
-    query_pairs(xy, one, one, one + 1, one, np.zeros((1, 1)), np.zeros((1, 1), np.int64), 1)
+    try:
+        query_pairs(xy, one, one, one + 1, one, np.zeros((1, 1)), np.zeros((1, 1), np.int64),
+                    1)
+    finally:
+        if first is not None:
+            first.set()
     unique_pairs(np.zeros(1, np.int32), np.zeros(1, np.int32), 1)
     indptr, indices = pairs_to_csr(empty, empty, 1)
     csr_link_costs(np.zeros((1, 3)), indptr, indices, 1.0, 1.0, 1.0, 0, 0, np.empty(0),
@@ -683,21 +700,20 @@ terminal_neighbours, radius_m, detail_radius_m
     """
     start = time.perf_counter()
     with ThreadPoolExecutor(build_workers()) as pool:
-        warm = pool.submit(warm_kernels)
         return _build_network(
-            pool, warm, start, city, terminals_xyz, terminal_ids, limits, margin_m,
+            pool, start, city, terminals_xyz, terminal_ids, limits, margin_m,
             corner_offset_m, layer_step_m, min_altitude_m, edge_spacing_m, neighbours,
             terminal_neighbours, radius_m, detail_radius_m, progress)
 
 
-def _build_network(pool: ThreadPoolExecutor, warm, start: float, city: City,
+def _build_network(pool: ThreadPoolExecutor, start: float, city: City,
                    terminals_xyz: np.ndarray, terminal_ids, limits: KinematicLimits,
                    margin_m: float, corner_offset_m: float, layer_step_m: float,
                    min_altitude_m: float, edge_spacing_m: float, neighbours: int,
                    terminal_neighbours: int, radius_m: float, detail_radius_m: float,
                    progress: bool) -> ControlNetwork:
-    """:func:`build_network` on ``pool``, ``warm`` the future of :func:`warm_kernels`
-    running on it, ``start`` the build's start time."""
+    """:func:`build_network` on ``pool``, ``start`` the build's start time; the kernels
+    load on ``pool`` (:func:`warm_kernels`) from when the nodes are made."""
     terminals_xyz = np.asarray(terminals_xyz, dtype=float).reshape(-1, 3)
     terminal_ids = tuple(terminal_ids)
     blocked = ~city.points_clear(terminals_xyz, margin_m)
@@ -718,10 +734,12 @@ def _build_network(pool: ThreadPoolExecutor, warm, start: float, city: City,
                        n_t, detail_radius_m,
                        float(np.quantile(city.heights_m, FAR_ROOF_QUANTILE)) + margin_m)
     layers = layer_index(nodes[:, 2], min_altitude_m, layer_step_m)
+    stepping = threading.Event()  # set when the per-query step's kernel is loaded
+    warm = pool.submit(warm_kernels, stepping)
     first, second = _candidate_pairs(nodes, layers, len(terminals_xyz), neighbours,
                                      terminal_neighbours, radius_m,
                                      min(limits.v_down, limits.v_up) / limits.v_horizontal,
-                                     keep=keep, pool=pool, sites=sites, ready=warm,
+                                     keep=keep, pool=pool, sites=sites, ready=stepping,
                                      meanwhile=functools.partial(city.prism_index, margin_m))
     warm.result()
     clear = _clear_pairs(city, nodes, first, second, margin_m, progress, pool)
@@ -755,11 +773,10 @@ def network_for(scenario, progress: bool = False) -> ControlNetwork:
     start = time.perf_counter()
     announce_compilation(progress)
     s = scenario.network
+    scenario.check_against_city()
     with ThreadPoolExecutor(build_workers()) as pool:
-        warm = pool.submit(warm_kernels)  # while the scenario is checked
-        scenario.check_against_city()
         return _build_network(
-            pool, warm, start, scenario.city, np.array([t.xyz for t in scenario.terminals]),
+            pool, start, scenario.city, np.array([t.xyz for t in scenario.terminals]),
             scenario.terminal_ids, KinematicLimits.from_uav(scenario.uav), s.margin_m,
             s.corner_offset_m, s.layer_step_m, s.min_altitude_m, s.edge_spacing_m,
             s.neighbours, s.terminal_neighbours, s.radius_m, s.detail_radius_m, progress)

@@ -139,8 +139,10 @@ def test_same_links_on_one_thread_or_two(monkeypatch):
 
 def test_shared_queries_and_pipeline_give_the_reference_pairs(monkeypatch):
     """Rows sharing queries (by position or by site label), many small query tasks, and
-    the compiled step in the pool or in the calling thread: the reference's pairs."""
-    from concurrent.futures import Future, ThreadPoolExecutor
+    the compiled step with its query or deferred behind the other queries: the
+    reference's pairs."""
+    import threading
+    from concurrent.futures import ThreadPoolExecutor
 
     import mctp.geometry.network as network
 
@@ -156,7 +158,7 @@ def test_shared_queries_and_pipeline_give_the_reference_pairs(monkeypatch):
     expected = candidate_links(*args)
     monkeypatch.setattr(network, "TASK_QUERIES", 37)
     monkeypatch.setattr(network, "LOOKAHEAD_BYTES", 1)  # two stages ahead
-    never = Future()  # the kernels "still loading": every compiled step in this thread
+    never = threading.Event()  # the kernels "still loading": every compiled step deferred
     with ThreadPoolExecutor(2) as pool:
         for kwargs in ({}, {"sites": sites}, {"ready": never}, {"sites": sites, "pool": pool}):
             first, second = network._candidate_pairs(*args, **kwargs)
