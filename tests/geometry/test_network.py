@@ -83,3 +83,39 @@ def test_sector_links_are_nearest_per_direction():
         expect = {int(np.flatnonzero(others)[np.argmin(dist[others])])
                   for s in range(8) if (others := (sector == s) & (dist > 0)).any()}
         assert set(pairs[pairs[:, 0] == p, 1].tolist()) == expect
+
+
+def test_scenario_check_refuses_the_first_bad_terminal_as_before(virtual_scenario):
+    """The batched check behind :meth:`Scenario.check_against_city` gives, point by point,
+    :meth:`City.building_at`'s verdict (with and without the margin), and a scenario with
+    a bad terminal still gets the per-terminal message: the first bad one, its first test."""
+    import dataclasses
+
+    import pytest
+    import shapely
+
+    from mctp.errors import InputError
+    from mctp.geometry.network import network_for
+
+    city = virtual_scenario.city
+    margin = virtual_scenario.network.margin_m
+    rng = np.random.default_rng(2)
+    x0, y0, x1, y1 = city.bounds
+    xyz = np.column_stack([rng.uniform(x0, x1, 400), rng.uniform(y0, y1, 400),
+                           rng.uniform(0.0, 1.2 * city.heights_m.max(), 400)])
+    for m in (0.0, margin):
+        expected = [city.building_at(p, m) is None for p in xyz]
+        assert 0 < sum(expected) < len(xyz)
+        assert city.points_clear(xyz, m).tolist() == expected
+    virtual_scenario.check_against_city()  # the preset is clear
+    poly = city.footprints[3]
+    edge = shapely.get_coordinates(poly.exterior)[0]
+    ring = shapely.Point(edge).buffer(margin / 2).difference(poly.buffer(0.1))
+    near = ring.representative_point()  # outside the building, within its margin
+    tasks = list(virtual_scenario.tasks)
+    tasks[4] = dataclasses.replace(tasks[4], xyz=(near.x, near.y, 0.5 * city.heights_m[3]))
+    tasks[6] = dataclasses.replace(tasks[6], xyz=(x1 + 10.0, y0 + 10.0, 20.0))
+    bad = dataclasses.replace(virtual_scenario, tasks=tuple(tasks))
+    with pytest.raises(InputError, match=rf"tasks\[4\] \(id '{tasks[4].id}'\): xyz .* is "
+                       rf"within the {margin:g} m safety margin .* of building '{city.ids[3]}'"):
+        network_for(bad)
