@@ -254,7 +254,10 @@ def grid_pairs_clear(xyz, first, second, lo, hi, out, grid, cell_start, cell_ite
     by column only over the rows of cells the segment spans in that column (widened by
     1e-6 of a cell, so no crossed cell is missed); and a cell whose highest raised roof
     (``cell_top``) is below both ends is passed over (each of its buildings would be
-    cleared by :func:`_hits`'s first test).
+    cleared by :func:`_hits`'s first test). The building that blocked the previous
+    segment is tested first (consecutive segments mostly share an end, and often their
+    blocker): a segment is blocked when any building breaks its margin, so which is tested
+    first does not change the answer.
     """
     gx, gy, cell = grid[0], grid[1], grid[2]
     nx, ny = int(grid[3]), int(grid[4])
@@ -262,12 +265,21 @@ def grid_pairs_clear(xyz, first, second, lo, hi, out, grid, cell_start, cell_ite
     eps = 1e-9 * cell
     widen = 1e-6 * cell
     stamp = np.full(roofs.shape[0], -1, dtype=np.int64)
+    last = -1  # the building that blocked the previous segment
     for s in range(lo, hi):
         u, w = first[s], second[s]
         ax, ay, az = xyz[u, 0], xyz[u, 1], xyz[u, 2]
         bx, by, bz = xyz[w, 0], xyz[w, 1], xyz[w, 2]
         low = min(az, bz)
         lox, hix, loy, hiy = min(ax, bx), max(ax, bx), min(ay, by), max(ay, by)
+        if last >= 0:
+            stamp[last] = s
+            if (not (boxes[last, 0] > hix or boxes[last, 2] < lox or boxes[last, 1] > hiy
+                     or boxes[last, 3] < loy or low > roofs[last] + margin)
+                    and _hits_boxed(ax, ay, az, bx, by, bz, last, boxes, edges, offsets,
+                                    roofs, margin)):
+                out[s] = False
+                continue
         i0 = max(_cell_index(lox, gx, cell, inv), 0)
         i1 = min(_cell_index(hix, gx, cell, inv), nx - 1)
         j0 = max(_cell_index(loy, gy, cell, inv), 0)
@@ -305,6 +317,7 @@ def grid_pairs_clear(xyz, first, second, lo, hi, out, grid, cell_start, cell_ite
                     if _hits_boxed(ax, ay, az, bx, by, bz, k, boxes, edges, offsets, roofs,
                                    margin):
                         blocked = True
+                        last = k
                         break
                 if blocked:
                     break

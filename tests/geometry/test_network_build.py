@@ -185,7 +185,9 @@ def test_warm_kernels_load_what_the_build_calls():
 
 def test_pairs_clear_agrees_with_segments_clear():
     """The build's clearance kernel gives :meth:`PrismIndex.segments_clear`'s answers on
-    random segments, axis-parallel ones and ones ending on grid-cell lines."""
+    random segments, axis-parallel ones and ones ending on grid-cell lines, in random
+    order and sorted by their first end (as the build passes them: consecutive segments
+    share an end and often a blocker, which the kernel tests first)."""
     city = virtual_city(5)
     index = city.prism_index(5.0)
     rng = np.random.default_rng(4)
@@ -204,6 +206,11 @@ def test_pairs_clear_agrees_with_segments_clear():
     expected = index.segments_clear(xyz[first], xyz[second])
     assert 0.05 < expected.mean() < 0.95
     assert np.array_equal(index.pairs_clear(xyz, first, second), expected)
+    order = np.lexsort((second, first))
+    blocked_after_blocked = ~expected[order][1:] & ~expected[order][:-1]
+    assert blocked_after_blocked.mean() > 0.1
+    assert np.array_equal(index.pairs_clear(xyz, first[order], second[order]),
+                          expected[order])
 
 
 @pytest.mark.parametrize("sectors", [0, 8])
