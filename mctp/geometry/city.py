@@ -121,8 +121,7 @@ class City:
         cache = self.__dict__.setdefault("_inflated_cache", {})
         key = round(float(margin_m), 9)
         if key not in cache:
-            polys = shapely.buffer(self._footprint_array, margin_m, quad_segs=4) if margin_m > 0 \
-                else self._footprint_array
+            polys = _inflate(self._footprint_array, margin_m)
             shapely.prepare(polys)
             cache[key] = (polys, self.heights_m + margin_m, shapely.STRtree(polys))
         return cache[key]
@@ -146,6 +145,27 @@ class City:
         clear = np.ones(len(xyz), dtype=bool)
         hit = xyz[pts, 2] <= roofs[blds]
         clear[pts[hit]] = False
+        return clear
+
+    def points_clear_nearby(self, xyz: np.ndarray, margin_m: float) -> np.ndarray:
+        """:meth:`points_clear`'s answers, with only the footprints near the points
+        inflated (not cached): for a few points, without inflating the whole city.
+
+        A footprint's inflated polygon lies within ``margin_m`` of it (the buffer's arcs
+        are chords of the true circle), so a footprint farther than that (plus a hair)
+        from every point holds none of them; the others are inflated, prepared and
+        queried as in :meth:`inflated`.
+        """
+        xyz = np.asarray(xyz, dtype=float).reshape(-1, 3)
+        raw, _, tree = self.inflated(0.0)
+        points = shapely.points(xyz[:, :2])
+        near = np.unique(tree.query(points, predicate="dwithin",
+                                    distance=margin_m * (1 + 1e-9) + 1e-9)[1])
+        polys = _inflate(raw[near], margin_m)
+        shapely.prepare(polys)
+        pts, blds = shapely.STRtree(polys).query(points, predicate="intersects")
+        clear = np.ones(len(xyz), dtype=bool)
+        clear[pts[xyz[pts, 2] <= self.heights_m[near][blds] + margin_m]] = False
         return clear
 
     def segments_clear(self, a: np.ndarray, b: np.ndarray, margin_m: float) -> np.ndarray:
@@ -255,3 +275,9 @@ class City:
         """Read a city GeoJSON file (local metres)."""
         path = Path(path)
         return cls.from_geojson(load_json(path), source=path.name)
+
+
+def _inflate(footprints: np.ndarray, margin_m: float) -> np.ndarray:
+    """The footprints buffered by ``margin_m`` (4 segments per quarter circle), as is when
+    ``margin_m`` is 0."""
+    return shapely.buffer(footprints, margin_m, quad_segs=4) if margin_m > 0 else footprints

@@ -267,7 +267,7 @@ def rooftop_exit_points(city: City, terminals_xyz: np.ndarray, offset_m: float) 
     closing = np.ones(len(ring), dtype=bool)  # each ring's last vertex repeats its first
     closing[:-1] = ring[1:] != ring[:-1]
     pts = np.column_stack([xy[~closing], terminals_xyz[term[ring[~closing]], 2]])
-    return pts[city.points_clear(pts, offset_m / 2)]
+    return pts[city.points_clear_nearby(pts, offset_m / 2)]
 
 
 def layer_index(z: np.ndarray, min_altitude_m: float, layer_step_m: float) -> np.ndarray:

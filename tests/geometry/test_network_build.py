@@ -222,3 +222,28 @@ def test_other_sector_counts_give_the_reference_pairs(sectors):
     args = (nodes, layer_index(nodes[:, 2], 10.0, 10.0), len(terminals), 12, 60, 250.0, 0.3)
     assert np.array_equal(_candidate_links(*args, sectors=sectors),
                           candidate_links(*args, sectors=sectors))
+
+
+def test_points_clear_nearby_agrees_with_points_clear():
+    """:meth:`City.points_clear_nearby` (the rooftop exits' test) gives
+    :meth:`City.points_clear`'s answers: on random points, and on the vertices of the
+    inflated footprints (exactly on their boundary), at and below the raised roofs."""
+    import shapely
+
+    city = virtual_city(5)
+    rng = np.random.default_rng(8)
+    x0, y0, x1, y1 = city.bounds
+    for margin in (0.5, 3.5, 5.0):
+        polys, roofs, _ = city.inflated(margin)
+        edge_xy = shapely.get_coordinates(shapely.get_exterior_ring(polys[:40]))
+        heights = np.repeat(roofs[:40], shapely.get_num_coordinates(
+            shapely.get_exterior_ring(polys[:40])))
+        xyz = np.concatenate([
+            np.column_stack([rng.uniform(x0, x1, 3000), rng.uniform(y0, y1, 3000),
+                             rng.uniform(0.0, 1.2 * city.heights_m.max(), 3000)]),
+            np.column_stack([edge_xy, heights]),
+            np.column_stack([edge_xy, heights + 1e-9])])
+        expected = city.points_clear(xyz, margin)
+        assert 0.05 < expected.mean() < 0.95
+        assert not expected[3000:3000 + len(edge_xy)].any()  # on the boundary: not clear
+        assert np.array_equal(city.points_clear_nearby(xyz, margin), expected)
