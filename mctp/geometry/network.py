@@ -17,8 +17,8 @@ Link cost is the minimum flight time under the horizontal, climb and descent spe
 limits (:func:`mctp.geometry.kinematics.min_link_time`); links store length and time,
 both directions, as CSR arrays.
 
-The build runs on one pool of :func:`build_workers` threads: the compiled kernels load
-(:func:`warm_kernels`) while the nodes are made and the KD-tree queries run (rows at the
+The build runs on one pool of :func:`build_workers` threads: once the nodes are made, the
+compiled kernels load (:func:`warm_kernels`) while the KD-tree queries run (rows at the
 same position share a query; :func:`_pipelined`), then the per-query steps
 (:mod:`mctp.geometry.network_kernels`), the clearance tests
 (:meth:`mctp.geometry.prism_clearance.PrismIndex.pairs_clear`) and the link costs in
