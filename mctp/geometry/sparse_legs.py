@@ -235,8 +235,7 @@ def _reached(table, job: LegJob, limit: float) -> bool:
 
 
 #: Searches are cut on the ladder ``2 ** (i / CUT_RUNGS)`` s (finer than the limits'
-#: :func:`~mctp.geometry.near_routes.rung_s`): searches with one cut run in one call,
-#: and each call costs about a millisecond whatever its size.
+#: :func:`~mctp.geometry.near_routes.rung_s`).
 CUT_RUNGS = 16
 
 
@@ -286,13 +285,18 @@ def alternative_cut(table, job: LegJob, limit: float) -> float:
 def search_jobs(table, jobs: list[LegJob]) -> list[float]:
     """The searches of a group of jobs, run together: each job's limit rounded up to
     the ladder of :func:`mctp.geometry.near_routes.rung_s` and doubled until its search
-    reaches all its legs, searches with one limit, cut and direction in one call
-    (routes, and alternative routes cut at :func:`alternative_cut`). Returns the limits.
+    reaches all its legs, searches with one limit and direction in one call (routes,
+    and alternative routes cut at :func:`alternative_cut`). Returns the limits.
 
     A job's first search is cut just beyond its farthest leg (:func:`first_cut_s`, on
     the ladder of :func:`cut_rung`, at most the rounded limit) and kept as the search at
     the rounded limit when it reaches every leg (the same routes,
-    :meth:`mctp.geometry.routing.RouteTable.search_many`); else it runs in full.
+    :meth:`mctp.geometry.routing.RouteTable.search_many`); else it runs in full. The
+    searches of one call are cut at the farthest of their cuts (at most their limit, so
+    they keep the same routes): a scipy Dijkstra call costs about 2 ms whatever it
+    reaches (it scans every link's weight), about half a search's own work, so one call
+    per limit costs less than one per cut (on the real-scale city with 200 tasks: 58
+    calls instead of 242 for its 475 searches).
     """
     limits = [float(x) for x in rung_s(np.array([job.limit for job in jobs]))]
     cuts = [min(cut_rung(first_cut_s(job)), limit) for job, limit in zip(jobs, limits,
@@ -300,13 +304,13 @@ def search_jobs(table, jobs: list[LegJob]) -> list[float]:
 
     def run(indices, alternative=False):
         for back in (True, False):
-            for limit, cut in sorted({(limits[i], cuts[i]) for i in indices
-                                      if jobs[i].backwards == back}):
-                group = [jobs[i].terminal for i in indices if jobs[i].backwards == back
-                         and limits[i] == limit and cuts[i] == cut]
-                many = table.search_many_to if back else table.search_many
-                if cut > 0:
-                    many(group, limit, alternative=alternative, cut=cut)
+            many = table.search_many_to if back else table.search_many
+            for limit in sorted({limits[i] for i in indices if jobs[i].backwards == back}):
+                group = [i for i in indices if jobs[i].backwards == back
+                         and limits[i] == limit and cuts[i] > 0]
+                if group:  # one call, cut beyond the farthest of the group's cuts
+                    many([jobs[i].terminal for i in group], limit, alternative=alternative,
+                         cut=max(cuts[i] for i in group))
 
     run(range(len(jobs)))
     pending = []

@@ -254,3 +254,51 @@ def test_ranges_clear_agrees_with_the_brute_force(virtual_scenario):
     expected = np.array([seg[lo:hi].all() for lo, hi in zip(first, last, strict=True)])
     assert 50 < expected.sum() < 550  # both kinds are there
     assert np.array_equal(fast, expected)
+
+
+def test_jobs_searched_together_run_one_call_per_limit_and_keep_their_routes(
+        virtual_scenario, virtual_network, monkeypatch):
+    """:func:`~mctp.geometry.sparse_legs.search_jobs` runs one Dijkstra call per
+    direction, limit and weight (its searches cut at the farthest cut of the call), and
+    every job keeps the limit and the routes (and alternative routes) it gets searched
+    alone."""
+    from mctp.geometry import routing
+    from mctp.geometry import sparse_legs as sparse
+    from mctp.geometry.near_routes import FIRST_LIMIT_FACTOR, FIRST_LIMIT_PLUS_S, rung_s
+
+    limits = KinematicLimits.from_uav(virtual_scenario.uav)
+    line = straight_time_s(np.array([t.xyz for t in virtual_scenario.terminals]), limits)
+    t, n_s = virtual_network.n_terminals, len(virtual_scenario.stations)
+    build, _ = sparse.legs_to_build(line, n_s, 4, 2, calibration_legs=0)
+    jobs = sparse.leg_jobs(build, line, n_s, FIRST_LIMIT_FACTOR, FIRST_LIMIT_PLUS_S)[:24]
+    assert any(job.backwards for job in jobs) and not all(job.backwards for job in jobs)
+
+    def table():
+        return RouteTable.on_demand(virtual_network, np.full(t, np.inf), line,
+                                    np.r_[np.ones(n_s), np.full(t - n_s, np.inf)])
+
+    calls = []
+    real = routing.dijkstra
+
+    def counted(*args, **kwargs):
+        calls.append(kwargs["limit"])
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(routing, "dijkstra", counted)
+    together = table()
+    found = sparse.search_jobs(together, jobs)
+    monkeypatch.setattr(routing, "dijkstra", real)
+    groups = {(job.backwards, float(r)) for job, r in zip(jobs, rung_s(
+        np.array([job.limit for job in jobs])), strict=True)}
+    assert len(groups) < len(jobs) and len(calls) <= 2 * len(groups)
+    for job, limit in zip(jobs, found, strict=True):
+        alone = table()
+        assert sparse.search_jobs(alone, [job]) == [limit]
+        for routes in (together, alone):
+            (routes.target_limit_s if job.backwards else routes.source_limit_s)[
+                job.terminal] = limit
+        for k, j in job.pairs.tolist():
+            assert np.array_equal(together.route_nodes(k, j)[0], alone.route_nodes(k, j)[0])
+            assert together.time(k, j) == alone.time(k, j)
+            assert np.array_equal(together.alternative_node_path(k, j),
+                                  alone.alternative_node_path(k, j))
