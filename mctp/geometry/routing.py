@@ -165,16 +165,13 @@ class RouteTable:
             return None
         return found
 
-    def search_many_to(self, targets, limit: float, alternative: bool = False,
+    def search_many_to(self, targets, limit, alternative: bool = False,
                        cut: float | None = None) -> None:
-        """:meth:`search_to` for several targets with one limit, in one call (``cut``:
-        the searches cut there, see :meth:`search_many`)."""
+        """:meth:`search_to` for several targets in one call (``limit``: one for all, or
+        one per target; ``cut``: the searches cut there, see :meth:`search_many`)."""
         tag = ("to", "alternative") if alternative else ("to",)
-        todo = [int(j) for j in targets if (int(j), float(limit), *tag) not in self._rows]
-        if not todo:
-            return
-        self._search_batch(todo, "alternative_to" if alternative else "to", limit, tag,
-                           alternative, cut)
+        self._search_batch(_per_terminal(targets, limit), "alternative_to" if alternative
+                           else "to", tag, alternative, cut)
 
     def target_search_limit(self, source: int, target: int) -> float:
         """:meth:`search_limit` of a route searched backwards from ``target``: the
@@ -202,13 +199,14 @@ class RouteTable:
             found = self._keep(key, (times, pred.astype(np.int32)))
         return found
 
-    def search_many(self, sources, limit: float, alternative: bool = False,
+    def search_many(self, sources, limit, alternative: bool = False,
                     cut: float | None = None) -> None:
         """Run the searches of ``sources`` cut at ``limit`` (of the alternative routes with
         ``alternative``) in one call and keep them, as :meth:`search` would one by one.
 
-        ``cut`` (at most ``limit``): run the searches cut there instead and keep them as
-        the searches at ``limit``. They hold the same route to every node they reach: a
+        ``limit`` is one for all sources, or one per source (then with ``cut``). ``cut``
+        (at most each limit): run the searches cut there instead and keep them as the
+        searches at their limits. They hold the same route to every node they reach: a
         Dijkstra search cut earlier scans the same nodes in the same order up to its cut
         (checked on the real-scale and virtual cities: the same times and predecessors
         to the bit). The caller cuts them beyond every route that is asked for
@@ -217,25 +215,28 @@ class RouteTable:
         for beyond the cut runs the full search (:meth:`alternative_node_path`).
         """
         tag = ("alternative",) if alternative else ()
-        todo = [int(k) for k in sources
-                if (int(k), float(limit), *tag) not in self._rows]
-        if not todo:
-            return
-        self._search_batch(todo, "alternative" if alternative else "time_s", limit, tag,
-                           alternative, cut)
+        self._search_batch(_per_terminal(sources, limit), "alternative" if alternative
+                           else "time_s", tag, alternative, cut)
 
-    def _search_batch(self, todo: list[int], matrix: str, limit: float, tag: tuple,
+    def _search_batch(self, searches: list[tuple[int, float]], matrix: str, tag: tuple,
                       alternative: bool, cut: float | None = None) -> None:
-        """One Dijkstra call over ``todo`` on link matrix ``matrix``, cut at ``limit``
-        (or at ``cut``, see :meth:`search_many`); each row is kept under
+        """One Dijkstra call over the ``(terminal, limit)`` ``searches`` not kept yet, on
+        link matrix ``matrix``, cut at their limit (one for all) or at ``cut`` (at most
+        each limit, see :meth:`search_many`); each row is kept under
         ``(terminal, limit, *tag)`` (only its predecessors or successors for the
         alternative routes)."""
-        times, pred = dijkstra(self._matrix(matrix), directed=True, indices=todo,
-                               return_predecessors=True,
-                               limit=float(limit if cut is None else min(cut, limit)))
+        todo = [(k, limit) for k, limit in searches if (k, limit, *tag) not in self._rows]
+        if not todo:
+            return
+        lowest = min(limit for _, limit in todo)
+        if cut is None and any(limit != lowest for _, limit in todo):
+            raise ValueError("searches with different limits run in one call need a cut")
+        times, pred = dijkstra(self._matrix(matrix), directed=True,
+                               indices=[k for k, _ in todo], return_predecessors=True,
+                               limit=float(lowest if cut is None else min(cut, lowest)))
         times, pred = times.reshape(len(todo), -1), pred.reshape(len(todo), -1)
-        for r, k in enumerate(todo):
-            self._keep((k, float(limit), *tag), pred[r].astype(np.int32) if alternative
+        for r, (k, limit) in enumerate(todo):
+            self._keep((k, limit, *tag), pred[r].astype(np.int32) if alternative
                        else (times[r], pred[r].astype(np.int32)))
 
     def prepare(self) -> None:
@@ -436,6 +437,14 @@ class RouteTable:
         """Length of the route polyline."""
         xyz = self.route_xyz(source, target)
         return float(np.linalg.norm(np.diff(xyz, axis=0), axis=1).sum())
+
+
+def _per_terminal(terminals, limit) -> list[tuple[int, float]]:
+    """``(terminal, limit)`` pairs: ``limit`` one for all ``terminals``, or one each."""
+    terminals = [int(k) for k in terminals]
+    if np.ndim(limit) == 0:
+        return [(k, float(limit)) for k in terminals]
+    return [(k, float(x)) for k, x in zip(terminals, limit, strict=True)]
 
 
 #: Searches an on-demand :class:`RouteTable` keeps (the least recently used go first).

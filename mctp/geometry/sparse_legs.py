@@ -282,21 +282,60 @@ def alternative_cut(table, job: LegJob, limit: float) -> float:
     return min(cut_rung(float(asked.max()) * (1.0 + 1e-9) + 1e-9), limit)
 
 
+#: A scipy Dijkstra call costs about as much as a search scanning this many nodes (it
+#: reads every link's weight: about 2 ms on the real-scale city's 1.3 million links,
+#: against 1 microsecond per node a search scans).
+CALL_COST_NODES = 2000.0
+
+#: A search cut at ``c`` s scans about this many times ``c ** 2`` nodes (the median over
+#: the searches of the real-scale city with 200 tasks; 0.63-1.32 times it at p10-p90).
+NODES_PER_CUT_S2 = 1.2
+
+
+def call_groups(cuts: list[float], limits: list[float]) -> list[list[int]]:
+    """Searches (indices) run in one call each, cut at the farthest of their ``cuts``.
+
+    A call may serve searches whose limits are all at least its cut (each then keeps the
+    routes of its own limit, :meth:`mctp.geometry.routing.RouteTable.search_many`). The
+    searches, ordered by cut, are split into runs that minimise the estimated cost:
+    :data:`CALL_COST_NODES` per call and :data:`NODES_PER_CUT_S2` times the call's cut
+    squared per search.
+    """
+    order = sorted(range(len(cuts)), key=lambda i: (cuts[i], i))
+    best = [0.0] + [math.inf] * len(order)
+    start = [0] * (len(order) + 1)
+    for end in range(1, len(order) + 1):
+        cut, lowest = cuts[order[end - 1]], math.inf
+        for first in range(end - 1, -1, -1):  # the run order[first:end]
+            lowest = min(lowest, limits[order[first]])
+            if cut > lowest:
+                break
+            cost = best[first] + CALL_COST_NODES + NODES_PER_CUT_S2 * cut * cut * (
+                end - first)
+            if cost < best[end]:
+                best[end], start[end] = cost, first
+    groups, end = [], len(order)
+    while end > 0:
+        groups.append(order[start[end]:end])
+        end = start[end]
+    return groups[::-1]
+
+
 def search_jobs(table, jobs: list[LegJob]) -> list[float]:
     """The searches of a group of jobs, run together: each job's limit rounded up to
     the ladder of :func:`mctp.geometry.near_routes.rung_s` and doubled until its search
-    reaches all its legs, searches with one limit and direction in one call (routes,
-    and alternative routes cut at :func:`alternative_cut`). Returns the limits.
+    reaches all its legs, searches in one direction run together in a few calls
+    (routes, and alternative routes cut at :func:`alternative_cut`). Returns the
+    limits.
 
     A job's first search is cut just beyond its farthest leg (:func:`first_cut_s`, on
     the ladder of :func:`cut_rung`, at most the rounded limit) and kept as the search at
     the rounded limit when it reaches every leg (the same routes,
     :meth:`mctp.geometry.routing.RouteTable.search_many`); else it runs in full. The
-    searches of one call are cut at the farthest of their cuts (at most their limit, so
-    they keep the same routes): a scipy Dijkstra call costs about 2 ms whatever it
-    reaches (it scans every link's weight), about half a search's own work, so one call
-    per limit costs less than one per cut (on the real-scale city with 200 tasks: 58
-    calls instead of 242 for its 475 searches).
+    searches of one call are cut at the farthest of their cuts (at most each one's
+    limit, so they keep the same routes), :func:`call_groups`: a scipy Dijkstra call
+    costs about 2 ms whatever it reaches (it reads every link's weight), about half a
+    search's own work.
     """
     limits = [float(x) for x in rung_s(np.array([job.limit for job in jobs]))]
     cuts = [min(cut_rung(first_cut_s(job)), limit) for job, limit in zip(jobs, limits,
@@ -305,12 +344,11 @@ def search_jobs(table, jobs: list[LegJob]) -> list[float]:
     def run(indices, alternative=False):
         for back in (True, False):
             many = table.search_many_to if back else table.search_many
-            for limit in sorted({limits[i] for i in indices if jobs[i].backwards == back}):
-                group = [i for i in indices if jobs[i].backwards == back
-                         and limits[i] == limit and cuts[i] > 0]
-                if group:  # one call, cut beyond the farthest of the group's cuts
-                    many([jobs[i].terminal for i in group], limit, alternative=alternative,
-                         cut=max(cuts[i] for i in group))
+            mine = [i for i in indices if jobs[i].backwards == back and cuts[i] > 0]
+            for group in call_groups([cuts[i] for i in mine], [limits[i] for i in mine]):
+                chosen = [mine[g] for g in group]
+                many([jobs[i].terminal for i in chosen], [limits[i] for i in chosen],
+                     alternative=alternative, cut=max(cuts[i] for i in chosen))
 
     run(range(len(jobs)))
     pending = []

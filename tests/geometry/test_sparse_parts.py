@@ -258,13 +258,13 @@ def test_ranges_clear_agrees_with_the_brute_force(virtual_scenario):
 
 def test_jobs_searched_together_run_one_call_per_limit_and_keep_their_routes(
         virtual_scenario, virtual_network, monkeypatch):
-    """:func:`~mctp.geometry.sparse_legs.search_jobs` runs one Dijkstra call per
-    direction, limit and weight (its searches cut at the farthest cut of the call), and
-    every job keeps the limit and the routes (and alternative routes) it gets searched
-    alone."""
+    """:func:`~mctp.geometry.sparse_legs.search_jobs` runs fewer Dijkstra calls than
+    there are jobs (each job has two searches: its routes and its alternative routes),
+    and every job keeps the limit and the routes (and alternative routes) it gets
+    searched alone."""
     from mctp.geometry import routing
     from mctp.geometry import sparse_legs as sparse
-    from mctp.geometry.near_routes import FIRST_LIMIT_FACTOR, FIRST_LIMIT_PLUS_S, rung_s
+    from mctp.geometry.near_routes import FIRST_LIMIT_FACTOR, FIRST_LIMIT_PLUS_S
 
     limits = KinematicLimits.from_uav(virtual_scenario.uav)
     line = straight_time_s(np.array([t.xyz for t in virtual_scenario.terminals]), limits)
@@ -288,9 +288,7 @@ def test_jobs_searched_together_run_one_call_per_limit_and_keep_their_routes(
     together = table()
     found = sparse.search_jobs(together, jobs)
     monkeypatch.setattr(routing, "dijkstra", real)
-    groups = {(job.backwards, float(r)) for job, r in zip(jobs, rung_s(
-        np.array([job.limit for job in jobs])), strict=True)}
-    assert len(groups) < len(jobs) and len(calls) <= 2 * len(groups)
+    assert len(calls) < len(jobs)  # routes and alternative routes: two searches a job
     for job, limit in zip(jobs, found, strict=True):
         alone = table()
         assert sparse.search_jobs(alone, [job]) == [limit]
@@ -302,3 +300,22 @@ def test_jobs_searched_together_run_one_call_per_limit_and_keep_their_routes(
             assert together.time(k, j) == alone.time(k, j)
             assert np.array_equal(together.alternative_node_path(k, j),
                                   alone.alternative_node_path(k, j))
+
+
+def test_call_groups_cover_each_search_once_within_its_limit():
+    """:func:`~mctp.geometry.sparse_legs.call_groups` puts every search in one call,
+    never cuts a call beyond a member's limit, merges searches with close cuts and
+    keeps a short search out of a far call."""
+    from mctp.geometry.sparse_legs import call_groups
+
+    cuts = [50.0, 52.0, 51.0, 5.0, 120.0, 49.0]
+    limits = [60.0, 60.0, 51.5, 60.0, 140.0, 60.0]
+    groups = call_groups(cuts, limits)
+    assert sorted(i for g in groups for i in g) == list(range(len(cuts)))
+    for group in groups:
+        assert max(cuts[i] for i in group) <= min(limits[i] for i in group)
+    where = {i: n for n, g in enumerate(groups) for i in g}
+    assert where[0] == where[5]  # 49 and 50 s: one call
+    assert where[2] != where[1]  # 52 s would search beyond the 51.5 s limit of one
+    assert where[3] != where[0] and where[4] != where[1]  # 5 s, 120 s: calls of their own
+    assert call_groups([], []) == []
