@@ -288,6 +288,8 @@ def test_jobs_searched_together_run_one_call_per_limit_and_keep_their_routes(
     together = table()
     found = sparse.search_jobs(together, jobs)
     monkeypatch.setattr(routing, "dijkstra", real)
+    with pytest.raises(ValueError, match="need a cut"):  # else one limit cuts the other
+        table().search_many([0, 1], [10.0, 20.0])
     assert len(calls) < len(jobs)  # routes and alternative routes: two searches a job
     for job, limit in zip(jobs, found, strict=True):
         alone = table()
