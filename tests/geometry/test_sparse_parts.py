@@ -254,3 +254,70 @@ def test_ranges_clear_agrees_with_the_brute_force(virtual_scenario):
     expected = np.array([seg[lo:hi].all() for lo, hi in zip(first, last, strict=True)])
     assert 50 < expected.sum() < 550  # both kinds are there
     assert np.array_equal(fast, expected)
+
+
+def test_jobs_searched_together_run_one_call_per_limit_and_keep_their_routes(
+        virtual_scenario, virtual_network, monkeypatch):
+    """:func:`~mctp.geometry.sparse_legs.search_jobs` runs fewer Dijkstra calls than
+    there are jobs (each job has two searches: its routes and its alternative routes),
+    and every job keeps the limit and the routes (and alternative routes) it gets
+    searched alone."""
+    from mctp.geometry import routing
+    from mctp.geometry import sparse_legs as sparse
+    from mctp.geometry.near_routes import FIRST_LIMIT_FACTOR, FIRST_LIMIT_PLUS_S
+
+    limits = KinematicLimits.from_uav(virtual_scenario.uav)
+    line = straight_time_s(np.array([t.xyz for t in virtual_scenario.terminals]), limits)
+    t, n_s = virtual_network.n_terminals, len(virtual_scenario.stations)
+    build, _ = sparse.legs_to_build(line, n_s, 4, 2, calibration_legs=0)
+    jobs = sparse.leg_jobs(build, line, n_s, FIRST_LIMIT_FACTOR, FIRST_LIMIT_PLUS_S)[:24]
+    assert any(job.backwards for job in jobs) and not all(job.backwards for job in jobs)
+
+    def table():
+        return RouteTable.on_demand(virtual_network, np.full(t, np.inf), line,
+                                    np.r_[np.ones(n_s), np.full(t - n_s, np.inf)])
+
+    calls = []
+    real = routing.dijkstra
+
+    def counted(*args, **kwargs):
+        calls.append(kwargs["limit"])
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(routing, "dijkstra", counted)
+    together = table()
+    found = sparse.search_jobs(together, jobs)
+    monkeypatch.setattr(routing, "dijkstra", real)
+    with pytest.raises(ValueError, match="need a cut"):  # else one limit cuts the other
+        table().search_many([0, 1], [10.0, 20.0])
+    assert len(calls) < len(jobs)  # routes and alternative routes: two searches a job
+    for job, limit in zip(jobs, found, strict=True):
+        alone = table()
+        assert sparse.search_jobs(alone, [job]) == [limit]
+        for routes in (together, alone):
+            (routes.target_limit_s if job.backwards else routes.source_limit_s)[
+                job.terminal] = limit
+        for k, j in job.pairs.tolist():
+            assert np.array_equal(together.route_nodes(k, j)[0], alone.route_nodes(k, j)[0])
+            assert together.time(k, j) == alone.time(k, j)
+            assert np.array_equal(together.alternative_node_path(k, j),
+                                  alone.alternative_node_path(k, j))
+
+
+def test_call_groups_cover_each_search_once_within_its_limit():
+    """:func:`~mctp.geometry.sparse_legs.call_groups` puts every search in one call,
+    never cuts a call beyond a member's limit, merges searches with close cuts and
+    keeps a short search out of a far call."""
+    from mctp.geometry.sparse_legs import call_groups
+
+    cuts = [50.0, 52.0, 51.0, 5.0, 120.0, 49.0]
+    limits = [60.0, 60.0, 51.5, 60.0, 140.0, 60.0]
+    groups = call_groups(cuts, limits)
+    assert sorted(i for g in groups for i in g) == list(range(len(cuts)))
+    for group in groups:
+        assert max(cuts[i] for i in group) <= min(limits[i] for i in group)
+    where = {i: n for n, g in enumerate(groups) for i in g}
+    assert where[0] == where[5]  # 49 and 50 s: one call
+    assert where[2] != where[1]  # 52 s would search beyond the 51.5 s limit of one
+    assert where[3] != where[0] and where[4] != where[1]  # 5 s, 120 s: calls of their own
+    assert call_groups([], []) == []
