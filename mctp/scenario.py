@@ -280,7 +280,8 @@ def scenario_to_dict(scenario: Scenario) -> dict:
         doc["fleet"] = {k: v for k, v in dataclasses.asdict(scenario.fleet).items()
                         if v is not None}
     if scenario.flight_data != FlightDataSettings():
-        doc["flight_data"] = dataclasses.asdict(scenario.flight_data)
+        doc["flight_data"] = {k: v for k, v in dataclasses.asdict(scenario.flight_data).items()
+                              if v is not None}
     return doc
 
 

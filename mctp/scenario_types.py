@@ -196,14 +196,18 @@ class FlightDataSettings:
     straight-line flight time); every other leg is a calibrated estimate until a plan
     uses it, when it is built (:meth:`mctp.geometry.flight_data.FlightData.compute`).
     Larger values build more legs up front: slower, and the search sees fewer estimates.
+    ``None`` (the default): by the number of tasks, 12 and 4 up to 200 tasks, 20 and 5
+    above (:data:`mctp.geometry.flight_data.SPARSE_SIZES`).
     """
 
-    nearest: int = 20
-    station_nearest: int = 5
+    nearest: int | None = None
+    station_nearest: int | None = None
 
     def __post_init__(self) -> None:
         for name in ("nearest", "station_nearest"):
             value = getattr(self, name)
+            if value is None:
+                continue
             require(isinstance(value, int) and not isinstance(value, bool),
                      f"{name} must be an integer, got {value!r}")
             require(value >= 1, f"{name} must be >= 1, got {value}")

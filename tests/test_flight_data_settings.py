@@ -11,7 +11,13 @@ import pytest
 import mctp.geometry.flight_data as flight_data
 from mctp.errors import InputError
 from mctp.geometry.geometry_cache import cached_flight_data, geometry_key
-from mctp.scenario import FlightDataSettings, load_scenario, save_scenario, scenario_to_toml
+from mctp.scenario import (
+    FlightDataSettings,
+    load_scenario,
+    save_scenario,
+    scenario_to_dict,
+    scenario_to_toml,
+)
 from mctp.scenario_presets import paper_virtual
 from tests.cli_run import run
 
@@ -103,3 +109,27 @@ def test_changed_sizes_never_reuse_stale_legs(small, tmp_path, monkeypatch):
     # at or below the sparse threshold the sizes do not matter: one dense entry
     monkeypatch.setattr(flight_data, "SPARSE_ABOVE_TERMINALS", 100)
     assert geometry_key(a) == geometry_key(b) == geometry_key(small)
+
+
+def test_unset_sizes_follow_the_number_of_tasks(small):
+    """Unset ``[flight_data]`` sizes are 12 + 4 up to 200 tasks and 20 + 5 above; a set
+    one wins on its own, the other still by size."""
+    sized_sparse_sizes, sparse_sizes = flight_data.sized_sparse_sizes, flight_data.sparse_sizes
+
+    assert sized_sparse_sizes(1) == sized_sparse_sizes(200) == (12, 4)
+    assert sized_sparse_sizes(201) == sized_sparse_sizes(5000) == (20, 5)
+
+    class Sized:  # sparse_sizes reads only these three of a scenario
+        def __init__(self, n_tasks, settings):
+            self.tasks = (None,) * n_tasks
+            self.terminal_ids = tuple(range(n_tasks + 20))
+            self.flight_data = settings
+
+    assert flight_data.SPARSE_ABOVE_TERMINALS < 200
+    assert sparse_sizes(Sized(200, FlightDataSettings())) == (12, 4)
+    assert sparse_sizes(Sized(1000, FlightDataSettings())) == (20, 5)
+    assert sparse_sizes(Sized(200, FlightDataSettings(nearest=30))) == (30, 4)
+    assert sparse_sizes(Sized(1000, FlightDataSettings(station_nearest=2))) == (20, 2)
+    half = dataclasses.replace(small, flight_data=FlightDataSettings(station_nearest=3))
+    assert scenario_to_dict(half)["flight_data"] == {"station_nearest": 3}
+    assert "flight_data" not in scenario_to_dict(small)

@@ -44,10 +44,11 @@ def add_sparse_sizes(parser) -> None:
     parser.add_argument("--nearest", type=at_least_one, metavar="K",
                         help="sparse flight data: build each terminal's legs to and from its "
                              "K nearest terminals (default: the scenario's [flight_data] "
-                             "nearest, 20)")
+                             "nearest, else 12 up to 200 tasks and 20 above)")
     parser.add_argument("--station-nearest", type=at_least_one, metavar="S",
                         help="sparse flight data: build each task's legs to and from its S "
-                             "nearest stations (default: [flight_data] station_nearest, 5)")
+                             "nearest stations (default: [flight_data] station_nearest, "
+                             "else 4 up to 200 tasks and 5 above)")
 
 
 def with_sparse_sizes(scenario, args: argparse.Namespace):

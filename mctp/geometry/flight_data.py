@@ -378,20 +378,46 @@ class FlightData:
 SPARSE_ABOVE_TERMINALS = 100
 
 
+#: The default sparse sizes by the number of tasks: ``(up to this many tasks, nearest,
+#: station_nearest)``, the first that holds (``None``: any number). Measured on the
+#: real-scale city (``benchmarks/scale.py --nearest K --station-nearest S``; GA
+#: 5 x 20, seeds 1-6): at 200 tasks 12 + 4 builds 4,350 legs against 20 + 5's 6,400,
+#: and its mean F is 1.002 times the dense pipeline's (20 + 5: 1.000; the seeds' own
+#: spread is 2-4%): the GA's moves there join each task to its 12 granular neighbours
+#: (:mod:`mctp.solvers.upper.ga_budget`), and the few legs of a plan beyond them are built
+#: on demand with short searches. At 2,000 tasks fewer legs up front (10 + 3) cost more
+#: than they save (the hold loop builds the far legs it needs, one search each) and
+#: F was worse, so above 200 tasks the sizes stay 20 + 5.
+SPARSE_SIZES = ((200, 12, 4), (None, 20, 5))
+
+
+def sized_sparse_sizes(n_tasks: int) -> tuple[int, int]:
+    """The default ``(nearest, station_nearest)`` for ``n_tasks`` tasks
+    (:data:`SPARSE_SIZES`)."""
+    for most, nearest, station_nearest in SPARSE_SIZES:
+        if most is None or n_tasks <= most:
+            return nearest, station_nearest
+    raise AssertionError("SPARSE_SIZES ends with a row for any size")
+
+
 def sparse_sizes(scenario, nearest: int | None | str = "auto",
                  station_nearest: int | None | str = "auto") -> tuple[int | None, int | None]:
     """The ``nearest`` and ``station_nearest`` that :meth:`FlightData.compute` uses.
 
-    ``"auto"`` takes the scenario's ``[flight_data]`` settings (``nearest`` only above
-    :data:`SPARSE_ABOVE_TERMINALS` terminals; dense, ``None``, at or below); ``nearest``
-    at or above the terminals less one is dense too.
+    ``"auto"`` takes the scenario's ``[flight_data]`` settings, or where they are unset
+    the sizes for its number of tasks (:func:`sized_sparse_sizes`; ``nearest`` only
+    above :data:`SPARSE_ABOVE_TERMINALS` terminals; dense, ``None``, at or below);
+    ``nearest`` at or above the terminals less one is dense too.
     """
     settings = getattr(scenario, "flight_data", None) or FlightDataSettings()
     t = len(scenario.terminal_ids)
+    sized = sized_sparse_sizes(len(scenario.tasks))
     if nearest == "auto":
-        nearest = settings.nearest if t > SPARSE_ABOVE_TERMINALS else None
+        nearest = (sized[0] if settings.nearest is None else settings.nearest) \
+            if t > SPARSE_ABOVE_TERMINALS else None
     if station_nearest == "auto":
-        station_nearest = settings.station_nearest
+        station_nearest = sized[1] if settings.station_nearest is None \
+            else settings.station_nearest
     if nearest is not None and nearest >= t - 1:
         nearest = None
     if nearest is None:
