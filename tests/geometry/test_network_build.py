@@ -139,8 +139,10 @@ def test_same_links_on_one_thread_or_two(monkeypatch):
 
 def test_shared_queries_and_pipeline_give_the_reference_pairs(monkeypatch):
     """Rows sharing queries (by position or by site label), many small query tasks, and
-    the compiled step in the pool or in the calling thread: the reference's pairs."""
-    from concurrent.futures import Future, ThreadPoolExecutor
+    the compiled step with its query or deferred behind the other queries: the
+    reference's pairs."""
+    import threading
+    from concurrent.futures import ThreadPoolExecutor
 
     import mctp.geometry.network as network
 
@@ -156,7 +158,7 @@ def test_shared_queries_and_pipeline_give_the_reference_pairs(monkeypatch):
     expected = candidate_links(*args)
     monkeypatch.setattr(network, "TASK_QUERIES", 37)
     monkeypatch.setattr(network, "LOOKAHEAD_BYTES", 1)  # two stages ahead
-    never = Future()  # the kernels "still loading": every compiled step in this thread
+    never = threading.Event()  # the kernels "still loading": every compiled step deferred
     with ThreadPoolExecutor(2) as pool:
         for kwargs in ({}, {"sites": sites}, {"ready": never}, {"sites": sites, "pool": pool}):
             first, second = network._candidate_pairs(*args, **kwargs)
@@ -183,7 +185,9 @@ def test_warm_kernels_load_what_the_build_calls():
 
 def test_pairs_clear_agrees_with_segments_clear():
     """The build's clearance kernel gives :meth:`PrismIndex.segments_clear`'s answers on
-    random segments, axis-parallel ones and ones ending on grid-cell lines."""
+    random segments, axis-parallel ones and ones ending on grid-cell lines, in random
+    order and sorted by their first end (as the build passes them: consecutive segments
+    share an end and often a blocker, which the kernel tests first)."""
     city = virtual_city(5)
     index = city.prism_index(5.0)
     rng = np.random.default_rng(4)
@@ -202,6 +206,11 @@ def test_pairs_clear_agrees_with_segments_clear():
     expected = index.segments_clear(xyz[first], xyz[second])
     assert 0.05 < expected.mean() < 0.95
     assert np.array_equal(index.pairs_clear(xyz, first, second), expected)
+    order = np.lexsort((second, first))
+    blocked_after_blocked = ~expected[order][1:] & ~expected[order][:-1]
+    assert blocked_after_blocked.mean() > 0.1
+    assert np.array_equal(index.pairs_clear(xyz, first[order], second[order]),
+                          expected[order])
 
 
 @pytest.mark.parametrize("sectors", [0, 8])
@@ -213,3 +222,28 @@ def test_other_sector_counts_give_the_reference_pairs(sectors):
     args = (nodes, layer_index(nodes[:, 2], 10.0, 10.0), len(terminals), 12, 60, 250.0, 0.3)
     assert np.array_equal(_candidate_links(*args, sectors=sectors),
                           candidate_links(*args, sectors=sectors))
+
+
+def test_points_clear_nearby_agrees_with_points_clear():
+    """:meth:`City.points_clear_nearby` (the rooftop exits' test) gives
+    :meth:`City.points_clear`'s answers: on random points, and on the vertices of the
+    inflated footprints (exactly on their boundary), at and below the raised roofs."""
+    import shapely
+
+    city = virtual_city(5)
+    rng = np.random.default_rng(8)
+    x0, y0, x1, y1 = city.bounds
+    for margin in (0.5, 3.5, 5.0):
+        polys, roofs, _ = city.inflated(margin)
+        edge_xy = shapely.get_coordinates(shapely.get_exterior_ring(polys[:40]))
+        heights = np.repeat(roofs[:40], shapely.get_num_coordinates(
+            shapely.get_exterior_ring(polys[:40])))
+        xyz = np.concatenate([
+            np.column_stack([rng.uniform(x0, x1, 3000), rng.uniform(y0, y1, 3000),
+                             rng.uniform(0.0, 1.2 * city.heights_m.max(), 3000)]),
+            np.column_stack([edge_xy, heights]),
+            np.column_stack([edge_xy, heights + 1e-9])])
+        expected = city.points_clear(xyz, margin)
+        assert 0.05 < expected.mean() < 0.95
+        assert not expected[3000:3000 + len(edge_xy)].any()  # on the boundary: not clear
+        assert np.array_equal(city.points_clear_nearby(xyz, margin), expected)

@@ -153,7 +153,7 @@ def _objective(TOT, m, wd, wt):
     return wd * s + wt * mx
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _gain(wd, wt, dd, dt, t1, t2, omax, curmax):
     """Change of (objective, tie-break) of a move.
 
@@ -169,7 +169,7 @@ def _gain(wd, wt, dd, dt, t1, t2, omax, curmax):
     return wd * dd + wt * (mx - curmax), wd * dd + wt * dt
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _better(dp, ds, bdp, bds, tol):
     """Whether (dp, ds) beats the best so far (lexicographic, objective first)."""
     if dp < bdp - tol:
@@ -177,7 +177,7 @@ def _better(dp, ds, bdp, bds, tol):
     return dp <= bdp + tol and ds < bds - tol
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _acceptable(dp, ds, tol):
     """Whether a move improves: the objective drops, or stays and the tie-break drops."""
     return dp < -tol or (dp <= 0.0 and ds < -tol)
@@ -221,7 +221,7 @@ def _new_marks(m, terminals):
     return MK
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _stamp(MK, r):
     """Route ``r`` changed now."""
     if MK.shape[0] > 0:
@@ -237,7 +237,7 @@ def _stamp_all(MK):
         MK[1] = MK[0]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _unchanged(MK, m, op, x, r):
     """Whether route ``r`` is unchanged since operator ``op`` last tested anchor ``x``."""
     if MK.shape[0] == 0:
@@ -246,7 +246,7 @@ def _unchanged(MK, m, op, x, r):
     return t >= MK[2 + r] and t >= MK[1]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _tested(MK, m, op, x):
     """Operator ``op`` found no move for anchor ``x`` now."""
     if MK.shape[0] > 0:
@@ -353,7 +353,7 @@ def _top3(TOT, m):
     return v, ix
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _max_excl(v, ix, r1, r2):
     """Longest route time among routes other than ``r1`` and ``r2`` from :func:`_top3`."""
     for k in range(3):
@@ -383,6 +383,7 @@ def _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
             fly += 1
         _locate(R, K, m, d, RT, PS)
     kn = NB.shape[1]
+    CF = np.empty((CR.shape[0], 9))  # per candidate place, see below
     tv, tix = _top3(TOT, m)  # kept current: recomputed after each move only
     for r1 in range(m):
         i = np.int64(1)
@@ -425,11 +426,27 @@ def _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
                 if fresh:
                     i += 1
                     continue
+            # what a candidate's moves share whatever the segment's length: the route's
+            # totals, the longest other route and the legs at the place and to its first
+            # task (the same values the moves would read, read once)
+            s0 = R[r1, i]
+            for c in range(nc):
+                r2 = CR[c]
+                u = R[r2, CP[c]]
+                v = R[r2, CP[c] + 1]
+                CF[c, 0] = _max_excl(tv, tix, r1, r2)
+                CF[c, 1] = TOT[0, r2] - TOT[2, r2]
+                CF[c, 2] = TOT[1, r2] - TOT[3, r2]
+                CF[c, 3] = dist[u, v]
+                CF[c, 4] = time[u, v]
+                CF[c, 5] = dist[u, s0]
+                CF[c, 6] = time[u, s0]
+                CF[c, 7] = dist[s0, v]
+                CF[c, 8] = time[s0, v]
             for L in range(1, 4):
                 if i + L - 1 > k1:
                     break
                 prev = R[r1, i - 1]
-                s0 = R[r1, i]
                 sl = R[r1, i + L - 1]
                 nxt = R[r1, i + L]
                 rem_d = dist[prev, nxt] - dist[prev, s0] - dist[sl, nxt]
@@ -468,10 +485,10 @@ def _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
                             dk += 1
                         if fly + dk < lo or fly + dk > hi:
                             continue
-                    omax = _max_excl(tv, tix, r1, r2)
+                    omax = CF[c, 0]
                     # an idle route's raw totals are its start -> end leg, its effective 0
-                    base_d = TOT[0, r2] - TOT[2, r2]
-                    base_t = TOT[1, r2] - TOT[3, r2]
+                    base_d = CF[c, 1]
+                    base_t = CF[c, 2]
                     t2_in = TOT[1, r2] + w
                     u = R[r2, p]
                     v = R[r2, p + 1]
@@ -479,12 +496,12 @@ def _or_opt_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
                         if rev == 1 and L == 1:
                             break
                         if rev == 0:
-                            e_d = dist[u, s0] + dist[sl, v] - dist[u, v]
-                            e_t = time[u, s0] + time[sl, v] - time[u, v]
+                            e_d = CF[c, 5] + dist[sl, v] - CF[c, 3]
+                            e_t = CF[c, 6] + time[sl, v] - CF[c, 4]
                             sd, st = in_fd, in_ft
                         else:
-                            e_d = dist[u, sl] + dist[s0, v] - dist[u, v]
-                            e_t = time[u, sl] + time[s0, v] - time[u, v]
+                            e_d = dist[u, sl] + CF[c, 7] - CF[c, 3]
+                            e_t = time[u, sl] + CF[c, 8] - CF[c, 4]
                             sd, st = in_bd, in_bt
                         if r2 == r1:
                             dd = rem_d + e_d + sd - in_fd
@@ -742,20 +759,36 @@ def _two_opt_star_pass(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol,
     return moves
 
 
-@njit(cache=True)
-def _star_gain(R, K, PF, WK, TOT, dist, time, r1, i, r2, j, variant, wd, wt, omax, curmax):
-    """(objective, tie-break) change of the 2-opt* move cutting r1 after i and r2 after j
-    (:func:`_apply_star`), both routes flying; the same sums as
-    :func:`_two_opt_star_pass`."""
+@njit(cache=True, inline="always")
+def _star_anchor(R, K, PF, WK, TOT, dist, time, r1, i):
+    """What every 2-opt* move cutting r1 after i reads of r1 (:func:`_star_gain`): its
+    nodes ``(k1, a1, end1, b1, z1)`` and sums ``(hd_d, hd_t, w_tail1, d1, t1, PF[0..3, r1,
+    k1] and PF[0..3, r1, i + 1] interleaved, TOT[2, r1], TOT[3, r1])``, ``d1``/``t1`` r1's
+    distance/time when it keeps its head alone."""
     k1 = K[r1]
-    k2 = K[r2]
     a1 = R[r1, i]
     end1 = R[r1, k1 + 1]
-    start2 = R[r2, 0]
-    end2 = R[r2, k2 + 1]
     hd_d = PF[0, r1, i]
     hd_t = PF[2, r1, i] + WK[r1, i]
-    w_tail1 = WK[r1, k1] - WK[r1, i]
+    nodes = (k1, a1, end1, R[r1, i + 1], R[r1, k1])
+    sums = (hd_d, hd_t, WK[r1, k1] - WK[r1, i], hd_d + dist[a1, end1], hd_t + time[a1, end1],
+            PF[0, r1, k1], PF[0, r1, i + 1], PF[1, r1, k1], PF[1, r1, i + 1],
+            PF[2, r1, k1], PF[2, r1, i + 1], PF[3, r1, k1], PF[3, r1, i + 1],
+            TOT[2, r1], TOT[3, r1])
+    return nodes, sums
+
+
+@njit(cache=True, inline="always")
+def _star_gain(R, K, PF, WK, TOT, dist, time, nodes, sums, i, r2, j, variant, wd, wt, omax,
+               curmax):
+    """(objective, tie-break) change of the 2-opt* move cutting r1 after i and r2 after j
+    (:func:`_apply_star`), both routes flying, r1 read once per cut
+    (:func:`_star_anchor`); the same sums as :func:`_two_opt_star_pass`."""
+    k1, a1, end1, b1, z1 = nodes
+    hd_d, hd_t, w_tail1, d1_head, t1_head = sums[0], sums[1], sums[2], sums[3], sums[4]
+    k2 = K[r2]
+    start2 = R[r2, 0]
+    end2 = R[r2, k2 + 1]
     c2 = R[r2, j]
     nx2 = R[r2, j + 1]
     if variant == 0:
@@ -765,14 +798,12 @@ def _star_gain(R, K, PF, WK, TOT, dist, time, r1, i, r2, j, variant, wd, wt, oma
             t1 = hd_t + time[a1, nx2] + PF[2, r2, k2] - PF[2, r2, j + 1] \
                 + time[z2, end1] + WK[r2, k2] - WK[r2, j]
         else:
-            d1 = hd_d + dist[a1, end1]
-            t1 = hd_t + time[a1, end1]
+            d1 = d1_head
+            t1 = t1_head
         if i < k1:
-            z1 = R[r1, k1]
-            d2 = PF[0, r2, j] + dist[c2, R[r1, i + 1]] + PF[0, r1, k1] - PF[0, r1, i + 1] \
-                + dist[z1, end2]
-            t2 = PF[2, r2, j] + WK[r2, j] + time[c2, R[r1, i + 1]] + PF[2, r1, k1] \
-                - PF[2, r1, i + 1] + time[z1, end2] + w_tail1
+            d2 = PF[0, r2, j] + dist[c2, b1] + sums[5] - sums[6] + dist[z1, end2]
+            t2 = PF[2, r2, j] + WK[r2, j] + time[c2, b1] + sums[9] - sums[10] \
+                + time[z1, end2] + w_tail1
         else:
             d2 = PF[0, r2, j] + dist[c2, end2]
             t2 = PF[2, r2, j] + WK[r2, j] + time[c2, end2]
@@ -783,24 +814,21 @@ def _star_gain(R, K, PF, WK, TOT, dist, time, r1, i, r2, j, variant, wd, wt, oma
             t1 = hd_t + time[a1, c2] + PF[3, r2, j] - PF[3, r2, 1] + time[f2, end1] \
                 + WK[r2, j]
         else:
-            d1 = hd_d + dist[a1, end1]
-            t1 = hd_t + time[a1, end1]
+            d1 = d1_head
+            t1 = t1_head
         if i < k1:
-            b1 = R[r1, i + 1]
-            z1 = R[r1, k1]
-            d2 = dist[start2, z1] + PF[1, r1, k1] - PF[1, r1, i + 1] + dist[b1, nx2]
-            t2 = time[start2, z1] + PF[3, r1, k1] - PF[3, r1, i + 1] + w_tail1 \
-                + time[b1, nx2]
+            d2 = dist[start2, z1] + sums[7] - sums[8] + dist[b1, nx2]
+            t2 = time[start2, z1] + sums[11] - sums[12] + w_tail1 + time[b1, nx2]
         else:
             d2 = dist[start2, nx2]
             t2 = time[start2, nx2]
         d2 += PF[0, r2, k2 + 1] - PF[0, r2, j + 1]
         t2 += PF[2, r2, k2 + 1] - PF[2, r2, j + 1] + WK[r2, k2] - WK[r2, j]
-    return _gain(wd, wt, d1 + d2 - TOT[2, r1] - TOT[2, r2], t1 + t2 - TOT[3, r1] - TOT[3, r2],
+    return _gain(wd, wt, d1 + d2 - sums[13] - TOT[2, r2], t1 + t2 - sums[14] - TOT[3, r2],
                  t1, t2, omax, curmax)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _star_valid(k1, i, k2, j, variant):
     """Whether the 2-opt* move leaves both routes with a task and changes them."""
     if j < 0 or j > k2:
@@ -849,6 +877,7 @@ def _two_opt_star_granular(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol, 
                     continue
             curmax = max(tv[0], 0.0)
             bdp, bds, br2, bj, bv = 0.0, 0.0, np.int64(-1), np.int64(-1), np.int64(-1)
+            nodes, sums = _star_anchor(R, K, PF, WK, TOT, dist, time, r1, i)
             for side in range(2):
                 # side 0: new edges from a = R[r1, i]; side 1: from b = R[r1, i + 1]
                 x = R[r1, i + side]
@@ -867,8 +896,8 @@ def _two_opt_star_granular(R, K, PF, WK, TOT, dist, time, work, m, wd, wt, tol, 
                         j = PS[v] - 1 if (variant == 0) == (side == 0) else PS[v]
                         if not _star_valid(k1, i, K[r2], j, variant):
                             continue
-                        dp, ds = _star_gain(R, K, PF, WK, TOT, dist, time, r1, i, r2, j,
-                                            variant, wd, wt, omax, curmax)
+                        dp, ds = _star_gain(R, K, PF, WK, TOT, dist, time, nodes, sums, i,
+                                            r2, j, variant, wd, wt, omax, curmax)
                         if _acceptable(dp, ds, tol) and _better(dp, ds, bdp, bds, tol):
                             bdp, bds, br2, bj, bv = dp, ds, r2, j, np.int64(variant)
             if br2 < 0:
