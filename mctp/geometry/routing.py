@@ -325,8 +325,12 @@ class RouteTable:
         search cut there), else the first limit that reaches it on the ladder: at least
         :data:`ON_DEMAND_LIMIT_FACTOR` times the straight-line bound plus
         :data:`ON_DEMAND_LIMIT_PLUS_S`, rounded up to a quarter power of two, then
-        doubled (``inf`` past 1e7 s)."""
-        if math.isinf(limit) or reaches(limit):
+        doubled (``inf`` past 1e7 s). A limit below the straight-line bound cannot
+        reach ``target`` (no route is faster than the bound), so no search is run to
+        find that out: a leg built on demand beyond its source's limit costs one
+        search instead of two."""
+        if math.isinf(limit) or (not self._below_bound(source, target, limit)
+                                 and reaches(limit)):
             return limit
         if self.line_bound_s is not None:
             limit = max(limit, ON_DEMAND_LIMIT_FACTOR * float(self.line_bound_s[source, target])
@@ -337,6 +341,12 @@ class RouteTable:
                 return limit
             limit = 2.0 * limit if limit < 1e7 else math.inf
         return limit
+
+    def _below_bound(self, source: int, target: int, limit: float) -> bool:
+        """Whether ``limit`` is below the straight-line bound of ``source -> target``
+        (with a relative margin of 1e-6 for the rounding of the routes' times)."""
+        return (self.line_bound_s is not None
+                and float(self.line_bound_s[source, target]) * (1.0 - 1e-6) > limit)
 
     def within_source_limit(self, source: int, target: int) -> bool:
         """Whether the route to ``target`` comes from ``source``'s own search (always, but
