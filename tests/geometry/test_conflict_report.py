@@ -155,7 +155,9 @@ def test_report_matches_sampling(a, b, shift, rules, cuts):
                & (times[:, None] <= spans[:, 1] + 1e-9)).any(axis=1)
     r = rules.separation_m
     tolerance = max_gauge_rate(a, b, rules) * 0.002 + 1e-6
-    assert not ((values < r) & ~covered).any(), "a sampled conflict is not reported"
+    # a grazing contact sampled a rounding error inside the separation is no conflict
+    # that an exact report must list (seen: a Hypothesis example touching at 20.0 m)
+    assert not ((values < r - 1e-9) & ~covered).any(), "a sampled conflict is not reported"
     assert not (covered & (values > r + tolerance)).any(), "a reported time is clear"
     for c in report.conflicts:
         inside = (times >= c.t_start_s) & (times <= c.t_end_s)
