@@ -460,7 +460,7 @@ def _run_cbc(milp: HoldingMilp, time_limit_s: float | None, mip_gap: float,
         options["maxNodes"] = int(work.nodes)
     res = opt.solve(m, options=options, load_solutions=False)
     term = res.solver.termination_condition
-    if term in (TerminationCondition.infeasible, TerminationCondition.infeasibleOrUnbounded):
+    if _cbc_proved_infeasible(res):
         return "infeasible", None, None
     bound = getattr(res.problem, "lower_bound", None)
     bound = float(bound) if bound is not None and math.isfinite(float(bound)) else None
@@ -470,6 +470,17 @@ def _run_cbc(milp: HoldingMilp, time_limit_s: float | None, mip_gap: float,
     x = np.array([pyo.value(m.x[j]) if m.x[j].value is not None else 0.0 for j in range(n)])
     return ("optimal" if term == TerminationCondition.optimal else _cbc_stop(term, work)), x, \
         bound
+
+
+def _cbc_proved_infeasible(res) -> bool:
+    """Whether CBC proved the problem infeasible: an infeasible termination that is not
+    an aborted run (CBC cut by its time limit early, before its first LP ended, can come
+    back through Pyomo as infeasible with the status ``aborted``: nothing is proven)."""
+    from pyomo.opt import SolverStatus, TerminationCondition
+
+    return (res.solver.termination_condition in (TerminationCondition.infeasible,
+                                                 TerminationCondition.infeasibleOrUnbounded)
+            and res.solver.status != SolverStatus.aborted)
 
 
 def _cbc_stop(term, work: WorkLimit | None) -> str:

@@ -95,3 +95,26 @@ def test_work_limit_rides_along_a_time_limit():
     assert not TINY(0.0)
     with pytest.raises(InputError, match="work limit"):
         WorkLimit(nodes=0, deterministic_s=1.0)
+
+
+def test_cbc_infeasible_only_when_proven():
+    """CBC's infeasible termination counts only when the run was not aborted: a run cut
+    by its time limit before its first LP ended proves nothing (seen on CI with a 0.05 s
+    limit: reported as an infeasible holding problem)."""
+    from types import SimpleNamespace
+
+    from pyomo.opt import SolverStatus, TerminationCondition
+
+    from mctp.solvers.lower.pyomo_milp import _cbc_proved_infeasible
+
+    def result(term, status):
+        return SimpleNamespace(solver=SimpleNamespace(termination_condition=term,
+                                                      status=status))
+
+    assert _cbc_proved_infeasible(result(TerminationCondition.infeasible, SolverStatus.warning))
+    assert _cbc_proved_infeasible(result(TerminationCondition.infeasibleOrUnbounded,
+                                         SolverStatus.ok))
+    assert not _cbc_proved_infeasible(result(TerminationCondition.infeasible,
+                                             SolverStatus.aborted))
+    assert not _cbc_proved_infeasible(result(TerminationCondition.maxTimeLimit,
+                                             SolverStatus.aborted))
