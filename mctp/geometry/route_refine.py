@@ -34,19 +34,8 @@ def walk_back(pred, source, target):
 @njit(cache=True)
 def walk_forward(succ, source, target):
     """Nodes of the path from ``source`` to ``target`` along a backward search's
-    successors."""
-    count = 1
-    v = source
-    while v != target:
-        v = succ[v]
-        count += 1
-    out = np.empty(count, dtype=np.int64)
-    v = source
-    for i in range(count):
-        out[i] = v
-        if i < count - 1:
-            v = succ[v]
-    return out
+    successors (:func:`walk_back` from ``target`` to ``source``, reversed)."""
+    return walk_back(succ, target, source)[::-1].copy()
 
 
 @njit(cache=True)
