@@ -194,8 +194,11 @@ class FlightData:
             workers = min(os.cpu_count() or 1, 2) if len(todo) >= PARALLEL_ON_DEMAND_LEGS \
                 else 1
         if workers <= 1 or not fork_pool_allowed():
-            for k, j in todo:
-                self.leg(k, j)
+            for lo in range(0, len(todo), PROBED_LEGS):
+                # their searches first, several terminals a call (the same routes)
+                sparse.probe_pairs(self.routes, todo[lo:lo + PROBED_LEGS])
+                for k, j in todo[lo:lo + PROBED_LEGS]:
+                    self.leg(k, j)
             return len(todo)
         builder = LegBuilder(self.routes, self.city, self.limits, self.refiner)
         for (k, j), (xyz, t_s, xyz_m) in zip(todo, sparse.build_pairs(builder, todo, workers),
@@ -430,6 +433,11 @@ PARALLEL_ABOVE_LEGS = 3000
 
 #: :meth:`FlightData.build_missing` builds on several processes from this many legs on.
 PARALLEL_ON_DEMAND_LEGS = 60
+
+#: :meth:`FlightData.build_missing` runs the searches of this many legs at a time
+#: before building them (:func:`mctp.geometry.sparse_legs.probe_pairs`; their searches
+#: stay within the :data:`mctp.geometry.routing.ON_DEMAND_ROWS` that a table keeps).
+PROBED_LEGS = 16
 
 
 class LegBuilder:

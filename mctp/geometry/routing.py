@@ -165,6 +165,23 @@ class RouteTable:
             return None
         return found
 
+    def _alternative_search(self, key: tuple, node: int, time_s: float) -> np.ndarray:
+        """Run the alternative search ``key`` (``(terminal, limit, ["to",]
+        "alternative")``) cut just beyond the route time ``time_s`` to ``node`` (no
+        alternative route is slower, :func:`_alternative_matrix`), in full when that
+        falls short of ``node``, and keep it as the search at its limit (as
+        :meth:`search_many` keeps cut searches): the same alternative route to ``node``,
+        and to every node it reaches."""
+        limit = key[1]
+        matrix = self._matrix("alternative_to" if "to" in key[2:] else "alternative")
+        cut = min(limit, time_s * (1.0 + 1e-9) + 1e-9) if math.isfinite(time_s) else limit
+        while True:
+            _, pred = dijkstra(matrix, directed=True, indices=key[0],
+                               return_predecessors=True, limit=cut)
+            if cut >= limit or pred[node] >= 0 or node == key[0]:
+                return self._keep(key, pred.astype(np.int32))
+            cut = limit
+
     def search_many_to(self, targets, limit, alternative: bool = False,
                        cut: float | None = None) -> None:
         """:meth:`search_to` for several targets in one call (``limit``: one for all, or
@@ -184,9 +201,8 @@ class RouteTable:
         return found
 
     def _target_search_limit(self, source: int, target: int, limit: float) -> float:
-        return self._reaching_limit(
-            source, target, limit,
-            lambda lim: bool(np.isfinite(self.search_to(target, lim)[0][source])))
+        return self._reaching_limit(source, target, limit,
+                                    lambda lim: self._reaches(target, source, lim, True))
 
     def search(self, source: int, limit: float = math.inf) -> tuple[np.ndarray, np.ndarray]:
         """Route times and predecessors from terminal ``source``, searched up to ``limit``
@@ -316,9 +332,62 @@ class RouteTable:
         return found
 
     def _search_limit(self, source: int, target: int, limit: float) -> float:
-        return self._reaching_limit(
-            source, target, limit,
-            lambda lim: bool(np.isfinite(self.search(source, lim)[0][target])))
+        return self._reaching_limit(source, target, limit,
+                                    lambda lim: self._reaches(source, target, lim, False))
+
+    def probe(self, terminals, cut: float, backwards: bool = False) -> None:
+        """Run the searches from ``terminals`` (``backwards``: into them) cut at ``cut``
+        in one call and keep them as *probes*, searches kept for the routes they reach.
+
+        A route that a probe reaches is the route of every search from its terminal
+        that reaches its node: a Dijkstra search cut earlier or later scans the same
+        nodes in the same order up to the nearer cut (checked to the bit on the
+        real-scale and virtual cities, ``tests/geometry/test_on_demand_batch.py``), so a
+        probe tells the
+        route, its time and which limits of the ladder (:meth:`search_limit`) reach it,
+        and one that falls short tells that no limit up to its cut does. Routes are
+        looked up as before (:meth:`route_nodes`, :meth:`time`), they just cost no
+        search of their own when a probe reaches them
+        (:func:`mctp.geometry.sparse_legs.probe_pairs` runs the probes of the legs
+        built on demand, several sources a call).
+        """
+        self._search_batch(_per_terminal(terminals, cut), "to" if backwards else "time_s",
+                           _PROBE_TAGS[backwards], False)
+
+    def probed(self, terminal: int, node: int, backwards: bool = False
+               ) -> tuple[tuple[np.ndarray, np.ndarray] | None, float]:
+        """The kept probe of ``terminal`` (``backwards``: into it) that reaches ``node``
+        (``None``: none does) and the farthest cut of its probes (-1: none is kept)."""
+        tag, widest = _PROBE_TAGS[backwards], -1.0
+        for key, row in self._rows.items():
+            if key[0] == terminal and key[2:] == tag:
+                if np.isfinite(row[0][node]):
+                    return row, key[1]
+                widest = max(widest, key[1])
+        return None, widest
+
+    def _reaches(self, terminal: int, node: int, limit: float, backwards: bool) -> bool:
+        """Whether the search from ``terminal`` (``backwards``: into it) cut at ``limit``
+        reaches ``node``: told by a kept probe (:meth:`probe`) when one tells, else
+        searched."""
+        row, widest = self.probed(terminal, node, backwards)
+        if row is not None:  # the route's time: the search reaches it from that limit on
+            return bool(row[0][node] <= limit)
+        if widest >= limit:
+            return False
+        found = self.search_to(terminal, limit) if backwards else self.search(terminal, limit)
+        return bool(np.isfinite(found[0][node]))
+
+    def _route_row(self, terminal: int, node: int, limit: float, backwards: bool
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """Times and predecessors (``backwards``: successors) of the search from
+        ``terminal`` (into it) cut at ``limit``, or of a kept probe that reaches
+        ``node``: the same route to it (:meth:`probe`)."""
+        if ((terminal, limit, "to") if backwards else (terminal, limit)) not in self._rows:
+            row, _ = self.probed(terminal, node, backwards)
+            if row is not None:
+                return row
+        return self.search_to(terminal, limit) if backwards else self.search(terminal, limit)
 
     def _reaching_limit(self, source: int, target: int, limit: float, reaches) -> float:
         """``limit`` when ``reaches(limit)`` (the route source -> target is found by a
@@ -332,15 +401,20 @@ class RouteTable:
         if math.isinf(limit) or (not self._below_bound(source, target, limit)
                                  and reaches(limit)):
             return limit
-        if self.line_bound_s is not None:
-            limit = max(limit, ON_DEMAND_LIMIT_FACTOR * float(self.line_bound_s[source, target])
-                        + ON_DEMAND_LIMIT_PLUS_S)
-        limit = 2.0 ** (math.ceil(4.0 * math.log2(max(limit, 1.0))) / 4.0)
+        limit = self.ladder_start(source, target, limit)
         while not math.isinf(limit):
             if reaches(limit):
                 return limit
             limit = 2.0 * limit if limit < 1e7 else math.inf
         return limit
+
+    def ladder_start(self, source: int, target: int, limit: float) -> float:
+        """The first limit of the ladder of :meth:`_reaching_limit` above ``limit``, the
+        terminal's own limit, for the route ``source -> target`` (no search needed)."""
+        if self.line_bound_s is not None:
+            limit = max(limit, ON_DEMAND_LIMIT_FACTOR * float(self.line_bound_s[source, target])
+                        + ON_DEMAND_LIMIT_PLUS_S)
+        return 2.0 ** (math.ceil(4.0 * math.log2(max(limit, 1.0))) / 4.0)
 
     def _below_bound(self, source: int, target: int, limit: float) -> bool:
         """Whether ``limit`` is below the straight-line bound of ``source -> target``
@@ -363,35 +437,38 @@ class RouteTable:
         tables: of the search that serves ``target``, see the class)."""
         if self.time_s is not None:
             return self.time_s[source], self.predecessors[source]
-        limit = math.inf if target is None else self.search_limit(source, target)
-        return self.search(source, limit)
+        if target is None:
+            return self.search(source, math.inf)
+        return self._route_row(source, target, self.search_limit(source, target), False)
 
     def time(self, source: int, target: int) -> float:
         """Shortest route time from terminal ``source`` to node ``target``."""
         if self.backwards(target):
-            return float(self.search_to(target, self.target_search_limit(source, target))[0][
-                source])
+            return float(self._into(source, target)[0][source])
         return float(self.row(source, target)[0][target])
+
+    def _into(self, source: int, target: int) -> tuple[np.ndarray, np.ndarray]:
+        """Times and successors of the backwards search from ``target`` that serves the
+        route from ``source``."""
+        return self._route_row(target, source, self.target_search_limit(source, target), True)
 
     def alternative_node_path(self, source: int, target: int) -> np.ndarray:
         """Node indices of the alternative route from terminal ``source`` to ``target``."""
         if self.alternative_predecessors is not None:
             return self._walk(self.alternative_predecessors[source], source, target)
         if self.backwards(target):
-            limit = self.target_search_limit(source, target)
-            succ = self._alternative_kept((int(target), float(limit), "to", "alternative"),
-                                          int(source))
+            key = (int(target), float(self.target_search_limit(source, target)), "to",
+                   "alternative")
+            succ = self._alternative_kept(key, int(source))
             if succ is None:
-                succ = self.search_to(target, limit, True)
+                succ = self._alternative_search(key, int(source), self.time(source, target))
             return self._walk_forward(succ, source, target)
         if self.source_limit_s is not None:
             # alternative weights never exceed link times: the route's own limit suffices
             key = (int(source), self.search_limit(source, target), "alternative")
             pred = self._alternative_kept(key, int(target))
             if pred is None:
-                _, pred = dijkstra(self._matrix("alternative"), directed=True, indices=key[0],
-                                   return_predecessors=True, limit=key[1])
-                pred = self._keep(key, pred.astype(np.int32))
+                pred = self._alternative_search(key, int(target), self.time(source, target))
             return self._walk(pred, source, target)
         # alternative weights never exceed link times, so the search can stop at the
         # network route's time: short legs explore a small ball only
@@ -418,7 +495,7 @@ class RouteTable:
     def route_nodes(self, source: int, target: int) -> tuple[np.ndarray, float]:
         """:meth:`node_path` and :meth:`time` of the route, from one look-up."""
         if self.backwards(target):
-            times, succ = self.search_to(target, self.target_search_limit(source, target))
+            times, succ = self._into(source, target)
             t = float(times[source])
             return self._walk_forward(succ, source, target, t), t
         times, pred = self.row(source, target)
@@ -459,6 +536,10 @@ def _per_terminal(terminals, limit) -> list[tuple[int, float]]:
 
 #: Searches an on-demand :class:`RouteTable` keeps (the least recently used go first).
 ON_DEMAND_ROWS = 64
+
+#: The tags of the keys :meth:`RouteTable.probe` keeps its searches under (by
+#: ``backwards``).
+_PROBE_TAGS = {False: ("probe",), True: ("to", "probe")}
 
 #: A route beyond its source's limit is searched up to this factor times its
 #: straight-line bound plus :data:`ON_DEMAND_LIMIT_PLUS_S` (rounded up, see

@@ -373,6 +373,72 @@ def search_jobs(table, jobs: list[LegJob]) -> list[float]:
     return limits
 
 
+def probe_pairs(table, pairs: list[tuple[int, int]]) -> None:
+    """Run the searches that the routes of ``pairs`` (legs built on demand) need, in few
+    calls, before their legs are built (:meth:`mctp.geometry.flight_data.FlightData.build_missing`).
+
+    Each leg's route comes from a search from its source (backwards: into its target)
+    at a limit of a ladder that starts at the terminal's own limit
+    (:meth:`~mctp.geometry.routing.RouteTable.search_limit`): one search may fall short
+    and the next run further, and a far limit scans far more than the route needs.
+    Here each terminal gets one *probe* (:meth:`~mctp.geometry.routing.RouteTable.probe`)
+    cut just beyond its legs (:func:`first_cut_s`'s margin on their straight-line
+    bounds, on the ladder of :func:`cut_rung`, at most where the ladder starts), which
+    tells every leg it reaches its route and limit without another search; the probes
+    of one direction run in a few calls (:func:`call_groups`). Then the alternative
+    searches that the legs within their terminal's limit ask for run the same way, each
+    cut just beyond its routes (:func:`probe_alternatives`). The routes, their limits
+    and so the legs are the same as without the probes; a leg a probe falls short of
+    runs the ladder's own searches.
+    """
+    if table.line_bound_s is None or table.source_limit_s is None:
+        return
+    cuts: dict = {}  # (backwards, terminal) -> the farthest cut its legs ask for
+    for k, j in pairs:
+        back = table.backwards(j)
+        terminal, node = (j, k) if back else (k, j)
+        if table.probed(terminal, node, back)[0] is not None:
+            continue
+        own = float((table.target_limit_s if back else table.source_limit_s)[terminal])
+        bound = float(table.line_bound_s[k, j])
+        cut = min(cut_rung(FIRST_CUT_FACTOR * bound + FIRST_CUT_PLUS_S),
+                  table.ladder_start(k, j, own))
+        cuts[back, terminal] = max(cuts.get((back, terminal), 0.0), cut)
+    for back in (True, False):
+        mine = [(terminal, cut) for (b, terminal), cut in cuts.items() if b == back]
+        for group in call_groups([c for _, c in mine], [math.inf] * len(mine)):
+            table.probe([mine[g][0] for g in group], max(mine[g][1] for g in group), back)
+    probe_alternatives(table, pairs)
+
+
+def probe_alternatives(table, pairs: list[tuple[int, int]]) -> None:
+    """The alternative searches that :func:`mctp.geometry.routing.flown_route` asks for
+    the legs ``pairs`` (those within their terminal's own limit and slower than
+    :data:`~mctp.geometry.routing.REFINE_ABOVE_BOUND` times their straight-line bound),
+    run in few calls, each terminal's cut just beyond its slowest such route and kept as
+    the search at its limit (:meth:`~mctp.geometry.routing.RouteTable.search_many`)."""
+    asked: dict = {}  # (backwards, terminal, limit) -> cut
+    for k, j in pairs:
+        if not table.within_source_limit(k, j):
+            continue
+        t = table.time(k, j)
+        if not (math.isfinite(t) and t > REFINE_ABOVE_BOUND * float(table.line_bound_s[k, j])
+                * (1.0 - 1e-6)):
+            continue
+        back = table.backwards(j)
+        terminal = j if back else k
+        limit = table.target_search_limit(k, j) if back else table.search_limit(k, j)
+        key = (back, terminal, float(limit))
+        asked[key] = max(asked.get(key, 0.0), min(cut_rung(t * (1.0 + 1e-9) + 1e-9), limit))
+    for back in (True, False):
+        mine = [(terminal, limit, cut) for (b, terminal, limit), cut in asked.items()
+                if b == back]
+        many = table.search_many_to if back else table.search_many
+        for group in call_groups([c for *_, c in mine], [x for _, x, _ in mine]):
+            many([mine[g][0] for g in group], [mine[g][1] for g in group], alternative=True,
+                 cut=max(mine[g][2] for g in group))
+
+
 def build_jobs(builder, jobs: list[LegJob]) -> list:
     """:func:`build_job` for a group of jobs, their searches run together first
     (:func:`search_jobs`)."""
