@@ -342,14 +342,13 @@ class RouteTable:
         A route that a probe reaches is the route of every search from its terminal
         that reaches its node: a Dijkstra search cut earlier or later scans the same
         nodes in the same order up to the nearer cut (checked to the bit on the
-        real-scale and virtual cities, ``tests/geometry/test_on_demand_batch.py``), so a
-        probe tells the
-        route, its time and which limits of the ladder (:meth:`search_limit`) reach it,
-        and one that falls short tells that no limit up to its cut does. Routes are
-        looked up as before (:meth:`route_nodes`, :meth:`time`), they just cost no
-        search of their own when a probe reaches them
+        real-scale and virtual cities, ``tests/geometry/test_on_demand_batch.py``). So
+        a probe tells the route, its time and which limits of the ladder
+        (:meth:`search_limit`) reach it, and one that falls short tells that no limit
+        up to its cut does. Routes are looked up as before (:meth:`route_nodes`,
+        :meth:`time`); they cost no search of their own when a probe reaches them
         (:func:`mctp.geometry.sparse_legs.probe_pairs` runs the probes of the legs
-        built on demand, several sources a call).
+        built on demand, several terminals a call).
         """
         self._search_batch(_per_terminal(terminals, cut), "to" if backwards else "time_s",
                            _PROBE_TAGS[backwards], False)

@@ -375,7 +375,8 @@ def search_jobs(table, jobs: list[LegJob]) -> list[float]:
 
 def probe_pairs(table, pairs: list[tuple[int, int]]) -> None:
     """Run the searches that the routes of ``pairs`` (legs built on demand) need, in few
-    calls, before their legs are built (:meth:`mctp.geometry.flight_data.FlightData.build_missing`).
+    calls, before their legs are built
+    (:meth:`mctp.geometry.flight_data.FlightData.build_missing`).
 
     Each leg's route comes from a search from its source (backwards: into its target)
     at a limit of a ladder that starts at the terminal's own limit
@@ -401,6 +402,8 @@ def probe_pairs(table, pairs: list[tuple[int, int]]) -> None:
             continue
         own = float((table.target_limit_s if back else table.source_limit_s)[terminal])
         bound = float(table.line_bound_s[k, j])
+        if not math.isfinite(bound):
+            continue
         cut = min(cut_rung(FIRST_CUT_FACTOR * bound + FIRST_CUT_PLUS_S),
                   table.ladder_start(k, j, own))
         cuts[back, terminal] = max(cuts.get((back, terminal), 0.0), cut)
