@@ -181,7 +181,10 @@ class FlightData:
     def build_missing(self, pairs, workers: int | None = None) -> int:
         """Build the legs of ``pairs`` that are not built yet (e.g. a plan's estimated
         legs), grouped by source, on ``workers`` processes (``None``: both cores from
-        :data:`PARALLEL_ON_DEMAND_LEGS` legs on; the legs do not depend on it).
+        :data:`PARALLEL_ON_DEMAND_LEGS` legs on; the legs do not depend on it). Built
+        here, :data:`PROBED_LEGS` at a time, their route searches run first, several
+        terminals a call (:func:`mctp.geometry.sparse_legs.probe_pairs`: the same
+        routes, fewer and shorter searches).
 
         Returns
         -------
