@@ -48,12 +48,19 @@ def _run(n_tasks: int, seed: int, dense: bool, params: dict, validate_plan: bool
     from mctp.bilevel import solve
     from mctp.geometry.flight_data import FlightData
     from mctp.geometry.network import network_for
+    from mctp.kernel_loading import load_later, solver_modules
     from mctp.scenario_presets import real_scale
+    from mctp.solvers.registry import get_lower, get_upper
 
     start = time.perf_counter()
     scenario = real_scale(seed=seed, n_tasks=n_tasks, n_stations=max(n_tasks // 10, 1))
     t1 = time.perf_counter()
     cpu1 = _cpu_s()
+    # as mctp.bilevel.solve does before it builds the geometry: the backends are loaded
+    # and the search's kernels asked for (they load while the flight data's workers run)
+    get_upper("deap").load()
+    get_lower("highs").load()
+    load_later(solver_modules("deap", loop_lower or "highs"))
     network = network_for(scenario)
     t2 = time.perf_counter()
     cpu2 = _cpu_s()

@@ -35,6 +35,7 @@ from mctp.fingerprint import combine, fingerprint_parts
 from mctp.geometry.conflicts import ForbiddenOffsetCache, conflict_report
 from mctp.geometry.flight_data import FlightData
 from mctp.geometry.geometry_cache import cached_flight_data
+from mctp.kernel_loading import load_later, solver_modules
 from mctp.kernel_warmup import wait_for_warm_up
 from mctp.models.built_legs import on_built_legs, plan_legs
 from mctp.models.lower import build_holding_problem, check_holds
@@ -299,6 +300,8 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
         loop_name = "none"
     solve_loop = None if loop_name == "none" else get_lower(loop_name).load()
     parts = _fingerprint_in_background(scenario)
+    # the search's kernels load from numba's cache while the geometry's workers run
+    load_later(solver_modules(upper, loop_name))
     t0 = time.perf_counter()
     geometry = {"geometry_cache": "given"}
     if flight_data is None:  # geometry cache (issue 11)

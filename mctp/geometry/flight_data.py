@@ -43,6 +43,7 @@ from mctp.geometry.network import ControlNetwork, network_for
 from mctp.geometry.process_pool import fork_pool_allowed
 from mctp.geometry.routing import RouteRefiner, RouteTable, best_route, flown_route
 from mctp.geometry.trajectory import Trajectory, time_optimal_trajectory
+from mctp.kernel_loading import while_workers_run
 from mctp.progress import progress_steps
 from mctp.scenario_types import FlightDataSettings
 
@@ -513,7 +514,7 @@ def build_legs(builder: LegBuilder, pairs: np.ndarray, workers: int | None = Non
         chunks = [pairs[lo:lo + chunk] for lo in range(1, len(pairs), chunk)]
         _WORKER_BUILDER = builder
         try:
-            with mp.get_context("fork").Pool(workers) as pool:
+            with mp.get_context("fork").Pool(workers) as pool, while_workers_run():
                 done = pool.imap(_build_chunk, chunks)
                 for part, result in zip(chunks, progress_steps(
                         done, "building leg trajectories", enabled=progress,

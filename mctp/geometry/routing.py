@@ -31,6 +31,7 @@ from mctp.geometry.route_refine import (
     walk_back,
     walk_forward,
 )
+from mctp.kernel_loading import while_workers_run
 
 #: Vertical costs are multiplied by this in the alternative Dijkstra of :class:`RouteTable`.
 ALTERNATIVE_VERTICAL_WEIGHT = 0.6
@@ -490,7 +491,7 @@ def _dijkstra(matrix, sources: np.ndarray, workers: int) -> tuple[np.ndarray, np
     chunks = np.array_split(sources, 2 * workers)
     _WORKER_MATRIX = matrix
     try:
-        with mp.get_context("fork").Pool(workers) as pool:
+        with mp.get_context("fork").Pool(workers) as pool, while_workers_run():
             parts = pool.map(_dijkstra_chunk, chunks)
     finally:
         _WORKER_MATRIX = None

@@ -31,6 +31,7 @@ import numpy as np
 from mctp.geometry.near_routes import FIRST_LIMIT_FACTOR, FIRST_LIMIT_PLUS_S, rung_s
 from mctp.geometry.process_pool import fork_pool_allowed
 from mctp.geometry.routing import REFINE_ABOVE_BOUND
+from mctp.kernel_loading import while_workers_run
 from mctp.progress import progress_steps
 
 #: Estimated legs that sparse flight data builds anyway to calibrate the estimate.
@@ -453,7 +454,7 @@ def _on_pool(builder, work, items: list, workers: int, progress: bool, label: st
     _WORKER_BUILDER = builder
     try:
         if workers > 1 and len(items) > 1 and fork_pool_allowed():
-            with mp.get_context("fork").Pool(workers) as pool:
+            with mp.get_context("fork").Pool(workers) as pool, while_workers_run():
                 for part in progress_steps(pool.imap(work, items), label, enabled=progress,
                                            total=len(items)):
                     out += part

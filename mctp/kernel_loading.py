@@ -1,0 +1,116 @@
+"""Load cached numba kernels on a background thread while the geometry's workers run.
+
+Loading a kernel from numba's on-disk cache is serial work in the process that calls it
+first: about 0.3 s for the GA's and the hold loop's kernels on the 2-core machine, paid
+at the start of the search while the second core idles. While the flight data is built on
+forked workers the parent only waits for them, so :func:`while_workers_run` spends that
+wait loading what was asked for with :func:`load_later` (the CLI asks for its upper
+backend's kernels): the work moves from a serial stretch into one that already keeps both
+cores busy, and the search finds its kernels loaded.
+
+Only kernels with a valid cache entry for this machine are loaded (a stale or missing
+entry is left to the first call, which compiles as before), so nothing here compiles or
+changes a result. A fork while the thread holds numba's compiler lock would leave the
+child a lock that nobody releases: :func:`wait_for_loading` is called before every fork
+(:func:`mctp.geometry.process_pool.fork_pool_allowed`), and at exit.
+"""
+
+from __future__ import annotations
+
+import atexit
+import importlib
+import threading
+import time
+from contextlib import contextmanager, suppress
+
+_requested: list[str] = []  # modules whose kernels the next worker phase loads
+_loaded: set[str] = set()
+_thread: threading.Thread | None = None
+
+
+def load_later(names) -> None:
+    """Ask for ``names`` to be loaded during the next :func:`while_workers_run` phase (at
+    most once each): ``"module"`` is imported, ``"module:kernel"`` has its cached
+    signatures loaded (:func:`load_cached_kernel`); :func:`solver_modules` names what a
+    solve needs."""
+    for name in names:
+        if name not in _loaded and name not in _requested:
+            _requested.append(name)
+
+
+#: The GA's kernels that a search calls from Python (the others are compiled into them).
+GA_KERNELS = ("mctp.solvers.upper.decoder:decode_rows",
+              "mctp.solvers.upper.route_crossover:route_exchange",
+              "mctp.solvers.upper.local_search:improve_chromosome")
+#: The hold loop's kernels (the holding problem's exact conflicts).
+LOOP_KERNELS = ("mctp.geometry.conflicts_exact:_candidate_segment_pairs",
+                "mctp.geometry.conflicts_exact:_merge_sorted")
+
+
+def solver_modules(upper: str, lower: str = "none") -> list[str]:
+    """What a solve with these backends imports and runs, for :func:`load_later`: the
+    libraries the backends require, their modules, and for the GA (the one upper backend
+    with kernels) its kernels and, with a lower backend in its loop, the loop's."""
+    from mctp.solvers.registry import LOWER_BACKENDS, UPPER_BACKENDS
+
+    backends = [b for b in (UPPER_BACKENDS.get(upper), LOWER_BACKENDS.get(lower))
+                if b is not None]
+    names = [lib for b in backends for lib in b.requires] + [b.module for b in backends]
+    if upper == "deap":
+        names += [*GA_KERNELS, *(LOOP_KERNELS if lower != "none" else ())]
+    return list(dict.fromkeys(names))
+
+
+def load_cached_kernel(kernel) -> int:
+    """Load every signature of the ``cache=True`` numba ``kernel`` that numba's cache
+    holds for this machine and its code (nothing compiles); how many were loaded."""
+    cache = kernel._cache
+    codegen = kernel.targetctx.codegen()
+    loaded = 0
+    for key in cache._cache_file._load_index():  # {} when the index is stale
+        sig = key[0]
+        if cache._index_key(sig, codegen) == key and sig not in kernel.overloads:
+            kernel.compile(sig)
+            loaded += 1
+    return loaded
+
+
+def _load(names: list[str]) -> None:
+    """Import each ``module`` and load each ``module:kernel`` of ``names``."""
+    for name in names:
+        module, _, kernel = name.partition(":")
+        with suppress(Exception):  # loading ahead must never break a run
+            found = importlib.import_module(module)
+            if kernel:
+                load_cached_kernel(getattr(found, kernel))
+
+
+@contextmanager
+def while_workers_run():
+    """Context of a phase in which this process waits for its workers: the kernels asked
+    for with :func:`load_later` load on a background thread meanwhile (the thread is
+    not waited for here; the next fork, or the kernels' first call, waits as needed)."""
+    global _thread
+    if _requested and _thread is None:
+        modules = list(_requested)
+        _requested.clear()
+        _loaded.update(modules)
+        _thread = threading.Thread(target=_load, args=(modules,), name="mctp-kernel-loading",
+                                   daemon=True)
+        _thread.start()
+    yield
+
+
+def wait_for_loading() -> float:
+    """Wait until the background loading (if any) has finished; the seconds waited."""
+    global _thread
+    thread = _thread
+    if thread is None:
+        return 0.0
+    start = time.perf_counter()
+    thread.join()
+    _thread = None
+    return time.perf_counter() - start
+
+
+atexit.register(wait_for_loading)  # never leave numba mid-load at interpreter exit
