@@ -85,19 +85,39 @@ def _load(names: list[str]) -> None:
                 load_cached_kernel(getattr(found, kernel))
 
 
+def load_now(names) -> None:
+    """Load ``names`` (as in :func:`load_later`, those not asked for yet) on a background
+    thread from now on: for work that the caller's next steps need and that can overlap
+    them (numpy and shapely release the GIL, llvmlite too)."""
+    load_later(names)
+    _start()
+
+
+def _start() -> None:
+    """Start a thread on the names asked for (after the running one, if any)."""
+    global _thread
+    if not _requested:
+        return
+    names = list(_requested)
+    _requested.clear()
+    _loaded.update(names)
+    previous = _thread
+
+    def run() -> None:
+        if previous is not None:
+            previous.join()
+        _load(names)
+
+    _thread = threading.Thread(target=run, name="mctp-kernel-loading", daemon=True)
+    _thread.start()
+
+
 @contextmanager
 def while_workers_run():
     """Context of a phase in which this process waits for its workers: the kernels asked
     for with :func:`load_later` load on a background thread meanwhile (the thread is
     not waited for here; the next fork, or the kernels' first call, waits as needed)."""
-    global _thread
-    if _requested and _thread is None:
-        modules = list(_requested)
-        _requested.clear()
-        _loaded.update(modules)
-        _thread = threading.Thread(target=_load, args=(modules,), name="mctp-kernel-loading",
-                                   daemon=True)
-        _thread.start()
+    _start()
     yield
 
 

@@ -196,7 +196,7 @@ class FlightDataSettings:
     straight-line flight time); every other leg is a calibrated estimate until a plan
     uses it, when it is built (:meth:`mctp.geometry.flight_data.FlightData.compute`).
     Larger values build more legs up front: slower, and the search sees fewer estimates.
-    ``None`` (the default): by the number of tasks, 12 and 4 up to 200 tasks, 20 and 5
+    ``None`` (the default): by the number of tasks, 10 and 3 up to 200 tasks, 20 and 5
     above (:data:`mctp.geometry.flight_data.SPARSE_SIZES`).
     """
 

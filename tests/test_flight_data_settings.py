@@ -112,11 +112,11 @@ def test_changed_sizes_never_reuse_stale_legs(small, tmp_path, monkeypatch):
 
 
 def test_unset_sizes_follow_the_number_of_tasks(small):
-    """Unset ``[flight_data]`` sizes are 12 + 4 up to 200 tasks and 20 + 5 above; a set
+    """Unset ``[flight_data]`` sizes are 10 + 3 up to 200 tasks and 20 + 5 above; a set
     one wins on its own, the other still by size."""
     sized_sparse_sizes, sparse_sizes = flight_data.sized_sparse_sizes, flight_data.sparse_sizes
 
-    assert sized_sparse_sizes(1) == sized_sparse_sizes(200) == (12, 4)
+    assert sized_sparse_sizes(1) == sized_sparse_sizes(200) == (10, 3)
     assert sized_sparse_sizes(201) == sized_sparse_sizes(5000) == (20, 5)
 
     class Sized:  # sparse_sizes reads only these three of a scenario
@@ -126,9 +126,9 @@ def test_unset_sizes_follow_the_number_of_tasks(small):
             self.flight_data = settings
 
     assert flight_data.SPARSE_ABOVE_TERMINALS < 200
-    assert sparse_sizes(Sized(200, FlightDataSettings())) == (12, 4)
+    assert sparse_sizes(Sized(200, FlightDataSettings())) == (10, 3)
     assert sparse_sizes(Sized(1000, FlightDataSettings())) == (20, 5)
-    assert sparse_sizes(Sized(200, FlightDataSettings(nearest=30))) == (30, 4)
+    assert sparse_sizes(Sized(200, FlightDataSettings(nearest=30))) == (30, 3)
     assert sparse_sizes(Sized(1000, FlightDataSettings(station_nearest=2))) == (20, 2)
     half = dataclasses.replace(small, flight_data=FlightDataSettings(station_nearest=3))
     assert scenario_to_dict(half)["flight_data"] == {"station_nearest": 3}

@@ -75,3 +75,14 @@ def test_nothing_loads_without_a_worker_phase():
         print(json.dumps({{"after": len(route_refine.walk_back.overloads)}}))
     """)
     assert found["after"] == 0
+
+
+def test_every_named_kernel_is_a_cached_numba_kernel():
+    import importlib
+
+    from mctp.geometry.flight_data import LEG_KERNELS
+
+    for name in LEG_KERNELS + GA_KERNELS + LOOP_KERNELS:
+        module, _, kernel = name.partition(":")
+        found = getattr(importlib.import_module(module), kernel)
+        assert found._cache._cache_file is not None, name  # njit(cache=True)

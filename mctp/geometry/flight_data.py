@@ -43,7 +43,7 @@ from mctp.geometry.network import ControlNetwork, network_for
 from mctp.geometry.process_pool import fork_pool_allowed
 from mctp.geometry.routing import RouteRefiner, RouteTable, best_route, flown_route
 from mctp.geometry.trajectory import Trajectory, time_optimal_trajectory
-from mctp.kernel_loading import while_workers_run
+from mctp.kernel_loading import load_now, while_workers_run
 from mctp.progress import progress_steps
 from mctp.scenario_types import FlightDataSettings
 
@@ -253,6 +253,7 @@ class FlightData:
 
         start = time.perf_counter()
         network = network if network is not None else network_for(scenario, progress=progress)
+        load_now(LEG_KERNELS)  # they load while the searches are prepared
         if network.terminal_ids != scenario.terminal_ids:
             raise InputError("network: its terminals differ from the scenario's; rebuild it")
         announce_compilation(progress)
@@ -348,6 +349,7 @@ class FlightData:
         trajectories only when asked."""
         start = time.perf_counter()
         network = network if network is not None else network_for(scenario, progress=progress)
+        load_now(LEG_KERNELS)  # they load while the searches are prepared
         if network.terminal_ids != scenario.terminal_ids:
             raise InputError("network: its terminals differ from the scenario's; rebuild it")
         routes = RouteTable.compute(network, alternatives=True)
@@ -381,15 +383,16 @@ SPARSE_ABOVE_TERMINALS = 100
 
 #: The default sparse sizes by the number of tasks: ``(up to this many tasks, nearest,
 #: station_nearest)``, the first that holds (``None``: any number). Measured on the
-#: real-scale city (``benchmarks/scale.py --nearest K --station-nearest S``; GA
-#: 5 x 20, seeds 1-6): at 200 tasks 12 + 4 builds 4,350 legs against 20 + 5's 6,400,
-#: and its mean F is 1.002 times the dense pipeline's (20 + 5: 1.000; the seeds' own
-#: spread is 2-4%): the GA's moves there join each task to its 12 granular neighbours
-#: (:mod:`mctp.solvers.upper.ga_budget`), and the few legs of a plan beyond them are built
-#: on demand with short searches. At 2,000 tasks fewer legs up front (10 + 3) cost more
-#: than they save (the hold loop builds the far legs it needs, one search each) and
-#: F was worse, so above 200 tasks the sizes stay 20 + 5.
-SPARSE_SIZES = ((200, 12, 4), (None, 20, 5))
+#: real-scale city at 200 tasks (``benchmarks/scale.py --nearest K --station-nearest S``,
+#: seeds 1-6; F does not depend on the machine's load): 10 + 3 builds about 3,500 legs
+#: against 12 + 4's 4,350 and 20 + 5's 6,400, and its mean F is 0.994 times the dense
+#: pipeline's with the GA at 5 x 20 (12 + 4: 1.002, 20 + 5: 1.000, 10 + 4: 1.004, 8 + 4:
+#: 1.002 with one seed at 1.058) and 0.995 at the GA's defaults (12 + 4: 0.991, 10 + 4:
+#: 0.996); the seeds' own spread is 2-4%. The few legs of a plan beyond them are built on
+#: demand with short searches. At 2,000 tasks fewer legs up front (10 + 3) cost more
+#: than they save (the hold loop builds the far legs it needs, one search each) and F was
+#: worse, so above 200 tasks the sizes stay 20 + 5.
+SPARSE_SIZES = ((200, 10, 3), (None, 20, 5))
 
 
 def sized_sparse_sizes(n_tasks: int) -> tuple[int, int]:
@@ -425,6 +428,14 @@ def sparse_sizes(scenario, nearest: int | None | str = "auto",
         station_nearest = None
     return nearest, station_nearest
 
+
+#: The kernels that building a leg calls from Python (cached ones are loaded on a
+#: background thread as :meth:`FlightData.compute` starts: :func:`~mctp.kernel_loading.load_now`).
+LEG_KERNELS = tuple(f"mctp.geometry.{name}" for name in (
+    "route_refine:walk_back", "route_refine:walk_forward", "route_refine:polyline_time",
+    "route_refine:relevel", "route_refine:edges_meeting", "route_refine:refine",
+    "smoothing:_clean_route", "smoothing:_smooth_in_grid", "kinematics:_solve_profile",
+    "trajectory:_sample_in_time"))
 
 #: Legs are built on several processes from this many on (``workers=None``).
 PARALLEL_ABOVE_LEGS = 3000
