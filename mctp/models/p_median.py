@@ -1,9 +1,13 @@
 """The p-median problem: choose ``p`` sites minimising the total distance to demands.
 
 Used to place charging stations among rooftop candidate sites (paper, section 4.1.1).
-Small instances are solved as the classic dense MILP with Pyomo and HiGHS; large ones
-as a sparse MILP in which each demand may only be assigned to its ``K`` nearest
-candidates, plus a catch-all variable priced at its ``(K+1)``-th nearest distance. That
+Solved as a sparse MILP (scipy's HiGHS) in which each demand may only be assigned to
+its ``K`` nearest candidates, plus a catch-all variable priced at its ``(K+1)``-th
+nearest distance; small instances (``auto`` up to :data:`DENSE_MAX_PAIRS` pairs) start
+at ``K`` = every candidate, the classic full MILP. (``method="dense"`` builds that
+full MILP with Pyomo instead, the independent reference formulation the tests compare
+with: the same sites on every built-in preset tried, 3-5 times slower, plus Pyomo's
+import, 0.5 s, which the demo paid.) That
 sparse problem is a relaxation of the full one, so its optimum is a lower bound; when
 the opened sites' true total distance equals it, the answer is proven optimal for the
 full problem, else ``K`` is doubled and the MILP solved again.
@@ -29,7 +33,8 @@ from mctp.errors import InputError
 
 logger = logging.getLogger(__name__)
 
-#: ``auto`` uses the dense Pyomo MILP up to this many demand-candidate pairs.
+#: ``auto`` starts the sparse MILP at every candidate (the full MILP) up to this many
+#: demand-candidate pairs.
 DENSE_MAX_PAIRS = 20_000
 
 #: Branch-and-bound nodes of one MILP solve (a deterministic work limit; the real-scale
@@ -98,8 +103,8 @@ def solve_p_median(distance: np.ndarray, p: int, time_limit_s: float = TIME_BACK
         Wall-clock backstop of each MILP solve (see the module docstring).
     method
         ``dense`` (Pyomo MILP over every pair), ``sparse`` (nearest-candidate MILP,
-        proven optimal a posteriori) or ``auto`` (dense up to
-        :data:`DENSE_MAX_PAIRS` pairs, else sparse).
+        proven optimal a posteriori) or ``auto`` (sparse, from every candidate up to
+        :data:`DENSE_MAX_PAIRS` pairs).
 
     Returns
     -------
@@ -160,12 +165,14 @@ def p_median(distance: np.ndarray, p: int, time_limit_s: float = TIME_BACKSTOP_S
     if method not in P_MEDIAN_METHODS:
         raise InputError(f"p-median: unknown method '{method}'; choose from: "
                          f"{', '.join(P_MEDIAN_METHODS)}")
-    if method == "dense" or (method == "auto" and n_dem * n_cand <= DENSE_MAX_PAIRS):
+    if method == "dense":
         sites = _dense_milp(distance, p, time_limit_s)
         value = total_distance(distance, sites)
         return PMedianSolution(sites, value, value, "dense", n_cand)
     order = np.argsort(distance, axis=1, kind="stable")
     sorted_d = np.take_along_axis(distance, order, axis=1)
+    if neighbours is None and method == "auto" and n_dem * n_cand <= DENSE_MAX_PAIRS:
+        neighbours = n_cand  # the full MILP
     if neighbours is None:
         neighbours = max(16, int(np.ceil(3.0 * n_cand / p)))
     if neighbours < 1:

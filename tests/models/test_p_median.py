@@ -117,3 +117,17 @@ def test_p_median_too_large_for_the_milp_is_greedy(monkeypatch):
     solution = p_median(dist, 4, method="sparse", neighbours=16)
     assert solution.method == "greedy" and solution.lower_bound == -np.inf
     assert np.array_equal(solution.sites, greedy_sites(dist, 4))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_small_auto_is_the_full_milp_with_the_dense_sites(seed):
+    """``auto`` on a small instance solves the full MILP through scipy (every candidate
+    from the start, no Pyomo) and opens the sites of the Pyomo reference model."""
+    rng = np.random.default_rng(seed)
+    demands, sites = rng.uniform(0, 1000, (50, 2)), rng.uniform(0, 1000, (67, 2))
+    dist = np.linalg.norm(demands[:, None] - sites[None], axis=2)
+    auto = p_median(dist, 10)
+    dense = p_median(dist, 10, method="dense")
+    assert auto.method == "sparse" and auto.neighbours == 67
+    assert auto.gap == pytest.approx(0.0, abs=1e-9)
+    assert auto.sites.tolist() == dense.sites.tolist()
