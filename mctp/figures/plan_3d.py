@@ -43,11 +43,13 @@ def thin_ticks(fig, ax) -> None:
     from matplotlib.ticker import MaxNLocator
 
     canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
+    canvas.draw()  # the layout and the view's projection, once
+    renderer = canvas.get_renderer()
     for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
         for nbins in range(MAX_TICKS, MIN_TICKS - 1, -1):
             axis.set_major_locator(MaxNLocator(nbins=nbins, min_n_ticks=1))
-            canvas.draw()
-            if not tick_labels_overlap(axis, canvas.get_renderer()):
+            axis.draw(renderer)  # places this axis's tick labels (not the buildings)
+            if not tick_labels_overlap(axis, renderer):
                 break
         else:
             axis.set_major_locator(MaxNLocator(nbins=1, min_n_ticks=1))
