@@ -4,9 +4,11 @@ Loading a kernel from numba's on-disk cache is serial work in the process that c
 first: about 0.3 s for the GA's and the hold loop's kernels on the 2-core machine, paid
 at the start of the search while the second core idles. While the flight data is built on
 forked workers the parent only waits for them, so :func:`while_workers_run` spends that
-wait loading what was asked for with :func:`load_later` (the CLI asks for its upper
-backend's kernels): the work moves from a serial stretch into one that already keeps both
-cores busy, and the search finds its kernels loaded.
+wait loading what was asked for with :func:`load_later` (:func:`mctp.bilevel.solve`, the
+demo and the experiment runner ask for their backends' modules and kernels,
+:func:`solver_modules`): the work moves from a serial stretch into one that already
+keeps both cores busy, and the search finds its kernels loaded. :func:`load_now` starts
+at once (the legs' kernels, while the flight data's searches are prepared).
 
 Only kernels with a valid cache entry for this machine are loaded (a stale or missing
 entry is left to the first call, which compiles as before), so nothing here compiles or
@@ -23,7 +25,7 @@ import threading
 import time
 from contextlib import contextmanager, suppress
 
-_requested: list[str] = []  # modules whose kernels the next worker phase loads
+_requested: list[str] = []  # what the next worker phase loads (see load_later)
 _loaded: set[str] = set()
 _thread: threading.Thread | None = None
 
