@@ -45,10 +45,10 @@ def _run(n_tasks: int, seed: int, dense: bool, params: dict, validate_plan: bool
     import tempfile
     from pathlib import Path
 
-    from mctp.bilevel import solve
+    from mctp.bilevel import solve, solve_modules
     from mctp.geometry.flight_data import FlightData
     from mctp.geometry.network import network_for
-    from mctp.kernel_loading import load_later, solver_modules
+    from mctp.kernel_loading import load_later
     from mctp.scenario_presets import real_scale
     from mctp.solvers.registry import get_lower, get_upper
 
@@ -60,7 +60,7 @@ def _run(n_tasks: int, seed: int, dense: bool, params: dict, validate_plan: bool
     # and the search's kernels asked for (they load while the flight data's workers run)
     get_upper("deap").load()
     get_lower("highs").load()
-    load_later(solver_modules("deap", loop_lower or "highs"))
+    load_later(solve_modules("deap", loop_lower or "highs"))
     network = network_for(scenario)
     t2 = time.perf_counter()
     cpu2 = _cpu_s()

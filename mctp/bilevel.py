@@ -35,7 +35,7 @@ from mctp.fingerprint import combine, fingerprint_parts
 from mctp.geometry.conflicts import ForbiddenOffsetCache, conflict_report
 from mctp.geometry.flight_data import FlightData
 from mctp.geometry.geometry_cache import cached_flight_data
-from mctp.kernel_loading import load_later, solver_modules
+from mctp.kernel_loading import load_later
 from mctp.kernel_warmup import wait_for_warm_up
 from mctp.models.built_legs import on_built_legs, plan_legs
 from mctp.models.lower import build_holding_problem, check_holds
@@ -48,7 +48,7 @@ from mctp.models.schedule import (
 )
 from mctp.models.state_time import state_time_graph
 from mctp.models.upper import AllocationProblem, evaluate
-from mctp.solvers.registry import get_lower, get_upper
+from mctp.solvers.registry import LOWER_BACKENDS, UPPER_BACKENDS, get_lower, get_upper
 from mctp.solvers.stop import WorkLimit
 
 #: Work of each lower solve inside the upper search, per model it solves (a plan's holds
@@ -254,6 +254,25 @@ def _valid(holding, result) -> np.ndarray | None:
     return holds if check_holds(holding, holds)[0] else None
 
 
+#: The hold loop's cached kernels (the holding problem's exact conflicts).
+LOOP_KERNELS = ("mctp.geometry.conflicts_exact:_candidate_segment_pairs",
+                "mctp.geometry.conflicts_exact:_merge_sorted")
+
+
+def solve_modules(upper: str, lower: str = "none") -> list[str]:
+    """What :func:`solve` with these backends (``lower``: the one in the loop) imports
+    and runs, for :func:`mctp.kernel_loading.load_later`: the libraries the backends
+    require, their modules and kernels, and the hold loop's kernels when the upper
+    backend holds in its search."""
+    backends = [b for b in (UPPER_BACKENDS.get(upper), LOWER_BACKENDS.get(lower))
+                if b is not None]
+    names = [lib for b in backends for lib in b.requires] + [b.module for b in backends]
+    names += [kernel for b in backends for kernel in b.kernels]
+    if lower != "none" and backends and backends[0].holds_in_search:
+        names += LOOP_KERNELS
+    return list(dict.fromkeys(names))
+
+
 def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
           time_limit_s: float | None = None, params: dict | None = None,
           progress: bool = False, flight_data: FlightData | None = None,
@@ -301,7 +320,7 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
     solve_loop = None if loop_name == "none" else get_lower(loop_name).load()
     parts = _fingerprint_in_background(scenario)
     # the search's kernels load from numba's cache while the geometry's workers run
-    load_later(solver_modules(upper, loop_name))
+    load_later(solve_modules(upper, loop_name))
     t0 = time.perf_counter()
     geometry = {"geometry_cache": "given"}
     if flight_data is None:  # geometry cache (issue 11)

@@ -33,14 +33,14 @@ def run_demo(output: str | Path, seed: int = 7, console=None) -> Path:
     from rich.console import Console
     from rich.table import Table
 
-    from mctp.bilevel import solve
+    from mctp.bilevel import solve, solve_modules
     from mctp.figures import plot_city_map
     from mctp.figures.plan_3d import plot_plan_3d
     from mctp.figures.plan_map import plot_plan_map
     from mctp.figures.state_time import plot_state_time, schedule_without_holds
     from mctp.geometry.flight_data import FlightData, flight_summary
     from mctp.geometry.network import network_for
-    from mctp.kernel_loading import load_later, solver_modules
+    from mctp.kernel_loading import load_later
     from mctp.kernel_warmup import warm_upper_kernels
     from mctp.scenario import save_scenario
     from mctp.scenario_presets import paper_virtual
@@ -49,7 +49,7 @@ def run_demo(output: str | Path, seed: int = 7, console=None) -> Path:
     out = Path(output)
     t0 = time.perf_counter()
     warm_upper_kernels()  # first run: the GA compiles while the geometry builds
-    load_later(solver_modules("deap", "highs"))  # else: they load while its workers run
+    load_later(solve_modules("deap", "highs"))  # else: they load while its workers run
     scenario = paper_virtual(seed=seed)
     # busy-virtual's conflict rules (50 m, 10 s buffer): the lower level has work (README)
     scenario = dataclasses.replace(scenario, conflicts=dataclasses.replace(

@@ -6,7 +6,7 @@ at the start of the search while the second core idles. While the flight data is
 forked workers the parent only waits for them, so :func:`while_workers_run` spends that
 wait loading what was asked for with :func:`load_later` (:func:`mctp.bilevel.solve`, the
 demo and the experiment runner ask for their backends' modules and kernels,
-:func:`solver_modules`): the work moves from a serial stretch into one that already
+:func:`mctp.bilevel.solve_modules`): the work moves from a serial stretch into one that already
 keeps both cores busy, and the search finds its kernels loaded. :func:`load_now` starts
 at once (the legs' kernels, while the flight data's searches are prepared).
 
@@ -33,34 +33,11 @@ _thread: threading.Thread | None = None
 def load_later(names) -> None:
     """Ask for ``names`` to be loaded during the next :func:`while_workers_run` phase (at
     most once each): ``"module"`` is imported, ``"module:kernel"`` has its cached
-    signatures loaded (:func:`load_cached_kernel`); :func:`solver_modules` names what a
-    solve needs."""
+    signatures loaded (:func:`load_cached_kernel`); :func:`mctp.bilevel.solve_modules`
+    names what a solve needs."""
     for name in names:
         if name not in _loaded and name not in _requested:
             _requested.append(name)
-
-
-#: The GA's kernels that a search calls from Python (the others are compiled into them).
-GA_KERNELS = ("mctp.solvers.upper.decoder:decode_rows",
-              "mctp.solvers.upper.route_crossover:route_exchange",
-              "mctp.solvers.upper.local_search:improve_chromosome")
-#: The hold loop's kernels (the holding problem's exact conflicts).
-LOOP_KERNELS = ("mctp.geometry.conflicts_exact:_candidate_segment_pairs",
-                "mctp.geometry.conflicts_exact:_merge_sorted")
-
-
-def solver_modules(upper: str, lower: str = "none") -> list[str]:
-    """What a solve with these backends imports and runs, for :func:`load_later`: the
-    libraries the backends require, their modules, and for the GA (the one upper backend
-    with kernels) its kernels and, with a lower backend in its loop, the loop's."""
-    from mctp.solvers.registry import LOWER_BACKENDS, UPPER_BACKENDS
-
-    backends = [b for b in (UPPER_BACKENDS.get(upper), LOWER_BACKENDS.get(lower))
-                if b is not None]
-    names = [lib for b in backends for lib in b.requires] + [b.module for b in backends]
-    if upper == "deap":
-        names += [*GA_KERNELS, *(LOOP_KERNELS if lower != "none" else ())]
-    return list(dict.fromkeys(names))
 
 
 def load_cached_kernel(kernel) -> int:

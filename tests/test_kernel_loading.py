@@ -9,7 +9,10 @@ import sys
 import textwrap
 from pathlib import Path
 
-from mctp.kernel_loading import GA_KERNELS, LOOP_KERNELS, solver_modules
+from mctp.bilevel import LOOP_KERNELS, solve_modules
+from mctp.solvers.registry import UPPER_BACKENDS
+
+GA_KERNELS = UPPER_BACKENDS["deap"].kernels
 
 ROOT = Path(__file__).resolve().parents[1]
 KERNEL = "mctp.geometry.route_refine:walk_back"
@@ -24,13 +27,13 @@ def _fresh(code: str) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def test_solver_modules_name_what_a_solve_runs():
-    ga = solver_modules("deap", "highs")
+def test_solve_modules_name_what_a_solve_runs():
+    ga = solve_modules("deap", "highs")
     assert ga[:1] == ["deap"] and "highspy" in ga and "mctp.solvers.upper.deap_ga" in ga
-    assert set(GA_KERNELS + LOOP_KERNELS) <= set(ga)
-    assert set(GA_KERNELS) <= set(solver_modules("deap", "none"))
-    assert not set(LOOP_KERNELS) & set(solver_modules("deap", "none"))
-    assert not any(":" in name for name in solver_modules("ortools", "highs"))
+    assert GA_KERNELS and set(GA_KERNELS + LOOP_KERNELS) <= set(ga)
+    assert set(GA_KERNELS) <= set(solve_modules("deap", "none"))
+    assert not set(LOOP_KERNELS) & set(solve_modules("deap", "none"))
+    assert not any(":" in name for name in solve_modules("ortools", "highs"))
 
 
 def test_cached_kernel_loads_on_the_worker_phase_without_compiling():

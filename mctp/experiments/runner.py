@@ -152,13 +152,13 @@ def execute_run(spec: RunSpec) -> RunOutcome:
     :func:`mctp.bilevel.solve` alone; building the geometry is ``stats.geometry_s`` (0
     when this process had it already).
     """
-    from mctp.bilevel import solve
-    from mctp.kernel_loading import load_later, solver_modules
+    from mctp.bilevel import solve, solve_modules
+    from mctp.kernel_loading import load_later
     from mctp.kernel_warmup import warm_upper_kernels
 
     warm_upper_kernels(spec.solver.upper)  # first run: compiles beside the geometry
     # else the solve's kernels load while the geometry's workers run (mctp.kernel_loading)
-    load_later(solver_modules(spec.solver.upper, spec.solver.lower))
+    load_later(solve_modules(spec.solver.upper, spec.solver.lower))
     t0 = time.perf_counter()
     runtime_s = None
     record = base_record(spec, spec.scenario.preset or Path(spec.scenario.file).stem)

@@ -58,6 +58,9 @@ class Backend:
     holds_in_search
         Upper level: whether its search takes the lower level (a ``hold_oracle``) into
         its fitness (the paper's bilevel loop); the others search on hold-free F.
+    kernels
+        Its cached numba kernels that a solve calls from Python, ``"module:function"``
+        (loaded ahead of the search, :mod:`mctp.kernel_loading`).
     exact
         Lower level: whether ``function`` proves optima (then the parts are found by row
         generation; else by independent parts only).
@@ -74,6 +77,7 @@ class Backend:
     default_time_limit_s: float | None = 60.0
     holds_in_search: bool = False
     exact: bool = True
+    kernels: tuple[str, ...] = ()
 
     def available(self) -> Availability:
         """Check that the libraries it needs import (without running anything)."""
@@ -141,7 +145,10 @@ UPPER_BACKENDS: dict[str, Backend] = {
         Backend("deap", "upper", "mctp.solvers.upper.deap_ga",
                 "the paper's GA (DEAP): two-layer chromosome, recharge-inserting decoder",
                 ("deap", "numba"), "pip install deap numba", config="DeapConfig",
-                default_time_limit_s=None, holds_in_search=True),
+                default_time_limit_s=None, holds_in_search=True,
+                kernels=("mctp.solvers.upper.decoder:decode_rows",
+                         "mctp.solvers.upper.route_crossover:route_exchange",
+                         "mctp.solvers.upper.local_search:improve_chromosome")),
         Backend("ortools", "upper", "mctp.solvers.upper.ortools_routing",
                 "OR-Tools routing with guided local search", ("ortools",),
                 "pip install ortools", config="OrtoolsConfig", default_time_limit_s=10.0),
