@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import threading
 import time
 from dataclasses import dataclass, field, replace
 
@@ -305,16 +306,20 @@ class FlightData:
         limits = KinematicLimits.from_uav(scenario.uav)
         line = near.straight_time_s(np.array([x.xyz for x in scenario.terminals]), limits)
         t_legs = time.perf_counter()
+        # legs into a station are searched backwards from it (one search per station)
+        routes = RouteTable.on_demand(network, np.full(t, np.inf), line,
+                                      np.r_[np.ones(n_s), np.full(t - n_s, np.inf)])
+        # its link matrices (numpy, which releases the GIL) are made meanwhile
+        preparing = threading.Thread(target=routes.prepare, name="mctp-link-matrices")
+        preparing.start()
         refiner = RouteRefiner.for_city(scenario.city, network.margin_m,
                                         scenario.network.corner_offset_m, limits)
         # nearest by the straight-line bound: no search needed to rank (see sparse_legs)
         build, calibration = sparse.legs_to_build(line, n_s, nearest, station_nearest)
-        # legs into a station are searched backwards from it (one search per station)
-        routes = RouteTable.on_demand(network, np.full(t, np.inf), line,
-                                      np.r_[np.ones(n_s), np.full(t - n_s, np.inf)])
         builder = LegBuilder(routes, scenario.city, limits, refiner)
         jobs = sparse.leg_jobs(build, line, n_s, near.FIRST_LIMIT_FACTOR,
                                near.FIRST_LIMIT_PLUS_S)
+        preparing.join()  # before the workers fork
         results = sparse.build_by_job(builder, jobs, workers, progress)
         distance, times = np.zeros((t, t)), np.zeros((t, t))
         bound = line.copy()  # estimated legs: the straight-line bound
