@@ -100,11 +100,34 @@ def run_demo(output: str | Path, seed: int = 7, console=None) -> Path:
                       f"plans scored with their holds, {held} of them with conflicts to hold "
                       f"out ({loop['seconds']:.1f} s); the plan kept is the best after "
                       f"holding")
-    figures = [plot_plan_map(scenario, schedule, out / "plan.png"),
-               plot_plan_3d(scenario, schedule, out / "plan_3d.png"),
+    # the 3D view (the slowest figure) is drawn on the second core meanwhile
+    three_d = _in_background(plot_plan_3d, scenario, schedule, out / "plan_3d.png")
+    figures = [plot_plan_map(scenario, schedule, out / "plan.png"), None,
                plot_state_time(scenario, schedule, out / "state_time.png",
                                before=schedule_without_holds(schedule))]
+    figures[1] = three_d()
     console.print(f"figures -> {', '.join(str(f) for f in figures)}")
     console.print(f"check it: mctp validate {path} {plan_path}; total "
                   f"{time.perf_counter() - t0:.1f} s")
     return plan_path
+
+
+def _in_background(draw, *args):
+    """Start ``draw(*args)`` (a figure writing its file and returning its path) in a
+    forked process; returns a function that waits for it and returns the path, drawing
+    here instead when no fork is allowed or the process failed."""
+    import multiprocessing as mp
+
+    from mctp.geometry.process_pool import fork_pool_allowed
+
+    if not fork_pool_allowed():
+        path = draw(*args)
+        return lambda: path
+    process = mp.get_context("fork").Process(target=draw, args=args, daemon=True)
+    process.start()
+
+    def done():
+        process.join()
+        return draw(*args) if process.exitcode != 0 else Path(args[-1])
+
+    return done
