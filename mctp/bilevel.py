@@ -24,6 +24,7 @@ finds nothing raises :class:`~mctp.errors.SolverError`.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import time
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -178,13 +179,12 @@ class HoldOracle:
             return self.memo[plan]
         t0 = time.perf_counter()
         try:
-            holding = self.holding(plan, concurrent_only=True)
-            holds = np.zeros(holding.n_holds)
-            if check_holds(holding, holds)[0]:
+            holding, settled = _at_zero_holds(functools.partial(self.holding, plan))
+            if settled:
+                holds = np.zeros(holding.n_holds)
                 # a part of the plan's problem (exact mode) is not kept as its problem
                 holding = None if holding.concurrent_only else holding
             else:
-                holding = self.holding(plan) if holding.concurrent_only else holding
                 holds = self._solve(plan, holding)
         finally:
             self.seconds += time.perf_counter() - t0
@@ -451,15 +451,23 @@ def _schedule(scenario, problem, plan, cache, lower, solve_lower, limit_s, *,
                "violations": list(evaluation.violations)})
 
 
+def _at_zero_holds(build) -> tuple:
+    """``(holding problem, settled)`` of a plan: ``build(concurrent_only=True)`` (the rows
+    of the movements concurrent at zero holds, ``exact`` mode) and whether zero holds keep
+    it conflict-free (then they keep the whole problem so, :func:`~mctp.models.lower.
+    build_holding_problem`); when they do not, the whole problem, ``build()``."""
+    part = build(concurrent_only=True)
+    if check_holds(part, np.zeros(part.n_holds))[0]:
+        return part, True
+    return (build() if part.concurrent_only else part), False
+
+
 def _final_holding(problem, plan, cache, xyz, rules):
     """The holding problem of the final lower solve: the rows of the concurrent movements
-    when zero holds keep them (``exact`` mode; zero holds are then the optimum of the
-    whole problem too, and every backend answers them), else the whole problem."""
-    if rules.mode == "exact":
-        part = build_holding_problem(problem, plan, cache, xyz, rules, concurrent_only=True)
-        if check_holds(part, np.zeros(part.n_holds))[0]:
-            return part
-    return build_holding_problem(problem, plan, cache, xyz, rules)
+    when zero holds keep them (zero holds are then the optimum of the whole problem too,
+    and every backend answers them), else the whole problem (:func:`_at_zero_holds`)."""
+    return _at_zero_holds(functools.partial(build_holding_problem, problem, plan, cache,
+                                            xyz, rules))[0]
 
 
 def _better_known(holding, low, known) -> bool:

@@ -140,12 +140,8 @@ class City:
     def points_clear(self, xyz: np.ndarray, margin_m: float) -> np.ndarray:
         """True for each point (n, 3) at least ``margin_m`` from every building."""
         xyz = np.asarray(xyz, dtype=float).reshape(-1, 3)
-        polys, roofs, tree = self.inflated(margin_m)
-        pts, blds = tree.query(shapely.points(xyz[:, :2]), predicate="intersects")
-        clear = np.ones(len(xyz), dtype=bool)
-        hit = xyz[pts, 2] <= roofs[blds]
-        clear[pts[hit]] = False
-        return clear
+        _, roofs, tree = self.inflated(margin_m)
+        return _clear_of(xyz, shapely.points(xyz[:, :2]), tree, roofs)
 
     def points_clear_nearby(self, xyz: np.ndarray, margin_m: float) -> np.ndarray:
         """:meth:`points_clear`'s answers, with only the footprints near the points
@@ -163,10 +159,7 @@ class City:
                                     distance=margin_m * (1 + 1e-9) + 1e-9)[1])
         polys = _inflate(raw[near], margin_m)
         shapely.prepare(polys)
-        pts, blds = shapely.STRtree(polys).query(points, predicate="intersects")
-        clear = np.ones(len(xyz), dtype=bool)
-        clear[pts[xyz[pts, 2] <= self.heights_m[near][blds] + margin_m]] = False
-        return clear
+        return _clear_of(xyz, points, shapely.STRtree(polys), self.heights_m[near] + margin_m)
 
     def segments_clear(self, a: np.ndarray, b: np.ndarray, margin_m: float) -> np.ndarray:
         """True for each straight segment ``a[k] -> b[k]`` that keeps ``margin_m`` clearance.
@@ -281,3 +274,12 @@ def _inflate(footprints: np.ndarray, margin_m: float) -> np.ndarray:
     """The footprints buffered by ``margin_m`` (4 segments per quarter circle), as is when
     ``margin_m`` is 0."""
     return shapely.buffer(footprints, margin_m, quad_segs=4) if margin_m > 0 else footprints
+
+
+def _clear_of(xyz: np.ndarray, points, tree, roofs: np.ndarray) -> np.ndarray:
+    """True for each point ``xyz`` (its 2D ``points``) inside no polygon of ``tree`` below
+    that polygon's ``roofs`` height."""
+    pts, blds = tree.query(points, predicate="intersects")
+    clear = np.ones(len(xyz), dtype=bool)
+    clear[pts[xyz[pts, 2] <= roofs[blds]]] = False
+    return clear

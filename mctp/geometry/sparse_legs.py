@@ -322,6 +322,28 @@ def call_groups(cuts: list[float], limits: list[float]) -> list[list[int]]:
     return groups[::-1]
 
 
+def _in_calls(searches: list[tuple[bool, int, float, float]], call) -> None:
+    """Run ``searches`` (``(backwards, terminal, limit, cut)``) in few calls per direction,
+    backwards first (:func:`call_groups`): ``call(backwards, terminals, limits, cut)``,
+    ``cut`` the farthest of the group's."""
+    for back in (True, False):
+        mine = [search for search in searches if search[0] == back]
+        for group in call_groups([m[3] for m in mine], [m[2] for m in mine]):
+            call(back, [mine[g][1] for g in group], [mine[g][2] for g in group],
+                 max(mine[g][3] for g in group))
+
+
+def _searching(table, alternative: bool):
+    """:func:`_in_calls`' ``call`` that keeps the searches (of the alternative routes
+    with ``alternative``) in ``table`` (:meth:`~mctp.geometry.routing.RouteTable.
+    search_many` or ``search_many_to``)."""
+    def call(back, terminals, limits, cut):
+        many = table.search_many_to if back else table.search_many
+        many(terminals, limits, alternative=alternative, cut=cut)
+
+    return call
+
+
 def search_jobs(table, jobs: list[LegJob]) -> list[float]:
     """The searches of a group of jobs, run together: each job's limit rounded up to
     the ladder of :func:`mctp.geometry.near_routes.rung_s` and doubled until its search
@@ -343,13 +365,8 @@ def search_jobs(table, jobs: list[LegJob]) -> list[float]:
                                                                         strict=True)]
 
     def run(indices, alternative=False):
-        for back in (True, False):
-            many = table.search_many_to if back else table.search_many
-            mine = [i for i in indices if jobs[i].backwards == back and cuts[i] > 0]
-            for group in call_groups([cuts[i] for i in mine], [limits[i] for i in mine]):
-                chosen = [mine[g] for g in group]
-                many([jobs[i].terminal for i in chosen], [limits[i] for i in chosen],
-                     alternative=alternative, cut=max(cuts[i] for i in chosen))
+        _in_calls([(jobs[i].backwards, jobs[i].terminal, limits[i], cuts[i])
+                   for i in indices if cuts[i] > 0], _searching(table, alternative))
 
     run(range(len(jobs)))
     pending = []
@@ -408,10 +425,8 @@ def probe_pairs(table, pairs: list[tuple[int, int]]) -> None:
         cut = min(cut_rung(FIRST_CUT_FACTOR * bound + FIRST_CUT_PLUS_S),
                   table.ladder_start(k, j, own))
         cuts[back, terminal] = max(cuts.get((back, terminal), 0.0), cut)
-    for back in (True, False):
-        mine = [(terminal, cut) for (b, terminal), cut in cuts.items() if b == back]
-        for group in call_groups([c for _, c in mine], [math.inf] * len(mine)):
-            table.probe([mine[g][0] for g in group], max(mine[g][1] for g in group), back)
+    _in_calls([(back, terminal, math.inf, cut) for (back, terminal), cut in cuts.items()],
+              lambda back, terminals, _, cut: table.probe(terminals, cut, back))
     probe_alternatives(table, pairs)
 
 
@@ -434,13 +449,7 @@ def probe_alternatives(table, pairs: list[tuple[int, int]]) -> None:
         limit = table.target_search_limit(k, j) if back else table.search_limit(k, j)
         key = (back, terminal, float(limit))
         asked[key] = max(asked.get(key, 0.0), min(cut_rung(t * (1.0 + 1e-9) + 1e-9), limit))
-    for back in (True, False):
-        mine = [(terminal, limit, cut) for (b, terminal, limit), cut in asked.items()
-                if b == back]
-        many = table.search_many_to if back else table.search_many
-        for group in call_groups([c for *_, c in mine], [x for _, x, _ in mine]):
-            many([mine[g][0] for g in group], [mine[g][1] for g in group], alternative=True,
-                 cut=max(mine[g][2] for g in group))
+    _in_calls([(*key, cut) for key, cut in asked.items()], _searching(table, True))
 
 
 def build_jobs(builder, jobs: list[LegJob]) -> list:
