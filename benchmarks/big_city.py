@@ -19,7 +19,7 @@ process); ``load_avg`` the 1-minute load average before and after the build.
 ``--compare`` also builds the full network and compares route times (Dijkstra on link
 times) on the pairs that sparse flight data builds legs for (each terminal's 40 nearest
 by route time on the full network, each task's 5 nearest stations, both ways:
-:func:`mctp.geometry.sparse_legs.legs_to_build`), and on all pairs: the relative
+:func:`mctp.geometry.legs.sparse_legs.legs_to_build`), and on all pairs: the relative
 difference ``reduced / full - 1`` at p50, p95 and max, and how many pairs are unchanged.
 The reduced network is a subgraph of the full one, so no difference is negative. Run it
 on a tiling small enough for the full network (2 or 3).
@@ -54,7 +54,7 @@ def tiled_scenario(tiles: int, n_tasks: int, n_stations: int, seed: int,
     it is there and written there when not (the 8 x 8 scenario takes about two minutes
     to make, most of it the p-median choice over 31,000 roofs).
     """
-    from mctp.scenario import load_scenario, save_scenario
+    from mctp.scenario.definition import load_scenario, save_scenario
 
     name = f"helsinki-{tiles}x{tiles}-{n_tasks}-{n_stations}-seed{seed}" + \
         ("-preset" if preset_settings else "")
@@ -73,10 +73,10 @@ def _make_scenario(tiles: int, n_tasks: int, n_stations: int, seed: int,
                    preset_settings: bool, name: str):
     import pyrosm
 
-    from mctp.geometry.city_tiling import tile_city
-    from mctp.geometry.importers import import_osm
-    from mctp.scenario import NetworkSettings
-    from mctp.scenario_builder import build_scenario, random_tasks
+    from mctp.geometry.city.importers import import_osm
+    from mctp.geometry.city.tiling import tile_city
+    from mctp.scenario.builder import build_scenario, random_tasks
+    from mctp.scenario.definition import NetworkSettings
 
     city, _ = import_osm(Path(pyrosm.__file__).parent / "data" / "Helsinki.osm.pbf",
                          name="helsinki")
@@ -103,9 +103,9 @@ def compare_routes(scenario, reduced, full) -> dict:
     import numpy as np
     from scipy.sparse.csgraph import dijkstra
 
-    from mctp.geometry.kinematics import KinematicLimits
-    from mctp.geometry.near_routes import straight_time_s
-    from mctp.geometry.sparse_legs import legs_to_build
+    from mctp.geometry.flight.kinematics import KinematicLimits
+    from mctp.geometry.legs.sparse_legs import legs_to_build
+    from mctp.geometry.routes.near_routes import straight_time_s
 
     t = full.n_terminals
     idx = np.arange(t)
@@ -127,7 +127,7 @@ def compare_legs(scenario, reduced, full) -> dict:
     """Built leg times (smoothed trajectories) on the reduced vs the full network."""
     import numpy as np
 
-    from mctp.geometry.flight_data import FlightData
+    from mctp.geometry.legs.flight_data import FlightData
 
     full_scenario = dataclasses.replace(
         scenario, network=dataclasses.replace(scenario.network, detail_radius_m=0.0))
@@ -163,7 +163,7 @@ def main() -> None:
     parser.add_argument("--param", action="append", default=[], metavar="KEY=VALUE")
     args = parser.parse_args()
 
-    from mctp.geometry.network import LARGE_CITY_DETAIL_RADIUS_M, network_for
+    from mctp.geometry.network.control_network import LARGE_CITY_DETAIL_RADIUS_M, network_for
 
     radius = LARGE_CITY_DETAIL_RADIUS_M if args.detail_radius is None else args.detail_radius
     start = time.perf_counter()
@@ -197,10 +197,10 @@ def main() -> None:
 
 def solve_end_to_end(scenario, network, seed: int, param: list[str]) -> dict:
     """Flight data, the GA with the lower level, the final holds and the validator."""
-    from mctp.bilevel import solve
     from mctp.cli.parser import parse_params
-    from mctp.geometry.flight_data import FlightData
-    from mctp.validate import validate
+    from mctp.geometry.legs.flight_data import FlightData
+    from mctp.pipeline.bilevel import solve
+    from mctp.plans.validate import validate
 
     t0 = time.perf_counter()
     data = FlightData.compute(scenario, network)

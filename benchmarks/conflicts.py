@@ -102,8 +102,8 @@ def _end_difference(exact: np.ndarray, brute: np.ndarray) -> float:
 def measure(name: str, legs, pairs, trajectories, rules_list, brute_pairs: int,
             seed: int) -> dict:
     """Time the exact sets of all pairs, brute force on a subset, and the grid."""
-    from mctp.geometry.conflicts import compare_grid_to_exact, forbidden_offsets_many
-    from mctp.geometry.conflicts_exact import SegmentTable, forbidden_offsets_indexed
+    from mctp.geometry.conflicts.exact import SegmentTable, forbidden_offsets_indexed
+    from mctp.geometry.conflicts.offsets import compare_grid_to_exact, forbidden_offsets_many
 
     out: dict = {"legs": len(legs), "leg_pairs": len(pairs),
                  "segments": int(sum(t.t_s.shape[0] - 1 for t in trajectories.values()))}
@@ -157,10 +157,10 @@ def measure(name: str, legs, pairs, trajectories, rules_list, brute_pairs: int,
 
 def paper_virtual_case(brute_pairs: int) -> dict:
     """10 drones, 50 tasks on paper-virtual."""
-    from mctp.geometry.flight_data import FlightData
-    from mctp.geometry.network import network_for
-    from mctp.scenario import ConflictRules
-    from mctp.scenario_presets import paper_virtual
+    from mctp.geometry.legs.flight_data import FlightData
+    from mctp.geometry.network.control_network import network_for
+    from mctp.scenario.definition import ConflictRules
+    from mctp.scenario.presets import paper_virtual
 
     setup = {}
     start = time.perf_counter()
@@ -181,9 +181,9 @@ def paper_virtual_case(brute_pairs: int) -> dict:
 
 def _real_scale_scenario(cache_dir: Path | None) -> tuple:
     """The real-scale scenario and network, from the cache when there."""
-    from mctp.geometry.network import ControlNetwork, network_for
-    from mctp.scenario import load_scenario, save_scenario
-    from mctp.scenario_presets import real_scale
+    from mctp.geometry.network.control_network import ControlNetwork, network_for
+    from mctp.scenario.definition import load_scenario, save_scenario
+    from mctp.scenario.presets import real_scale
 
     setup: dict = {}
     scenario_file = cache_dir / "real-scale-1000" / "scenario.toml" if cache_dir else None
@@ -211,10 +211,10 @@ def _real_scale_scenario(cache_dir: Path | None) -> tuple:
 
 def real_scale_case(brute_pairs: int, cache_dir: Path | None, lazy_all: bool) -> dict:
     """100 drones, 1,000 tasks on the real-city-scale preset."""
-    from mctp.geometry.flight_data import FlightData
-    from mctp.geometry.kinematics import KinematicLimits
-    from mctp.geometry.routing import RouteTable
-    from mctp.scenario import ConflictRules
+    from mctp.geometry.flight.kinematics import KinematicLimits
+    from mctp.geometry.legs.flight_data import FlightData
+    from mctp.geometry.routes.routing import RouteTable
+    from mctp.scenario.definition import ConflictRules
 
     scenario, network, setup = _real_scale_scenario(cache_dir)
     start = time.perf_counter()

@@ -29,7 +29,7 @@ ARRAYS = ("distance", "time", "route_time", "estimated", "pairs", "offsets", "t"
 
 
 def _scenarios() -> dict:
-    from mctp.scenario_presets import paper_virtual, real_scale
+    from mctp.scenario.presets import paper_virtual, real_scale
 
     return {"real_scale_200_20": lambda: real_scale(seed=1, n_tasks=200, n_stations=20),
             "paper_virtual_130_12": lambda: paper_virtual(seed=3, n_tasks=130, n_stations=12)}
@@ -38,8 +38,8 @@ def _scenarios() -> dict:
 def fingerprint(scenario) -> tuple[dict, dict, float]:
     """The arrays and the estimate of the scenario's sparse flight data, and the build
     time (s)."""
-    from mctp.geometry.flight_data import FlightData
-    from mctp.geometry.network import network_for
+    from mctp.geometry.legs.flight_data import FlightData
+    from mctp.geometry.network.control_network import network_for
 
     network = network_for(scenario)
     start = time.perf_counter()

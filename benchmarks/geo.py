@@ -74,11 +74,11 @@ def main() -> None:
         """Run an mctp command with its output on stderr (stdout holds only the JSON)."""
         with contextlib.redirect_stdout(sys.stderr):
             return cli_main(argv)
-    from mctp.geometry.city import City
-    from mctp.geometry.trajectory import Trajectory
-    from mctp.models.schedule import Schedule
-    from mctp.scenario import Scenario, Station, Task, scenario_to_toml
-    from mctp.scenario_presets import free_space_points, rooftop_sites
+    from mctp.geometry.city.buildings import City
+    from mctp.geometry.flight.trajectory import Trajectory
+    from mctp.plans.schedule import Schedule
+    from mctp.scenario.definition import Scenario, Station, Task, scenario_to_toml
+    from mctp.scenario.presets import free_space_points, rooftop_sites
 
     out: dict = {"load_average": os.getloadavg()}
     if args.keep:
@@ -113,11 +113,11 @@ def main() -> None:
 
     # a 100-drone plan: each drone takes 10 tasks (in order) from its station and back,
     # flying straight legs; the holds that remove its conflicts from the lower level
-    from mctp.geometry.conflicts import ForbiddenOffsetCache
+    from mctp.geometry.conflicts.offsets import ForbiddenOffsetCache
     from mctp.models.lower import build_holding_problem
-    from mctp.models.schedule import build_schedule
     from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute
-    from mctp.scenario import ConflictRules
+    from mctp.plans.schedule import build_schedule
+    from mctp.scenario.definition import ConflictRules
     from mctp.solvers.registry import get_lower
 
     stations = [Station(f"s{k + 1}", tuple(map(float, sites[j]))) for k, j in
@@ -154,8 +154,8 @@ def main() -> None:
     (d / "plan_scenario.toml").write_text(scenario_to_toml(scenario))
     Schedule("bench", "straight legs", "greedy", None, {}, {}, tuple(uavs),
              georef=city.georef).save(d / "plan.json")
-    from mctp.geometry.conflicts import conflict_report
-    from mctp.models.schedule import timelines
+    from mctp.geometry.conflicts.offsets import conflict_report
+    from mctp.plans.schedule import timelines
 
     conflicts = conflict_report(timelines(schedule), ConflictRules()).count
     export = {"drones": len(uavs), "samples": int(sum(len(u.trajectory.t_s) for u in uavs)),

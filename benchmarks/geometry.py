@@ -26,9 +26,9 @@ import time
 def _case(name: str, queue) -> None:
     import numpy as np
 
-    from mctp.geometry.flight_data import FlightData
-    from mctp.geometry.network import network_for
-    from mctp.scenario_presets import paper_virtual, real_scale
+    from mctp.geometry.legs.flight_data import FlightData
+    from mctp.geometry.network.control_network import network_for
+    from mctp.scenario.presets import paper_virtual, real_scale
 
     t0 = time.perf_counter()
     scenario = paper_virtual() if name == "paper-virtual" else real_scale()
@@ -50,9 +50,9 @@ def _case(name: str, queue) -> None:
 def _quality(queue) -> None:
     import numpy as np
 
-    from mctp.geometry.flight_data import FlightData
-    from mctp.geometry.network import denser_settings, merge_networks, network_for
-    from mctp.scenario_presets import paper_virtual
+    from mctp.geometry.legs.flight_data import FlightData
+    from mctp.geometry.network.control_network import denser_settings, merge_networks, network_for
+    from mctp.scenario.presets import paper_virtual
 
     scenario = paper_virtual()
     base = network_for(scenario)
@@ -80,11 +80,11 @@ def _quality(queue) -> None:
 def _scaling(queue) -> None:
     import numpy as np
 
-    from mctp.geometry.city_presets import real_scale_city
-    from mctp.geometry.kinematics import KinematicLimits
-    from mctp.geometry.network import build_network
-    from mctp.scenario import NetworkSettings, UavModel
-    from mctp.scenario_presets import free_space_points
+    from mctp.geometry.city.presets import real_scale_city
+    from mctp.geometry.flight.kinematics import KinematicLimits
+    from mctp.geometry.network.control_network import build_network
+    from mctp.scenario.definition import NetworkSettings, UavModel
+    from mctp.scenario.presets import free_space_points
 
     settings = NetworkSettings(layer_step_m=20.0, edge_spacing_m=0.0, neighbours=24,
                                terminal_neighbours=120, radius_m=300.0)

@@ -15,7 +15,7 @@ average when it ended::
         [--loop-lower NAME] [--hog N]
 
 ``--hog N`` runs N busy processes beside the solve (a loaded machine): the loop's lower
-solves stop on a deterministic work limit (``mctp.bilevel.LOOP_WORK_LIMIT``), so the plan
+solves stop on a deterministic work limit (``mctp.pipeline.bilevel.LOOP_WORK_LIMIT``), so the plan
 of a solve without a time limit is the same with or without them.
 
 Target (2 cores, issue 12): the default solve (no time limit, GA 100 x 200) <= 60 s wall.
@@ -35,8 +35,8 @@ from mctp.cli.parser import parse_params
 
 def run(seed: int, time_limit_s: float | None, params: dict, loop_lower: str | None) -> dict:
     """One whole solve of busy-virtual; its figures."""
-    from mctp.bilevel import solve
-    from mctp.scenario_presets import busy_virtual
+    from mctp.pipeline.bilevel import solve
+    from mctp.scenario.presets import busy_virtual
 
     scenario = busy_virtual(seed=7)
     start = time.perf_counter()

@@ -23,7 +23,7 @@ Three parts:
    20, generations 20, within S seconds) on it. Then the holding problem's build time
    and each backend with ``time_limit_s = 60``: time, status, objective, bound, gap.
    Target: deconflicted within 60 s.
-3. ``whole_solve``: :func:`mctp.bilevel.solve` with the lower level in the GA's loop:
+3. ``whole_solve``: :func:`mctp.pipeline.bilevel.solve` with the lower level in the GA's loop:
    paper-virtual at the paper's GA settings (200 x 200; target <= 60 s) and the
    real-city setting (``real_scale(seed=7)``, 20 tasks, 500 x 500; target <= 30 s,
    the paper: 453 s), lower ``highs``.
@@ -120,12 +120,12 @@ def _describe(holding, build_s: float) -> dict:
 
 def paper_virtual_part(quick: bool) -> dict:
     """Part 1: GA plans of paper-virtual, at 20 m and 40 m separation."""
-    from mctp.geometry.conflicts import ForbiddenOffsetCache
-    from mctp.geometry.flight_data import FlightData
-    from mctp.geometry.network import network_for
+    from mctp.geometry.conflicts.offsets import ForbiddenOffsetCache
+    from mctp.geometry.legs.flight_data import FlightData
+    from mctp.geometry.network.control_network import network_for
     from mctp.models.lower import build_holding_problem
     from mctp.models.upper import AllocationProblem
-    from mctp.scenario_presets import paper_virtual
+    from mctp.scenario.presets import paper_virtual
     from mctp.solvers.registry import get_upper
 
     solve_deap = get_upper("deap").solve
@@ -212,9 +212,9 @@ def _on_demand_flight_data(scenario, network):
     ``FlightData.lazy`` refines all 1.1 million routes first (20 min here), which is
     what this avoids.
     """
-    from mctp.geometry.flight_data import FlightData
-    from mctp.geometry.kinematics import KinematicLimits
-    from mctp.geometry.routing import RouteRefiner, RouteTable
+    from mctp.geometry.flight.kinematics import KinematicLimits
+    from mctp.geometry.legs.flight_data import FlightData
+    from mctp.geometry.routes.routing import RouteRefiner, RouteTable
 
     routes = RouteTable.compute(network)
     route_time = np.array(routes.terminal_time_s)
@@ -263,10 +263,10 @@ def _settle_plan(scenario, flight_data, order, alloc, min_uavs: int, rounds: int
 
 def scale_inputs(lazy_all: bool = False) -> dict:
     """The 100-drone, 1,000-task case: scenario, flight data, plan, its legs."""
-    from mctp.geometry.flight_data import FlightData
-    from mctp.geometry.network import network_for
+    from mctp.geometry.legs.flight_data import FlightData
+    from mctp.geometry.network.control_network import network_for
     from mctp.models.upper import evaluate
-    from mctp.scenario_presets import real_scale
+    from mctp.scenario.presets import real_scale
 
     setup: dict = {}
     start = time.perf_counter()
@@ -325,7 +325,7 @@ def scale_ga(problem, seconds: float) -> dict:
 
 def scale_part(time_limit_s: float, ga_seconds: float, lazy_all: bool) -> dict:
     """Part 2: 100 drones, 1,000 tasks."""
-    from mctp.geometry.conflicts import ForbiddenOffsetCache
+    from mctp.geometry.conflicts.offsets import ForbiddenOffsetCache
     from mctp.models.lower import build_holding_problem
 
     inputs = scale_inputs(lazy_all)
@@ -352,10 +352,10 @@ def scale_part(time_limit_s: float, ga_seconds: float, lazy_all: bool) -> dict:
 
 def whole_solve_part(quick: bool) -> dict:
     """Part 3: the bilevel solve, lower level in the GA's loop."""
-    from mctp.bilevel import solve
-    from mctp.geometry.flight_data import FlightData
-    from mctp.geometry.network import network_for
-    from mctp.scenario_presets import paper_virtual, real_scale
+    from mctp.geometry.legs.flight_data import FlightData
+    from mctp.geometry.network.control_network import network_for
+    from mctp.pipeline.bilevel import solve
+    from mctp.scenario.presets import paper_virtual, real_scale
 
     cases = []
     settings = [("paper-virtual", paper_virtual(seed=7), None, 60.0),
@@ -386,12 +386,12 @@ def dense_part(time_limit_s: float, seed: int = 12) -> dict:
     """Part 4: the dense random case (10 drones x 4 tasks at 60 m on paper-virtual)."""
     import random
 
-    from mctp.geometry.conflicts import ForbiddenOffsetCache
-    from mctp.geometry.flight_data import FlightData
-    from mctp.geometry.network import network_for
+    from mctp.geometry.conflicts.offsets import ForbiddenOffsetCache
+    from mctp.geometry.legs.flight_data import FlightData
+    from mctp.geometry.network.control_network import network_for
     from mctp.models.lower import build_holding_problem
     from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute
-    from mctp.scenario_presets import paper_virtual
+    from mctp.scenario.presets import paper_virtual
 
     scenario = paper_virtual(seed=7)
     scenario = dataclasses.replace(scenario, conflicts=dataclasses.replace(
@@ -422,14 +422,14 @@ def dense_part(time_limit_s: float, seed: int = 12) -> dict:
 
 def busy_part(plan_files: list[str], time_limit_s: float) -> dict:
     """Part 5: holding problems of busy-virtual plans, exact backends compared."""
-    from mctp.geometry.conflicts import ForbiddenOffsetCache
-    from mctp.geometry.flight_data import FlightData
-    from mctp.geometry.network import network_for
+    from mctp.geometry.conflicts.offsets import ForbiddenOffsetCache
+    from mctp.geometry.legs.flight_data import FlightData
+    from mctp.geometry.network.control_network import network_for
     from mctp.models.lower import build_holding_problem
-    from mctp.models.plan_file import read_plan_file as load_schedule
-    from mctp.models.schedule import allocation_plan
     from mctp.models.upper import AllocationProblem
-    from mctp.scenario_presets import busy_virtual
+    from mctp.plans.plan_file import read_plan_file as load_schedule
+    from mctp.plans.schedule import allocation_plan
+    from mctp.scenario.presets import busy_virtual
     from mctp.solvers.registry import get_upper
 
     solve_deap = get_upper("deap").solve

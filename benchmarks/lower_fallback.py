@@ -61,14 +61,14 @@ def run(problem: HoldingProblem, name: str, limit: float) -> dict:
 
 def plan_problem(scenario_path: str, plan_path: str) -> HoldingProblem:
     """The holding problem of a plan file's routes (geometry from the cache)."""
-    from mctp.geometry.conflicts import ForbiddenOffsetCache
-    from mctp.geometry.geometry_cache import cached_flight_data
-    from mctp.models.built_legs import on_built_legs
+    from mctp.geometry.conflicts.offsets import ForbiddenOffsetCache
+    from mctp.geometry.legs.geometry_cache import cached_flight_data
     from mctp.models.lower import build_holding_problem
-    from mctp.models.plan_file import read_plan_file
-    from mctp.models.schedule import allocation_plan
     from mctp.models.upper import AllocationProblem
-    from mctp.scenario import load_scenario
+    from mctp.pipeline.built_legs import on_built_legs
+    from mctp.plans.plan_file import read_plan_file
+    from mctp.plans.schedule import allocation_plan
+    from mctp.scenario.definition import load_scenario
 
     scenario = load_scenario(scenario_path)
     flight_data, _ = cached_flight_data(scenario, use_cache=True)

@@ -45,18 +45,18 @@ def _run(n_tasks: int, seed: int, dense: bool, params: dict, validate_plan: bool
     import tempfile
     from pathlib import Path
 
-    from mctp.bilevel import solve, solve_modules
-    from mctp.geometry.flight_data import FlightData
-    from mctp.geometry.network import network_for
-    from mctp.kernel_loading import load_later
-    from mctp.scenario_presets import real_scale
+    from mctp.geometry.legs.flight_data import FlightData
+    from mctp.geometry.network.control_network import network_for
+    from mctp.pipeline.bilevel import solve, solve_modules
+    from mctp.scenario.presets import real_scale
     from mctp.solvers.registry import get_lower, get_upper
+    from mctp.support.kernel_loading import load_later
 
     start = time.perf_counter()
     scenario = real_scale(seed=seed, n_tasks=n_tasks, n_stations=max(n_tasks // 10, 1))
     t1 = time.perf_counter()
     cpu1 = _cpu_s()
-    # as mctp.bilevel.solve does before it builds the geometry: the backends are loaded
+    # as mctp.pipeline.bilevel.solve does before it builds the geometry: the backends are loaded
     # and the search's kernels asked for (they load while the flight data's workers run)
     get_upper("deap").load()
     get_lower("highs").load()
@@ -96,7 +96,7 @@ def _run(n_tasks: int, seed: int, dense: bool, params: dict, validate_plan: bool
                                     / 1024, 1),
     }
     if validate_plan:
-        from mctp.validate import validate
+        from mctp.plans.validate import validate
 
         t6 = time.perf_counter()
         report = validate(scenario, schedule)

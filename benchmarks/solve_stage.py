@@ -2,7 +2,7 @@
 
 Builds the real-scale scenario's network and sparse flight data once, then forks one
 fresh process per run that does what ``benchmarks/scale.py`` times as ``solve_s`` and
-``write_s``: :func:`mctp.bilevel.solve` with ``--upper deap --lower highs`` on the given
+``write_s``: :func:`mctp.pipeline.bilevel.solve` with ``--upper deap --lower highs`` on the given
 flight data (its imports and numba cache loads included, as in a ``mctp solve``), then
 writing the plan file. Prints one JSON line per run and a summary line with the medians
 (wall and CPU seconds, this process's threads included) and the load average::
@@ -40,7 +40,7 @@ def _cpu_s() -> float:
 
 
 def _run(scenario, data, seed: int, params: dict | None, queue) -> None:
-    from mctp.bilevel import solve
+    from mctp.pipeline.bilevel import solve
 
     t0, c0 = time.perf_counter(), _cpu_s()
     schedule = solve(scenario, upper="deap", lower="highs", seed=seed, params=params,
@@ -71,9 +71,9 @@ def main() -> None:
     args = parser.parse_args()
     params = parse_params(args.param)  # JSON values, else strings (as `mctp solve`)
 
-    from mctp.geometry.flight_data import FlightData
-    from mctp.geometry.network import network_for
-    from mctp.scenario_presets import paper_virtual, real_scale
+    from mctp.geometry.legs.flight_data import FlightData
+    from mctp.geometry.network.control_network import network_for
+    from mctp.scenario.presets import paper_virtual, real_scale
 
     if args.preset == "paper-virtual":
         scenario = paper_virtual(seed=args.seed)

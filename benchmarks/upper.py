@@ -20,10 +20,10 @@ import os
 import time
 from pathlib import Path
 
-from mctp.geometry.flight_data import FlightData
+from mctp.geometry.legs.flight_data import FlightData
 from mctp.models.tsplib import read_tsplib, tsplib_answer, tsplib_problem
 from mctp.models.upper import AllocationProblem
-from mctp.scenario_presets import paper_virtual, real_scale
+from mctp.scenario.presets import paper_virtual, real_scale
 from mctp.solvers.registry import UPPER_BACKENDS
 
 TSPLIB = Path(__file__).resolve().parents[2] / "shared" / "benchmarks" / "tsplib"

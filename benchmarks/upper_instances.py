@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from mctp.models.upper import AllocationProblem
-from mctp.scenario import ObjectiveWeights
+from mctp.scenario.definition import ObjectiveWeights
 
 CACHE = Path(os.environ.get("MCTP_UPPER_CACHE", "/tmp/mctp_upper_instances"))
 
@@ -57,7 +57,7 @@ def random_problem(seed: int, n_tasks: int = 8, n_stations: int = 3) -> Allocati
 
 def euclid_problem(n_tasks: int, n_stations: int, seed: int = 1) -> AllocationProblem:
     """The real-scale preset's terminals with straight-line flight data (see above)."""
-    from mctp.scenario_presets import real_scale
+    from mctp.scenario.presets import real_scale
 
     scenario = real_scale(seed=seed, n_tasks=n_tasks, n_stations=n_stations)
     xyz = np.array([s.xyz for s in scenario.stations] + [t.xyz for t in scenario.tasks])
@@ -73,8 +73,8 @@ def euclid_problem(n_tasks: int, n_stations: int, seed: int = 1) -> AllocationPr
 
 
 def _scenario_problem(name: str) -> AllocationProblem:
-    from mctp.geometry.flight_data import FlightData
-    from mctp.scenario_presets import paper_virtual, real_scale
+    from mctp.geometry.legs.flight_data import FlightData
+    from mctp.scenario.presets import paper_virtual, real_scale
 
     if name.startswith("pv-q"):
         scenario = paper_virtual()

@@ -12,15 +12,18 @@ import importlib
 __version__ = "0.1.0"
 
 _EXPORTS = {
-    "Scenario": "mctp.scenario", "load_scenario": "mctp.scenario",
-    "save_scenario": "mctp.scenario", "scenario_preset": "mctp.scenario_presets",
-    "City": "mctp.geometry.city", "ControlNetwork": "mctp.geometry.network",
-    "network_for": "mctp.geometry.network", "FlightData": "mctp.geometry.flight_data",
+    "Scenario": "mctp.scenario.definition", "load_scenario": "mctp.scenario.definition",
+    "save_scenario": "mctp.scenario.definition", "scenario_preset": "mctp.scenario.presets",
+    "City": "mctp.geometry.city.buildings",
+    "ControlNetwork": "mctp.geometry.network.control_network",
+    "network_for": "mctp.geometry.network.control_network",
+    "FlightData": "mctp.geometry.legs.flight_data",
     "AllocationProblem": "mctp.models.upper", "evaluate": "mctp.models.upper",
-    "HoldingProblem": "mctp.models.lower", "Schedule": "mctp.models.schedule",
-    "load_schedule": "mctp.models.plan_file", "read_plan_file": "mctp.models.plan_file",
-    "Result": "mctp.solvers.results", "SolverError": "mctp.errors", "solve": "mctp.bilevel",
-    "validate": "mctp.validate", "InputError": "mctp.errors",
+    "HoldingProblem": "mctp.models.lower", "Schedule": "mctp.plans.schedule",
+    "load_schedule": "mctp.plans.plan_file", "read_plan_file": "mctp.plans.plan_file",
+    "Result": "mctp.solvers.results", "SolverError": "mctp.errors",
+    "solve": "mctp.pipeline.bilevel", "validate": "mctp.plans.validate",
+    "InputError": "mctp.errors",
 }
 
 __all__ = sorted(_EXPORTS)

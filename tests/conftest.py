@@ -7,8 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from mctp.scenario import save_scenario
-from mctp.scenario_presets import paper_virtual
+from mctp.scenario.definition import save_scenario
+from mctp.scenario.presets import paper_virtual
 
 
 @pytest.fixture(scope="session")
@@ -20,7 +20,7 @@ def virtual_scenario():
 @pytest.fixture(scope="session")
 def virtual_network(virtual_scenario):
     """The control network of the paper-virtual scenario."""
-    from mctp.geometry.network import network_for
+    from mctp.geometry.network.control_network import network_for
 
     return network_for(virtual_scenario)
 
@@ -28,7 +28,7 @@ def virtual_network(virtual_scenario):
 @pytest.fixture(scope="session")
 def virtual_flight_data(virtual_scenario, virtual_network):
     """All legs and matrices of the paper-virtual scenario."""
-    from mctp.geometry.flight_data import FlightData
+    from mctp.geometry.legs.flight_data import FlightData
 
     return FlightData.compute(virtual_scenario, virtual_network)
 
@@ -55,7 +55,7 @@ def _private_geometry_cache(tmp_path_factory):
 
 @pytest.fixture(autouse=True, scope="session")
 def _no_kernel_warmup():
-    """No GA warm-up process per in-process solve (mctp.kernel_warmup; tested on its own)."""
+    """No GA warm-up process per in-process solve (mctp.pipeline.warmup; tested on its own)."""
     import os
 
     old = os.environ.get("MCTP_WARMUP")
@@ -78,8 +78,8 @@ MATRIX_SEED = 3
 def small(virtual_scenario):
     """Paper-virtual cut to its 6 most central tasks and the 3 stations nearest them, with a
     150 m separation (so that the drones' paths cross), and its flight data."""
-    from mctp.geometry.flight_data import FlightData
-    from mctp.geometry.network import network_for
+    from mctp.geometry.legs.flight_data import FlightData
+    from mctp.geometry.network.control_network import network_for
 
     v = virtual_scenario
     x0, y0, x1, y1 = v.city.bounds
@@ -103,7 +103,7 @@ def plans(small):
     def get(upper: str, lower: str, scenario=None):
         key = (upper, lower, scenario is not None)
         if key not in memo:
-            from mctp.bilevel import solve
+            from mctp.pipeline.bilevel import solve
 
             memo[key] = solve(scenario or small[0], upper=upper, lower=lower, seed=MATRIX_SEED,
                               time_limit_s=MATRIX_TIME_LIMIT_S,

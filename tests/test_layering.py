@@ -15,18 +15,24 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent / "mctp"
 
-#: Layers from the bottom up; a module's layer is that of its longest matching prefix.
+#: Layers from the bottom up, each a set of folders (or the one root module
+#: ``mctp.errors``); a module's layer is that of the folder it is in.
+#: ``mctp`` itself (``__init__``, the lazy public API) and ``mctp.__main__`` sit on top.
 LAYERS = (
-    ("core", ("mctp", "mctp.errors", "mctp.scenario_types", "mctp.frozen_arrays",
-              "mctp.input_files", "mctp.progress", "mctp.geo")),
+    ("support", ("mctp.errors", "mctp.support")),
+    ("domain", ("mctp.domain",)),
     ("geometry", ("mctp.geometry",)),
     ("scenario", ("mctp.scenario",)),
-    ("models", ("mctp.models", "mctp.scenario_presets", "mctp.scenario_builder")),
+    ("models", ("mctp.models",)),
+    ("plans", ("mctp.plans",)),
     ("solvers", ("mctp.solvers",)),
-    ("bilevel", ("mctp.bilevel", "mctp.validate", "mctp.robustness", "mctp.kernel_warmup")),
-    ("applications", ("mctp.experiments", "mctp.figures", "mctp.export", "mctp.demo")),
-    ("cli", ("mctp.cli",)),
+    ("pipeline", ("mctp.pipeline",)),
+    ("applications", ("mctp.export", "mctp.figures", "mctp.experiments")),
+    ("cli", ("mctp.cli", "mctp.__main__")),
+    ("api", ("mctp",)),
 )
+#: The only modules allowed directly in ``mctp/``.
+ROOT_MODULES = {"mctp", "mctp.errors", "mctp.__main__"}
 RANK = {prefix: rank for rank, (_, prefixes) in enumerate(LAYERS) for prefix in prefixes}
 
 
@@ -42,14 +48,17 @@ MODULES = {module_name(p): p for p in sorted(ROOT.rglob("*.py"))}
 
 
 def layer_of(module: str) -> int:
-    """The rank of ``module``'s layer (longest matching prefix)."""
-    best, rank = "", None
-    for prefix, r in RANK.items():
-        if (module == prefix or module.startswith(prefix + ".")) and len(prefix) > len(best):
-            best, rank = prefix, r
-    if rank is None:
-        raise AssertionError(f"{module} is in no layer: add it to LAYERS")
-    return rank
+    """The rank of ``module``'s layer: the folder (or root module) it is in, exactly."""
+    if module in RANK:
+        return RANK[module]
+    parts = module.split(".")
+    if len(parts) < 3 and module not in ROOT_MODULES:
+        raise AssertionError(f"{module} is a loose module in mctp/: move it into a layer's "
+                             "folder (see LAYERS)")
+    folder = ".".join(parts[:2])
+    if folder not in RANK:
+        raise AssertionError(f"{module} is in no layer: add its folder {folder} to LAYERS")
+    return RANK[folder]
 
 
 def resolve(name: str) -> str | None:
@@ -102,9 +111,20 @@ def private_attribute_reads(module: str) -> list[tuple[int, str]]:
 
 
 def test_every_module_is_in_a_layer():
-    """The table covers the package: a new top-level module must be placed in it."""
+    """Every module is in a layer's folder: a new folder or a loose root module fails."""
     for module in MODULES:
         layer_of(module)
+
+
+@pytest.mark.parametrize(("module", "message"), [
+    ("mctp.helpers", "loose module"),
+    ("mctp.gadgets.widget", "no layer"),
+])
+def test_a_misplaced_module_fails(monkeypatch, module, message):
+    """A module planted in ``mctp/`` root, or in a folder that is no layer, is reported."""
+    monkeypatch.setitem(MODULES, module, ROOT / "x.py")
+    with pytest.raises(AssertionError, match=message):
+        test_every_module_is_in_a_layer()
 
 
 def test_imports_point_down_only():
@@ -144,9 +164,9 @@ def test_no_import_cycle():
 
 @pytest.mark.parametrize(("source", "check", "message"), [
     ("from mctp.cli import main\n", test_imports_point_down_only, "imports mctp.cli"),
-    ("from mctp.geometry.kinematics import _x\n", test_no_private_name_crosses_modules,
+    ("from mctp.geometry.flight.kinematics import _x\n", test_no_private_name_crosses_modules,
      "imports _x"),
-    ("from mctp.geometry import kinematics\nkinematics._x\n",
+    ("from mctp.geometry.flight import kinematics\nkinematics._x\n",
      test_no_private_name_crosses_modules, "reads kinematics._x"),
     ("import mctp.geometry._layering_probe\n", test_no_import_cycle, "_layering_probe"),
 ])

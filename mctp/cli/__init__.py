@@ -4,7 +4,7 @@ Each module in :data:`COMMAND_MODULES` has a ``register(sub)`` function that add
 subcommands to the top-level parser's ``sub`` (``sub.add_parser(...)``, with
 ``set_defaults(func=...)``; a ``func`` returns the exit code). To add a command family,
 write such a module (in this package, or beside the code it drives, as
-:mod:`mctp.experiments.commands` and :mod:`mctp.figures.commands` do) and add its
+:mod:`mctp.cli.experiment` and :mod:`mctp.cli.plot` do) and add its
 ``module:function`` entry here, where it should appear in ``mctp --help``.
 
 Bad input prints one line on stderr (``mctp: error: ...`` naming the file, field or
@@ -17,8 +17,8 @@ from __future__ import annotations
 import importlib
 import sys
 
+from mctp.cli.guards import input_warnings, quiet_broken_pipe
 from mctp.cli.parser import Parser
-from mctp.cli_guards import input_warnings, quiet_broken_pipe
 from mctp.errors import InputError, InputWarning, SolverError
 
 #: ``module:function`` of every command family's ``register(sub)``, in ``--help`` order.
@@ -31,8 +31,8 @@ COMMAND_MODULES = (
     "mctp.cli.checks:register",
     "mctp.cli.robustness:register",
     "mctp.cli.solvers:register",
-    "mctp.experiments.commands:register",
-    "mctp.figures.commands:register",
+    "mctp.cli.experiment:register",
+    "mctp.cli.plot:register",
     "mctp.cli.geo:register",
     "mctp.cli.solvers:register_bench",
 )

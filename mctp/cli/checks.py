@@ -6,8 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from mctp.cli.guards import add_force, add_strict
 from mctp.cli.output import console, dump_json
-from mctp.cli_guards import add_force, add_strict
 from mctp.errors import InputError
 
 
@@ -48,9 +48,9 @@ def outward(intervals, digits: int = 6) -> list[list[float]]:
 
 def cmd_conflicts(args: argparse.Namespace) -> int:
     """Forbidden offsets of a trajectory pair, or the conflict report of a plan file."""
-    from mctp.geometry.conflicts import conflict_report, forbidden_offsets
-    from mctp.geometry.trajectory import Trajectory
-    from mctp.scenario import ConflictRules
+    from mctp.geometry.conflicts.offsets import conflict_report, forbidden_offsets
+    from mctp.geometry.flight.trajectory import Trajectory
+    from mctp.scenario.definition import ConflictRules
 
     if args.first == "pair":
         if args.separation is None:
@@ -66,9 +66,9 @@ def cmd_conflicts(args: argparse.Namespace) -> int:
         return 0
     if args.third is not None:
         raise InputError("conflicts: give SCENARIO.toml PLAN.json, or pair A.json B.json")
-    from mctp.models.plan_binding import load_plan_for
-    from mctp.models.schedule import timelines
-    from mctp.scenario import load_scenario
+    from mctp.plans.plan_binding import load_plan_for
+    from mctp.plans.schedule import timelines
+    from mctp.scenario.definition import load_scenario
 
     scenario = load_scenario(args.first)
     report = conflict_report(timelines(load_plan_for(scenario, args.second, args.force)),
@@ -84,9 +84,9 @@ def cmd_conflicts(args: argparse.Namespace) -> int:
 
 def cmd_validate(args: argparse.Namespace) -> int:
     """The independent check of a plan file: exit 0 when valid, 1 with its violations."""
-    from mctp.models.plan_binding import load_plan_for
-    from mctp.scenario import load_scenario
-    from mctp.validate import validate
+    from mctp.plans.plan_binding import load_plan_for
+    from mctp.plans.validate import validate
+    from mctp.scenario.definition import load_scenario
 
     scenario = load_scenario(args.scenario)
     report = validate(scenario, load_plan_for(scenario, args.plan, args.force), dt_s=args.dt)

@@ -26,7 +26,7 @@ def register(sub) -> None:
 
 def cmd_city_generate(args: argparse.Namespace) -> int:
     """Write a seeded preset city."""
-    from mctp.geometry.city_presets import city_preset
+    from mctp.geometry.city.presets import city_preset
 
     city = city_preset(args.preset, seed=args.seed)
     city.save(args.output)
@@ -38,8 +38,8 @@ def cmd_city_generate(args: argparse.Namespace) -> int:
 
 def cmd_city_import(args: argparse.Namespace) -> int:
     """Import a city from OSM, GeoJSON or a mesh."""
-    from mctp.geometry.importers import import_city_with_report
-    from mctp.geometry.importers.summary import import_summary
+    from mctp.geometry.city.importers import import_city_with_report
+    from mctp.geometry.city.importers.summary import import_summary
 
     kwargs = {} if args.default_height is None else {"default_height_m": args.default_height}
     city, report = import_city_with_report(args.file, **kwargs)

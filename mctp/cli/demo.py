@@ -1,4 +1,4 @@
-"""``mctp demo``: the main job on the built-in paper-virtual scenario (:mod:`mctp.demo`)."""
+"""``mctp demo``: the main job on the built-in paper-virtual scenario (:mod:`mctp.cli.demo_job`)."""
 
 from __future__ import annotations
 
@@ -14,9 +14,9 @@ def register(sub) -> None:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    """Run :func:`mctp.demo.run_demo` into ``--output``."""
+    """Run :func:`mctp.cli.demo_job.run_demo` into ``--output``."""
+    from mctp.cli.demo_job import run_demo
     from mctp.cli.output import console
-    from mctp.demo import run_demo
 
     run_demo(args.output, seed=args.seed, console=console())
     return 0

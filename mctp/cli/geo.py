@@ -13,9 +13,9 @@ import sys
 import time
 from pathlib import Path
 
+from mctp.cli.guards import add_force, add_strict
 from mctp.cli.output import console
 from mctp.cli.parser import add_group
-from mctp.cli_guards import add_force, add_strict
 from mctp.errors import InputError
 
 
@@ -89,9 +89,9 @@ def cmd_scenario_build(args: argparse.Namespace) -> int:
     """Build and write a scenario from a city and points."""
     import os
 
-    from mctp.geometry.city import City
-    from mctp.scenario import scenario_to_toml
-    from mctp.scenario_builder import build_scenario, parse_uav, random_tasks, read_points
+    from mctp.geometry.city.buildings import City
+    from mctp.scenario.builder import build_scenario, parse_uav, random_tasks, read_points
+    from mctp.scenario.definition import scenario_to_toml
 
     t_start = time.perf_counter()
     if (args.tasks is None) == (args.random_tasks is None):
@@ -131,11 +131,11 @@ def cmd_scenario_build(args: argparse.Namespace) -> int:
 def load_plan_for(scenario_path: str | Path, plan_path: str | Path, force: bool = False):
     """The scenario and the plan made for it: the one place an export loads a plan.
 
-    The plan's scenario fingerprint must match (:func:`mctp.models.plan_binding.load_plan_for`;
+    The plan's scenario fingerprint must match (:func:`mctp.plans.plan_binding.load_plan_for`;
     ``force`` checks a plan made for another scenario anyway).
     """
-    from mctp.models.plan_binding import load_plan_for as load_bound_plan
-    from mctp.scenario import load_scenario
+    from mctp.plans.plan_binding import load_plan_for as load_bound_plan
+    from mctp.scenario.definition import load_scenario
 
     scenario = load_scenario(scenario_path)
     return scenario, load_bound_plan(scenario, plan_path, force)
@@ -146,7 +146,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     import dataclasses
 
     from mctp.export import check_format, export_georef, export_plan, geo_plan, parse_start
-    from mctp.geo import parse_origin
+    from mctp.geometry.city.georeference import parse_origin
 
     t0 = time.perf_counter()
     fmt = check_format(args.format)

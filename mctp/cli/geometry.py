@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 import json
 
+from mctp.cli.guards import add_no_cache, add_strict
 from mctp.cli.output import console, dump_json
 from mctp.cli.parser import add_group, add_sparse_sizes, with_sparse_sizes
-from mctp.cli_guards import add_no_cache, add_strict
 from mctp.errors import InputError
 
 
@@ -44,8 +44,8 @@ def register(sub) -> None:
 
 def cmd_network_build(args: argparse.Namespace) -> int:
     """Build (or load from the cache) a scenario's control network."""
-    from mctp.geometry.network import network_for
-    from mctp.scenario import load_scenario
+    from mctp.geometry.network.control_network import network_for
+    from mctp.scenario.definition import load_scenario
 
     scenario = load_scenario(args.scenario)
     network = network_for(scenario, progress=not args.json)
@@ -66,9 +66,9 @@ def cmd_route(args: argparse.Namespace) -> int:
     import numpy as np
 
     from mctp.errors import closest_hint
-    from mctp.geometry.flight_data import FlightData
-    from mctp.geometry.network import ControlNetwork, network_for
-    from mctp.scenario import load_scenario
+    from mctp.geometry.legs.flight_data import FlightData
+    from mctp.geometry.network.control_network import ControlNetwork, network_for
+    from mctp.scenario.definition import load_scenario
 
     scenario = load_scenario(args.scenario)
     ids = scenario.terminal_ids
@@ -78,8 +78,8 @@ def cmd_route(args: argparse.Namespace) -> int:
                              + closest_hint(ident, ids))
     k, j = ids.index(args.source), ids.index(args.target)
     if not args.network and not args.no_cache:  # geometry cache (issue 11)
-        from mctp.geometry.geometry_cache import cached_flight_data
-        from mctp.geometry.routing import best_route
+        from mctp.geometry.legs.geometry_cache import cached_flight_data
+        from mctp.geometry.routes.routing import best_route
 
         data, _ = cached_flight_data(scenario, progress=not args.json)
         clear = data.city.prism_index(data.routes.network.margin_m)
@@ -105,9 +105,9 @@ def cmd_route(args: argparse.Namespace) -> int:
 
 def cmd_flight_data(args: argparse.Namespace) -> int:
     """Every leg of a scenario; a summary of the matrices."""
-    from mctp.geometry.flight_data import flight_summary
-    from mctp.geometry.geometry_cache import cached_flight_data
-    from mctp.scenario import load_scenario
+    from mctp.geometry.legs.flight_data import flight_summary
+    from mctp.geometry.legs.geometry_cache import cached_flight_data
+    from mctp.scenario.definition import load_scenario
 
     scenario = with_sparse_sizes(load_scenario(args.scenario), args)
     data, _ = cached_flight_data(scenario, progress=not args.json, use_cache=not args.no_cache)

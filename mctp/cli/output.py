@@ -8,8 +8,8 @@ import sys
 
 def console():
     """A rich console on stdout (imported on use: ``mctp --help`` stays fast) whose closed
-    output pipe ends the command quietly (:func:`mctp.cli_guards.console`)."""
-    from mctp.cli_guards import console as pipe_console
+    output pipe ends the command quietly (:func:`mctp.cli.guards.console`)."""
+    from mctp.cli.guards import console as pipe_console
 
     return pipe_console()
 
@@ -37,7 +37,7 @@ def report_plan(scenario, schedule, title: str, output) -> int:
     from rich.table import Table
 
     from mctp.figures.tables import uav_rows
-    from mctp.models.schedule import solver_records
+    from mctp.plans.schedule import solver_records
 
     out = console()
     table = Table(title=f"{scenario.name}: {title}")

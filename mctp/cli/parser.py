@@ -6,7 +6,7 @@ import argparse
 import json
 import sys
 
-from mctp.cli_guards import at_least_one
+from mctp.cli.guards import at_least_one
 from mctp.errors import InputError
 
 

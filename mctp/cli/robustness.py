@@ -6,12 +6,12 @@ import argparse
 import json
 import sys
 
-from mctp.cli_guards import add_force, add_strict
+from mctp.cli.guards import add_force, add_strict
 
 
 def register(sub) -> None:
     """Add the ``robustness`` subcommand to the ``mctp`` parser's ``sub``."""
-    from mctp.robustness import DELAY_MODELS
+    from mctp.plans.robustness import DELAY_MODELS
 
     p = sub.add_parser(
         "robustness", help="Monte Carlo of timing errors: how often a plan loses separation",
@@ -36,7 +36,7 @@ def register(sub) -> None:
 
 def cmd_robustness(args: argparse.Namespace) -> int:
     """Run the Monte Carlo and print its figures."""
-    from mctp.robustness import delay_robustness, load_plan_inputs
+    from mctp.plans.robustness import delay_robustness, load_plan_inputs
 
     scenario, schedule = load_plan_inputs(args.scenario, args.plan, args.force)
     report = delay_robustness(scenario, schedule, args.delay_s, model=args.model,

@@ -14,7 +14,7 @@ def register(sub) -> None:
     p = scen.add_parser("generate", help="a built-in scenario (writes its city beside it)")
     p.add_argument("--preset", choices=("paper-virtual", "real-scale", "helsinki",
                                         "busy-virtual"),
-                   default="paper-virtual")  # mctp.scenario_presets.SCENARIO_PRESETS
+                   default="paper-virtual")  # mctp.scenario.presets.SCENARIO_PRESETS
     p.add_argument("--seed", type=int, default=7)
     p.add_argument("--tasks", type=int, default=None,
                    help="number of tasks (default: the preset's, 50, 20 or 200)")
@@ -29,8 +29,8 @@ def register(sub) -> None:
 
 def cmd_scenario_generate(args: argparse.Namespace) -> int:
     """Write a built-in scenario and its city."""
-    from mctp.scenario import save_scenario
-    from mctp.scenario_presets import scenario_preset
+    from mctp.scenario.definition import save_scenario
+    from mctp.scenario.presets import scenario_preset
 
     scenario = scenario_preset(args.preset, seed=args.seed, n_tasks=args.tasks,
                                n_stations=args.stations)

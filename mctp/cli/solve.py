@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from mctp.cli.guards import add_force, add_no_cache, add_strict
 from mctp.cli.output import report_plan
 from mctp.cli.parser import add_sparse_sizes, parse_params, with_sparse_sizes
-from mctp.cli_guards import add_force, add_no_cache, add_strict
 
 
 def backend_name(level: str, with_none: bool = False):
@@ -72,9 +72,9 @@ def register(sub) -> None:
 
 def cmd_solve(args: argparse.Namespace) -> int:
     """Solve a scenario end to end and write its plan file."""
-    from mctp.bilevel import solve
-    from mctp.kernel_warmup import warm_upper_kernels
-    from mctp.scenario import load_scenario
+    from mctp.pipeline.bilevel import solve
+    from mctp.pipeline.warmup import warm_upper_kernels
+    from mctp.scenario.definition import load_scenario
 
     scenario = with_sparse_sizes(load_scenario(args.scenario), args)
     warm_upper_kernels(args.upper)  # first run: the GA compiles while the geometry builds
@@ -89,9 +89,9 @@ def cmd_solve(args: argparse.Namespace) -> int:
 
 def cmd_hold(args: argparse.Namespace) -> int:
     """Re-solve the holds of a plan file's routes."""
-    from mctp.bilevel import hold
-    from mctp.models.plan_binding import load_plan_for
-    from mctp.scenario import load_scenario
+    from mctp.pipeline.bilevel import hold
+    from mctp.plans.plan_binding import load_plan_for
+    from mctp.scenario.definition import load_scenario
 
     scenario = with_sparse_sizes(load_scenario(args.scenario), args)
     schedule = hold(scenario, load_plan_for(scenario, args.plan, args.force), args.lower,

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from mctp.errors import InputError, closest_hint
-from mctp.input_files import load_toml
+from mctp.support.input_files import load_toml
 
 _TOP_KEYS = ("name", "seeds", "time_limit_s", "scenarios", "solvers")
 _SCENARIO_KEYS = ("preset", "file", "seed", "objective", "label")
@@ -60,7 +60,7 @@ class ScenarioSpec:
     Parameters
     ----------
     preset
-        Name of a built-in scenario (:func:`mctp.scenario_presets.scenario_preset`), or
+        Name of a built-in scenario (:func:`mctp.scenario.presets.scenario_preset`), or
         ``None`` for a file.
     seed
         Seed of the preset.
@@ -192,7 +192,7 @@ def _read_scenario(table: Any, where: str, folder: Path) -> ScenarioSpec:
                  f"{where}: objective: {key} must be a number >= 0, got {value!r}")
     overrides = tuple(sorted((k, float(v)) for k, v in objective.items()))
     if has_preset:
-        from mctp.scenario_presets import SCENARIO_PRESETS
+        from mctp.scenario.presets import SCENARIO_PRESETS
 
         preset = table["preset"]
         _require(isinstance(preset, str), f"{where}: preset must be a string, got {preset!r}")

@@ -67,10 +67,10 @@ def base_record(spec, scenario_name: str) -> dict:
 
 
 def fill_from_schedule(record: dict, schedule) -> dict:
-    """Copy a :class:`mctp.models.schedule.Schedule`'s results into ``record``: the flat
+    """Copy a :class:`mctp.plans.schedule.Schedule`'s results into ``record``: the flat
     fields (``upper_status``, ``lower_status``, ``lower_gap``, ``history``, the runtimes)
     come from the nested result records of its ``stats``."""
-    from mctp.models.schedule import solver_records
+    from mctp.plans.schedule import solver_records
 
     stats = schedule.stats or {}
     upper, lower = solver_records(stats)

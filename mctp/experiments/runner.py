@@ -54,10 +54,10 @@ class RunOutcome:
 def _base_scenario(spec: RunSpec):
     """The scenario of ``spec`` before its objective overrides."""
     if spec.scenario.preset is not None:
-        from mctp.scenario_presets import scenario_preset
+        from mctp.scenario.presets import scenario_preset
 
         return scenario_preset(spec.scenario.preset, seed=spec.scenario.seed)
-    from mctp.scenario import load_scenario
+    from mctp.scenario.definition import load_scenario
 
     return load_scenario(spec.scenario.path)
 
@@ -105,7 +105,7 @@ def scenario_geometry(spec: RunSpec) -> tuple[object, object, float]:
         entry = _cached(key)
         if entry is not None and entry[1] is not None:
             return entry[0], entry[1], 0.0
-        from mctp.geometry.geometry_cache import cached_flight_data
+        from mctp.geometry.legs.geometry_cache import cached_flight_data
 
         t0 = time.perf_counter()
         scenario = entry[0] if entry is not None else _base_scenario(spec)
@@ -126,7 +126,7 @@ def snapshot_scenario(folder: Path, spec: RunSpec) -> str:
     import hashlib
     import re
 
-    from mctp.scenario import save_scenario
+    from mctp.scenario.definition import save_scenario
 
     key = spec.scenario.key
     slug = re.sub(r"[^A-Za-z0-9.]+", "-", key).strip("-")[:80]
@@ -149,15 +149,15 @@ def execute_run(spec: RunSpec) -> RunOutcome:
 
     A run that raises (bad input, no plan found, a solver failure) comes back with
     status ``"error"`` and the message in one line. ``stats.runtime_s`` is the time of
-    :func:`mctp.bilevel.solve` alone; building the geometry is ``stats.geometry_s`` (0
+    :func:`mctp.pipeline.bilevel.solve` alone; building the geometry is ``stats.geometry_s`` (0
     when this process had it already).
     """
-    from mctp.bilevel import solve, solve_modules
-    from mctp.kernel_loading import load_later
-    from mctp.kernel_warmup import warm_upper_kernels
+    from mctp.pipeline.bilevel import solve, solve_modules
+    from mctp.pipeline.warmup import warm_upper_kernels
+    from mctp.support.kernel_loading import load_later
 
     warm_upper_kernels(spec.solver.upper)  # first run: compiles beside the geometry
-    # else the solve's kernels load while the geometry's workers run (mctp.kernel_loading)
+    # else the solve's kernels load while the geometry's workers run (mctp.support.kernel_loading)
     load_later(solve_modules(spec.solver.upper, spec.solver.lower))
     t0 = time.perf_counter()
     runtime_s = None

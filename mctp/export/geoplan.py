@@ -15,7 +15,7 @@ from functools import cached_property
 import numpy as np
 
 from mctp.errors import InputError
-from mctp.geo import Georef
+from mctp.geometry.city.georeference import Georef
 
 #: The default absolute time of the plan's t = 0 (``--start``).
 DEFAULT_START = "2026-12-16T09:00:00Z"

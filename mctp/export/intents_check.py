@@ -6,7 +6,7 @@ reads every Volume4D in the standard's JSON shape (checking the fields it uses),
 reports each pair of volumes of different drones whose time windows overlap (for a
 positive time), whose altitude ranges overlap and whose outlines intersect, as a UTM
 system's strategic deconfliction would. Outlines are compared in an azimuthal
-equidistant frame centred on the volumes (:mod:`mctp.geo`).
+equidistant frame centred on the volumes (:mod:`mctp.geometry.city.georeference`).
 """
 
 from __future__ import annotations
@@ -22,8 +22,8 @@ import shapely
 from mctp.errors import InputError
 from mctp.export.f3548 import intersecting_pairs
 from mctp.export.geoplan import parse_start
-from mctp.geo import Georef
-from mctp.input_files import load_json
+from mctp.geometry.city.georeference import Georef
+from mctp.support.input_files import load_json
 
 
 @dataclass(frozen=True)

@@ -80,9 +80,9 @@ def plan_3d_figure(scenario, schedule, title: str | None = None, elev: float = 3
     Parameters
     ----------
     scenario
-        A :class:`mctp.scenario.Scenario`.
+        A :class:`mctp.scenario.definition.Scenario`.
     schedule
-        A :class:`mctp.models.schedule.Schedule`.
+        A :class:`mctp.plans.schedule.Schedule`.
     title
         Figure title; defaults to the scenario's name and a summary of the plan.
     elev, azim
@@ -150,9 +150,9 @@ def plot_plan_3d(scenario, schedule, path: str | Path, title: str | None = None,
     Parameters
     ----------
     scenario
-        A :class:`mctp.scenario.Scenario`.
+        A :class:`mctp.scenario.definition.Scenario`.
     schedule
-        A :class:`mctp.models.schedule.Schedule`.
+        A :class:`mctp.plans.schedule.Schedule`.
     path
         Output file.
     title

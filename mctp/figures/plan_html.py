@@ -57,9 +57,9 @@ def plan_3d_html(scenario, schedule, path: str | Path, title: str | None = None,
     Parameters
     ----------
     scenario
-        A :class:`mctp.scenario.Scenario`.
+        A :class:`mctp.scenario.definition.Scenario`.
     schedule
-        A :class:`mctp.models.schedule.Schedule`.
+        A :class:`mctp.plans.schedule.Schedule`.
     path
         Output ``.html`` file.
     title

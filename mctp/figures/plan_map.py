@@ -64,7 +64,7 @@ def city_map_figure(city, stations: Sequence = (), tasks: Sequence = (),
     Parameters
     ----------
     city
-        A :class:`mctp.geometry.city.City`.
+        A :class:`mctp.geometry.city.buildings.City`.
     stations, tasks
         Objects with ``id`` and ``xyz``.
     trajectories
@@ -97,7 +97,7 @@ def plot_city_map(city, path: str | Path, stations: Sequence = (), tasks: Sequen
     Parameters
     ----------
     city
-        A :class:`mctp.geometry.city.City`.
+        A :class:`mctp.geometry.city.buildings.City`.
     path
         Output file; the suffix picks the format.
     stations, tasks
@@ -142,9 +142,9 @@ def plan_map_figure(scenario, schedule, title: str | None = None,
     Parameters
     ----------
     scenario
-        A :class:`mctp.scenario.Scenario`.
+        A :class:`mctp.scenario.definition.Scenario`.
     schedule
-        A :class:`mctp.models.schedule.Schedule`.
+        A :class:`mctp.plans.schedule.Schedule`.
     title
         Figure title; defaults to the scenario's name and a summary of the plan.
     task_labels
@@ -184,9 +184,9 @@ def plot_plan_map(scenario, schedule, path: str | Path, title: str | None = None
     Parameters
     ----------
     scenario
-        A :class:`mctp.scenario.Scenario`.
+        A :class:`mctp.scenario.definition.Scenario`.
     schedule
-        A :class:`mctp.models.schedule.Schedule`.
+        A :class:`mctp.plans.schedule.Schedule`.
     path
         Output file.
     title

@@ -108,19 +108,19 @@ def plan_path(results_dir: str | Path, record: dict) -> Path:
 
 
 def load_run_plan(results_dir: str | Path, record: dict):
-    """The :class:`mctp.models.schedule.Schedule` of a record."""
-    from mctp.models.plan_file import read_plan_file as load_schedule
+    """The :class:`mctp.plans.schedule.Schedule` of a record."""
+    from mctp.plans.plan_file import read_plan_file as load_schedule
 
     return load_schedule(plan_path(results_dir, record))
 
 
 def run_scenario(results_dir: str | Path, record: dict):
-    """The :class:`mctp.scenario.Scenario` a record was solved on.
+    """The :class:`mctp.scenario.definition.Scenario` a record was solved on.
 
     Looked up, in order: the record's ``scenario_file`` (relative to ``DIR`` unless
     absolute), ``DIR/scenarios/<scenario_key>.toml``, then ``scenario`` as a path.
     """
-    from mctp.scenario import load_scenario
+    from mctp.scenario.definition import load_scenario
 
     base = Path(results_dir)
     tried = []

@@ -19,7 +19,7 @@ def robustness_figure(curves: Sequence, labels: Sequence[str], model: str = "shi
     ----------
     curves
         Per plan ``(delays_s, loss_rates)``: the bounds ``D`` and, at each, the share of
-        Monte Carlo samples that lost separation (:func:`mctp.robustness.delay_robustness`).
+        Monte Carlo samples that lost separation (:func:`mctp.plans.robustness.delay_robustness`).
     labels
         One legend label per curve (e.g. the buffer the plan was made with).
     model

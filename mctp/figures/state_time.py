@@ -27,7 +27,7 @@ _SAME_TIME_S = 1e-9
 
 def _without_intervals(trajectory, cuts: list[tuple[float, float]]):
     """``trajectory`` with each (start, length) span taken out and later samples shifted."""
-    from mctp.geometry.trajectory import Trajectory
+    from mctp.geometry.flight.trajectory import Trajectory
 
     t = trajectory.t_s
     shift = np.zeros_like(t)
@@ -50,14 +50,14 @@ def schedule_without_holds(schedule):
     Parameters
     ----------
     schedule
-        A :class:`mctp.models.schedule.Schedule`.
+        A :class:`mctp.plans.schedule.Schedule`.
 
     Returns
     -------
     Schedule
         The schedule without holds, its ``lower`` set to ``"none"``.
     """
-    from mctp.models.schedule import UavSchedule, Visit
+    from mctp.plans.schedule import UavSchedule, Visit
 
     uavs = []
     for uav in schedule.uavs:
@@ -108,8 +108,8 @@ def state_spans(uav) -> dict[str, list[tuple[float, float]]]:
 def _conflicts_of(scenario, schedule, conflicts):
     if conflicts is not None:
         return tuple(getattr(conflicts, "conflicts", conflicts))
-    from mctp.geometry.conflicts import conflict_report
-    from mctp.models.schedule import timelines
+    from mctp.geometry.conflicts.offsets import conflict_report
+    from mctp.plans.schedule import timelines
 
     return conflict_report(timelines(schedule), scenario.conflicts).conflicts
 
@@ -186,11 +186,11 @@ def state_time_figure(scenario, schedule, conflicts=None, before=None, before_co
     Parameters
     ----------
     scenario
-        A :class:`mctp.scenario.Scenario` (its conflict rules).
+        A :class:`mctp.scenario.definition.Scenario` (its conflict rules).
     schedule
-        A :class:`mctp.models.schedule.Schedule`.
+        A :class:`mctp.plans.schedule.Schedule`.
     conflicts, before_conflicts
-        A :class:`~mctp.geometry.conflict_report.ConflictReport` or sequence of
+        A :class:`~mctp.geometry.conflicts.report.ConflictReport` or sequence of
         conflicts of ``schedule`` / ``before``; found here when not given.
     before
         The schedule before holding, for a second panel.
@@ -241,9 +241,9 @@ def plot_state_time(scenario, schedule, path: str | Path, conflicts=None, before
     Parameters
     ----------
     scenario
-        A :class:`mctp.scenario.Scenario`.
+        A :class:`mctp.scenario.definition.Scenario`.
     schedule
-        A :class:`mctp.models.schedule.Schedule`.
+        A :class:`mctp.plans.schedule.Schedule`.
     path
         Output file.
     conflicts, before, before_conflicts, title

@@ -382,7 +382,7 @@ class PrismIndex:
     Each cell of side :data:`GRID_CELL_M` lists the buildings whose footprint box, grown
     by the margin, overlaps it; a segment is tested exactly (as :func:`pairs_hit`) against
     the buildings of the cells its ground projection crosses. An instance is a
-    :data:`mctp.geometry.smoothing.ClearanceTest` (``index(points)``: is the polyline
+    :data:`mctp.geometry.flight.smoothing.ClearanceTest` (``index(points)``: is the polyline
     clear) and tests many polylines in one compiled call (:meth:`ranges_clear`).
 
     Parameters

@@ -44,7 +44,7 @@ from typing import NamedTuple
 import numpy as np
 
 from mctp.errors import OutOfTimeError
-from mctp.frozen_arrays import read_only
+from mctp.support.frozen_arrays import read_only
 
 #: Leg pairs whose forbidden sets one step of a build with a deadline computes (about
 #: 0.3 s of work on busy-virtual's legs).
@@ -67,7 +67,7 @@ class HoldingProblem:
     ----------
     hold_owner
         ``(H, 2)``: route index and stop position of each hold, as
-        :func:`mctp.models.upper.evaluate` and :func:`mctp.models.schedule.build_schedule`
+        :func:`mctp.models.upper.evaluate` and :func:`mctp.plans.schedule.build_schedule`
         key them (position -1 is before take-off, ``p`` is after the drone's ``p``-th leg).
     event_const, event_first, event_last
         Event ``e`` is ``event_const[e] + sum(h[event_first[e]:event_last[e]])``.
@@ -251,11 +251,11 @@ def _close_leg_pairs(legs: list, cache, rules, concurrent: np.ndarray | None = N
     """Pairs ``i < j`` of legs of different drones whose boxes come within the separation.
 
     The same test as the exact forbidden sets' own first step
-    (:func:`~mctp.geometry.conflicts_exact.box_margin_m` per axis), so the pairs left
+    (:func:`~mctp.geometry.conflicts.exact.box_margin_m` per axis), so the pairs left
     out have empty forbidden sets; in row-major order. ``concurrent``: a ``(n, n)`` bool
     mask that the pairs must also be in (see :func:`build_holding_problem`).
     """
-    from mctp.geometry.conflicts_exact import box_margin_m
+    from mctp.geometry.conflicts.exact import box_margin_m
 
     if len(legs) < 2:
         return []
@@ -282,7 +282,7 @@ def _close_leg_pairs(legs: list, cache, rules, concurrent: np.ndarray | None = N
 def _stay_pairs(stays: list[Stay], terminal_xyz: np.ndarray, rules) -> list[tuple[int, int]]:
     """Pairs ``i < j`` of stays of different drones that must not overlap in time, sorted:
     two hovers at task points within the separation
-    (:func:`~mctp.geometry.conflicts_exact.points_conflict_matrix`'s test), or two stays
+    (:func:`~mctp.geometry.conflicts.exact.points_conflict_matrix`'s test), or two stays
     on one station.
 
     The hovers' candidate pairs come from a k-d tree at the 3D reach of the separation's
@@ -290,8 +290,8 @@ def _stay_pairs(stays: list[Stay], terminal_xyz: np.ndarray, rules) -> list[tupl
     """
     from scipy.spatial import cKDTree
 
-    from mctp.geometry.conflicts_exact import box_margin_m, check_rules
-    from mctp.scenario_types import within
+    from mctp.domain.types import within
+    from mctp.geometry.conflicts.exact import box_margin_m, check_rules
 
     check_rules(rules)
     uav = np.array([s.uav for s in stays], dtype=np.int64)
@@ -503,25 +503,25 @@ def build_holding_problem(problem, plan, cache, terminal_xyz: np.ndarray, rules,
     """The holding-time assignment of an upper-level plan, in ``rules.mode``.
 
     In ``exact`` mode, event times are the plan's own and conflicts are the continuous
-    forbidden intervals of :mod:`mctp.geometry.conflicts`. In ``grid`` mode (the paper's
+    forbidden intervals of :mod:`mctp.geometry.conflicts.offsets`. In ``grid`` mode (the paper's
     state-time graph) every flight, work and swap time is rounded up to whole
     ``rules.dt_s`` steps (the drone hovers at the node for the rest, recorded as
     ``hold_offset_s``), holds are whole steps, and two movements conflict when the grid
     sees them within the separation at one step: leg pairs by
-    :func:`~mctp.geometry.conflicts_grid.grid_forbidden_offsets`, leg against hover by
-    :func:`~mctp.geometry.conflicts_grid.grid_leg_hover_steps`, and stays at one step.
+    :func:`~mctp.geometry.conflicts.grid.grid_forbidden_offsets`, leg against hover by
+    :func:`~mctp.geometry.conflicts.grid.grid_leg_hover_steps`, and stays at one step.
 
     Parameters
     ----------
     problem, plan
         The upper level (:class:`mctp.models.upper.AllocationProblem`) and its plan.
     cache
-        A :class:`mctp.geometry.conflicts.ForbiddenOffsetCache` over leg keys
+        A :class:`mctp.geometry.conflicts.offsets.ForbiddenOffsetCache` over leg keys
         ``(k, j)`` (terminal indices).
     terminal_xyz
         ``(m + n, 3)`` terminal positions.
     rules
-        The scenario's :class:`mctp.scenario.ConflictRules`.
+        The scenario's :class:`mctp.scenario.definition.ConflictRules`.
     hold_cap_s
         Bound on any single hold; default twice the longest drone timeline.
     makespan_weight

@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
+from mctp.domain.types import ObjectiveWeights
 from mctp.errors import InputError
 from mctp.models.upper import AllocationPlan, AllocationProblem
-from mctp.scenario_types import ObjectiveWeights
 
 
 @dataclass(frozen=True)

@@ -25,9 +25,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from mctp.domain.types import ObjectiveWeights
 from mctp.errors import InputError
-from mctp.frozen_arrays import read_only
-from mctp.scenario_types import ObjectiveWeights
+from mctp.support.frozen_arrays import read_only
 
 
 @dataclass(frozen=True)

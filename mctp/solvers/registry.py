@@ -60,7 +60,7 @@ class Backend:
         its fitness (the paper's bilevel loop); the others search on hold-free F.
     kernels
         Its cached numba kernels that a solve calls from Python, ``"module:function"``
-        (loaded ahead of the search, :mod:`mctp.kernel_loading`).
+        (loaded ahead of the search, :mod:`mctp.support.kernel_loading`).
     exact
         Lower level: whether ``function`` proves optima (then the parts are found by row
         generation; else by independent parts only).

@@ -17,7 +17,7 @@ import pytest
 from mctp.cli import main
 from mctp.experiments.records import read_records
 from mctp.experiments.report import load_records, summary_table
-from mctp.scenario import save_scenario
+from mctp.scenario.definition import save_scenario
 
 GA = "params = { population = 20, generations = 5 }"
 

@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 
 from mctp.cli import main
-from mctp.geometry.city import City
-from mctp.models.plan_file import read_plan_file as load_schedule
-from mctp.scenario import load_scenario
+from mctp.geometry.city.buildings import City
+from mctp.plans.plan_file import read_plan_file as load_schedule
+from mctp.scenario.definition import load_scenario
 from tests.cli_run import run
 
 START = "2026-12-16T09:00:00Z"
@@ -48,8 +48,8 @@ def flow(tmp_path_factory):
     """import -> build -> solve -> validate -> export (every format), as a user would."""
     import pyrosm
 
-    from mctp.geometry.importers import import_osm
-    from mctp.scenario_presets import free_space_points
+    from mctp.geometry.city.importers import import_osm
+    from mctp.scenario.presets import free_space_points
 
     d = tmp_path_factory.mktemp("flow")
     pbf = Path(pyrosm.__file__).parent / "data" / "Helsinki.osm.pbf"
@@ -276,10 +276,10 @@ def test_intents_of_a_conflicting_plan_intersect(flow, capsys, tmp_path):
 def test_unreferenced_plan_needs_an_origin(capsys, tmp_path):
     """Exporting an unreferenced plan to a geographic format without --origin is one line,
     exit 2; with --origin it works and puts local (0, 0) at the origin."""
-    from mctp.geometry.city_presets import virtual_city
-    from mctp.geometry.trajectory import Trajectory
-    from mctp.models.schedule import Schedule, UavSchedule, Visit
-    from mctp.scenario import Scenario, Station, Task, save_scenario
+    from mctp.geometry.city.presets import virtual_city
+    from mctp.geometry.flight.trajectory import Trajectory
+    from mctp.plans.schedule import Schedule, UavSchedule, Visit
+    from mctp.scenario.definition import Scenario, Station, Task, save_scenario
 
     city = virtual_city(7)
     x0, y0, x1, y1 = city.bounds
@@ -299,7 +299,7 @@ def test_unreferenced_plan_needs_an_origin(capsys, tmp_path):
                        "geojson", "-o", tmp_path / "p.geojson", "--origin", "24.94,60.17")
     assert code == 0, err
     doc = json.loads((tmp_path / "p.geojson").read_text())
-    from mctp.geo import Georef
+    from mctp.geometry.city.georeference import Georef
 
     station = next(f for f in doc["features"] if f["id"] == "s1")
     xyz = Georef.at(24.94, 60.17).lonlat_to_xyz([station["geometry"]["coordinates"]])[0]
@@ -344,9 +344,9 @@ def test_deconflicted_paper_virtual_plan_placed_by_origin(capsys, tmp_path):
 def test_helsinki_preset_deconflicted_plan_has_no_intersecting_intents(tmp_path, capsys):
     """The helsinki preset (fewer tasks, small GA) solved with highs: valid, and its F3548
     volumes do not intersect."""
-    from mctp.bilevel import solve
-    from mctp.scenario import save_scenario
-    from mctp.scenario_presets import helsinki
+    from mctp.pipeline.bilevel import solve
+    from mctp.scenario.definition import save_scenario
+    from mctp.scenario.presets import helsinki
 
     scenario = helsinki(seed=7, n_tasks=8, n_stations=3)
     path = save_scenario(scenario, tmp_path / "h.toml")

@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from mctp.scenario import save_scenario
+from mctp.scenario.definition import save_scenario
 
 #: (label, q1, seeds) of the two cases, like the paper's Case 1 and Case 2.
 CASES = (("case1", 0.05, (2, 3)), ("case2", 0.5, (3,)))
@@ -20,7 +20,7 @@ TIME_LIMIT_S = 6.0
 
 
 def _record(run_id: str, label: str, seed: int, schedule, runtime_s: float) -> dict:
-    from mctp.models.schedule import solver_records
+    from mctp.plans.schedule import solver_records
 
     o, c, s = schedule.objective, schedule.conflicts, schedule.stats
     up, low = solver_records(s)
@@ -46,7 +46,7 @@ def _record(run_id: str, label: str, seed: int, schedule, runtime_s: float) -> d
 @pytest.fixture(scope="session")
 def results_dir(tmp_path_factory, virtual_scenario, virtual_flight_data):
     """``DIR`` with runs.jsonl, results.csv, plans/ and scenarios/: 3 small GA runs, 1 error."""
-    from mctp.bilevel import solve
+    from mctp.pipeline.bilevel import solve
 
     out = tmp_path_factory.mktemp("results")
     records = []

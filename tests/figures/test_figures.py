@@ -17,8 +17,8 @@ from mctp.figures import (
     state_time_figure,
 )
 from mctp.figures.plan_3d import prism_faces
-from mctp.geometry.conflicts import conflict_report
-from mctp.models.schedule import timelines
+from mctp.geometry.conflicts.offsets import conflict_report
+from mctp.plans.schedule import timelines
 
 #: Smallest sizes (bytes) of a figure that shows something.
 MIN_PNG, MIN_SVG = 20_000, 30_000
@@ -141,8 +141,8 @@ def test_unknown_suffix(tmp_path, conflicted_run):
 
 def test_without_holds_matches_a_schedule_built_without(virtual_scenario, virtual_flight_data):
     """Holds taken out of a built schedule give the schedule built without them, exactly."""
-    from mctp.models.schedule import build_schedule
     from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute
+    from mctp.plans.schedule import build_schedule
 
     problem = AllocationProblem.from_flight_data(virtual_scenario, virtual_flight_data)
     m = problem.n_stations

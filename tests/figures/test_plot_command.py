@@ -88,7 +88,7 @@ def test_plot_wrong_scenario(capsys, tmp_path, plan_and_scenario, virtual_scenar
     ``--force``, a plan whose nodes are not in the scenario is still refused, naming one."""
     import dataclasses
 
-    from mctp.scenario import save_scenario
+    from mctp.scenario.definition import save_scenario
 
     plan, _ = plan_and_scenario
     renamed = dataclasses.replace(virtual_scenario, tasks=tuple(

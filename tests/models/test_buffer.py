@@ -8,15 +8,15 @@ import random
 import numpy as np
 import pytest
 
-from mctp.geometry.conflicts import (
+from mctp.geometry.conflicts.offsets import (
     conflict_report,
     widen_intervals,
     widen_steps,
 )
 from mctp.models.lower import build_holding_problem, check_holds
-from mctp.models.schedule import build_schedule, timelines
+from mctp.plans.schedule import build_schedule, timelines
+from mctp.plans.validate import validate
 from mctp.solvers.registry import get_lower
-from mctp.validate import validate
 from tests.solvers.lower.setting import separated_setting
 from tests.solvers.lower.test_backends import random_plan
 

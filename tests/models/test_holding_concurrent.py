@@ -75,7 +75,7 @@ def test_oracle_settles_zero_hold_plans_without_the_whole_problem(setting):
     """The hold oracle answers ``{}`` for a plan that zero holds keep apart (and keeps no
     holding problem of it), and valid holds on the whole problem for one that needs some,
     as a lower solve of the whole problem decides."""
-    from mctp.bilevel import HoldOracle
+    from mctp.pipeline.bilevel import HoldOracle
     from mctp.solvers.registry import get_lower
 
     scenario, problem, xyz, cache, _ = setting
@@ -103,7 +103,7 @@ def test_final_solve_gets_the_concurrent_rows_only_when_zero_holds_keep_them(set
     """The final lower solve's problem: the concurrent rows of a plan that zero holds keep
     apart (whose optimum is zero holds, as on the whole problem), else the whole
     problem; in grid mode always the whole problem."""
-    from mctp.bilevel import _final_holding
+    from mctp.pipeline.bilevel import _final_holding
     from mctp.solvers.registry import get_lower
 
     scenario, problem, xyz, cache, _ = setting

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute, evaluate
-from mctp.scenario import ObjectiveWeights
+from mctp.scenario.definition import ObjectiveWeights
 
 
 def random_problem(seed: int, m: int, n: int, endurance: float = math.inf,

@@ -11,8 +11,8 @@ import shutil
 import pytest
 from shapely.geometry import box
 
-from mctp.geometry.city import City
-from mctp.scenario import Scenario, Station, Task, save_scenario
+from mctp.geometry.city.buildings import City
+from mctp.scenario.definition import Scenario, Station, Task, save_scenario
 
 #: (x0, y0, x1, y1, height) of the buildings.
 BUILDINGS = ((300, 300, 360, 360, 40.0), (700, 300, 780, 380, 55.0),
@@ -36,8 +36,8 @@ def tiny_scenario(name: str = "tiny", heights_scale: float = 1.0) -> Scenario:
 def tiny(tmp_path_factory):
     """``(scenario, folder)``: the tiny scenario saved as ``folder/scenario.toml`` with its
     city and a solved plan ``folder/plan.json`` (GA + HiGHS)."""
-    from mctp.bilevel import solve
-    from mctp.scenario import load_scenario
+    from mctp.pipeline.bilevel import solve
+    from mctp.scenario.definition import load_scenario
 
     folder = tmp_path_factory.mktemp("tiny")
     save_scenario(tiny_scenario(), folder / "scenario.toml")

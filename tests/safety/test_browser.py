@@ -72,7 +72,7 @@ def test_plan_page_renders_offline(tiny, tmp_path):
 
     from mctp.cli import main
     from mctp.figures.canvas import uav_colours
-    from mctp.models.plan_file import read_plan_file as load_schedule
+    from mctp.plans.plan_file import read_plan_file as load_schedule
 
     _, folder = tiny
     page = tmp_path / "plan.html"

@@ -6,7 +6,7 @@ import pytest
 
 from mctp.figures.plan_3d import plan_3d_figure
 from mctp.figures.plan_map import TASK_LABELS_MAX, plan_map_figure, show_task_labels
-from mctp.models.plan_file import read_plan_file as load_schedule
+from mctp.plans.plan_file import read_plan_file as load_schedule
 from tests.safety.conftest import tiny_scenario
 
 

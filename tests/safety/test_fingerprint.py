@@ -9,10 +9,10 @@ import warnings
 import pytest
 
 from mctp.errors import InputError, InputWarning
-from mctp.fingerprint import fingerprint_parts, scenario_fingerprint
-from mctp.models.plan_binding import load_plan_for, mismatch
-from mctp.models.plan_file import read_plan_file as load_schedule
-from mctp.scenario import ConflictRules, load_scenario, save_scenario
+from mctp.plans.plan_binding import load_plan_for, mismatch
+from mctp.plans.plan_file import read_plan_file as load_schedule
+from mctp.scenario.definition import ConflictRules, load_scenario, save_scenario
+from mctp.scenario.fingerprint import fingerprint_parts, scenario_fingerprint
 from tests.safety.conftest import tiny_scenario
 
 
@@ -57,7 +57,7 @@ def test_any_edit_changes_its_part(change, part):
 def test_same_city_elsewhere_on_the_globe_is_another_city():
     """The same local metres placed at another origin (or ground height) change the city
     part; a city without a georeference keeps its fingerprint."""
-    from mctp.geo import Georef
+    from mctp.geometry.city.georeference import Georef
 
     s = tiny_scenario()
     helsinki = dataclasses.replace(s, city=dataclasses.replace(

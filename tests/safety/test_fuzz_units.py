@@ -5,7 +5,7 @@ and 1,000 (mm, g, ms), and coordinates are replaced by longitude/latitude degree
 scenario that the plausibility checks call impossible must never pass silently: every
 command that loads it exits with code 2 and the check's line; a scenario they only find
 unusual exits 2 under ``--strict``. The plan reader gets the same mutations
-(tests/test_validate_fuzz.py) and the validator must report them.
+(tests/plans/test_validate_fuzz.py) and the validator must report them.
 """
 
 from __future__ import annotations
@@ -17,8 +17,8 @@ from hypothesis import strategies as st
 
 from mctp.cli import main
 from mctp.errors import InputError
-from mctp.plausibility import check_plausibility
-from mctp.scenario import load_scenario
+from mctp.scenario.definition import load_scenario
+from mctp.scenario.plausibility import check_plausibility
 
 #: Unit mistakes: factors applied to a number.
 FACTORS = (3.6, 1 / 3.6, 100.0, 1 / 100, 1000.0, 1 / 1000)

@@ -99,7 +99,7 @@ def _other_scenario(tmp_path):
     """The tiny scenario under another name, one task moved: a different scenario."""
     import dataclasses
 
-    from mctp.scenario import save_scenario
+    from mctp.scenario.definition import save_scenario
     from tests.safety.conftest import tiny_scenario
 
     s = tiny_scenario(name="other")
@@ -186,7 +186,7 @@ def test_city_import_reports_height_sources(capsys, tmp_path):
 
     import pyrosm
 
-    from mctp.geometry.importers import import_city_with_report
+    from mctp.geometry.city.importers import import_city_with_report
 
     pbf = Path(pyrosm.__file__).parent / "data" / "Helsinki.osm.pbf"
     code, out, err = run(capsys, "city", "import", pbf, "-o", tmp_path / "h.geojson")

@@ -15,8 +15,9 @@ import pytest
 from shapely.geometry import box
 
 from mctp.errors import InputError, InputWarning
-from mctp.geometry.city import City
-from mctp.plausibility import (
+from mctp.geometry.city.buildings import City
+from mctp.scenario.definition import Scenario, Station, Task, UavModel
+from mctp.scenario.plausibility import (
     check_degrees,
     check_endurance,
     check_heights,
@@ -26,7 +27,6 @@ from mctp.plausibility import (
     enforce,
     straight_time_s,
 )
-from mctp.scenario import Scenario, Station, Task, UavModel
 from tests.safety.conftest import tiny_scenario
 
 
@@ -175,7 +175,7 @@ def test_heights(zs, expected):
 def test_straight_bound_never_exceeds_real_flight(tiny):
     """The bound used before the geometry is below every real leg time, so the endurance
     check refuses only what the geometry would refuse too."""
-    from mctp.geometry.flight_data import FlightData
+    from mctp.geometry.legs.flight_data import FlightData
 
     scenario, _ = tiny
     data = FlightData.compute(scenario)

@@ -99,7 +99,7 @@ def test_dummy_parameters_come_from_its_config(with_dummy, capsys, virtual_scena
 
 def test_dummy_runs_in_the_backend_matrix(with_dummy, small, plans):
     """The matrix's checks, run on the registry as it is now, take the dummy in."""
-    from tests import test_backend_matrix as matrix
+    from tests.solvers import test_backend_matrix as matrix
 
     assert "dummy" in matrix.upper_names() and "dummy-lower" in matrix.lower_names()
     matrix.check_upper_alone("dummy", small, plans)

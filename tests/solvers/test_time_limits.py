@@ -14,7 +14,7 @@ import pytest
 
 from mctp.models.lower import HoldingProblem, check_holds
 from mctp.models.upper import AllocationProblem
-from mctp.scenario import ObjectiveWeights
+from mctp.scenario.definition import ObjectiveWeights
 from mctp.solvers.registry import LOWER_BACKENDS, get_upper
 
 #: Slack on a time limit for returning the answer (2 shared cores).

@@ -41,7 +41,7 @@ those up to 100 tasks; above, they change with the size (:mod:`.ga_budget`,
 
 The bilevel loop (paper section 4.2): given a ``hold_oracle`` (a callable from an
 :class:`~mctp.models.upper.AllocationPlan` to its holds ``{(route, position): s}``, or
-``None`` when no conflict-free holds exist; :func:`mctp.bilevel.solve` builds it from the
+``None`` when no conflict-free holds exist; :func:`mctp.pipeline.bilevel.solve` builds it from the
 lower level), the ``hold_elite`` best individuals of every generation from ``hold_from``
 on are re-scored with their holds (f4 and the longer makespan f3) before
 selection and elitism; the others keep the hold-free F, a lower bound of their true F. Beyond the
@@ -60,7 +60,8 @@ generation is cut short (the searches left are skipped, its individuals decoded)
 oracle call is begun (an individual whose holds are unknown keeps its hold-free F, marked
 as not true, and becomes the best plan only if no plan has a true F); an oracle may raise
 :class:`~mctp.errors.OutOfTimeError` for the same effect. So the run overruns the limit
-by at most one step under way: one step of an oracle call (:class:`mctp.bilevel.HoldOracle`:
+by at most one step under way: one step of an oracle call
+(:class:`mctp.pipeline.bilevel.HoldOracle`:
 a build checks the deadline as it goes, its solves are cut to the time left) or one
 iterated local search per worker. Without a limit nothing changes.
 """
@@ -80,10 +81,10 @@ import numpy as np
 
 from mctp.errors import InputError, OutOfTimeError
 from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute, evaluate
-from mctp.progress import progress_steps
 from mctp.solvers.results import Result
 from mctp.solvers.stop import MaxIterations, NoImprovement, NoLimit, StoppingCriterion
 from mctp.solvers.upper import decoder, ga_budget, local_search, locality, route_crossover
+from mctp.support.progress import progress_steps
 
 #: Above this many tasks ``workers`` defaults to two threads (:func:`search_workers`).
 THREADS_FROM_TASKS = 100

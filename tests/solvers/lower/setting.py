@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mctp.geometry.conflicts import ForbiddenOffsetCache
+from mctp.geometry.conflicts.offsets import ForbiddenOffsetCache
 from mctp.models.upper import AllocationProblem
 
 

@@ -9,13 +9,13 @@ import random
 import numpy as np
 import pytest
 
-from mctp.geometry.conflicts import conflict_report
+from mctp.geometry.conflicts.offsets import conflict_report
 from mctp.models.lower import build_holding_problem, check_holds
-from mctp.models.schedule import build_schedule, timelines
-from mctp.models.state_time import state_time_graph
 from mctp.models.upper import AllocationPlan, UavRoute
+from mctp.plans.schedule import build_schedule, timelines
+from mctp.plans.state_time import state_time_graph
+from mctp.plans.validate import validate
 from mctp.solvers.registry import get_lower
-from mctp.validate import validate
 from tests.solvers.lower.setting import separated_setting
 
 EXACT = ("highs", "cbc", "cpsat")
@@ -261,7 +261,7 @@ def test_holds_keep_every_sortie_within_endurance(virtual_scenario, virtual_flig
 
     The search is hold-free (``loop_lower="none"``): with holds in its fitness the GA finds
     plans here that need none, and the holds would go untested."""
-    from mctp.bilevel import solve as solve_all
+    from mctp.pipeline.bilevel import solve as solve_all
 
     scenario = dataclasses.replace(virtual_scenario, uav=dataclasses.replace(
         virtual_scenario.uav, endurance_s=200.0))

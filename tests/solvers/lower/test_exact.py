@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from mctp.models.lower import build_holding_problem, check_holds
-from mctp.models.schedule import build_schedule
+from mctp.plans.schedule import build_schedule
+from mctp.plans.validate import validate
 from mctp.solvers.registry import get_lower, get_upper
-from mctp.validate import validate
 from tests.solvers.lower.setting import holding_inputs
 
 

@@ -25,7 +25,7 @@ TINY = WorkLimit(nodes=1, deterministic_s=0.01)
 def dense(virtual_scenario, virtual_flight_data):
     """Six drones with four random tasks each on paper-virtual at 60 m separation: 150
     disjunctions that zero holds leave broken, in parts that need branching."""
-    from mctp.geometry.conflicts import ForbiddenOffsetCache
+    from mctp.geometry.conflicts.offsets import ForbiddenOffsetCache
     from mctp.models.lower import build_holding_problem
     from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute
 
@@ -70,7 +70,7 @@ def test_highs_under_a_work_limit_answers_the_same_for_any_wall_budget(dense, op
 
 def test_the_loops_work_limit_keeps_the_optimum(dense, optimum):
     """The loop's own limit does not bind on this problem: the proven optimum."""
-    from mctp.bilevel import LOOP_WORK_LIMIT
+    from mctp.pipeline.bilevel import LOOP_WORK_LIMIT
 
     held = get_lower("highs").load()(dense, time_limit_s=1000.0, work_limit=LOOP_WORK_LIMIT)
     assert held.termination == "optimal"

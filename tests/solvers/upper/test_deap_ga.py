@@ -10,7 +10,7 @@ from scipy.optimize import linear_sum_assignment
 
 from mctp.errors import InputError
 from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute, evaluate
-from mctp.scenario import ObjectiveWeights
+from mctp.scenario.definition import ObjectiveWeights
 from mctp.solvers.registry import get_upper
 from mctp.solvers.upper import decoder
 from tests.models.test_upper import brute_force, random_problem

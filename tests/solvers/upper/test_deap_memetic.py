@@ -10,7 +10,7 @@ import pytest
 from scipy.optimize import linear_sum_assignment
 
 from mctp.models.upper import AllocationPlan, UavRoute, evaluate
-from mctp.scenario import ObjectiveWeights
+from mctp.scenario.definition import ObjectiveWeights
 from mctp.solvers.registry import get_upper
 from mctp.solvers.upper import deap_ga, decoder, local_search
 from tests.solvers.upper.test_milp import brute_force, random_problem, solved_case

@@ -71,10 +71,10 @@ def test_hold_oracle_past_its_deadline_raises_and_memoises_nothing(virtual_scena
     a plan that needs holds gets, before the deadline, the same total as with none."""
     import numpy as np
 
-    from mctp.bilevel import HoldOracle
     from mctp.errors import OutOfTimeError
-    from mctp.geometry.conflicts import ForbiddenOffsetCache
+    from mctp.geometry.conflicts.offsets import ForbiddenOffsetCache
     from mctp.models.upper import AllocationProblem
+    from mctp.pipeline.bilevel import HoldOracle
     from mctp.solvers.registry import get_lower
 
     problem = AllocationProblem.from_flight_data(virtual_scenario, virtual_flight_data)
@@ -139,7 +139,7 @@ def test_holding_problem_build_stops_at_its_deadline(small):
     import numpy as np
 
     from mctp.errors import OutOfTimeError
-    from mctp.geometry.conflicts import ForbiddenOffsetCache
+    from mctp.geometry.conflicts.offsets import ForbiddenOffsetCache
     from mctp.models.lower import build_holding_problem
     from mctp.models.upper import AllocationProblem
 
@@ -165,10 +165,10 @@ def test_screened_hold_oracle_keeps_valid_holds_no_worse_than_the_screen(small):
 
     pytest.importorskip("ortools")
 
-    from mctp.bilevel import HoldOracle
-    from mctp.geometry.conflicts import ForbiddenOffsetCache
+    from mctp.geometry.conflicts.offsets import ForbiddenOffsetCache
     from mctp.models.lower import check_holds
     from mctp.models.upper import AllocationProblem
+    from mctp.pipeline.bilevel import HoldOracle
     from mctp.solvers.registry import get_lower
 
     scenario, data = small

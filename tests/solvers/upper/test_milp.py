@@ -12,7 +12,7 @@ import pytest
 
 from mctp.errors import InputError
 from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute, evaluate
-from mctp.scenario import ObjectiveWeights
+from mctp.scenario.definition import ObjectiveWeights
 from mctp.solvers.pyomo_support import cbc_executable
 from mctp.solvers.registry import get_upper
 from mctp.solvers.upper import milp

@@ -12,7 +12,7 @@ import pytest
 from mctp.errors import InputError
 from mctp.models.tsplib import TsplibInstance, tsplib_problem
 from mctp.models.upper import AllocationProblem
-from mctp.scenario import ObjectiveWeights
+from mctp.scenario.definition import ObjectiveWeights
 from mctp.solvers.registry import get_upper
 from tests.solvers.upper.test_milp import brute_force, random_problem
 

@@ -1,0 +1,2 @@
+"""The plain domain types every layer may use: tasks, stations, the drone, weights, rules,
+settings."""

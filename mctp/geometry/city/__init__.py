@@ -1,0 +1,1 @@
+"""Cities: building footprints with heights, the georeference, presets, tiling and importers."""

@@ -1,0 +1,1 @@
+"""Conflicts between drones: exact forbidden offsets, the paper's grid, plan reports."""

@@ -1,0 +1,1 @@
+"""Flight along a route: kinematic limits, corner smoothing, time-optimal trajectories."""

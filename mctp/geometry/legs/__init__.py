@@ -1,0 +1,1 @@
+"""Flight data between terminals: matrices, leg trajectories, the sparse build and the cache."""

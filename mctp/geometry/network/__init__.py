@@ -1,0 +1,1 @@
+"""The control network: control points around the buildings and collision-free links."""

@@ -1,0 +1,1 @@
+"""Shortest-time routes on the control network, their refinement and search limits."""

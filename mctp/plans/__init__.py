@@ -1,0 +1,1 @@
+"""Timed plans: schedules, the plan file, its binding to a scenario, validation and robustness."""

@@ -1,0 +1,1 @@
+"""The scenario: its TOML file, presets, builder, station siting, plausibility and fingerprint."""
