@@ -15,55 +15,68 @@ globe) in one of :data:`EXPORT_FORMATS`:
 
 from __future__ import annotations
 
+import importlib
+from dataclasses import dataclass
 from pathlib import Path
 
 from mctp.errors import InputError, closest_hint
 from mctp.export.geoplan import GeoPlan, export_georef, geo_plan, parse_start
 
-EXPORT_FORMATS = ("geojson", "kml", "czml", "qgc", "f3548")
 
-__all__ = ["EXPORT_FORMATS", "GeoPlan", "check_format", "export_georef", "export_plan",
-           "geo_plan", "parse_start"]
+@dataclass(frozen=True)
+class ExportFormat:
+    """One export format: its writer, imported on first use, and what it writes.
+
+    ``writer`` is ``"module:function"``; the function takes ``(plan, path, **options)`` and
+    returns the paths it wrote. ``directory``: it writes a directory (else one file).
+    ``options``: the keyword options of :func:`export_plan` that it takes.
+    """
+
+    writer: str
+    directory: bool = False
+    options: tuple[str, ...] = ()
+
+
+#: The registry of export formats: a new format is a module and one line here.
+EXPORTERS = {
+    "geojson": ExportFormat("mctp.export.geojson:write_geojson"),
+    "kml": ExportFormat("mctp.export.kml:write_kml"),
+    "czml": ExportFormat("mctp.export.czml:write_czml"),
+    "qgc": ExportFormat("mctp.export.qgc:write_qgc", directory=True),
+    "f3548": ExportFormat("mctp.export.f3548:write_f3548", options=("min_duration_s",)),
+}
+
+EXPORT_FORMATS = tuple(EXPORTERS)
+
+__all__ = ["EXPORTERS", "EXPORT_FORMATS", "ExportFormat", "GeoPlan", "check_format",
+           "export_georef", "export_plan", "geo_plan", "parse_start"]
 
 
 def check_format(fmt: str) -> str:
     """Return ``fmt`` when it is one of :data:`EXPORT_FORMATS`, else raise InputError."""
-    if fmt not in EXPORT_FORMATS:
+    if fmt not in EXPORTERS:
         raise InputError(f"--format: unknown export format '{fmt}'; choose from: "
                          f"{', '.join(EXPORT_FORMATS)}" + closest_hint(fmt, EXPORT_FORMATS))
     return fmt
 
 
 def export_plan(plan: GeoPlan, fmt: str, out: str | Path, **options) -> list[Path]:
-    """Write ``plan`` as ``fmt`` to ``out`` (a directory for ``qgc``); return the paths.
+    """Write ``plan`` as ``fmt`` to ``out`` (a directory for a directory format); return
+    the paths.
 
-    ``options``: ``min_duration_s`` for ``f3548``.
+    ``options`` are passed to the formats that take them (``min_duration_s`` for
+    ``f3548``); ``None`` means the writer's default.
     """
-    check_format(fmt)
+    spec = EXPORTERS[check_format(fmt)]
     out = Path(out)
-    if fmt == "qgc":
+    if spec.directory:
         if out.exists() and not out.is_dir():
-            raise InputError(f"{out}: --format qgc writes a directory, and this is a file")
+            raise InputError(f"{out}: --format {fmt} writes a directory, and this is a file")
     else:
         if out.is_dir():
             raise InputError(f"{out}: is a directory; --format {fmt} writes one file")
         out.parent.mkdir(parents=True, exist_ok=True)
-    if fmt == "geojson":
-        from mctp.export.geojson import write_geojson
-
-        return write_geojson(plan, out)
-    if fmt == "kml":
-        from mctp.export.kml import write_kml
-
-        return write_kml(plan, out)
-    if fmt == "czml":
-        from mctp.export.czml import write_czml
-
-        return write_czml(plan, out)
-    if fmt == "qgc":
-        from mctp.export.qgc import write_qgc
-
-        return write_qgc(plan, out)
-    from mctp.export.f3548 import DEFAULT_MIN_VOLUME_S, write_f3548
-
-    return write_f3548(plan, out, options.get("min_duration_s", DEFAULT_MIN_VOLUME_S))
+    module, _, name = spec.writer.partition(":")
+    writer = getattr(importlib.import_module(module), name)
+    return writer(plan, out, **{key: value for key, value in options.items()
+                                if key in spec.options and value is not None})
