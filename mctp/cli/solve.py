@@ -89,7 +89,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
 
 def cmd_hold(args: argparse.Namespace) -> int:
     """Re-solve the holds of a plan file's routes."""
-    from mctp.pipeline.bilevel import hold
+    from mctp.pipeline.hold import hold
     from mctp.plans.plan_binding import load_plan_for
     from mctp.scenario.definition import load_scenario
 

@@ -75,7 +75,7 @@ def test_oracle_settles_zero_hold_plans_without_the_whole_problem(setting):
     """The hold oracle answers ``{}`` for a plan that zero holds keep apart (and keeps no
     holding problem of it), and valid holds on the whole problem for one that needs some,
     as a lower solve of the whole problem decides."""
-    from mctp.pipeline.bilevel import HoldOracle
+    from mctp.pipeline.oracle import HoldOracle
     from mctp.solvers.registry import get_lower
 
     scenario, problem, xyz, cache, _ = setting
@@ -103,7 +103,7 @@ def test_final_solve_gets_the_concurrent_rows_only_when_zero_holds_keep_them(set
     """The final lower solve's problem: the concurrent rows of a plan that zero holds keep
     apart (whose optimum is zero holds, as on the whole problem), else the whole
     problem; in grid mode always the whole problem."""
-    from mctp.pipeline.bilevel import _final_holding
+    from mctp.pipeline.oracle import final_holding
     from mctp.solvers.registry import get_lower
 
     scenario, problem, xyz, cache, _ = setting
@@ -116,7 +116,7 @@ def test_final_solve_gets_the_concurrent_rows_only_when_zero_holds_keep_them(set
                                                                mode="grid")):
             full = build_holding_problem(problem, plan, cache, xyz, rules)
             free = check_holds(full, np.zeros(full.n_holds))[0]
-            final = _final_holding(problem, plan, cache, xyz, rules)
+            final = final_holding(problem, plan, cache, xyz, rules)
             partial = free and rules.mode == "exact"
             assert final.concurrent_only == partial
             assert _rows(final) <= _rows(full) if partial else _rows(final) == _rows(full)

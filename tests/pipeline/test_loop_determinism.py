@@ -42,7 +42,7 @@ def crowded(virtual_scenario, virtual_flight_data):
 
 def _oracle(crowded, data, time_limit_s, work_limit, terminations):
     from mctp.geometry.conflicts.offsets import ForbiddenOffsetCache
-    from mctp.pipeline.bilevel import HoldOracle
+    from mctp.pipeline.oracle import HoldOracle
 
     scenario, problem, _ = crowded
     highs = get_lower("highs").load()
@@ -86,6 +86,7 @@ def test_a_reached_backstop_is_reported(small, monkeypatch):
     """``stats["loop"]["wall_stops"]`` counts the loop's lower calls that ran to the
     backstop: none at the default, every one at a backstop of a nanosecond."""
     import mctp.pipeline.bilevel as bilevel
+    import mctp.pipeline.oracle as oracle
 
     scenario, data = small
     params = {"population": 8, "generations": 3}
@@ -93,7 +94,7 @@ def test_a_reached_backstop_is_reported(small, monkeypatch):
                           flight_data=data)
     assert plain.stats["loop"]["wall_stops"] == 0
     assert plain.stats["loop"]["screened"] >= 1
-    monkeypatch.setattr(bilevel, "LOOP_TIME_LIMIT_S", 1e-9)
+    monkeypatch.setattr(oracle, "LOOP_TIME_LIMIT_S", 1e-9)
     cut = bilevel.solve(scenario, upper="deap", lower="highs", seed=1, params=params,
                         flight_data=data)
     loop = cut.stats["loop"]

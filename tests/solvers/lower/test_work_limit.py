@@ -70,7 +70,7 @@ def test_highs_under_a_work_limit_answers_the_same_for_any_wall_budget(dense, op
 
 def test_the_loops_work_limit_keeps_the_optimum(dense, optimum):
     """The loop's own limit does not bind on this problem: the proven optimum."""
-    from mctp.pipeline.bilevel import LOOP_WORK_LIMIT
+    from mctp.pipeline.oracle import LOOP_WORK_LIMIT
 
     held = get_lower("highs").load()(dense, time_limit_s=1000.0, work_limit=LOOP_WORK_LIMIT)
     assert held.termination == "optimal"

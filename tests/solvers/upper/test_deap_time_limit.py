@@ -74,7 +74,7 @@ def test_hold_oracle_past_its_deadline_raises_and_memoises_nothing(virtual_scena
     from mctp.errors import OutOfTimeError
     from mctp.geometry.conflicts.offsets import ForbiddenOffsetCache
     from mctp.models.upper import AllocationProblem
-    from mctp.pipeline.bilevel import HoldOracle
+    from mctp.pipeline.oracle import HoldOracle
     from mctp.solvers.registry import get_lower
 
     problem = AllocationProblem.from_flight_data(virtual_scenario, virtual_flight_data)
@@ -168,7 +168,7 @@ def test_screened_hold_oracle_keeps_valid_holds_no_worse_than_the_screen(small):
     from mctp.geometry.conflicts.offsets import ForbiddenOffsetCache
     from mctp.models.lower import check_holds
     from mctp.models.upper import AllocationProblem
-    from mctp.pipeline.bilevel import HoldOracle
+    from mctp.pipeline.oracle import HoldOracle
     from mctp.solvers.registry import get_lower
 
     scenario, data = small
