@@ -21,6 +21,7 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from mctp.geometry.legs.flight_data import FlightData
 from mctp.pipeline.deconflict import LoopAnswer, deconflict
 from mctp.pipeline.geometry import scenario_geometry
+from mctp.pipeline.kernels import LOOP_KERNELS
 from mctp.pipeline.levels import Lower, Stop, Upper
 from mctp.pipeline.problems import problems_for
 from mctp.pipeline.records import Made, loop_stats, search_stats, stamped
@@ -30,10 +31,6 @@ from mctp.plans.schedule import Schedule
 from mctp.scenario.fingerprint import fingerprint_parts
 from mctp.solvers.registry import LOWER_BACKENDS, UPPER_BACKENDS
 from mctp.support.kernel_loading import load_later
-
-#: The hold loop's cached kernels (the holding problem's exact conflicts).
-LOOP_KERNELS = ("mctp.geometry.conflicts.exact:_candidate_segment_pairs",
-                "mctp.geometry.conflicts.exact:_merge_sorted")
 
 
 def solve_modules(upper: str, lower: str = "none") -> list[str]:

@@ -28,6 +28,9 @@ import os
 import sys
 import time
 
+from mctp.pipeline.kernels import LOOP_KERNELS
+from mctp.support.kernel_loading import kernel_modules, kernel_names
+
 #: Modules whose cached kernels the warm-up compiles.
 UPPER_KERNEL_MODULES = ("mctp.solvers.upper.decoder", "mctp.solvers.upper.local_search",
                         "mctp.solvers.upper.route_crossover")
@@ -36,9 +39,9 @@ UPPER_KERNEL_MODULES = ("mctp.solvers.upper.decoder", "mctp.solvers.upper.local_
 UPPER_ENTRY_KERNELS = ("decode_rows", "improve_chromosome", "fleet_local_search",
                        "route_exchange")
 #: Modules of the hold loop's kernels (the holding problem's conflicts).
-LOOP_KERNEL_MODULES = ("mctp.geometry.conflicts.exact",)
+LOOP_KERNEL_MODULES = kernel_modules(LOOP_KERNELS)
 #: Kernels that the hold loop's first holding problem compiles.
-LOOP_ENTRY_KERNELS = ("_candidate_segment_pairs", "_merge_sorted")
+LOOP_ENTRY_KERNELS = kernel_names(LOOP_KERNELS)
 
 
 def tiny_problem():

@@ -13,16 +13,10 @@ import importlib
 import os
 import sys
 
-#: Modules whose kernels the geometry commands use.
-KERNEL_MODULES = ("mctp.geometry.prism_clearance", "mctp.geometry.network.network_kernels",
-                  "mctp.geometry.routes.route_refine",
-                  "mctp.geometry.flight.smoothing", "mctp.geometry.flight.kinematics",
-                  "mctp.geometry.flight.trajectory")
-
 _announced = False
 
 
-def uncompiled_kernels(modules=KERNEL_MODULES) -> list[str]:
+def uncompiled_kernels(modules) -> list[str]:
     """Names of the cached numba kernels of ``modules`` that have no cache index yet."""
     missing = []
     for name in modules:
@@ -35,13 +29,14 @@ def uncompiled_kernels(modules=KERNEL_MODULES) -> list[str]:
     return missing
 
 
-def announce_compilation(enabled: bool = True) -> bool:
-    """Print a one-line notice on stderr when kernels will compile; whether it did."""
+def announce_compilation(modules, enabled: bool = True) -> bool:
+    """Print a one-line notice on stderr when kernels of ``modules`` (the geometry's:
+    :data:`mctp.geometry.legs.kernels.KERNEL_MODULES`) will compile; whether it did."""
     global _announced
     if _announced or not enabled or not sys.stderr.isatty():
         return False
     try:
-        missing = uncompiled_kernels()
+        missing = uncompiled_kernels(modules)
     except Exception:  # noqa: BLE001 - a notice must never break a run
         return False
     if not missing:

@@ -1,15 +1,15 @@
 """Load cached numba kernels on a background thread while the geometry's workers run.
 
 Loading a kernel from numba's on-disk cache is serial work in the process that calls it
-first: about 0.3 s for the GA's and the hold loop's kernels on the 2-core machine, paid
-at the start of the search while the second core idles. While the flight data is built on
-forked workers the parent only waits for them, so :func:`while_workers_run` spends that
-wait loading what was asked for with :func:`load_later` (:func:`mctp.pipeline.bilevel.solve`, the
-demo and the experiment runner ask for their backends' modules and kernels,
-:func:`mctp.pipeline.bilevel.solve_modules`): the work moves from a serial stretch into one that
-already
-keeps both cores busy, and the search finds its kernels loaded. :func:`load_now` starts
-at once (the legs' kernels, while the flight data's searches are prepared).
+first, paid at the start of the search while the second core idles. While the flight
+data is built on forked workers the parent only waits for them, so
+:func:`while_workers_run` spends that wait loading what was asked for with
+:func:`load_later` (:func:`mctp.pipeline.bilevel.solve`, the demo and the experiment
+runner ask for their backends' modules and kernels,
+:func:`mctp.pipeline.bilevel.solve_modules`): the work moves from a serial stretch into
+one that already keeps both cores busy, and the search finds its kernels loaded.
+:func:`load_now` starts at once (the legs' kernels, while the flight data's searches are
+prepared).
 
 Only kernels with a valid cache entry for this machine are loaded (a stale or missing
 entry is left to the first call, which compiles as before), so nothing here compiles or
@@ -39,6 +39,16 @@ def load_later(names) -> None:
     for name in names:
         if name not in _loaded and name not in _requested:
             _requested.append(name)
+
+
+def kernel_modules(names) -> tuple[str, ...]:
+    """The modules of ``"module:kernel"`` ``names``, in order, each once."""
+    return tuple(dict.fromkeys(name.partition(":")[0] for name in names))
+
+
+def kernel_names(names) -> tuple[str, ...]:
+    """The kernels of ``"module:kernel"`` ``names`` without their modules."""
+    return tuple(name.partition(":")[2] for name in names)
 
 
 def load_cached_kernel(kernel) -> int:

@@ -9,7 +9,8 @@ import sys
 import textwrap
 from pathlib import Path
 
-from mctp.pipeline.bilevel import LOOP_KERNELS, solve_modules
+from mctp.pipeline.bilevel import solve_modules
+from mctp.pipeline.kernels import LOOP_KERNELS
 from mctp.solvers.registry import UPPER_BACKENDS
 
 GA_KERNELS = UPPER_BACKENDS["deap"].kernels
@@ -84,7 +85,7 @@ def test_nothing_loads_without_a_worker_phase():
 def test_every_named_kernel_is_a_cached_numba_kernel():
     import importlib
 
-    from mctp.geometry.legs.flight_data import LEG_KERNELS
+    from mctp.geometry.legs.kernels import LEG_KERNELS
 
     for name in LEG_KERNELS + GA_KERNELS + LOOP_KERNELS:
         module, _, kernel = name.partition(":")

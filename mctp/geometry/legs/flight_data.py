@@ -40,6 +40,7 @@ from mctp.geometry.city.buildings import City
 from mctp.geometry.flight.kinematics import KinematicLimits
 from mctp.geometry.flight.trajectory import Trajectory, time_optimal_trajectory
 from mctp.geometry.legs import sparse_legs as sparse
+from mctp.geometry.legs.kernels import KERNEL_MODULES, LEG_KERNELS
 from mctp.geometry.legs.leg_store import PackedLegs
 from mctp.geometry.network.control_network import ControlNetwork, network_for
 from mctp.geometry.routes import near_routes as near
@@ -263,7 +264,7 @@ class FlightData:
         load_now(LEG_KERNELS)  # they load while the searches are prepared
         if network.terminal_ids != scenario.terminal_ids:
             raise InputError("network: its terminals differ from the scenario's; rebuild it")
-        announce_compilation(progress)
+        announce_compilation(KERNEL_MODULES, progress)
         t = network.n_terminals
         nearest, station_nearest = sparse_sizes(scenario, nearest, station_nearest)
         if nearest is not None and nearest < t - 1:
@@ -393,16 +394,12 @@ SPARSE_ABOVE_TERMINALS = 100
 
 
 #: The default sparse sizes by the number of tasks: ``(up to this many tasks, nearest,
-#: station_nearest)``, the first that holds (``None``: any number). Measured on the
-#: real-scale city at 200 tasks (``benchmarks/scale.py --nearest K --station-nearest S``,
-#: seeds 1-6; F does not depend on the machine's load): 10 + 3 builds about 3,500 legs
-#: against 12 + 4's 4,350 and 20 + 5's 6,400, and its mean F is 0.994 times the dense
-#: pipeline's with the GA at 5 x 20 (12 + 4: 1.002, 20 + 5: 1.000, 10 + 4: 1.004, 8 + 4:
-#: 1.002 with one seed at 1.058) and 0.995 at the GA's defaults (12 + 4: 0.991, 10 + 4:
-#: 0.996); the seeds' own spread is 2-4%. The few legs of a plan beyond them are built on
-#: demand with short searches. At 2,000 tasks fewer legs up front (10 + 3) cost more
-#: than they save (the hold loop builds the far legs it needs, one search each) and F was
-#: worse, so above 200 tasks the sizes stay 20 + 5.
+#: station_nearest)``, the first that holds (``None``: any number). Up to 200 tasks
+#: 10 + 3 builds the fewest legs for a mean F within the seeds' own spread of the dense
+#: pipeline's (``benchmarks/scale.py --nearest K --station-nearest S``); the few legs of
+#: a plan beyond them are built on demand with short searches. Above, fewer legs up front
+#: cost more than they save (the hold loop builds the far legs it needs, one search
+#: each) and give a worse F, so the sizes stay 20 + 5.
 SPARSE_SIZES = ((200, 10, 3), (None, 20, 5))
 
 
@@ -439,16 +436,6 @@ def sparse_sizes(scenario, nearest: int | None | str = "auto",
         station_nearest = None
     return nearest, station_nearest
 
-
-#: The kernels that building a leg calls from Python (cached ones are loaded on a
-#: background thread as :meth:`FlightData.compute` starts:
-#: :func:`~mctp.support.kernel_loading.load_now`).
-LEG_KERNELS = tuple(f"mctp.geometry.{name}" for name in (
-    "routes.route_refine:walk_back", "routes.route_refine:walk_forward",
-    "routes.route_refine:polyline_time", "routes.route_refine:relevel",
-    "routes.route_refine:edges_meeting", "routes.route_refine:refine",
-    "flight.smoothing:_clean_route", "flight.smoothing:_smooth_in_grid",
-    "flight.kinematics:_solve_profile", "flight.trajectory:_sample_in_time"))
 
 #: Legs are built on several processes from this many on (``workers=None``).
 PARALLEL_ABOVE_LEGS = 3000

@@ -30,6 +30,7 @@ import shapely
 
 from mctp.geometry.flight.kinematics import KinematicLimits
 from mctp.geometry.legs.flight_data import FlightData, sparse_sizes
+from mctp.geometry.legs.kernels import KERNEL_MODULES
 from mctp.geometry.legs.leg_store import PackedLegs
 from mctp.geometry.network.control_network import ControlNetwork, network_for
 from mctp.geometry.routes.near_routes import straight_time_s
@@ -44,12 +45,14 @@ NO_CACHE_ENV = "MCTP_NO_CACHE"
 #: Bumped when the layout of an entry changes.
 FORMAT = 2
 
-#: Geometry modules (paths under ``mctp/geometry/``) whose source enters every key.
-GEOMETRY_MODULES = ("city/buildings", "network/control_network", "routes/routing",
-                    "routes/route_refine", "flight/smoothing", "flight/trajectory",
-                    "flight/kinematics", "prism_clearance", "legs/flight_data",
-                    "legs/geometry_cache", "routes/near_routes", "legs/sparse_legs",
-                    "legs/leg_store", "network/network_kernels")
+#: Geometry modules whose source enters every key: those of the network, the routes and
+#: the legs, and every module with geometry kernels.
+GEOMETRY_MODULES = tuple(dict.fromkeys((
+    "mctp.geometry.city.buildings", "mctp.geometry.network.control_network",
+    "mctp.geometry.routes.routing", "mctp.geometry.routes.near_routes",
+    "mctp.geometry.legs.flight_data", "mctp.geometry.legs.geometry_cache",
+    "mctp.geometry.legs.sparse_legs", "mctp.geometry.legs.leg_store",
+    "mctp.geometry.legs.kernels", *KERNEL_MODULES)))
 
 
 def cache_dir() -> Path:
@@ -60,9 +63,10 @@ def cache_dir() -> Path:
 
 def _code_version() -> str:
     digest = hashlib.sha256(f"format {FORMAT}".encode())
-    here = Path(__file__).parent.parent
+    package = Path(__file__).parents[2]  # mctp/
     for name in GEOMETRY_MODULES:
-        digest.update((here / f"{name}.py").read_bytes())
+        path = package.joinpath(*name.split(".")[1:]).with_suffix(".py")
+        digest.update(path.read_bytes())
     return digest.hexdigest()
 
 

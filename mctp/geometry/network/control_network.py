@@ -768,10 +768,11 @@ def network_for(scenario, progress: bool = False) -> ControlNetwork:
     A terminal inside a building, within its safety margin or out of bounds is refused
     first in the scenario's own terms (``scenario.toml: tasks[0] (id 'i1'): ...``).
     """
+    from mctp.geometry.legs.kernels import KERNEL_MODULES
     from mctp.support.compile_notice import announce_compilation
 
     start = time.perf_counter()
-    announce_compilation(progress)
+    announce_compilation(KERNEL_MODULES, progress)
     s = scenario.network
     scenario.check_against_city()
     with ThreadPoolExecutor(build_workers()) as pool:
