@@ -127,12 +127,12 @@ def compare_legs(scenario, reduced, full) -> dict:
     """Built leg times (smoothed trajectories) on the reduced vs the full network."""
     import numpy as np
 
-    from mctp.geometry.legs.flight_data import FlightData
+    from mctp.pipeline.geometry import flight_data_for
 
     full_scenario = dataclasses.replace(
         scenario, network=dataclasses.replace(scenario.network, detail_radius_m=0.0))
-    red = FlightData.compute(scenario, reduced)
-    ref = FlightData.compute(full_scenario, full)
+    red = flight_data_for(scenario, reduced)
+    ref = flight_data_for(full_scenario, full)
     built = ~np.eye(len(ref.time_s), dtype=bool)
     for data in (red, ref):
         if data.estimated is not None:
@@ -163,7 +163,8 @@ def main() -> None:
     parser.add_argument("--param", action="append", default=[], metavar="KEY=VALUE")
     args = parser.parse_args()
 
-    from mctp.geometry.network.control_network import LARGE_CITY_DETAIL_RADIUS_M, network_for
+    from mctp.geometry.network.control_network import LARGE_CITY_DETAIL_RADIUS_M
+    from mctp.pipeline.geometry import network_for
 
     radius = LARGE_CITY_DETAIL_RADIUS_M if args.detail_radius is None else args.detail_radius
     start = time.perf_counter()
@@ -198,12 +199,12 @@ def main() -> None:
 def solve_end_to_end(scenario, network, seed: int, param: list[str]) -> dict:
     """Flight data, the GA with the lower level, the final holds and the validator."""
     from mctp.cli.parser import parse_params
-    from mctp.geometry.legs.flight_data import FlightData
     from mctp.pipeline.bilevel import solve
+    from mctp.pipeline.geometry import flight_data_for
     from mctp.plans.validate import validate
 
     t0 = time.perf_counter()
-    data = FlightData.compute(scenario, network)
+    data = flight_data_for(scenario, network)
     t1 = time.perf_counter()
     schedule = solve(scenario, upper="deap", lower="highs", seed=seed,
                      params=parse_params(param) or None, flight_data=data)

@@ -157,8 +157,7 @@ def measure(name: str, legs, pairs, trajectories, rules_list, brute_pairs: int,
 
 def paper_virtual_case(brute_pairs: int) -> dict:
     """10 drones, 50 tasks on paper-virtual."""
-    from mctp.geometry.legs.flight_data import FlightData
-    from mctp.geometry.network.control_network import network_for
+    from mctp.pipeline.geometry import flight_data_for, network_for
     from mctp.scenario.definition import ConflictRules
     from mctp.scenario.presets import paper_virtual
 
@@ -169,7 +168,7 @@ def paper_virtual_case(brute_pairs: int) -> dict:
     start = time.perf_counter()
     network = network_for(scenario)
     setup["network_s"] = round(time.perf_counter() - start, 2)
-    data = FlightData.compute(scenario, network)
+    data = flight_data_for(scenario, network)
     setup["flight_data_s"] = round(data.compute_s, 2)
     routes = nearest_neighbour_routes(data.time_s, len(scenario.stations))
     legs, pairs = plan_leg_pairs(routes)
@@ -181,7 +180,8 @@ def paper_virtual_case(brute_pairs: int) -> dict:
 
 def _real_scale_scenario(cache_dir: Path | None) -> tuple:
     """The real-scale scenario and network, from the cache when there."""
-    from mctp.geometry.network.control_network import ControlNetwork, network_for
+    from mctp.geometry.network.control_network import ControlNetwork
+    from mctp.pipeline.geometry import network_for
     from mctp.scenario.definition import load_scenario, save_scenario
     from mctp.scenario.presets import real_scale
 
@@ -214,12 +214,13 @@ def real_scale_case(brute_pairs: int, cache_dir: Path | None, lazy_all: bool) ->
     from mctp.geometry.flight.kinematics import KinematicLimits
     from mctp.geometry.legs.flight_data import FlightData
     from mctp.geometry.routes.routing import RouteTable
+    from mctp.pipeline.geometry import lazy_flight_data_for
     from mctp.scenario.definition import ConflictRules
 
     scenario, network, setup = _real_scale_scenario(cache_dir)
     start = time.perf_counter()
     if lazy_all:
-        data = FlightData.lazy(scenario, network)
+        data = lazy_flight_data_for(scenario, network)
     else:  # FlightData with its matrices from the route table: legs routed when asked
         routes_table = RouteTable.compute(network)
         route_time = np.array(routes_table.terminal_time_s)

@@ -38,12 +38,11 @@ def _scenarios() -> dict:
 def fingerprint(scenario) -> tuple[dict, dict, float]:
     """The arrays and the estimate of the scenario's sparse flight data, and the build
     time (s)."""
-    from mctp.geometry.legs.flight_data import FlightData
-    from mctp.geometry.network.control_network import network_for
+    from mctp.pipeline.geometry import flight_data_for, network_for
 
     network = network_for(scenario)
     start = time.perf_counter()
-    data = FlightData.compute(scenario, network, nearest=20, station_nearest=5)
+    data = flight_data_for(scenario, network, nearest=20, station_nearest=5)
     seconds = time.perf_counter() - start
     pairs = data.built_pairs()  # sorted
     legs = [data.leg(k, j) for k, j in pairs]

@@ -26,15 +26,14 @@ import time
 def _case(name: str, queue) -> None:
     import numpy as np
 
-    from mctp.geometry.legs.flight_data import FlightData
-    from mctp.geometry.network.control_network import network_for
+    from mctp.pipeline.geometry import flight_data_for, network_for
     from mctp.scenario.presets import paper_virtual, real_scale
 
     t0 = time.perf_counter()
     scenario = paper_virtual() if name == "paper-virtual" else real_scale()
     scenario_s = time.perf_counter() - t0
     network = network_for(scenario)
-    data = FlightData.compute(scenario, network)
+    data = flight_data_for(scenario, network)
     off = ~np.eye(data.n_terminals, dtype=bool)
     queue.put({
         "case": name, "buildings": len(scenario.city), "area_km2": round(scenario.city.area_km2, 2),
@@ -50,16 +49,16 @@ def _case(name: str, queue) -> None:
 def _quality(queue) -> None:
     import numpy as np
 
-    from mctp.geometry.legs.flight_data import FlightData
-    from mctp.geometry.network.control_network import denser_settings, merge_networks, network_for
+    from mctp.geometry.network.control_network import denser_settings, merge_networks
+    from mctp.pipeline.geometry import lazy_flight_data_for, network_for
     from mctp.scenario.presets import paper_virtual
 
     scenario = paper_virtual()
     base = network_for(scenario)
     dense_scenario = dataclasses.replace(scenario, network=denser_settings(scenario.network))
     dense = merge_networks(base, network_for(dense_scenario))
-    tb = FlightData.lazy(scenario, base).route_time_s
-    td = np.minimum(FlightData.lazy(scenario, dense).route_time_s, tb)
+    tb = lazy_flight_data_for(scenario, base).route_time_s
+    td = np.minimum(lazy_flight_data_for(scenario, dense).route_time_s, tb)
     off = ~np.eye(len(tb), dtype=bool)
     ratio = tb[off] / td[off]
     full = np.where(off, tb / np.where(off, td, 1.0), 0.0)
@@ -74,7 +73,7 @@ def _quality(queue) -> None:
                "share_within_2pct": round(float((ratio <= 1.02).mean()), 5),
                "pairs_over_2pct": int((ratio > 1.02).sum()),
                "worst_pair": [scenario.terminal_ids[k] for k in worst],
-               "base_route_s": round(FlightData.lazy(scenario, base).compute_s, 3)})
+               "base_route_s": round(lazy_flight_data_for(scenario, base).compute_s, 3)})
 
 
 def _scaling(queue) -> None:

@@ -15,7 +15,7 @@ average when it ended::
         [--loop-lower NAME] [--hog N]
 
 ``--hog N`` runs N busy processes beside the solve (a loaded machine): the loop's lower
-solves stop on a deterministic work limit (``mctp.pipeline.bilevel.LOOP_WORK_LIMIT``), so the plan
+solves stop on a deterministic work limit (``mctp.pipeline.oracle.LOOP_WORK_LIMIT``), so the plan
 of a solve without a time limit is the same with or without them.
 
 Target (2 cores, issue 12): the default solve (no time limit, GA 100 x 200) <= 60 s wall.

@@ -121,17 +121,16 @@ def _describe(holding, build_s: float) -> dict:
 def paper_virtual_part(quick: bool) -> dict:
     """Part 1: GA plans of paper-virtual, at 20 m and 40 m separation."""
     from mctp.geometry.conflicts.offsets import ForbiddenOffsetCache
-    from mctp.geometry.legs.flight_data import FlightData
-    from mctp.geometry.network.control_network import network_for
     from mctp.models.lower import build_holding_problem
     from mctp.models.upper import AllocationProblem
+    from mctp.pipeline.geometry import flight_data_for, network_for
     from mctp.scenario.presets import paper_virtual
     from mctp.solvers.registry import get_upper
 
     solve_deap = get_upper("deap").solve
 
     scenario = paper_virtual(seed=7)
-    flight_data = FlightData.compute(scenario, network_for(scenario))
+    flight_data = flight_data_for(scenario, network_for(scenario))
     xyz = np.array([t.xyz for t in scenario.terminals])
     cache = ForbiddenOffsetCache(lambda key: flight_data.leg(*key))
     seeds = range(1, 3) if quick else range(1, 6)
@@ -263,9 +262,8 @@ def _settle_plan(scenario, flight_data, order, alloc, min_uavs: int, rounds: int
 
 def scale_inputs(lazy_all: bool = False) -> dict:
     """The 100-drone, 1,000-task case: scenario, flight data, plan, its legs."""
-    from mctp.geometry.legs.flight_data import FlightData
-    from mctp.geometry.network.control_network import network_for
     from mctp.models.upper import evaluate
+    from mctp.pipeline.geometry import lazy_flight_data_for, network_for
     from mctp.scenario.presets import real_scale
 
     setup: dict = {}
@@ -277,7 +275,7 @@ def scale_inputs(lazy_all: bool = False) -> dict:
     setup["network_s"] = round(time.perf_counter() - start, 2)
     start = time.perf_counter()
     if lazy_all:
-        flight_data = FlightData.lazy(scenario, network)
+        flight_data = lazy_flight_data_for(scenario, network)
         setup["flight_data"] = "FlightData.lazy (every route refined now, legs on demand)"
     else:
         flight_data = _on_demand_flight_data(scenario, network)
@@ -352,9 +350,8 @@ def scale_part(time_limit_s: float, ga_seconds: float, lazy_all: bool) -> dict:
 
 def whole_solve_part(quick: bool) -> dict:
     """Part 3: the bilevel solve, lower level in the GA's loop."""
-    from mctp.geometry.legs.flight_data import FlightData
-    from mctp.geometry.network.control_network import network_for
     from mctp.pipeline.bilevel import solve
+    from mctp.pipeline.geometry import flight_data_for, network_for
     from mctp.scenario.presets import paper_virtual, real_scale
 
     cases = []
@@ -363,7 +360,7 @@ def whole_solve_part(quick: bool) -> dict:
                                                        "generations": 500}, 30.0)]
     for name, scenario, params, target in settings:
         start = time.perf_counter()
-        flight_data = FlightData.compute(scenario, network_for(scenario))
+        flight_data = flight_data_for(scenario, network_for(scenario))
         geometry_s = time.perf_counter() - start
         start = time.perf_counter()
         schedule = solve(scenario, upper="deap", lower="highs", seed=1, flight_data=flight_data,
@@ -387,16 +384,15 @@ def dense_part(time_limit_s: float, seed: int = 12) -> dict:
     import random
 
     from mctp.geometry.conflicts.offsets import ForbiddenOffsetCache
-    from mctp.geometry.legs.flight_data import FlightData
-    from mctp.geometry.network.control_network import network_for
     from mctp.models.lower import build_holding_problem
     from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute
+    from mctp.pipeline.geometry import flight_data_for, network_for
     from mctp.scenario.presets import paper_virtual
 
     scenario = paper_virtual(seed=7)
     scenario = dataclasses.replace(scenario, conflicts=dataclasses.replace(
         scenario.conflicts, separation_m=60.0))
-    flight_data = FlightData.compute(scenario, network_for(scenario))
+    flight_data = flight_data_for(scenario, network_for(scenario))
     problem = AllocationProblem.from_flight_data(scenario, flight_data)
     xyz = np.array([t.xyz for t in scenario.terminals])
     cache = ForbiddenOffsetCache(lambda key: flight_data.leg(*key))
@@ -423,10 +419,9 @@ def dense_part(time_limit_s: float, seed: int = 12) -> dict:
 def busy_part(plan_files: list[str], time_limit_s: float) -> dict:
     """Part 5: holding problems of busy-virtual plans, exact backends compared."""
     from mctp.geometry.conflicts.offsets import ForbiddenOffsetCache
-    from mctp.geometry.legs.flight_data import FlightData
-    from mctp.geometry.network.control_network import network_for
     from mctp.models.lower import build_holding_problem
     from mctp.models.upper import AllocationProblem
+    from mctp.pipeline.geometry import flight_data_for, network_for
     from mctp.plans.plan_file import read_plan_file as load_schedule
     from mctp.plans.schedule import allocation_plan
     from mctp.scenario.presets import busy_virtual
@@ -435,7 +430,7 @@ def busy_part(plan_files: list[str], time_limit_s: float) -> dict:
     solve_deap = get_upper("deap").solve
     scenario = busy_virtual(seed=7)
     start = time.perf_counter()
-    flight_data = FlightData.compute(scenario, network_for(scenario))
+    flight_data = flight_data_for(scenario, network_for(scenario))
     geometry_s = time.perf_counter() - start
     problem = AllocationProblem.from_flight_data(scenario, flight_data)
     xyz = np.array([t.xyz for t in scenario.terminals])

@@ -62,16 +62,16 @@ def run(problem: HoldingProblem, name: str, limit: float) -> dict:
 def plan_problem(scenario_path: str, plan_path: str) -> HoldingProblem:
     """The holding problem of a plan file's routes (geometry from the cache)."""
     from mctp.geometry.conflicts.offsets import ForbiddenOffsetCache
-    from mctp.geometry.legs.geometry_cache import cached_flight_data
     from mctp.models.lower import build_holding_problem
     from mctp.models.upper import AllocationProblem
     from mctp.pipeline.built_legs import on_built_legs
+    from mctp.pipeline.geometry import cached_flight_data_for
     from mctp.plans.plan_file import read_plan_file
     from mctp.plans.schedule import allocation_plan
     from mctp.scenario.definition import load_scenario
 
     scenario = load_scenario(scenario_path)
-    flight_data, _ = cached_flight_data(scenario, use_cache=True)
+    flight_data, _ = cached_flight_data_for(scenario, use_cache=True)
     problem = AllocationProblem.from_flight_data(scenario, flight_data)
     plan = allocation_plan(read_plan_file(plan_path), problem)
     problem, flight_data, _ = on_built_legs(problem, plan, flight_data)

@@ -45,9 +45,8 @@ def _run(n_tasks: int, seed: int, dense: bool, params: dict, validate_plan: bool
     import tempfile
     from pathlib import Path
 
-    from mctp.geometry.legs.flight_data import FlightData
-    from mctp.geometry.network.control_network import network_for
     from mctp.pipeline.bilevel import solve, solve_modules
+    from mctp.pipeline.geometry import flight_data_for, network_for
     from mctp.scenario.presets import real_scale
     from mctp.solvers.registry import get_lower, get_upper
     from mctp.support.kernel_loading import load_later
@@ -64,7 +63,7 @@ def _run(n_tasks: int, seed: int, dense: bool, params: dict, validate_plan: bool
     network = network_for(scenario)
     t2 = time.perf_counter()
     cpu2 = _cpu_s()
-    data = FlightData.compute(scenario, network, nearest=None if dense else sizes["nearest"],
+    data = flight_data_for(scenario, network, nearest=None if dense else sizes["nearest"],
                               station_nearest=sizes["station_nearest"])
     t3 = time.perf_counter()
     cpu3 = _cpu_s()

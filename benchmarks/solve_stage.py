@@ -71,8 +71,7 @@ def main() -> None:
     args = parser.parse_args()
     params = parse_params(args.param)  # JSON values, else strings (as `mctp solve`)
 
-    from mctp.geometry.legs.flight_data import FlightData
-    from mctp.geometry.network.control_network import network_for
+    from mctp.pipeline.geometry import flight_data_for, network_for
     from mctp.scenario.presets import paper_virtual, real_scale
 
     if args.preset == "paper-virtual":
@@ -80,7 +79,7 @@ def main() -> None:
     else:
         scenario = real_scale(seed=args.seed, n_tasks=args.tasks,
                               n_stations=max(args.tasks // 10, 1))
-    data = FlightData.compute(scenario, network_for(scenario))
+    data = flight_data_for(scenario, network_for(scenario))
     context = mp.get_context("fork")
     rows = []
     for _ in range(args.runs):

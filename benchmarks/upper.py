@@ -20,9 +20,9 @@ import os
 import time
 from pathlib import Path
 
-from mctp.geometry.legs.flight_data import FlightData
 from mctp.models.tsplib import read_tsplib, tsplib_answer, tsplib_problem
 from mctp.models.upper import AllocationProblem
+from mctp.pipeline.geometry import flight_data_for
 from mctp.scenario.presets import paper_virtual, real_scale
 from mctp.solvers.registry import UPPER_BACKENDS
 
@@ -33,7 +33,7 @@ def _problem(scenario, q1: float | None = None) -> AllocationProblem:
     if q1 is not None:
         scenario = dataclasses.replace(
             scenario, objective=dataclasses.replace(scenario.objective, q1=q1))
-    return AllocationProblem.from_flight_data(scenario, FlightData.compute(scenario))
+    return AllocationProblem.from_flight_data(scenario, flight_data_for(scenario))
 
 
 def _run(name: str, problem: AllocationProblem, time_limit: float, params=None) -> dict:

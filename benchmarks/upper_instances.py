@@ -73,7 +73,7 @@ def euclid_problem(n_tasks: int, n_stations: int, seed: int = 1) -> AllocationPr
 
 
 def _scenario_problem(name: str) -> AllocationProblem:
-    from mctp.geometry.legs.flight_data import FlightData
+    from mctp.pipeline.geometry import flight_data_for
     from mctp.scenario.presets import paper_virtual, real_scale
 
     if name.startswith("pv-q"):
@@ -87,7 +87,7 @@ def _scenario_problem(name: str) -> AllocationProblem:
         scenario = real_scale(n_tasks=200, n_stations=20)
     else:
         raise KeyError(name)
-    return AllocationProblem.from_flight_data(scenario, FlightData.compute(scenario))
+    return AllocationProblem.from_flight_data(scenario, flight_data_for(scenario))
 
 
 def save_problem(problem: AllocationProblem, path: Path) -> None:

@@ -20,7 +20,7 @@ def virtual_scenario():
 @pytest.fixture(scope="session")
 def virtual_network(virtual_scenario):
     """The control network of the paper-virtual scenario."""
-    from mctp.geometry.network.control_network import network_for
+    from mctp.pipeline.geometry import network_for
 
     return network_for(virtual_scenario)
 
@@ -28,9 +28,9 @@ def virtual_network(virtual_scenario):
 @pytest.fixture(scope="session")
 def virtual_flight_data(virtual_scenario, virtual_network):
     """All legs and matrices of the paper-virtual scenario."""
-    from mctp.geometry.legs.flight_data import FlightData
+    from mctp.pipeline.geometry import flight_data_for
 
-    return FlightData.compute(virtual_scenario, virtual_network)
+    return flight_data_for(virtual_scenario, virtual_network)
 
 
 @pytest.fixture(scope="session")
@@ -78,8 +78,7 @@ MATRIX_SEED = 3
 def small(virtual_scenario):
     """Paper-virtual cut to its 6 most central tasks and the 3 stations nearest them, with a
     150 m separation (so that the drones' paths cross), and its flight data."""
-    from mctp.geometry.legs.flight_data import FlightData
-    from mctp.geometry.network.control_network import network_for
+    from mctp.pipeline.geometry import flight_data_for, network_for
 
     v = virtual_scenario
     x0, y0, x1, y1 = v.city.bounds
@@ -91,7 +90,7 @@ def small(virtual_scenario):
         v, name="matrix", tasks=tuple(v.tasks[k] for k in sorted(near)),
         stations=tuple(v.stations[k] for k in sorted(nearest)),
         conflicts=dataclasses.replace(v.conflicts, separation_m=150.0))
-    return scenario, FlightData.compute(scenario, network_for(scenario))
+    return scenario, flight_data_for(scenario, network_for(scenario))
 
 
 @pytest.fixture(scope="module")

@@ -37,9 +37,9 @@ def run_demo(output: str | Path, seed: int = 7, console=None) -> Path:
     from mctp.figures.plan_3d import plot_plan_3d
     from mctp.figures.plan_map import plot_plan_map
     from mctp.figures.state_time import plot_state_time, schedule_without_holds
-    from mctp.geometry.legs.flight_data import FlightData, flight_summary
-    from mctp.geometry.network.control_network import network_for
+    from mctp.geometry.legs.flight_data import flight_summary
     from mctp.pipeline.bilevel import solve, solve_modules
+    from mctp.pipeline.geometry import flight_data_for, network_for
     from mctp.pipeline.warmup import warm_upper_kernels
     from mctp.scenario.definition import save_scenario
     from mctp.scenario.presets import paper_virtual
@@ -60,7 +60,7 @@ def run_demo(output: str | Path, seed: int = 7, console=None) -> Path:
                   f"-> {path}")
     network = network_for(scenario, progress=True)
     network.save(out / "network.npz")
-    data = FlightData.compute(scenario, network, progress=True)
+    data = flight_data_for(scenario, network, progress=True)
     summary = flight_summary(data)
     table = Table(title="paper-virtual geometry")
     table.add_column("quantity")

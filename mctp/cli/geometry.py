@@ -44,7 +44,7 @@ def register(sub) -> None:
 
 def cmd_network_build(args: argparse.Namespace) -> int:
     """Build (or load from the cache) a scenario's control network."""
-    from mctp.geometry.network.control_network import network_for
+    from mctp.pipeline.geometry import network_for
     from mctp.scenario.definition import load_scenario
 
     scenario = load_scenario(args.scenario)
@@ -66,8 +66,8 @@ def cmd_route(args: argparse.Namespace) -> int:
     import numpy as np
 
     from mctp.errors import closest_hint
-    from mctp.geometry.legs.flight_data import FlightData
-    from mctp.geometry.network.control_network import ControlNetwork, network_for
+    from mctp.geometry.network.control_network import ControlNetwork
+    from mctp.pipeline.geometry import lazy_flight_data_for, network_for
     from mctp.scenario.definition import load_scenario
 
     scenario = load_scenario(args.scenario)
@@ -78,16 +78,16 @@ def cmd_route(args: argparse.Namespace) -> int:
                              + closest_hint(ident, ids))
     k, j = ids.index(args.source), ids.index(args.target)
     if not args.network and not args.no_cache:  # geometry cache (issue 11)
-        from mctp.geometry.legs.geometry_cache import cached_flight_data
         from mctp.geometry.routes.routing import best_route
+        from mctp.pipeline.geometry import cached_flight_data_for
 
-        data, _ = cached_flight_data(scenario, progress=not args.json)
+        data, _ = cached_flight_data_for(scenario, progress=not args.json)
         clear = data.city.prism_index(data.routes.network.margin_m)
         xyz, route_time = best_route(data.routes, k, j, clear.segments_clear, data.limits,
                                      data.refiner)
     else:
         network = ControlNetwork.load(args.network) if args.network else network_for(scenario)
-        data = FlightData.lazy(scenario, network, pairs=[(k, j)])
+        data = lazy_flight_data_for(scenario, network, pairs=[(k, j)])
         xyz, route_time = data.route_xyz(k, j), float(data.route_time_s[k, j])
     traj = data.leg(k, j)
     if args.json:
@@ -106,11 +106,11 @@ def cmd_route(args: argparse.Namespace) -> int:
 def cmd_flight_data(args: argparse.Namespace) -> int:
     """Every leg of a scenario; a summary of the matrices."""
     from mctp.geometry.legs.flight_data import flight_summary
-    from mctp.geometry.legs.geometry_cache import cached_flight_data
+    from mctp.pipeline.geometry import cached_flight_data_for
     from mctp.scenario.definition import load_scenario
 
     scenario = with_sparse_sizes(load_scenario(args.scenario), args)
-    data, _ = cached_flight_data(scenario, progress=not args.json, use_cache=not args.no_cache)
+    data, _ = cached_flight_data_for(scenario, progress=not args.json, use_cache=not args.no_cache)
     summary = flight_summary(data)
     if args.output:
         import numpy as np

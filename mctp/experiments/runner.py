@@ -105,11 +105,11 @@ def scenario_geometry(spec: RunSpec) -> tuple[object, object, float]:
         entry = _cached(key)
         if entry is not None and entry[1] is not None:
             return entry[0], entry[1], 0.0
-        from mctp.geometry.legs.geometry_cache import cached_flight_data
+        from mctp.pipeline.geometry import cached_flight_data_for
 
         t0 = time.perf_counter()
         scenario = entry[0] if entry is not None else _base_scenario(spec)
-        data, _ = cached_flight_data(scenario)  # geometry cache (issue 11)
+        data, _ = cached_flight_data_for(scenario)  # through the geometry cache
         _store(key, (scenario, data))
         return scenario, data, time.perf_counter() - t0
 

@@ -34,6 +34,7 @@ from mctp.domain.types import (
 )
 from mctp.errors import InputError, closest_hint
 from mctp.geometry.city.buildings import City
+from mctp.geometry.legs.site import Site
 from mctp.support.input_files import load_toml
 
 SCENARIO_FORMAT = "mctp.scenario/1"
@@ -97,6 +98,14 @@ class Scenario:
     def terminal_ids(self) -> tuple[str, ...]:
         """Ids of :attr:`terminals` in the same order."""
         return tuple(t.id for t in self.terminals)
+
+    @property
+    def site(self) -> Site:
+        """What the geometry builds on (:class:`~mctp.geometry.legs.site.Site`): the city,
+        the terminals, the drone and the network and flight data settings."""
+        return Site(self.city, self.terminal_ids, np.array([t.xyz for t in self.terminals]),
+                    len(self.stations), np.array([t.work_s for t in self.tasks]), self.uav,
+                    self.network, self.flight_data)
 
     def check_against_city(self) -> None:
         """Raise :class:`InputError` for a terminal inside a building, within the network's

@@ -7,18 +7,18 @@ import dataclasses
 import numpy as np
 import pytest
 
-from mctp.geometry.legs.flight_data import FlightData
 from mctp.geometry.legs.sparse_legs import legs_to_build
 from mctp.models.upper import AllocationPlan, AllocationProblem, UavRoute, evaluate
 from mctp.pipeline.bilevel import solve
 from mctp.pipeline.built_legs import on_built_legs, plan_legs
+from mctp.pipeline.geometry import flight_data_for
 from mctp.plans.validate import validate
 
 
 @pytest.fixture(scope="module")
 def sparse(virtual_scenario, virtual_network):
     """Paper-virtual with only each terminal's 3 nearest legs (and the stations') built."""
-    return FlightData.compute(virtual_scenario, virtual_network, nearest=3, workers=1)
+    return flight_data_for(virtual_scenario, virtual_network, nearest=3, workers=1)
 
 
 def test_built_legs_are_the_nearest_and_the_stations():
@@ -76,7 +76,7 @@ def test_one_or_two_workers_build_the_same_legs(virtual_scenario, virtual_networ
     from mctp.support.process_pool import fork_pool_allowed
 
     assert fork_pool_allowed()  # else both runs would be serial
-    two = FlightData.compute(virtual_scenario, virtual_network, nearest=3, workers=2)
+    two = flight_data_for(virtual_scenario, virtual_network, nearest=3, workers=2)
     assert np.array_equal(two.time_s, sparse.time_s)
     assert np.array_equal(two.distance_m, sparse.distance_m)
     assert np.array_equal(two.estimated, sparse.estimated)
@@ -125,7 +125,7 @@ def test_same_seed_same_plan_on_one_worker_or_two(virtual_scenario, virtual_netw
     for workers in (1, 2):
         # two workers: the bulk legs and every on-demand batch on the pool
         monkeypatch.setattr(flight_data, "PARALLEL_ON_DEMAND_LEGS", 1 if workers == 2 else 10**9)
-        data = FlightData.compute(scenario, virtual_network, nearest=3, station_nearest=2,
+        data = flight_data_for(scenario, virtual_network, nearest=3, station_nearest=2,
                                   workers=workers)
         schedule = solve(scenario, "deap", "highs", seed=4, flight_data=data,
                          params={"generations": 8, "population": 16})

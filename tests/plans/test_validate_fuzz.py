@@ -33,15 +33,14 @@ BAD_NUMBERS = [math.nan, math.inf, -math.inf, -1.0, -1e9, 0.0, 1e12, 1e308, -1e3
 @pytest.fixture(scope="module")
 def base(virtual_scenario):
     """A small scenario (6 tasks, 3 stations) and the JSON of a valid several-drone plan."""
-    from mctp.geometry.legs.flight_data import FlightData
-    from mctp.geometry.network.control_network import network_for
+    from mctp.pipeline.geometry import flight_data_for, network_for
 
     scenario = dataclasses.replace(virtual_scenario, name="fuzz",
                                    tasks=virtual_scenario.tasks[:6],
                                    stations=virtual_scenario.stations[:3],
                                    objective=dataclasses.replace(virtual_scenario.objective,
                                                                  q1=0.0))
-    data = FlightData.compute(scenario, network_for(scenario))
+    data = flight_data_for(scenario, network_for(scenario))
     schedule = solve(scenario, "deap", seed=1, params={"population": 20, "generations": 10},
                      flight_data=data)
     assert len(schedule.uavs) >= 2

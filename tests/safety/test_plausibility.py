@@ -175,10 +175,10 @@ def test_heights(zs, expected):
 def test_straight_bound_never_exceeds_real_flight(tiny):
     """The bound used before the geometry is below every real leg time, so the endurance
     check refuses only what the geometry would refuse too."""
-    from mctp.geometry.legs.flight_data import FlightData
+    from mctp.pipeline.geometry import flight_data_for
 
     scenario, _ = tiny
-    data = FlightData.compute(scenario)
+    data = flight_data_for(scenario)
     xyz = np.array([t.xyz for t in scenario.terminals])
     bound = straight_time_s(xyz[:, None, :], xyz[None, :, :], scenario.uav)
     off = ~np.eye(len(xyz), dtype=bool)

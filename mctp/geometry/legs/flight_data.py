@@ -1,4 +1,4 @@
-"""Flight data between a scenario's terminals: matrices and leg trajectories.
+"""Flight data between a site's terminals: matrices and leg trajectories.
 
 For terminals ``0 .. t-1`` (stations first, then tasks) this holds the distance and time
 matrices that the upper level consumes and ``leg(k, j)``, the smoothed time-optimal
@@ -12,7 +12,7 @@ Sparse flight data (city scale): with more than :data:`SPARSE_ABOVE_TERMINALS`
 terminals, :meth:`FlightData.compute` builds only the legs that can matter (each
 terminal's ``nearest`` nearest terminals by the straight-line bound and back, each
 task's ``station_nearest`` nearest stations and back, a calibration sample; the
-scenario's ``[flight_data]`` settings), grouped by source with one cut Dijkstra search
+site's flight data settings), grouped by source with one cut Dijkstra search
 each (legs into a station: one search backwards from it), and keeps their trajectories packed
 (:class:`~mctp.geometry.legs.leg_store.PackedLegs`); no full route table is held. Every other
 entry is an *estimate* from the straight-line speed-limit time, ``a t_line + b`` (time)
@@ -42,6 +42,7 @@ from mctp.geometry.flight.trajectory import Trajectory, time_optimal_trajectory
 from mctp.geometry.legs import sparse_legs as sparse
 from mctp.geometry.legs.kernels import KERNEL_MODULES, LEG_KERNELS
 from mctp.geometry.legs.leg_store import PackedLegs
+from mctp.geometry.legs.site import Site, UnreachableError, UnservableError, unreachable
 from mctp.geometry.network.control_network import ControlNetwork, network_for
 from mctp.geometry.routes import near_routes as near
 from mctp.geometry.routes.routing import RouteRefiner, RouteTable, best_route, flown_route
@@ -223,16 +224,17 @@ class FlightData:
         return self._legs[key]
 
     @classmethod
-    def compute(cls, scenario, network: ControlNetwork | None = None,
+    def compute(cls, site: Site, network: ControlNetwork | None = None,
                 progress: bool = False, nearest: int | None | str = "auto",
                 workers: int | None = None,
                 station_nearest: int | None | str = "auto") -> FlightData:
-        """Build the legs of ``scenario`` and the matrices from them.
+        """Build the legs of ``site`` and the matrices from them.
 
         Parameters
         ----------
-        scenario, network
-            The scenario and its control network (built here when ``None``).
+        site, network
+            The site (:class:`~mctp.geometry.legs.site.Site`) and its control network
+            (built here when ``None``).
         progress
             Show progress bars.
         nearest
@@ -240,7 +242,7 @@ class FlightData:
             nearest terminals (by the straight-line bound), between each task and its
             ``station_nearest`` nearest stations, and a calibration sample, and estimate
             the rest (see the module docstring). ``None``: build every leg (dense).
-            ``"auto"``: the scenario's ``[flight_data] nearest`` above
+            ``"auto"``: the site's ``flight_data.nearest`` above
             :data:`SPARSE_ABOVE_TERMINALS` terminals, else dense (:func:`sparse_sizes`).
         workers
             Processes that search routes and build legs (``None``: both cores when
@@ -249,37 +251,38 @@ class FlightData:
             result does not depend on it.
         station_nearest
             Sparse flight data: stations whose legs each task has built (``None``: every
-            station; ``"auto"``: the scenario's ``[flight_data] station_nearest``).
+            station; ``"auto"``: the site's ``flight_data.station_nearest``).
 
         Raises
         ------
-        InputError
-            When a terminal cannot be reached from another on the network, or a task
-            cannot be served within the endurance from any station.
+        UnreachableError
+            When a terminal cannot be reached from another on the network.
+        UnservableError
+            When a task cannot be served within the endurance from any station.
         """
         from mctp.support.compile_notice import announce_compilation
 
         start = time.perf_counter()
-        network = network if network is not None else network_for(scenario, progress=progress)
+        network = network if network is not None else network_for(site, progress=progress)
         load_now(LEG_KERNELS)  # they load while the searches are prepared
-        if network.terminal_ids != scenario.terminal_ids:
+        if network.terminal_ids != site.terminal_ids:
             raise InputError("network: its terminals differ from the scenario's; rebuild it")
         announce_compilation(KERNEL_MODULES, progress)
         t = network.n_terminals
-        nearest, station_nearest = sparse_sizes(scenario, nearest, station_nearest)
+        nearest, station_nearest = sparse_sizes(site, nearest, station_nearest)
         if nearest is not None and nearest < t - 1:
-            return cls._sparse(scenario, network, progress, nearest, station_nearest,
+            return cls._sparse(site, network, progress, nearest, station_nearest,
                                workers, start)
         t_routes = time.perf_counter()
         routes = RouteTable.compute(network, alternatives=True, workers=workers)
         route_time = np.array(routes.terminal_time_s)
-        _check_reachable(scenario, route_time)
+        _check_reachable(site.terminal_ids, route_time)
         t_legs = time.perf_counter()
-        limits = KinematicLimits.from_uav(scenario.uav)
-        refiner = RouteRefiner.for_city(scenario.city, network.margin_m,
-                                        scenario.network.corner_offset_m, limits)
+        limits = site.limits
+        refiner = RouteRefiner.for_city(site.city, network.margin_m,
+                                        site.network.corner_offset_m, limits)
         pairs = np.argwhere(~np.eye(t, dtype=bool))
-        builder = LegBuilder(routes, scenario.city, limits, refiner)
+        builder = LegBuilder(routes, site.city, limits, refiner)
         legs, paths = build_legs(builder, pairs, workers, progress)
         distance = np.zeros((t, t))
         times = np.zeros((t, t))
@@ -289,23 +292,23 @@ class FlightData:
         for (k, j), xyz in paths.items():
             bound[k, j] = refiner.time(xyz, limits)
         end = time.perf_counter()
-        out = cls(scenario.terminal_ids, distance, times, bound, routes, scenario.city,
+        out = cls(site.terminal_ids, distance, times, bound, routes, site.city,
                   limits, end - start, legs, paths, refiner, None, None,
                   {"routes_s": round(t_legs - t_routes, 3), "legs_s": round(end - t_legs, 3)})
-        check_servable(scenario, out)
+        check_servable(site, out)
         return out
 
     @classmethod
-    def _sparse(cls, scenario, network: ControlNetwork, progress: bool, nearest: int,
+    def _sparse(cls, site: Site, network: ControlNetwork, progress: bool, nearest: int,
                 station_nearest: int | None, workers: int | None, start: float
                 ) -> FlightData:
         """:meth:`compute` for sparse flight data (:mod:`mctp.geometry.legs.sparse_legs`)."""
         t = network.n_terminals
-        n_s = len(scenario.stations)
+        n_s = site.n_stations
         t_routes = time.perf_counter()
-        near.check_connected(network, scenario.source)
-        limits = KinematicLimits.from_uav(scenario.uav)
-        line = near.straight_time_s(np.array([x.xyz for x in scenario.terminals]), limits)
+        _check_connected(network)
+        limits = site.limits
+        line = near.straight_time_s(site.terminal_xyz, limits)
         t_legs = time.perf_counter()
         # legs into a station are searched backwards from it (one search per station)
         routes = RouteTable.on_demand(network, np.full(t, np.inf), line,
@@ -313,11 +316,11 @@ class FlightData:
         # its link matrices (numpy, which releases the GIL) are made meanwhile
         preparing = threading.Thread(target=routes.prepare, name="mctp-link-matrices")
         preparing.start()
-        refiner = RouteRefiner.for_city(scenario.city, network.margin_m,
-                                        scenario.network.corner_offset_m, limits)
+        refiner = RouteRefiner.for_city(site.city, network.margin_m,
+                                        site.network.corner_offset_m, limits)
         # nearest by the straight-line bound: no search needed to rank (see sparse_legs)
         build, calibration = sparse.legs_to_build(line, n_s, nearest, station_nearest)
-        builder = LegBuilder(routes, scenario.city, limits, refiner)
+        builder = LegBuilder(routes, site.city, limits, refiner)
         jobs = sparse.leg_jobs(build, line, n_s, near.FIRST_LIMIT_FACTOR,
                                near.FIRST_LIMIT_PLUS_S)
         preparing.join()  # before the workers fork
@@ -346,46 +349,45 @@ class FlightData:
         times[estimated] = np.maximum(a * line[estimated] + b, line[estimated])
         distance[estimated] = c * line[estimated] + d
         end = time.perf_counter()
-        out = cls(scenario.terminal_ids, distance, times, bound, routes, scenario.city,
+        out = cls(site.terminal_ids, distance, times, bound, routes, site.city,
                   limits, end - start, legs, {}, refiner,
                   estimated if estimated.any() else None, estimate,
                   {"routes_s": round(t_legs - t_routes, 3), "legs_s": round(end - t_legs, 3)})
-        check_servable(scenario, out)
+        check_servable(site, out)
         return out
 
     @classmethod
-    def lazy(cls, scenario, network: ControlNetwork | None = None,
+    def lazy(cls, site: Site, network: ControlNetwork | None = None,
              progress: bool = False, pairs: list[tuple[int, int]] | None = None
              ) -> FlightData:
         """Route every terminal pair now (or only ``pairs``, e.g. for one leg); build leg
         trajectories only when asked."""
         start = time.perf_counter()
-        network = network if network is not None else network_for(scenario, progress=progress)
+        network = network if network is not None else network_for(site, progress=progress)
         load_now(LEG_KERNELS)  # they load while the searches are prepared
-        if network.terminal_ids != scenario.terminal_ids:
+        if network.terminal_ids != site.terminal_ids:
             raise InputError("network: its terminals differ from the scenario's; rebuild it")
         routes = RouteTable.compute(network, alternatives=True)
         route_time = np.array(routes.terminal_time_s)
         if pairs is None:
             pairs = [(k, j) for k in range(network.n_terminals)
                      for j in range(network.n_terminals) if k != j]
-        _check_reachable(scenario, route_time, pairs)
-        limits = KinematicLimits.from_uav(scenario.uav)
+        _check_reachable(site.terminal_ids, route_time, pairs)
+        limits = site.limits
         lengths = np.zeros_like(route_time)
         paths: dict = {}
         margin = network.margin_m
 
         def segments_clear(a, b):
-            return scenario.city.segments_clear(a, b, margin)
+            return site.city.segments_clear(a, b, margin)
 
-        refiner = RouteRefiner.for_city(scenario.city, margin, scenario.network.corner_offset_m,
-                                        limits)
+        refiner = RouteRefiner.for_city(site.city, margin, site.network.corner_offset_m, limits)
         for k, j in pairs:
             xyz, route_time[k, j] = best_route(routes, k, j, segments_clear, limits, refiner)
             paths[(k, j)] = xyz
             lengths[k, j] = float(np.linalg.norm(np.diff(xyz, axis=0), axis=1).sum())
-        return cls(scenario.terminal_ids, lengths, route_time.copy(), route_time, routes,
-                   scenario.city, limits, time.perf_counter() - start, routes_xyz=paths,
+        return cls(site.terminal_ids, lengths, route_time.copy(), route_time, routes,
+                   site.city, limits, time.perf_counter() - start, routes_xyz=paths,
                    refiner=refiner)
 
 
@@ -412,18 +414,18 @@ def sized_sparse_sizes(n_tasks: int) -> tuple[int, int]:
     raise AssertionError("SPARSE_SIZES ends with a row for any size")
 
 
-def sparse_sizes(scenario, nearest: int | None | str = "auto",
+def sparse_sizes(site: Site, nearest: int | None | str = "auto",
                  station_nearest: int | None | str = "auto") -> tuple[int | None, int | None]:
     """The ``nearest`` and ``station_nearest`` that :meth:`FlightData.compute` uses.
 
-    ``"auto"`` takes the scenario's ``[flight_data]`` settings, or where they are unset
-    the sizes for its number of tasks (:func:`sized_sparse_sizes`; ``nearest`` only
+    ``"auto"`` takes the site's flight data settings, or where they are unset the sizes
+    for its number of tasks (:func:`sized_sparse_sizes`; ``nearest`` only
     above :data:`SPARSE_ABOVE_TERMINALS` terminals; dense, ``None``, at or below);
     ``nearest`` at or above the terminals less one is dense too.
     """
-    settings = getattr(scenario, "flight_data", None) or FlightDataSettings()
-    t = len(scenario.terminal_ids)
-    sized = sized_sparse_sizes(len(scenario.tasks))
+    settings = site.flight_data or FlightDataSettings()
+    t = len(site.terminal_ids)
+    sized = sized_sparse_sizes(site.n_tasks)
     if nearest == "auto":
         nearest = (sized[0] if settings.nearest is None else settings.nearest) \
             if t > SPARSE_ABOVE_TERMINALS else None
@@ -546,33 +548,42 @@ def build_legs(builder: LegBuilder, pairs: np.ndarray, workers: int | None = Non
     return legs, routes
 
 
-def _check_reachable(scenario, route_time: np.ndarray,
+def _check_reachable(ids: tuple[str, ...], route_time: np.ndarray,
                      pairs: list[tuple[int, int]] | None = None) -> None:
-    """Raise when a terminal of ``pairs`` (``None``: of any pair) cannot reach the other."""
+    """Raise :class:`~mctp.geometry.legs.site.UnreachableError` when a terminal of
+    ``pairs`` (``None``: of any pair) cannot reach the other."""
     if pairs is None:
         bad = np.argwhere(~np.isfinite(route_time))
         pairs = [tuple(map(int, bad[0]))] if len(bad) else []
     for k, j in pairs:
-        if np.isfinite(route_time[k, j]):
-            continue
-        ids = scenario.terminal_ids
-        raise InputError(f"{scenario.source}: no collision-free route from '{ids[k]}' to "
-                         f"'{ids[j]}' on the control network (is one of them boxed in?)")
+        if not np.isfinite(route_time[k, j]):
+            raise unreachable(ids[k], ids[j])
 
 
-def check_servable(scenario, data: FlightData) -> None:
-    """Raise when a task cannot be served in one sortie from and back to any station."""
-    n_s = len(scenario.stations)
+def _check_connected(network: ControlNetwork) -> None:
+    """:func:`mctp.geometry.routes.near_routes.check_connected`, raising
+    :class:`~mctp.geometry.legs.site.UnreachableError` (whose message leaves the
+    prefix, where the terminals come from, to the caller)."""
+    try:
+        near.check_connected(network, "")
+    except InputError as error:
+        raise UnreachableError(str(error).removeprefix(": ")) from None
+
+
+def check_servable(site: Site, data: FlightData) -> None:
+    """Raise :class:`~mctp.geometry.legs.site.UnservableError` when a task cannot be served
+    in one sortie from and back to any station."""
+    n_s = site.n_stations
     out_t = data.time_s[:n_s, n_s:].min(axis=0)
     back_t = data.time_s[n_s:, :n_s].min(axis=1)
-    endurance = scenario.uav.endurance_s
-    for k, task in enumerate(scenario.tasks):
-        need = out_t[k] + task.work_s + back_t[k]
+    endurance = site.uav.endurance_s
+    for k, work_s in enumerate(site.work_s):
+        need = out_t[k] + work_s + back_t[k]
         if need > endurance:
-            raise InputError(
-                f"{scenario.source}: tasks[{k}] (id '{task.id}'): no drone can serve it within "
-                f"endurance_s = {endurance:g} s; the best round trip from a station needs "
-                f"{need:.1f} s")
+            raise UnservableError(
+                k, site.terminal_ids[n_s + k],
+                f"no drone can serve it within endurance_s = {endurance:g} s; the best round "
+                f"trip from a station needs {need:.1f} s")
 
 
 def flight_summary(data: FlightData) -> dict:

@@ -1,6 +1,6 @@
 """A content-addressed cache of control networks and built legs, on disk.
 
-Building the network and the legs of a scenario is most of the work of a solve, and it
+Building the network and the legs of a site is most of the work of a solve, and it
 depends only on the city, the terminals, the network settings, the drone and the
 geometry code; solver settings do not enter. :func:`cached_flight_data` keys both on a
 SHA-256 of exactly those (the city's footprints, heights and ids, the terminals' ids and
@@ -28,10 +28,10 @@ from pathlib import Path
 import numpy as np
 import shapely
 
-from mctp.geometry.flight.kinematics import KinematicLimits
 from mctp.geometry.legs.flight_data import FlightData, sparse_sizes
 from mctp.geometry.legs.kernels import KERNEL_MODULES
 from mctp.geometry.legs.leg_store import PackedLegs
+from mctp.geometry.legs.site import Site
 from mctp.geometry.network.control_network import ControlNetwork, network_for
 from mctp.geometry.routes.near_routes import straight_time_s
 from mctp.geometry.routes.routing import RouteRefiner, RouteTable
@@ -52,7 +52,7 @@ GEOMETRY_MODULES = tuple(dict.fromkeys((
     "mctp.geometry.routes.routing", "mctp.geometry.routes.near_routes",
     "mctp.geometry.legs.flight_data", "mctp.geometry.legs.geometry_cache",
     "mctp.geometry.legs.sparse_legs", "mctp.geometry.legs.leg_store",
-    "mctp.geometry.legs.kernels", *KERNEL_MODULES)))
+    "mctp.geometry.legs.kernels", "mctp.geometry.legs.site", *KERNEL_MODULES)))
 
 
 def cache_dir() -> Path:
@@ -70,22 +70,22 @@ def _code_version() -> str:
     return digest.hexdigest()
 
 
-def geometry_key(scenario, nearest: int | None | str = "auto",
+def geometry_key(site: Site, nearest: int | None | str = "auto",
                  station_nearest: int | None | str = "auto") -> str:
-    """The SHA-256 key of a scenario's geometry: everything its network and legs use
-    (the sparse sizes as :func:`mctp.geometry.legs.flight_data.sparse_sizes` resolves them)."""
-    nearest, station_nearest = sparse_sizes(scenario, nearest, station_nearest)
+    """The SHA-256 key of a site's geometry: everything its network and legs use (the
+    sparse sizes as :func:`mctp.geometry.legs.flight_data.sparse_sizes` resolves them)."""
+    nearest, station_nearest = sparse_sizes(site, nearest, station_nearest)
     digest = hashlib.sha256(_code_version().encode())
-    city = scenario.city
+    city = site.city
     digest.update(b"".join(shapely.to_wkb(np.array(city.footprints, dtype=object),
                                           output_dimension=2)))
     digest.update(np.ascontiguousarray(city.heights_m, dtype=np.float64).tobytes())
-    terminals = np.array([t.xyz for t in scenario.terminals], dtype=np.float64)
+    terminals = np.ascontiguousarray(site.terminal_xyz, dtype=np.float64)
     digest.update(terminals.tobytes())
     settings = {"ids": list(city.ids), "bounds": list(city.bounds),
-                "terminals": list(scenario.terminal_ids), "n_stations": len(scenario.stations),
-                "network": dataclasses.asdict(scenario.network),
-                "uav": dataclasses.asdict(scenario.uav), "nearest": nearest,
+                "terminals": list(site.terminal_ids), "n_stations": site.n_stations,
+                "network": dataclasses.asdict(site.network),
+                "uav": dataclasses.asdict(site.uav), "nearest": nearest,
                 "station_nearest": station_nearest}
     digest.update(json.dumps(settings, sort_keys=True, default=str).encode())
     return digest.hexdigest()
@@ -125,11 +125,11 @@ def _save(entry: Path, network: ControlNetwork, data: FlightData) -> None:
         raise
 
 
-def _load(entry: Path, scenario) -> FlightData | None:
+def _load(entry: Path, site: Site) -> FlightData | None:
     """The flight data of an entry, or ``None`` when it is unreadable."""
     try:
         meta = json.loads((entry / "meta.json").read_text())
-        if meta.get("format") != FORMAT or tuple(meta["terminal_ids"]) != scenario.terminal_ids:
+        if meta.get("format") != FORMAT or tuple(meta["terminal_ids"]) != site.terminal_ids:
             return None
         network = ControlNetwork.load(entry / "network.npz")
         with np.load(entry / "matrices.npz") as npz:
@@ -144,40 +144,39 @@ def _load(entry: Path, scenario) -> FlightData | None:
         outline = np.load(edges) if edges.exists() else None
     except (OSError, ValueError, KeyError, json.JSONDecodeError):
         return None
-    limits = KinematicLimits.from_uav(scenario.uav)
-    refiner = (RouteRefiner(outline, scenario.city, network.margin_m, limits)
+    limits = site.limits
+    refiner = (RouteRefiner(outline, site.city, network.margin_m, limits)
                if outline is not None else
-               RouteRefiner.for_city(scenario.city, network.margin_m,
-                                     scenario.network.corner_offset_m, limits))
-    return FlightData(scenario.terminal_ids, distance, times, route_time,
-                      RouteTable.on_demand(network, limit if limit.size else None,
-                                           _line_bound(scenario, limits) if limit.size
-                                           else None, into if into.size else None),
-                      scenario.city, limits,
+               RouteRefiner.for_city(site.city, network.margin_m,
+                                     site.network.corner_offset_m, limits))
+    line = straight_time_s(site.terminal_xyz, limits) if limit.size else None
+    return FlightData(site.terminal_ids, distance, times, route_time,
+                      RouteTable.on_demand(network, limit if limit.size else None, line,
+                                           into if into.size else None),
+                      site.city, limits,
                       0.0, legs, {}, refiner, estimated if estimated.size else None,
                       meta.get("estimate"))
 
 
-def _line_bound(scenario, limits: KinematicLimits) -> np.ndarray:
-    return straight_time_s(np.array([t.xyz for t in scenario.terminals]), limits)
-
-
-def cached_flight_data(scenario, progress: bool = False, use_cache: bool = True,
+def cached_flight_data(site: Site, progress: bool = False, use_cache: bool = True,
                        nearest: int | None | str = "auto", workers: int | None = None,
-                       station_nearest: int | None | str = "auto"
+                       station_nearest: int | None | str = "auto", check=None
                        ) -> tuple[FlightData, dict]:
-    """The flight data of ``scenario``, from the cache when it holds them.
+    """The flight data of ``site``, from the cache when it holds them.
 
     Parameters
     ----------
-    scenario
-        The scenario.
+    site
+        The site (:class:`~mctp.geometry.legs.site.Site`).
     progress
         Show progress bars while building.
     use_cache
         ``False`` (or ``$MCTP_NO_CACHE`` set): build afresh and do not write the cache.
     nearest, workers, station_nearest
-        As for :meth:`FlightData.compute` (``"auto"``: the scenario's ``[flight_data]``).
+        As for :meth:`FlightData.compute` (``"auto"``: the site's flight data settings).
+    check
+        Called before the network is built (on a miss), e.g. a scenario's check of its
+        terminals against the city.
 
     Returns
     -------
@@ -188,21 +187,23 @@ def cached_flight_data(scenario, progress: bool = False, use_cache: bool = True,
     """
     if os.environ.get(NO_CACHE_ENV, "") not in ("", "0"):
         use_cache = False
-    key = geometry_key(scenario, nearest, station_nearest)
+    key = geometry_key(site, nearest, station_nearest)
     entry = cache_dir() / "geometry" / key[:40]
     info = {"cache": "off", "key": key[:16]}
     if use_cache:
         t0 = time.perf_counter()
-        data = _load(entry, scenario) if entry.is_dir() else None
+        data = _load(entry, site) if entry.is_dir() else None
         if data is not None:
             info.update(cache="hit", network_s=0.0, routes_s=0.0,
                         legs_s=round(time.perf_counter() - t0, 3))
             return data, info
         info["cache"] = "miss"
     t0 = time.perf_counter()
-    network = network_for(scenario, progress=progress)
+    if check is not None:
+        check()
+    network = network_for(site, progress=progress)
     t1 = time.perf_counter()
-    data = FlightData.compute(scenario, network, progress=progress, nearest=nearest,
+    data = FlightData.compute(site, network, progress=progress, nearest=nearest,
                               workers=workers, station_nearest=station_nearest)
     info.update(network_s=round(t1 - t0, 3), **(data.stage_s or {}))
     if use_cache:

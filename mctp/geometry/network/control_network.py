@@ -762,24 +762,20 @@ def _build_network(pool: ThreadPoolExecutor, start: float, city: City,
                           time.perf_counter() - start)
 
 
-def network_for(scenario, progress: bool = False) -> ControlNetwork:
-    """The control network of a :class:`mctp.scenario.definition.Scenario`.
-
-    A terminal inside a building, within its safety margin or out of bounds is refused
-    first in the scenario's own terms (``scenario.toml: tasks[0] (id 'i1'): ...``).
-    """
+def network_for(site, progress: bool = False) -> ControlNetwork:
+    """The control network of a :class:`mctp.geometry.legs.site.Site` (its terminals
+    are taken as clear of the city: :meth:`mctp.scenario.definition.Scenario.check_against_city`
+    checks a scenario's first)."""
     from mctp.geometry.legs.kernels import KERNEL_MODULES
     from mctp.support.compile_notice import announce_compilation
 
     start = time.perf_counter()
     announce_compilation(KERNEL_MODULES, progress)
-    s = scenario.network
-    scenario.check_against_city()
+    s = site.network
     with ThreadPoolExecutor(build_workers()) as pool:
         return _build_network(
-            pool, start, scenario.city, np.array([t.xyz for t in scenario.terminals]),
-            scenario.terminal_ids, KinematicLimits.from_uav(scenario.uav), s.margin_m,
-            s.corner_offset_m, s.layer_step_m, s.min_altitude_m, s.edge_spacing_m,
+            pool, start, site.city, site.terminal_xyz, site.terminal_ids, site.limits,
+            s.margin_m, s.corner_offset_m, s.layer_step_m, s.min_altitude_m, s.edge_spacing_m,
             s.neighbours, s.terminal_neighbours, s.radius_m, s.detail_radius_m, progress)
 
 

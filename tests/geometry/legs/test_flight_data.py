@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from mctp.errors import InputError
-from mctp.geometry.legs.flight_data import FlightData, check_servable
+from mctp.pipeline.geometry import check_servable, lazy_flight_data_for
 
 
 def test_matrices_are_the_legs(virtual_flight_data):
@@ -81,7 +81,7 @@ def test_unservable_task_is_named(virtual_scenario, virtual_flight_data):
 
 def test_lazy_legs_match_bulk(virtual_scenario, virtual_network, virtual_flight_data):
     """Lazily built legs equal the bulk ones."""
-    lazy = FlightData.lazy(virtual_scenario, virtual_network)
+    lazy = lazy_flight_data_for(virtual_scenario, virtual_network)
     leg = lazy.leg("s2", "i9")
     bulk = virtual_flight_data.leg("s2", "i9")
     assert np.allclose(leg.t_s, bulk.t_s) and np.allclose(leg.xyz_m, bulk.xyz_m)

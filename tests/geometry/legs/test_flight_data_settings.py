@@ -10,7 +10,8 @@ import pytest
 
 import mctp.geometry.legs.flight_data as flight_data
 from mctp.errors import InputError
-from mctp.geometry.legs.geometry_cache import cached_flight_data, geometry_key
+from mctp.geometry.legs.geometry_cache import geometry_key
+from mctp.pipeline.geometry import cached_flight_data_for
 from mctp.scenario.definition import (
     FlightDataSettings,
     load_scenario,
@@ -91,24 +92,24 @@ def test_changed_sizes_never_reuse_stale_legs(small, tmp_path, monkeypatch):
     a = dataclasses.replace(small, flight_data=FlightDataSettings(2, 1))
     b = dataclasses.replace(small, flight_data=FlightDataSettings(4, 1))
     c = dataclasses.replace(small, flight_data=FlightDataSettings(2, 2))
-    assert len({geometry_key(x) for x in (a, b, c)}) == 3
-    assert geometry_key(a) == geometry_key(small, nearest=2, station_nearest=1)
-    data_a, info_a = cached_flight_data(a)
-    data_b, info_b = cached_flight_data(b)
-    data_c, info_c = cached_flight_data(c)
+    assert len({geometry_key(x.site) for x in (a, b, c)}) == 3
+    assert geometry_key(a.site) == geometry_key(small.site, nearest=2, station_nearest=1)
+    data_a, info_a = cached_flight_data_for(a)
+    data_b, info_b = cached_flight_data_for(b)
+    data_c, info_c = cached_flight_data_for(c)
     assert (info_a["cache"], info_b["cache"], info_c["cache"]) == ("miss",) * 3
     assert (data_a.estimate["nearest"], data_b.estimate["nearest"]) == (2, 4)
     assert data_c.estimate["station_nearest"] == 2
     assert set(data_a.built_pairs()) < set(data_b.built_pairs())
     assert data_b.n_estimated < data_a.n_estimated
-    again, info = cached_flight_data(a)
+    again, info = cached_flight_data_for(a)
     assert info["cache"] == "hit" and np.array_equal(again.estimated, data_a.estimated)
     summary = flight_data.flight_summary(data_b)["sparse"]
     assert summary == {"nearest": 4, "station_nearest": 1, "legs_built": data_b.legs_built,
                        "estimated": data_b.n_estimated}
     # at or below the sparse threshold the sizes do not matter: one dense entry
     monkeypatch.setattr(flight_data, "SPARSE_ABOVE_TERMINALS", 100)
-    assert geometry_key(a) == geometry_key(b) == geometry_key(small)
+    assert geometry_key(a.site) == geometry_key(b.site) == geometry_key(small.site)
 
 
 def test_unset_sizes_follow_the_number_of_tasks(small):
@@ -119,9 +120,9 @@ def test_unset_sizes_follow_the_number_of_tasks(small):
     assert sized_sparse_sizes(1) == sized_sparse_sizes(200) == (10, 3)
     assert sized_sparse_sizes(201) == sized_sparse_sizes(5000) == (20, 5)
 
-    class Sized:  # sparse_sizes reads only these three of a scenario
+    class Sized:  # sparse_sizes reads only these three of a site
         def __init__(self, n_tasks, settings):
-            self.tasks = (None,) * n_tasks
+            self.n_tasks = n_tasks
             self.terminal_ids = tuple(range(n_tasks + 20))
             self.flight_data = settings
 

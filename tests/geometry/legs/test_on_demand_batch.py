@@ -13,12 +13,13 @@ from mctp.geometry.legs import sparse_legs as sparse
 from mctp.geometry.legs.flight_data import FlightData
 from mctp.geometry.routes import routing
 from mctp.geometry.routes.routing import RouteTable
+from mctp.pipeline.geometry import flight_data_for
 
 
 @pytest.fixture(scope="module")
 def sparse_data(virtual_scenario, virtual_network):
     """Paper-virtual with each terminal's 3 nearest legs (and 2 nearest stations) built."""
-    return FlightData.compute(virtual_scenario, virtual_network, nearest=3,
+    return flight_data_for(virtual_scenario, virtual_network, nearest=3,
                               station_nearest=2, workers=1)
 
 

@@ -94,7 +94,7 @@ def test_scenario_check_refuses_the_first_bad_terminal_as_before(virtual_scenari
     import shapely
 
     from mctp.errors import InputError
-    from mctp.geometry.network.control_network import network_for
+    from mctp.pipeline.geometry import network_for
 
     city = virtual_scenario.city
     margin = virtual_scenario.network.margin_m

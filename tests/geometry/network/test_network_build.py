@@ -116,7 +116,7 @@ def test_detail_radius_is_a_checked_setting_in_the_cache_key(virtual_scenario):
     reduced = dataclasses.replace(virtual_scenario, network=dataclasses.replace(
         virtual_scenario.network, detail_radius_m=300.0))
     assert scenario_to_dict(reduced)["network"]["detail_radius_m"] == 300.0
-    assert geometry_key(reduced) != geometry_key(virtual_scenario)
+    assert geometry_key(reduced.site) != geometry_key(virtual_scenario.site)
 
 
 def test_same_links_on_one_thread_or_two(monkeypatch):

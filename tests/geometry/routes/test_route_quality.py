@@ -7,8 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from mctp.geometry.legs.flight_data import FlightData
-from mctp.geometry.network.control_network import denser_settings, merge_networks, network_for
+from mctp.geometry.network.control_network import denser_settings, merge_networks
+from mctp.pipeline.geometry import lazy_flight_data_for, network_for
 
 
 def test_routes_within_two_percent_of_denser_reference(virtual_scenario, virtual_network):
@@ -17,9 +17,9 @@ def test_routes_within_two_percent_of_denser_reference(virtual_scenario, virtual
         virtual_scenario, network=denser_settings(virtual_scenario.network))
     reference = merge_networks(virtual_network, network_for(dense_scenario))
     assert reference.n_nodes > 3 * virtual_network.n_nodes
-    base = FlightData.lazy(virtual_scenario, virtual_network).route_time_s
+    base = lazy_flight_data_for(virtual_scenario, virtual_network).route_time_s
     # the reference holds every base route; refinement may still favour either one
-    ref = np.minimum(FlightData.lazy(virtual_scenario, reference).route_time_s, base)
+    ref = np.minimum(lazy_flight_data_for(virtual_scenario, reference).route_time_s, base)
     off = ~np.eye(len(base), dtype=bool)
     ratio = base[off] / ref[off]
     assert off.sum() == 3540
@@ -39,7 +39,7 @@ def test_refined_routes_clear_and_never_slower(virtual_scenario, virtual_network
     from mctp.geometry.routes.routing import polyline_time_s
     from tests.geometry.city.test_city import sampled_clear
 
-    data = FlightData.lazy(virtual_scenario, virtual_network)
+    data = lazy_flight_data_for(virtual_scenario, virtual_network)
     city, margin = virtual_scenario.city, virtual_network.margin_m
     xyz = np.array([t.xyz for t in virtual_scenario.terminals])
     network_time = data.routes.terminal_time_s
@@ -100,7 +100,7 @@ def test_refiner_near_filter_changes_nothing(virtual_scenario, virtual_network):
     """Refining against the buildings near the route gives the whole city's answer."""
     from mctp.geometry.routes.routing import RouteRefiner
 
-    data = FlightData.lazy(virtual_scenario, virtual_network)
+    data = lazy_flight_data_for(virtual_scenario, virtual_network)
     near = RouteRefiner.for_city(virtual_scenario.city, virtual_network.margin_m,
                                  virtual_scenario.network.corner_offset_m, data.limits)
     near.NEAR_FILTER_BUILDINGS = 0
