@@ -85,24 +85,26 @@ def solve(scenario, upper: str = "deap", lower: str = "none", seed: int = 0,
     SolverError
         When the upper level finds no plan, or the lower level no conflict-free holds.
     """
-    levels = Upper.named(upper, params, progress), Lower.named(lower, loop_lower)
+    upper_level = Upper.named(upper, params, progress)
+    lower_level = Lower.named(lower, loop_lower)
     stop = Stop(time_limit_s, lower_time_limit_s)
     parts = _fingerprint_in_background(scenario)
     # the search's kernels load from numba's cache while the geometry's workers run
-    load_later(solve_modules(upper, levels[1].loop_name))
+    load_later(solve_modules(upper, lower_level.loop_name))
     geometry = scenario_geometry(scenario, flight_data, progress, use_cache=cache)
     problems = problems_for(scenario, geometry.flight_data)
     # a first run's kernels compile before the search's time starts
     waited = None if time_limit_s is None else wait_for_warm_up()
-    found = search(problems, *levels, stop, seed)
+    found = search(problems, upper_level, lower_level, stop, seed)
+    plan = found.result.plan
     stats = search_stats(found, geometry, waited)
     # sparse flight data: the final plan is scored on built legs
-    problems, started = problems.on_built_legs(found.result.plan)
+    problems, started = problems.on_built_legs(plan)
     stats.update(legs_built=problems.flight_data.legs_built, final_legs_estimated=started)
     if found.oracle is not None:
-        stats["loop"] = loop_stats(found.oracle, levels[1].loop_name)
-    done = deconflict(problems, found.result.plan, levels[1], stop.final_lower_s,
-                      LoopAnswer.of(found.oracle, found.result.plan))
+        stats["loop"] = loop_stats(found.oracle, lower_level.loop_name)
+    done = deconflict(problems, plan, lower_level, stop.final_lower_s,
+                      LoopAnswer.of(found.oracle, plan))
     return stamped(scenario, done, Made(upper, lower, seed, stats, parts))
 
 

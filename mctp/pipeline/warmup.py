@@ -5,7 +5,7 @@ On a fresh checkout the first ``mctp solve --upper deap`` (and ``mctp demo``) co
 three sets of numba kernels one after the other: the geometry's (network, refinement,
 smoothing, kinematics), then the GA's (decoder and local search) and, at the end of the
 GA's first generation, the hold loop's (the exact conflicts' broad phase and interval
-union, :mod:`mctp.geometry.conflicts.exact`), about half of the first run's time; the
+union, :mod:`mctp.geometry.conflicts.exact`), much of the first run's time; the
 last two inside the search's time limit. They do not depend on each other, so
 :func:`warm_upper_kernels` starts one forked process that runs the GA for a few
 generations on a tiny made-up problem of the same types and then the forbidden offsets of

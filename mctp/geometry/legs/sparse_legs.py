@@ -5,17 +5,17 @@ builds, for every terminal, the legs to and from its ``nearest`` nearest termina
 for every task the legs to and from its ``station_nearest`` nearest stations (where a
 sortie that needs a battery swap lands and takes off again), plus a calibration sample
 of the other legs. *Nearest* is by the straight-line speed-limit time
-(:func:`mctp.geometry.routes.near_routes.straight_time_s`), which needs no search: on the
-real-scale city with 200 tasks, 98-99.5% of each terminal's 5-40 nearest by route time
-are among its nearest by that bound, and the legs where the two disagree most (a
-building in the way of a short hop: the estimate is worst there) are the ones it ranks
-near, so they are built. The legs are built grouped by their source terminal: one
-Dijkstra per source, cut just beyond its farthest target
-(:meth:`mctp.geometry.routes.routing.RouteTable.on_demand`), so no full route table is ever
-held. Every other matrix entry is the calibrated estimate ``a t_line + b`` (time)
-and ``c t_line + d`` (distance) of the straight-line speed-limit time ``t_line``
-(:func:`mctp.geometry.routes.near_routes.straight_time_s`), fitted by least squares on half of
-the calibration sample; its relative errors on the other half are reported.
+(:func:`mctp.geometry.routes.near_routes.straight_time_s`), which needs no search: at city
+scale nearly all of a terminal's nearest by route time are among its nearest by that
+bound, and the legs where the two disagree most (a building in the way of a short hop:
+the estimate is worst there) are the ones it ranks near, so they are built. The legs
+are built grouped by their source terminal: one Dijkstra per source, cut just beyond its
+farthest target (:meth:`mctp.geometry.routes.routing.RouteTable.on_demand`), so no full
+route table is ever held. Every other matrix entry is the calibrated estimate
+``a t_line + b`` (time) and ``c t_line + d`` (distance) of the straight-line speed-limit
+time ``t_line`` (:func:`mctp.geometry.routes.near_routes.straight_time_s`), fitted by
+least squares on half of the calibration sample; its relative errors on the other half
+are reported.
 """
 
 from __future__ import annotations
@@ -247,9 +247,8 @@ def cut_rung(seconds: float) -> float:
 
 #: A job's first search is cut at this factor times its farthest leg's straight-line
 #: bound plus :data:`FIRST_CUT_PLUS_S` (never beyond its first limit; a search that falls
-#: short runs again in full). On the real-scale city with 200 tasks and the
-#: paper-virtual one with 130, no first search falls short at 1.02 and 2 s, and the
-#: searches scan about 5% fewer nodes than at the first limit (1.05 and 3 s).
+#: short runs again in full): as tight as keeps a first search from falling short on the
+#: city-scale scenarios, so that the searches scan fewer nodes than at the first limit.
 FIRST_CUT_FACTOR = 1.02
 #: See :data:`FIRST_CUT_FACTOR`.
 FIRST_CUT_PLUS_S = 2.0
@@ -284,12 +283,11 @@ def alternative_cut(table, job: LegJob, limit: float) -> float:
 
 
 #: A scipy Dijkstra call costs about as much as a search scanning this many nodes (it
-#: reads every link's weight: about 2 ms on the real-scale city's 1.3 million links,
-#: against 1 microsecond per node a search scans).
+#: reads every link's weight, whatever it reaches).
 CALL_COST_NODES = 2000.0
 
 #: A search cut at ``c`` s scans about this many times ``c ** 2`` nodes (the median over
-#: the searches of the real-scale city with 200 tasks; 0.63-1.32 times it at p10-p90).
+#: the searches of a city-scale scenario).
 NODES_PER_CUT_S2 = 1.2
 
 
@@ -357,8 +355,8 @@ def search_jobs(table, jobs: list[LegJob]) -> list[float]:
     :meth:`mctp.geometry.routes.routing.RouteTable.search_many`); else it runs in full. The
     searches of one call are cut at the farthest of their cuts (at most each one's
     limit, so they keep the same routes), :func:`call_groups`: a scipy Dijkstra call
-    costs about 2 ms whatever it reaches (it reads every link's weight), about half a
-    search's own work.
+    costs as much whatever it reaches (it reads every link's weight,
+    :data:`CALL_COST_NODES`).
     """
     limits = [float(x) for x in rung_s(np.array([job.limit for job in jobs]))]
     cuts = [min(cut_rung(first_cut_s(job)), limit) for job, limit in zip(jobs, limits,
@@ -497,8 +495,8 @@ class SharedSamples:
         return self.t_s[start:start + n], self.xyz_m[start:start + n]
 
 
-#: :class:`SharedSamples` room per leg to build (the real-scale city's legs average
-#: about 210 samples).
+#: :class:`SharedSamples` room per leg to build (over twice the samples a city-scale leg
+#: averages).
 SHARED_SAMPLES_PER_LEG = 512
 
 _WORKER_SHARED: SharedSamples | None = None
