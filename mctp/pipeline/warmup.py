@@ -5,7 +5,7 @@ On a fresh checkout the first ``mctp solve --upper deap`` (and ``mctp demo``) co
 three sets of numba kernels one after the other: the geometry's (network, refinement,
 smoothing, kinematics), then the GA's (decoder and local search) and, at the end of the
 GA's first generation, the hold loop's (the exact conflicts' broad phase and interval
-union, :mod:`mctp.geometry.conflicts.exact`), about half of the first run's time; the
+union, :mod:`mctp.geometry.conflicts.exact`), much of the first run's time; the
 last two inside the search's time limit. They do not depend on each other, so
 :func:`warm_upper_kernels` starts one forked process that runs the GA for a few
 generations on a tiny made-up problem of the same types and then the forbidden offsets of
@@ -28,6 +28,9 @@ import os
 import sys
 import time
 
+from mctp.pipeline.kernels import LOOP_KERNELS
+from mctp.support.kernel_loading import kernel_modules, kernel_names
+
 #: Modules whose cached kernels the warm-up compiles.
 UPPER_KERNEL_MODULES = ("mctp.solvers.upper.decoder", "mctp.solvers.upper.local_search",
                         "mctp.solvers.upper.route_crossover")
@@ -36,9 +39,9 @@ UPPER_KERNEL_MODULES = ("mctp.solvers.upper.decoder", "mctp.solvers.upper.local_
 UPPER_ENTRY_KERNELS = ("decode_rows", "improve_chromosome", "fleet_local_search",
                        "route_exchange")
 #: Modules of the hold loop's kernels (the holding problem's conflicts).
-LOOP_KERNEL_MODULES = ("mctp.geometry.conflicts.exact",)
+LOOP_KERNEL_MODULES = kernel_modules(LOOP_KERNELS)
 #: Kernels that the hold loop's first holding problem compiles.
-LOOP_ENTRY_KERNELS = ("_candidate_segment_pairs", "_merge_sorted")
+LOOP_ENTRY_KERNELS = kernel_names(LOOP_KERNELS)
 
 
 def tiny_problem():
