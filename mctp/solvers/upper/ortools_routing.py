@@ -341,22 +341,344 @@ def _starts(problem: AllocationProblem, rng: np.random.Generator) -> list[tuple[
     return out
 
 
-def _decode(lay: _Layout, routing, manager, solution) -> AllocationPlan:
-    routes = []
+# ---------------------------------------------------------------- the solve's settings
+
+
+@dataclass(frozen=True)
+class _Settings:
+    """What one solve reads off its config and stop criterion.
+
+    ``limit_s``: the wall-clock limit of the whole solve; ``first`` and ``meta``: the
+    OR-Tools enum values of the first-solution strategy (named ``first_name``) and the
+    metaheuristic; ``copies``: recharge copies per station (0 without an endurance).
+    """
+
+    limit_s: float
+    first: int
+    first_name: str
+    meta: int
+    copies: int
+    solution_limit: int | None
+
+
+def _settings(problem: AllocationProblem, config: OrtoolsConfig | None,
+              stop: StoppingCriterion | None) -> _Settings:
+    """The settings of a solve; raises InputError on an unknown strategy name."""
+    from ortools.constraint_solver import routing_enums_pb2
+
+    params = dataclasses.asdict(config or OrtoolsConfig())
+    limit = None if stop is None else stop.time_limit_s
+    limit = DEFAULT_LIMIT_S if limit is None else float(limit)
+    first_name = params.get("first_solution", "PATH_CHEAPEST_ARC")
+    first = _enum_value(routing_enums_pb2.FirstSolutionStrategy.Value, first_name,
+                        "first_solution")
+    meta = _enum_value(routing_enums_pb2.LocalSearchMetaheuristic.Value,
+                       params.get("metaheuristic", "GUIDED_LOCAL_SEARCH"), "metaheuristic")
+    copies = params.get("recharge_copies")
+    copies = default_recharge_copies(problem) if copies is None else int(copies)
+    if not math.isfinite(problem.endurance_s):
+        copies = 0
+    solution_limit = params.get("solution_limit")
+    return _Settings(limit, first, str(first_name), meta, copies,
+                     None if solution_limit is None else int(solution_limit))
+
+
+# ---------------------------------------------------------------- the routing model
+
+
+@dataclass(frozen=True)
+class _Model:
+    """The routing model of one problem: its layout, OR-Tools objects and end indices."""
+
+    lay: _Layout
+    manager: object
+    routing: object
+    end_indices: list[int]
+
+    def index(self, node: int) -> int:
+        """The routing index of layout node ``node``."""
+        return self.manager.NodeToIndex(node)
+
+    def decode(self, solution) -> AllocationPlan:
+        """The plan of an assignment: each vehicle's tasks and swaps, and its end station."""
+        lay, routing = self.lay, self.routing
+        routes = []
+        for v in range(lay.m):
+            index = solution.Value(routing.NextVar(routing.Start(v)))
+            stops, end = [], v
+            while not routing.IsEnd(index):
+                node = self.manager.IndexToNode(index)
+                kind = lay.kind[node]
+                if kind in (lay.TASK, lay.COPY):
+                    stops.append(int(lay.loc[node]))
+                elif kind == lay.END_STATION:
+                    end = int(lay.loc[node])
+                index = solution.Value(routing.NextVar(index))
+            if any(s >= lay.m for s in stops):
+                routes.append(UavRoute(v, tuple(stops), end))
+        return AllocationPlan(tuple(routes))
+
+
+def _build_model(problem: AllocationProblem, copies: int) -> _Model:
+    """The routing model of ``problem`` with ``copies`` recharge copies per station (see
+    the module docstring); the parts are added in a fixed order, which the search sees."""
+    from ortools.constraint_solver import pywrapcp
+
+    m = problem.n_stations
+    lay = _Layout(problem, copies)
+    cost, time_m, battery, horizon = _matrices(problem, lay)
+    manager = pywrapcp.RoutingIndexManager(lay.size, m, list(range(m)),
+                                           [lay.sink(v) for v in range(m)])
+    routing = pywrapcp.RoutingModel(manager)
+    model = _Model(lay, manager, routing, [routing.End(v) for v in range(m)])
+    _add_costs(problem, model, cost, time_m, horizon)
+    _add_successor_rules(model)
+    if math.isfinite(problem.endurance_s):
+        _add_battery(model, battery)
+    _add_fleet_rules(problem, model, copies)
+    return model
+
+
+def _add_costs(problem: AllocationProblem, model: _Model, cost: np.ndarray,
+               time_m: np.ndarray, horizon: int) -> None:
+    """Arc costs (f1 and f2), the "time" dimension and its span cost (f3)."""
+    routing = model.routing
+    routing.SetArcCostEvaluatorOfAllVehicles(routing.RegisterTransitMatrix(cost.tolist()))
+    routing.AddDimension(routing.RegisterTransitMatrix(time_m.tolist()), 0, horizon, True,
+                         "time")
+    time_dim = routing.GetDimensionOrDie("time")
+    if problem.objective(0.0, 0.0, 1.0, 0.0) > 0:
+        time_dim.SetGlobalSpanCostCoefficient(SPAN_COEFFICIENT)
+
+
+def _add_successor_rules(model: _Model) -> None:
+    """Recharge copies optional (zero penalty), and each node's allowed successors (open
+    ends: only end-station nodes go to a sink)."""
+    lay, routing = model.lay, model.routing
+    for node in range(lay.size):
+        if lay.kind[node] == lay.COPY:
+            routing.AddDisjunction([model.index(node)], 0)
+    for node in range(lay.size):
+        if lay.kind[node] == lay.SINK:
+            continue
+        idx = routing.Start(node) if lay.kind[node] == lay.START else model.index(node)
+        routing.NextVar(idx).SetValues(
+            _allowed_successors(lay, node, model.end_indices, model.index))
+
+
+def _add_battery(model: _Model, battery: np.ndarray) -> None:
+    """The "battery" dimension: full at the start, refilled only at recharge copies."""
+    lay, routing = model.lay, model.routing
+    solver = routing.solver()
+    routing.AddDimension(routing.RegisterTransitMatrix(battery.tolist()), BATTERY_UNITS,
+                         BATTERY_UNITS, False, "battery")
+    bat = routing.GetDimensionOrDie("battery")
     for v in range(lay.m):
-        index = solution.Value(routing.NextVar(routing.Start(v)))
-        stops, end = [], v
-        while not routing.IsEnd(index):
-            node = manager.IndexToNode(index)
-            kind = lay.kind[node]
-            if kind in (lay.TASK, lay.COPY):
-                stops.append(int(lay.loc[node]))
-            elif kind == lay.END_STATION:
-                end = int(lay.loc[node])
-            index = solution.Value(routing.NextVar(index))
-        if any(s >= lay.m for s in stops):
-            routes.append(UavRoute(v, tuple(stops), end))
-    return AllocationPlan(tuple(routes))
+        bat.CumulVar(routing.Start(v)).SetValue(BATTERY_UNITS)
+        bat.SlackVar(routing.Start(v)).SetValue(0)
+    for node in range(lay.m, lay.size):
+        kind = lay.kind[node]
+        if kind == lay.COPY:
+            idx = model.index(node)
+            solver.Add(bat.CumulVar(idx) + bat.SlackVar(idx) <= BATTERY_UNITS)
+        elif kind != lay.SINK:
+            bat.SlackVar(model.index(node)).SetValue(0)
+
+
+def _add_fleet_rules(problem: AllocationProblem, model: _Model, copies: int) -> None:
+    """Which drones fly: no swap where an idle one is parked, none flies without a task
+    (with copies), and ``min_uavs <= flying <= max_uavs``."""
+    lay, routing = model.lay, model.routing
+    solver = routing.solver()
+    m = lay.m
+    idle = [model.index(lay.end_station(v)) if lay.open else model.end_indices[v]
+            for v in range(m)]
+    flies = [solver.IsDifferentCstVar(routing.NextVar(routing.Start(v)), idle[v])
+             for v in range(m)]
+    for node in range(lay.size):
+        if lay.kind[node] == lay.COPY:
+            solver.Add(routing.ActiveVar(model.index(node)) <= flies[int(lay.loc[node])])
+    if copies:
+        count = routing.RegisterUnaryTransitVector(
+            [int(k == lay.TASK) for k in lay.kind.tolist()])
+        routing.AddDimension(count, 0, problem.n_tasks, True, "tasks")
+        tasks_dim = routing.GetDimensionOrDie("tasks")
+        for v in range(m):
+            solver.Add(tasks_dim.CumulVar(model.end_indices[v]) >= flies[v])
+    if problem.min_uavs > 1:
+        solver.Add(solver.Sum(flies) >= problem.min_uavs)
+    if problem.max_uavs < m:
+        solver.Add(solver.Sum(flies) <= problem.max_uavs)
+
+
+# ---------------------------------------------------------------- the search
+
+
+@dataclass
+class _Best:
+    """The best plan found so far, its F, the search status that produced it and how."""
+
+    plan: AllocationPlan | None = None
+    value: float = math.inf
+    status_code: int | None = None
+    how: str = ""
+
+
+class _Search:
+    """Searches on one model: the clock, the search parameters and the solutions seen.
+
+    ``history`` holds ``(seconds, solutions so far, F of the integer costs)`` at each
+    improvement and ``found`` counts the solutions over all searches.
+    """
+
+    def __init__(self, problem: AllocationProblem, model: _Model, settings: _Settings,
+                 t0: float, progress: bool):
+        self.problem, self.model, self.settings = problem, model, settings
+        self.t0, self.progress = t0, progress
+        self.history: list[tuple[float, int, float]] = []
+        self.found = 0
+        self._callback = self._on_solution  # kept alive while OR-Tools holds it
+        model.routing.AddAtSolutionCallback(self._callback)
+
+    def _on_solution(self) -> None:
+        self.found += 1
+        value = self.model.routing.CostVar().Value() / COST_SCALE
+        if not self.history or value < self.history[-1][2] - 1e-12:
+            self.history.append((time.perf_counter() - self.t0, self.found, value))
+            if self.progress:
+                log.info("ortools: solution %d, F ~ %.6f at %.2f s", self.found, value,
+                         self.history[-1][0])
+
+    def parameters(self, seconds: float, first_only: bool = False):
+        """Search parameters for ``seconds`` (``first_only``: stop at the first solution)."""
+        from ortools.constraint_solver import pywrapcp
+
+        sp = pywrapcp.DefaultRoutingSearchParameters()
+        sp.first_solution_strategy = self.settings.first
+        sp.local_search_metaheuristic = self.settings.meta
+        sp.time_limit.FromMilliseconds(max(1, int(seconds * 1000)))
+        if first_only:
+            sp.solution_limit = 1
+        elif self.settings.solution_limit is not None:
+            sp.solution_limit = self.settings.solution_limit
+        return sp
+
+    def left(self) -> float:
+        """Seconds left of the whole solve's limit (negative once past it)."""
+        return self.settings.limit_s - (time.perf_counter() - self.t0)
+
+    @staticmethod
+    def until(deadline: float) -> float:
+        """Seconds to ``deadline`` (a ``perf_counter`` value), at least 0.01."""
+        return max(0.01, deadline - time.perf_counter())
+
+    def from_routes(self, routes: list[list[int]] | None):
+        """An assignment of the next variables of ``routes`` (layout nodes per vehicle), or
+        None when there are none or the model rejects them."""
+        # next variables only (SolveFromAssignment completes and checks the rest);
+        # ReadAssignmentFromRoutes would restore under the last search's spent limits
+        if routes is None:
+            return None
+        routing = self.model.routing
+        assignment = routing.solver().Assignment()
+        if not routing.RoutesToAssignment(
+                [[self.model.index(node) for node in route] for route in routes], True, True,
+                assignment):
+            return None
+        return assignment
+
+    def improve(self, start, seconds: float):
+        """The metaheuristic's best assignment from ``start`` within ``seconds``, or None."""
+        return self.model.routing.SolveFromAssignmentWithParameters(
+            start, self.parameters(seconds))
+
+
+def _strategy_start(search: _Search, deadline: float, best: _Best):
+    """The first-solution strategy's start, improved until ``deadline``: ``(assignment or
+    None, label, the first search's status)``. Should the improvement find nothing, the
+    checked first solution itself is offered to ``best``."""
+    routing = search.model.routing
+    first_try = routing.SolveWithParameters(search.parameters(0.3 * search.until(deadline),
+                                                              True))
+    first_status = routing.status()
+    if first_try is None:
+        return None, "", first_status
+    label = "first solution by " + search.settings.first_name.upper()
+    plan = search.model.decode(first_try)
+    solution = search.improve(first_try, search.until(deadline))
+    if solution is None:  # keep the checked first solution
+        value = evaluate(search.problem, plan).F
+        if value < best.value:
+            best.plan, best.value, best.status_code, best.how = plan, value, first_status, label
+    return solution, label, first_status
+
+
+def _greedy_start(search: _Search, fleets: list[tuple[int, ...]],
+                  tried: set[tuple[int, ...]], deadline: float):
+    """Greedy tours on the first fleet of ``fleets`` not ``tried`` whose tours exist,
+    improved until ``deadline``: ``(assignment or None, label)``."""
+    for fleet in fleets:
+        routes = None if fleet in tried else _greedy_routes(search.problem, search.model.lay,
+                                                            fleet)
+        start = search.from_routes(routes)
+        if start is not None:
+            tried.add(fleet)
+            return search.improve(start, search.until(deadline)), \
+                f"greedy start on stations {list(fleet)}"
+    return None, ""
+
+
+def _run_portfolio(search: _Search, starts: list[tuple[str, list]]) -> tuple[_Best, int | None]:
+    """Each start of the portfolio in turn, sharing the time left: the best plan by F and
+    the status of the first-solution strategy's search (None if it did not run)."""
+    routing = search.model.routing
+    best, first_status = _Best(), None
+    tried: set[tuple[int, ...]] = set()
+    for number, (kind, fleets) in enumerate(starts):
+        if best.plan is not None and search.left() <= 0.02:
+            break
+        deadline = time.perf_counter() + search.left() / (len(starts) - number)
+        if kind == "strategy":
+            solution, label, first_status = _strategy_start(search, deadline, best)
+        else:
+            solution, label = _greedy_start(search, fleets, tried, deadline)
+        if solution is not None:
+            plan = search.model.decode(solution)
+            value = evaluate(search.problem, plan).F
+            if value < best.value - 1e-12:
+                best = _Best(plan, value, routing.status(), label)
+    return best, first_status
+
+
+def _last_resort(search: _Search, rng: np.random.Generator) -> _Best:
+    """Greedy starts on other fleets, largest first, until one passes the model."""
+    problem, routing = search.problem, search.model.routing
+    fleets = [f for k in range(problem.max_uavs, problem.min_uavs - 1, -1)
+              for f in _candidate_fleets(problem, k, rng, 3)]
+    for fleet in fleets:
+        start = search.from_routes(_greedy_routes(problem, search.model.lay, fleet))
+        solution = None if start is None else search.improve(start, max(0.05, search.left()))
+        if solution is not None:
+            return _Best(search.model.decode(solution), math.inf, routing.status(),
+                         f"greedy start on stations {list(fleet)}")
+    return _Best()
+
+
+def _termination(search: _Search, status_code: int) -> str:
+    """The termination of a solve whose best plan came from a search with ``status_code``."""
+    from ortools.constraint_solver import routing_enums_pb2
+
+    codes = routing_enums_pb2.RoutingSearchStatus.Value
+    limit = search.settings.solution_limit
+    if status_code == codes.ROUTING_OPTIMAL:
+        return "optimal"
+    if limit is not None and search.found >= limit:
+        return "iteration_limit"
+    if time.perf_counter() - search.t0 >= 0.95 * search.settings.limit_s or status_code in (
+            codes.ROUTING_PARTIAL_SUCCESS_LOCAL_OPTIMUM_NOT_REACHED,
+            codes.ROUTING_FAIL_TIMEOUT):
+        return "time_limit"
+    return "converged"
 
 
 def solve(problem: AllocationProblem, config: OrtoolsConfig | None = None, *, seed: int = 0,
@@ -385,20 +707,11 @@ def solve(problem: AllocationProblem, config: OrtoolsConfig | None = None, *, se
         ``(seconds, solutions so far, F of the integer costs)`` at each improvement and
         ``iterations`` the solutions found over all starts.
     """
-    from ortools.constraint_solver import pywrapcp, routing_enums_pb2
+    from ortools.constraint_solver import routing_enums_pb2
 
     t0 = time.perf_counter()
-    params = dataclasses.asdict(config or OrtoolsConfig())
-    limit = None if stop is None else stop.time_limit_s
-    limit = DEFAULT_LIMIT_S if limit is None else float(limit)
-    first = _enum_value(routing_enums_pb2.FirstSolutionStrategy.Value,
-                        params.get("first_solution", "PATH_CHEAPEST_ARC"), "first_solution")
-    meta = _enum_value(routing_enums_pb2.LocalSearchMetaheuristic.Value,
-                       params.get("metaheuristic", "GUIDED_LOCAL_SEARCH"), "metaheuristic")
-    copies = params.get("recharge_copies")
-    copies = default_recharge_copies(problem) if copies is None else int(copies)
-    if not math.isfinite(problem.endurance_s):
-        copies = 0
+    settings = _settings(problem, config, stop)
+    copies = settings.copies
 
     def result(termination, plan=None, history=(), iterations=0, message=""):
         ev = evaluate(problem, plan) if plan is not None else None
@@ -409,179 +722,19 @@ def solve(problem: AllocationProblem, config: OrtoolsConfig | None = None, *, se
     if bad:
         return result("infeasible", message=f"task '{problem.task_ids[bad[0]]}' fits no "
                       "sortie from a station to a station")
-
-    m = problem.n_stations
-    lay = _Layout(problem, copies)
-    cost, time_m, battery, horizon = _matrices(problem, lay)
-    starts = list(range(m))
-    sinks = [lay.sink(v) for v in range(m)]
-    manager = pywrapcp.RoutingIndexManager(lay.size, m, starts, sinks)
-    routing = pywrapcp.RoutingModel(manager)
-    solver = routing.solver()
-
-    def index(node: int) -> int:
-        return manager.NodeToIndex(node)
-
-    end_indices = [routing.End(v) for v in range(m)]
-    routing.SetArcCostEvaluatorOfAllVehicles(routing.RegisterTransitMatrix(cost.tolist()))
-    routing.AddDimension(routing.RegisterTransitMatrix(time_m.tolist()), 0, horizon, True,
-                         "time")
-    time_dim = routing.GetDimensionOrDie("time")
-    if problem.objective(0.0, 0.0, 1.0, 0.0) > 0:
-        time_dim.SetGlobalSpanCostCoefficient(SPAN_COEFFICIENT)
-
-    for node in range(lay.size):
-        if lay.kind[node] == lay.COPY:
-            routing.AddDisjunction([index(node)], 0)
-    for node in range(lay.size):
-        if lay.kind[node] == lay.SINK:
-            continue
-        idx = routing.Start(node) if lay.kind[node] == lay.START else index(node)
-        routing.NextVar(idx).SetValues(_allowed_successors(lay, node, end_indices, index))
-
-    if math.isfinite(problem.endurance_s):
-        routing.AddDimension(routing.RegisterTransitMatrix(battery.tolist()), BATTERY_UNITS,
-                             BATTERY_UNITS, False, "battery")
-        bat = routing.GetDimensionOrDie("battery")
-        for v in range(m):
-            bat.CumulVar(routing.Start(v)).SetValue(BATTERY_UNITS)
-            bat.SlackVar(routing.Start(v)).SetValue(0)
-        for node in range(m, lay.size):
-            kind = lay.kind[node]
-            if kind == lay.COPY:
-                idx = index(node)
-                solver.Add(bat.CumulVar(idx) + bat.SlackVar(idx) <= BATTERY_UNITS)
-            elif kind != lay.SINK:
-                bat.SlackVar(index(node)).SetValue(0)
-
-    idle = [index(lay.end_station(v)) if lay.open else end_indices[v] for v in range(m)]
-    flies = [solver.IsDifferentCstVar(routing.NextVar(routing.Start(v)), idle[v])
-             for v in range(m)]
-    for node in range(lay.size):  # no swap where an idle drone is parked
-        if lay.kind[node] == lay.COPY:
-            solver.Add(routing.ActiveVar(index(node)) <= flies[int(lay.loc[node])])
-    if copies:
-        count = routing.RegisterUnaryTransitVector(
-            [int(k == lay.TASK) for k in lay.kind.tolist()])
-        routing.AddDimension(count, 0, problem.n_tasks, True, "tasks")
-        tasks_dim = routing.GetDimensionOrDie("tasks")
-        for v in range(m):
-            solver.Add(tasks_dim.CumulVar(end_indices[v]) >= flies[v])
-    if problem.min_uavs > 1:
-        solver.Add(solver.Sum(flies) >= problem.min_uavs)
-    if problem.max_uavs < m:
-        solver.Add(solver.Sum(flies) <= problem.max_uavs)
-
-    history: list[tuple[float, int, float]] = []
-    found = [0]
-
-    def on_solution() -> None:
-        found[0] += 1
-        value = routing.CostVar().Value() / COST_SCALE
-        if not history or value < history[-1][2] - 1e-12:
-            history.append((time.perf_counter() - t0, found[0], value))
-            if progress:
-                log.info("ortools: solution %d, F ~ %.6f at %.2f s", found[0], value,
-                         history[-1][0])
-
-    routing.AddAtSolutionCallback(on_solution)
+    search = _Search(problem, _build_model(problem, copies), settings, t0, progress)
     codes = routing_enums_pb2.RoutingSearchStatus.Value
-
-    def search_parameters(seconds: float, first_only: bool = False):
-        sp = pywrapcp.DefaultRoutingSearchParameters()
-        sp.first_solution_strategy = first
-        sp.local_search_metaheuristic = meta
-        sp.time_limit.FromMilliseconds(max(1, int(seconds * 1000)))
-        if first_only:
-            sp.solution_limit = 1
-        elif params.get("solution_limit") is not None:
-            sp.solution_limit = int(params["solution_limit"])
-        return sp
-
-    def left() -> float:
-        return limit - (time.perf_counter() - t0)
-
-    def until(deadline: float) -> float:
-        return max(0.01, deadline - time.perf_counter())
-
-    def from_routes(routes: list[list[int]] | None):
-        # next variables only (SolveFromAssignment completes and checks the rest);
-        # ReadAssignmentFromRoutes would restore under the last search's spent limits
-        if routes is None:
-            return None
-        assignment = routing.solver().Assignment()
-        if not routing.RoutesToAssignment(
-                [[index(node) for node in route] for route in routes], True, True, assignment):
-            return None
-        return assignment
-
     rng = np.random.default_rng(seed)
-    starts = _starts(problem, rng)
-    best, best_f, status_code, how = None, math.inf, None, ""
-    first_status = None
-    tried: set[tuple[int, ...]] = set()
-    for number, (kind, fleets) in enumerate(starts):
-        if best is not None and left() <= 0.02:
-            break
-        deadline = time.perf_counter() + left() / (len(starts) - number)
-        solution, label = None, ""
-        if kind == "strategy":
-            first_try = routing.SolveWithParameters(
-                search_parameters(0.3 * until(deadline), True))
-            first_status = routing.status()
-            if first_try is not None:
-                label = "first solution by " + str(
-                    params.get("first_solution", "PATH_CHEAPEST_ARC")).upper()
-                plan = _decode(lay, routing, manager, first_try)
-                solution = routing.SolveFromAssignmentWithParameters(
-                    first_try, search_parameters(until(deadline)))
-                if solution is None:  # keep the checked first solution
-                    value = evaluate(problem, plan).F
-                    if value < best_f:
-                        best, best_f, status_code, how = plan, value, first_status, label
-        else:
-            for fleet in fleets:
-                routes = None if fleet in tried else _greedy_routes(problem, lay, fleet)
-                start = from_routes(routes)
-                if start is not None:
-                    tried.add(fleet)
-                    label = f"greedy start on stations {list(fleet)}"
-                    solution = routing.SolveFromAssignmentWithParameters(
-                        start, search_parameters(until(deadline)))
-                    break
-        if solution is not None:
-            plan = _decode(lay, routing, manager, solution)
-            value = evaluate(problem, plan).F
-            if value < best_f - 1e-12:
-                best, best_f, status_code, how = plan, value, routing.status(), label
-    if best is None and first_status != codes.ROUTING_INFEASIBLE:
-        # last resort: greedy starts on other fleets until one passes the model
-        fleets = [f for k in range(problem.max_uavs, problem.min_uavs - 1, -1)
-                  for f in _candidate_fleets(problem, k, rng, 3)]
-        for fleet in fleets:
-            start = from_routes(_greedy_routes(problem, lay, fleet))
-            solution = None if start is None else routing.SolveFromAssignmentWithParameters(
-                start, search_parameters(max(0.05, left())))
-            if solution is not None:
-                best = _decode(lay, routing, manager, solution)
-                status_code, how = routing.status(), f"greedy start on stations {list(fleet)}"
-                break
-    if best is None:
+    best, first_status = _run_portfolio(search, _starts(problem, rng))
+    if best.plan is None and first_status != codes.ROUTING_INFEASIBLE:
+        best = _last_resort(search, rng)
+    if best.plan is None:
         if first_status == codes.ROUTING_INFEASIBLE:
-            return result("infeasible", iterations=found[0], message="OR-Tools proved the "
-                          f"model infeasible ({copies} recharge copies per station)")
-        return result("error", iterations=found[0], message="no plan found (status "
-                      f"{codes.Name(routing.status())}, {copies} recharge copies per station)")
-    plan = best
-    if status_code == codes.ROUTING_OPTIMAL:
-        status = "optimal"
-    elif params.get("solution_limit") is not None and found[0] >= params["solution_limit"]:
-        status = "iteration_limit"
-    elif time.perf_counter() - t0 >= 0.95 * limit or status_code in (
-            codes.ROUTING_PARTIAL_SUCCESS_LOCAL_OPTIMUM_NOT_REACHED,
-            codes.ROUTING_FAIL_TIMEOUT):
-        status = "time_limit"
-    else:
-        status = "converged"
-    return result(status, plan, history, found[0],
-                  f"{codes.Name(status_code)}; {how}; {copies} recharge copies per station")
+            return result("infeasible", iterations=search.found, message="OR-Tools proved "
+                          f"the model infeasible ({copies} recharge copies per station)")
+        return result("error", iterations=search.found, message="no plan found (status "
+                      f"{codes.Name(search.model.routing.status())}, {copies} recharge "
+                      "copies per station)")
+    return result(_termination(search, best.status_code), best.plan, search.history,
+                  search.found, f"{codes.Name(best.status_code)}; {best.how}; {copies} "
+                  "recharge copies per station")
