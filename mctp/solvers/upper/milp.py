@@ -193,18 +193,17 @@ class _Graph:
             self.fresh[key] = float(fresh)
 
 
-def _build(problem: AllocationProblem, g: _Graph, max_recharges: int | None,
-           deadline: float = math.inf):
-    """The Pyomo model; raises :class:`_OutOfTimeError` once past ``deadline``."""
-    import pyomo.environ as pyo
+@dataclass(frozen=True)
+class _ArcIndex:
+    """The model's arc variables by ``(drone, node entered)``, ``(drone, node left)``, and
+    the arc keys by ``(from, to)`` over all drones and stations."""
 
-    m, n = problem.n_stations, problem.n_tasks
-    t, w, E = problem.time_s, problem.work_s, problem.endurance_s
-    model = pyo.ConcreteModel()
-    model.x = pyo.Var(g.arcs, domain=pyo.Binary)
-    model.y = pyo.Var(range(m), domain=pyo.Binary)
-    model.Z = pyo.Var(bounds=(0.0, None))
-    x, y = model.x, model.y
+    into: dict[tuple[int, int], list]
+    out: dict[tuple[int, int], list]
+    pair: dict[tuple[int, int], list]
+
+
+def _arc_index(g: _Graph, x) -> _ArcIndex:
     into: dict[tuple[int, int], list] = {}
     out: dict[tuple[int, int], list] = {}
     pair: dict[tuple[int, int], list] = {}
@@ -213,18 +212,27 @@ def _build(problem: AllocationProblem, g: _Graph, max_recharges: int | None,
         into.setdefault((v, b), []).append(x[key])
         out.setdefault((v, a), []).append(x[key])
         pair.setdefault((a, b), []).append(key)
-    cons = model.cons = pyo.ConstraintList()
+    return _ArcIndex(into, out, pair)
 
-    def total(terms) -> object:
-        return sum(terms) if terms else 0.0
 
+def _total(terms) -> object:
+    return sum(terms) if terms else 0.0
+
+
+def _add_routing_rules(problem: AllocationProblem, g: _Graph, model, arcs: _ArcIndex,
+                       max_recharges: int | None, deadline: float):
+    """Flow, ends, makespan, swaps and fleet bounds (see the module docstring); returns
+    the number of drones that fly, as an expression."""
+    m = problem.n_stations
+    x, y, cons = model.x, model.y, model.cons
+    into, out = arcs.into, arcs.out
     for v in range(m):
         _check(deadline)
-        cons.add(total(out.get((v, v))) == y[v])
+        cons.add(_total(out.get((v, v))) == y[v])
         for j in g.tasks:
             if into.get((v, j)) or out.get((v, j)):
-                cons.add(total(into.get((v, j))) == total(out.get((v, j))))
-        cons.add(sum(total(into.get((v, e))) for e in g.ends) == y[v])
+                cons.add(_total(into.get((v, j))) == _total(out.get((v, j))))
+        cons.add(sum(_total(into.get((v, e))) for e in g.ends) == y[v])
         mine = [key for key in g.arcs if key[0] == v]
         cons.add(sum(g.time[key] * x[key] for key in mine) <= model.Z)
         if max_recharges is not None:
@@ -237,55 +245,90 @@ def _build(problem: AllocationProblem, g: _Graph, max_recharges: int | None,
         if key[3] >= 0 and key[3] != key[0]:  # no swap where an idle drone is parked
             cons.add(x[key] <= y[key[3]])
     for j in g.tasks:
-        cons.add(sum(total(into.get((v, j))) for v in range(m)) == 1)
+        cons.add(sum(_total(into.get((v, j))) for v in range(m)) == 1)
     for s in range(m):
-        cons.add(sum(total(into.get((v, g.ends[s]))) for v in range(m)) == y[s])
+        cons.add(sum(_total(into.get((v, g.ends[s]))) for v in range(m)) == y[s])
     flying = sum(y[v] for v in range(m))
     if problem.min_uavs > 1:
         cons.add(flying >= problem.min_uavs)
     if problem.max_uavs < m:
         cons.add(flying <= problem.max_uavs)
+    return flying
 
-    # subtours: lifted MTZ on task-to-task arcs aggregated over drones and stations
+
+def _add_subtour_rules(problem: AllocationProblem, g: _Graph, model, pair: dict,
+                       deadline: float) -> None:
+    """Lifted MTZ on task-to-task arcs aggregated over drones and stations."""
+    import pyomo.environ as pyo
+
+    m, n = problem.n_stations, problem.n_tasks
+    x = model.x
     model.u = pyo.Var(g.tasks, bounds=(1, n))
     for (a, b), keys in pair.items():
         if a < m or b >= m + n:
             continue
         _check(deadline)
         back = sum(x[k] for k in pair.get((b, a), [])) if n > 2 else 0
-        cons.add(model.u[b] >= model.u[a] + 1 - n * (1 - sum(x[k] for k in keys))
-                 + (n - 2) * back)
+        model.cons.add(model.u[b] >= model.u[a] + 1 - n * (1 - sum(x[k] for k in keys))
+                       + (n - 2) * back)
 
-    # battery: the sortie time when leaving each task
-    if math.isfinite(E):
-        low = {j: min(float(t[:m, j].min() + w[j - m]), E) for j in g.tasks}
-        model.b = pyo.Var(g.tasks, bounds=lambda _, j: (low[j], E))
-        fresh: dict[int, list] = {}
-        landing: dict[int, list] = {}
-        for key in g.arcs:
-            _check(deadline)
-            if key in g.fresh:
-                fresh.setdefault(key[2], []).append(g.fresh[key] * x[key])
-            if key in g.landing and key[1] >= m:
-                landing.setdefault(key[1], []).append(g.landing[key] * x[key])
-        for j in g.tasks:
-            if fresh.get(j):
-                cons.add(sum(fresh[j]) <= model.b[j])
-            if landing.get(j):
-                cons.add(model.b[j] + sum(landing[j]) <= E)
-        for (a, b), keys in pair.items():
-            direct = [x[k] for k in keys if k[3] < 0]
-            if a < m or b >= m + n or not direct:
-                continue
-            _check(deadline)
-            big = E + t[a, b]
-            cons.add(model.b[b] >= model.b[a] + t[a, b] + w[b - m] - big * (1 - sum(direct)))
 
+def _add_battery_rules(problem: AllocationProblem, g: _Graph, model, pair: dict,
+                       deadline: float) -> None:
+    """The sortie time when leaving each task, within the endurance."""
+    import pyomo.environ as pyo
+
+    m, n = problem.n_stations, problem.n_tasks
+    t, w, E = problem.time_s, problem.work_s, problem.endurance_s
+    x, cons = model.x, model.cons
+    low = {j: min(float(t[:m, j].min() + w[j - m]), E) for j in g.tasks}
+    model.b = pyo.Var(g.tasks, bounds=lambda _, j: (low[j], E))
+    fresh: dict[int, list] = {}
+    landing: dict[int, list] = {}
+    for key in g.arcs:
+        _check(deadline)
+        if key in g.fresh:
+            fresh.setdefault(key[2], []).append(g.fresh[key] * x[key])
+        if key in g.landing and key[1] >= m:
+            landing.setdefault(key[1], []).append(g.landing[key] * x[key])
+    for j in g.tasks:
+        if fresh.get(j):
+            cons.add(sum(fresh[j]) <= model.b[j])
+        if landing.get(j):
+            cons.add(model.b[j] + sum(landing[j]) <= E)
+    for (a, b), keys in pair.items():
+        direct = [x[k] for k in keys if k[3] < 0]
+        if a < m or b >= m + n or not direct:
+            continue
+        _check(deadline)
+        big = E + t[a, b]
+        cons.add(model.b[b] >= model.b[a] + t[a, b] + w[b - m] - big * (1 - sum(direct)))
+
+
+def _build(problem: AllocationProblem, g: _Graph, max_recharges: int | None,
+           deadline: float = math.inf):
+    """The Pyomo model; raises :class:`_OutOfTimeError` once past ``deadline``.
+
+    Its parts are added in a fixed order (variables, routing rules, subtours, battery,
+    objective), which the solver sees.
+    """
+    import pyomo.environ as pyo
+
+    model = pyo.ConcreteModel()
+    model.x = pyo.Var(g.arcs, domain=pyo.Binary)
+    model.y = pyo.Var(range(problem.n_stations), domain=pyo.Binary)
+    model.Z = pyo.Var(bounds=(0.0, None))
+    model.cons = pyo.ConstraintList()
+    arcs = _arc_index(g, model.x)
+    flying = _add_routing_rules(problem, g, model, arcs, max_recharges, deadline)
+    _add_subtour_rules(problem, g, model, arcs.pair, deadline)
+    if math.isfinite(problem.endurance_s):
+        _add_battery_rules(problem, g, model, arcs.pair, deadline)
     _check(deadline)
     c1 = problem.objective(1.0, 0.0, 0.0, 0.0)
     c2 = problem.objective(0.0, 1.0, 0.0, 0.0)
     c3 = problem.objective(0.0, 0.0, 1.0, 0.0)
-    distance = sum(g.dist[key] * x[key] for key in g.arcs)
+    distance = sum(g.dist[key] * model.x[key] for key in g.arcs)
     model.obj = pyo.Objective(expr=c1 * flying + c2 * distance + c3 * model.Z,
                               sense=pyo.minimize)
     return model
@@ -346,12 +389,14 @@ def _greedy_tours(problem: AllocationProblem, g: _Graph, by_pair: dict,
     return values
 
 
-def _greedy_start(problem: AllocationProblem, g: _Graph) -> dict | None:
+def _greedy_start(problem: AllocationProblem, g: _Graph,
+                  max_recharges: int | None = None) -> dict | None:
     """A feasible MIP start: closed tours, the least busy drone takes its nearest task.
 
     Uses only the model's arcs (so one swap per gap, at the fleet's stations) and tries
     fleets of the stations nearest the tasks, largest first. Returns variable values,
-    or None when no fleet works.
+    or None when no fleet works or the first that works swaps more than
+    ``max_recharges`` times on some drone.
     """
     import numpy as np
 
@@ -363,8 +408,15 @@ def _greedy_start(problem: AllocationProblem, g: _Graph) -> dict | None:
     for k in range(min(problem.max_uavs, problem.n_tasks), problem.min_uavs - 1, -1):
         values = _greedy_tours(problem, g, by_pair, sorted(order[:k]))
         if values is not None:
-            return values
+            return None if _over_cap(values, m, max_recharges) else values
     return None
+
+
+def _over_cap(values: dict, m: int, max_recharges: int | None) -> bool:
+    """Whether a MIP start swaps more than ``max_recharges`` times on some drone."""
+    return max_recharges is not None and any(
+        sum(1 for key, on in values["x"].items() if on and key[0] == v and key[3] >= 0)
+        > max_recharges for v in range(m))
 
 
 def _routes(problem: AllocationProblem, g: _Graph, arcs, flying) -> AllocationPlan:
@@ -406,12 +458,168 @@ def _start_plan(problem: AllocationProblem, g: _Graph, start: dict | None):
                    [v for v, on in start["y"].items() if on > 0.5])
 
 
-#: A low estimate of the seconds of model building per arc (measured 60-85 us here).
+#: A low estimate of the seconds of model building per arc.
 BUILD_S_PER_ARC = 2e-5
-#: Seconds of Pyomo-to-solver translation per second of model building (measured ~2.5).
+#: Seconds of Pyomo-to-solver translation per second of model building (a high estimate).
 TRANSLATE_PER_BUILD_S = 3.0
 #: Seconds kept back from the solver's own limit for loading and decoding its answer.
 RESERVE_S = 0.2
+
+
+@dataclass(frozen=True)
+class _Reply:
+    """Makes a solve's :class:`Result`: the problem, the clock's start and the solver."""
+
+    problem: AllocationProblem
+    t0: float
+    backend: str
+
+    def result(self, termination: str, plan=None, bound=None, nodes: int = 0,
+               message: str = "") -> Result:
+        """``plan`` re-scored by :func:`~mctp.models.upper.evaluate`, with a one-row
+        history, and ``message`` after the solver's name."""
+        ev = evaluate(self.problem, plan) if plan is not None else None
+        elapsed = time.perf_counter() - self.t0
+        history = ((elapsed, nodes, ev.F),) if ev is not None else ()
+        if ev is not None and not ev.feasible:
+            message += f"; evaluate rejects the plan: {ev.violations[0]}"
+        return upper_result("milp", plan, ev, termination, elapsed, nodes, bound, history,
+                            f"{self.backend}: {message}")
+
+    def out_of_time(self, stage: str, fallback) -> Result:
+        """The time limit reached at ``stage``: the greedy start plan ``fallback``, if any."""
+        what = "the greedy start plan" if fallback is not None else "no plan"
+        return self.result("time_limit", fallback, message=f"time limit reached {stage}; {what}")
+
+
+@dataclass(frozen=True)
+class _SolverRun:
+    """What the MIP solver answered: its termination condition, whether a plan is loaded
+    into the model, its bound on F, its node count and its word on the outcome."""
+
+    condition: object
+    has_plan: bool
+    bound: object
+    nodes: int
+    message: str
+
+
+def _timed_build(problem: AllocationProblem, g: _Graph, cap: int | None,
+                 deadline: float) -> tuple[object, float]:
+    """The Pyomo model and the seconds it took; raises :class:`_OutOfTimeError` naming the
+    stage when the model cannot be built, or then translated, before ``deadline``."""
+    # creating the variables cannot be interrupted: skip a model that cannot even be built
+    if time.perf_counter() + BUILD_S_PER_ARC * len(g.arcs) > deadline:
+        raise _OutOfTimeError("before building the model (too many arcs for the time left)")
+    t_build = time.perf_counter()
+    try:
+        model = _build(problem, g, cap, deadline)
+    except _OutOfTimeError:
+        raise _OutOfTimeError("while building the model") from None
+    build_s = time.perf_counter() - t_build
+    # translating the model for the solver takes a few times as long as building it, and
+    # no solver limit covers it: give up now if it would not leave the solver any time
+    if time.perf_counter() + TRANSLATE_PER_BUILD_S * build_s + RESERVE_S > deadline:
+        raise _OutOfTimeError("before the solver could start (the model is too large for it)")
+    return model, build_s
+
+
+def _set_start(model, start: dict) -> None:
+    """The greedy MIP start's values on the model's variables."""
+    for key, value in start["x"].items():
+        model.x[key].value = value
+    for v, value in start["y"].items():
+        model.y[v].value = value
+    model.Z.value = start["Z"]
+    for j, value in start["u"].items():
+        model.u[j].value = value
+    if hasattr(model, "b"):
+        for j, value in start["b"].items():
+            model.b[j].value = value
+
+
+def _run_highs(model, warm: bool, deadline: float, gap: float, seed: int,
+               progress: bool) -> _SolverRun:
+    """HiGHS through Pyomo's appsi; raises :class:`_OutOfTimeError` when translating the
+    model left it no time."""
+    from pyomo.contrib.appsi.solvers import Highs
+
+    opt = Highs()  # the solver behind SolverFactory("appsi_highs")
+    opt.set_instance(model)  # the translation, timed here rather than in solve()
+    for flag in ("check_for_new_or_removed_constraints", "check_for_new_or_removed_vars",
+                 "check_for_new_or_removed_params", "check_for_new_objective",
+                 "update_constraints", "update_vars", "update_params",
+                 "update_named_expressions", "update_objective"):
+        setattr(opt.update_config, flag, False)  # the model does not change
+    remaining = deadline - time.perf_counter() - RESERVE_S
+    if remaining <= 0:
+        raise _OutOfTimeError("while translating the model for HiGHS")
+    opt.config.time_limit = remaining
+    opt.config.load_solution = False
+    opt.config.stream_solver = progress
+    opt.config.warmstart = warm
+    # no "threads" option: HiGHS refuses to change it once any HiGHS instance in the
+    # process has started its scheduler (the lower level's may have), and answers
+    # "unknown"
+    opt.highs_options = {"mip_rel_gap": gap, "mip_abs_gap": 1e-9,
+                         "mip_feasibility_tolerance": 1e-9, "random_seed": int(seed)}
+    res = opt.solve(model)
+    cond = res.termination_condition
+    try:
+        nodes = int(opt._solver_model.getInfo().mip_node_count)
+    except Exception:  # noqa: BLE001 - statistics only
+        nodes = 0
+    has_plan = res.best_feasible_objective is not None
+    if has_plan:
+        res.solution_loader.load_vars()
+    return _SolverRun(cond, has_plan, res.best_objective_bound, nodes, str(cond.name))
+
+
+def _run_cbc(model, warm: bool, deadline: float, build_s: float, gap: float, seed: int,
+             progress: bool) -> _SolverRun:
+    """CBC through ``SolverFactory("cbc")``; raises :class:`_OutOfTimeError` when writing
+    the model would leave it no time, or when CBC overran its own limit."""
+    import pyomo.environ as pyo
+
+    exe = cbc_executable()
+    if exe is None:
+        raise InputError("milp: CBC is not available; put cbc on PATH or "
+                         "pip install pulp, or use params={'solver': 'highs'}")
+    # the LP file is written inside solve(), before CBC's clock starts
+    remaining = deadline - time.perf_counter() - TRANSLATE_PER_BUILD_S * build_s - RESERVE_S
+    if remaining <= 0:
+        raise _OutOfTimeError("before CBC could start")
+    opt = pyo.SolverFactory("cbc", executable=exe)
+    opt.options["ratioGap"] = gap
+    opt.options["randomCbcSeed"] = int(seed) + 1
+    try:
+        res = opt.solve(model, timelimit=remaining, load_solutions=False, tee=progress,
+                        warmstart=warm)
+    except subprocess.TimeoutExpired:  # Pyomo kills CBC a second past its own limit
+        raise _OutOfTimeError("while CBC ran (it did not stop at its own limit)") from None
+    cond = res.solver.termination_condition
+    has_plan = len(res.solution) > 0 and pyomo_termination(cond) != "infeasible"
+    if has_plan:
+        model.solutions.load_from(res)
+        has_plan = all(v.value is not None for v in model.y.values())
+    return _SolverRun(cond, has_plan, res.problem.lower_bound, 0, str(cond))
+
+
+def _answer(reply: _Reply, g: _Graph, model, run: _SolverRun, fallback) -> Result:
+    """The result of a solver's run: its plan, else the greedy start on a time-out."""
+    bound = run.bound
+    bound = float(bound) if bound is not None and math.isfinite(float(bound)) else None
+    termination = pyomo_termination(run.condition)
+    nodes, message = run.nodes, run.message
+    if run.has_plan:
+        plan = _decode(reply.problem, g, model)
+        return reply.result(termination, plan, bound, nodes, message)
+    if termination == "infeasible":
+        return reply.result("infeasible", nodes=nodes, message=f"{message} (one swap per gap)")
+    if termination == "time_limit" and fallback is not None:
+        return reply.result("time_limit", fallback, bound, nodes,
+                            f"{message}; no better plan than the greedy start")
+    return reply.result("error", bound=bound, nodes=nodes, message=f"{message}; no plan found")
 
 
 def solve(problem: AllocationProblem, config: MilpUpperConfig | None = None, *,
@@ -442,7 +650,8 @@ def solve(problem: AllocationProblem, config: MilpUpperConfig | None = None, *,
         The plan re-scored by :func:`mctp.models.upper.evaluate`, with the solver's lower
         bound on F as ``bound`` (``iterations`` is HiGHS's branch-and-bound node count).
     """
-    import pyomo.environ as pyo
+    # Pyomo is imported before the clock starts: its first import is not model building
+    import pyomo.environ  # noqa: F401
 
     t0 = time.perf_counter()
     params = dataclasses.asdict(config or MilpUpperConfig())
@@ -452,129 +661,27 @@ def solve(problem: AllocationProblem, config: MilpUpperConfig | None = None, *,
     cap = params.get("max_recharges")
     cap = None if cap is None else int(cap)
     gap = float(params.get("mip_gap", 1e-7))
-
-    def result(termination, plan=None, bound=None, nodes=0, message=""):
-        ev = evaluate(problem, plan) if plan is not None else None
-        elapsed = time.perf_counter() - t0
-        history = ((elapsed, nodes, ev.F),) if ev is not None else ()
-        if ev is not None and not ev.feasible:
-            message += f"; evaluate rejects the plan: {ev.violations[0]}"
-        return upper_result("milp", plan, ev, termination, elapsed, nodes, bound, history,
-                            f"{backend}: {message}")
-
-    m = problem.n_stations
+    reply = _Reply(problem, t0, backend)
     bad = unservable_tasks(problem)
     if bad:
-        return result("infeasible", message=f"task '{problem.task_ids[bad[0]]}' fits no "
-                      "sortie from a station to a station")
+        return reply.result("infeasible", message=f"task '{problem.task_ids[bad[0]]}' fits "
+                            "no sortie from a station to a station")
     deadline = t0 + limit
     try:
         g = _Graph(problem, deadline)
     except _OutOfTimeError:
-        return result("time_limit", message="time limit reached while listing the arcs; "
-                      "no plan")
-    start = _greedy_start(problem, g)
-    if start is not None and cap is not None and any(
-            sum(1 for key, on in start["x"].items() if on and key[0] == v and key[3] >= 0) > cap
-            for v in range(m)):
-        start = None
+        return reply.result("time_limit", message="time limit reached while listing the "
+                            "arcs; no plan")
+    start = _greedy_start(problem, g, cap)
     fallback = _start_plan(problem, g, start)
-
-    def out_of_time(stage: str) -> Result:
-        what = "the greedy start plan" if fallback is not None else "no plan"
-        return result("time_limit", fallback, message=f"time limit reached {stage}; {what}")
-
-    # creating the variables cannot be interrupted: skip a model that cannot even be built
-    if time.perf_counter() + BUILD_S_PER_ARC * len(g.arcs) > deadline:
-        return out_of_time("before building the model (too many arcs for the time left)")
-    t_build = time.perf_counter()
     try:
-        model = _build(problem, g, cap, deadline)
-    except _OutOfTimeError:
-        return out_of_time("while building the model")
-    build_s = time.perf_counter() - t_build
-    # translating the model for the solver takes a few times as long as building it, and
-    # no solver limit covers it: give up now if it would not leave the solver any time
-    if time.perf_counter() + TRANSLATE_PER_BUILD_S * build_s + RESERVE_S > deadline:
-        return out_of_time("before the solver could start (the model is too large for it)")
-    if start is not None:
-        for key, value in start["x"].items():
-            model.x[key].value = value
-        for v, value in start["y"].items():
-            model.y[v].value = value
-        model.Z.value = start["Z"]
-        for j, value in start["u"].items():
-            model.u[j].value = value
-        if hasattr(model, "b"):
-            for j, value in start["b"].items():
-                model.b[j].value = value
-    if backend == "highs":
-        from pyomo.contrib.appsi.solvers import Highs
-
-        opt = Highs()  # the solver behind SolverFactory("appsi_highs")
-        opt.set_instance(model)  # the translation, timed here rather than in solve()
-        for flag in ("check_for_new_or_removed_constraints", "check_for_new_or_removed_vars",
-                     "check_for_new_or_removed_params", "check_for_new_objective",
-                     "update_constraints", "update_vars", "update_params",
-                     "update_named_expressions", "update_objective"):
-            setattr(opt.update_config, flag, False)  # the model does not change
-        remaining = deadline - time.perf_counter() - RESERVE_S
-        if remaining <= 0:
-            return out_of_time("while translating the model for HiGHS")
-        opt.config.time_limit = remaining
-        opt.config.load_solution = False
-        opt.config.stream_solver = progress
-        opt.config.warmstart = start is not None
-        # no "threads" option: HiGHS refuses to change it once any HiGHS instance in the
-        # process has started its scheduler (the lower level's may have), and answers
-        # "unknown"
-        opt.highs_options = {"mip_rel_gap": gap, "mip_abs_gap": 1e-9,
-                             "mip_feasibility_tolerance": 1e-9,
-                             "random_seed": int(seed)}
-        res = opt.solve(model)
-        cond = res.termination_condition
-        try:
-            nodes = int(opt._solver_model.getInfo().mip_node_count)
-        except Exception:  # noqa: BLE001 - statistics only
-            nodes = 0
-        has_plan = res.best_feasible_objective is not None
-        bound = res.best_objective_bound
-        if has_plan:
-            res.solution_loader.load_vars()
-        message = str(cond.name)
-    else:
-        exe = cbc_executable()
-        if exe is None:
-            raise InputError("milp: CBC is not available; put cbc on PATH or "
-                             "pip install pulp, or use params={'solver': 'highs'}")
-        # the LP file is written inside solve(), before CBC's clock starts
-        remaining = deadline - time.perf_counter() - TRANSLATE_PER_BUILD_S * build_s - RESERVE_S
-        if remaining <= 0:
-            return out_of_time("before CBC could start")
-        opt = pyo.SolverFactory("cbc", executable=exe)
-        opt.options["ratioGap"] = gap
-        opt.options["randomCbcSeed"] = int(seed) + 1
-        try:
-            res = opt.solve(model, timelimit=remaining, load_solutions=False, tee=progress,
-                            warmstart=start is not None)
-        except subprocess.TimeoutExpired:  # Pyomo kills CBC a second past its own limit
-            return out_of_time("while CBC ran (it did not stop at its own limit)")
-        cond = res.solver.termination_condition
-        has_plan = len(res.solution) > 0 and pyomo_termination(cond) != "infeasible"
-        if has_plan:
-            model.solutions.load_from(res)
-            has_plan = all(v.value is not None for v in model.y.values())
-        bound = res.problem.lower_bound
-        nodes = 0
-        message = str(cond)
-    bound = float(bound) if bound is not None and math.isfinite(float(bound)) else None
-    termination = pyomo_termination(cond)
-    if has_plan:
-        plan = _decode(problem, g, model)
-        return result(termination, plan, bound, nodes, message)
-    if termination == "infeasible":
-        return result("infeasible", nodes=nodes, message=f"{message} (one swap per gap)")
-    if termination == "time_limit" and fallback is not None:
-        return result("time_limit", fallback, bound, nodes,
-                      f"{message}; no better plan than the greedy start")
-    return result("error", bound=bound, nodes=nodes, message=f"{message}; no plan found")
+        model, build_s = _timed_build(problem, g, cap, deadline)
+        if start is not None:
+            _set_start(model, start)
+        if backend == "highs":
+            run = _run_highs(model, start is not None, deadline, gap, seed, progress)
+        else:
+            run = _run_cbc(model, start is not None, deadline, build_s, gap, seed, progress)
+    except _OutOfTimeError as stopped:
+        return reply.out_of_time(str(stopped), fallback)
+    return _answer(reply, g, model, run, fallback)
