@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import inspect
 import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -20,13 +22,13 @@ from mctp.models.lower import HoldingProblem, check_holds, rows_hold
 from mctp.solvers.lower import greedy
 from mctp.solvers.lower.fixed_sides import least_holds, repair_holds
 from mctp.solvers.results import Result, lower_result
-from mctp.solvers.stop import StoppingCriterion, WorkLimit, time_limit
+from mctp.solvers.stop import WorkLimit, time_limit
 
 #: Priority planning's own budget (s) when an exact backend runs out of time without
 #: holds that keep every row: at least this long (or a quarter of the time limit, if
 #: more), counted from when the fallback starts, not from the spent limit. A solve can
-#: therefore end up to this much past its time limit; priority planning takes well under
-#: a second on busy-virtual's plans (``benchmarks/lower_fallback.py``).
+#: therefore end up to this much past its time limit; priority planning itself is fast
+#: (``benchmarks/lower_fallback.py`` measures it).
 FALLBACK_MIN_S = 5.0
 #: Share of the time limit priority planning's fallback gets when that is more.
 FALLBACK_SHARE = 0.25
@@ -37,9 +39,8 @@ INCUMBENT_SHARE = 0.2
 REPAIR_S = 1.0
 REPAIR_SHARE = 0.05
 #: Row generation adds, with the disjunctions a round's holds break, those they keep by
-#: less than this margin (s) on either side: fewer rounds on dense parts (the dense
-#: random case of ``benchmarks/lower.py``: 4 rounds instead of 9, 38 s instead of 55 s
-#: at load 6-9; margins of 5, 10 and 20 s took 6-8 rounds).
+#: less than this margin (s) on either side: the rows kept only just are those the next
+#: round's holds would likely break, so dense parts take fewer rounds.
 NEAR_S = 40.0
 
 
@@ -205,143 +206,210 @@ def solve_by_parts(problem: HoldingProblem, solve_one, solver: str, config, *,
     deadline ``time_limit_s`` from the start), so that the answer depends on the machine's
     load only once that deadline is reached.
     """
-    start = time.perf_counter()
-    takes_incumbent = exact and "incumbent" in inspect.signature(solve_one).parameters
+    return _ByParts(problem, solve_one, solver, config, seed, time_limit_s, exact,
+                    work_limit).solve()
 
-    def stop_at(limit: float | None) -> StoppingCriterion:
-        timer = time_limit(limit)
-        return timer if work_limit is None else timer | work_limit
 
-    def run(part: HoldingProblem, limit: float | None, incumbent=None) -> Result:
-        if takes_incumbent:
-            return solve_one(part, config, seed=seed, stop=stop_at(limit),
-                             incumbent=incumbent)
-        return solve_one(part, config, seed=seed, stop=stop_at(limit))
+@dataclass
+class _ByParts:
+    """One by-parts solve (see :func:`solve_by_parts`): its inputs, its clock, the best
+    holds of the whole problem known so far and the latest round's part results."""
 
-    def share(fraction: float) -> float | None:
+    problem: HoldingProblem
+    solve_one: Callable[..., Result]
+    solver: str
+    config: object
+    seed: int
+    time_limit_s: float | None
+    exact: bool
+    work_limit: WorkLimit | None
+    start: float = field(init=False, default_factory=time.perf_counter)
+    #: Whether ``solve_one`` takes the ``incumbent`` keyword (exact backends only).
+    takes_incumbent: bool = field(init=False, default=False)
+    #: Holds of the whole problem that keep every row (with an incumbent-taking backend).
+    best: np.ndarray | None = field(init=False, default=None)
+    #: The latest round's results: ``(holds, disjunctions) bytes -> (hold indices, result)``.
+    results: dict[tuple, tuple[np.ndarray, Result]] = field(init=False, default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.takes_incumbent = self.exact and "incumbent" in inspect.signature(
+            self.solve_one).parameters
+
+    # ---------------------------------------------------------------- clock and calls
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.start
+
+    def left(self) -> float | None:
+        """What is left of the time limit (at least 1 ms), ``None`` without one."""
+        return None if self.time_limit_s is None else max(
+            self.time_limit_s - (time.perf_counter() - self.start), 1e-3)
+
+    def share(self, fraction: float) -> float | None:
         """``fraction`` of the time limit (all of it under a work limit: one deadline)."""
-        if time_limit_s is None:
+        if self.time_limit_s is None:
             return None
-        return time_limit_s if work_limit is not None else fraction * time_limit_s
+        return self.time_limit_s if self.work_limit is not None else \
+            fraction * self.time_limit_s
 
-    if split_components(problem) is None:
-        return run(problem, time_limit_s)
-    best = None  # holds of the whole problem that keep every row (takes_incumbent)
-    if takes_incumbent:
-        first = solve_by_parts(problem, greedy.solve_one, "greedy", greedy.GreedyConfig(),
-                               time_limit_s=share(INCUMBENT_SHARE), exact=False)
-        if first.holds_s is not None and first.is_feasible():
-            best = least_holds(problem, np.array(first.holds_s))
+    def run(self, part: HoldingProblem, limit: float | None, incumbent=None) -> Result:
+        """``solve_one`` on ``part`` within ``limit`` (and the work limit, if any)."""
+        timer = time_limit(limit)
+        stop = timer if self.work_limit is None else timer | self.work_limit
+        if self.takes_incumbent:
+            return self.solve_one(part, self.config, seed=self.seed, stop=stop,
+                                  incumbent=incumbent)
+        return self.solve_one(part, self.config, seed=self.seed, stop=stop)
 
-    def left() -> float | None:
-        return None if time_limit_s is None else max(
-            time_limit_s - (time.perf_counter() - start), 1e-3)
+    # ---------------------------------------------------------------- the solve
 
-    def elapsed() -> float:
-        return time.perf_counter() - start
+    def solve(self) -> Result:
+        if split_components(self.problem) is None:
+            return self.run(self.problem, self.time_limit_s)
+        if self.takes_incumbent:
+            first = solve_by_parts(self.problem, greedy.solve_one, "greedy",
+                                   greedy.GreedyConfig(),
+                                   time_limit_s=self.share(INCUMBENT_SHARE), exact=False)
+            if first.holds_s is not None and first.is_feasible():
+                self.best = least_holds(self.problem, np.array(first.holds_s))
+        outcome = self.rounds()
+        return outcome if isinstance(outcome, Result) else self.finish(*outcome)
 
-    def fallback(result=None):
-        """Out of time (or work) without holds that keep every row: the incumbent or else
-        priority planning's holds, with the relaxation's bound (each part's, 0 where
-        unknown)."""
-        if result is not None and result.termination == "infeasible":
-            return lower_result(solver, None, "infeasible", elapsed(), message=result.message)
-        bound = float(sum(r.bound or 0.0 for _, r in results.values()))
-        if result is not None and result.bound is not None:
-            bound += result.bound
-        stopped = "time_limit"
-        if work_limit is not None and (time_limit_s is None or elapsed() < time_limit_s):
-            stopped = "iteration_limit"  # the work limit, not the clock
-        reached = "time limit" if stopped == "time_limit" else "work limit"
-        if best is not None:
-            return lower_result(solver, best.tolist(), stopped, elapsed(),
-                                problem.objective(best), bound, f"{reached} reached: the "
-                                "best holds found (priority planning's, improved), with the "
-                                "bound of the parts")
-        rescue = solve_by_parts(problem, greedy.solve_one, "greedy", greedy.GreedyConfig(),
-                                time_limit_s=None if time_limit_s is None else
-                                max(FALLBACK_SHARE * time_limit_s, FALLBACK_MIN_S),
-                                exact=False)
-        if rescue.holds_s is None:
-            return lower_result(solver, None, stopped, elapsed(),
-                                message=f"no feasible hold found within the {reached}")
-        return lower_result(solver, rescue.holds_s, stopped, elapsed(), rescue.objective,
-                            bound, f"{reached} reached: priority planning's holds, with the "
-                            "bound of the parts")
+    def rounds(self) -> Result | tuple[np.ndarray, int]:
+        """Row generation (exact backends) or one pass over the parts: the holds of the
+        last round and the number of rounds, or the answer when a round ends the solve."""
+        problem, exact = self.problem, self.exact
+        holds = np.zeros(problem.n_holds)
+        ok_d, ok_l = rows_hold(problem, holds)
+        active = ~ok_d if exact else np.ones(problem.n_disjunctions, dtype=bool)
+        need = ~np.r_[ok_d, ok_l]
+        solved: dict[tuple, Result] = {}
+        rounds = 0
+        while need.any():
+            rounds += 1
+            parts = _parts(problem, active, need if not exact else np.r_[active, ~ok_l])
+            stopped = self.solve_parts(parts, solved)
+            if stopped is not None:
+                return stopped
+            holds = np.zeros(problem.n_holds)
+            for index, result in self.results.values():
+                holds[index] = result.holds_s
+            if not exact:
+                break
+            ok_d, ok_l = rows_hold(problem, holds)
+            broken = ~ok_d & ~active
+            if not broken.any():
+                break
+            if self.best is not None:
+                proven = self.incumbent_proven(rounds)
+                if proven is not None:
+                    return proven
+                self.improve_incumbent(holds, active)
+            if self.time_limit_s is not None and \
+                    time.perf_counter() - self.start > self.time_limit_s:
+                return self.fallback()
+            active |= broken | ~rows_hold(problem, holds, -NEAR_S)[0]
+            need = np.r_[active, ~ok_l]
+        return holds, rounds
 
-    holds = np.zeros(problem.n_holds)
-    n_d = problem.n_disjunctions
-    ok_d, ok_l = rows_hold(problem, holds)
-    active = ~ok_d if exact else np.ones(n_d, dtype=bool)
-    need = ~np.r_[ok_d, ok_l]
-    solved: dict[tuple, Result] = {}
-    results: dict[tuple, tuple[np.ndarray, Result]] = {}
-    rounds = 0
-    while need.any():
-        rounds += 1
-        parts = _parts(problem, active, need if not exact else np.r_[active, ~ok_l])
-        results = {}
+    def solve_parts(self, parts, solved: dict[tuple, Result]) -> Result | None:
+        """Each part of a round, smallest first (a part solved before is not solved again);
+        the answer when one has no holds (then the solve ends), else None."""
+        self.results = {}
         for index, rows, linear_rows in sorted(parts, key=lambda p: (len(p[1]), len(p[0]))):
             key = (index.tobytes(), rows.tobytes())
             if key not in solved:
-                solved[key] = run(_part(problem, index, rows, linear_rows), left(),
-                                  None if best is None else best[index])
+                solved[key] = self.run(_part(self.problem, index, rows, linear_rows),
+                                       self.left(),
+                                       None if self.best is None else self.best[index])
             result = solved[key]
             if result.holds_s is None:
-                if not exact or result.termination == "infeasible":
-                    return lower_result(solver, None, result.termination, elapsed(),
+                if not self.exact or result.termination == "infeasible":
+                    return lower_result(self.solver, None, result.termination, self.elapsed(),
                                         message=result.message)
-                return fallback(result)
-            results[key] = (index, result)
-        holds = np.zeros(problem.n_holds)
-        for index, result in results.values():
-            holds[index] = result.holds_s
-        if not exact:
-            break
-        ok_d, ok_l = rows_hold(problem, holds)
-        broken = ~ok_d & ~active
-        if not broken.any():
-            break
-        if best is not None:
-            proven = [r for _, r in results.values()]
-            if all(r.termination == "optimal" and r.bound is not None for r in proven):
-                low = float(sum(r.bound for r in proven))
-                value = problem.objective(best)
-                if low >= value - max(1e-6, 1e-6 * abs(value)):
-                    return lower_result(solver, best.tolist(), "optimal", elapsed(), value,
-                                        value, extras={"parts": len(proven), "rounds": rounds,
-                                                       "incumbent_optimal": True})
-            if work_limit is not None:  # deterministic: its own steps, the one deadline
-                deadline = None if time_limit_s is None else start + time_limit_s
-            else:
-                deadline = time.perf_counter() + (
-                    REPAIR_S if time_limit_s is None else
-                    min(REPAIR_S, REPAIR_SHARE * time_limit_s))
-            better = repair_holds(problem, holds, keep=active, deadline=deadline)
-            if better is not None and problem.objective(better) < problem.objective(best):
-                best = better
-        if time_limit_s is not None and time.perf_counter() - start > time_limit_s:
-            return fallback()
-        active |= broken | ~rows_hold(problem, holds, -NEAR_S)[0]
-        need = np.r_[active, ~ok_l]
-    parts_done = [r for _, r in results.values()]
-    messages = [r.message for r in parts_done if r.message]
-    ok, broken_rows = check_holds(problem, holds, tol=1e-5)
-    if not ok and exact:  # an aborted solver's point: priority planning's holds instead
-        rescued = fallback()
-        if rescued.holds_s is not None:
-            return rescued
-    termination = _worst(parts_done, "optimal" if exact else "converged")
-    if not ok:
-        termination = "error"
-        messages.append(f"{len(broken_rows)} disjunctions broken by the solution")
-    value = problem.objective(holds)
-    bound = None
-    if exact and all(r.bound is not None for r in parts_done):
-        bound = value if termination == "optimal" else float(sum(r.bound for r in parts_done))
-    return lower_result(solver, holds.tolist(), termination, elapsed(), value, bound,
-                        "; ".join(messages), feasible=ok,
-                        extras={"parts": len(parts_done), "rounds": rounds})
+                return self.fallback(result)
+            self.results[key] = (index, result)
+        return None
+
+    def incumbent_proven(self, rounds: int) -> Result | None:
+        """The incumbent as the optimum, once the parts' proven bounds reach its total."""
+        proven = [r for _, r in self.results.values()]
+        if not all(r.termination == "optimal" and r.bound is not None for r in proven):
+            return None
+        low = float(sum(r.bound for r in proven))
+        value = self.problem.objective(self.best)
+        if low < value - max(1e-6, 1e-6 * abs(value)):
+            return None
+        return lower_result(self.solver, self.best.tolist(), "optimal", self.elapsed(), value,
+                            value, extras={"parts": len(proven), "rounds": rounds,
+                                           "incumbent_optimal": True})
+
+    def improve_incumbent(self, holds: np.ndarray, active: np.ndarray) -> None:
+        """The round's holds repaired into feasible ones, kept if better than the best."""
+        if self.work_limit is not None:  # deterministic: its own steps, the one deadline
+            deadline = None if self.time_limit_s is None else self.start + self.time_limit_s
+        else:
+            deadline = time.perf_counter() + (
+                REPAIR_S if self.time_limit_s is None else
+                min(REPAIR_S, REPAIR_SHARE * self.time_limit_s))
+        better = repair_holds(self.problem, holds, keep=active, deadline=deadline)
+        if better is not None and \
+                self.problem.objective(better) < self.problem.objective(self.best):
+            self.best = better
+
+    def fallback(self, result: Result | None = None) -> Result:
+        """Out of time (or work) without holds that keep every row: the incumbent or else
+        priority planning's holds, with the relaxation's bound (each part's, 0 where
+        unknown)."""
+        problem, solver, limit = self.problem, self.solver, self.time_limit_s
+        if result is not None and result.termination == "infeasible":
+            return lower_result(solver, None, "infeasible", self.elapsed(),
+                                message=result.message)
+        bound = float(sum(r.bound or 0.0 for _, r in self.results.values()))
+        if result is not None and result.bound is not None:
+            bound += result.bound
+        stopped = "time_limit"
+        if self.work_limit is not None and (limit is None or self.elapsed() < limit):
+            stopped = "iteration_limit"  # the work limit, not the clock
+        reached = "time limit" if stopped == "time_limit" else "work limit"
+        if self.best is not None:
+            return lower_result(solver, self.best.tolist(), stopped, self.elapsed(),
+                                problem.objective(self.best), bound, f"{reached} reached: the "
+                                "best holds found (priority planning's, improved), with the "
+                                "bound of the parts")
+        rescue = solve_by_parts(problem, greedy.solve_one, "greedy", greedy.GreedyConfig(),
+                                time_limit_s=None if limit is None else
+                                max(FALLBACK_SHARE * limit, FALLBACK_MIN_S), exact=False)
+        if rescue.holds_s is None:
+            return lower_result(solver, None, stopped, self.elapsed(),
+                                message=f"no feasible hold found within the {reached}")
+        return lower_result(solver, rescue.holds_s, stopped, self.elapsed(), rescue.objective,
+                            bound, f"{reached} reached: priority planning's holds, with the "
+                            "bound of the parts")
+
+    def finish(self, holds: np.ndarray, rounds: int) -> Result:
+        """The answer from the last round's holds: checked against the whole problem, the
+        worst of the parts' terminations, the sum of their bounds."""
+        problem, exact = self.problem, self.exact
+        parts_done = [r for _, r in self.results.values()]
+        messages = [r.message for r in parts_done if r.message]
+        ok, broken_rows = check_holds(problem, holds, tol=1e-5)
+        if not ok and exact:  # an aborted solver's point: priority planning's holds instead
+            rescued = self.fallback()
+            if rescued.holds_s is not None:
+                return rescued
+        termination = _worst(parts_done, "optimal" if exact else "converged")
+        if not ok:
+            termination = "error"
+            messages.append(f"{len(broken_rows)} disjunctions broken by the solution")
+        value = problem.objective(holds)
+        bound = None
+        if exact and all(r.bound is not None for r in parts_done):
+            bound = value if termination == "optimal" else float(
+                sum(r.bound for r in parts_done))
+        return lower_result(self.solver, holds.tolist(), termination, self.elapsed(), value,
+                            bound, "; ".join(messages), feasible=ok,
+                            extras={"parts": len(parts_done), "rounds": rounds})
 
 
 def _worst(parts: list[Result], best: str) -> str:
