@@ -1,13 +1,12 @@
 """The lower level with the backend picked per part: HiGHS for sparse parts, CP-SAT for
 dense ones.
 
-Measured on this machine (``benchmarks/lower.py``): on parts of a few dozen disjunctions
-both prove optima in well under a second, while on dense parts (hundreds of disjunctions)
-CP-SAT's propagation and clause learning prove what the big-M relaxation leaves HiGHS far
-from. Each part that the registry's by-parts solve
-(:func:`~mctp.solvers.lower.by_parts.solve_by_parts`) hands over goes to CP-SAT when it has
-at least ``dense_disjunctions`` disjunctions, else to HiGHS; row generation is the same as
-for either alone.
+On parts of a few dozen disjunctions both prove optima quickly, while on dense parts
+(hundreds of disjunctions) CP-SAT's propagation and clause learning prove what the big-M
+relaxation leaves HiGHS far from (``benchmarks/lower.py`` measures both). Each part that
+the registry's by-parts solve (:func:`~mctp.solvers.lower.by_parts.solve_by_parts`) hands
+over goes to CP-SAT when it has at least ``dense_disjunctions`` disjunctions, else to
+HiGHS; row generation is the same as for either alone.
 """
 
 from __future__ import annotations

@@ -32,8 +32,7 @@ class CpsatConfig:
 
     ``workers``: CP-SAT search workers. One worker with the full LP relaxation
     (``linearization_level = 2``) proves these models fastest: the disjunctions' big-M
-    relaxation gives the bound that the default 2-worker portfolio lacks (measured:
-    0.02 s against 16 s on a 46-disjunction case).
+    relaxation gives the bound that the default 2-worker portfolio lacks.
     """
 
     workers: int = 1

@@ -19,16 +19,16 @@ The formulation (:func:`holding_milp`, arrays shared by both solvers):
 * **the incumbent** (row generation's best holds of the whole problem, else priority
   planning's) gives the cap ``U`` above, is HiGHS's objective cutoff (``objective_bound``
   just below ``U``: when HiGHS finds nothing better, the incumbent is the optimum) and
-  the answer kept on a time-out. (Passed to HiGHS 1.16 as a MIP start instead, such
-  holds were declared optimal on the presolved model with a wrong objective offset in 18
-  of 174 random problems, e.g. 10.22 "optimal" against the true 4.46, so no start is
-  passed: :data:`MIP_START`);
+  the answer kept on a time-out. It is not passed as a MIP start: HiGHS 1.16 can declare
+  such a start optimal on the presolved model with a wrong objective offset
+  (:data:`MIP_START`);
 * sortie rows (landing minus take-off within the endurance), the total-hold cap and, with
   a makespan weight, ``E[end] <= T``.
 
 The registry solves it by parts and row generation
 (:func:`~mctp.solvers.lower.by_parts.solve_by_parts`). HiGHS gets the arrays directly through
-highspy (its time limit covers the solve; the Pyomo interface did not honour it), CBC
+highspy (so that its time limit covers the solve, which the Pyomo interface does not
+honour), CBC
 through a Pyomo model built from the same arrays. Objective: the total hold (f4), plus
 the problem's makespan weight times the latest end-station arrival.
 """
@@ -72,21 +72,18 @@ def solve_cbc(problem: HoldingProblem, config: MilpConfig | None = None, *, seed
     return solve_one(problem, config, solver="cbc", seed=seed, stop=stop, incumbent=incumbent)
 
 
-#: Pass priority planning's holds to HiGHS as a MIP start (off: HiGHS 1.16 declares a
+#: Pass priority planning's holds to HiGHS as a MIP start (off: HiGHS 1.16 can declare a
 #: MIP start optimal after presolve with a wrong objective offset; see the module notes).
 #: Off, the known holds' total is HiGHS's objective cutoff instead (``objective_bound``),
-#: which it honours correctly (the same 174 random problems that showed the start's
-#: error in 18 agree with and without the cutoff).
+#: which it honours correctly: the optima agree with and without the cutoff.
 MIP_START = False
 #: The cutoff lies this far (s), or the relative MIP gap if more, below the incumbent.
 CUTOFF_ABS_S = 1e-6
 #: Share of the time limit priority planning's first holds may take (no work limit).
 GREEDY_SHARE = 0.2
 #: HiGHS options under a work limit (the bilevel loop's solves): without the RINS and
-#: RENS sub-MIPs, which took most of the time on the loop's parts (the 229 holding
-#: problems of three busy-virtual loop runs: 37 s instead of 67 s uncapped, the same
-#: optimum on every one; one 295-column part: 0.5 s instead of 1.7 s, 0.86 s of it in
-#: 41 sub-MIPs). The incumbent is already HiGHS's cutoff, so they rarely find better.
+#: RENS sub-MIPs, which take most of the time on the loop's parts and leave the optimum
+#: the same. The incumbent is already HiGHS's cutoff, so they rarely find better.
 WORK_LIMIT_HIGHS_OPTIONS = {"mip_heuristic_run_rins": False,
                             "mip_heuristic_run_rens": False}
 

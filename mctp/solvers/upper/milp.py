@@ -48,7 +48,7 @@ and the first task, and the last task and the end): chains of swaps from station
 station are not modelled, so "optimal" and "infeasible" hold for plans under that rule
 (params ``max_recharges`` further caps the swaps per drone). The model has about
 ``m n (n + m)`` binaries and its LP bound is weak on the makespan: meant for up to about
-8-10 tasks and a few stations (8 tasks and 3 stations take seconds to a minute).
+8-10 tasks and a few stations.
 """
 
 from __future__ import annotations
