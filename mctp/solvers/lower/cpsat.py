@@ -42,33 +42,31 @@ class CpsatConfig:
             raise InputError(f"cpsat: parameter 'workers' must be >= 1, got {self.workers}")
 
 
-def solve_one(problem: HoldingProblem, config: CpsatConfig | None = None, *, seed: int = 0,
-              stop: StoppingCriterion | None = None, incumbent=None) -> Result:
-    """One CP-SAT model of the whole of ``problem``; holds are returned in seconds.
+@dataclass(frozen=True)
+class _Units:
+    """Integer time units: ``scale`` per second, bounds rounded down by ``margin`` more."""
 
-    ``seed`` is CP-SAT's random seed; ``stop``'s time limit its ``max_time_in_seconds``
-    and its work limit's ``deterministic_s`` its ``max_deterministic_time`` (with one
-    worker CP-SAT is then deterministic; a stop there ends as ``iteration_limit``);
-    ``incumbent`` (feasible holds known beforehand) becomes CP-SAT's solution hint.
-    The registry solves by parts around it
-    (:func:`~mctp.solvers.lower.by_parts.solve_by_parts`).
-    """
+    scale: float
+    margin: int
+    grid: bool
+
+    @classmethod
+    def of(cls, problem: HoldingProblem) -> _Units:
+        # grid mode: one unit is one step and every constant is whole; else 1 ms units
+        grid = problem.mode == "grid"
+        return cls(1.0 / problem.dt_s if grid else UNITS_PER_S, 0 if grid else 1, grid)
+
+    def down(self, seconds: float) -> int:
+        """A bound of ``seconds`` in units, rounded so that it keeps in real time."""
+        return int(math.floor(seconds * self.scale + (1e-6 if self.grid else 0.0))) \
+            - self.margin
+
+
+def _model(problem: HoldingProblem, units: _Units, incumbent):
+    """The CP-SAT model of ``problem``: ``(model, hold variables)`` (see the module notes)."""
     from ortools.sat.python import cp_model
 
-    config = config or CpsatConfig()
-    time_limit_s = None if stop is None else stop.time_limit_s
-    work = None if stop is None else stop.work_limit
-    start = time.perf_counter()
-    if problem.n_holds == 0:
-        return lower_result("cpsat", (), "optimal", 0.0, 0.0, 0.0)
-    grid = problem.mode == "grid"
-    # grid mode: one unit is one step and every constant is whole; else 1 ms units
-    scale = 1.0 / problem.dt_s if grid else UNITS_PER_S
-    margin = 0 if grid else 1
-
-    def units_down(seconds: float) -> int:
-        return int(math.floor(seconds * scale + (1e-6 if grid else 0.0))) - margin
-
+    scale = units.scale
     cap_s = problem.hold_cap_s if math.isfinite(problem.hold_cap_s) else problem.horizon_s * 2
     cap = int(math.floor(cap_s * scale + 1e-9))
     model = cp_model.CpModel()
@@ -84,10 +82,10 @@ def solve_one(problem: HoldingProblem, config: CpsatConfig | None = None, *, see
 
     for k, (x1, y1, x2, y2) in enumerate(problem.disjunctions):
         side = model.NewBoolVar(f"z{k}")
-        model.Add(diff(x1, y1) <= units_down(problem.bounds[k, 0])).OnlyEnforceIf(side)
-        model.Add(diff(x2, y2) <= units_down(problem.bounds[k, 1])).OnlyEnforceIf(side.Not())
+        model.Add(diff(x1, y1) <= units.down(problem.bounds[k, 0])).OnlyEnforceIf(side)
+        model.Add(diff(x2, y2) <= units.down(problem.bounds[k, 1])).OnlyEnforceIf(side.Not())
     for (x, y), c in zip(problem.linear, problem.linear_bounds, strict=True):
-        model.Add(diff(x, y) <= units_down(c))
+        model.Add(diff(x, y) <= units.down(c))
     objective = sum(h)
     weight = problem.makespan_weight
     if weight and len(problem.end_events):
@@ -101,6 +99,15 @@ def solve_one(problem: HoldingProblem, config: CpsatConfig | None = None, *, see
     if incumbent is not None:
         for var, value in zip(h, np.asarray(incumbent, dtype=float), strict=True):
             model.AddHint(var, min(cap, max(0, int(math.ceil(value * scale - 1e-6)))))
+    return model, h
+
+
+def _solver(config: CpsatConfig, stop: StoppingCriterion | None, seed: int):
+    """A CP-SAT solver with the limits of ``stop``, ``config``'s workers and ``seed``."""
+    from ortools.sat.python import cp_model
+
+    time_limit_s = None if stop is None else stop.time_limit_s
+    work = None if stop is None else stop.work_limit
     solver = cp_model.CpSolver()
     if time_limit_s is not None:
         solver.parameters.max_time_in_seconds = float(time_limit_s)
@@ -110,6 +117,30 @@ def solve_one(problem: HoldingProblem, config: CpsatConfig | None = None, *, see
     if seed:
         solver.parameters.random_seed = int(seed)
     solver.parameters.linearization_level = 2
+    return solver
+
+
+def solve_one(problem: HoldingProblem, config: CpsatConfig | None = None, *, seed: int = 0,
+              stop: StoppingCriterion | None = None, incumbent=None) -> Result:
+    """One CP-SAT model of the whole of ``problem``; holds are returned in seconds.
+
+    ``seed`` is CP-SAT's random seed; ``stop``'s time limit its ``max_time_in_seconds``
+    and its work limit's ``deterministic_s`` its ``max_deterministic_time`` (with one
+    worker CP-SAT is then deterministic; a stop there ends as ``iteration_limit``);
+    ``incumbent`` (feasible holds known beforehand) becomes CP-SAT's solution hint.
+    The registry solves by parts around it
+    (:func:`~mctp.solvers.lower.by_parts.solve_by_parts`).
+    """
+    from ortools.sat.python import cp_model
+
+    config = config or CpsatConfig()
+    work = None if stop is None else stop.work_limit
+    start = time.perf_counter()
+    if problem.n_holds == 0:
+        return lower_result("cpsat", (), "optimal", 0.0, 0.0, 0.0)
+    units = _Units.of(problem)
+    model, h = _model(problem, units, incumbent)
+    solver = _solver(config, stop, seed)
     code = solver.Solve(model)
     runtime = time.perf_counter() - start
     stopped = "time_limit"
@@ -121,12 +152,14 @@ def solve_one(problem: HoldingProblem, config: CpsatConfig | None = None, *, see
     if code not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
         return lower_result("cpsat", None, stopped, runtime,
                             message="no feasible hold found")
+    scale = units.scale
     holds = np.array([solver.Value(v) for v in h], dtype=float) / scale
     ok, broken = check_holds(problem, holds, tol=1e-6)
     termination = "optimal" if code == cp_model.OPTIMAL else stopped
     if not ok:
         termination = "error"
     bound = solver.BestObjectiveBound() / scale
+    weight = problem.makespan_weight
     if weight and len(problem.end_events):
         bound = solver.BestObjectiveBound() / scale / max(1, round(1.0 / weight))
     return lower_result("cpsat", holds.tolist(), termination, runtime, problem.objective(holds),

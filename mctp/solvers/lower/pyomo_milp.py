@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -138,72 +138,92 @@ class HoldingMilp:
         return x
 
 
-def holding_milp(problem: HoldingProblem, total_cap: float | None = None) -> HoldingMilp:
-    """The MILP of ``problem`` (see the module notes); ``total_cap`` is the total hold of a
-    known feasible assignment (priority planning's), or ``None``."""
-    import scipy.sparse as sp
+@dataclass(frozen=True)
+class _Differences:
+    """How an event difference ``E[x] - E[y]`` reads in holds, and how far holds can move
+    it (each at most ``cap``, all together at most ``total``)."""
 
-    n_h = problem.n_holds
-    grid = problem.mode == "grid"
-    scale = problem.dt_s if grid else 1.0
-    cap = problem.hold_cap_s if math.isfinite(problem.hold_cap_s) else 2.0 * max(
-        problem.horizon_s, 1.0)
-    total = math.inf if total_cap is None else float(total_cap) + 1e-6
-    const, first, last = problem.event_const, problem.event_first, problem.event_last
+    const: np.ndarray
+    first: np.ndarray
+    last: np.ndarray
+    cap: float
+    total: float
 
-    def split(x: int, y: int) -> tuple[range, range, float]:
+    def split(self, x: int, y: int) -> tuple[range, range, float]:
         """Holds that delay only ``x``, only ``y``, and the constants' difference."""
+        first, last = self.first, self.last
         lo, hi = max(first[x], first[y]), min(last[x], last[y])
         if lo < hi:  # a shared run cancels
             xs = [i for i in range(first[x], last[x]) if not lo <= i < hi]
             ys = [i for i in range(first[y], last[y]) if not lo <= i < hi]
         else:
             xs, ys = range(first[x], last[x]), range(first[y], last[y])
-        return xs, ys, float(const[x] - const[y])
+        return xs, ys, float(self.const[x] - self.const[y])
 
-    def most(holds) -> float:
-        return min(total, cap * len(holds)) if len(holds) else 0.0
+    def most(self, holds) -> float:
+        """The most ``holds`` can sum to."""
+        return min(self.total, self.cap * len(holds)) if len(holds) else 0.0
 
-    cols: list[list[int]] = []
-    vals: list[list[float]] = []
-    lo_rows: list[float] = []
-    hi_rows: list[float] = []
 
-    def row(xs, ys, extra_cols=(), extra_vals=(), lo=-math.inf, hi=math.inf):
-        cols.append([*xs, *ys, *extra_cols])
-        vals.append([scale] * len(xs) + [-scale] * len(ys) + list(extra_vals))
-        lo_rows.append(lo)
-        hi_rows.append(hi)
+@dataclass
+class _Rows:
+    """The MILP's rows as they are added: columns, coefficients and bounds of each (a hold
+    column's coefficient is ``scale``, or ``-scale`` on the ``y`` side)."""
 
+    scale: float
+    cols: list[list[int]] = field(default_factory=list)
+    vals: list[list[float]] = field(default_factory=list)
+    lo: list[float] = field(default_factory=list)
+    hi: list[float] = field(default_factory=list)
+
+    def add(self, xs, ys, extra_cols=(), extra_vals=(), lo=-math.inf, hi=math.inf) -> None:
+        self.cols.append([*xs, *ys, *extra_cols])
+        self.vals.append([self.scale] * len(xs) + [-self.scale] * len(ys) + list(extra_vals))
+        self.lo.append(lo)
+        self.hi.append(hi)
+
+    def matrix(self, n_cols: int):
+        """The rows as a ``scipy.sparse.csr_matrix`` of ``n_cols`` columns."""
+        import scipy.sparse as sp
+
+        counts = [len(c) for c in self.cols]
+        return sp.csr_matrix(
+            (np.array([v for vs in self.vals for v in vs], dtype=float),
+             np.array([c for cs in self.cols for c in cs], dtype=np.int64),
+             np.r_[0, np.cumsum(counts)].astype(np.int64)), shape=(len(self.cols), n_cols))
+
+
+def _open_disjunctions(problem: HoldingProblem, diff: _Differences, rows: _Rows):
+    """Each disjunction dropped (a side always holds), made a plain row (only one side
+    can hold: added to ``rows``) or kept open: ``(kept, forced, sides)``, with per kept
+    disjunction its two sides' holds, constants, bounds and big-M."""
     kept: list[int] = []
     forced: list[tuple[int, int]] = []
     sides = []
     for k in range(problem.n_disjunctions):
         x1, y1, x2, y2 = (int(v) for v in problem.disjunctions[k])
         c1, c2 = (float(v) for v in problem.bounds[k])
-        a_x, a_y, k1 = split(x1, y1)
-        b_x, b_y, k2 = split(x2, y2)
-        low1, high1 = k1 - most(a_y), k1 + most(a_x)
-        low2, high2 = k2 - most(b_y), k2 + most(b_x)
+        a_x, a_y, k1 = diff.split(x1, y1)
+        b_x, b_y, k2 = diff.split(x2, y2)
+        low1, high1 = k1 - diff.most(a_y), k1 + diff.most(a_x)
+        low2, high2 = k2 - diff.most(b_y), k2 + diff.most(b_x)
         if high1 <= c1 or high2 <= c2:
             continue  # one side holds for every assignment within the cap
         can1, can2 = low1 <= c1 + 1e-9, low2 <= c2 + 1e-9
         if can1 != can2:  # only one side can hold: a plain row
             side = 0 if can1 else 1
             xs, ys, kc, c = (a_x, a_y, k1, c1) if can1 else (b_x, b_y, k2, c2)
-            row(xs, ys, hi=c - kc)
+            rows.add(xs, ys, hi=c - kc)
             forced.append((k, side))
             continue
         kept.append(k)
         sides.append((a_x, a_y, k1, c1, high1 - c1, b_x, b_y, k2, c2, high2 - c2))
-    n_z = len(kept)
-    weighted = bool(problem.makespan_weight and len(problem.end_events))
-    n_cols = n_h + n_z + int(weighted)
-    for number, (a_x, a_y, k1, c1, m1, b_x, b_y, k2, c2, m2) in enumerate(sides):
-        z = n_h + number
-        row(a_x, a_y, (z,), (-m1,), hi=c1 - k1)  # z = 0: side 1
-        row(b_x, b_y, (z,), (m2,), hi=c2 - k2 + m2)  # z = 1: side 2
-    # binaries of one set of events are monotone in the order of their bounds
+    return kept, forced, sides
+
+
+def _add_ordering_rows(problem: HoldingProblem, rows: _Rows, kept: list[int],
+                       n_h: int) -> None:
+    """Binaries of one set of events are monotone in the order of their bounds."""
     groups: dict[tuple, list[int]] = {}
     for number, k in enumerate(kept):
         groups.setdefault(tuple(problem.disjunctions[k].tolist()), []).append(number)
@@ -213,25 +233,53 @@ def holding_milp(problem: HoldingProblem, total_cap: float | None = None) -> Hol
         members.sort(key=lambda n: problem.bounds[kept[n], 0])
         for b, a in zip(members[:-1], members[1:], strict=True):
             if problem.bounds[kept[a], 1] <= problem.bounds[kept[b], 1]:
-                row((), (), (n_h + a, n_h + b), (1.0, -1.0), hi=0.0)  # z_a <= z_b
+                rows.add((), (), (n_h + a, n_h + b), (1.0, -1.0), hi=0.0)  # z_a <= z_b
+
+
+def _add_linear_rows(problem: HoldingProblem, rows: _Rows, diff: _Differences) -> bool:
+    """The sortie rows; whether a constant one (no hold in it) is broken."""
     infeasible = False
     for (x, y), bound in zip(problem.linear, problem.linear_bounds, strict=True):
-        xs, ys, kc = split(int(x), int(y))
+        xs, ys, kc = diff.split(int(x), int(y))
         if not len(xs) and not len(ys):
             infeasible |= kc > bound + 1e-9
             continue
-        row(xs, ys, hi=float(bound) - kc)
+        rows.add(xs, ys, hi=float(bound) - kc)
+    return infeasible
+
+
+def holding_milp(problem: HoldingProblem, total_cap: float | None = None) -> HoldingMilp:
+    """The MILP of ``problem`` (see the module notes); ``total_cap`` is the total hold of a
+    known feasible assignment (priority planning's), or ``None``.
+
+    Rows come in a fixed order: plain rows of one-sided disjunctions, the two rows of each
+    open one, the ordering rows, sortie rows, the total-hold cap, the makespan rows.
+    """
+    n_h = problem.n_holds
+    grid = problem.mode == "grid"
+    scale = problem.dt_s if grid else 1.0
+    cap = problem.hold_cap_s if math.isfinite(problem.hold_cap_s) else 2.0 * max(
+        problem.horizon_s, 1.0)
+    total = math.inf if total_cap is None else float(total_cap) + 1e-6
+    diff = _Differences(problem.event_const, problem.event_first, problem.event_last, cap,
+                        total)
+    rows = _Rows(scale)
+    kept, forced, sides = _open_disjunctions(problem, diff, rows)
+    n_z = len(kept)
+    weighted = bool(problem.makespan_weight and len(problem.end_events))
+    n_cols = n_h + n_z + int(weighted)
+    for number, (a_x, a_y, k1, c1, m1, b_x, b_y, k2, c2, m2) in enumerate(sides):
+        z = n_h + number
+        rows.add(a_x, a_y, (z,), (-m1,), hi=c1 - k1)  # z = 0: side 1
+        rows.add(b_x, b_y, (z,), (m2,), hi=c2 - k2 + m2)  # z = 1: side 2
+    _add_ordering_rows(problem, rows, kept, n_h)
+    infeasible = _add_linear_rows(problem, rows, diff)
     if math.isfinite(total) and n_h:
-        row(range(n_h), (), hi=total)
+        rows.add(range(n_h), (), hi=total)
     if weighted:
         for e in problem.end_events:
-            xs, ys, kc = split(int(e), 0)
-            row(xs, ys, (n_cols - 1,), (-1.0,), hi=-kc)
-    counts = [len(c) for c in cols]
-    matrix = sp.csr_matrix(
-        (np.array([v for vs in vals for v in vs], dtype=float),
-         np.array([c for cs in cols for c in cs], dtype=np.int64),
-         np.r_[0, np.cumsum(counts)].astype(np.int64)), shape=(len(cols), n_cols))
+            xs, ys, kc = diff.split(int(e), 0)
+            rows.add(xs, ys, (n_cols - 1,), (-1.0,), hi=-kc)
     cost = np.zeros(n_cols)
     cost[:n_h] = scale
     if weighted:
@@ -241,9 +289,35 @@ def holding_milp(problem: HoldingProblem, total_cap: float | None = None) -> Hol
                    np.ones(n_z), np.full(int(weighted), math.inf)]
     integer = np.r_[np.full(n_h, grid), np.ones(n_z, dtype=bool),
                     np.zeros(int(weighted), dtype=bool)]
-    return HoldingMilp(cost, matrix, np.array(lo_rows), np.array(hi_rows), col_lo, col_hi,
-                       integer, n_h, scale, np.array(kept, dtype=np.int64), tuple(forced),
-                       infeasible)
+    return HoldingMilp(cost, rows.matrix(n_cols), np.array(rows.lo), np.array(rows.hi),
+                       col_lo, col_hi, integer, n_h, scale, np.array(kept, dtype=np.int64),
+                       tuple(forced), infeasible)
+
+
+def _known_holds(problem: HoldingProblem, incumbent, time_limit_s: float | None,
+                 work: WorkLimit | None) -> np.ndarray | None:
+    """Feasible holds known before the solve: ``incumbent`` if it keeps every row, else
+    priority planning's (``None`` without either)."""
+    if incumbent is not None:
+        incumbent = np.asarray(incumbent, dtype=float)
+        if check_holds(problem, incumbent, tol=1e-6)[0]:
+            return incumbent
+    # priority planning's total hold bounds the optimum's: tighter windows and big-M
+    # (under a work limit it has the whole time: one deadline, see by_parts)
+    first = greedy.solve_one(problem, stop=time_limit(
+        None if time_limit_s is None else
+        time_limit_s if work is not None else GREEDY_SHARE * time_limit_s))
+    if first.holds_s is not None and first.is_feasible():
+        return np.array(first.holds_s)
+    return None
+
+
+def _holds_of(problem: HoldingProblem, milp: HoldingMilp, x: np.ndarray) -> np.ndarray:
+    """The holds (s) of the MILP's column values (whole steps in grid mode)."""
+    holds = np.maximum(x[:milp.n_holds], 0.0) * milp.hold_scale
+    if problem.mode == "grid":
+        holds = np.rint(holds / problem.dt_s) * problem.dt_s
+    return holds
 
 
 def solve_one(problem: HoldingProblem, config: MilpConfig | None = None, *,
@@ -268,19 +342,7 @@ def solve_one(problem: HoldingProblem, config: MilpConfig | None = None, *,
     start = time.perf_counter()
     if problem.n_holds == 0:
         return lower_result(solver, (), "optimal", 0.0, 0.0, 0.0)
-    warm = None
-    if incumbent is not None:
-        incumbent = np.asarray(incumbent, dtype=float)
-        if check_holds(problem, incumbent, tol=1e-6)[0]:
-            warm = incumbent
-    if warm is None:
-        # priority planning's total hold bounds the optimum's: tighter windows and big-M
-        # (under a work limit it has the whole time: one deadline, see by_parts)
-        first = greedy.solve_one(problem, stop=time_limit(
-            None if time_limit_s is None else
-            time_limit_s if work is not None else GREEDY_SHARE * time_limit_s))
-        if first.holds_s is not None and first.is_feasible():
-            warm = np.array(first.holds_s)
+    warm = _known_holds(problem, incumbent, time_limit_s, work)
     total_cap = None if warm is None or problem.makespan_weight else problem.objective(warm)
     milp = holding_milp(problem, total_cap)
     if milp.infeasible:
@@ -308,11 +370,7 @@ def solve_one(problem: HoldingProblem, config: MilpConfig | None = None, *,
         return lower_result(solver, None, "infeasible", runtime, message="no hold assignment "
                             "avoids every conflict within the hold cap")
     optimal = state == "optimal"
-    holds = None
-    if x is not None:
-        holds = np.maximum(x[:milp.n_holds], 0.0) * milp.hold_scale
-        if problem.mode == "grid":
-            holds = np.rint(holds / problem.dt_s) * problem.dt_s
+    holds = None if x is None else _holds_of(problem, milp, x)
     ok, broken = (False, []) if holds is None else check_holds(problem, holds, tol=1e-5)
     if holds is None or (not ok and not optimal):  # none, or an aborted run's broken point
         reached = "time limit" if stopped == "time_limit" else "work limit"
