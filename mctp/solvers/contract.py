@@ -1,23 +1,50 @@
 """The backend contract: what a backend module provides, and its typed, frozen config.
 
-An **upper** backend is a function
+A backend is **one module and one registry line**. The module holds:
 
-    solve(problem: AllocationProblem, config: Config, *, seed: int,
-          stop: StoppingCriterion, progress: bool[, hold_oracle]) -> Result
+* a config: a frozen dataclass whose fields are its ``--param KEY=VALUE`` parameters, each
+  with a typed default (``int``, ``float``, ``str``, ``bool``, optionally ``| None``); its
+  ``__post_init__`` raises :class:`~mctp.errors.InputError` on a value out of range. No
+  parameters: an empty dataclass. :func:`parse_config` reads ``--param`` and an
+  experiment's ``params`` into it (unknown keys get the closest known one);
+* its function, which returns the one :class:`~mctp.solvers.results.Result`, made by
+  :func:`~mctp.solvers.results.upper_result` or :func:`~mctp.solvers.results.lower_result`,
+  with a termination from :data:`~mctp.solvers.results.TERMINATIONS`.
 
-(:class:`UpperSolve`), a **lower** backend a function
+An **upper** backend (``mctp/solvers/upper/``) provides :class:`UpperSolve`::
 
-    solve_one(problem: HoldingProblem, config: Config, *, seed: int,
-              stop: StoppingCriterion) -> Result
+    solve(problem: AllocationProblem, config, *, seed: int, stop: StoppingCriterion,
+          progress: bool = False) -> Result
 
-that solves one whole holding problem (:class:`LowerSolveOne`); the registry wraps it in
-:func:`~mctp.solvers.lower.by_parts.solve_by_parts`. ``Config`` is the backend's frozen
-dataclass of parameters with typed defaults: ``--param KEY=VALUE`` and an experiment's
-``params`` are read into it by :func:`parse_config` (unknown keys get the closest known
-one; values are checked against the field's type; ``__post_init__`` checks ranges).
-Both return the one :class:`~mctp.solvers.results.Result`. Adding a backend: one module
-with its config class and function, and one :class:`~mctp.solvers.registry.Backend`
-entry.
+with the plan and its :func:`~mctp.models.upper.evaluate` verdict; it reads its time
+limit from ``stop.time_limit_s`` (``None``: none) or calls ``stop(best)`` once per
+iteration. With ``holds_in_search=True`` in its registry line it also takes a
+``hold_oracle`` keyword (the lower level inside its fitness).
+
+A **lower** backend (``mctp/solvers/lower/``) provides :class:`LowerSolveOne`::
+
+    solve_one(problem: HoldingProblem, config, *, seed: int, stop: StoppingCriterion
+              [, incumbent=None]) -> Result
+
+which solves one whole holding problem, with the holds in seconds, their
+``problem.objective`` and whether :func:`~mctp.models.lower.check_holds` accepts them; it
+honours ``stop.time_limit_s`` and, where its solver has a deterministic budget,
+``stop.work_limit``. The registry wraps it in
+:func:`~mctp.solvers.lower.by_parts.solve_by_parts` (independent parts, row generation),
+which passes ``incumbent`` (feasible holds known so far) to a function that takes it.
+
+The registry line is one :class:`~mctp.solvers.registry.Backend` entry in
+``UPPER_BACKENDS`` or ``LOWER_BACKENDS`` of :mod:`mctp.solvers.registry`: name, level,
+module, one-line description, the libraries it needs and how to install them, the
+function and config names, its default time limit and (lower) ``exact=False`` when it
+proves no optimum, e.g.::
+
+    Backend("mine", "lower", "mctp.solvers.lower.mine", "what it is", ("somelib",),
+            "pip install somelib", "solve_one", "MineConfig", exact=False),
+
+``mctp solvers``, the command line's choices, experiment configs and the backend test
+matrix read that table. The dummy backends of ``tests/solvers/test_contract.py`` are a
+worked example.
 """
 
 from __future__ import annotations

@@ -157,7 +157,10 @@ def solution_status_of(feasible: bool, proven: bool) -> str:
 def upper_result(solver: str, plan, evaluation, termination: str, runtime_s: float,
                  iterations: int = 0, bound: float | None = None, history=(),
                  message: str = "", extras: dict | None = None) -> Result:
-    """An upper-level :class:`Result`: the solution status from the evaluator's verdict."""
+    """An upper-level :class:`Result`: the solution status from the evaluator's verdict.
+
+    Its parameters are the :class:`Result` fields it fills, most of them optional.
+    """
     if plan is None:
         status = "none"
     else:
@@ -171,7 +174,10 @@ def lower_result(solver: str, holds, termination: str, runtime_s: float,
                  objective: float | None = None, bound: float | None = None,
                  message: str = "", feasible: bool = True, extras: dict | None = None,
                  iterations: int = 0) -> Result:
-    """A lower-level :class:`Result`; ``feasible``: whether the holds pass the checker."""
+    """A lower-level :class:`Result`; ``feasible``: whether the holds pass the checker.
+
+    Its parameters are the :class:`Result` fields it fills, most of them optional.
+    """
     if holds is None:
         status = "none"
     else:
