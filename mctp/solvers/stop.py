@@ -138,7 +138,7 @@ class WorkLimit(StoppingCriterion):
     load). Priority planning needs none (it is deterministic). A lower solve given one
     (:func:`mctp.solvers.lower.by_parts.solve_by_parts`) answers the same on a busy
     machine as on an idle one as long as its wall-clock limit is not reached; the bilevel
-    loop uses one (:data:`mctp.pipeline.bilevel.LOOP_WORK_LIMIT`). As an iteration criterion it
+    loop uses one (:data:`mctp.pipeline.oracle.LOOP_WORK_LIMIT`). As an iteration criterion it
     never fires; a solve stopped by it ends as ``iteration_limit``.
     """
 
