@@ -95,9 +95,7 @@ def _scaling(queue) -> None:
         rng = np.random.default_rng(1)
         terms = free_space_points(city, 25, rng, 15.0, np.array([40.0, 50.0]), 30.0)
         net = build_network(city, terms, [f"t{k}" for k in range(25)],
-                            KinematicLimits.from_uav(UavModel()),
-                            **{f.name: getattr(settings, f.name)
-                               for f in dataclasses.fields(settings)})
+                            KinematicLimits.from_uav(UavModel()), settings)
         rows.append({"buildings": n, "nodes": net.n_nodes, "links": net.n_links,
                      "build_s": round(net.build_s, 2)})
     queue.put({"case": "build-scaling", "rows": rows})

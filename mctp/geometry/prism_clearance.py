@@ -10,9 +10,23 @@ radius ``margin`` (not a polygonal approximation), raised by ``margin``.
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numpy as np
 import shapely
 from numba import njit
+
+#: The buildings' inflated prisms, as the compiled tests take them (one argument):
+#: ``boxes`` (b, 4) the footprints' boxes grown by the margin, ``edges`` (e, 4) and
+#: ``offsets`` (b + 1,) the footprints' ring edges (:func:`polygon_edges`), ``roofs``
+#: (b,) the roof heights and ``margin`` the clearance the tests ask for.
+Prisms = namedtuple("Prisms", ["boxes", "edges", "offsets", "roofs", "margin"])
+
+#: The uniform grid of :class:`PrismIndex` (one argument of the compiled tests):
+#: ``grid`` is ``x0, y0, cell, nx, ny``; cell ``c = i * ny + j`` lists the buildings
+#: ``cell_items[cell_start[c]:cell_start[c + 1]]``, whose highest raised roof is
+#: ``cell_top[c]``.
+GridCells = namedtuple("GridCells", ["grid", "cell_start", "cell_items", "cell_top"])
 
 
 def polygon_edges(footprints) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -161,11 +175,15 @@ def _hits_boxed(ax, ay, az, bx, by, bz, k, boxes, edges, offsets, roofs, margin)
 
 
 @njit(cache=True, inline="always")
-def _blocked(ax, ay, az, bx, by, bz, grid, cell_start, cell_items, stamp, tag, boxes,
-             use_boxes, near, mark, edges, offsets, roofs, margin):
-    """Whether a->b breaks a building's margin, over the buildings of the cells it crosses
-    (only those with ``near[k] == mark`` when ``mark >= 0``; each first rejected by its
-    grown box when ``use_boxes``)."""
+def _blocked(a, b, cells, prisms, stamp, tag, use_boxes, near, mark):
+    """Whether the segment between the points ``a`` and ``b`` (``x, y, z`` tuples) breaks
+    a building's margin, over the buildings of the cells it crosses (only those with
+    ``near[k] == mark`` when ``mark >= 0``; each first rejected by its grown box when
+    ``use_boxes``). ``stamp[k] == tag`` marks building ``k`` as tested already."""
+    ax, ay, az = a
+    bx, by, bz = b
+    boxes, edges, offsets, roofs, margin = prisms
+    grid, cell_start, cell_items = cells.grid, cells.cell_start, cells.cell_items
     gx, gy, cell = grid[0], grid[1], grid[2]
     nx, ny = int(grid[3]), int(grid[4])
     i0 = max(int((min(ax, bx) - gx) // cell), 0)
@@ -197,37 +215,32 @@ def _blocked(ax, ay, az, bx, by, bz, grid, cell_start, cell_items, stamp, tag, b
 
 
 @njit(cache=True)
-def segment_blocked(ax, ay, az, bx, by, bz, grid, cell_start, cell_items, stamp, tag,
-                    edges, offsets, roofs, margin):
-    """Whether segment a->b breaks the margin of a building listed in the cells it crosses.
+def segment_blocked(a, b, cells, prisms, stamp, tag):
+    """Whether the segment between the points ``a`` and ``b`` (``x, y, z`` tuples) breaks
+    the margin of a building listed in the cells it crosses.
 
-    ``grid`` is ``x0, y0, cell, nx, ny``; ``stamp[k] == tag`` marks building ``k`` as
-    tested for this segment already.
+    ``cells`` and ``prisms`` are a :class:`PrismIndex`'s (:attr:`PrismIndex.grid_args`);
+    ``stamp[k] == tag`` marks building ``k`` as tested for this segment already.
     """
-    return _blocked(ax, ay, az, bx, by, bz, grid, cell_start, cell_items, stamp, tag, edges,
-                    False, stamp, -1, edges, offsets, roofs, margin)
+    return _blocked(a, b, cells, prisms, stamp, tag, False, stamp, -1)
 
 
 @njit(cache=True)
-def segment_blocked_boxed(ax, ay, az, bx, by, bz, grid, cell_start, cell_items, stamp, tag,
-                          boxes, edges, offsets, roofs, margin):
+def segment_blocked_boxed(a, b, cells, prisms, stamp, tag):
     """:func:`segment_blocked` with each building first rejected by its grown box
-    (``boxes``, :attr:`PrismIndex.boxes`): the same answer, fewer exact tests."""
-    return _blocked(ax, ay, az, bx, by, bz, grid, cell_start, cell_items, stamp, tag, boxes,
-                    True, stamp, -1, edges, offsets, roofs, margin)
+    (``prisms.boxes``): the same answer, fewer exact tests."""
+    return _blocked(a, b, cells, prisms, stamp, tag, True, stamp, -1)
 
 
 @njit(cache=True, nogil=True)
-def grid_segments_clear(a, b, grid, cell_start, cell_items, boxes, edges, offsets, roofs,
-                        margin):
+def grid_segments_clear(a, b, cells, prisms):
     """Clearance of every segment ``a[s] -> b[s]`` through the grid index."""
     n = a.shape[0]
     out = np.ones(n, dtype=np.bool_)
-    stamp = np.full(roofs.shape[0], -1, dtype=np.int64)
+    stamp = np.full(prisms.roofs.shape[0], -1, dtype=np.int64)
     for s in range(n):
-        if segment_blocked_boxed(a[s, 0], a[s, 1], a[s, 2], b[s, 0], b[s, 1], b[s, 2], grid,
-                                 cell_start, cell_items, stamp, s, boxes, edges, offsets,
-                                 roofs, margin):
+        if segment_blocked_boxed((a[s, 0], a[s, 1], a[s, 2]), (b[s, 0], b[s, 1], b[s, 2]),
+                                 cells, prisms, stamp, s):
             out[s] = False
     return out
 
@@ -244,8 +257,7 @@ def _cell_index(v, origin, cell, inv):
 
 
 @njit(cache=True, nogil=True)
-def grid_pairs_clear(xyz, first, second, lo, hi, out, grid, cell_start, cell_items, cell_top,
-                     boxes, edges, offsets, roofs, margin):
+def grid_pairs_clear(xyz, first, second, lo, hi, out, cells, prisms):
     """``out[s]``, ``lo <= s < hi``: whether segment ``xyz[first[s]] -> xyz[second[s]]``
     keeps the margin; the answer of :func:`grid_segments_clear`, with less work.
 
@@ -259,6 +271,8 @@ def grid_pairs_clear(xyz, first, second, lo, hi, out, grid, cell_start, cell_ite
     blocker): a segment is blocked when any building breaks its margin, so which is tested
     first does not change the answer.
     """
+    grid, cell_start, cell_items, cell_top = cells
+    boxes, edges, offsets, roofs, margin = prisms
     gx, gy, cell = grid[0], grid[1], grid[2]
     nx, ny = int(grid[3]), int(grid[4])
     inv = 1.0 / cell
@@ -327,8 +341,7 @@ def grid_pairs_clear(xyz, first, second, lo, hi, out, grid, cell_start, cell_ite
 
 
 @njit(cache=True)
-def grid_ranges_clear(xyz, first, last, grid, cell_start, cell_items, boxes, edges, offsets,
-                      roofs, margin):
+def grid_ranges_clear(xyz, first, last, cells, prisms):
     """For each range ``r``, whether the polyline ``xyz[first[r]:last[r] + 1]`` is clear.
 
     Each range first marks the buildings that can break its margin at all: those in the
@@ -337,6 +350,8 @@ def grid_ranges_clear(xyz, first, last, grid, cell_start, cell_items, boxes, edg
     every segment lies in that box). A range near none is clear; the others' segments
     are tested as :func:`segment_blocked_boxed` does, against the marked buildings only.
     """
+    grid, cell_start, cell_items = cells.grid, cells.cell_start, cells.cell_items
+    boxes, roofs, margin = prisms.boxes, prisms.roofs, prisms.margin
     out = np.ones(first.shape[0], dtype=np.bool_)
     stamp = np.full(roofs.shape[0], -1, dtype=np.int64)
     near = np.full(roofs.shape[0], -1, dtype=np.int64)  # near[k] == r: k may block r
@@ -368,9 +383,9 @@ def grid_ranges_clear(xyz, first, last, grid, cell_start, cell_items, boxes, edg
             continue
         for s in range(lo, hi):
             tag += 1
-            if _blocked(xyz[s, 0], xyz[s, 1], xyz[s, 2], xyz[s + 1, 0], xyz[s + 1, 1],
-                        xyz[s + 1, 2], grid, cell_start, cell_items, stamp, tag, boxes, True,
-                        near, r, edges, offsets, roofs, margin):
+            if _blocked((xyz[s, 0], xyz[s, 1], xyz[s, 2]),
+                        (xyz[s + 1, 0], xyz[s + 1, 1], xyz[s + 1, 2]), cells, prisms, stamp,
+                        tag, True, near, r):
                 out[r] = False
                 break
     return out
@@ -395,6 +410,11 @@ class PrismIndex:
         Clearance the tests ask for.
     cell_m
         Grid cell side (m).
+
+    Attributes
+    ----------
+    cells, prisms
+        The index as the compiled tests take it (:class:`GridCells`, :class:`Prisms`).
     """
 
     def __init__(self, footprints, heights_m, margin_m: float, cell_m: float = GRID_CELL_M):
@@ -423,22 +443,20 @@ class PrismIndex:
         top = np.full(nx * ny, -np.inf)  # per cell its buildings' highest raised roof
         np.maximum.at(top, cells, self.roofs[items] + self.margin_m)
         self.cell_top = top
-
-    def _args(self) -> tuple:
-        return (self.grid, self.cell_start, self.cell_items, self.boxes, self.edges,
-                self.offsets, self.roofs, self.margin_m)
+        self.cells = GridCells(self.grid, self.cell_start, self.cell_items, self.cell_top)
+        self.prisms = Prisms(self.boxes, self.edges, self.offsets, self.roofs, self.margin_m)
 
     @property
-    def grid_args(self) -> tuple:
-        """The index as the trailing arguments of :func:`grid_ranges_clear` and
-        :func:`grid_segments_clear` (for compiled callers)."""
-        return self._args()
+    def grid_args(self) -> tuple[GridCells, Prisms]:
+        """The index as the trailing arguments of :func:`grid_ranges_clear`,
+        :func:`grid_segments_clear` and :func:`grid_pairs_clear` (for compiled callers)."""
+        return self.cells, self.prisms
 
     def segments_clear(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """True for each segment ``a[s] -> b[s]`` that keeps the margin."""
         a = np.ascontiguousarray(np.asarray(a, dtype=np.float64).reshape(-1, 3))
         b = np.ascontiguousarray(np.asarray(b, dtype=np.float64).reshape(-1, 3))
-        return grid_segments_clear(a, b, *self._args())
+        return grid_segments_clear(a, b, *self.grid_args)
 
     def pairs_clear(self, xyz: np.ndarray, first: np.ndarray, second: np.ndarray,
                     out: np.ndarray | None = None, lo: int = 0, hi: int | None = None
@@ -452,16 +470,14 @@ class PrismIndex:
         if out is None:
             out = np.empty(len(first), dtype=bool)
         hi = len(first) if hi is None else hi
-        grid_pairs_clear(xyz, first, second, lo, hi, out, self.grid, self.cell_start,
-                         self.cell_items, self.cell_top, self.boxes, self.edges, self.offsets,
-                         self.roofs, self.margin_m)
+        grid_pairs_clear(xyz, first, second, lo, hi, out, *self.grid_args)
         return out
 
     def ranges_clear(self, xyz: np.ndarray, first: np.ndarray, last: np.ndarray) -> np.ndarray:
         """For each ``r``, whether the polyline ``xyz[first[r]:last[r] + 1]`` keeps the margin."""
         return grid_ranges_clear(np.ascontiguousarray(xyz, dtype=np.float64),
                                  np.ascontiguousarray(first, dtype=np.int64),
-                                 np.ascontiguousarray(last, dtype=np.int64), *self._args())
+                                 np.ascontiguousarray(last, dtype=np.int64), *self.grid_args)
 
     def __call__(self, points: np.ndarray) -> bool:
         """Whether the polyline through ``points`` (m, 3), m >= 2, keeps the margin."""

@@ -343,10 +343,9 @@ def _assemble_path(points: np.ndarray, tangent_request: np.ndarray, arc_step: fl
 
 @njit(cache=True, error_model="numpy")
 def _smooth_in_grid(points: np.ndarray, max_tangent: float, arc_step: float,
-                    max_halvings: int, max_step: float, grid, cell_start, cell_items, boxes,
-                    edges, offsets, roofs, margin) -> tuple:
+                    max_halvings: int, max_step: float, cells, prisms) -> tuple:
     """:func:`smooth_samples`'s passes, compiled, with the arcs tested by
-    :func:`mctp.geometry.prism_clearance.grid_ranges_clear` (a
+    :func:`mctp.geometry.prism_clearance.grid_ranges_clear` (``cells`` and ``prisms``: a
     :class:`~mctp.geometry.prism_clearance.PrismIndex`'s ``grid_args``): the same passes,
     in one call. Returns ``xyz, s, tangents, curvature, normals, tangent_lengths``."""
     k = points.shape[0]
@@ -376,8 +375,7 @@ def _smooth_in_grid(points: np.ndarray, max_tangent: float, arc_step: float,
             unchecked[c] = False
         blocked = False
         if count > 0:
-            clear = grid_ranges_clear(xyz, first, last, grid, cell_start, cell_items, boxes,
-                                      edges, offsets, roofs, margin)
+            clear = grid_ranges_clear(xyz, first, last, cells, prisms)
             for r in range(count):
                 if not clear[r]:
                     blocked = True

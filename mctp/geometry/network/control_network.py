@@ -46,6 +46,7 @@ import scipy.sparse as sp
 import shapely
 from scipy.spatial import cKDTree
 
+from mctp.domain.types import NetworkSettings
 from mctp.errors import InputError
 from mctp.geometry.city.buildings import City
 from mctp.geometry.flight.kinematics import KinematicLimits
@@ -506,23 +507,43 @@ def _pipelined(pool: ThreadPoolExecutor, stages, ready=None, lookahead: int = 8,
     return out
 
 
-def _candidate_links(nodes: np.ndarray, layers: np.ndarray, n_terminals: int, neighbours: int,
-                     terminal_neighbours: int, radius_m: float,
-                     free_slope: float = 0.0, sectors: int = LINK_SECTORS,
+@dataclass(frozen=True)
+class LinkRule:
+    """Which candidate pairs the broad phase makes (see :func:`_candidate_pairs`).
+
+    Parameters
+    ----------
+    neighbours
+        Nearest nodes each node pairs with, on its own layer and on the layer above.
+    terminal_neighbours
+        Nearest nodes each terminal pairs with.
+    radius_m
+        Farthest a pair reaches (horizontally; terminals: in the stretched metric).
+    free_slope
+        The slower vertical speed over the horizontal one: a terminal also pairs with the
+        nodes it can climb or descend to at no cost in time.
+    sectors
+        Angular sectors of the direction links (0: none).
+    """
+
+    neighbours: int
+    terminal_neighbours: int
+    radius_m: float
+    free_slope: float = 0.0
+    sectors: int = LINK_SECTORS
+
+
+def _candidate_links(nodes: np.ndarray, layers: np.ndarray, n_terminals: int, rule: LinkRule,
                      keep: np.ndarray | None = None,
                      pool: ThreadPoolExecutor | None = None) -> np.ndarray:
     """Undirected candidate pairs (m, 2) with ``i < j``, before the collision test.
 
     :func:`_candidate_pairs` as one array.
     """
-    return np.column_stack(_candidate_pairs(nodes, layers, n_terminals, neighbours,
-                                            terminal_neighbours, radius_m, free_slope,
-                                            sectors, keep, pool))
+    return np.column_stack(_candidate_pairs(nodes, layers, n_terminals, rule, keep, pool))
 
 
-def _candidate_pairs(nodes: np.ndarray, layers: np.ndarray, n_terminals: int, neighbours: int,
-                     terminal_neighbours: int, radius_m: float,
-                     free_slope: float = 0.0, sectors: int = LINK_SECTORS,
+def _candidate_pairs(nodes: np.ndarray, layers: np.ndarray, n_terminals: int, rule: LinkRule,
                      keep: np.ndarray | None = None,
                      pool: ThreadPoolExecutor | None = None,
                      sites: np.ndarray | None = None, ready=None, meanwhile=None
@@ -530,12 +551,13 @@ def _candidate_pairs(nodes: np.ndarray, layers: np.ndarray, n_terminals: int, ne
     """Undirected candidate pairs ``(i, j)``, ``i < j``, lexicographically sorted, before
     the collision test.
 
-    Every node pairs with its ``neighbours`` nearest nodes (horizontal distance, within
-    ``radius_m``) on its own layer and on the layer above; every terminal also pairs with
-    its ``terminal_neighbours`` nearest nodes, with the nodes among its ``4 x
-    terminal_neighbours`` horizontally nearest that it can climb or descend to at no cost
-    in time (``|dz| <= free_slope * dxy``, the free slope being the slower vertical speed
-    over the horizontal one), and with all terminals within ``radius_m``. Nearest
+    With the settings of ``rule``: every node pairs with its ``neighbours`` nearest nodes
+    (horizontal distance, within ``radius_m``) on its own layer and on the layer above;
+    every terminal also pairs with its ``terminal_neighbours`` nearest nodes, with the
+    nodes among its ``4 x terminal_neighbours`` horizontally nearest that it can climb or
+    descend to at no cost in time (``|dz| <= free_slope * dxy``, the free slope being the
+    slower vertical speed over the horizontal one), and with all terminals within
+    ``radius_m``. Nearest
     neighbours cluster around a point, so every node also pairs, on its own layer and on
     the layer above, with the nearest node in each of ``sectors`` angular sectors among
     its ``4 x neighbours`` nearest (direction links: long sight lines along streets,
@@ -554,13 +576,14 @@ def _candidate_pairs(nodes: np.ndarray, layers: np.ndarray, n_terminals: int, ne
             a, b = a[both], b[both]
         return np.asarray(a, dtype=np.int32), np.asarray(b, dtype=np.int32)
 
+    neighbours, sectors, radius_m = rule.neighbours, rule.sectors, rule.radius_m
     by_layer = {int(lv): np.flatnonzero(layers == lv) for lv in np.unique(layers)}
     own_pool = pool is None
     pool = ThreadPoolExecutor(build_workers()) if own_pool else pool
     try:
         done = [pool.submit(lambda task=task: kept(task()))
-                for task in _terminal_tasks(nodes, n_terminals, terminal_neighbours, radius_m,
-                                            free_slope)]
+                for task in _terminal_tasks(nodes, n_terminals, rule.terminal_neighbours,
+                                            radius_m, rule.free_slope)]
         if sectors > 0 and neighbours > 0:
             xy = np.ascontiguousarray(nodes[:, :2])
             stages = (stage for other in by_layer for stage in _layer_tasks(
@@ -670,11 +693,7 @@ def warm_kernels(first: threading.Event | None = None) -> None:
 
 
 def build_network(city: City, terminals_xyz: np.ndarray, terminal_ids, limits: KinematicLimits,
-                  margin_m: float = 5.0, corner_offset_m: float = 2.0,
-                  layer_step_m: float = 10.0, min_altitude_m: float = 10.0,
-                  edge_spacing_m: float = 0.0, neighbours: int = 40,
-                  terminal_neighbours: int = 120, radius_m: float = 300.0,
-                  detail_radius_m: float = 0.0, progress: bool = False) -> ControlNetwork:
+                  settings: NetworkSettings, progress: bool = False) -> ControlNetwork:
     """Build the control network of ``city`` with the given terminals.
 
     Parameters
@@ -685,11 +704,10 @@ def build_network(city: City, terminals_xyz: np.ndarray, terminal_ids, limits: K
         Stations and tasks, ``(t, 3)`` and their ids; they become nodes ``0 .. t-1``.
     limits
         Speed limits for the link times.
-    margin_m, corner_offset_m, layer_step_m, min_altitude_m, edge_spacing_m, neighbours, \
-terminal_neighbours, radius_m, detail_radius_m
-        See :class:`mctp.scenario.definition.NetworkSettings`. With ``detail_radius_m > 0`` the
-        network is the full network's subgraph on the nodes of :func:`detail_mask`
-        (every link between two kept nodes, and no other).
+    settings
+        How the network is laid (:class:`mctp.domain.types.NetworkSettings`). With
+        ``detail_radius_m > 0`` the network is the full network's subgraph on the nodes
+        of :func:`detail_mask` (every link between two kept nodes, and no other).
     progress
         Show a progress bar on the collision tests.
 
@@ -700,46 +718,83 @@ terminal_neighbours, radius_m, detail_radius_m
     """
     start = time.perf_counter()
     with ThreadPoolExecutor(build_workers()) as pool:
-        return _build_network(
-            pool, start, city, terminals_xyz, terminal_ids, limits, margin_m,
-            corner_offset_m, layer_step_m, min_altitude_m, edge_spacing_m, neighbours,
-            terminal_neighbours, radius_m, detail_radius_m, progress)
+        return _build_on_pool(pool, start, city, terminals_xyz, terminal_ids, limits, settings,
+                              progress)
+
+
+#: The fields of :class:`~mctp.domain.types.NetworkSettings` in the order
+#: :func:`_build_network` takes them.
+_FIELD_ORDER = ("margin_m", "corner_offset_m", "layer_step_m", "min_altitude_m",
+                "edge_spacing_m", "neighbours", "terminal_neighbours", "radius_m",
+                "detail_radius_m")
 
 
 def _build_network(pool: ThreadPoolExecutor, start: float, city: City,
                    terminals_xyz: np.ndarray, terminal_ids, limits: KinematicLimits,
-                   margin_m: float, corner_offset_m: float, layer_step_m: float,
-                   min_altitude_m: float, edge_spacing_m: float, neighbours: int,
-                   terminal_neighbours: int, radius_m: float, detail_radius_m: float,
-                   progress: bool) -> ControlNetwork:
-    """:func:`build_network` on ``pool``, ``start`` the build's start time; the kernels
-    load on ``pool`` (:func:`warm_kernels`) from when the nodes are made."""
-    terminals_xyz = np.asarray(terminals_xyz, dtype=float).reshape(-1, 3)
-    terminal_ids = tuple(terminal_ids)
-    blocked = ~city.points_clear(terminals_xyz, margin_m)
-    if blocked.any():
-        k = int(np.flatnonzero(blocked)[0])
-        bld = city.building_at(terminals_xyz[k], margin_m)
-        raise InputError(f"terminal '{terminal_ids[k]}' at {terminals_xyz[k].round(2).tolist()} "
-                         f"is within the {margin_m:g} m safety margin of building '{bld}'")
+                   *fields) -> ControlNetwork:
+    """:func:`_build_on_pool` with the settings given one by one, as :func:`network_for`
+    passes them: the values of :data:`_FIELD_ORDER`, then ``progress``."""
+    *values, progress = fields
+    settings = NetworkSettings(**dict(zip(_FIELD_ORDER, values, strict=True)))
+    return _build_on_pool(pool, start, city, terminals_xyz, terminal_ids, limits, settings,
+                          progress)
+
+
+def _network_nodes(city: City, terminals_xyz: np.ndarray, settings: NetworkSettings
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """The nodes of the network (terminals first, then the layered corner points, then
+    the rooftop exits), each one's site (rows at one site share their KD-tree query,
+    :func:`_layer_tasks`) and the mask of the nodes kept (:func:`detail_mask`)."""
+    s = settings
     points, rank, corner = layered_corner_points(
-        city, margin_m, corner_offset_m, layer_step_m, min_altitude_m, edge_spacing_m)
-    exits = rooftop_exit_points(city, terminals_xyz, margin_m + corner_offset_m)
+        city, s.margin_m, s.corner_offset_m, s.layer_step_m, s.min_altitude_m,
+        s.edge_spacing_m)
+    exits = rooftop_exit_points(city, terminals_xyz, s.margin_m + s.corner_offset_m)
     nodes = np.concatenate([terminals_xyz, points, exits])
     n_t, n_c = len(terminals_xyz), int(corner.max(initial=-1)) + 1
     sites = np.concatenate([n_c + np.arange(n_t), corner,
                             n_c + n_t + np.arange(len(exits))])
     keep = detail_mask(nodes, np.concatenate([np.zeros(n_t, dtype=bool), rank == 0,
                                               np.ones(len(exits), dtype=bool)]),
-                       n_t, detail_radius_m,
-                       float(np.quantile(city.heights_m, FAR_ROOF_QUANTILE)) + margin_m)
-    layers = layer_index(nodes[:, 2], min_altitude_m, layer_step_m)
+                       n_t, s.detail_radius_m,
+                       float(np.quantile(city.heights_m, FAR_ROOF_QUANTILE)) + s.margin_m)
+    return nodes, sites, keep
+
+
+def _link_costs(pool: ThreadPoolExecutor, nodes: np.ndarray, indptr: np.ndarray,
+                indices: np.ndarray, limits: KinematicLimits) -> tuple[np.ndarray, np.ndarray]:
+    """The length and the time of every link of the CSR ``indptr, indices`` (the rows
+    halved by links between two of ``pool``'s threads)."""
+    length, times = np.empty(len(indices)), np.empty(len(indices))
+    cut = int(np.searchsorted(indptr, indptr[-1] // 2))  # rows halved by links
+    list(pool.map(lambda rows: csr_link_costs(
+        nodes, indptr, indices, limits.v_horizontal, limits.v_up, limits.v_down,
+        rows[0], rows[1], length, times), [(0, cut), (cut, len(nodes))]))
+    return length, times
+
+
+def _build_on_pool(pool: ThreadPoolExecutor, start: float, city: City,
+                   terminals_xyz: np.ndarray, terminal_ids, limits: KinematicLimits,
+                   settings: NetworkSettings, progress: bool) -> ControlNetwork:
+    """:func:`build_network` on ``pool``, ``start`` the build's start time; the kernels
+    load on ``pool`` (:func:`warm_kernels`) from when the nodes are made."""
+    terminals_xyz = np.asarray(terminals_xyz, dtype=float).reshape(-1, 3)
+    terminal_ids = tuple(terminal_ids)
+    margin_m = settings.margin_m
+    blocked = ~city.points_clear(terminals_xyz, margin_m)
+    if blocked.any():
+        k = int(np.flatnonzero(blocked)[0])
+        bld = city.building_at(terminals_xyz[k], margin_m)
+        raise InputError(f"terminal '{terminal_ids[k]}' at {terminals_xyz[k].round(2).tolist()} "
+                         f"is within the {margin_m:g} m safety margin of building '{bld}'")
+    nodes, sites, keep = _network_nodes(city, terminals_xyz, settings)
+    layers = layer_index(nodes[:, 2], settings.min_altitude_m, settings.layer_step_m)
     stepping = threading.Event()  # set when the per-query step's kernel is loaded
     warm = pool.submit(warm_kernels, stepping)
-    first, second = _candidate_pairs(nodes, layers, len(terminals_xyz), neighbours,
-                                     terminal_neighbours, radius_m,
-                                     min(limits.v_down, limits.v_up) / limits.v_horizontal,
-                                     keep=keep, pool=pool, sites=sites, ready=stepping,
+    rule = LinkRule(settings.neighbours, settings.terminal_neighbours, settings.radius_m,
+                    min(limits.v_down, limits.v_up) / limits.v_horizontal)
+    first, second = _candidate_pairs(nodes, layers, len(terminals_xyz), rule, keep=keep,
+                                     pool=pool, sites=sites, ready=stepping,
                                      meanwhile=functools.partial(city.prism_index, margin_m))
     warm.result()
     clear = _clear_pairs(city, nodes, first, second, margin_m, progress, pool)
@@ -751,11 +806,7 @@ def _build_network(pool: ThreadPoolExecutor, start: float, city: City,
     nodes = np.ascontiguousarray(nodes)
     indptr, indices = pairs_to_csr(first, second, len(nodes))
     del first, second
-    length, times = np.empty(len(indices)), np.empty(len(indices))
-    cut = int(np.searchsorted(indptr, indptr[-1] // 2))  # rows halved by links
-    list(pool.map(lambda rows: csr_link_costs(
-        nodes, indptr, indices, limits.v_horizontal, limits.v_up, limits.v_down,
-        rows[0], rows[1], length, times), [(0, cut), (cut, len(nodes))]))
+    length, times = _link_costs(pool, nodes, indptr, indices, limits)
     for arr in (nodes, indptr, indices, length, times):  # handed over, not copied
         arr.setflags(write=False)
     return ControlNetwork(nodes, indptr, indices, length, times, terminal_ids, margin_m,

@@ -8,10 +8,15 @@ variants at little cost.
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numpy as np
 from numba import njit
 
 from mctp.geometry.prism_clearance import segment_blocked
+
+#: The speed limits of a polyline's time (m/s): horizontal, climbing and descending.
+Speeds = namedtuple("Speeds", ["v_h", "v_up", "v_down"])
 
 
 @njit(cache=True)
@@ -55,34 +60,33 @@ def edges_meeting(edges, boxes, x0, y0, x1, y1):
 
 
 @njit(cache=True)
-def _first_blocked(xyz, lo, hi, grid, cell_start, cell_items, edges, offsets, roofs, margin,
-                   stamp, tags):
+def _first_blocked(xyz, lo, hi, cells, prisms, stamp, tags):
     """Index of the first segment ``k`` in ``lo .. hi - 1`` that breaks the margin, or -1,
     with the caller's marks: ``stamp[b] == tag`` says building
     ``b`` is tested for the segment of that tag already; each segment takes the next
     tag of the counter ``tags[0]`` (one mark array serves every test of a refinement)."""
     for k in range(lo, hi):
         tags[0] += 1
-        if segment_blocked(xyz[k, 0], xyz[k, 1], xyz[k, 2], xyz[k + 1, 0], xyz[k + 1, 1],
-                           xyz[k + 1, 2], grid, cell_start, cell_items, stamp, tags[0], edges,
-                           offsets, roofs, margin):
+        if segment_blocked((xyz[k, 0], xyz[k, 1], xyz[k, 2]),
+                           (xyz[k + 1, 0], xyz[k + 1, 1], xyz[k + 1, 2]), cells, prisms, stamp,
+                           tags[0]):
             return k
     return -1
 
 
 @njit(cache=True)
-def relevel(original, grid, cell_start, cell_items, edges, offsets, roofs, margin):
+def relevel(original, cells, prisms):
     """Altitudes spread evenly along the ground track, pinned where that is blocked.
 
-    Same rule as :func:`mctp.geometry.routes.routing.relevelled`.
+    Same rule as :func:`mctp.geometry.routes.routing.relevelled`; ``cells`` and
+    ``prisms`` are a :class:`~mctp.geometry.prism_clearance.PrismIndex`'s.
     """
-    return _relevel(original, grid, cell_start, cell_items, edges, offsets, roofs, margin,
-                    np.full(roofs.shape[0], -1, dtype=np.int64), np.zeros(1, dtype=np.int64))
+    return _relevel(original, cells, prisms, np.full(prisms.roofs.shape[0], -1, dtype=np.int64),
+                    np.zeros(1, dtype=np.int64))
 
 
 @njit(cache=True)
-def _relevel(original, grid, cell_start, cell_items, edges, offsets, roofs, margin, stamp,
-             tags):
+def _relevel(original, cells, prisms, stamp, tags):
     """:func:`relevel` with the caller's marks (:func:`_first_blocked`)."""
     m = original.shape[0]
     xyz = original.copy()
@@ -103,8 +107,7 @@ def _relevel(original, grid, cell_start, cell_items, edges, offsets, roofs, marg
             continue
         for v in range(lo + 1, hi):
             xyz[v, 2] = xyz[lo, 2] + (xyz[hi, 2] - xyz[lo, 2]) * (ground[v] - ground[lo]) / span
-        bad = _first_blocked(xyz, lo, hi, grid, cell_start, cell_items,
-                             edges, offsets, roofs, margin, stamp, tags)
+        bad = _first_blocked(xyz, lo, hi, cells, prisms, stamp, tags)
         if bad < 0:
             continue
         pin = -1
@@ -152,14 +155,11 @@ def shortest_via(ax, ay, bx, by, x0, y0, x1, y1):
 
 
 @njit(cache=True)
-def _accept(candidate, best_t, grid, cell_start, cell_items,
-            edges, offsets, roofs, margin, v_h, v_up, v_down, stamp, tags):
+def _accept(candidate, best_t, cells, prisms, speeds, stamp, tags):
     """The relevelled candidate and its time if clear and faster (else an empty array)."""
-    level = _relevel(candidate, grid, cell_start, cell_items, edges, offsets, roofs, margin,
-                     stamp, tags)
-    t = polyline_time(level, v_h, v_up, v_down)
-    if t < best_t - 1e-9 and _first_blocked(level, 0, level.shape[0] - 1, grid, cell_start,
-                                            cell_items, edges, offsets, roofs, margin,
+    level = _relevel(candidate, cells, prisms, stamp, tags)
+    t = polyline_time(level, speeds.v_h, speeds.v_up, speeds.v_down)
+    if t < best_t - 1e-9 and _first_blocked(level, 0, level.shape[0] - 1, cells, prisms,
                                             stamp, tags) < 0:
         return level, t
     return np.empty((0, 3)), best_t
@@ -175,8 +175,7 @@ def _pair_time(za, z, zb, g1, g2, v_h, v_up, v_down):
 
 
 @njit(cache=True)
-def polish_altitudes(xyz, grid, cell_start, cell_items,
-                     edges, offsets, roofs, margin, v_h, v_up, v_down):
+def polish_altitudes(xyz, cells, prisms, speeds):
     """Move each inner vertex up or down towards its best height while the route is clear.
 
     With its neighbours fixed, a vertex's two segments take a convex piecewise-linear
@@ -184,16 +183,15 @@ def polish_altitudes(xyz, grid, cell_start, cell_items,
     nearest least one, as far as its two segments stay clear (bisection). Returns
     whether some vertex moved.
     """
-    return _polish_altitudes(xyz, grid, cell_start, cell_items, edges, offsets, roofs,
-                             margin, v_h, v_up, v_down,
-                             np.full(roofs.shape[0], -1, dtype=np.int64),
+    return _polish_altitudes(xyz, cells, prisms, speeds,
+                             np.full(prisms.roofs.shape[0], -1, dtype=np.int64),
                              np.zeros(1, dtype=np.int64))
 
 
 @njit(cache=True)
-def _polish_altitudes(xyz, grid, cell_start, cell_items, edges, offsets, roofs, margin, v_h,
-                      v_up, v_down, stamp, tags):
+def _polish_altitudes(xyz, cells, prisms, speeds, stamp, tags):
     """:func:`polish_altitudes` with the caller's marks (:func:`_first_blocked`)."""
+    v_h, v_up, v_down = speeds
     moved_any = False
     cand = np.empty(6)
     seg = np.empty((3, 3))
@@ -214,16 +212,14 @@ def _polish_altitudes(xyz, grid, cell_start, cell_items, edges, offsets, roofs, 
             continue
         seg[0], seg[1], seg[2] = xyz[i - 1], xyz[i], xyz[i + 1]
         seg[1, 2] = target
-        if _first_blocked(seg, 0, 2, grid, cell_start, cell_items,
-                          edges, offsets, roofs, margin, stamp, tags) < 0:
+        if _first_blocked(seg, 0, 2, cells, prisms, stamp, tags) < 0:
             reach = target
         else:
             lo, hi = z0, target  # lo clear, hi blocked
             for _ in range(14):
                 mid = 0.5 * (lo + hi)
                 seg[1, 2] = mid
-                if _first_blocked(seg, 0, 2, grid, cell_start, cell_items,
-                                  edges, offsets, roofs, margin, stamp, tags) < 0:
+                if _first_blocked(seg, 0, 2, cells, prisms, stamp, tags) < 0:
                     lo = mid
                 else:
                     hi = mid
@@ -235,9 +231,7 @@ def _polish_altitudes(xyz, grid, cell_start, cell_items, edges, offsets, roofs, 
 
 
 @njit(cache=True)
-def refine(xyz, outline, grid, cell_start, cell_items,
-           edges, offsets, roofs, margin, v_h, v_up, v_down, rounds,
-           on_edge):
+def refine(xyz, outline, cells, prisms, speeds, rounds, on_edge):
     """Skip and slide inner vertices while the speed-limit time drops (see RouteRefiner).
 
     Parameters
@@ -246,19 +240,20 @@ def refine(xyz, outline, grid, cell_start, cell_items,
         ``(m, 3)`` clear route polyline.
     outline
         ``(e, 4)`` outline edges along which vertices may slide.
-    grid, cell_start, cell_items, edges, offsets, roofs, margin
+    cells, prisms
         The city's prisms in their grid, as for
         :func:`mctp.geometry.prism_clearance.grid_segments_clear`.
-    v_h, v_up, v_down
-        Speed limits.
+    speeds
+        Speed limits (:data:`Speeds`).
     rounds
         Passes at most.
     on_edge
         Distance under which a vertex lies on an outline edge.
     """
     best = xyz.copy()
+    v_h, v_up, v_down = speeds
     best_t = polyline_time(best, v_h, v_up, v_down)
-    stamp = np.full(roofs.shape[0], -1, dtype=np.int64)
+    stamp = np.full(prisms.roofs.shape[0], -1, dtype=np.int64)
     tags = np.zeros(1, dtype=np.int64)
     shares = np.array([1.0, 0.5, 0.25])
     for _ in range(rounds):
@@ -266,9 +261,7 @@ def refine(xyz, outline, grid, cell_start, cell_items,
         i = 1
         while i < best.shape[0] - 1:
             cand = np.concatenate((best[:i], best[i + 1:]))
-            level, t = _accept(cand, best_t, grid, cell_start, cell_items,
-                               edges, offsets, roofs, margin, v_h, v_up,
-                               v_down, stamp, tags)
+            level, t = _accept(cand, best_t, cells, prisms, speeds, stamp, tags)
             if level.shape[0] > 0:
                 best, best_t, changed = level, t, True
                 continue
@@ -294,15 +287,12 @@ def refine(xyz, outline, grid, cell_start, cell_items,
                     moved = best.copy()
                     moved[i, 0] = vx + share * (tx - vx)
                     moved[i, 1] = vy + share * (ty - vy)
-                    level, t = _accept(moved, best_t, grid, cell_start, cell_items,
-                                       edges, offsets, roofs, margin,
-                                       v_h, v_up, v_down, stamp, tags)
+                    level, t = _accept(moved, best_t, cells, prisms, speeds, stamp, tags)
                     if level.shape[0] > 0:
                         best, best_t, changed = level, t, True
                         break
                 vx, vy = best[i, 0], best[i, 1]
-        if _polish_altitudes(best, grid, cell_start, cell_items,
-                             edges, offsets, roofs, margin, v_h, v_up, v_down, stamp, tags):
+        if _polish_altitudes(best, cells, prisms, speeds, stamp, tags):
             best_t = polyline_time(best, v_h, v_up, v_down)
             changed = True
         if not changed:

@@ -23,6 +23,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from mctp.geometry.network.control_network import ControlNetwork
 from mctp.geometry.routes.route_refine import (
+    Speeds,
     edges_meeting,
     polyline_time,
     refine,
@@ -699,8 +700,8 @@ class RouteRefiner:
         self.limits = limits
         self.rounds = int(rounds)
         index = city.prism_index(self.margin_m)
-        self._prisms = (index.grid, index.cell_start, index.cell_items, index.edges,
-                        index.offsets, index.roofs)
+        self._cells = index.cells
+        self._prisms = index.prisms._replace(margin=self.margin_m)
         self._n_buildings = len(index.roofs)
         e = self.outline_edges
         self._outline_box = np.column_stack([np.minimum(e[:, 0], e[:, 2]),
@@ -742,8 +743,7 @@ class RouteRefiner:
 
     def relevel(self, xyz: np.ndarray) -> np.ndarray:
         """:func:`relevelled` with the compiled exact clearance test."""
-        return relevel(np.ascontiguousarray(xyz, dtype=np.float64), *self._prisms,
-                       self.margin_m)
+        return relevel(np.ascontiguousarray(xyz, dtype=np.float64), self._cells, self._prisms)
 
     def refine(self, xyz: np.ndarray) -> tuple[np.ndarray, float]:
         """The refined polyline and its speed-limit time (never slower than ``xyz``).
@@ -755,9 +755,9 @@ class RouteRefiner:
         """
         xyz = np.ascontiguousarray(xyz, dtype=np.float64)
         lim = self.limits
-        speeds = (float(lim.v_horizontal), float(lim.v_up), float(lim.v_down))
-        out, t = refine(xyz, self._near(xyz), *self._prisms, self.margin_m, *speeds,
-                        self.rounds, self.ON_EDGE_M)
+        speeds = Speeds(float(lim.v_horizontal), float(lim.v_up), float(lim.v_down))
+        out, t = refine(xyz, self._near(xyz), self._cells, self._prisms, speeds, self.rounds,
+                        self.ON_EDGE_M)
         return out, float(t)
 
     #: Above this many buildings, :meth:`refine` lets vertices slide only along the

@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
+from mctp.domain.types import NetworkSettings
 from mctp.geometry.city.presets import virtual_city
 from mctp.geometry.flight.kinematics import KinematicLimits
 from mctp.geometry.network.control_network import (
+    LinkRule,
     _candidate_links,
     build_network,
     layer_index,
@@ -34,18 +38,18 @@ def test_links_identical_to_the_numpy_build(seed, spacing, neighbours):
     """Candidate pairs, clear links, CSR order, lengths and times all equal the old code's."""
     city, terminals = _small_case(seed)
     limits = KinematicLimits.from_uav(UavModel())
-    settings = dict(margin_m=5.0, corner_offset_m=2.0, layer_step_m=10.0, min_altitude_m=10.0,
-                    edge_spacing_m=spacing)
+    settings = NetworkSettings(margin_m=5.0, corner_offset_m=2.0, layer_step_m=10.0,
+                               min_altitude_m=10.0, edge_spacing_m=spacing,
+                               neighbours=neighbours, terminal_neighbours=60, radius_m=250.0)
     net = build_network(city, terminals, [f"t{k}" for k in range(len(terminals))], limits,
-                        neighbours=neighbours, terminal_neighbours=60, radius_m=250.0,
-                        **settings)
+                        settings)
     points, _ = layered_points(city, 5.0, 2.0, 10.0, 10.0, spacing)
     exits = rooftop_exit_points(city, terminals, 7.0)
     nodes = np.concatenate([terminals, points, exits])
     layers = layer_index(nodes[:, 2], 10.0, 10.0)
     slope = min(limits.v_down, limits.v_up) / limits.v_horizontal
     old = candidate_links(nodes, layers, len(terminals), neighbours, 60, 250.0, slope)
-    new = _candidate_links(nodes, layers, len(terminals), neighbours, 60, 250.0, slope)
+    new = _candidate_links(nodes, layers, len(terminals), LinkRule(neighbours, 60, 250.0, slope))
     assert np.array_equal(old, new)
     indptr, indices, length, times = reference_links(city, nodes, old, 5.0, limits)
     assert np.array_equal(net.nodes_xyz, nodes)
@@ -70,9 +74,11 @@ def test_reduced_network_is_the_full_network_on_the_kept_nodes():
     terminals = terminals[:4]
     limits = KinematicLimits.from_uav(UavModel())
     ids = [f"t{k}" for k in range(len(terminals))]
-    common = dict(neighbours=12, terminal_neighbours=60, radius_m=250.0, edge_spacing_m=0.0)
-    full = build_network(city, terminals, ids, limits, **common)
-    reduced = build_network(city, terminals, ids, limits, detail_radius_m=150.0, **common)
+    common = NetworkSettings(neighbours=12, terminal_neighbours=60, radius_m=250.0,
+                             edge_spacing_m=0.0)
+    full = build_network(city, terminals, ids, limits, common)
+    reduced = build_network(city, terminals, ids, limits,
+                            dataclasses.replace(common, detail_radius_m=150.0))
     points, rank = layered_points(city, 5.0, 2.0, 10.0, 10.0, 0.0)
     n_exits = full.n_nodes - len(terminals) - len(points)
     is_roof = np.concatenate([np.zeros(len(terminals), bool), rank == 0, np.ones(n_exits, bool)])
@@ -105,11 +111,9 @@ def test_reduced_network_is_the_full_network_on_the_kept_nodes():
 
 def test_detail_radius_is_a_checked_setting_in_the_cache_key(virtual_scenario):
     """``detail_radius_m``: refused below 0, written to the scenario, part of the key."""
-    import dataclasses
-
     from mctp.errors import InputError
     from mctp.geometry.legs.geometry_cache import geometry_key
-    from mctp.scenario.definition import NetworkSettings, scenario_to_dict
+    from mctp.scenario.definition import scenario_to_dict
 
     with pytest.raises(InputError, match="detail_radius_m"):
         NetworkSettings(detail_radius_m=-1.0)
@@ -131,8 +135,8 @@ def test_same_links_on_one_thread_or_two(monkeypatch):
     built = []
     for workers in (1, 2):
         monkeypatch.setattr(network, "build_workers", lambda w=workers: w)
-        built.append(build_network(city, terminals, ids, limits, neighbours=10,
-                                   terminal_neighbours=40, radius_m=200.0))
+        built.append(build_network(city, terminals, ids, limits, NetworkSettings(
+            edge_spacing_m=0.0, neighbours=10, terminal_neighbours=40, radius_m=200.0)))
     for name in ("nodes_xyz", "indptr", "indices", "length_m", "time_s"):
         assert np.array_equal(getattr(built[0], name), getattr(built[1], name))
 
@@ -156,12 +160,13 @@ def test_shared_queries_and_pipeline_give_the_reference_pairs(monkeypatch):
     layers = layer_index(nodes[:, 2], 10.0, 10.0)
     args = (nodes, layers, len(terminals), 12, 60, 250.0, 0.3)
     expected = candidate_links(*args)
+    rule = LinkRule(*args[3:])
     monkeypatch.setattr(network, "TASK_QUERIES", 37)
     monkeypatch.setattr(network, "LOOKAHEAD_BYTES", 1)  # two stages ahead
     never = threading.Event()  # the kernels "still loading": every compiled step deferred
     with ThreadPoolExecutor(2) as pool:
         for kwargs in ({}, {"sites": sites}, {"ready": never}, {"sites": sites, "pool": pool}):
-            first, second = network._candidate_pairs(*args, **kwargs)
+            first, second = network._candidate_pairs(*args[:3], rule, **kwargs)
             assert np.array_equal(np.column_stack([first, second]), expected), kwargs
 
 
@@ -176,8 +181,9 @@ def test_warm_kernels_load_what_the_build_calls():
     city, terminals = _small_case(7)
     warm_kernels()
     build_network(city, terminals, [f"t{k}" for k in range(len(terminals))],
-                  KinematicLimits.from_uav(UavModel()), neighbours=8, terminal_neighbours=20,
-                  radius_m=200.0, detail_radius_m=150.0)
+                  KinematicLimits.from_uav(UavModel()),
+                  NetworkSettings(edge_spacing_m=0.0, neighbours=8, terminal_neighbours=20,
+                                  radius_m=200.0, detail_radius_m=150.0))
     for kernel in (network_kernels.query_pairs, network_kernels.unique_pairs,
                    network_kernels.pairs_to_csr, network_kernels.csr_link_costs,
                    prism_clearance.grid_pairs_clear):
@@ -221,7 +227,8 @@ def test_other_sector_counts_give_the_reference_pairs(sectors):
     points, _ = layered_points(city, 5.0, 2.0, 10.0, 10.0, 0.0)
     nodes = np.concatenate([terminals, points, rooftop_exit_points(city, terminals, 7.0)])
     args = (nodes, layer_index(nodes[:, 2], 10.0, 10.0), len(terminals), 12, 60, 250.0, 0.3)
-    assert np.array_equal(_candidate_links(*args, sectors=sectors),
+    rule = LinkRule(*args[3:], sectors=sectors)
+    assert np.array_equal(_candidate_links(*args[:3], rule),
                           candidate_links(*args, sectors=sectors))
 
 

@@ -75,7 +75,7 @@ def test_shortest_via_segment_matches_sampling():
 def test_polish_altitudes_lowers_time_and_stays_clear(virtual_scenario):
     """Height polishing of a stepped route over open ground spreads its descent."""
     from mctp.geometry.flight.kinematics import KinematicLimits
-    from mctp.geometry.routes.route_refine import polish_altitudes, polyline_time
+    from mctp.geometry.routes.route_refine import Speeds, polish_altitudes, polyline_time
     from mctp.geometry.routes.routing import RouteRefiner
 
     limits = KinematicLimits.from_uav(virtual_scenario.uav)
@@ -88,7 +88,7 @@ def test_polish_altitudes_lowers_time_and_stays_clear(virtual_scenario):
     before = polyline_time(route, limits.v_horizontal, limits.v_up, limits.v_down)
     polished = route.copy()
     lim = (limits.v_horizontal, limits.v_up, limits.v_down)
-    while polish_altitudes(polished, *refiner._prisms, 5.0, *lim):
+    while polish_altitudes(polished, refiner._cells, refiner._prisms, Speeds(*lim)):
         pass
     after = polyline_time(polished, *lim)
     assert after < before - 1.0
