@@ -23,6 +23,7 @@ infinite curvature.
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -201,14 +202,24 @@ def _spaced_positions(length: float, first_step: float, growth: float, max_step:
     return positions
 
 
-@njit(cache=True, error_model="numpy")
-def _assemble_path(points: np.ndarray, tangent_request: np.ndarray, arc_step: float,
-                   first_step: float, growth: float, max_step: float) -> tuple:
-    """Sample the route with an arc of the requested tangent length at each corner.
+#: A route's segments and the arc at each of its points (:func:`_corner_arcs`).
+_Corners = namedtuple("_Corners", ["directions", "lengths", "tangent_lengths", "turn",
+                                   "radius", "inward"])
 
-    Returns ``xyz, s, tangents, curvature, normals, tangent_lengths, arc_first,
-    arc_last``; ``arc_first[c]`` and ``arc_last[c]`` are the indices of the samples where
-    the arc at route point ``c`` meets its segments (-1 without an arc).
+#: The samples of a path, filled by :func:`_sample_straight` and :func:`_sample_arc`.
+_Samples = namedtuple("_Samples", ["xyz", "s", "tangents", "curvature", "normals"])
+
+
+@njit(cache=True, error_model="numpy")
+def _corner_arcs(points: np.ndarray, tangent_request: np.ndarray) -> _Corners:
+    """The route's segments, and at each corner the arc of the requested tangent length.
+
+    ``directions`` (k - 1, 3) and ``lengths`` (k - 1,) are the segments' unit vectors and
+    lengths; per route point, ``tangent_lengths`` is its arc's tangent length (0: no
+    arc, at the ends, at a near reversal and where none is requested; else at most half
+    of each adjacent segment), ``turn`` the turn of the route there, ``radius`` the arc's
+    radius and ``inward`` the unit normal where the arc starts, towards its centre (set
+    only where there is an arc).
     """
     k = points.shape[0]
     segments = max(k - 1, 0)
@@ -225,13 +236,9 @@ def _assemble_path(points: np.ndarray, tangent_request: np.ndarray, arc_step: fl
     tangent_lengths = np.empty(k)
     turn = np.empty(k)
     radius = np.empty(k)
-    inward = np.empty((k, 3))  # unit normal where the arc starts, towards its centre
-    arc_counts = np.empty(k, dtype=np.int64)
-    arc_first = np.empty(k, dtype=np.int64)
-    arc_last = np.empty(k, dtype=np.int64)
+    inward = np.empty((k, 3))
     for c in range(k):
         tangent_lengths[c] = turn[c] = radius[c] = 0.0
-        arc_counts[c] = arc_first[c] = arc_last[c] = -1
     for c in range(1, k - 1):
         cosine = 0.0
         for axis in range(3):
@@ -249,14 +256,29 @@ def _assemble_path(points: np.ndarray, tangent_request: np.ndarray, arc_step: fl
             across = math.sqrt(across)
             for axis in range(3):
                 inward[c, axis] /= across
+    return _Corners(directions, lengths, tangent_lengths, turn, radius, inward)
 
-    # Count the samples: a straight has none when arcs meet on it, else both ends and
-    # positions spaced inwards from each; an arc likewise, its spacing capped by the
-    # largest turn of the tangent.
+
+@njit(cache=True, error_model="numpy")
+def _sample_counts(corners: _Corners, arc_step: float, first_step: float, growth: float,
+                   max_step: float) -> tuple:
+    """How many samples each straight and each arc gets, and all of them.
+
+    A straight has none when arcs meet on it, else both ends and positions spaced
+    inwards from each (:func:`_spaced_count`); an arc likewise, its spacing capped by the
+    largest turn of the tangent. Returns ``straights`` (the straights' lengths),
+    ``straight_counts``, ``arc_counts`` (-1 without an arc), ``arc_max_step`` (the arcs'
+    largest spacing) and the number of samples.
+    """
+    lengths, tangent_lengths = corners.lengths, corners.tangent_lengths
+    radius, turn = corners.radius, corners.turn
+    k = tangent_lengths.shape[0]
+    segments = lengths.shape[0]
     n = 0 if k > 1 else 1
     straight_counts = np.empty(segments, dtype=np.int64)
     straights = np.empty(segments)
     arc_max_step = np.empty(k)
+    arc_counts = np.full(k, -1, dtype=np.int64)
     for j in range(segments):
         straights[j] = max(lengths[j] - tangent_lengths[j] - tangent_lengths[j + 1], 0.0)
         straight_counts[j] = 0
@@ -270,75 +292,108 @@ def _assemble_path(points: np.ndarray, tangent_request: np.ndarray, arc_step: fl
                                                                    arc_max_step[c]),
                                           growth, arc_max_step[c])
             n += arc_counts[c]
+    return straights, straight_counts, arc_counts, arc_max_step, n
 
-    xyz = np.empty((n, 3))
-    s = np.empty(n)
-    tangents = np.empty((n, 3))
-    curvature = np.empty(n)
-    normals = np.empty((n, 3))
-    for i in range(n):
-        curvature[i] = 0.0
+
+@njit(cache=True, error_model="numpy")
+def _sample_straight(samples: _Samples, index: int, s_now: float, positions: np.ndarray,
+                     points: np.ndarray, j: int, corners: _Corners) -> None:
+    """Write the samples of segment ``j``'s straight at ``positions`` along it, from
+    sample ``index`` on; ``s_now`` is the arc length where the straight starts."""
+    xyz, s, tangents, curvature = samples.xyz, samples.s, samples.tangents, samples.curvature
+    directions, tangent_lengths = corners.directions, corners.tangent_lengths
+    k = points.shape[0]
+    count = positions.shape[0]
+    for q in range(count):
+        s[index + q] = s_now + positions[q]
         for axis in range(3):
-            normals[i, axis] = 0.0
+            xyz[index + q, axis] = (points[j, axis] + (tangent_lengths[j]
+                                                       + positions[q])
+                                    * directions[j, axis])
+            tangents[index + q, axis] = directions[j, axis]
+    if tangent_lengths[j + 1] == 0.0:  # ends on a route point: hit it exactly
+        for axis in range(3):
+            xyz[index + count - 1, axis] = points[j + 1, axis]
+    # A sharp corner at either end is a stop.
+    if j > 0 and tangent_lengths[j] == 0.0:
+        curvature[index] = math.inf
+    if j + 1 < k - 1 and tangent_lengths[j + 1] == 0.0:
+        curvature[index + count - 1] = math.inf
+
+
+@njit(cache=True, error_model="numpy")
+def _sample_arc(samples: _Samples, index: int, s_now: float, positions: np.ndarray,
+                points: np.ndarray, c: int, corners: _Corners) -> None:
+    """Write the samples of the arc at route point ``c`` at ``positions`` along it, from
+    sample ``index`` on; ``s_now`` is the arc length where the arc starts."""
+    incoming_direction = corners.directions[c - 1]
+    tangent_length, inward = corners.tangent_lengths[c], corners.inward[c]
+    radius, turn = corners.radius[c], corners.turn[c]
+    arc_length = radius * turn
+    for q in range(positions.shape[0]):
+        # The last position is exactly arc_length, so s matches where the arc ends.
+        angle = turn * (positions[q] / arc_length)
+        cosine = math.cos(angle)
+        sine = math.sin(angle)
+        # The offset from the arc start along it and towards the centre, with
+        # 1 - cos written as 2 sin^2(angle / 2) to stay exact on huge radii.
+        along = radius * sine
+        across = 2.0 * radius * math.sin(0.5 * angle) ** 2
+        samples.s[index] = s_now + positions[q]
+        samples.curvature[index] = 1.0 / radius
+        for axis in range(3):
+            incoming = incoming_direction[axis]
+            corner_start = points[c, axis] - tangent_length * incoming
+            samples.xyz[index, axis] = corner_start + along * incoming + across * inward[axis]
+            samples.tangents[index, axis] = sine * inward[axis] + cosine * incoming
+            samples.normals[index, axis] = cosine * inward[axis] - sine * incoming
+        index += 1
+
+
+@njit(cache=True, error_model="numpy")
+def _assemble_path(points: np.ndarray, tangent_request: np.ndarray, arc_step: float,
+                   first_step: float, growth: float, max_step: float) -> tuple:
+    """Sample the route with an arc of the requested tangent length at each corner.
+
+    Returns ``xyz, s, tangents, curvature, normals, tangent_lengths, arc_first,
+    arc_last``; ``arc_first[c]`` and ``arc_last[c]`` are the indices of the samples where
+    the arc at route point ``c`` meets its segments (-1 without an arc).
+    """
+    k = points.shape[0]
+    corners = _corner_arcs(points, tangent_request)
+    tangent_lengths = corners.tangent_lengths
+    straights, straight_counts, arc_counts, arc_max_step, n = _sample_counts(
+        corners, arc_step, first_step, growth, max_step)
+    samples = _Samples(np.empty((n, 3)), np.empty(n), np.empty((n, 3)), np.zeros(n),
+                       np.zeros((n, 3)))
+    arc_first = np.full(k, -1, dtype=np.int64)
+    arc_last = np.full(k, -1, dtype=np.int64)
     if k == 1:
-        s[0] = 0.0
+        samples.s[0] = 0.0
         for axis in range(3):
-            xyz[0, axis] = points[0, axis]
-            tangents[0, axis] = 1.0 if axis == 0 else 0.0
-        return xyz, s, tangents, curvature, normals, tangent_lengths, arc_first, arc_last
-
+            samples.xyz[0, axis] = points[0, axis]
+            samples.tangents[0, axis] = 1.0 if axis == 0 else 0.0
     index = 0
     s_now = 0.0
-    for j in range(segments):
-        count = straight_counts[j]
-        if count > 0:
-            straight = straights[j]
-            positions = _spaced_positions(straight, first_step, growth, max_step, count)
-            for q in range(count):
-                s[index + q] = s_now + positions[q]
-                for axis in range(3):
-                    xyz[index + q, axis] = (points[j, axis] + (tangent_lengths[j]
-                                                               + positions[q])
-                                            * directions[j, axis])
-                    tangents[index + q, axis] = directions[j, axis]
-            if tangent_lengths[j + 1] == 0.0:  # ends on a route point: hit it exactly
-                for axis in range(3):
-                    xyz[index + count - 1, axis] = points[j + 1, axis]
-            # A sharp corner at either end is a stop.
-            if j > 0 and tangent_lengths[j] == 0.0:
-                curvature[index] = math.inf
-            if j + 1 < k - 1 and tangent_lengths[j + 1] == 0.0:
-                curvature[index + count - 1] = math.inf
-            index += count
-            s_now += straight
+    for j in range(k - 1):
+        if straight_counts[j] > 0:
+            positions = _spaced_positions(straights[j], first_step, growth, max_step,
+                                          straight_counts[j])
+            _sample_straight(samples, index, s_now, positions, points, j, corners)
+            index += straight_counts[j]
+            s_now += straights[j]
         c = j + 1
         if c < k - 1 and tangent_lengths[c] > 0.0:
             arc_first[c] = index
-            count = arc_counts[c]
-            arc_length = radius[c] * turn[c]
+            arc_length = corners.radius[c] * corners.turn[c]
             positions = _spaced_positions(arc_length, min(first_step, arc_max_step[c]),
-                                          growth, arc_max_step[c], count)
-            for q in range(count):
-                # The last position is exactly arc_length, so s matches s_now below.
-                angle = turn[c] * (positions[q] / arc_length)
-                cosine = math.cos(angle)
-                sine = math.sin(angle)
-                # The offset from the arc start along it and towards the centre, with
-                # 1 - cos written as 2 sin^2(angle / 2) to stay exact on huge radii.
-                along = radius[c] * sine
-                across = 2.0 * radius[c] * math.sin(0.5 * angle) ** 2
-                s[index] = s_now + positions[q]
-                curvature[index] = 1.0 / radius[c]
-                for axis in range(3):
-                    incoming = directions[j, axis]
-                    corner_start = points[c, axis] - tangent_lengths[c] * incoming
-                    xyz[index, axis] = corner_start + along * incoming + across * inward[c, axis]
-                    tangents[index, axis] = sine * inward[c, axis] + cosine * incoming
-                    normals[index, axis] = cosine * inward[c, axis] - sine * incoming
-                index += 1
+                                          growth, arc_max_step[c], arc_counts[c])
+            _sample_arc(samples, index, s_now, positions, points, c, corners)
+            index += arc_counts[c]
             arc_last[c] = index - 1
             s_now += arc_length
-    return xyz, s, tangents, curvature, normals, tangent_lengths, arc_first, arc_last
+    return (samples.xyz, samples.s, samples.tangents, samples.curvature, samples.normals,
+            tangent_lengths, arc_first, arc_last)
 
 
 @njit(cache=True, error_model="numpy")
