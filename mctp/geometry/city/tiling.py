@@ -1,9 +1,9 @@
 """Large test cities made by tiling a city: copies side by side, offset by its extent.
 
-Issue 11's large-city target (a 31,000-building city) is Helsinki's OSM extract (489
-buildings, 1.21 km x 1.87 km with its bounds' padding) tiled 8 x 8: copy ``(i, j)`` is
-the city shifted by ``i`` times the width and ``j`` times the height of its bounds, so
-the tiles abut and the result covers ``nx * ny`` times the area (145 km2).
+A real city's extract tiled ``nx`` x ``ny`` gives a large city with real street
+patterns (the large-city benchmark tiles Helsinki's OSM extract): copy ``(i, j)`` is the
+city shifted by ``i`` times the width and ``j`` times the height of its bounds, so the
+tiles abut and the result covers ``nx * ny`` times the area.
 """
 
 from __future__ import annotations

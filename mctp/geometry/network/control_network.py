@@ -22,8 +22,8 @@ compiled kernels load (:func:`warm_kernels`) while the KD-tree queries run (rows
 same position share a query; :func:`_pipelined`), then the per-query steps
 (:mod:`mctp.geometry.network.network_kernels`), the clearance tests
 (:meth:`mctp.geometry.prism_clearance.PrismIndex.pairs_clear`) and the link costs in
-chunks. The links are those of the one-query-per-row numpy build it replaced, on any
-number of threads (``tests/geometry/network/test_network_build.py``).
+chunks. The links are those of a plain one-query-per-row numpy build (the tests'
+reference, ``tests/geometry/network/network_reference.py``), on any number of threads.
 
 For large cities ``detail_radius_m > 0`` keeps only the nodes of :func:`detail_mask`
 (all near the terminals; far from them the roof rings and the points above the
@@ -619,9 +619,9 @@ def detail_mask(nodes: np.ndarray, is_roof: np.ndarray, n_terminals: int,
     The terminals and every node within ``detail_radius_m`` (horizontally) of a terminal;
     farther away, each building's roof-clearance ring (``is_roof``) and the nodes at or
     above ``floor_z``. Far from the terminals routes fly over the roofs and around the
-    tall buildings (in the full network 96% of the nodes that routes between terminals
-    use more than 300 m from every terminal are roof-clearance points, on Helsinki
-    tiled 3 x 3), so the corners on the layers below the roofscape are left out.
+    tall buildings (in the full network nearly all the nodes that routes between
+    terminals use far from every terminal are roof-clearance points), so the corners on
+    the layers below the roofscape are left out.
     """
     if detail_radius_m <= 0 or n_terminals == 0:
         return None
@@ -663,8 +663,8 @@ def warm_kernels(first: threading.Event | None = None) -> None:
     """Load the build's compiled kernels: each called once on tiny input of the types the
     build passes, so the cached machine code is what loads (no city is touched).
 
-    numba's first call in a process also sets up its compiler (about 0.4 s of Python,
-    holding the GIL); the build runs this on a pool thread once the nodes are made, so
+    numba's first call in a process also sets up its compiler (Python work that holds
+    the GIL); the build runs this on a pool thread once the nodes are made, so
     that it overlaps the KD-tree queries (which release the GIL). Run alongside the node
     making it would share the GIL with it, each waiting on the other's switch interval at
     every numpy and shapely call, and the queries would start later. ``first`` is set

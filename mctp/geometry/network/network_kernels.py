@@ -31,7 +31,7 @@ def sector_pairs(xy, rows, targets, dist, hit, sectors):
     over ``xy[targets]`` (nearest first; ``hit == len(targets)`` where none). A column is
     valid when finite and farther than 1e-9; its sector is ``floor((atan2(dy, dx) + pi)
     / (2 pi) * sectors)`` (at most ``sectors - 1``) of its offset ``(dx, dy)``, the same
-    arithmetic as the numpy build's.
+    arithmetic as the tests' numpy reference build.
     """
     r, k = dist.shape
     out_a = np.empty(r * min(k, sectors), dtype=np.int32)
@@ -158,7 +158,7 @@ def csr_link_costs(nodes, indptr, indices, v_horizontal, v_up, v_down, r0, r1, l
     """Length and minimum flight time of the directed CSR links of rows ``r0 .. r1 - 1``,
     written into ``length`` and ``times`` (a thread each over disjoint rows).
 
-    The arithmetic of the numpy build: ``sqrt((dx^2 + dy^2) + dz^2)`` and
+    The arithmetic of the tests' numpy reference build: ``sqrt((dx^2 + dy^2) + dz^2)`` and
     ``max(hypot(dx, dy) / v_h, dz / v_up if dz > 0 else -dz / v_down)``
     (:func:`mctp.geometry.flight.kinematics.min_link_time`).
     """

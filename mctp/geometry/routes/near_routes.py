@@ -20,9 +20,8 @@ from mctp.geometry.network.control_network import ControlNetwork
 #: The first limit of a leg search is this factor times the straight-line bound of the
 #: farthest leg it must reach, plus :data:`FIRST_LIMIT_PLUS_S` (route times exceed the
 #: bound by about 1% + 1.5 s on the real-scale city; a search that falls short is run
-#: again at twice the limit). On the real-scale city with 200 tasks no search of sparse
-#: flight data falls short at 1.05 and 3 s, and the searches cover about 25% less than
-#: at 1.15 and 5 s.
+#: again at twice the limit). Tight enough that the searches cover little beyond the
+#: legs, loose enough that hardly any falls short.
 FIRST_LIMIT_FACTOR = 1.05
 #: See :data:`FIRST_LIMIT_FACTOR`.
 FIRST_LIMIT_PLUS_S = 3.0

@@ -1,8 +1,7 @@
-"""The control network's link generation as it was before the compiled rewrite (issue 11).
+"""The control network's link generation in plain numpy, one KD-tree query per row.
 
-A plain numpy copy kept as the oracle of ``tests/geometry/network/test_network_build.py``: the
-compiled candidate generation and CSR assembly of :mod:`mctp.geometry.network.control_network`
-must give
+The oracle of ``tests/geometry/network/test_network_build.py``: the compiled candidate
+generation and CSR assembly of :mod:`mctp.geometry.network.control_network` must give
 exactly these links, in this order, with these lengths and times.
 """
 

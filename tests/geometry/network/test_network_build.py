@@ -1,4 +1,4 @@
-"""The compiled network build gives the links of the numpy build it replaced, exactly."""
+"""The compiled network build gives the links of the plain numpy reference build, exactly."""
 
 from __future__ import annotations
 

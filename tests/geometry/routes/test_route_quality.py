@@ -12,7 +12,7 @@ from mctp.geometry.network.control_network import denser_settings, merge_network
 
 
 def test_routes_within_two_percent_of_denser_reference(virtual_scenario, virtual_network):
-    """Every terminal pair's route time is within 2% of a 4x denser network's (issue 2)."""
+    """Every terminal pair's route time is within 2% of a 4x denser network's."""
     dense_scenario = dataclasses.replace(
         virtual_scenario, network=denser_settings(virtual_scenario.network))
     reference = merge_networks(virtual_network, network_for(dense_scenario))
