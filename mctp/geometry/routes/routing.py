@@ -42,9 +42,107 @@ ALTERNATIVE_VERTICAL_WEIGHT = 0.6
 REFINE_ABOVE_BOUND = 1.01
 
 
+class _LinkMatrices:
+    """The link matrices that route searches run on, each made when first asked for.
+
+    ``time_s``: the links weighted by their times; ``alternative``: by the alternative
+    weights (:func:`_alternative_matrix`); ``to`` and ``alternative_to``: the same on the
+    reversed links, for backwards searches. A cache: it fills as searches ask.
+    """
+
+    def __init__(self, network: ControlNetwork) -> None:
+        self.network = network
+        self._made: dict = {}
+
+    def __call__(self, name: str):
+        """The link matrix ``name``, made once."""
+        cache = self._made
+        if name not in cache:
+            if name in ("to", "alternative_to"):  # the reversed links
+                # one transpose of the links' positions serves both weights: the two
+                # matrices share their index arrays (as the forward ones do)
+                if "reversed_order" not in cache:
+                    links = self("time_s")
+                    order = sp.csr_matrix((np.arange(links.nnz, dtype=np.float64),
+                                           links.indices, links.indptr),
+                                          shape=links.shape).T.tocsr()
+                    cache["reversed_order"] = order
+                order = cache["reversed_order"]
+                forward = self("time_s" if name == "to" else "alternative")
+                cache[name] = sp.csr_matrix((forward.data[order.data.astype(np.int64)],
+                                             order.indices, order.indptr),
+                                            shape=forward.shape)
+            else:
+                cache[name] = (_alternative_matrix(self.network) if name == "alternative"
+                               else self.network.matrix(name))
+        return cache[name]
+
+
+class _GrowingAlternatives:
+    """Each source's search of the alternative routes, cut just beyond the slowest route
+    asked for from it so far and run again (at least twice as far) for a slower one.
+
+    The alternative routes of a table that stores none and cuts no search at a source's
+    limit. A cache: it fills as routes are asked for.
+    """
+
+    def __init__(self, matrices: _LinkMatrices) -> None:
+        self.matrices = matrices
+        self._rows: dict = {}  # source: (limit, predecessors)
+
+    def predecessors(self, source: int, time_s: float) -> np.ndarray:
+        """Predecessors of the alternative routes from ``source``, searched at least as far
+        as ``time_s``, the time of the (network) route asked for.
+
+        Alternative weights never exceed link times, so the search can stop at the
+        network route's time: short legs explore a small ball only.
+        """
+        need = time_s * (1.0 + 1e-9) + 1e-9
+        limit, pred = self._rows.get(source, (-1.0, None))
+        if limit < need:
+            limit = max(need, 2.0 * limit)
+            _, pred = dijkstra(self.matrices("alternative"), directed=True, indices=source,
+                               return_predecessors=True, limit=limit)
+            self._rows[source] = (limit, pred.astype(np.int32))
+            pred = self._rows[source][1]
+        return pred
+
+
+class _RouteLookups:
+    """The look-ups that :class:`RouteTable` and :class:`OnDemandRoutes` share, from each
+    one's ``network``, :meth:`time` and :meth:`route_nodes`."""
+
+    def node_path(self, source: int, target: int) -> np.ndarray:
+        """Node indices of the route from terminal ``source`` to node ``target``."""
+        return self.route_nodes(source, target)[0]
+
+    def _walk_forward(self, succ: np.ndarray, source: int, target: int,
+                      time_s: float | None = None) -> np.ndarray:
+        """The path from ``source`` along the successors of a backwards search
+        (``time_s``: the route's time, when known)."""
+        if not math.isfinite(self.time(source, target) if time_s is None else time_s):
+            raise ValueError(f"no route from terminal {source} to node {target}")
+        return walk_forward(succ, int(source), int(target))
+
+    def _walk(self, pred: np.ndarray, source: int, target: int,
+              time_s: float | None = None) -> np.ndarray:
+        if not math.isfinite(self.time(source, target) if time_s is None else time_s):
+            raise ValueError(f"no route from terminal {source} to node {target}")
+        return walk_back(pred, int(source), int(target))
+
+    def route_xyz(self, source: int, target: int) -> np.ndarray:
+        """``(m, 3)`` polyline of the route from terminal ``source`` to node ``target``."""
+        return self.network.nodes_xyz[self.node_path(source, target)]
+
+    def route_length_m(self, source: int, target: int) -> float:
+        """Length of the route polyline."""
+        xyz = self.route_xyz(source, target)
+        return float(np.linalg.norm(np.diff(xyz, axis=0), axis=1).sum())
+
+
 @dataclass(frozen=True)
-class RouteTable:
-    """Shortest-time routes from every terminal to every node.
+class RouteTable(_RouteLookups):
+    """Shortest-time routes from every terminal to every node, all searched up front.
 
     Parameters
     ----------
@@ -58,27 +156,8 @@ class RouteTable:
         ``(t, n)`` predecessors of the *alternative* routes (``None``: searched per
         source when first asked, as far as needed, see :meth:`alternative_node_path`).
 
-    ``time_s`` and ``predecessors`` are ``None`` in a table made by :meth:`on_demand`,
-    which runs each source's Dijkstra when a route from it is first asked for (and keeps
-    the last :data:`ON_DEMAND_ROWS` searches).
-    source_limit_s
-        On-demand tables only: ``(t,)`` time limit of each source's search (``inf``: the
-        whole network; ``None``: all ``inf``). A route to a target within the limit comes
-        from the search cut at the limit, any other from a search cut just beyond the
-        target (:meth:`search_limit`), so every route is a function of its source and
-        target alone, wherever and whenever it is asked for.
-    line_bound_s
-        On-demand tables only: ``(t, t)`` straight-line bound of the route times
-        (:func:`mctp.geometry.routes.near_routes.straight_time_s`), where searches beyond a
-        source's limit start.
-    target_limit_s
-        On-demand tables only, ``None`` or ``(t,)``: a route *into* terminal ``j`` with a
-        finite ``target_limit_s[j]`` comes from a search backwards from ``j`` (on the
-        reversed links) cut at that limit, as :attr:`source_limit_s` does forwards (cut
-        just beyond the source when it lies beyond, :meth:`target_search_limit`). Sparse
-        flight data routes the legs into stations so: one search per station serves
-        every task that returns to it, where a search from each task would have to
-        reach as far as its nearest stations.
+    The arrays are read-only. The other kind of table, :class:`OnDemandRoutes` (made by
+    :meth:`on_demand`), searches each source when a route from it is first asked for.
 
     Notes
     -----
@@ -89,20 +168,28 @@ class RouteTable:
     """
 
     network: ControlNetwork
-    time_s: np.ndarray | None
-    predecessors: np.ndarray | None
+    time_s: np.ndarray
+    predecessors: np.ndarray
     alternative_predecessors: np.ndarray | None = None
-    source_limit_s: np.ndarray | None = field(default=None, repr=False, compare=False)
-    line_bound_s: np.ndarray | None = field(default=None, repr=False, compare=False)
-    target_limit_s: np.ndarray | None = field(default=None, repr=False, compare=False)
-    _alternative_rows: dict = field(default_factory=dict, repr=False, compare=False)
-    _rows: OrderedDict = field(default_factory=OrderedDict, repr=False, compare=False)
-    _limits: dict = field(default_factory=dict, repr=False, compare=False)
+    #: The alternative routes' searches when none are stored (a cache, else ``None``).
+    _alternatives: _GrowingAlternatives | None = field(init=False, default=None, repr=False,
+                                                       compare=False)
+
+    #: No search of a dense table is cut at a terminal's limit, none runs backwards: it
+    #: answers as an :class:`OnDemandRoutes` made without limits.
+    source_limit_s = None
+    #: See :attr:`source_limit_s`.
+    target_limit_s = None
+    #: See :attr:`source_limit_s`.
+    line_bound_s = None
 
     def __post_init__(self) -> None:
         for name in ("time_s", "predecessors", "alternative_predecessors"):
             if getattr(self, name) is not None:
                 getattr(self, name).setflags(write=False)
+        if self.alternative_predecessors is None:
+            object.__setattr__(self, "_alternatives",
+                               _GrowingAlternatives(_LinkMatrices(self.network)))
 
     @classmethod
     def compute(cls, network: ControlNetwork, alternatives: bool = False,
@@ -124,18 +211,104 @@ class RouteTable:
             _, alt = _dijkstra(_alternative_matrix(network), sources, workers)
         return cls(network, times, pred, alt)
 
-    @classmethod
-    def on_demand(cls, network: ControlNetwork, source_limit_s: np.ndarray | None = None,
+    @staticmethod
+    def on_demand(network: ControlNetwork, source_limit_s: np.ndarray | None = None,
                   line_bound_s: np.ndarray | None = None,
-                  target_limit_s: np.ndarray | None = None) -> RouteTable:
-        """A table that runs each source's Dijkstra when a route from it is first asked
-        (cut at ``source_limit_s[source]`` for the targets within it; routes into a
-        terminal with a finite ``target_limit_s`` searched backwards from it; see the
-        class)."""
-        limits = None if source_limit_s is None else np.array(source_limit_s, dtype=float)
-        into = None if target_limit_s is None else np.array(target_limit_s, dtype=float)
-        return cls(network, None, None, source_limit_s=limits, line_bound_s=line_bound_s,
-                   target_limit_s=into)
+                  target_limit_s: np.ndarray | None = None) -> OnDemandRoutes:
+        """An :class:`OnDemandRoutes` on ``network``, with these limits (see it)."""
+        return OnDemandRoutes(network, source_limit_s, line_bound_s, target_limit_s)
+
+    def backwards(self, target: int) -> bool:
+        """Whether routes into terminal ``target`` are searched backwards (never here)."""
+        return False
+
+    def within_source_limit(self, source: int, target: int) -> bool:
+        """Whether the route to ``target`` comes from ``source``'s own search (always)."""
+        return True
+
+    def row(self, source: int, target: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Route times and predecessors from terminal ``source`` to every node."""
+        return self.time_s[source], self.predecessors[source]
+
+    def time(self, source: int, target: int) -> float:
+        """Shortest route time from terminal ``source`` to node ``target``."""
+        return float(self.time_s[source][target])
+
+    def route_nodes(self, source: int, target: int) -> tuple[np.ndarray, float]:
+        """:meth:`node_path` and :meth:`time` of the route, from one look-up."""
+        times, pred = self.row(source, target)
+        t = float(times[target])
+        return self._walk(pred, source, target, t), t
+
+    def alternative_node_path(self, source: int, target: int) -> np.ndarray:
+        """Node indices of the alternative route from terminal ``source`` to ``target``."""
+        if self.alternative_predecessors is not None:
+            return self._walk(self.alternative_predecessors[source], source, target)
+        return self._walk(self._alternatives.predecessors(source, self.time(source, target)),
+                          source, target)
+
+    def prepare(self) -> None:
+        """Make the link matrix that the alternative searches use now, if any (before
+        forking workers: they share it instead of each making its own)."""
+        if self._alternatives is not None:
+            self._alternatives.matrices("alternative")
+
+    @property
+    def terminal_time_s(self) -> np.ndarray:
+        """``(t, t)`` route times between terminals (``inf`` where unreachable)."""
+        return self.time_s[:, : self.network.n_terminals]
+
+
+class OnDemandRoutes(_RouteLookups):
+    """Shortest-time routes from the terminals, each source searched when a route from it
+    is first asked for (Dijkstra, as far as the route needs).
+
+    Parameters
+    ----------
+    network
+        The network the routes run on.
+    source_limit_s
+        ``(t,)`` time limit of each source's search (``inf``: the whole network; ``None``:
+        all ``inf``). A route to a target within the limit comes from the search cut at
+        the limit, any other from a search cut just beyond the target
+        (:meth:`search_limit`), so every route is a function of its source and target
+        alone, wherever and whenever it is asked for.
+    line_bound_s
+        ``(t, t)`` straight-line bound of the route times
+        (:func:`mctp.geometry.routes.near_routes.straight_time_s`), where searches beyond a
+        source's limit start.
+    target_limit_s
+        ``None`` or ``(t,)``: a route *into* terminal ``j`` with a finite
+        ``target_limit_s[j]`` comes from a search backwards from ``j`` (on the reversed
+        links) cut at that limit, as :attr:`source_limit_s` does forwards (cut just beyond
+        the source when it lies beyond, :meth:`target_search_limit`). Sparse flight data
+        routes the legs into stations so: one search per station serves every task that
+        returns to it, where a search from each task would have to reach as far as its
+        nearest stations.
+
+    The limits are copied; their owner may raise them (sparse flight data writes the
+    limits its searches found back). The table keeps the last :data:`ON_DEMAND_ROWS`
+    searches, the limit each route was searched with and the link matrices: caches that
+    fill as routes are asked for, and that change no answer. Alternative routes are as
+    in :class:`RouteTable`.
+    """
+
+    #: An on-demand table stores no alternative routes: they are searched when asked for.
+    alternative_predecessors = None
+
+    def __init__(self, network: ControlNetwork, source_limit_s: np.ndarray | None = None,
+                 line_bound_s: np.ndarray | None = None,
+                 target_limit_s: np.ndarray | None = None) -> None:
+        self.network = network
+        self.source_limit_s = (None if source_limit_s is None
+                               else np.array(source_limit_s, dtype=float))
+        self.line_bound_s = line_bound_s
+        self.target_limit_s = (None if target_limit_s is None
+                               else np.array(target_limit_s, dtype=float))
+        self._matrix = _LinkMatrices(network)
+        self._rows: OrderedDict = OrderedDict()  # the kept searches, least recently used first
+        self._limits: dict = {}  # the search limit of each route asked for
+        self._alternatives = _GrowingAlternatives(self._matrix)
 
     def backwards(self, target: int) -> bool:
         """Whether routes into terminal ``target`` are searched backwards from it."""
@@ -208,7 +381,7 @@ class RouteTable:
 
     def search(self, source: int, limit: float = math.inf) -> tuple[np.ndarray, np.ndarray]:
         """Route times and predecessors from terminal ``source``, searched up to ``limit``
-        (``inf`` beyond it); on-demand tables keep the last :data:`ON_DEMAND_ROWS`."""
+        (``inf`` beyond it); the table keeps the last :data:`ON_DEMAND_ROWS`."""
         key = (int(source), float(limit))
         found = self._recall(key)
         if found is None:
@@ -266,29 +439,6 @@ class RouteTable:
         for name in names:
             self._matrix(name)
 
-    def _matrix(self, name: str):
-        """The link matrix weighted by ``name`` (``time_s`` or ``alternative``), made once."""
-        cache = self._alternative_rows
-        if name not in cache:
-            if name in ("to", "alternative_to"):  # the reversed links
-                # one transpose of the links' positions serves both weights: the two
-                # matrices share their index arrays (as the forward ones do)
-                if "reversed_order" not in cache:
-                    links = self._matrix("time_s")
-                    order = sp.csr_matrix((np.arange(links.nnz, dtype=np.float64),
-                                           links.indices, links.indptr),
-                                          shape=links.shape).T.tocsr()
-                    cache["reversed_order"] = order
-                order = cache["reversed_order"]
-                forward = self._matrix("time_s" if name == "to" else "alternative")
-                cache[name] = sp.csr_matrix((forward.data[order.data.astype(np.int64)],
-                                             order.indices, order.indptr),
-                                            shape=forward.shape)
-            else:
-                cache[name] = (_alternative_matrix(self.network) if name == "alternative"
-                               else self.network.matrix(name))
-        return cache[name]
-
     def _recall(self, key: tuple):
         rows = self._rows
         if key in rows:
@@ -308,8 +458,7 @@ class RouteTable:
         self._rows.pop((int(terminal), float(limit), *(("to",) if backwards else ())), None)
 
     def forget(self, terminal: int, backwards: bool = False) -> None:
-        """Drop the searches kept from ``terminal`` (``backwards``: to it) (on-demand
-        tables)."""
+        """Drop the searches kept from ``terminal`` (``backwards``: to it)."""
         for key in [key for key in self._rows
                     if key[0] == terminal and ("to" in key[2:]) == backwards]:
             del self._rows[key]
@@ -425,7 +574,7 @@ class RouteTable:
 
     def within_source_limit(self, source: int, target: int) -> bool:
         """Whether the route to ``target`` comes from ``source``'s own search (always, but
-        in an on-demand table with source limits, for targets beyond the limit)."""
+        with source limits for targets beyond the limit; backwards likewise)."""
         if self.backwards(target):
             return self.target_search_limit(source, target) == float(
                 self.target_limit_s[target])
@@ -434,10 +583,8 @@ class RouteTable:
         return self.search_limit(source, target) == float(self.source_limit_s[source])
 
     def row(self, source: int, target: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Route times and predecessors from terminal ``source`` to every node (on-demand
-        tables: of the search that serves ``target``, see the class)."""
-        if self.time_s is not None:
-            return self.time_s[source], self.predecessors[source]
+        """Route times and predecessors from terminal ``source`` to every node, of the
+        search that serves ``target`` (see the class; ``None``: the full search)."""
         if target is None:
             return self.search(source, math.inf)
         return self._route_row(source, target, self.search_limit(source, target), False)
@@ -455,8 +602,6 @@ class RouteTable:
 
     def alternative_node_path(self, source: int, target: int) -> np.ndarray:
         """Node indices of the alternative route from terminal ``source`` to ``target``."""
-        if self.alternative_predecessors is not None:
-            return self._walk(self.alternative_predecessors[source], source, target)
         if self.backwards(target):
             key = (int(target), float(self.target_search_limit(source, target)), "to",
                    "alternative")
@@ -471,27 +616,8 @@ class RouteTable:
             if pred is None:
                 pred = self._alternative_search(key, int(target), self.time(source, target))
             return self._walk(pred, source, target)
-        # alternative weights never exceed link times, so the search can stop at the
-        # network route's time: short legs explore a small ball only
-        need = self.time(source, target) * (1.0 + 1e-9) + 1e-9
-        cache = self._alternative_rows
-        limit, pred = cache.get(source, (-1.0, None))
-        if limit < need:
-            limit = max(need, 2.0 * limit)
-            _, pred = dijkstra(self._matrix("alternative"), directed=True, indices=source,
-                               return_predecessors=True, limit=limit)
-            cache[source] = (limit, pred.astype(np.int32))
-            pred = cache[source][1]
-        return self._walk(pred, source, target)
-
-    @property
-    def terminal_time_s(self) -> np.ndarray:
-        """``(t, t)`` route times between terminals (``inf`` where unreachable)."""
-        return self.time_s[:, : self.network.n_terminals]
-
-    def node_path(self, source: int, target: int) -> np.ndarray:
-        """Node indices of the route from terminal ``source`` to node ``target``."""
-        return self.route_nodes(source, target)[0]
+        return self._walk(self._alternatives.predecessors(source, self.time(source, target)),
+                          source, target)
 
     def route_nodes(self, source: int, target: int) -> tuple[np.ndarray, float]:
         """:meth:`node_path` and :meth:`time` of the route, from one look-up."""
@@ -503,29 +629,6 @@ class RouteTable:
         t = float(times[target])
         return self._walk(pred, source, target, t), t
 
-    def _walk_forward(self, succ: np.ndarray, source: int, target: int,
-                      time_s: float | None = None) -> np.ndarray:
-        """The path from ``source`` along the successors of a backwards search
-        (``time_s``: the route's time, when known)."""
-        if not math.isfinite(self.time(source, target) if time_s is None else time_s):
-            raise ValueError(f"no route from terminal {source} to node {target}")
-        return walk_forward(succ, int(source), int(target))
-
-    def _walk(self, pred: np.ndarray, source: int, target: int,
-              time_s: float | None = None) -> np.ndarray:
-        if not math.isfinite(self.time(source, target) if time_s is None else time_s):
-            raise ValueError(f"no route from terminal {source} to node {target}")
-        return walk_back(pred, int(source), int(target))
-
-    def route_xyz(self, source: int, target: int) -> np.ndarray:
-        """``(m, 3)`` polyline of the route from terminal ``source`` to node ``target``."""
-        return self.network.nodes_xyz[self.node_path(source, target)]
-
-    def route_length_m(self, source: int, target: int) -> float:
-        """Length of the route polyline."""
-        xyz = self.route_xyz(source, target)
-        return float(np.linalg.norm(np.diff(xyz, axis=0), axis=1).sum())
-
 
 def _per_terminal(terminals, limit) -> list[tuple[int, float]]:
     """``(terminal, limit)`` pairs: ``limit`` one for all ``terminals``, or one each."""
@@ -535,16 +638,16 @@ def _per_terminal(terminals, limit) -> list[tuple[int, float]]:
     return [(k, float(x)) for k, x in zip(terminals, limit, strict=True)]
 
 
-#: Searches an on-demand :class:`RouteTable` keeps (the least recently used go first).
+#: Searches an :class:`OnDemandRoutes` keeps (the least recently used go first).
 ON_DEMAND_ROWS = 64
 
-#: The tags of the keys :meth:`RouteTable.probe` keeps its searches under (by
+#: The tags of the keys :meth:`OnDemandRoutes.probe` keeps its searches under (by
 #: ``backwards``).
 _PROBE_TAGS = {False: ("probe",), True: ("to", "probe")}
 
 #: A route beyond its source's limit is searched up to this factor times its
 #: straight-line bound plus :data:`ON_DEMAND_LIMIT_PLUS_S` (rounded up, see
-#: :meth:`RouteTable.search_limit`); route times exceed the bound by about 1% + 1.5 s
+#: :meth:`OnDemandRoutes.search_limit`); route times exceed the bound by about 1% + 1.5 s
 #: on the real-scale city (as :data:`mctp.geometry.routes.near_routes.FIRST_LIMIT_FACTOR`).
 ON_DEMAND_LIMIT_FACTOR = 1.05
 #: See :data:`ON_DEMAND_LIMIT_FACTOR`.
@@ -809,8 +912,8 @@ def _ring_edges(xy: np.ndarray, ring: np.ndarray) -> np.ndarray:
     return np.column_stack([xy, xy[following]])[keep]
 
 
-def best_route(routes: RouteTable, source: int, target: int, segments_clear, limits,
-               refiner: RouteRefiner | None = None, alternative: bool | None = None
+def best_route(routes: RouteTable | OnDemandRoutes, source: int, target: int, segments_clear,
+               limits, refiner: RouteRefiner | None = None, alternative: bool | None = None
                ) -> tuple[np.ndarray, float]:
     """The polyline to fly from ``source`` to ``target`` and its speed-limit time.
 
@@ -834,7 +937,7 @@ def best_route(routes: RouteTable, source: int, target: int, segments_clear, lim
         Refines the chosen polyline (``None``: no refinement).
     alternative
         Consider the alternative route too (``None``: unless the route is searched beyond
-        its source's limit, :meth:`RouteTable.within_source_limit`: a leg far beyond the
+        its source's limit, :meth:`OnDemandRoutes.within_source_limit`: a leg far beyond the
         nearest ones, built on demand, then costs one search instead of two).
     """
     return flown_route(routes, source, target, segments_clear, limits, refiner,
@@ -844,9 +947,9 @@ def best_route(routes: RouteTable, source: int, target: int, segments_clear, lim
 _ENDS = np.array([0, -1])
 
 
-def flown_route(routes: RouteTable, source: int, target: int, segments_clear, limits,
-                refiner: RouteRefiner | None = None, alternative: bool | None = None
-                ) -> tuple[np.ndarray, float, float]:
+def flown_route(routes: RouteTable | OnDemandRoutes, source: int, target: int,
+                segments_clear, limits, refiner: RouteRefiner | None = None,
+                alternative: bool | None = None) -> tuple[np.ndarray, float, float]:
     """:func:`best_route` and the speed-limit time of the polyline it returns
     (``polyline_time_s``, or with a refiner ``refiner.time``; :func:`best_route`'s time
     is the network route's own when that is kept)."""

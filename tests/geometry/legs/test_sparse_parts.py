@@ -13,7 +13,7 @@ from mctp.geometry.flight.kinematics import KinematicLimits
 from mctp.geometry.flight.trajectory import Trajectory
 from mctp.geometry.legs.leg_store import PackedLegs
 from mctp.geometry.routes.near_routes import check_connected, straight_time_s
-from mctp.geometry.routes.routing import RouteTable
+from mctp.geometry.routes.routing import OnDemandRoutes, RouteTable
 
 
 def test_routes_searched_backwards_are_shortest_and_flyable(virtual_scenario,
@@ -103,7 +103,7 @@ def test_cut_searches_keep_the_routes_they_reach(virtual_network):
     cut = RouteTable.on_demand(virtual_network, np.full(t, np.inf))
     for back in (False, True):
         for alternative in (False, True):
-            many = (RouteTable.search_many_to if back else RouteTable.search_many)
+            many = (OnDemandRoutes.search_many_to if back else OnDemandRoutes.search_many)
             many(full, terminals, 60.0, alternative=alternative)
             many(cut, terminals, 60.0, alternative=alternative, cut=25.0)
             for k in terminals:
