@@ -35,11 +35,21 @@ corner): the speed there is zero.
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numba import njit
+
+#: The drone's acceleration limits as the compiled passes take them (m/s^2): the largest
+#: specific thrust, gravity and the largest downward acceleration.
+_Thrust = namedtuple("_Thrust", ["thrust", "gravity", "max_down"])
+
+#: The samples as the compiled passes take them: the intervals' lengths ``ds``
+#: (n - 1,) and, per sample, the unit tangent's and the unit normal's vertical parts and
+#: the curvature that loads the thrust (n,).
+_Constraints = namedtuple("_Constraints", ["ds", "tangent_z", "normal_z", "curvature"])
 
 _LIMIT_FIELDS = ("v_horizontal", "v_up", "v_down", "mass_kg", "thrust_min_n", "thrust_max_n")
 
@@ -277,9 +287,9 @@ def _path_constraints(s: np.ndarray, tangents: np.ndarray, curvature: np.ndarray
 
 
 @njit(cache=True, error_model="numpy")
-def _max_lateral(tangent_z: float, normal_z: float, thrust: float, gravity: float,
-                 max_down: float) -> float:
+def _max_lateral(tangent_z: float, normal_z: float, drone: _Thrust) -> float:
     """Largest ``y = b kappa`` for which some tangential acceleration is feasible."""
+    thrust, gravity, max_down = drone
     centre_a = -gravity * tangent_z
     centre_y = -gravity * normal_z
     radius = math.sqrt(thrust * thrust - gravity * gravity * (1.0 - tangent_z * tangent_z
@@ -305,8 +315,7 @@ def _max_lateral(tangent_z: float, normal_z: float, thrust: float, gravity: floa
 
 @njit(cache=True, error_model="numpy")
 def _reach(known: float, double_ds: float, curvature: float, tangent_z: float,
-           normal_z: float, limit: float, thrust: float, gravity: float,
-           max_down: float) -> float:
+           normal_z: float, limit: float, drone: _Thrust) -> float:
     """Largest squared speed ``b`` at the far end of an interval, given ``known`` at the other.
 
     Forward, the interval's acceleration ``a = (b - known) / (2 ds)`` may not exceed the
@@ -317,6 +326,7 @@ def _reach(known: float, double_ds: float, curvature: float, tangent_z: float,
     answer is where it leaves the part of the plane left of the feasible set (the thrust
     disk and the vertical half-plane), capped at ``limit``, the lateral and speed limit.
     """
+    thrust, gravity, max_down = drone
     best = limit
     centre_a = -gravity * tangent_z
     centre_y = -gravity * normal_z
@@ -343,12 +353,13 @@ def _reach(known: float, double_ds: float, curvature: float, tangent_z: float,
 
 @njit(cache=True, error_model="numpy")
 def _step_from(known: float, double_ds: float, curvature: float, tangent_z: float,
-               normal_z: float, thrust: float, gravity: float, max_down: float) -> float:
+               normal_z: float, drone: _Thrust) -> float:
     """Squared speed after an interval at the largest acceleration feasible at its start.
 
     ``known + 2 ds a_max(known)``; pass ``-tangent_z`` for the backward direction (then
     the result is ``known - 2 ds a_min(known)``).
     """
+    thrust, gravity, max_down = drone
     lateral = curvature * known + gravity * normal_z
     room = (thrust * thrust - gravity * gravity * (1.0 - tangent_z * tangent_z
                                                    - normal_z * normal_z)
@@ -361,8 +372,7 @@ def _step_from(known: float, double_ds: float, curvature: float, tangent_z: floa
 
 @njit(cache=True, error_model="numpy")
 def _explicit_reach(known: float, reached: float, double_ds: float, curvature: float,
-                    tangent_z: float, normal_z: float, thrust: float, gravity: float,
-                    max_down: float) -> float:
+                    tangent_z: float, normal_z: float, drone: _Thrust) -> float:
     """Largest :func:`_step_from` over starting values up to ``known`` (``reached``: the
     step from ``known`` itself, which the caller has).
 
@@ -371,7 +381,7 @@ def _explicit_reach(known: float, reached: float, double_ds: float, curvature: f
     best start keeps the bound monotone in ``known``, so the passes stay exact and
     stable.  The step is concave in the start value: golden-section search.
     """
-    args = (double_ds, curvature, tangent_z, normal_z, thrust, gravity, max_down)
+    args = (double_ds, curvature, tangent_z, normal_z, drone)
     nudge = 1e-7 * (1.0 + known)
     if known <= nudge or _step_from(known - nudge, *args) <= reached:
         return reached
@@ -394,51 +404,47 @@ def _explicit_reach(known: float, reached: float, double_ds: float, curvature: f
 
 
 @njit(cache=True, error_model="numpy")
-def _forward_bound(known: float, limit: float, i: int, ds: np.ndarray, tangent_z: np.ndarray,
-                   normal_z: np.ndarray, curvature: np.ndarray, thrust: float,
-                   gravity: float, max_down: float) -> float:
+def _forward_bound(known: float, limit: float, i: int, path: _Constraints,
+                   drone: _Thrust) -> float:
     """Bound on ``b_{i+1}`` given ``b_i = known``: both ends of interval ``i`` checked.
 
     :func:`_explicit_reach` is never below the plain step from ``known``
     (:func:`_step_from`): when the far end's bound is not above that step, it is the
     answer, and the search for the best start is skipped (the same bound, sooner).
     """
+    ds, tangent_z, normal_z, curvature = path
     double_ds = 2.0 * ds[i]
     implicit = _reach(known, double_ds, curvature[i + 1], tangent_z[i + 1], normal_z[i + 1],
-                      limit, thrust, gravity, max_down)
-    step = _step_from(known, double_ds, curvature[i], tangent_z[i], normal_z[i], thrust,
-                      gravity, max_down)
+                      limit, drone)
+    step = _step_from(known, double_ds, curvature[i], tangent_z[i], normal_z[i], drone)
     if implicit <= step:
         return max(implicit, 0.0)
     bound = min(implicit, _explicit_reach(known, step, double_ds, curvature[i], tangent_z[i],
-                                          normal_z[i], thrust, gravity, max_down))
+                                          normal_z[i], drone))
     return max(bound, 0.0)
 
 
 @njit(cache=True, error_model="numpy")
-def _backward_bound(known: float, limit: float, i: int, ds: np.ndarray,
-                    tangent_z: np.ndarray, normal_z: np.ndarray, curvature: np.ndarray,
-                    thrust: float, gravity: float, max_down: float) -> float:
+def _backward_bound(known: float, limit: float, i: int, path: _Constraints,
+                    drone: _Thrust) -> float:
     """Bound on ``b_i`` given ``b_{i+1} = known``: both ends of interval ``i`` checked
     (the search skipped as in :func:`_forward_bound`)."""
+    ds, tangent_z, normal_z, curvature = path
     double_ds = 2.0 * ds[i]
     implicit = _reach(known, double_ds, curvature[i], -tangent_z[i], normal_z[i], limit,
-                      thrust, gravity, max_down)
+                      drone)
     step = _step_from(known, double_ds, curvature[i + 1], -tangent_z[i + 1],
-                      normal_z[i + 1], thrust, gravity, max_down)
+                      normal_z[i + 1], drone)
     if implicit <= step:
         return max(implicit, 0.0)
     bound = min(implicit, _explicit_reach(known, step, double_ds, curvature[i + 1],
-                                          -tangent_z[i + 1], normal_z[i + 1], thrust,
-                                          gravity, max_down))
+                                          -tangent_z[i + 1], normal_z[i + 1], drone))
     return max(bound, 0.0)
 
 
 @njit(cache=True, error_model="numpy")
-def _forward_backward(ds: np.ndarray, tangent_z: np.ndarray, normal_z: np.ndarray,
-                      curvature: np.ndarray, cap_sq: np.ndarray, thrust: float,
-                      gravity: float, max_down: float, start_sq: float,
-                      end_sq: float) -> tuple[np.ndarray, np.ndarray]:
+def _forward_backward(path: _Constraints, cap_sq: np.ndarray, drone: _Thrust,
+                      start_sq: float, end_sq: float) -> tuple[np.ndarray, np.ndarray]:
     """Time-optimal squared speeds and sample times (see the module docstring).
 
     From the limit curve, a forward pass lowers each squared speed to what the one before
@@ -446,21 +452,20 @@ def _forward_backward(ds: np.ndarray, tangent_z: np.ndarray, normal_z: np.ndarra
     keeps a bound that the optimum obeys, so the passes end at the optimum; another
     sweep runs only if the backward pass broke an interval's forward condition.
     """
+    ds, tangent_z, normal_z, curvature = path
     n = cap_sq.shape[0]
     squared = np.empty(n)
     for i in range(n):
         squared[i] = cap_sq[i]
         if curvature[i] > 0.0:
-            lateral = _max_lateral(tangent_z[i], normal_z[i], thrust, gravity, max_down)
+            lateral = _max_lateral(tangent_z[i], normal_z[i], drone)
             squared[i] = min(squared[i], max(lateral, 0.0) / curvature[i])
     squared[0] = min(squared[0], start_sq)
     squared[n - 1] = min(squared[n - 1], end_sq)
     for _ in range(50):
         for i in range(n - 1):
             if ds[i] > 0.0:
-                squared[i + 1] = _forward_bound(squared[i], squared[i + 1], i, ds,
-                                                tangent_z, normal_z, curvature, thrust,
-                                                gravity, max_down)
+                squared[i + 1] = _forward_bound(squared[i], squared[i + 1], i, path, drone)
             else:
                 squared[i + 1] = min(squared[i + 1], squared[i])
         broken = False
@@ -469,30 +474,25 @@ def _forward_backward(ds: np.ndarray, tangent_z: np.ndarray, normal_z: np.ndarra
                 squared[i] = min(squared[i], squared[i + 1])
                 continue
             top = squared[i]
-            lowered = _backward_bound(squared[i + 1], top, i, ds, tangent_z, normal_z,
-                                      curvature, thrust, gravity, max_down)
+            lowered = _backward_bound(squared[i + 1], top, i, path, drone)
             if lowered >= top:
                 continue
             squared[i] = lowered
             end = squared[i + 1]
-            if _forward_bound(lowered, end, i, ds, tangent_z, normal_z, curvature, thrust,
-                              gravity, max_down) >= end * (1.0 - 1e-12) - 1e-12:
+            if _forward_bound(lowered, end, i, path, drone) >= end * (1.0 - 1e-12) - 1e-12:
                 continue
             # Slowing at the start makes the end too fast to reach: alternating the two
             # bounds would creep down to where they agree, so bisect for that end speed.
             low, high = 0.0, end
             for _ in range(60):
                 middle = 0.5 * (low + high)
-                start = _backward_bound(middle, top, i, ds, tangent_z, normal_z, curvature,
-                                        thrust, gravity, max_down)
-                if _forward_bound(start, middle, i, ds, tangent_z, normal_z, curvature,
-                                  thrust, gravity, max_down) >= middle * (1.0 - 1e-12):
+                start = _backward_bound(middle, top, i, path, drone)
+                if _forward_bound(start, middle, i, path, drone) >= middle * (1.0 - 1e-12):
                     low = middle
                 else:
                     high = middle
             squared[i + 1] = low
-            squared[i] = _backward_bound(low, top, i, ds, tangent_z, normal_z, curvature,
-                                         thrust, gravity, max_down)
+            squared[i] = _backward_bound(low, top, i, path, drone)
             # The slower end may break the next interval's forward condition.
             broken = True
         if not broken:
@@ -519,14 +519,15 @@ _PROFILE_ERRORS = {
 
 @njit(cache=True, error_model="numpy")
 def _solve_profile(s: np.ndarray, tangents: np.ndarray, curvature: np.ndarray,
-                   normals: np.ndarray, v_horizontal: float, v_up: float, v_down: float,
-                   thrust: float, gravity: float, max_down: float, start_sq: float,
+                   normals: np.ndarray, speeds: tuple, drone: _Thrust, start_sq: float,
                    end_sq: float) -> tuple[np.ndarray, np.ndarray, int]:
     """Validate the samples, derive their constraints and run the forward-backward pass.
 
-    Returns the squared speeds, the sample times and an error code (0 when fine; the
-    others are the keys of ``_PROFILE_ERRORS``).
+    ``speeds`` are the speed limits ``v_horizontal, v_up, v_down``. Returns the squared
+    speeds, the sample times and an error code (0 when fine; the others are the keys of
+    ``_PROFILE_ERRORS``).
     """
+    v_horizontal, v_up, v_down = speeds
     n = s.shape[0]
     ds = np.empty(max(n - 1, 0))
     tangent_z = np.empty(n)
@@ -570,8 +571,8 @@ def _solve_profile(s: np.ndarray, tangents: np.ndarray, curvature: np.ndarray,
                 return empty, empty, 4
             normal_z[i] = nz / normal_length
             lateral_curvature[i] = kappa
-    squared, times = _forward_backward(ds, tangent_z, normal_z, lateral_curvature, cap_sq,
-                                       thrust, gravity, max_down, start_sq, end_sq)
+    squared, times = _forward_backward(_Constraints(ds, tangent_z, normal_z, lateral_curvature),
+                                       cap_sq, drone, start_sq, end_sq)
     if n > 0 and not math.isfinite(times[n - 1]):
         return empty, empty, 5
     return squared, times, 0
@@ -659,8 +660,8 @@ def squared_speeds_and_times(s: np.ndarray, tangents: np.ndarray, curvature: np.
     start = _check_boundary_speed("v_start", v_start)
     end = _check_boundary_speed("v_end", v_end)
     squared, times, error = _solve_profile(
-        s, tangents, curvature, normals, limits.v_horizontal, limits.v_up, limits.v_down,
-        limits.max_specific_thrust, limits.gravity, limits.max_down_acceleration,
+        s, tangents, curvature, normals, (limits.v_horizontal, limits.v_up, limits.v_down),
+        _Thrust(limits.max_specific_thrust, limits.gravity, limits.max_down_acceleration),
         start * start, end * end)
     if error:
         raise ValueError(f"speed profile: {_PROFILE_ERRORS[error]}")
