@@ -159,10 +159,11 @@ def _crosses_cell(px, py, qx, qy, x0, y0, x1, y1):
 
 
 @njit(cache=True, inline="always")
-def _hits_boxed(ax, ay, az, bx, by, bz, k, boxes, edges, offsets, roofs, margin):
+def _hits_boxed(ax, ay, az, bx, by, bz, k, prisms):
     """:func:`_hits` after a cheap rejection: the part of a->b below the raised roof must
-    meet building ``k``'s footprint box grown by the margin (``boxes``), else it keeps
-    the margin (every point within the margin of the footprint lies in that box)."""
+    meet building ``k``'s footprint box grown by the margin (``prisms.boxes``), else it
+    keeps the margin (every point within the margin of the footprint lies in that box)."""
+    boxes, edges, offsets, roofs, margin = prisms
     top = roofs[k] + margin
     if az > top and bz > top:
         return False
@@ -182,7 +183,7 @@ def _blocked(a, b, cells, prisms, stamp, tag, use_boxes, near, mark):
     ``use_boxes``). ``stamp[k] == tag`` marks building ``k`` as tested already."""
     ax, ay, az = a
     bx, by, bz = b
-    boxes, edges, offsets, roofs, margin = prisms
+    edges, offsets, roofs, margin = prisms.edges, prisms.offsets, prisms.roofs, prisms.margin
     grid, cell_start, cell_items = cells.grid, cells.cell_start, cells.cell_items
     gx, gy, cell = grid[0], grid[1], grid[2]
     nx, ny = int(grid[3]), int(grid[4])
@@ -206,8 +207,7 @@ def _blocked(a, b, cells, prisms, stamp, tag, use_boxes, near, mark):
                     continue
                 stamp[k] = tag
                 if use_boxes:
-                    if _hits_boxed(ax, ay, az, bx, by, bz, k, boxes, edges, offsets, roofs,
-                                   margin):
+                    if _hits_boxed(ax, ay, az, bx, by, bz, k, prisms):
                         return True
                 elif _hits(ax, ay, az, bx, by, bz, k, edges, offsets, roofs, margin):
                     return True
@@ -272,7 +272,7 @@ def grid_pairs_clear(xyz, first, second, lo, hi, out, cells, prisms):
     first does not change the answer.
     """
     grid, cell_start, cell_items, cell_top = cells
-    boxes, edges, offsets, roofs, margin = prisms
+    boxes, roofs, margin = prisms.boxes, prisms.roofs, prisms.margin
     gx, gy, cell = grid[0], grid[1], grid[2]
     nx, ny = int(grid[3]), int(grid[4])
     inv = 1.0 / cell
@@ -290,8 +290,7 @@ def grid_pairs_clear(xyz, first, second, lo, hi, out, cells, prisms):
             stamp[last] = s
             if (not (boxes[last, 0] > hix or boxes[last, 2] < lox or boxes[last, 1] > hiy
                      or boxes[last, 3] < loy or low > roofs[last] + margin)
-                    and _hits_boxed(ax, ay, az, bx, by, bz, last, boxes, edges, offsets,
-                                    roofs, margin)):
+                    and _hits_boxed(ax, ay, az, bx, by, bz, last, prisms)):
                 out[s] = False
                 continue
         i0 = max(_cell_index(lox, gx, cell, inv), 0)
@@ -328,8 +327,7 @@ def grid_pairs_clear(xyz, first, second, lo, hi, out, cells, prisms):
                     if stamp[k] == s:
                         continue
                     stamp[k] = s
-                    if _hits_boxed(ax, ay, az, bx, by, bz, k, boxes, edges, offsets, roofs,
-                                   margin):
+                    if _hits_boxed(ax, ay, az, bx, by, bz, k, prisms):
                         blocked = True
                         last = k
                         break
