@@ -209,8 +209,11 @@ _Corners = namedtuple("_Corners", ["directions", "lengths", "tangent_lengths", "
 #: The samples of a path, filled by :func:`_sample_straight` and :func:`_sample_arc`.
 _Samples = namedtuple("_Samples", ["xyz", "s", "tangents", "curvature", "normals"])
 
+# The steps of _assemble_path are inlined into it (inline="always"): each is called once,
+# and one compiled function compiles faster than five.
 
-@njit(cache=True, error_model="numpy")
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _corner_arcs(points: np.ndarray, tangent_request: np.ndarray) -> _Corners:
     """The route's segments, and at each corner the arc of the requested tangent length.
 
@@ -259,7 +262,7 @@ def _corner_arcs(points: np.ndarray, tangent_request: np.ndarray) -> _Corners:
     return _Corners(directions, lengths, tangent_lengths, turn, radius, inward)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _sample_counts(corners: _Corners, arc_step: float, first_step: float, growth: float,
                    max_step: float) -> tuple:
     """How many samples each straight and each arc gets, and all of them.
@@ -295,7 +298,7 @@ def _sample_counts(corners: _Corners, arc_step: float, first_step: float, growth
     return straights, straight_counts, arc_counts, arc_max_step, n
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _sample_straight(samples: _Samples, index: int, s_now: float, positions: np.ndarray,
                      points: np.ndarray, j: int, corners: _Corners) -> None:
     """Write the samples of segment ``j``'s straight at ``positions`` along it, from
@@ -321,7 +324,7 @@ def _sample_straight(samples: _Samples, index: int, s_now: float, positions: np.
         curvature[index + count - 1] = math.inf
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _sample_arc(samples: _Samples, index: int, s_now: float, positions: np.ndarray,
                 points: np.ndarray, c: int, corners: _Corners) -> None:
     """Write the samples of the arc at route point ``c`` at ``positions`` along it, from
