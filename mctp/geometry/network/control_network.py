@@ -557,11 +557,10 @@ def _candidate_pairs(nodes: np.ndarray, layers: np.ndarray, n_terminals: int, ru
     nodes among its ``4 x terminal_neighbours`` horizontally nearest that it can climb or
     descend to at no cost in time (``|dz| <= free_slope * dxy``, the free slope being the
     slower vertical speed over the horizontal one), and with all terminals within
-    ``radius_m``. Nearest
-    neighbours cluster around a point, so every node also pairs, on its own layer and on
-    the layer above, with the nearest node in each of ``sectors`` angular sectors among
-    its ``4 x neighbours`` nearest (direction links: long sight lines along streets,
-    which the nearest neighbours alone miss).
+    ``radius_m``. Nearest neighbours cluster around a point, so every node also pairs, on
+    its own layer and on the layer above, with the nearest node in each of ``sectors``
+    angular sectors among its ``4 x neighbours`` nearest (direction links: long sight
+    lines along streets, which the nearest neighbours alone miss).
 
     ``keep`` (a mask over the nodes; terminals must be kept) gives the pairs of the
     kept nodes among those of all nodes: the same queries over all nodes, made only from

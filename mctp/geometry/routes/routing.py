@@ -1,5 +1,9 @@
 """Shortest-time routes on the control network (one Dijkstra per source, scipy).
 
+Two tables hold them: a :class:`RouteTable` searches every terminal up front (dense
+flight data), an :class:`OnDemandRoutes` searches each source when a route from it is
+first asked for, cut at a time limit (sparse flight data).
+
 A network route visits control points on discrete altitude layers and at discrete points
 along the buildings' offset outlines. :func:`best_route` turns it into the polyline a
 drone flies: it also considers the route that a Dijkstra with discounted vertical costs
