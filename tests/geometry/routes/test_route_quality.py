@@ -12,7 +12,7 @@ from mctp.pipeline.geometry import lazy_flight_data_for, network_for
 
 
 def test_routes_within_two_percent_of_denser_reference(virtual_scenario, virtual_network):
-    """Every terminal pair's route time is within 2% of a 4x denser network's (issue 2)."""
+    """Every terminal pair's route time is within 2% of a 4x denser network's."""
     dense_scenario = dataclasses.replace(
         virtual_scenario, network=denser_settings(virtual_scenario.network))
     reference = merge_networks(virtual_network, network_for(dense_scenario))
@@ -75,7 +75,7 @@ def test_shortest_via_segment_matches_sampling():
 def test_polish_altitudes_lowers_time_and_stays_clear(virtual_scenario):
     """Height polishing of a stepped route over open ground spreads its descent."""
     from mctp.geometry.flight.kinematics import KinematicLimits
-    from mctp.geometry.routes.route_refine import polish_altitudes, polyline_time
+    from mctp.geometry.routes.route_refine import Speeds, polish_altitudes, polyline_time
     from mctp.geometry.routes.routing import RouteRefiner
 
     limits = KinematicLimits.from_uav(virtual_scenario.uav)
@@ -88,7 +88,7 @@ def test_polish_altitudes_lowers_time_and_stays_clear(virtual_scenario):
     before = polyline_time(route, limits.v_horizontal, limits.v_up, limits.v_down)
     polished = route.copy()
     lim = (limits.v_horizontal, limits.v_up, limits.v_down)
-    while polish_altitudes(polished, *refiner._prisms, 5.0, *lim):
+    while polish_altitudes(polished, refiner._cells, refiner._prisms, Speeds(*lim)):
         pass
     after = polyline_time(polished, *lim)
     assert after < before - 1.0
