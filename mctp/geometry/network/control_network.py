@@ -721,24 +721,6 @@ def build_network(city: City, terminals_xyz: np.ndarray, terminal_ids, limits: K
                               progress)
 
 
-#: The fields of :class:`~mctp.domain.types.NetworkSettings` in the order
-#: :func:`_build_network` takes them.
-_FIELD_ORDER = ("margin_m", "corner_offset_m", "layer_step_m", "min_altitude_m",
-                "edge_spacing_m", "neighbours", "terminal_neighbours", "radius_m",
-                "detail_radius_m")
-
-
-def _build_network(pool: ThreadPoolExecutor, start: float, city: City,
-                   terminals_xyz: np.ndarray, terminal_ids, limits: KinematicLimits,
-                   *fields) -> ControlNetwork:
-    """:func:`_build_on_pool` with the settings given one by one, as :func:`network_for`
-    passes them: the values of :data:`_FIELD_ORDER`, then ``progress``."""
-    *values, progress = fields
-    settings = NetworkSettings(**dict(zip(_FIELD_ORDER, values, strict=True)))
-    return _build_on_pool(pool, start, city, terminals_xyz, terminal_ids, limits, settings,
-                          progress)
-
-
 def _network_nodes(city: City, terminals_xyz: np.ndarray, settings: NetworkSettings
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """The nodes of the network (terminals first, then the layered corner points, then
@@ -821,12 +803,9 @@ def network_for(site, progress: bool = False) -> ControlNetwork:
 
     start = time.perf_counter()
     announce_compilation(KERNEL_MODULES, progress)
-    s = site.network
     with ThreadPoolExecutor(build_workers()) as pool:
-        return _build_network(
-            pool, start, site.city, site.terminal_xyz, site.terminal_ids, site.limits,
-            s.margin_m, s.corner_offset_m, s.layer_step_m, s.min_altitude_m, s.edge_spacing_m,
-            s.neighbours, s.terminal_neighbours, s.radius_m, s.detail_radius_m, progress)
+        return _build_on_pool(pool, start, site.city, site.terminal_xyz, site.terminal_ids,
+                              site.limits, site.network, progress)
 
 
 def denser_settings(settings):
