@@ -145,7 +145,7 @@ def calibrate(basis: np.ndarray, times: np.ndarray, distance: np.ndarray,
 class LegJob(NamedTuple):
     """Legs that one cut search serves: from ``terminal`` to each of ``others``, or with
     ``backwards`` from each of ``others`` into ``terminal`` (a search on the reversed
-    links, :meth:`mctp.geometry.routes.routing.RouteTable.search_to`); ``limit`` is where the
+    links, :meth:`mctp.geometry.routes.routing.OnDemandRoutes.search_to`); ``limit`` is where the
     search starts (:func:`search_jobs` doubles it until every leg is reached)."""
 
     terminal: int
@@ -295,7 +295,7 @@ def call_groups(cuts: list[float], limits: list[float]) -> list[list[int]]:
     """Searches (indices) run in one call each, cut at the farthest of their ``cuts``.
 
     A call may serve searches whose limits are all at least its cut (each then keeps the
-    routes of its own limit, :meth:`mctp.geometry.routes.routing.RouteTable.search_many`). The
+    routes of its own limit, :meth:`mctp.geometry.routes.routing.OnDemandRoutes.search_many`). The
     searches, ordered by cut, are split into runs that minimise the estimated cost:
     :data:`CALL_COST_NODES` per call and :data:`NODES_PER_CUT_S2` times the call's cut
     squared per search.
@@ -352,7 +352,7 @@ def search_jobs(table, jobs: list[LegJob]) -> list[float]:
     A job's first search is cut just beyond its farthest leg (:func:`first_cut_s`, on
     the ladder of :func:`cut_rung`, at most the rounded limit) and kept as the search at
     the rounded limit when it reaches every leg (the same routes,
-    :meth:`mctp.geometry.routes.routing.RouteTable.search_many`); else it runs in full. The
+    :meth:`mctp.geometry.routes.routing.OnDemandRoutes.search_many`); else it runs in full. The
     searches of one call are cut at the farthest of their cuts (at most each one's
     limit, so they keep the same routes), :func:`call_groups`: a scipy Dijkstra call
     costs as much whatever it reaches (it reads every link's weight,
@@ -396,9 +396,9 @@ def probe_pairs(table, pairs: list[tuple[int, int]]) -> None:
 
     Each leg's route comes from a search from its source (backwards: into its target)
     at a limit of a ladder that starts at the terminal's own limit
-    (:meth:`~mctp.geometry.routes.routing.RouteTable.search_limit`): one search may fall short
+    (:meth:`~mctp.geometry.routes.routing.OnDemandRoutes.search_limit`): one search may fall short
     and the next run further, and a far limit scans far more than the route needs.
-    Here each terminal gets one *probe* (:meth:`~mctp.geometry.routes.routing.RouteTable.probe`)
+    Here each terminal gets one *probe* (:meth:`~mctp.geometry.routes.routing.OnDemandRoutes.probe`)
     cut just beyond its legs (:func:`first_cut_s`'s margin on their straight-line
     bounds, on the ladder of :func:`cut_rung`, at most where the ladder starts), which
     tells every leg it reaches its route and limit without another search; the probes
@@ -433,7 +433,7 @@ def probe_alternatives(table, pairs: list[tuple[int, int]]) -> None:
     the legs ``pairs`` (those within their terminal's own limit and slower than
     :data:`~mctp.geometry.routes.routing.REFINE_ABOVE_BOUND` times their straight-line bound),
     run in few calls, each terminal's cut just beyond its slowest such route and kept as
-    the search at its limit (:meth:`~mctp.geometry.routes.routing.RouteTable.search_many`)."""
+    the search at its limit (:meth:`~mctp.geometry.routes.routing.OnDemandRoutes.search_many`)."""
     asked: dict = {}  # (backwards, terminal, limit) -> cut
     for k, j in pairs:
         if not table.within_source_limit(k, j):
