@@ -10,7 +10,8 @@ Runs each experiment config (default: ``experiments/paper_virtual.toml``,
 ``PYTHONPATH``, then matches runs by ``run_id`` against the reference folder and compares,
 per run: the record's status, objectives (F, f1..f4), conflicts before and after, the
 upper and lower levels' status and the lower gap; and the plan file's objective block,
-conflicts and every drone's visits (node, kind, arrive, work, hold, depart). Runtimes,
+conflicts and every drone's visits (node, kind, arrive, work, hold, depart); plans are
+read plain or gzip (:func:`mctp.support.input_files.load_json`). Runtimes,
 history seconds and the layout of ``stats`` are ignored. Floats agree when within
 ``1e-6`` relative (plans are written rounded to 1e-6 s). Prints one JSON object:
 ``{"runs", "matched", "identical", "differences": [...], "missing": [...]}``; exit code
@@ -26,6 +27,8 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
+
+from mctp.support.input_files import load_json
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIGS = ("experiments/paper_virtual.toml", "experiments/compare_lower.toml",
@@ -104,8 +107,8 @@ def main(argv: list[str] | None = None) -> int:
         found = [f"record.{k}: {a.get(k)} -> {b.get(k)}" for k in RECORD_KEYS
                  if not same(a.get(k), b.get(k))]
         if a.get("plan_file") and b.get("plan_file"):
-            found += compare_plans(json.loads((reference / a["plan_file"]).read_text()),
-                                   json.loads((out / b["plan_file"]).read_text()))
+            found += compare_plans(load_json(reference / a["plan_file"]),
+                                   load_json(out / b["plan_file"]))
         if found:
             differences.append({"run_id": run_id, "experiment": a["experiment"],
                                 "solver": a["solver"], "seed": a["seed"],

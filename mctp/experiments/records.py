@@ -1,5 +1,9 @@
 """Run records: one JSON line per finished run in ``runs.jsonl``, plans, ``results.csv``.
 
+Plans are compact (``plans/<run_id>.plan.json.gz``, see
+:func:`mctp.plans.plan_file.save_compact_plan`): the same document as ``mctp solve -o``
+writes, gzip of JSON without indentation, byte-for-byte reproducible.
+
 Every write is crash-safe: a record line is built whole and appended with one write,
 flush and fsync (a truncated last line, from a kill mid-write, is ignored on reading and
 cut off before the next append); plans and the CSV are written to a temporary file and
@@ -20,6 +24,8 @@ from mctp.errors import InputError
 RUNS_FILE = "runs.jsonl"
 RESULTS_FILE = "results.csv"
 PLANS_DIR = "plans"
+#: How a run's plan file is named: ``plans/<run_id>`` and this.
+PLAN_SUFFIX = ".plan.json.gz"
 
 #: Record fields in order; ``stats`` holds the wall-clock values.
 RECORD_FIELDS = (
@@ -84,7 +90,7 @@ def fill_from_schedule(record: dict, schedule) -> dict:
         feasible=stats.get("feasible"),
         conflicts_before=conflicts.get("before"), conflicts_after=conflicts.get("after"),
         lower_gap=lower.get("gap"),
-        plan_file=f"{PLANS_DIR}/{record['run_id']}.json",
+        plan_file=plan_file_name(record["run_id"]),
         history=[list(h) for h in upper.get("history") or []])
     for name in _OBJECTIVE_FIELDS:
         record[name] = objective.get(name)
@@ -172,10 +178,19 @@ def _replace_atomically(path: Path, write) -> None:
         raise
 
 
+def plan_file_name(run_id: str) -> str:
+    """Where a run's plan is written, relative to the experiment folder."""
+    return f"{PLANS_DIR}/{run_id}{PLAN_SUFFIX}"
+
+
 def write_plan(folder: str | Path, run_id: str, schedule) -> str:
-    """Write the schedule's ``mctp.plan/1`` file; return its path relative to ``folder``."""
-    relative = f"{PLANS_DIR}/{run_id}.json"
-    _replace_atomically(Path(folder) / relative, schedule.save)
+    """Write the schedule's compact ``mctp.plan/1`` file; return its path relative to
+    ``folder``."""
+    from mctp.plans.plan_file import save_compact_plan
+
+    relative = plan_file_name(run_id)
+    _replace_atomically(Path(folder) / relative,
+                        lambda tmp: save_compact_plan(schedule, tmp))
     return relative
 
 

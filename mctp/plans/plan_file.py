@@ -1,11 +1,17 @@
-"""The plan file (``mctp.plan/1`` JSON): reading one back into a :class:`Schedule`.
+"""The plan file (``mctp.plan/1`` JSON): reading one back into a :class:`Schedule`, and
+its compact form.
 
-Writing is :meth:`Schedule.save` (the document is :meth:`Schedule.to_json`). Reading
-checks every field and names the file and the entity in its one-line errors.
+Writing the indented file is :meth:`Schedule.save` (the document is
+:meth:`Schedule.to_json`); :func:`save_compact_plan` writes the same document as gzip of
+JSON without indentation (``.plan.json.gz``, what experiment runs keep). Reading takes
+either (gzip is told by its magic bytes), checks every field and names the file and the
+entity in its one-line errors.
 """
 
 from __future__ import annotations
 
+import gzip
+import json
 import math
 from pathlib import Path
 
@@ -15,9 +21,33 @@ from mctp.geometry.flight.trajectory import Trajectory
 from mctp.plans.schedule import PLAN_FORMAT, Schedule, UavSchedule, Visit
 from mctp.support.input_files import load_json
 
+#: The file name ending of a compact plan.
+COMPACT_PLAN_SUFFIX = ".plan.json.gz"
+
+
+def compact_plan_bytes(doc: dict) -> bytes:
+    """``doc`` as gzip of JSON without indentation; the same document always gives the same
+    bytes (header mtime 0, no file name, level 9; with the same zlib).
+
+    The JSON is :func:`json.dumps` with compact separators and otherwise the options of
+    the indented plan file (ASCII, ``NaN`` allowed), so both parse to the same document.
+    """
+    text = json.dumps(doc, separators=(",", ":"))
+    return gzip.compress(text.encode("utf-8"), compresslevel=9, mtime=0)
+
+
+def save_compact_plan(schedule: Schedule, path: str | Path) -> Path:
+    """Write ``schedule``'s ``mctp.plan/1`` document to ``path`` as a compact plan
+    (:func:`compact_plan_bytes`); return the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(compact_plan_bytes(schedule.to_json()))
+    return path
+
 
 def read_plan_file(path: str | Path) -> Schedule:
-    """Read a ``mctp.plan/1`` file; errors name the file and the entity."""
+    """Read a ``mctp.plan/1`` file, indented or compact; errors name the file and the
+    entity."""
     path = Path(path)
     where = path.name
     doc = load_json(path)
@@ -77,5 +107,6 @@ def read_plan_file(path: str | Path) -> Schedule:
                     scenario_fingerprint=fingerprint, scenario_parts=parts)
 
 
-#: The name it had before (kept: experiments, notebooks and the other commands use it).
+#: Another name of :func:`read_plan_file` (experiments, notebooks and the other commands
+#: use it).
 load_schedule = read_plan_file

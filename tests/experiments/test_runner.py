@@ -18,6 +18,7 @@ from mctp.cli import main
 from mctp.experiments.records import read_records
 from mctp.experiments.report import load_records, summary_table
 from mctp.scenario.definition import save_scenario
+from mctp.support.input_files import load_json
 
 GA = "params = { population = 20, generations = 5 }"
 
@@ -102,7 +103,8 @@ def test_workers_and_dask_give_identical_records(tiny_config, pool_dir, tmp_path
     assert pool == dask
     assert len({r["run_id"] for r in pool}) == 12
     for record in pool:
-        plan = json.loads((pool_dir / record["plan_file"]).read_text())
+        assert record["plan_file"] == f"plans/{record['run_id']}.plan.json.gz"
+        plan = load_json(pool_dir / record["plan_file"])
         assert plan["format"] == "mctp.plan/1" and plan["objective"]["F"] == record["F"]
         assert (pool_dir / record["scenario_file"]).is_file()
     assert (pool_dir / "config.toml").read_text() == tiny_config.read_text()

@@ -20,6 +20,7 @@ from mctp.cli import main
 from mctp.geometry.city.buildings import City
 from mctp.plans.plan_file import read_plan_file as load_schedule
 from mctp.scenario.definition import load_scenario
+from mctp.support.input_files import load_json
 from tests.cli_run import run
 
 START = "2026-12-16T09:00:00Z"
@@ -326,9 +327,9 @@ def test_deconflicted_paper_virtual_plan_placed_by_origin(capsys, tmp_path):
     root = Path(__file__).resolve().parents[2] / "results" / "paper"
     scenario = root / "scenarios" / "preset-paper-virtual-seed-7-q1-0.05-9cc909be" / \
         "scenario.toml"
-    plans = sorted((root / "plans").glob("*.json")) if root.exists() else []
-    plans = [p for p in plans if json.loads(p.read_text()).get("scenario") == "paper-virtual"
-             and json.loads(p.read_text())["lower"] != "none"]
+    plans = sorted((root / "plans").glob("*.plan.json.gz")) if root.exists() else []
+    plans = [p for p in plans if load_json(p).get("scenario") == "paper-virtual"
+             and load_json(p)["lower"] != "none"]
     if not scenario.exists() or not plans:
         pytest.skip("results/paper holds no deconflicted paper-virtual plan")
     code, _, err = run(capsys, "validate", scenario, plans[0])

@@ -9,6 +9,7 @@ import time
 
 import pytest
 
+from mctp.experiments.records import plan_file_name, write_plan
 from mctp.scenario.definition import save_scenario
 
 #: (label, q1, seeds) of the two cases, like the paper's Case 1 and Case 2.
@@ -36,7 +37,7 @@ def _record(run_id: str, label: str, seed: int, schedule, runtime_s: float) -> d
             "f2_distance_m": o["f2_distance_m"],
             "f3_makespan_s": o["f3_makespan_s"], "f4_hold_s": o["f4_hold_s"],
             "conflicts_before": c["before"], "conflicts_after": c["after"],
-            "lower_gap": low.get("gap"), "plan_file": f"plans/{run_id}.json",
+            "lower_gap": low.get("gap"), "plan_file": plan_file_name(run_id),
             "history": up["history"],
             "stats": {"runtime_s": runtime_s, "upper_runtime_s": up["runtime_s"],
                       "lower_runtime_s": low.get("runtime_s"),
@@ -59,7 +60,7 @@ def results_dir(tmp_path_factory, virtual_scenario, virtual_flight_data):
             t0 = time.perf_counter()
             schedule = solve(scenario, upper="deap", lower="highs", seed=seed, params=PARAMS,
                              time_limit_s=TIME_LIMIT_S, flight_data=virtual_flight_data)
-            schedule.save(out / "plans" / f"{run_id}.json")
+            write_plan(out, run_id, schedule)  # compact, as the runner writes it
             records.append(_record(run_id, label, seed, schedule, time.perf_counter() - t0))
     failed = dict(records[0], run_id="case1-milp-highs-3", solver="milp/highs", upper="milp",
                   status="error", error="milp: time limit with no plan", F=None,
