@@ -128,3 +128,40 @@ def test_results_readme_errors(tmp_path, results_dir, results_readme, capsys):
     assert "markers" in capsys.readouterr().err
     assert results_readme.main([str(tmp_path / "none"), "--readme", str(readme)]) == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def test_results_manifest(tmp_path, results_dir, records, results_readme, capsys):
+    """--manifest writes DIR/README.md: one row per run with its seed, F and plan, the
+    scenarios' fingerprints from the plans; a second run changes nothing."""
+    import shutil
+
+    from mctp.support.input_files import load_json
+
+    folder = tmp_path / "results"
+    shutil.copytree(results_dir, folder)
+    assert results_readme.main([str(folder), "--manifest"]) == 0
+    text = (folder / "README.md").read_text(encoding="utf-8")
+    assert results_readme.main([str(folder), "--manifest"]) == 0
+    assert (folder / "README.md").read_text(encoding="utf-8") == text
+    assert "unchanged" in capsys.readouterr().out
+    runs = {row[0]: row for row in _tables(text[text.index("## Runs"):])[0]}
+    assert set(runs) == {r["run_id"] for r in records}
+    for record in records:
+        row = runs[record["run_id"]]
+        assert row[4] == str(record["seed"]) and row[5] == record["status"]
+        if record["status"] == "ok":
+            assert row[6] == f"{record['F']:.6f}" and row[-1] == f"`{record['plan_file']}`"
+            fingerprint = load_json(folder / record["plan_file"])["scenario_fingerprint"]
+            assert f"| `{record['scenario_file']}` | {fingerprint} |" in text
+        else:
+            assert row[6] == "-" and row[-1] == "-"
+    assert "## Solver comparison" in text and "## Best plan of each case" in text
+
+
+@pytest.mark.parametrize("name", ["paper", "busy"])
+def test_committed_manifest_is_current(results_readme, name):
+    """results/NAME/README.md is what --manifest writes from the committed results."""
+    folder = SCRIPT.parents[1] / "results" / name
+    expected = results_readme.render_manifest(folder, f"results/{name}")
+    assert (folder / "README.md").read_text(encoding="utf-8") == expected
+
