@@ -81,9 +81,8 @@ def run_demo(output: str | Path, seed: int = 7, console=None) -> Path:
     console.print(f"figure -> {fig}")
     from mctp.solvers.upper.deap_ga import resolved_config
 
-    # the GA's local searches on both cores: the same plan (deap_ga.search_workers), and
-    # at the demo's 50 tasks 10.0-10.7 s of solve against 12.6-13.9 s on one thread (quiet
-    # 2-core machine; 40% more CPU seconds, which a run beside other work would not pay)
+    # the GA's local searches on two cores: the same plan (deap_ga.search_workers) sooner
+    # on an idle machine, for more CPU seconds in all
     schedule = solve(scenario, upper="deap", lower="highs", seed=seed, flight_data=data,
                      params={"workers": min(2, os.cpu_count() or 1)})
     plan_path = schedule.save(out / "plan.json")

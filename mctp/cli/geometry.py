@@ -77,7 +77,7 @@ def cmd_route(args: argparse.Namespace) -> int:
             raise InputError(f"{flag}: unknown terminal '{ident}' in {scenario.source}"
                              + closest_hint(ident, ids))
     k, j = ids.index(args.source), ids.index(args.target)
-    if not args.network and not args.no_cache:  # geometry cache (issue 11)
+    if not args.network and not args.no_cache:  # the on-disk geometry cache
         from mctp.geometry.legs.geometry_cache import cached_flight_data
         from mctp.geometry.routes.routing import best_route
 

@@ -109,7 +109,7 @@ def scenario_geometry(spec: RunSpec) -> tuple[object, object, float]:
 
         t0 = time.perf_counter()
         scenario = entry[0] if entry is not None else _base_scenario(spec)
-        data, _ = cached_flight_data(scenario)  # geometry cache (issue 11)
+        data, _ = cached_flight_data(scenario)  # the on-disk geometry cache
         _store(key, (scenario, data))
         return scenario, data, time.perf_counter() - t0
 

@@ -11,8 +11,8 @@ the standard's JSON shape::
      "time_end": {"value": ..., "format": "RFC3339"}}
 
 (the JSON that the ``uas_standards`` F3548 data model parses; plain dicts are written
-because building its objects for every vertex is ten times slower). A volume covers the stretch of
-trajectory flown in its time window: the outline is that stretch's ground track buffered
+because building its objects for every vertex is much slower). A volume covers the stretch
+of trajectory flown in its time window: the outline is that stretch's ground track buffered
 by ``a = separation / 2 - 0.5 m``; the altitude bounds are its height range padded by
 ``b`` (``vertical_separation / 2 - 0.5 m`` for the cylinder rule; for the sphere rule
 ``b = sqrt((s - 0.5)^2 - (s - 1)^2) / 2``, so that two volumes overlap in both only where

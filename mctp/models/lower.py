@@ -46,8 +46,8 @@ import numpy as np
 from mctp.errors import OutOfTimeError
 from mctp.support.frozen_arrays import read_only
 
-#: Leg pairs whose forbidden sets one step of a build with a deadline computes (about
-#: 0.3 s of work on busy-virtual's legs).
+#: Leg pairs whose forbidden sets one step of a build with a deadline computes (a
+#: fraction of a second of work on a busy city's legs, so the deadline is looked at often).
 PAIRS_PER_STEP = 500
 #: Strictness of every disjunction: a forbidden interval is closed, so the offset must
 #: stay this far outside it.

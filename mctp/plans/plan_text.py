@@ -1,8 +1,8 @@
 """The plan file's text: exactly ``json.dumps(doc, indent=INDENT)``, written fast.
 
 With an ``indent`` the standard library encodes in pure Python, item by item; a plan
-file is mostly trajectories (tens of thousands of numbers), which made writing one at
-200 tasks cost about 0.15 s. :func:`indented_json` gives the same text (the test suite
+file is mostly trajectories (tens of thousands of numbers), so that is slow.
+:func:`indented_json` gives the same text (the test suite
 compares them) by handing every container whose items are all scalars to the C encoder
 in one call, with the item separator that carries the next line's indentation, and
 laying out only the containers above those leaves itself.

@@ -230,7 +230,7 @@ def solver_records(stats: dict) -> tuple[dict, dict | None]:
     return upper, lower
 
 
-#: Names that moved out of this module, still importable from it.
+#: Names defined in other modules, importable from this one too.
 _MOVED = {"load_schedule": "mctp.plans.plan_file", "read_plan_file": "mctp.plans.plan_file",
           "StateTimeGraph": "mctp.plans.state_time",
           "state_time_graph": "mctp.plans.state_time", "GROUND": "mctp.plans.state_time",

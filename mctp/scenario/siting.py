@@ -6,20 +6,19 @@ its ``K`` nearest candidates, plus a catch-all variable priced at its ``(K+1)``-
 nearest distance; small instances (``auto`` up to :data:`DENSE_MAX_PAIRS` pairs) start
 at ``K`` = every candidate, the classic full MILP. (``method="dense"`` builds that
 full MILP with Pyomo instead, the independent reference formulation the tests compare
-with: the same sites on every built-in preset tried, 3-5 times slower, plus Pyomo's
-import, 0.5 s, which the demo paid.) That
-sparse problem is a relaxation of the full one, so its optimum is a lower bound; when
-the opened sites' true total distance equals it, the answer is proven optimal for the
-full problem, else ``K`` is doubled and the MILP solved again.
+with: the same sites on every built-in preset tried, but slower, and Pyomo's import is
+paid too.) The sparse problem is a relaxation of the full one, so its optimum is a
+lower bound; when the opened sites' true total distance equals it, the answer is
+proven optimal for the full problem, else ``K`` is doubled and the MILP solved again.
 
 The answer depends on the input alone, never on the machine's speed or load: each MILP
 stops at a deterministic work limit (:data:`MILP_NODE_LIMIT` branch-and-bound nodes,
 its incumbent returned with HiGHS's bound), a sparse MILP over more than
 :data:`MILP_MAX_PAIRS` demand-candidate pairs is not attempted (greedy sites instead,
 :func:`greedy_sites`), and the time limit is only a wall-clock backstop that a
-warning reports when it is hit. (With a 60 s limit alone, the real-scale preset's
-seed 3 at 200 tasks, a root LP of about 10 CPU s, got other stations on a loaded
-machine.)
+warning reports when it is hit. (A time limit alone would not do: a large instance's
+root LP alone can take seconds, so a busy machine would stop at another incumbent and
+open other stations.)
 """
 
 from __future__ import annotations
@@ -37,13 +36,14 @@ logger = logging.getLogger(__name__)
 #: demand-candidate pairs.
 DENSE_MAX_PAIRS = 20_000
 
-#: Branch-and-bound nodes of one MILP solve (a deterministic work limit; the real-scale
-#: preset's instances measured, 200 demands over 1,500 roofs, are proven at the root).
+#: Branch-and-bound nodes of one MILP solve (a deterministic work limit; instances of the
+#: real-scale preset's size, hundreds of demands over about 1,500 roofs, are proven at
+#: the root).
 MILP_NODE_LIMIT = 2_000
 
 #: The sparse MILP is solved up to this many demand-candidate pairs (``demands x K``);
-#: above, greedy sites (:func:`greedy_sites`). On Helsinki tiled 8 x 8 (200 demands,
-#: 31,296 roofs: 939,200 pairs at the first ``K``) HiGHS found no incumbent in 60 s.
+#: above, greedy sites (:func:`greedy_sites`): a tiled city's million pairs at the
+#: first ``K`` leave HiGHS without an incumbent within the time limit.
 MILP_MAX_PAIRS = 250_000
 
 #: Default wall-clock backstop of each MILP solve, in seconds (the node limit decides;

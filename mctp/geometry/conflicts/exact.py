@@ -36,10 +36,10 @@ trajectories, for all pairs at once, then chunks of :data:`CHUNK_SEGMENTS` conse
 segments, then segments. The offset is free, so any two segments can be flown at the
 same time for some offset; each pair's offset window ``[ta - tb - Tb, ta + Ta - tb]``
 is the rectangle above. The chunk and segment levels are one compiled (numba) loop over
-the trajectory pairs: done with numpy, one call per trajectory pair, they took 2.5 s of
-the 100-drone benchmark (``benchmarks/conflicts.py``), compiled 0.17 s. The exact step
-is vectorised with numpy over batches of segment pairs. The union of the pairs'
-intervals, with gaps shorter than :data:`MERGE_GAP_S` closed, is the forbidden set.
+the trajectory pairs (one numpy call per trajectory pair costs far more on many drones,
+``benchmarks/conflicts.py``). The exact step is vectorised with numpy over batches of
+segment pairs. The union of the pairs' intervals, with gaps shorter than
+:data:`MERGE_GAP_S` closed, is the forbidden set.
 """
 
 from __future__ import annotations
