@@ -6,7 +6,8 @@ A results directory ``DIR`` holds ``runs.jsonl`` (one JSON object per run: ``run
 ``lower_status``, ``F``, ``f1_uavs``, ``f2_distance_m``, ``f3_makespan_s``,
 ``f4_hold_s``, ``conflicts_before``, ``conflicts_after``, ``lower_gap``, ``plan_file``,
 ``history`` and ``stats`` with ``runtime_s`` ...), ``results.csv``, the plans under
-``DIR/plans/`` and the scenarios under ``DIR/scenarios/``. Records are read by the
+``DIR/plans/`` (``<run_id>.plan.json.gz``; indented ``.json`` plans read as well) and
+the scenarios under ``DIR/scenarios/``. Records are read by the
 runner's reader; :mod:`mctp.experiments.report` aggregates them.
 """
 
