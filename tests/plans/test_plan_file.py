@@ -46,6 +46,8 @@ def test_compact_plan_is_the_indented_document(schedule, tmp_path):
     assert gzip.decompress(compact.read_bytes()).decode() == json.dumps(
         schedule.to_json(), separators=(",", ":"))
     assert read_plan_file(compact).to_json() == read_plan_file(indented).to_json()
+    # converting the indented file gives the bytes the runner writes
+    assert compact_plan_bytes(json.loads(indented.read_text())) == compact.read_bytes()
 
 
 def test_compact_bytes_are_reproducible(schedule):
