@@ -9,13 +9,15 @@ Runs each experiment config (default: ``experiments/paper_virtual.toml``,
 ``compare_lower.toml`` and ``paper_real.toml``) into a temporary folder with the code on
 ``PYTHONPATH``, then matches runs by ``run_id`` against the reference folder and compares,
 per run: the record's status, objectives (F, f1..f4), conflicts before and after, the
-upper and lower levels' status and the lower gap; and the plan file's objective block,
-conflicts and every drone's visits (node, kind, arrive, work, hold, depart); plans are
-read plain or gzip (:func:`mctp.support.input_files.load_json`). Runtimes,
+upper and lower levels' status and the lower gap; and, where the reference kept the
+plan (a committed folder keeps only each case's best run's: ``"plan_pruned": true`` on the
+others), the plan file's objective block, conflicts and every drone's visits (node, kind,
+arrive, work, hold, depart); plans are read plain or gzip
+(:func:`mctp.support.input_files.load_json`). Runtimes,
 history seconds and the layout of ``stats`` are ignored. Floats agree when within
 ``1e-6`` relative (plans are written rounded to 1e-6 s). Prints one JSON object:
-``{"runs", "matched", "identical", "differences": [...], "missing": [...]}``; exit code
-1 when any run differs or is missing.
+``{"runs", "matched", "identical", "plans_compared", "plans_pruned", "differences": [...],
+"missing": [...]}``; exit code 1 when any run differs or is missing.
 """
 
 from __future__ import annotations
@@ -101,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
                        stdout=subprocess.DEVNULL)
     reference = Path(args.reference)
     ref_runs, new_runs = read_runs(reference), read_runs(out)
-    differences, identical = [], 0
+    differences, identical, plans_compared, plans_pruned = [], 0, 0, 0
     for run_id in sorted(set(ref_runs) & set(new_runs)):
         a, b = ref_runs[run_id], new_runs[run_id]
         found = [f"record.{k}: {a.get(k)} -> {b.get(k)}" for k in RECORD_KEYS
@@ -109,6 +111,9 @@ def main(argv: list[str] | None = None) -> int:
         if a.get("plan_file") and b.get("plan_file"):
             found += compare_plans(load_json(reference / a["plan_file"]),
                                    load_json(out / b["plan_file"]))
+            plans_compared += 1
+        elif a.get("plan_pruned"):
+            plans_pruned += 1
         if found:
             differences.append({"run_id": run_id, "experiment": a["experiment"],
                                 "solver": a["solver"], "seed": a["seed"],
@@ -118,6 +123,7 @@ def main(argv: list[str] | None = None) -> int:
     missing = sorted(set(ref_runs) - set(new_runs))
     print(json.dumps({"reference": str(reference), "rerun": str(out), "runs": len(ref_runs),
                       "matched": len(set(ref_runs) & set(new_runs)), "identical": identical,
+                      "plans_compared": plans_compared, "plans_pruned": plans_pruned,
                       "differences": differences, "missing": missing}, indent=1))
     return 1 if differences or missing else 0
 

@@ -26,6 +26,11 @@ RESULTS_FILE = "results.csv"
 PLANS_DIR = "plans"
 #: How a run's plan file is named: ``plans/<run_id>`` and this.
 PLAN_SUFFIX = ".plan.json.gz"
+#: Set (``true``, with ``"plan_file": null``) on the record of a finished run whose plan was
+#: deleted to keep a committed results folder small (``experiments/compact_plans.py --keep
+#: best``); the record still holds its F, f1..f4, conflicts and statuses, and the runner
+#: counts the run as done.
+PLAN_PRUNED = "plan_pruned"
 
 #: Record fields in order; ``stats`` holds the wall-clock values.
 RECORD_FIELDS = (
@@ -204,10 +209,15 @@ def flat_row(record: dict) -> dict:
 
 
 def write_results_csv(folder: str | Path, records: list[dict]) -> Path:
-    """Rewrite ``folder/results.csv`` from ``records`` (pandas if installed, else csv)."""
+    """Rewrite ``folder/results.csv`` from ``records`` (pandas if installed, else csv).
+
+    A ``plan_pruned`` column follows ``plan_file`` when some record has its plan pruned.
+    """
     path = Path(folder) / RESULTS_FILE
     rows = [flat_row(r) for r in records]
     columns = [k for k in RECORD_FIELDS if k not in ("history", "stats")]
+    if any(r.get(PLAN_PRUNED) for r in records):
+        columns.insert(columns.index("plan_file") + 1, PLAN_PRUNED)
     columns += [f"stats_{k}" for k in STATS_FIELDS]
 
     def write(tmp: Path) -> None:

@@ -3,7 +3,8 @@
 Runs execute in worker processes (:func:`execute_run`, which keeps a small per-process
 cache of each scenario's geometry) and come back to the parent, which alone writes the
 plan, appends the record and rewrites ``results.csv`` as each run finishes. A rerun on
-the same folder skips every run whose ``run_id`` is already recorded.
+the same folder skips every run whose ``run_id`` is already recorded, also one whose plan
+was pruned (``"plan_file": null, "plan_pruned": true``: its record is the result).
 """
 
 from __future__ import annotations

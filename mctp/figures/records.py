@@ -7,8 +7,10 @@ A results directory ``DIR`` holds ``runs.jsonl`` (one JSON object per run: ``run
 ``f4_hold_s``, ``conflicts_before``, ``conflicts_after``, ``lower_gap``, ``plan_file``,
 ``history`` and ``stats`` with ``runtime_s`` ...), ``results.csv``, the plans under
 ``DIR/plans/`` (``<run_id>.plan.json.gz``; indented ``.json`` plans read as well) and
-the scenarios under ``DIR/scenarios/``. Records are read by the
-runner's reader; :mod:`mctp.experiments.report` aggregates them.
+the scenarios under ``DIR/scenarios/``. A record with ``"plan_pruned": true`` has no plan
+(``plan_file`` null): a committed folder keeps only the plan of each case's best run
+(:func:`best_runs`), which is what the tables, figures and notebook read. Records are
+read by the runner's reader; :mod:`mctp.experiments.report` aggregates them.
 """
 
 from __future__ import annotations
@@ -98,6 +100,9 @@ def pair_key(record: dict) -> tuple:
 def plan_path(results_dir: str | Path, record: dict) -> Path:
     """Where a record's plan is: ``plan_file`` under ``DIR`` or ``DIR/plans``."""
     name = record.get("plan_file")
+    if not name and record.get("plan_pruned"):
+        raise InputError(f"run '{record.get('run_id')}': its plan was pruned (a committed "
+                         "results folder keeps the plan of the best run of each case only)")
     if not name:
         raise InputError(f"run '{record.get('run_id')}': has no plan_file "
                          f"(status {record.get('status')})")

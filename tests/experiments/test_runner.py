@@ -161,6 +161,46 @@ params = {{ population = 30, generations = 40 }}
     assert len(list(out.glob("config-*.toml"))) == 1
 
 
+def test_resume_into_a_pruned_folder_reruns_nothing(tiny_config, pool_dir, tmp_path):
+    """A run whose plan was pruned (``--keep best``) counts as done: resuming its config
+    runs nothing and keeps the records; a new run is added beside them."""
+    import importlib.util
+    import shutil
+
+    from mctp.experiments.config import load_config
+    from mctp.experiments.runner import run_experiment
+
+    spec = importlib.util.spec_from_file_location(
+        "compact_plans", Path(__file__).resolve().parents[2] / "experiments" / "compact_plans.py")
+    compact_plans = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(compact_plans)
+    out = tmp_path / "pruned"
+    shutil.copytree(pool_dir, out)
+    assert compact_plans.main([str(out), "--keep", "best"]) == 0
+    pruned = read_records(out)
+    marked = [r for r in pruned if r.get("plan_pruned")]
+    assert len(marked) == 12 - 2 and all(r["plan_file"] is None for r in marked)
+    assert len(list((out / "plans").iterdir())) == 2
+    events = []
+    summary = run_experiment(load_config(tiny_config), out,
+                             on_event=lambda kind, s, r: events.append(kind))
+    assert (summary.total, summary.skipped, summary.ok, events) == (12, 12, 0, [])
+    assert read_records(out) == pruned and len(list((out / "plans").iterdir())) == 2
+    header = (out / "results.csv").read_text().splitlines()[0].split(",")
+    assert header[header.index("plan_file") + 1] == "plan_pruned"
+    more = _write(tiny_config.parent, TINY.replace("seeds = [1, 2]", "seeds = [2, 3]"),
+                  "tiny-more.toml")
+    config = load_config(more)
+    one = dataclasses.replace(config, solvers=config.solvers[:1], scenarios=config.scenarios[:1])
+    summary = run_experiment(one, out)
+    assert (summary.total, summary.skipped, summary.ok) == (2, 1, 1)
+    final = read_records(out)
+    assert final[:len(pruned)] == pruned and final[-1]["seed"] == 3
+    assert (out / final[-1]["plan_file"]).is_file()
+    lines = (out / "results.csv").read_text().splitlines()
+    assert len(lines) == 14 and lines[0].split(",") == header
+
+
 def test_failed_run_is_recorded_and_the_rest_go_on(configs, tmp_path, capsys):
     """A run that raises is an 'error' record with its one-line message."""
     config = _write(tmp_path, f"""

@@ -83,12 +83,24 @@ def test_corrupt_gzip_is_one_line_naming_the_file(schedule, tmp_path, cut):
 
 
 def test_committed_results_hold_compact_plans():
-    """Every committed run record names a compact plan that is there and reads."""
+    """Every committed run record names a compact plan that is there and reads, or says
+    that its plan was pruned (``experiments/compact_plans.py --keep best``)."""
     for folder in sorted(p for p in RESULTS.iterdir() if (p / "runs.jsonl").is_file()):
         records = [json.loads(line) for line in (folder / "runs.jsonl").read_text()
                    .splitlines() if line.strip()]
         assert records
+        kept = [r for r in records if not r.get("plan_pruned")]
+        assert kept
         for record in records:
-            assert record["plan_file"] == f"plans/{record['run_id']}{COMPACT_PLAN_SUFFIX}"
+            if record.get("plan_pruned"):
+                assert record["plan_file"] is None and record["status"] == "ok"
+                assert not (folder / plan_name(record)).exists()
+                continue
+            assert record["plan_file"] == plan_name(record)
             assert load_json(folder / record["plan_file"])["objective"]["F"] == record["F"]
         assert not list(folder.rglob("*.json")), "indented plans left in results/"
+
+
+def plan_name(record: dict) -> str:
+    """Where the runner writes a record's plan."""
+    return f"plans/{record['run_id']}{COMPACT_PLAN_SUFFIX}"
