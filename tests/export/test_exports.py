@@ -322,20 +322,19 @@ def test_origin_is_refused_for_a_georeferenced_city(flow, capsys, tmp_path):
 
 
 def test_deconflicted_paper_virtual_plan_placed_by_origin(capsys, tmp_path):
-    """A deconflicted paper-virtual plan (results/paper) exported with --origin has no
-    intersecting F3548 volumes."""
+    """A deconflicted paper-virtual plan (results/paper: case 1's best run, whose plan the
+    committed folder keeps) exported with --origin has no intersecting F3548 volumes."""
+    from mctp.experiments.report import load_records
+    from mctp.figures.records import best_runs, plan_path
+
     root = Path(__file__).resolve().parents[2] / "results" / "paper"
-    scenario = root / "scenarios" / "preset-paper-virtual-seed-7-q1-0.05-9cc909be" / \
-        "scenario.toml"
-    plans = sorted((root / "plans").glob("*.plan.json.gz")) if root.exists() else []
-    plans = [p for p in plans if load_json(p).get("scenario") == "paper-virtual"
-             and load_json(p)["lower"] != "none"]
-    if not scenario.exists() or not plans:
-        pytest.skip("results/paper holds no deconflicted paper-virtual plan")
-    code, _, err = run(capsys, "validate", scenario, plans[0])
-    if code != 0:
-        pytest.skip(f"{plans[0].name} is not a plan of {scenario}")
-    code, _, err = run(capsys, "export", plans[0], "--scenario", scenario, "--format",
+    record = best_runs(load_records(root))["preset:paper-virtual:seed=7:q1=0.05"]
+    scenario, plan = root / record["scenario_file"], plan_path(root, record)
+    assert load_json(plan).get("scenario") == "paper-virtual"
+    assert load_json(plan)["lower"] != "none"
+    code, _, err = run(capsys, "validate", scenario, plan)
+    assert code == 0, err
+    code, _, err = run(capsys, "export", plan, "--scenario", scenario, "--format",
                        "f3548", "-o", tmp_path / "pv.json", "--origin", "24.94,60.17")
     assert code == 0, err
     code, out, _ = run(capsys, "intents", "check", tmp_path / "pv.json", "--json")

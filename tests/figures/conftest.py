@@ -78,6 +78,24 @@ def results_dir(tmp_path_factory, virtual_scenario, virtual_flight_data):
 
 
 @pytest.fixture(scope="session")
+def pruned_results_dir(results_dir, tmp_path_factory):
+    """A copy of ``results_dir`` pruned by ``experiments/compact_plans.py --keep best``:
+    the plan of the best run of each case only."""
+    import importlib.util
+    import shutil
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[2] / "experiments" / "compact_plans.py"
+    spec = importlib.util.spec_from_file_location("compact_plans", script)
+    compact_plans = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(compact_plans)
+    out = tmp_path_factory.mktemp("pruned") / "results"
+    shutil.copytree(results_dir, out)
+    assert compact_plans.main([str(out), "--keep", "best"]) == 0
+    return out
+
+
+@pytest.fixture(scope="session")
 def records(results_dir):
     """The fixture's records as read by :func:`mctp.figures.records.read_runs`."""
     from mctp.figures.records import read_runs

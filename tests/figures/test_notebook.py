@@ -9,8 +9,11 @@ import pytest
 NOTEBOOK = Path(__file__).resolve().parents[2] / "experiments" / "analysis.ipynb"
 
 
-def test_analysis_notebook(tmp_path, results_dir):
-    """The parameter cell takes the results folder; every cell runs; figures are shown."""
+@pytest.mark.parametrize("folder", ["results_dir", "pruned_results_dir"])
+def test_analysis_notebook(tmp_path, request, folder):
+    """The parameter cell takes the results folder; every cell runs; figures are shown;
+    the same on a folder that keeps only the best runs' plans."""
+    results_dir = request.getfixturevalue(folder)
     nbformat = pytest.importorskip("nbformat")
     nbclient = pytest.importorskip("nbclient")
     nb = nbformat.read(NOTEBOOK, as_version=4)

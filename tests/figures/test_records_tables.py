@@ -158,6 +158,33 @@ def test_results_manifest(tmp_path, results_dir, records, results_readme, capsys
     assert "## Solver comparison" in text and "## Best plan of each case" in text
 
 
+def test_pruned_folder_keeps_the_tables(results_dir, pruned_results_dir, records,
+                                        results_readme):
+    """Pruned to the best runs' plans, a folder renders the same results tables; its
+    manifest marks the other runs "pruned" and states the policy; a plan asked for a
+    pruned run is a one-line error that says why."""
+    from mctp.figures.records import load_run_plan
+
+    pruned = read_runs(pruned_results_dir)
+    best = {r["run_id"] for r in best_runs(records).values()}
+    marked = {r["run_id"] for r in pruned if r.get("plan_pruned")}
+    ok = {r["run_id"] for r in records if r["status"] == "ok"}
+    assert marked == ok - best and marked
+    assert sorted(p.name for p in (pruned_results_dir / "plans").iterdir()) == sorted(
+        f"{run_id}.plan.json.gz" for run_id in best)
+    assert results_readme.render_results(pruned_results_dir, "R") == \
+        results_readme.render_results(results_dir, "R")
+    text = results_readme.render_manifest(pruned_results_dir)
+    runs = {row[0]: row for row in _tables(text[text.index("## Runs"):])[0]}
+    assert {run_id for run_id, row in runs.items() if row[-1] == "pruned"} == marked
+    assert "Plans kept: only the best run of each case" in text
+    assert "compact_plans.py" in text and "--keep best" in text
+    record = next(r for r in pruned if r.get("plan_pruned"))
+    with pytest.raises(InputError, match="its plan was pruned") as error:
+        load_run_plan(pruned_results_dir, record)
+    assert "\n" not in str(error.value)
+
+
 @pytest.mark.parametrize("name", ["paper", "busy"])
 def test_committed_manifest_is_current(results_readme, name):
     """results/NAME/README.md is what --manifest writes from the committed results."""
