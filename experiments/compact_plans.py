@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import re
 import sys
 from pathlib import Path
@@ -146,7 +147,8 @@ def prune_folder(folder: Path, also: set[str] = frozenset()) -> dict:
     runs'; mark the rest.
 
     ``runs.jsonl`` is rewritten line by line (an unchanged record keeps its bytes) and
-    ``results.csv`` from the records, both before a plan is deleted, so that an
+    moved into place, and ``results.csv`` rewritten from the records, both before a plan
+    is deleted, so that an
     interruption leaves plans on disk that no record names rather than the reverse.
     """
     cut_partial_line(folder)
@@ -163,7 +165,9 @@ def prune_folder(folder: Path, also: set[str] = frozenset()) -> dict:
         if plan:
             pruned.append(plan)
     if pruned:
-        path.write_text("".join(f"{line}\n" for line in lines), encoding="utf-8")
+        tmp = path.with_name(f".{path.name}.tmp")
+        tmp.write_text("".join(f"{line}\n" for line in lines), encoding="utf-8")
+        os.replace(tmp, path)
         write_results_csv(folder, read_records(folder))
     stray = sorted({p.relative_to(folder).as_posix()
                     for p in (folder / PLANS_DIR).glob(f"*{COMPACT_PLAN_SUFFIX}")} - keep)
