@@ -3,24 +3,34 @@
 Usage::
 
     python experiments/results_readme.py RESULTS_DIR [--readme README.md]
+    python experiments/results_readme.py RESULTS_DIR --manifest
 
 ``RESULTS_DIR`` is what ``mctp experiment run`` writes (``runs.jsonl`` and ``plans/``).
 The README's text between ``<!-- results:start -->`` and ``<!-- results:end -->`` is
 replaced by a solver comparison table (per case x upper x lower over seeds) and, for the
 best run of each case, its per-drone table (the analogues of the paper's Tables 4-6).
-Running it twice on the same results gives the same README.
+
+``--manifest`` writes ``RESULTS_DIR/README.md`` instead, the folder's manifest: its
+files, the configs and scenarios with their fingerprints, one row per run (seed, F,
+f1..f4, conflicts, its plan file or "pruned") and the same tables; when plans were pruned
+(``experiments/compact_plans.py --keep best``) it says which plans the folder keeps.
+A results refresh is then read as a diff of that file. Running either twice on the same
+results gives the same text.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
+import json
 import sys
 from pathlib import Path
 
 from mctp.errors import InputError
 from mctp.experiments.report import load_records, summary_table
 from mctp.figures.records import best_runs, case_label, load_run_plan, solver_label
-from mctp.figures.tables import comparison_markdown, uav_markdown
+from mctp.figures.tables import comparison_markdown, markdown_table, uav_markdown
+from mctp.support.input_files import load_json
 
 START, END = "<!-- results:start -->", "<!-- results:end -->"
 
@@ -77,14 +87,144 @@ def replace_region(text: str, body: str, where: str = "README") -> str:
     return text[:start + len(START)] + "\n" + body + text[end:]
 
 
+#: What the files of a results folder hold, for the manifest.
+FOLDER_FILES = (
+    ("config.toml", "the config of the last `mctp experiment run` into this folder; "
+                    "`config-<sha256>.toml`: earlier different configs"),
+    ("runs.jsonl", "one JSON record per run: settings, seed, status, F and f1..f4, "
+                   "conflicts, wall-clock stats, the upper level's convergence history"),
+    ("results.csv", "the same records as a flat table (no history)"),
+    ("plans/<run_id>.plan.json.gz", "a run's `mctp.plan/1` plan, gzip of JSON without "
+                                    "indentation: `mctp validate SCENARIO PLAN` reads it, "
+                                    "`zcat` shows it"),
+    ("scenarios/<key>/scenario.toml", "the scenario of each case as run (objective "
+                                      "overrides applied), with its city"),
+)
+
+
+#: The manifest's statement of which plans a folder keeps, when some were pruned.
+PRUNED_POLICY = (
+    "Plans kept: only the best run of each case (the ok run with the lowest F of its "
+    "scenario, the first on ties: `mctp.figures.records.best_runs`) keeps its plan, the one "
+    "the tables, figures and notebook read; every other run keeps its record (F, f1..f4, "
+    "conflicts, statuses) with `\"plan_file\": null, \"plan_pruned\": true`, and rerunning "
+    "its config and seed makes it again (the same plan where no time limit cut the search). "
+    "{also}Plans outside `plans/` (inputs of documented commands, e.g. `robustness/`) are "
+    "kept. After a refresh, `python experiments/compact_plans.py {name} --keep best{flags}` "
+    "prunes again.")
+
+
+def _pruned_policy(records: list[dict], name: str) -> str:
+    """:data:`PRUNED_POLICY` for a folder, naming the plans kept beside the best runs'."""
+    best = {r["run_id"] for r in best_runs(records).values()}
+    also = sorted(r["run_id"] for r in records
+                  if r.get("plan_file") and not r.get("plan_pruned") and r["run_id"] not in best)
+    text = ("Also kept: " + ", ".join(f"`{a}`" for a in also)
+            + " (`--also`: a plan the docs or a study read). " if also else "")
+    return PRUNED_POLICY.format(name=name, also=text,
+                                flags="".join(f" --also {a}" for a in also))
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _run_rows(results_dir: Path, records: list[dict]) -> tuple[list[list], dict[str, str]]:
+    """One manifest row per run, sorted; and each scenario file's fingerprint (from the
+    plans made on it)."""
+    fingerprints: dict[str, str] = {}
+    rows = []
+    order = sorted(records, key=lambda r: (str(r.get("experiment")), case_label(r),
+                                           solver_label(r), json.dumps(r.get("params") or {},
+                                                                       sort_keys=True),
+                                           str(r.get("seed")), r["run_id"]))
+    for r in order:
+        plan = r.get("plan_file")
+        if plan and (results_dir / plan).is_file():
+            fingerprint = load_json(results_dir / plan).get("scenario_fingerprint")
+            if r.get("scenario_file") and fingerprint:
+                fingerprints.setdefault(r["scenario_file"], fingerprint)
+        conflicts = f"{_num(r.get('conflicts_before'), '{}')} -> " \
+                    f"{_num(r.get('conflicts_after'), '{}')}"
+        rows.append([r["run_id"], r.get("experiment") or "-", case_label(r), solver_label(r),
+                     r.get("seed"), r.get("status"), _num(r.get("F"), "{:.6f}"),
+                     _num(r.get("f1_uavs"), "{}"), _num(r.get("f2_distance_m"), "{:.2f}"),
+                     _num(r.get("f3_makespan_s"), "{:.2f}"), _num(r.get("f4_hold_s"), "{:.2f}"),
+                     conflicts, f"`{plan}`" if plan else
+                     "pruned" if r.get("plan_pruned") else "-"])
+    return rows, fingerprints
+
+
+def render_manifest(results_dir: str | Path, shown_as: str | None = None) -> str:
+    """The text of ``RESULTS_DIR/README.md``: files, configs, scenarios, runs, tables."""
+    folder = Path(results_dir)
+    name = shown_as or folder.as_posix()
+    records = load_records(folder)
+    rows, fingerprints = _run_rows(folder, records)
+    configs = sorted(folder.glob("config*.toml"))
+    lines = [f"# Experiment results: {folder.name}", "",
+             f"Generated by `python experiments/results_readme.py {name} --manifest`; "
+             "do not edit by hand.", "", "## Files", ""]
+    lines += [f"- `{file}`: {what}" for file, what in FOLDER_FILES]
+    if any(r.get("plan_pruned") for r in records):
+        lines += ["", _pruned_policy(records, name)]
+    lines += ["", "## Configs", "",
+              markdown_table(("config", "sha256"),
+                             [[f"`{c.name}`", _sha256(c)[:12]] for c in configs]),
+              "", "## Scenarios", "",
+              "The fingerprint is the one the plans record "
+              "(`mctp.scenario.fingerprint`).", "",
+              markdown_table(("scenario file", "fingerprint"),
+                             [[f"`{f}`", fp] for f, fp in sorted(fingerprints.items())]),
+              "", "## Runs", "",
+              markdown_table(("run", "experiment", "case", "solver", "seed", "status", "F",
+                              "f1", "f2 (m)", "f3 (s)", "f4 (s)", "conflicts", "plan"),
+                             rows, [False] * 4 + [True, False] + [True] * 5 + [False] * 2),
+              ""]
+    others = _other_files(folder)
+    if others:
+        lines += ["## Other files", "", markdown_table(("file", "sha256"), others), ""]
+    # the tables of the README's results region, without its own "Generated by" line
+    body = render_results(folder, name).split("\n\n", 1)[1].replace("### ", "## ")
+    return "\n".join(lines) + "\n" + body
+
+
+def _other_files(folder: Path) -> list[list[str]]:
+    """Files of ``folder`` that :data:`FOLDER_FILES` does not describe, with their hashes."""
+    known_dirs = ("plans", "scenarios")
+    out = []
+    for path in sorted(p for p in folder.rglob("*") if p.is_file()):
+        relative = path.relative_to(folder)
+        if relative.parts[0] in known_dirs or len(relative.parts) == 1 and (
+                relative.name in ("README.md", "runs.jsonl", "results.csv")
+                or relative.name.startswith("config")):
+            continue
+        out.append([f"`{relative.as_posix()}`", _sha256(path)[:12]])
+    return out
+
+
+def _write_manifest(results_dir: str) -> int:
+    path = Path(results_dir) / "README.md"
+    text = render_manifest(results_dir)
+    old = path.read_text(encoding="utf-8") if path.is_file() else None
+    if text != old:
+        path.write_text(text, encoding="utf-8")
+    sys.stdout.write(f"{path}: {'unchanged' if text == old else 'written'}\n")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the script; return its exit code (2 with one line on stderr for bad input)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("results_dir", help="RESULTS_DIR with runs.jsonl")
     parser.add_argument("--readme", default="README.md", help="README to update in place")
+    parser.add_argument("--manifest", action="store_true",
+                        help="write RESULTS_DIR/README.md, the folder's manifest, instead")
     args = parser.parse_args(argv)
     readme = Path(args.readme)
     try:
+        if args.manifest:
+            return _write_manifest(args.results_dir)
         text = readme.read_text(encoding="utf-8")
         new = replace_region(text, render_results(args.results_dir), str(readme))
     except FileNotFoundError as exc:

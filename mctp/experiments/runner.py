@@ -3,7 +3,8 @@
 Runs execute in worker processes (:func:`execute_run`, which keeps a small per-process
 cache of each scenario's geometry) and come back to the parent, which alone writes the
 plan, appends the record and rewrites ``results.csv`` as each run finishes. A rerun on
-the same folder skips every run whose ``run_id`` is already recorded.
+the same folder skips every run whose ``run_id`` is already recorded, also one whose plan
+was pruned (``"plan_file": null, "plan_pruned": true``: its record is the result).
 """
 
 from __future__ import annotations
@@ -109,7 +110,7 @@ def scenario_geometry(spec: RunSpec) -> tuple[object, object, float]:
 
         t0 = time.perf_counter()
         scenario = entry[0] if entry is not None else _base_scenario(spec)
-        data, _ = cached_flight_data_for(scenario)  # through the geometry cache
+        data, _ = cached_flight_data_for(scenario)  # through the on-disk geometry cache
         _store(key, (scenario, data))
         return scenario, data, time.perf_counter() - t0
 

@@ -18,6 +18,7 @@ from mctp.cli import main
 from mctp.experiments.records import read_records
 from mctp.experiments.report import load_records, summary_table
 from mctp.scenario.definition import save_scenario
+from mctp.support.input_files import load_json
 
 GA = "params = { population = 20, generations = 5 }"
 
@@ -102,7 +103,8 @@ def test_workers_and_dask_give_identical_records(tiny_config, pool_dir, tmp_path
     assert pool == dask
     assert len({r["run_id"] for r in pool}) == 12
     for record in pool:
-        plan = json.loads((pool_dir / record["plan_file"]).read_text())
+        assert record["plan_file"] == f"plans/{record['run_id']}.plan.json.gz"
+        plan = load_json(pool_dir / record["plan_file"])
         assert plan["format"] == "mctp.plan/1" and plan["objective"]["F"] == record["F"]
         assert (pool_dir / record["scenario_file"]).is_file()
     assert (pool_dir / "config.toml").read_text() == tiny_config.read_text()
@@ -157,6 +159,46 @@ params = {{ population = 30, generations = 40 }}
     assert final[:len(after)] == after and len(final) == len(seeds) + 1
     assert (out / "config.toml").read_text() == more.read_text()
     assert len(list(out.glob("config-*.toml"))) == 1
+
+
+def test_resume_into_a_pruned_folder_reruns_nothing(tiny_config, pool_dir, tmp_path):
+    """A run whose plan was pruned (``--keep best``) counts as done: resuming its config
+    runs nothing and keeps the records; a new run is added beside them."""
+    import importlib.util
+    import shutil
+
+    from mctp.experiments.config import load_config
+    from mctp.experiments.runner import run_experiment
+
+    spec = importlib.util.spec_from_file_location(
+        "compact_plans", Path(__file__).resolve().parents[2] / "experiments" / "compact_plans.py")
+    compact_plans = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(compact_plans)
+    out = tmp_path / "pruned"
+    shutil.copytree(pool_dir, out)
+    assert compact_plans.main([str(out), "--keep", "best"]) == 0
+    pruned = read_records(out)
+    marked = [r for r in pruned if r.get("plan_pruned")]
+    assert len(marked) == 12 - 2 and all(r["plan_file"] is None for r in marked)
+    assert len(list((out / "plans").iterdir())) == 2
+    events = []
+    summary = run_experiment(load_config(tiny_config), out,
+                             on_event=lambda kind, s, r: events.append(kind))
+    assert (summary.total, summary.skipped, summary.ok, events) == (12, 12, 0, [])
+    assert read_records(out) == pruned and len(list((out / "plans").iterdir())) == 2
+    header = (out / "results.csv").read_text().splitlines()[0].split(",")
+    assert header[header.index("plan_file") + 1] == "plan_pruned"
+    more = _write(tiny_config.parent, TINY.replace("seeds = [1, 2]", "seeds = [2, 3]"),
+                  "tiny-more.toml")
+    config = load_config(more)
+    one = dataclasses.replace(config, solvers=config.solvers[:1], scenarios=config.scenarios[:1])
+    summary = run_experiment(one, out)
+    assert (summary.total, summary.skipped, summary.ok) == (2, 1, 1)
+    final = read_records(out)
+    assert final[:len(pruned)] == pruned and final[-1]["seed"] == 3
+    assert (out / final[-1]["plan_file"]).is_file()
+    lines = (out / "results.csv").read_text().splitlines()
+    assert len(lines) == 14 and lines[0].split(",") == header
 
 
 def test_failed_run_is_recorded_and_the_rest_go_on(configs, tmp_path, capsys):

@@ -128,3 +128,67 @@ def test_results_readme_errors(tmp_path, results_dir, results_readme, capsys):
     assert "markers" in capsys.readouterr().err
     assert results_readme.main([str(tmp_path / "none"), "--readme", str(readme)]) == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def test_results_manifest(tmp_path, results_dir, records, results_readme, capsys):
+    """--manifest writes DIR/README.md: one row per run with its seed, F and plan, the
+    scenarios' fingerprints from the plans; a second run changes nothing."""
+    import shutil
+
+    from mctp.support.input_files import load_json
+
+    folder = tmp_path / "results"
+    shutil.copytree(results_dir, folder)
+    assert results_readme.main([str(folder), "--manifest"]) == 0
+    text = (folder / "README.md").read_text(encoding="utf-8")
+    assert results_readme.main([str(folder), "--manifest"]) == 0
+    assert (folder / "README.md").read_text(encoding="utf-8") == text
+    assert "unchanged" in capsys.readouterr().out
+    runs = {row[0]: row for row in _tables(text[text.index("## Runs"):])[0]}
+    assert set(runs) == {r["run_id"] for r in records}
+    for record in records:
+        row = runs[record["run_id"]]
+        assert row[4] == str(record["seed"]) and row[5] == record["status"]
+        if record["status"] == "ok":
+            assert row[6] == f"{record['F']:.6f}" and row[-1] == f"`{record['plan_file']}`"
+            fingerprint = load_json(folder / record["plan_file"])["scenario_fingerprint"]
+            assert f"| `{record['scenario_file']}` | {fingerprint} |" in text
+        else:
+            assert row[6] == "-" and row[-1] == "-"
+    assert "## Solver comparison" in text and "## Best plan of each case" in text
+
+
+def test_pruned_folder_keeps_the_tables(results_dir, pruned_results_dir, records,
+                                        results_readme):
+    """Pruned to the best runs' plans, a folder renders the same results tables; its
+    manifest marks the other runs "pruned" and states the policy; a plan asked for a
+    pruned run is a one-line error that says why."""
+    from mctp.figures.records import load_run_plan
+
+    pruned = read_runs(pruned_results_dir)
+    best = {r["run_id"] for r in best_runs(records).values()}
+    marked = {r["run_id"] for r in pruned if r.get("plan_pruned")}
+    ok = {r["run_id"] for r in records if r["status"] == "ok"}
+    assert marked == ok - best and marked
+    assert sorted(p.name for p in (pruned_results_dir / "plans").iterdir()) == sorted(
+        f"{run_id}.plan.json.gz" for run_id in best)
+    assert results_readme.render_results(pruned_results_dir, "R") == \
+        results_readme.render_results(results_dir, "R")
+    text = results_readme.render_manifest(pruned_results_dir)
+    runs = {row[0]: row for row in _tables(text[text.index("## Runs"):])[0]}
+    assert {run_id for run_id, row in runs.items() if row[-1] == "pruned"} == marked
+    assert "Plans kept: only the best run of each case" in text
+    assert "compact_plans.py" in text and "--keep best" in text
+    record = next(r for r in pruned if r.get("plan_pruned"))
+    with pytest.raises(InputError, match="its plan was pruned") as error:
+        load_run_plan(pruned_results_dir, record)
+    assert "\n" not in str(error.value)
+
+
+@pytest.mark.parametrize("name", ["paper", "busy"])
+def test_committed_manifest_is_current(results_readme, name):
+    """results/NAME/README.md is what --manifest writes from the committed results."""
+    folder = SCRIPT.parents[1] / "results" / name
+    expected = results_readme.render_manifest(folder, f"results/{name}")
+    assert (folder / "README.md").read_text(encoding="utf-8") == expected
+
