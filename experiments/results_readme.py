@@ -2,7 +2,7 @@
 
 Usage::
 
-    python experiments/results_readme.py RESULTS_DIR [--readme README.md]
+    python experiments/results_readme.py RESULTS_DIR [--readme docs/results.md]
     python experiments/results_readme.py RESULTS_DIR --manifest
 
 ``RESULTS_DIR`` is what ``mctp experiment run`` writes (``runs.jsonl`` and ``plans/``).
@@ -217,7 +217,8 @@ def main(argv: list[str] | None = None) -> int:
     """Run the script; return its exit code (2 with one line on stderr for bad input)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("results_dir", help="RESULTS_DIR with runs.jsonl")
-    parser.add_argument("--readme", default="README.md", help="README to update in place")
+    parser.add_argument("--readme", default="docs/results.md",
+                        help="the page whose results region is updated in place")
     parser.add_argument("--manifest", action="store_true",
                         help="write RESULTS_DIR/README.md, the folder's manifest, instead")
     args = parser.parse_args(argv)

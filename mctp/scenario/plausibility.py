@@ -5,7 +5,7 @@ is unusual but may be right is a warning (:class:`mctp.errors.InputWarning`: one
 stderr from the command line, an error with ``--strict``). Every message names the file
 and the entity as written in it (``scenario.toml: tasks[0] (id 'i1'): ...``).
 
-The rules (the README's "Plausibility checks" lists them with their reasons):
+The rules (docs/files.md, "Plausibility checks", lists them with their reasons):
 
 - **Degrees in a metric city.** City coordinates are metres. Longitude/latitude degrees
   given by mistake land in the *degree box* ``|x| <= 180, |y| <= 90``, a corner of a city

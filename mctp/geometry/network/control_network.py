@@ -276,7 +276,7 @@ def layer_index(z: np.ndarray, min_altitude_m: float, layer_step_m: float) -> np
     return np.maximum(0, np.rint((np.asarray(z) - min_altitude_m) / layer_step_m)).astype(int)
 
 
-#: ``detail_radius_m`` that ``benchmarks/big_city.py`` measures by default (see the README).
+#: ``detail_radius_m`` that ``benchmarks/big_city.py`` measures by default (see docs/geometry.md).
 LARGE_CITY_DETAIL_RADIUS_M = 300.0
 
 #: Angular sectors of the direction links (see :func:`_candidate_links`).
