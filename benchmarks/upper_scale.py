@@ -53,7 +53,7 @@ class _Breakdown:
         def improve(*args):
             t0 = time.perf_counter()
             out = self._improve(*args)
-            iterations = args[13]
+            iterations = args[3]  # (order, alloc, problem, iterations, ...)
             self.s["memetic_s" if iterations else "offspring_ls_s"] += \
                 time.perf_counter() - t0
             return out

@@ -11,8 +11,8 @@ tasks (:mod:`.ga_budget`) the crossover is route exchange instead
 (:mod:`.route_crossover`, ``crossover=routes``): a child is one parent with a few of
 the other's neighbouring drones' routes put in, so it starts near its parents.
 
-Memetic additions (issue 15; the paper's GA alone stalled 3-13% above OR-Tools on the
-real-scale preset and missed MILP optima): every generation the ``memetic`` best
+Memetic additions (the paper's GA alone stalls above OR-Tools at city scale and misses
+MILP optima on small cases): every generation the ``memetic`` best
 *distinct* individuals get an iterated local search (:mod:`.local_search`: 2-opt,
 Or-opt that may empty or open a drone, swaps and 2-opt* between the drones' routes, on
 granular neighbourhoods of ``neighbours`` nearest tasks, then ``ils_iterations`` rounds
@@ -49,9 +49,9 @@ selection and elitism; the others keep the hold-free F, a lower bound of their t
 of the generation.
 The best plan is chosen by the true F. Without an oracle holds are not considered.
 Generations before ``hold_from`` (by default the initial population alone) search on
-hold-free F, their holds unknown: random plans' holding problems are the largest (on
-busy-virtual 8,500-9,500 disjunctions, 8-24 s to build, against 300-500 and 1 s or less
-after one generation's local search) and none of them is the best plan for long.
+hold-free F, their holds unknown: random plans' holding problems are the largest (an
+order of magnitude more disjunctions than after one generation's local search) and none
+of them is the best plan for long.
 
 Time limit (``stop`` with a wall-clock limit): checked before each generation and, within
 one, before each memetic search, each offspring descent (when it is drawn and again when it
@@ -113,6 +113,20 @@ class DeapConfig:
     crossover: str | None = None  # "paper" | "routes"; None: by size (ga_budget)
     workers: int | None = None  # local-search threads (same plan); None: search_workers
 
+    def __post_init__(self) -> None:
+        if (self.population is not None and self.population < 2) or \
+                (self.generations is not None and self.generations < 0):
+            raise InputError("deap: population must be >= 2 and generations >= 0")
+        if self.offspring_ls is not None and not 0.0 <= float(self.offspring_ls) <= 1.0:
+            raise InputError(f"deap: offspring_ls must be in [0, 1], got {self.offspring_ls}")
+        if self.neighbours is not None and self.neighbours < 1:
+            raise InputError(f"deap: neighbours must be >= 1, got {self.neighbours}")
+        if self.hold_from < 0:
+            raise InputError(f"deap: hold_from must be >= 0, got {self.hold_from}")
+        if self.crossover is not None and self.crossover not in ("paper", "routes"):
+            raise InputError(f"deap: crossover must be paper or routes, got "
+                             f"{self.crossover!r}")
+
 
 class DecoderData:
     """The problem's arrays in the decoder's layout, tasks renumbered for locality
@@ -138,16 +152,19 @@ class DecoderData:
         self.scales = np.array([1.0, problem.distance_scale, problem.time_scale],
                                dtype=np.float64)
 
-    def args(self):
-        return (self.time, self.dist, self.work, self.endurance,
-                self.swap, self.m, self.closed, self.min_uavs, self.max_uavs, self.q,
-                self.scales)
+    def args(self) -> decoder.ProblemArrays:
+        """The decoder's and the local search's view of the problem."""
+        return decoder.ProblemArrays(self.time, self.dist, self.work, self.endurance,
+                                     self.swap, self.m, self.closed, self.min_uavs,
+                                     self.max_uavs, self.q, self.scales)
 
     def fitness(self, orders: np.ndarray, allocs: np.ndarray) -> np.ndarray:
-        return decoder.decode_population(orders, allocs, *self.args())
+        """F of every chromosome (rows), hold-free."""
+        return decoder.decode_population(orders, allocs, self.args())
 
     def plan(self, order: np.ndarray, alloc: np.ndarray) -> AllocationPlan:
-        _, stops, n_stops, ends = decoder.decode_plan(order, alloc, *self.args())
+        """The plan a chromosome decodes to, in the problem's task numbering."""
+        _, stops, n_stops, ends = decoder.decode_plan(order, alloc, self.args())
         routes = [UavRoute(d, tuple(int(self.terminal[v]) for v in stops[d, :n_stops[d]]),
                            int(ends[d]))
                   for d in range(self.m) if n_stops[d] > 0]
@@ -194,12 +211,13 @@ def solve(problem: AllocationProblem, config: DeapConfig | None = None, *, seed:
     hold_oracle
         The lower level in the loop (see the module docstring); ``None``: no holds.
     """
-    cfg = dataclasses.asdict(resolved_config(config, problem.n_tasks))
+    cfg = resolved_config(config, problem.n_tasks)
     start = time.perf_counter()
     rng = random.Random(seed)
-    with _operator_random(random.Random(seed), cfg["crossover"] == "paper"), \
-            _search_pool(search_workers(cfg["workers"], problem.n_tasks)) as pool:
-        return _run(problem, cfg, rng, start, stop or NoLimit(), progress, hold_oracle, pool)
+    with _operator_random(random.Random(seed), cfg.crossover == "paper"), \
+            _search_pool(search_workers(cfg.workers, problem.n_tasks)) as pool:
+        return _GaRun(problem, cfg, rng, start, stop or NoLimit(), progress, hold_oracle,
+                      pool).run()
 
 
 def search_workers(workers: int | None, n_tasks: int) -> int:
@@ -209,12 +227,8 @@ def search_workers(workers: int | None, n_tasks: int) -> int:
 
     In ``mctp solve`` the second core is idle while the GA runs (the flight data's
     workers are done), and above 100 tasks a generation's searches are long enough
-    (tens of ms each) for the second thread to pay; the plan is the same either way.
-    Measured (``benchmarks/solve_stage.py --tasks 200 --param generations=5 --param
-    population=20``, 5 fresh processes, the same ``plan_sha``; a shared machine, load
-    7.8-8): ``solve_s`` 5.02 s wall with two threads against 6.13 s with one, 2.67
-    against 2.49 CPU s; an idle core pays more (see :func:`_search_pool`). At 1,000
-    tasks (hold-free) the plan is the same with one thread or two.
+    (tens of ms each) for the second thread to pay in wall time; the plan is the same
+    either way (``benchmarks/solve_stage.py`` compares ``plan_sha``).
 
     Raises
     ------
@@ -241,10 +255,8 @@ def _search_pool(workers: int):
     """A thread pool of ``workers`` threads for a generation's local searches, or ``None``
     (one thread); ``workers`` from :func:`search_workers`.
 
-    Measured (real-scale 200 / 20, the GA's defaults, same plan): with an idle second
-    core (load 1.2) ``solve_s`` 5.8 s wall, 10.3 CPU s with two threads against 8.0 /
-    8.0 with one (side by side each runs at about 0.7x); with both cores kept busy by
-    other work (load 2.2-2.5) 6.4-6.6 s against 6.2-6.3 s.
+    Two threads side by side each run slower than one alone, so they pay in wall time
+    when the second core is idle and about break even when it is busy.
     """
     count = workers
     if count == 1:
@@ -276,59 +288,71 @@ def _operator_random(generator: random.Random, paper: bool = True):
         crossover.random = saved
 
 
-def _run(problem, cfg: dict, rng: random.Random, start: float,
-         timer: StoppingCriterion, progress: bool, hold_oracle, pool=None) -> Result:
-    """The GA loop of :func:`solve` (see there); ``pool``: threads for the local
-    searches (:func:`_search_pool`)."""
-    data = DecoderData(problem)
-    n, m = problem.n_tasks, problem.n_stations
-    pop_size, generations = int(cfg["population"]), int(cfg["generations"])
-    if pop_size < 2 or generations < 0:
-        raise InputError("deap: population must be >= 2 and generations >= 0")
-    if not 0.0 <= float(cfg["offspring_ls"]) <= 1.0:
-        raise InputError(f"deap: offspring_ls must be in [0, 1], got {cfg['offspring_ls']}")
-    if int(cfg["neighbours"]) < 1:
-        raise InputError(f"deap: neighbours must be >= 1, got {cfg['neighbours']}")
-    lo, hi = problem.min_uavs, min(problem.max_uavs, n)
-    neighbours = local_search.granular_neighbours(data.time, m, int(cfg["neighbours"]))
-    near_stations = local_search.station_neighbours(data.time, m, int(cfg["neighbours"]))
+class _GaRun:
+    """One run of the GA of :func:`solve`: its problem, generators, pools and the
+    oracle's verdicts; :meth:`run` is the generation loop.
 
-    def new_individual() -> list:
-        order = list(range(n))
-        rng.shuffle(order)
-        return [order, _initial_alloc(rng, n, m, rng.randint(lo, hi))]
+    ``cfg`` is the resolved config (:func:`resolved_config`), checked by
+    :class:`DeapConfig`; ``pool``: threads for the local searches (:func:`_search_pool`).
+    """
 
-    kind = str(cfg["crossover"])
-    if kind not in ("paper", "routes"):
-        raise InputError(f"deap: crossover must be paper or routes, got {kind!r}")
-    by_routes = kind == "routes"
-    # stations by mean flight time from each station, nearest first (itself first)
-    st = data.time[:m, :m] + data.time[:m, :m].T
-    np.fill_diagonal(st, -1.0)
-    near_station = np.argsort(st, axis=1, kind="stable")
-    wd_wt = (float(data.q[1] / data.scales[1]), float(data.q[2] / data.scales[2]))
+    def __init__(self, problem: AllocationProblem, cfg: DeapConfig, rng: random.Random,
+                 start: float, timer: StoppingCriterion, progress: bool, hold_oracle,
+                 pool=None) -> None:
+        self.problem, self.cfg, self.rng, self.start = problem, cfg, rng, start
+        self.timer, self.progress, self.hold_oracle, self.pool = timer, progress, hold_oracle, pool
+        self.data = data = DecoderData(problem)
+        self.n, self.m = n, m = problem.n_tasks, problem.n_stations
+        self.lo, self.hi = problem.min_uavs, min(problem.max_uavs, n)
+        self.neighbours = local_search.granular_neighbours(data.time, m, cfg.neighbours)
+        near_stations = local_search.station_neighbours(data.time, m, cfg.neighbours)
+        # stations by mean flight time from each station, nearest first (itself first)
+        st = data.time[:m, :m] + data.time[:m, :m].T
+        np.fill_diagonal(st, -1.0)
+        self.near_station = np.argsort(st, axis=1, kind="stable")
+        self.wd_wt = (float(data.q[1] / data.scales[1]), float(data.q[2] / data.scales[2]))
+        self.legs = local_search.Legs(data.time, data.dist, data.work, m)
+        self.true_f: dict[tuple, float] = {}  # the oracle's verdicts, by chromosome
+        self.hold_elite = cfg.hold_elite if hold_oracle is not None else 0
+        # the wall-clock limit, if any (perf_counter time): checked inside a generation
+        # too, between its steps, so that one slow generation cannot overrun it far
+        limit_s = timer.time_limit_s
+        self.deadline = None if limit_s is None else start + float(limit_s)
+        self.shared = (data.args(), local_search.Neighbours(self.neighbours, near_stations))
+        self.own = threading.local()
 
-    def exchange(a: list, b: list) -> list:
+    # ------------------------------------------------------------------ variation
+
+    def new_individual(self) -> list:
+        """A random chromosome over a random number of drones within the fleet bounds."""
+        order = list(range(self.n))
+        self.rng.shuffle(order)
+        return [order, _initial_alloc(self.rng, self.n, self.m,
+                                      self.rng.randint(self.lo, self.hi))]
+
+    def exchange(self, a: list, b: list) -> list:
         """Route exchange: A with the routes of a few of B's neighbouring drones."""
+        rng, m = self.rng, self.m
         flying_b = set(b[1])
         centre = rng.choice(sorted(flying_b))
         count = rng.randint(1, max(1, len(flying_b) // 3))
         take = np.zeros(m, dtype=np.bool_)
-        for d in near_station[centre]:
+        for d in self.near_station[centre]:
             if d in flying_b:
                 take[d] = True
                 count -= 1
                 if count == 0:
                     break
         order, alloc = route_crossover.route_exchange(
-            np.array(a[0], dtype=np.int64), np.array(a[1], dtype=np.int64),
-            np.array(b[0], dtype=np.int64), np.array(b[1], dtype=np.int64), take,
-            data.time, data.dist, data.work, m, *wd_wt, neighbours)
+            (np.array(a[0], dtype=np.int64), np.array(a[1], dtype=np.int64)),
+            (np.array(b[0], dtype=np.int64), np.array(b[1], dtype=np.int64)), take,
+            self.legs, *self.wd_wt, self.neighbours)
         return [order.tolist(), alloc.tolist()]
 
-    def crossover(a: list, b: list) -> None:
-        if by_routes:
-            child_a, child_b = exchange(a, b), exchange(b, a)
+    def crossover(self, a: list, b: list) -> None:
+        """Cross ``a`` and ``b`` in place (route exchange, or the paper's operators)."""
+        if self.cfg.crossover == "routes":
+            child_a, child_b = self.exchange(a, b), self.exchange(b, a)
             a[:], b[:] = child_a, child_b
             return
         from deap import tools
@@ -336,21 +360,25 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
         tools.cxPartialyMatched(a[0], b[0])
         tools.cxTwoPoint(a[1], b[1])
 
-    def mutate(ind: list) -> None:
-        if n >= 2 and rng.random() < cfg["mut_prob"]:
+    def mutate(self, ind: list) -> None:
+        """Swap two tasks of the order, move a task to another drone, change the fleet,
+        each with its probability."""
+        rng, n, cfg = self.rng, self.n, self.cfg
+        if n >= 2 and rng.random() < cfg.mut_prob:
             i, j = rng.sample(range(n), 2)
             ind[0][i], ind[0][j] = ind[0][j], ind[0][i]
-        if rng.random() < cfg["alloc_mut_prob"]:
-            ind[1][rng.randrange(n)] = rng.randrange(m)
-        if rng.random() < cfg["fleet_mut_prob"]:
-            fleet_mutation(ind[1])
+        if rng.random() < cfg.alloc_mut_prob:
+            ind[1][rng.randrange(n)] = rng.randrange(self.m)
+        if rng.random() < cfg.fleet_mut_prob:
+            self.fleet_mutation(ind[1])
 
-    def fleet_mutation(alloc: list) -> None:
+    def fleet_mutation(self, alloc: list) -> None:
         """Empty a drone (its tasks to the others that fly) or open an idle one (it takes
         a run of another drone's tasks): the fleet-size moves one gene at a time rarely
         makes."""
+        rng, n, lo, hi = self.rng, self.n, self.lo, self.hi
         flying = sorted(set(alloc))
-        idle = [d for d in range(m) if d not in flying]
+        idle = [d for d in range(self.m) if d not in flying]
         if len(flying) > max(lo, 1) and (not idle or len(flying) >= hi or rng.random() < 0.5):
             gone = rng.choice(flying)
             others = [d for d in flying if d != gone]
@@ -367,35 +395,29 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
                 for pos in mine[a:b]:
                     alloc[pos] = new
 
-    true_f: dict[tuple, float] = {}  # the oracle's verdicts, by chromosome
-    hold_elite = int(cfg["hold_elite"]) if hold_oracle is not None else 0
-    if int(cfg["hold_from"]) < 0:
-        raise InputError(f"deap: hold_from must be >= 0, got {cfg['hold_from']}")
+    # -------------------------------------------------------------------- scoring
 
-    # the wall-clock limit, if any (perf_counter time): checked inside a generation too,
-    # between its steps, so that one slow generation cannot overrun it far
-    limit_s = timer.time_limit_s
-    deadline = None if limit_s is None else start + float(limit_s)
+    def out_of_time(self) -> bool:
+        """Whether the wall-clock limit, if any, has passed."""
+        return self.deadline is not None and time.perf_counter() >= self.deadline
 
-    def out_of_time() -> bool:
-        return deadline is not None and time.perf_counter() >= deadline
-
-    def with_holds(ind: list) -> float | None:
+    def with_holds(self, ind: list) -> float | None:
         """The true F of ``ind``; ``None`` past the deadline unless already known."""
         key = (tuple(ind[0]), tuple(ind[1]))
-        if key not in true_f:
-            if out_of_time():
+        if key not in self.true_f:
+            if self.out_of_time():
                 return None
-            plan = data.plan(np.array(ind[0], dtype=np.int64), np.array(ind[1], dtype=np.int64))
+            plan = self.data.plan(np.array(ind[0], dtype=np.int64),
+                                  np.array(ind[1], dtype=np.int64))
             try:
-                holds = hold_oracle(plan)
+                holds = self.hold_oracle(plan)
             except OutOfTimeError:
                 return None
-            true_f[key] = decoder.PENALTY if holds is None else evaluate(problem, plan,
-                                                                         holds).F
-        return true_f[key]
+            self.true_f[key] = decoder.PENALTY if holds is None else \
+                evaluate(self.problem, plan, holds).F
+        return self.true_f[key]
 
-    def score(pop: list, gen: int) -> tuple[np.ndarray, np.ndarray]:
+    def score(self, pop: list, gen: int) -> tuple[np.ndarray, np.ndarray]:
         """F of every individual, and which of them are true (holds counted).
 
         Before generation ``hold_from`` none is re-scored; past the deadline only the known
@@ -404,160 +426,192 @@ def _run(problem, cfg: dict, rng: random.Random, start: float,
         """
         orders = np.array([ind[0] for ind in pop], dtype=np.int64)
         allocs = np.array([ind[1] for ind in pop], dtype=np.int64)
-        fit = data.fitness(orders, allocs)
+        fit = self.data.fitness(orders, allocs)
         exact = np.ones(len(pop), dtype=bool)
+        hold_elite = self.hold_elite
         if hold_elite:
             # the best hold_elite with their holds, then on (at most as many again) until
             # the best F is a true one
             exact[:] = False
-            order = np.argsort(fit, kind="stable") if gen >= int(cfg["hold_from"]) else ()
+            order = np.argsort(fit, kind="stable") if gen >= self.cfg.hold_from else ()
             for count, i in enumerate(order):
                 if count >= 2 * hold_elite or fit[i] >= decoder.PENALTY:
                     break
                 if count >= hold_elite and (exact & (fit <= fit[i])).any():
                     break
-                true = with_holds(pop[i])
+                true = self.with_holds(pop[i])
                 if true is not None:
                     fit[i], exact[i] = true, True
         return fit, exact
 
-    def best_of(fit: np.ndarray, exact: np.ndarray) -> tuple[int, int]:
-        """Index and rank of the individual to keep (the lower the rank, the better):
-        rank 0, the best whose F is true and feasible; else rank 1, the best whose holds
-        are unknown (its hold-free F, before ``hold_from`` or past the deadline: not known
-        infeasible, so the final lower solve may deconflict it); else rank 2, the best of
-        the rest (the lower level found no holds for it, or the decoder rejects it)."""
-        for rank, mask in enumerate((exact & (fit < decoder.PENALTY), ~exact)):
-            if mask.any():
-                return int(np.flatnonzero(mask)[np.argmin(fit[mask])]), rank
-        return int(np.argmin(fit)), 2
+    # ------------------------------------------------------------- local searches
 
-    def improve(ind: list, iterations: int, seed: int) -> list | None:
-        """``ind`` improved by a local search (``None`` when the time is up first)."""
-        if out_of_time():
-            return None
-        order = np.array(ind[0], dtype=np.int64)
-        alloc = np.array(ind[1], dtype=np.int64)
-        *args, near_tasks, near_st = thread_arrays()
-        local_search.improve_chromosome(order, alloc, *args, iterations, seed, near_tasks,
-                                        near_st, n > local_search.GRANULAR_TASKS)
-        return [order.tolist(), alloc.tolist()]
-
-    shared = (*data.args(), neighbours, near_stations)
-    own = threading.local()
-
-    def thread_arrays() -> tuple:
+    def thread_arrays(self) -> tuple:
         """The local search's read-only arguments: the shared ones on the GA's thread, a
         copy per pool thread (numba counts references to an array argument atomically,
         and two threads counting on the same arrays made the searches far slower)."""
-        if pool is None or threading.current_thread() is threading.main_thread():
-            return shared
+        if self.pool is None or threading.current_thread() is threading.main_thread():
+            return self.shared
+        own = self.own
         if not hasattr(own, "arrays"):
-            own.arrays = tuple(a.copy() if isinstance(a, np.ndarray) else a for a in shared)
+            own.arrays = tuple(type(part)(*(a.copy() if isinstance(a, np.ndarray) else a
+                                            for a in part)) for part in self.shared)
         return own.arrays
 
-    def run_searches(searches: list) -> list:
-        """:func:`improve` of every ``(individual, iterations, seed)``, in order; on the
+    def improve(self, ind: list, iterations: int, seed: int) -> list | None:
+        """``ind`` improved by a local search (``None`` when the time is up first)."""
+        if self.out_of_time():
+            return None
+        order = np.array(ind[0], dtype=np.int64)
+        alloc = np.array(ind[1], dtype=np.int64)
+        arrays, near = self.thread_arrays()
+        local_search.improve_chromosome(order, alloc, arrays, iterations, seed, near,
+                                        self.n > local_search.GRANULAR_TASKS)
+        return [order.tolist(), alloc.tolist()]
+
+    def run_searches(self, searches: list) -> list:
+        """:meth:`improve` of every ``(individual, iterations, seed)``, in order; on the
         thread pool when there is one (each search is independent of the others and
         releases the GIL, so the answers are those of one thread)."""
-        if pool is None or len(searches) < 2:
-            return [improve(*job) for job in searches]
-        return list(pool.map(lambda job: improve(*job), searches))
+        if self.pool is None or len(searches) < 2:
+            return [self.improve(*job) for job in searches]
+        return list(self.pool.map(lambda job: self.improve(*job), searches))
 
-    def distinct_best(fit: np.ndarray, count: int) -> list[int]:
-        """Indices of the ``count`` best individuals with different F."""
-        out, last = [], None
-        for i in np.argsort(fit, kind="stable"):
-            if last is None or fit[i] > last + 1e-12 * (1.0 + abs(last)):
-                out.append(int(i))
-                last = fit[i]
-                if len(out) == count:
-                    break
-        return out
+    # ----------------------------------------------------------------- generations
 
-    timer.start()  # the initial population's re-scoring counts against the limit
-    pop = [new_individual() for _ in range(pop_size)]
-    fit, exact = score(pop, 0)
-    best_i, best_rank = best_of(fit, exact)
-    best, best_f = [list(pop[best_i][0]), list(pop[best_i][1])], float(fit[best_i])
-    history = [(time.perf_counter() - start, 0, best_f)]
-    termination, gen = "iteration_limit", 0
-    elite_n, memetic = int(cfg["elite"]), int(cfg["memetic"])
-    ils = int(cfg["ils_iterations"])
-    n_offspring_ls = int(round(float(cfg["offspring_ls"]) * pop_size))
-    restart_after = cfg["restart_generations"]
-    last_gain = 0
-    stop = MaxIterations(generations)
-    if cfg["stall_generations"] is not None:
-        stop = stop | NoImprovement(int(cfg["stall_generations"]))
-    stop.start()
-    for gen in progress_steps(range(1, generations + 1), "GA generations", enabled=progress):
-        if stop(best_f):
-            termination = stop.reason
-            gen -= 1
-            break
-        if timer(best_f):
-            termination = timer.reason
-            gen -= 1
-            break
-        ranked = distinct_best(fit, max(elite_n, memetic))
-        elite = [[list(pop[i][0]), list(pop[i][1])] for i in ranked[:elite_n]]
-        # the generation's local searches: drawn here in the order they always were, run
-        # together below (on the workers) once the offspring are made
+    def offspring(self, pop: list, fit: np.ndarray, size: int) -> list:
+        """``size`` children: tournament winners, crossed in pairs and mutated."""
+        cfg, rng = self.cfg, self.rng
+        chosen = _tournament(pop, fit, size, cfg.tournament, rng)
+        offspring = [_copy(ind) for ind in chosen]
+        for a, b in zip(offspring[::2], offspring[1::2], strict=False):
+            if rng.random() < cfg.cx_prob:
+                self.crossover(a, b)
+        for ind in offspring:
+            self.mutate(ind)
+        return offspring
+
+    def next_population(self, pop: list, fit: np.ndarray, restart: bool) -> list:
+        """The next generation: the elite, the memetic searches' improved best and the
+        offspring (drawn afresh on a ``restart``), a share of them improved by a descent.
+
+        The local searches are drawn in the order of one thread and run together once
+        the offspring are made; past the deadline the searches left are skipped.
+        """
+        cfg, rng = self.cfg, self.rng
+        ranked = _distinct_best(fit, max(cfg.elite, cfg.memetic))
+        elite = [_copy(pop[i]) for i in ranked[:cfg.elite]]
         searches = []
-        for i in ranked[:memetic]:
-            if out_of_time():
+        for i in ranked[:cfg.memetic]:
+            if self.out_of_time():
                 break
-            searches.append((pop[i], ils, rng.randrange(1 << 62)))
+            searches.append((pop[i], cfg.ils_iterations, rng.randrange(1 << 62)))
         n_memetic = len(searches)
-        if restart_after and gen - last_gain > int(restart_after):
-            # the population has converged: keep the elite, draw the rest afresh
-            offspring = [new_individual() for _ in range(pop_size - len(elite) - n_memetic)]
-            last_gain = gen
+        size = cfg.population - len(elite) - n_memetic
+        if restart:  # the population has converged: keep the elite, draw the rest afresh
+            offspring = [self.new_individual() for _ in range(size)]
         else:
-            chosen = _tournament(pop, fit, pop_size - len(elite) - n_memetic,
-                                 int(cfg["tournament"]), rng)
-            offspring = [[list(ind[0]), list(ind[1])] for ind in chosen]
-            for a, b in zip(offspring[::2], offspring[1::2], strict=False):
-                if rng.random() < cfg["cx_prob"]:
-                    crossover(a, b)
-            for ind in offspring:
-                mutate(ind)
+            offspring = self.offspring(pop, fit, size)
         chosen_k = []
+        n_offspring_ls = int(round(float(cfg.offspring_ls) * cfg.population))
         for k in rng.sample(range(len(offspring)), min(n_offspring_ls, len(offspring))):
-            if out_of_time():
+            if self.out_of_time():
                 break
             searches.append((offspring[k], 0, rng.randrange(1 << 62)))
             chosen_k.append(k)
-        improved = run_searches(searches)
+        improved = self.run_searches(searches)
         elite += [ind for ind in improved[:n_memetic] if ind is not None]
         for k, ind in zip(chosen_k, improved[n_memetic:], strict=True):
             if ind is not None:
                 offspring[k] = ind
-        # past the deadline this generation is cut short (some of its local searches not
-        # run, no oracle asked), yet its improved plans are kept: one decode
-        pop = elite + offspring
-        fit, exact = score(pop, gen)
-        i, rank = best_of(fit, exact)
-        # a plan scored with its holds beats any whose holds are unknown (a hold-free F:
-        # a lower bound, not a plan's score), which beats one the lower level found no
-        # holds for
-        if (rank, fit[i]) < (best_rank, best_f - 1e-12):
-            best, best_f, best_rank = [list(pop[i][0]), list(pop[i][1])], float(fit[i]), rank
-            last_gain = gen
-        history.append((time.perf_counter() - start, gen, best_f))
-        if out_of_time():
-            termination = timer.reason
-            break
-    plan = data.plan(np.array(best[0], dtype=np.int64), np.array(best[1], dtype=np.int64))
-    evaluation = evaluate(problem, plan)
-    # infeasible: the evaluator rejects it, or (in the loop) the lower level found no holds
-    feasible = evaluation.feasible and not (hold_elite and best_rank == 2)
-    return Result("deap", "upper", termination, "feasible" if feasible else "infeasible", plan,
-                  evaluation.F, None, time.perf_counter() - start, gen, tuple(history),
-                  "" if evaluation.feasible else "; ".join(evaluation.violations),
-                  extras={"holds_known": best_rank == 0} if hold_elite else {},
-                  evaluation=evaluation)
+        return elite + offspring
+
+    def run(self) -> Result:
+        """The generation loop; the best plan re-scored by :func:`evaluate`."""
+        cfg, timer = self.cfg, self.timer
+        timer.start()  # the initial population's re-scoring counts against the limit
+        pop = [self.new_individual() for _ in range(cfg.population)]
+        fit, exact = self.score(pop, 0)
+        best_i, best_rank = _best_of(fit, exact)
+        best, best_f = _copy(pop[best_i]), float(fit[best_i])
+        history = [(time.perf_counter() - self.start, 0, best_f)]
+        termination, gen, last_gain = "iteration_limit", 0, 0
+        stop = MaxIterations(cfg.generations)
+        if cfg.stall_generations is not None:
+            stop = stop | NoImprovement(cfg.stall_generations)
+        stop.start()
+        for gen in progress_steps(range(1, cfg.generations + 1), "GA generations",
+                                  enabled=self.progress):
+            criterion = stop if stop(best_f) else timer if timer(best_f) else None
+            if criterion is not None:
+                termination = criterion.reason
+                gen -= 1
+                break
+            restart = bool(cfg.restart_generations) and \
+                gen - last_gain > cfg.restart_generations
+            if restart:
+                last_gain = gen
+            # past the deadline this generation is cut short (some of its local searches
+            # not run, no oracle asked), yet its improved plans are kept: one decode
+            pop = self.next_population(pop, fit, restart)
+            fit, exact = self.score(pop, gen)
+            i, rank = _best_of(fit, exact)
+            # a plan scored with its holds beats any whose holds are unknown (a hold-free
+            # F: a lower bound, not a plan's score), which beats one the lower level found
+            # no holds for
+            if (rank, fit[i]) < (best_rank, best_f - 1e-12):
+                best, best_f, best_rank = _copy(pop[i]), float(fit[i]), rank
+                last_gain = gen
+            history.append((time.perf_counter() - self.start, gen, best_f))
+            if self.out_of_time():
+                termination = timer.reason
+                break
+        return self.result(best, best_rank, termination, gen, tuple(history))
+
+    def result(self, best: list, best_rank: int, termination: str, gen: int,
+               history: tuple) -> Result:
+        """The run's :class:`~mctp.solvers.results.Result` for the best chromosome."""
+        plan = self.data.plan(np.array(best[0], dtype=np.int64),
+                              np.array(best[1], dtype=np.int64))
+        evaluation = evaluate(self.problem, plan)
+        hold_elite = self.hold_elite
+        # infeasible: the evaluator rejects it, or (in the loop) the lower level found no
+        # holds
+        feasible = evaluation.feasible and not (hold_elite and best_rank == 2)
+        return Result("deap", "upper", termination, "feasible" if feasible else "infeasible",
+                      plan, evaluation.F, None, time.perf_counter() - self.start, gen,
+                      history, "" if evaluation.feasible else "; ".join(evaluation.violations),
+                      extras={"holds_known": best_rank == 0} if hold_elite else {},
+                      evaluation=evaluation)
+
+
+def _copy(ind: list) -> list:
+    """A copy of a chromosome ``[order, alloc]``."""
+    return [list(ind[0]), list(ind[1])]
+
+
+def _best_of(fit: np.ndarray, exact: np.ndarray) -> tuple[int, int]:
+    """Index and rank of the individual to keep (the lower the rank, the better): rank 0,
+    the best whose F is true and feasible; else rank 1, the best whose holds are unknown
+    (its hold-free F, before ``hold_from`` or past the deadline: not known infeasible, so
+    the final lower solve may deconflict it); else rank 2, the best of the rest (the
+    lower level found no holds for it, or the decoder rejects it)."""
+    for rank, mask in enumerate((exact & (fit < decoder.PENALTY), ~exact)):
+        if mask.any():
+            return int(np.flatnonzero(mask)[np.argmin(fit[mask])]), rank
+    return int(np.argmin(fit)), 2
+
+
+def _distinct_best(fit: np.ndarray, count: int) -> list[int]:
+    """Indices of the ``count`` best individuals with different F."""
+    out, last = [], None
+    for i in np.argsort(fit, kind="stable"):
+        if last is None or fit[i] > last + 1e-12 * (1.0 + abs(last)):
+            out.append(int(i))
+            last = fit[i]
+            if len(out) == count:
+                break
+    return out
 
 
 def _tournament(pop: list, fit: np.ndarray, k: int, size: int, rng: random.Random) -> list:

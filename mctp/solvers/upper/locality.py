@@ -1,14 +1,12 @@
 """A memory-friendly numbering of the tasks for the GA at city scale.
 
 The decoder and the local search read the ``(m+n, m+n)`` time and distance matrices at
-random places; at 1,000 tasks they are 9.7 MB each and no longer fit in the cache, and
-a pass of the local search cost 15 times what it does at 200 tasks for 5 times the
-work. Numbering the tasks along a nearest-neighbour chain puts a task's granular
-neighbours near it in the matrices' rows and columns: on the 1,000-task instance a pass
-took 13 ms instead of 22 ms and a 100-round iterated local search 9.4 s instead of 13.9 s.
-The GA works in this numbering and maps its plans back (:class:`~.deap_ga` ``DecoderData``);
-up to :data:`LOCALITY_TASKS` tasks the numbering is the identity, so the paper-scale
-runs are exactly as before.
+random places; at 1,000 tasks they are about 10 MB each and no longer fit in the cache.
+Numbering the tasks along a nearest-neighbour chain puts a task's granular neighbours
+near it in the matrices' rows and columns, so that a pass of the local search reads far
+less memory. The GA works in this numbering and maps its plans back
+(:class:`~.deap_ga` ``DecoderData``); up to :data:`LOCALITY_TASKS` tasks the numbering is
+the identity.
 """
 
 from __future__ import annotations

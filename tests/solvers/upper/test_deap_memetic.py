@@ -115,9 +115,8 @@ def test_memetic_step_can_empty_a_drone():
     alloc = np.array([0, 1, 2, 0, 1, 2], dtype=np.int64)
     f0 = data.fitness(order[None], alloc[None])[0]
     nb = local_search.granular_neighbours(problem.time_s, 3, 5)
-    f1 = local_search.improve_chromosome(order, alloc, *data.args(), 0, 1, nb,
-                                         local_search.station_neighbours(problem.time_s, 3, 3),
-                                         False)
+    near = local_search.Neighbours(nb, local_search.station_neighbours(problem.time_s, 3, 3))
+    f1 = local_search.improve_chromosome(order, alloc, data.args(), 0, 1, near, False)
     assert len(set(alloc.tolist())) < 3
     assert f1 < f0 - 1.0
     assert f1 == pytest.approx(data.fitness(order[None], alloc[None])[0])
@@ -131,9 +130,8 @@ def test_memetic_step_respects_the_fleet_bounds():
     order = np.arange(6, dtype=np.int64)
     alloc = np.array([0, 1, 2, 0, 1, 2], dtype=np.int64)
     nb = local_search.granular_neighbours(problem.time_s, 3, 5)
-    f1 = local_search.improve_chromosome(order, alloc, *data.args(), 5, 1, nb,
-                                         local_search.station_neighbours(problem.time_s, 3, 3),
-                                         False)
+    near = local_search.Neighbours(nb, local_search.station_neighbours(problem.time_s, 3, 3))
+    f1 = local_search.improve_chromosome(order, alloc, data.args(), 5, 1, near, False)
     assert sorted(set(alloc.tolist())) == [0, 1, 2]
     assert f1 < decoder.PENALTY
 

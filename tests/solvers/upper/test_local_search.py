@@ -9,7 +9,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from mctp.solvers.upper.decoder import ProblemArrays
 from mctp.solvers.upper.local_search import (
+    FleetRules,
+    Legs,
+    Neighbours,
+    Weights,
     fleet_local_search,
     granular_neighbours,
     improve_chromosome,
@@ -86,7 +91,7 @@ def test_every_move_keeps_a_valid_chromosome_and_never_worsens(seed, m, n, close
     value = _objective(order, alloc, time, dist, work, ends, m, wd, wt, closed)
     for _ in range(300):
         before = (order.copy(), alloc.copy())
-        got = improve_routes(order, alloc, time, dist, work, ends, m, wd, wt, closed, 1,
+        got = improve_routes(order, alloc, Legs(time, dist, work, m), ends, wd, wt, closed, 1,
                              allow_new)
         assert sorted(order.tolist()) == list(range(n))
         assert ((alloc >= 0) & (alloc < m)).all()
@@ -169,7 +174,8 @@ def test_descent_ends_in_a_local_optimum_of_every_neighbourhood(seed, m, n, clos
     alloc = rng.integers(0, m, n).astype(np.int64)
     ends = rng.permutation(m).astype(np.int64)
     wd, wt = weights
-    got = improve_routes(order, alloc, time, dist, work, ends, m, wd, wt, closed, 10**9, False)
+    got = improve_routes(order, alloc, Legs(time, dist, work, m), ends, wd, wt, closed, 10**9,
+                         False)
     best = min(_routes_objective(r, time, dist, work, ends, m, wd, wt, closed)
                for r in _neighbours(_routes(order, alloc, m)))
     assert best >= got - 1e-9 * (1 + got)
@@ -185,11 +191,12 @@ def test_full_descent_and_ils_match_a_recount(seed):
     alloc = rng.integers(0, m, n).astype(np.int64)
     ends = np.array([1, 2, 0], dtype=np.int64)
     start = _objective(order, alloc, time, dist, work, ends, m, 0.2, 1.0, False)
-    got = improve_routes(order, alloc, time, dist, work, ends, m, 0.2, 1.0, False, 10**9, False)
+    got = improve_routes(order, alloc, Legs(time, dist, work, m), ends, 0.2, 1.0, False, 10**9,
+                         False)
     local = _objective(order, alloc, time, dist, work, ends, m, 0.2, 1.0, False)
     assert got == pytest.approx(local, rel=1e-9) and local <= start
-    got = iterated_local_search(order, alloc, time, dist, work, ends, m, 0.2, 1.0, False, 50,
-                                seed, False)
+    got = iterated_local_search(order, alloc, Legs(time, dist, work, m), ends, 0.2, 1.0, False,
+                                50, seed, False)
     assert got == pytest.approx(_objective(order, alloc, time, dist, work, ends, m, 0.2, 1.0,
                                            False), rel=1e-9)
     assert got <= local + 1e-9
@@ -205,7 +212,7 @@ def test_single_drone_descent_is_near_the_optimal_tour(seed):
     for _ in range(5):
         order = rng.permutation(12).astype(np.int64)
         alloc = np.zeros(12, dtype=np.int64)
-        got = improve_routes(order, alloc, time, dist, work, np.zeros(1, dtype=np.int64), 1,
+        got = improve_routes(order, alloc, Legs(time, dist, work, 1), np.zeros(1, dtype=np.int64),
                              1.0, 0.0, True, 10**9, False)
         assert got >= optimum - 1e-9
         gaps.append(got / optimum - 1.0)
@@ -214,8 +221,8 @@ def test_single_drone_descent_is_near_the_optimal_tour(seed):
     assert max(gaps) <= 0.03
     assert min(gaps) <= 1e-9
     order = rng.permutation(12).astype(np.int64)
-    got = iterated_local_search(order, np.zeros(12, dtype=np.int64), time, dist, work,
-                                np.zeros(1, dtype=np.int64), 1, 1.0, 0.0, True, 100, seed, False)
+    got = iterated_local_search(order, np.zeros(12, dtype=np.int64), Legs(time, dist, work, 1),
+                                np.zeros(1, dtype=np.int64), 1.0, 0.0, True, 100, seed, False)
     assert got == pytest.approx(optimum, rel=1e-9)
 
 
@@ -228,8 +235,8 @@ def test_min_max_balances_two_drones():
     alloc = np.r_[np.zeros(15), 1].astype(np.int64)  # drone 1 has a single task
     ends = np.arange(2, dtype=np.int64)
     before = _objective(order, alloc, dist, dist, np.zeros(16), ends, 2, 0.0, 1.0, True)
-    got = iterated_local_search(order, alloc, dist, dist, np.zeros(16), ends, 2, 0.0, 1.0, True,
-                                200, 1, False)
+    got = iterated_local_search(order, alloc, Legs(dist, dist, np.zeros(16), 2), ends, 0.0, 1.0,
+                                True, 200, 1, False)
     lengths = []
     for d in range(2):
         nodes = [d, *(2 + order[alloc == d]), d]
@@ -252,13 +259,13 @@ def test_improve_chromosome_never_worsens_the_decoded_objective():
         for it in (0, 20):
             order = rng.permutation(n).astype(np.int64)
             alloc = rng.integers(0, m, n).astype(np.int64)
-            args = (time, dist, work, endurance, 5.0, m, False, 1, m, q, scales)
-            f0 = decode_one(order, alloc, *args)[0]
+            args = ProblemArrays(time, dist, work, endurance, 5.0, m, False, 1, m, q, scales)
+            f0 = decode_one(order, alloc, args)[0]
             nb = granular_neighbours(time, m, 5)
             sn = station_neighbours(time, m, 2)
-            got = improve_chromosome(order, alloc, *args, it, 1, nb, sn, it > 0)
+            got = improve_chromosome(order, alloc, args, it, 1, Neighbours(nb, sn), it > 0)
             assert sorted(order.tolist()) == list(range(n))
-            assert got == pytest.approx(decode_one(order, alloc, *args)[0])
+            assert got == pytest.approx(decode_one(order, alloc, args)[0])
             assert got <= f0
 
 
@@ -286,9 +293,9 @@ def test_granular_search_matches_a_recount_and_never_worsens(seed, m, n, k, ks, 
     start = full(order, alloc)
     nb = granular_neighbours(time, m, k)
     assert nb.shape[1] < n - 1  # granular
-    got = fleet_local_search(order, alloc, time, dist, work, ends, m, wd, wt, wq, lo, hi,
-                             False, iterations, seed, False, nb, station_neighbours(time, m, ks),
-                             True, True)
+    got = fleet_local_search(order, alloc, Legs(time, dist, work, m), ends, False,
+                             Weights(wd, wt, wq), FleetRules(lo, hi, False, True, True),
+                             Neighbours(nb, station_neighbours(time, m, ks)), iterations, seed)
     assert sorted(order.tolist()) == list(range(n))
     assert lo <= len(set(alloc.tolist())) <= hi
     assert got == pytest.approx(full(order, alloc), rel=1e-9, abs=1e-9)
@@ -321,9 +328,9 @@ def test_improve_chromosome_gives_the_recorded_result(seed, iterations, enduranc
     order = rng.permutation(n).astype(np.int64)
     alloc = rng.integers(0, m, n).astype(np.int64)
     q, scales = np.array([0.05, 1.0, 1.0]), np.array([1.0, 3000.0, 300.0])
-    args = (time, dist, work, endurance, 5.0, m, False, 1, m, q, scales)
-    got = improve_chromosome(order, alloc, *args, iterations, seed,
-                             granular_neighbours(time, m, 12), station_neighbours(time, m, 6),
-                             True)
+    args = ProblemArrays(time, dist, work, endurance, 5.0, m, False, 1, m, q, scales)
+    got = improve_chromosome(order, alloc, args, iterations, seed,
+                             Neighbours(granular_neighbours(time, m, 12),
+                                        station_neighbours(time, m, 6)), True)
     assert hashlib.sha256(order.tobytes() + alloc.tobytes()).hexdigest()[:16] == sha
     assert got == f

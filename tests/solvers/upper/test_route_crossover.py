@@ -30,8 +30,8 @@ def _parents(seed, m, n):
 def _child(problem, a, b, take):
     m = problem.n_stations
     nb = local_search.granular_neighbours(problem.time_s, m, 5)
-    return route_exchange(a[0], a[1], b[0], b[1], take, problem.time_s, problem.distance_m,
-                          problem.work_s, m, 1e-3, 1e-2, nb)
+    legs = local_search.Legs(problem.time_s, problem.distance_m, problem.work_s, m)
+    return route_exchange(a, b, take, legs, 1e-3, 1e-2, nb)
 
 
 @pytest.mark.parametrize("seed", range(4))
