@@ -542,9 +542,12 @@ class _GaRun:
         stop.start()
         for gen in progress_steps(range(1, cfg.generations + 1), "GA generations",
                                   enabled=self.progress):
-            criterion = stop if stop(best_f) else timer if timer(best_f) else None
-            if criterion is not None:
-                termination = criterion.reason
+            if stop(best_f):  # the GA's own budget
+                termination = stop.reason
+                gen -= 1
+                break
+            if timer(best_f):  # the caller's stopping criterion
+                termination = timer.reason
                 gen -= 1
                 break
             restart = bool(cfg.restart_generations) and \

@@ -103,7 +103,8 @@ def _all_unchanged(marks, m, first, r1, place_route, nc, longest):
 @njit(cache=True)
 def _place_values(state, legs, scratch, shared, nc, r1, first, tv, tix):
     """Fill ``shared`` (columns :data:`OMAX` ...) for each of the ``nc`` places: what
-    the moves to a place share whatever the segment's length, read once."""
+    the moves to a place share whatever the segment's length, read once (the segment's
+    route, first task and the longest routes are scalars and arrays of their own)."""
     R, TOT = state.stops, state.totals
     dist, time = legs.dist, legs.time
     for c in range(nc):
@@ -174,8 +175,9 @@ def _best_move(state, legs, pricing, rules, scratch, shared, nc, r1, i, fly, cur
     """The best improving Or-opt move of the segments starting at position ``i`` of
     ``r1``: its length, target route, position and reversal (length -1: none).
 
-    Each place is priced inline (a call per place, with the state's arrays as arguments,
-    costs more than the pricing itself).
+    Eleven parameters: the search's named tuples, the places found for ``i`` and the
+    state of the pass. Each place is priced inline (a call per place, with the state's
+    arrays as arguments, costs more than the pricing itself).
     """
     R, K, TOT = state.stops, state.n_tasks, state.totals
     dist, time, tol = legs.dist, legs.time, pricing.tol
@@ -232,7 +234,9 @@ def _best_move(state, legs, pricing, rules, scratch, shared, nc, r1, i, fly, cur
 
 @njit(cache=True)
 def _apply(state, legs, scratch, marks, r1, i, length, r2, p, rev):
-    """Make the move; return the change of the number of drones flying."""
+    """Make the move (the segment at ``i`` of ``length`` tasks of ``r1`` after position
+    ``p`` of ``r2``, reversed when ``rev``, as :func:`_best_move` returns it); return the
+    change of the number of drones flying."""
     K = state.n_tasks
     dfly = 0
     if r2 != r1:

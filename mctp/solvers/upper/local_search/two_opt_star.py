@@ -85,7 +85,8 @@ def apply_star(state, r1, i, r2, j, variant, scratch):
 
 @njit(cache=True)
 def _apply(state, legs, scratch, marks, r1, i, r2, j, variant):
-    """Make the move and update both routes' sums and marks."""
+    """Make the move (cut ``r1`` after ``i`` and ``r2`` after ``j``, ``variant`` as in
+    :func:`apply_star`) and update both routes' sums and marks."""
     apply_star(state, r1, i, r2, j, variant, scratch)
     update_route(state, legs, r1)
     update_route(state, legs, r2)
@@ -122,7 +123,8 @@ def _tail_of_first(state, legs, r1, i, r2):
 @njit(cache=True)
 def _best_cut_in(state, legs, pricing, r1, i, r2, tail, omax, curmax, best):
     """``best`` (objective and tie-break change, route, cut, variant) updated with the
-    cuts of ``r2`` against r1's cut after ``i``."""
+    cuts of ``r2`` against r1's cut after ``i``; ``tail`` from :func:`_tail_of_first`,
+    ``omax``/``curmax`` the longest other route and the longest now."""
     R, K, PF, WK, TOT = state.stops, state.n_tasks, state.prefix, state.work_to, state.totals
     dist, time, tol = legs.dist, legs.time, pricing.tol
     bdp, bds, br2, bj, bv = best
@@ -231,7 +233,8 @@ def _star_anchor(state, legs, r1, i):
 @njit(cache=True, inline="always")
 def _star_gain(state, legs, pricing, nodes, sums, i, r2, j, variant, omax, curmax):
     """(objective, tie-break) change of the 2-opt* move cutting r1 after i and r2 after j
-    (:func:`apply_star`), both routes flying, r1 read once per cut (:func:`_star_anchor`)."""
+    (:func:`apply_star`), both routes flying, r1 read once per cut (:func:`_star_anchor`);
+    inlined in its loop, so its scalars are arguments rather than a tuple."""
     R, K, PF, WK, TOT = state.stops, state.n_tasks, state.prefix, state.work_to, state.totals
     dist, time = legs.dist, legs.time
     k1, a1, end1, b1, z1 = nodes
