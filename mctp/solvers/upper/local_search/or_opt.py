@@ -183,7 +183,7 @@ def _best_move(state, legs, pricing, rules, scratch, shared, nc, r1, i, fly, cur
     dist, time, tol = legs.dist, legs.time, pricing.tol
     CR, CP = scratch.place_route, scratch.place_pos
     best_dp, best_ds = 0.0, 0.0
-    bL, br2, bp, brev = np.int64(-1), np.int64(-1), np.int64(-1), np.int64(0)
+    best_len, best_r2, best_p, best_rev = np.int64(-1), np.int64(-1), np.int64(-1), np.int64(0)
     for L in range(1, 4):
         if i + L - 1 > K[r1]:
             break
@@ -228,8 +228,8 @@ def _best_move(state, legs, pricing, rules, scratch, shared, nc, r1, i, fly, cur
                     ds += pricing.per_drone * dk
                 if acceptable(dp, ds, tol) and better(dp, ds, best_dp, best_ds, tol):
                     best_dp, best_ds = dp, ds
-                    bL, br2, bp, brev = L, r2, p, rev
-    return bL, br2, bp, brev
+                    best_len, best_r2, best_p, best_rev = L, r2, p, rev
+    return best_len, best_r2, best_p, best_rev
 
 
 @njit(cache=True)
@@ -281,13 +281,13 @@ def or_opt_pass(state, legs, pricing, rules, near, scratch, marks, budget):
                 i += 1
                 continue
             _place_values(state, legs, scratch, shared, nc, r1, first, tv, tix)
-            bL, br2, bp, brev = _best_move(state, legs, pricing, rules, scratch, shared, nc,
-                                           r1, i, fly, curmax)
-            if bL < 0:
+            best_len, best_r2, best_p, best_rev = _best_move(
+                state, legs, pricing, rules, scratch, shared, nc, r1, i, fly, curmax)
+            if best_len < 0:
                 tested(marks, m, OR_OPT, first)
                 i += 1
                 continue
-            fly += _apply(state, legs, scratch, marks, r1, i, bL, br2, bp, brev)
+            fly += _apply(state, legs, scratch, marks, r1, i, best_len, best_r2, best_p, best_rev)
             tv, tix = top3(TOT, m)
             moves += 1
     return moves

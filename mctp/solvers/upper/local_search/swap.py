@@ -88,18 +88,18 @@ def swap_pass(state, legs, pricing, budget, near, scratch, marks):
             if _all_unchanged(marks, m, x, r1, near, route_of, tix[0]):
                 i += 1
                 continue
-            br2, bj = _best_partner(state, legs, pricing, near, scratch, r1, i, tv, tix)
-            if br2 < 0:
+            best_r2, best_j = _best_partner(state, legs, pricing, near, scratch, r1, i, tv, tix)
+            if best_r2 < 0:
                 tested(marks, m, SWAP, x)
                 i += 1
                 continue
             stamp(marks, r1)
-            stamp(marks, br2)
-            R[r1, i] = R[br2, bj]
-            R[br2, bj] = x
+            stamp(marks, best_r2)
+            R[r1, i] = R[best_r2, best_j]
+            R[best_r2, best_j] = x
             update_route(state, legs, r1)
-            update_route(state, legs, br2)
-            route_of[x], position[x] = br2, bj
+            update_route(state, legs, best_r2)
+            route_of[x], position[x] = best_r2, best_j
             route_of[R[r1, i]], position[R[r1, i]] = r1, i
             tv, tix = top3(TOT, m)
             moves += 1

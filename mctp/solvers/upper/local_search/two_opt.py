@@ -63,11 +63,11 @@ def two_opt_pass(state, legs, pricing, budget, marks):
         while i < K[r] - 1 and moves < budget:
             omax = longest_other(tv, tix, r, NO_ROUTE)
             curmax = max(omax, TOT[TIME, r])
-            bj = _best_reversal(state, legs, pricing, r, i, omax, curmax)
-            if bj < 0:
+            best_j = _best_reversal(state, legs, pricing, r, i, omax, curmax)
+            if best_j < 0:
                 i += 1
                 continue
-            lo, hi = i + 1, bj
+            lo, hi = i + 1, best_j
             while lo < hi:
                 tmp = R[r, lo]
                 R[r, lo] = R[r, hi]

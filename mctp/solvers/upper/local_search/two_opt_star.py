@@ -127,7 +127,7 @@ def _best_cut_in(state, legs, pricing, r1, i, r2, tail, omax, curmax, best):
     ``omax``/``curmax`` the longest other route and the longest now."""
     R, K, PF, WK, TOT = state.stops, state.n_tasks, state.prefix, state.work_to, state.totals
     dist, time, tol = legs.dist, legs.time, pricing.tol
-    bdp, bds, br2, bj, bv = best
+    best_dp, best_ds, best_r2, best_j, best_variant = best
     x0_d, x0_t, y1_d, y1_t, tgt0, src1 = tail
     k1 = K[r1]
     k2 = K[r2]
@@ -154,8 +154,8 @@ def _best_cut_in(state, legs, pricing, r1, i, r2, tail, omax, curmax, best):
             d2 = PF[FWD_DIST, r2, j] + dist[c2, tgt0] + x0_d
             t2 = PF[FWD_TIME, r2, j] + WK[r2, j] + time[c2, tgt0] + x0_t
             dp, ds = gain(pricing, d1 + d2 - base_d, t1 + t2 - base_t, t1, t2, omax, curmax)
-            if acceptable(dp, ds, tol) and better(dp, ds, bdp, bds, tol):
-                bdp, bds, br2, bj, bv = dp, ds, r2, j, np.int64(0)
+            if acceptable(dp, ds, tol) and better(dp, ds, best_dp, best_ds, tol):
+                best_dp, best_ds, best_r2, best_j, best_variant = dp, ds, r2, j, np.int64(0)
         if not (i == k1 and j == 0) and i + j > 0 and k1 - i + k2 - j > 0:
             if j >= 1:
                 f2 = R[r2, 1]
@@ -170,9 +170,9 @@ def _best_cut_in(state, legs, pricing, r1, i, r2, tail, omax, curmax, best):
             t2 = y1_t + time[src1, nx2] + PF[FWD_TIME, r2, k2 + 1] - PF[FWD_TIME, r2, j + 1] \
                 + WK[r2, k2] - WK[r2, j]
             dp, ds = gain(pricing, d1 + d2 - base_d, t1 + t2 - base_t, t1, t2, omax, curmax)
-            if acceptable(dp, ds, tol) and better(dp, ds, bdp, bds, tol):
-                bdp, bds, br2, bj, bv = dp, ds, r2, j, np.int64(1)
-    return bdp, bds, br2, bj, bv
+            if acceptable(dp, ds, tol) and better(dp, ds, best_dp, best_ds, tol):
+                best_dp, best_ds, best_r2, best_j, best_variant = dp, ds, r2, j, np.int64(1)
+    return best_dp, best_ds, best_r2, best_j, best_variant
 
 
 @njit(cache=True)
@@ -196,11 +196,11 @@ def two_opt_star_pass(state, legs, pricing, budget, allow_new, scratch, marks):
                 omax = longest_other(tv, tix, r1, r2)
                 best = _best_cut_in(state, legs, pricing, r1, i, r2,
                                     _tail_of_first(state, legs, r1, i, r2), omax, curmax, best)
-            _, _, br2, bj, bv = best
-            if br2 < 0:
+            _, _, best_r2, best_j, best_variant = best
+            if best_r2 < 0:
                 i += 1
                 continue
-            _apply(state, legs, scratch, marks, r1, i, br2, bj, bv)
+            _apply(state, legs, scratch, marks, r1, i, best_r2, best_j, best_variant)
             tv, tix = top3(TOT, m)
             moves += 1
     return moves
@@ -323,7 +323,8 @@ def _best_granular_cut(state, legs, pricing, near, scratch, r1, i, tv, tix):
     n = route_of.shape[0]
     k1 = K[r1]
     curmax = max(tv[0], 0.0)
-    bdp, bds, br2, bj, bv = 0.0, 0.0, np.int64(-1), np.int64(-1), np.int64(-1)
+    best_dp, best_ds = 0.0, 0.0
+    best_r2, best_j, best_variant = np.int64(-1), np.int64(-1), np.int64(-1)
     nodes, sums = _star_anchor(state, legs, r1, i)
     for side in range(2):
         # side 0: new edges from a = stops[r1, i]; side 1: from b = stops[r1, i + 1]
@@ -345,9 +346,10 @@ def _best_granular_cut(state, legs, pricing, near, scratch, r1, i, tv, tix):
                     continue
                 dp, ds = _star_gain(state, legs, pricing, nodes, sums, i, r2, j, variant,
                                     omax, curmax)
-                if acceptable(dp, ds, tol) and better(dp, ds, bdp, bds, tol):
-                    bdp, bds, br2, bj, bv = dp, ds, r2, j, np.int64(variant)
-    return br2, bj, bv
+                if acceptable(dp, ds, tol) and better(dp, ds, best_dp, best_ds, tol):
+                    best_dp, best_ds = dp, ds
+                    best_r2, best_j, best_variant = r2, j, np.int64(variant)
+    return best_r2, best_j, best_variant
 
 
 @njit(cache=True)
@@ -369,19 +371,19 @@ def two_opt_star_granular(state, legs, pricing, budget, near, scratch, marks):
             if _all_unchanged(state, m, near, scratch, marks, r1, i, tix[0]):
                 i += 1
                 continue
-            br2, bj, bv = _best_granular_cut(state, legs, pricing, near, scratch, r1, i, tv,
-                                             tix)
-            if br2 < 0:
+            best_r2, best_j, best_variant = _best_granular_cut(state, legs, pricing, near,
+                                                               scratch, r1, i, tv, tix)
+            if best_r2 < 0:
                 tested(marks, m, TWO_OPT_STAR, state.stops[r1, i])
                 i += 1
                 continue
             stamp(marks, r1)
-            stamp(marks, br2)
-            apply_star(state, r1, i, br2, bj, bv, scratch)
+            stamp(marks, best_r2)
+            apply_star(state, r1, i, best_r2, best_j, best_variant, scratch)
             update_route(state, legs, r1)
-            update_route(state, legs, br2)
+            update_route(state, legs, best_r2)
             locate(state.stops, K, r1, scratch.route_of, scratch.position)
-            locate(state.stops, K, br2, scratch.route_of, scratch.position)
+            locate(state.stops, K, best_r2, scratch.route_of, scratch.position)
             tv, tix = top3(TOT, m)
             moves += 1
     return moves
