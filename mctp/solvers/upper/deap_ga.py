@@ -61,7 +61,7 @@ oracle call is begun (an individual whose holds are unknown keeps its hold-free 
 as not true, and becomes the best plan only if no plan has a true F); an oracle may raise
 :class:`~mctp.errors.OutOfTimeError` for the same effect. So the run overruns the limit
 by at most one step under way: one step of an oracle call
-(:class:`mctp.pipeline.bilevel.HoldOracle`:
+(:class:`mctp.pipeline.oracle.HoldOracle`:
 a build checks the deadline as it goes, its solves are cut to the time left) or one
 iterated local search per worker. Without a limit nothing changes.
 """
