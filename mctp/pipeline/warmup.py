@@ -29,15 +29,16 @@ import sys
 import time
 
 from mctp.pipeline.kernels import LOOP_KERNELS
+from mctp.solvers.registry import get_upper
 from mctp.support.kernel_loading import kernel_modules, kernel_names
 
+#: The GA's cached kernels, as its registry entry names them (``"module:kernel"``).
+GA_KERNELS = get_upper("deap").kernels
 #: Modules whose cached kernels the warm-up compiles.
-UPPER_KERNEL_MODULES = ("mctp.solvers.upper.decoder", "mctp.solvers.upper.local_search",
-                        "mctp.solvers.upper.route_crossover")
-#: Kernels that every GA run compiles (some of those modules' kernels serve other callers
-#: and may never be compiled by a GA run, so they are not what decides).
-UPPER_ENTRY_KERNELS = ("decode_rows", "improve_chromosome", "fleet_local_search",
-                       "route_exchange")
+UPPER_KERNEL_MODULES = kernel_modules(GA_KERNELS)
+#: Kernels that every GA run compiles (the other kernels of those modules serve other
+#: callers, or are compiled with these as their callees, so they are not what decides).
+UPPER_ENTRY_KERNELS = kernel_names(GA_KERNELS)
 #: Modules of the hold loop's kernels (the holding problem's conflicts).
 LOOP_KERNEL_MODULES = kernel_modules(LOOP_KERNELS)
 #: Kernels that the hold loop's first holding problem compiles.
