@@ -3,7 +3,7 @@
 Usage::
 
     python benchmarks/measurements.py [RUN.json ...] [--data FILE] [--out FILE]
-                                      [--machine TEXT] [--date YYYY-MM-DD] [--update] [--check]
+                                      [--machine TEXT] [--date YYYY-MM-DD] [--check]
 
 The data file (``mctp.measurements/1``) holds ``machines`` (a key for each machine the
 figures were measured on, and its description) and ``sections``, each with an ``id``, a
@@ -14,15 +14,14 @@ it), ``value`` (a number, or a list of numbers shown as ``a / b / c``), ``unit``
 Each ``RUN.json`` given is a benchmark's output: one JSON document, or JSON lines. A record
 with a ``figure`` member (an id of the data file) refreshes that figure: its ``value`` and
 optionally ``note`` and ``command``, with ``--machine`` and ``--date`` (default: today) as
-where and when it was measured. Every other record is listed in a last section, "Further
-runs", as its scalar members. ``--update`` writes the refreshed figures back into the data
-file; ``--check`` only compares the rendered text with ``--out`` (exit 1 if they differ).
+where and when it was measured, and is written back into the data file, so that the page is
+always what the data file renders; records that name no figure are reported and left out.
+``--check`` only compares the rendered text with ``--out`` (exit 1 if they differ).
 """
 
 from __future__ import annotations
 
 import argparse
-import copy
 import datetime
 import json
 import sys
@@ -95,7 +94,7 @@ def records(paths: list[Path]) -> list[dict]:
 
 
 def refresh(data: dict, runs: list[dict], machine: str | None, date: str) -> list[dict]:
-    """Apply the runs that name a ``figure`` to ``data`` (a copy); return the others."""
+    """Apply the runs that name a ``figure`` to ``data``; return the others."""
     figures = {f["id"]: f for s in data["sections"] for f in s["figures"]}
     if machine is not None and machine not in data["machines"]:
         same = [key for key, text in data["machines"].items() if text == machine]
@@ -118,23 +117,7 @@ def refresh(data: dict, runs: list[dict], machine: str | None, date: str) -> lis
     return others
 
 
-def flat(record: dict, prefix: str = "") -> dict:
-    """The scalar members of ``record``, nested ones as ``a.b``."""
-    out = {}
-    for key, value in record.items():
-        if key == "_source":
-            continue
-        if isinstance(value, dict):
-            out.update(flat(value, f"{prefix}{key}."))
-        elif isinstance(value, list):
-            if all(isinstance(v, int | float | str) for v in value) and len(value) <= 8:
-                out[prefix + key] = " / ".join(number(v) for v in value)
-        else:
-            out[prefix + key] = number(value)
-    return out
-
-
-def render(data: dict, others: list[dict] = ()) -> str:
+def render(data: dict) -> str:
     """The markdown page."""
     machines = data["machines"]
     lines = [HEADER]
@@ -152,13 +135,6 @@ def render(data: dict, others: list[dict] = ()) -> str:
             lines.append(f"| {cell(what)} | {cell(value_text(fig))} | {command} "
                          f"| {used.index(fig['machine']) + 1} | {fig['date']} |")
         lines.append("")
-    if others:
-        lines += ["## Further runs", "", "Benchmark output given to the script as it was printed.",
-                  "", "| source | figures |", "|---|---|"]
-        for run in others:
-            text = ", ".join(f"{k} {v}" for k, v in flat(run).items())
-            lines.append(f"| {cell(run['_source'])} | {cell(text)} |")
-        lines.append("")
     lines += ["## Machines", ""]
     lines += [f"{i}. {machines[key]}" for i, key in enumerate(used, 1)]
     return "\n".join(lines) + "\n"
@@ -172,24 +148,25 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--machine", help="where the given runs were measured")
     parser.add_argument("--date", default=datetime.date.today().isoformat(),
                         help="when the given runs were measured (default: today)")
-    parser.add_argument("--update", action="store_true",
-                        help="write the refreshed figures back into --data")
     parser.add_argument("--check", action="store_true",
                         help="only check that --out is what would be rendered")
     args = parser.parse_args(argv)
     try:
-        data = copy.deepcopy(load(args.data))
+        data = load(args.data)
         others = refresh(data, records(args.runs), args.machine, args.date)
     except (OSError, ValueError, KeyError) as exc:
         sys.stderr.write(f"measurements: error: {exc}\n")
         return 2
-    text = render(data, others)
+    if others:
+        sys.stderr.write(f"measurements: {len(others)} record(s) name no figure; left out\n")
+    text = render(data)
     if args.check:
         same = args.out.exists() and args.out.read_text(encoding="utf-8") == text
         sys.stdout.write(f"{args.out}: {'up to date' if same else 'differs'}\n")
         return 0 if same else 1
-    if args.update:
-        args.data.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
+    if args.runs:
+        args.data.write_text(json.dumps(data, indent=1, ensure_ascii=False) + "\n",
+                             encoding="utf-8")
     args.out.write_text(text, encoding="utf-8")
     sys.stdout.write(f"{args.out}: written\n")
     return 0

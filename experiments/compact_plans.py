@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import re
 import sys
 from pathlib import Path
@@ -41,6 +40,8 @@ from mctp.experiments.records import (
     RUNS_FILE,
     cut_partial_line,
     read_records,
+    record_line,
+    replace_atomically,
     write_results_csv,
 )
 from mctp.experiments.report import load_records
@@ -139,7 +140,7 @@ def _pruned_line(line: str, keep: set[str]) -> tuple[str, str | None]:
         marked[key] = None if key == "plan_file" else value
         if key == "plan_file":
             marked[PLAN_PRUNED] = True
-    return json.dumps(marked, allow_nan=False, separators=(",", ":")), plan
+    return record_line(marked), plan
 
 
 def prune_folder(folder: Path, also: set[str] = frozenset()) -> dict:
@@ -165,9 +166,8 @@ def prune_folder(folder: Path, also: set[str] = frozenset()) -> dict:
         if plan:
             pruned.append(plan)
     if pruned:
-        tmp = path.with_name(f".{path.name}.tmp")
-        tmp.write_text("".join(f"{line}\n" for line in lines), encoding="utf-8")
-        os.replace(tmp, path)
+        text = "".join(f"{line}\n" for line in lines)
+        replace_atomically(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
         write_results_csv(folder, read_records(folder))
     stray = sorted({p.relative_to(folder).as_posix()
                     for p in (folder / PLANS_DIR).glob(f"*{COMPACT_PLAN_SUFFIX}")} - keep)

@@ -127,7 +127,8 @@ def test_relative_links_resolve(page):
 
 
 def test_docs_name_no_sessions_or_branches():
-    """The prose for readers names no sessions, branches or machine loads."""
+    """The prose for readers names no sessions, branches or machine loads (unlike code
+    comments, :data:`tests.test_code_shape.HISTORY`, the docs may compare timings)."""
     words = re.compile(r"\bsession \d|\bbranch [a-z]|\bload (average )?\d|\bissue \d+", re.I)
     for page in [README, *sorted(DOCS.glob("*.md"))]:
         found = words.findall(page.read_text(encoding="utf-8"))

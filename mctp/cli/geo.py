@@ -145,7 +145,14 @@ def cmd_export(args: argparse.Namespace) -> int:
     """Export a plan in one format."""
     import dataclasses
 
-    from mctp.export import check_format, export_georef, export_plan, geo_plan, parse_start
+    from mctp.export import (
+        EXPORTERS,
+        check_format,
+        export_georef,
+        export_plan,
+        geo_plan,
+        parse_start,
+    )
     from mctp.geometry.city.georeference import parse_origin
 
     t0 = time.perf_counter()
@@ -158,7 +165,8 @@ def cmd_export(args: argparse.Namespace) -> int:
         georef = dataclasses.replace(georef, ground_m=args.ground_m)
     plan = geo_plan(scenario, schedule, georef, start)
     paths = export_plan(plan, fmt, args.output, min_duration_s=args.min_volume_s)
-    target = args.output if fmt != "qgc" else f"{args.output}/ ({len(paths)} .plan files)"
+    target = (f"{args.output}/ ({len(paths)} .plan files)" if EXPORTERS[fmt].directory
+              else args.output)
     console().print(f"{scenario.name}: {len(plan.tracks)} drones, {fmt} in "
                      f"{time.perf_counter() - t0:.2f} s -> {target}")
     return 0

@@ -20,12 +20,13 @@ from pathlib import Path
 from typing import Any
 
 from mctp.errors import InputError
+from mctp.plans.plan_file import COMPACT_PLAN_SUFFIX
 
 RUNS_FILE = "runs.jsonl"
 RESULTS_FILE = "results.csv"
 PLANS_DIR = "plans"
 #: How a run's plan file is named: ``plans/<run_id>`` and this.
-PLAN_SUFFIX = ".plan.json.gz"
+PLAN_SUFFIX = COMPACT_PLAN_SUFFIX
 #: Set (``true``, with ``"plan_file": null``) on the record of a finished run whose plan was
 #: deleted to keep a committed results folder small (``experiments/compact_plans.py --keep
 #: best``); the record still holds its F, f1..f4, conflicts and statuses, and the runner
@@ -151,9 +152,14 @@ def cut_partial_line(folder: str | Path) -> None:
         os.fsync(fh.fileno())
 
 
+def record_line(record: dict) -> str:
+    """``record`` as its ``runs.jsonl`` line (without the newline)."""
+    return json.dumps(json_safe(record), allow_nan=False, separators=(",", ":"))
+
+
 def append_record(folder: str | Path, record: dict) -> None:
     """Append ``record`` as one line with a single write, flush and fsync."""
-    line = json.dumps(json_safe(record), allow_nan=False, separators=(",", ":")) + "\n"
+    line = record_line(record) + "\n"
     fd = os.open(Path(folder) / RUNS_FILE, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
     try:
         data = line.encode("utf-8")
@@ -168,7 +174,7 @@ def append_record(folder: str | Path, record: dict) -> None:
 # --------------------------------------------------------------- plans and tables
 
 
-def _replace_atomically(path: Path, write) -> None:
+def replace_atomically(path: Path, write) -> None:
     """Call ``write(tmp_path)`` on a temporary file beside ``path``, then move it there."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
@@ -194,7 +200,7 @@ def write_plan(folder: str | Path, run_id: str, schedule) -> str:
     from mctp.plans.plan_file import save_compact_plan
 
     relative = plan_file_name(run_id)
-    _replace_atomically(Path(folder) / relative,
+    replace_atomically(Path(folder) / relative,
                         lambda tmp: save_compact_plan(schedule, tmp))
     return relative
 
@@ -233,5 +239,5 @@ def write_results_csv(folder: str | Path, records: list[dict]) -> Path:
         else:
             pd.DataFrame(rows, columns=columns).to_csv(tmp, index=False)
 
-    _replace_atomically(path, write)
+    replace_atomically(path, write)
     return path

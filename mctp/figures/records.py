@@ -20,6 +20,7 @@ import math
 from pathlib import Path
 
 from mctp.errors import InputError
+from mctp.experiments.records import PLAN_PRUNED
 
 RUNS_FILE = "runs.jsonl"
 
@@ -100,7 +101,7 @@ def pair_key(record: dict) -> tuple:
 def plan_path(results_dir: str | Path, record: dict) -> Path:
     """Where a record's plan is: ``plan_file`` under ``DIR`` or ``DIR/plans``."""
     name = record.get("plan_file")
-    if not name and record.get("plan_pruned"):
+    if not name and record.get(PLAN_PRUNED):
         raise InputError(f"run '{record.get('run_id')}': its plan was pruned (a committed "
                          "results folder keeps the plan of the best run of each case only)")
     if not name:

@@ -36,13 +36,20 @@ def scenario_worded(scenario):
                          f"{error.reason}") from None
 
 
+def _check_terminals(scenario, network: ControlNetwork | None) -> None:
+    """Check ``scenario``'s terminals against its city when the network is still to be
+    built (a given network was built on checked terminals)."""
+    if network is None:
+        scenario.check_against_city()
+
+
 def network_for(scenario, progress: bool = False) -> ControlNetwork:
     """The control network of a :class:`mctp.scenario.definition.Scenario`.
 
     A terminal inside a building, within its safety margin or out of bounds is refused
     first in the scenario's own terms (``scenario.toml: tasks[0] (id 'i1'): ...``).
     """
-    scenario.check_against_city()
+    _check_terminals(scenario, None)
     return control_network.network_for(scenario.site, progress=progress)
 
 
@@ -51,8 +58,7 @@ def flight_data_for(scenario, network: ControlNetwork | None = None, progress: b
                     station_nearest: int | None | str = "auto") -> FlightData:
     """:meth:`FlightData.compute` of ``scenario`` (its network built when ``None``, after
     :func:`network_for`'s check), its errors in the scenario's terms."""
-    if network is None:
-        scenario.check_against_city()
+    _check_terminals(scenario, network)
     with scenario_worded(scenario):
         return FlightData.compute(scenario.site, network, progress=progress, nearest=nearest,
                                   workers=workers, station_nearest=station_nearest)
@@ -62,8 +68,7 @@ def lazy_flight_data_for(scenario, network: ControlNetwork | None = None,
                          progress: bool = False, pairs: list[tuple[int, int]] | None = None
                          ) -> FlightData:
     """:meth:`FlightData.lazy` of ``scenario``, as :func:`flight_data_for`."""
-    if network is None:
-        scenario.check_against_city()
+    _check_terminals(scenario, network)
     with scenario_worded(scenario):
         return FlightData.lazy(scenario.site, network, progress=progress, pairs=pairs)
 

@@ -78,8 +78,6 @@ def compile_upper_kernels() -> None:
     kernels (output discarded)."""
     with open(os.devnull, "w") as null:
         sys.stdout = sys.stderr = null
-        from mctp.solvers.registry import get_upper
-
         solve = get_upper("deap").load()
         for crossover in ("paper", "routes"):  # routes: the default from 101 to 200 tasks
             solve(tiny_problem(), seed=0, time_limit_s=None,

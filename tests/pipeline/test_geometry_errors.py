@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import pytest
 
 from mctp.errors import InputError
@@ -30,11 +32,7 @@ def test_an_unservable_task_names_its_entry():
 
 
 def test_a_disconnected_network_is_an_unreachable_terminal(monkeypatch):
-    def disconnected(network, source):
-        raise InputError(f"{source}: no collision-free route from 'a' to 'b' on the control "
-                         f"network (is one of them boxed in?)")
-
-    monkeypatch.setattr(flight_data.near, "check_connected", disconnected)
+    monkeypatch.setattr(flight_data.near, "disconnected_pair", lambda network: (0, 1))
     with pytest.raises(UnreachableError) as caught:
-        flight_data._check_connected(None)
+        flight_data._check_connected(SimpleNamespace(terminal_ids=("a", "b")))
     assert str(caught.value) == str(unreachable("a", "b"))

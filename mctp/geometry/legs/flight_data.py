@@ -34,7 +34,6 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from mctp.domain.types import FlightDataSettings
 from mctp.errors import InputError
 from mctp.geometry.city.buildings import City
 from mctp.geometry.flight.kinematics import KinematicLimits
@@ -42,10 +41,16 @@ from mctp.geometry.flight.trajectory import Trajectory, time_optimal_trajectory
 from mctp.geometry.legs import sparse_legs as sparse
 from mctp.geometry.legs.kernels import KERNEL_MODULES, LEG_KERNELS
 from mctp.geometry.legs.leg_store import PackedLegs
-from mctp.geometry.legs.site import Site, UnreachableError, UnservableError, unreachable
+from mctp.geometry.legs.site import Site, UnservableError, unreachable
 from mctp.geometry.network.control_network import ControlNetwork, network_for
 from mctp.geometry.routes import near_routes as near
-from mctp.geometry.routes.routing import RouteRefiner, RouteTable, best_route, flown_route
+from mctp.geometry.routes.routing import (
+    OnDemandRoutes,
+    RouteRefiner,
+    RouteTable,
+    best_route,
+    flown_route,
+)
 from mctp.support.kernel_loading import load_now, while_workers_run
 from mctp.support.process_pool import fork_pool_allowed
 from mctp.support.progress import progress_steps
@@ -311,7 +316,7 @@ class FlightData:
         line = near.straight_time_s(site.terminal_xyz, limits)
         t_legs = time.perf_counter()
         # legs into a station are searched backwards from it (one search per station)
-        routes = RouteTable.on_demand(network, np.full(t, np.inf), line,
+        routes = OnDemandRoutes(network, np.full(t, np.inf), line,
                                       np.r_[np.ones(n_s), np.full(t - n_s, np.inf)])
         # its link matrices (numpy, which releases the GIL) are made meanwhile
         preparing = threading.Thread(target=routes.prepare, name="mctp-link-matrices")
@@ -423,7 +428,7 @@ def sparse_sizes(site: Site, nearest: int | None | str = "auto",
     above :data:`SPARSE_ABOVE_TERMINALS` terminals; dense, ``None``, at or below);
     ``nearest`` at or above the terminals less one is dense too.
     """
-    settings = site.flight_data or FlightDataSettings()
+    settings = site.flight_data
     t = len(site.terminal_ids)
     sized = sized_sparse_sizes(site.n_tasks)
     if nearest == "auto":
@@ -561,13 +566,12 @@ def _check_reachable(ids: tuple[str, ...], route_time: np.ndarray,
 
 
 def _check_connected(network: ControlNetwork) -> None:
-    """:func:`mctp.geometry.routes.near_routes.check_connected`, raising
-    :class:`~mctp.geometry.legs.site.UnreachableError` (whose message leaves the
-    prefix, where the terminals come from, to the caller)."""
-    try:
-        near.check_connected(network, "")
-    except InputError as error:
-        raise UnreachableError(str(error).removeprefix(": ")) from None
+    """Raise :class:`~mctp.geometry.legs.site.UnreachableError` unless every terminal of
+    ``network`` can reach every other
+    (:func:`~mctp.geometry.routes.near_routes.disconnected_pair`)."""
+    pair = near.disconnected_pair(network)
+    if pair is not None:
+        raise unreachable(*(network.terminal_ids[k] for k in pair))
 
 
 def check_servable(site: Site, data: FlightData) -> None:

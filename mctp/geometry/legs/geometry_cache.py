@@ -34,7 +34,7 @@ from mctp.geometry.legs.leg_store import PackedLegs
 from mctp.geometry.legs.site import Site
 from mctp.geometry.network.control_network import ControlNetwork, network_for
 from mctp.geometry.routes.near_routes import straight_time_s
-from mctp.geometry.routes.routing import RouteRefiner, RouteTable
+from mctp.geometry.routes.routing import OnDemandRoutes, RouteRefiner
 
 #: Environment variable naming the cache directory.
 CACHE_ENV = "MCTP_CACHE_DIR"
@@ -151,7 +151,7 @@ def _load(entry: Path, site: Site) -> FlightData | None:
                                      site.network.corner_offset_m, limits))
     line = straight_time_s(site.terminal_xyz, limits) if limit.size else None
     return FlightData(site.terminal_ids, distance, times, route_time,
-                      RouteTable.on_demand(network, limit if limit.size else None, line,
+                      OnDemandRoutes(network, limit if limit.size else None, line,
                                            into if into.size else None),
                       site.city, limits,
                       0.0, legs, {}, refiner, estimated if estimated.size else None,

@@ -51,6 +51,13 @@ class Site:
     network: NetworkSettings = field(default_factory=NetworkSettings)
     flight_data: FlightDataSettings = field(default_factory=FlightDataSettings)
 
+    def __post_init__(self) -> None:
+        if len(self.terminal_xyz) != len(self.terminal_ids) or \
+                len(self.work_s) != len(self.terminal_ids) - self.n_stations:
+            raise ValueError(f"site: {len(self.terminal_ids)} terminal ids, "
+                             f"{len(self.terminal_xyz)} positions, {self.n_stations} stations "
+                             f"and {len(self.work_s)} work times do not match")
+
     @property
     def n_tasks(self) -> int:
         """How many of the terminals are tasks."""

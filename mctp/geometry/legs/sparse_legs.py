@@ -10,7 +10,7 @@ scale nearly all of a terminal's nearest by route time are among its nearest by 
 bound, and the legs where the two disagree most (a building in the way of a short hop:
 the estimate is worst there) are the ones it ranks near, so they are built. The legs
 are built grouped by their source terminal: one Dijkstra per source, cut just beyond its
-farthest target (:meth:`mctp.geometry.routes.routing.RouteTable.on_demand`), so no full
+farthest target (:class:`mctp.geometry.routes.routing.OnDemandRoutes`), so no full
 route table is ever held. Every other matrix entry is the calibrated estimate
 ``a t_line + b`` (time) and ``c t_line + d`` (distance) of the straight-line speed-limit
 time ``t_line`` (:func:`mctp.geometry.routes.near_routes.straight_time_s`), fitted by

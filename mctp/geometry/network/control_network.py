@@ -801,11 +801,9 @@ def network_for(site, progress: bool = False) -> ControlNetwork:
     from mctp.geometry.legs.kernels import KERNEL_MODULES
     from mctp.support.compile_notice import announce_compilation
 
-    start = time.perf_counter()
     announce_compilation(KERNEL_MODULES, progress)
-    with ThreadPoolExecutor(build_workers()) as pool:
-        return _build_on_pool(pool, start, site.city, site.terminal_xyz, site.terminal_ids,
-                              site.limits, site.network, progress)
+    return build_network(site.city, site.terminal_xyz, site.terminal_ids, site.limits,
+                         site.network, progress)
 
 
 def denser_settings(settings):

@@ -5,7 +5,7 @@ terminals by the straight-line speed-limit time between them (:func:`straight_ti
 which no route beats), builds the legs to the nearest with Dijkstra searches cut at a
 time limit just beyond the farthest leg each serves (:data:`FIRST_LIMIT_FACTOR`, on the
 ladder of :func:`rung_s`), and estimates the others from that bound. It first checks
-that every terminal can reach every other (:func:`check_connected`).
+that every terminal can reach every other (:func:`disconnected_pair`).
 """
 
 from __future__ import annotations
@@ -13,7 +13,6 @@ from __future__ import annotations
 import numpy as np
 from scipy.sparse.csgraph import connected_components, dijkstra
 
-from mctp.errors import InputError
 from mctp.geometry.flight.kinematics import KinematicLimits, min_link_time
 from mctp.geometry.network.control_network import ControlNetwork
 
@@ -43,26 +42,24 @@ def rung_s(limit: np.ndarray | float) -> np.ndarray:
     return 2.0 ** (np.ceil(4.0 * np.log2(np.maximum(limit, 1.0))) / 4.0)
 
 
-def check_connected(network: ControlNetwork, source: str) -> None:
-    """Raise :class:`InputError` unless every terminal can reach every other.
+def disconnected_pair(network: ControlNetwork) -> tuple[int, int] | None:
+    """A pair of terminals ``(a, b)`` (indices) where ``a`` cannot reach ``b``, or ``None``
+    when every terminal can reach every other.
 
     All terminals reach each other exactly when they lie in one strongly connected
-    component of the network; the message names a terminal outside the largest one.
+    component of the network; one of the pair lies outside the largest one.
     """
     t = network.n_terminals
     if t < 2:
-        return
+        return None
     _, labels = connected_components(network.matrix("time_s"), directed=True,
                                      connection="strong")
     terminal = labels[:t]
     if (terminal == terminal[0]).all():
-        return
+        return None
     values, counts = np.unique(terminal, return_counts=True)
     main = values[np.argmax(counts)]
     k = int(np.flatnonzero(terminal != main)[0])
     j = int(np.flatnonzero(terminal == main)[0])
     reach = dijkstra(network.matrix("time_s"), directed=True, indices=k, limit=np.inf)
-    a, b = (k, j) if not np.isfinite(reach[j]) else (j, k)
-    ids = network.terminal_ids
-    raise InputError(f"{source}: no collision-free route from '{ids[a]}' to '{ids[b]}' on "
-                     f"the control network (is one of them boxed in?)")
+    return (k, j) if not np.isfinite(reach[j]) else (j, k)

@@ -160,8 +160,8 @@ class RouteTable(_RouteLookups):
         ``(t, n)`` predecessors of the *alternative* routes (``None``: searched per
         source when first asked, as far as needed, see :meth:`alternative_node_path`).
 
-    The arrays are read-only. The other kind of table, :class:`OnDemandRoutes` (made by
-    :meth:`on_demand`), searches each source when a route from it is first asked for.
+    The arrays are read-only. The other kind of table, :class:`OnDemandRoutes`, searches
+    each source when a route from it is first asked for.
 
     Notes
     -----
@@ -214,13 +214,6 @@ class RouteTable(_RouteLookups):
         if alternatives:
             _, alt = _dijkstra(_alternative_matrix(network), sources, workers)
         return cls(network, times, pred, alt)
-
-    @staticmethod
-    def on_demand(network: ControlNetwork, source_limit_s: np.ndarray | None = None,
-                  line_bound_s: np.ndarray | None = None,
-                  target_limit_s: np.ndarray | None = None) -> OnDemandRoutes:
-        """An :class:`OnDemandRoutes` on ``network``, with these limits (see it)."""
-        return OnDemandRoutes(network, source_limit_s, line_bound_s, target_limit_s)
 
     def backwards(self, target: int) -> bool:
         """Whether routes into terminal ``target`` are searched backwards (never here)."""
@@ -810,6 +803,8 @@ class RouteRefiner:
         self._cells = index.cells
         self._prisms = index.prisms._replace(margin=self.margin_m)
         self._n_buildings = len(index.roofs)
+        self._speeds = Speeds(float(limits.v_horizontal), float(limits.v_up),
+                              float(limits.v_down))
         e = self.outline_edges
         self._outline_box = np.column_stack([np.minimum(e[:, 0], e[:, 2]),
                                              np.minimum(e[:, 1], e[:, 3]),
@@ -861,10 +856,8 @@ class RouteRefiner:
             ``(m, 3)`` collision-free route polyline; its ends stay where they are.
         """
         xyz = np.ascontiguousarray(xyz, dtype=np.float64)
-        lim = self.limits
-        speeds = Speeds(float(lim.v_horizontal), float(lim.v_up), float(lim.v_down))
-        out, t = refine(xyz, self._near(xyz), self._cells, self._prisms, speeds, self.rounds,
-                        self.ON_EDGE_M)
+        out, t = refine(xyz, self._near(xyz), self._cells, self._prisms, self._speeds,
+                        self.rounds, self.ON_EDGE_M)
         return out, float(t)
 
     #: Above this many buildings, :meth:`refine` lets vertices slide only along the

@@ -151,12 +151,13 @@ class DecoderData:
         self.q = np.array([w.q1, w.q2, w.q3], dtype=np.float64)
         self.scales = np.array([1.0, problem.distance_scale, problem.time_scale],
                                dtype=np.float64)
+        self._arrays = decoder.ProblemArrays(self.time, self.dist, self.work, self.endurance,
+                                             self.swap, self.m, self.closed, self.min_uavs,
+                                             self.max_uavs, self.q, self.scales)
 
     def args(self) -> decoder.ProblemArrays:
-        """The decoder's and the local search's view of the problem."""
-        return decoder.ProblemArrays(self.time, self.dist, self.work, self.endurance,
-                                     self.swap, self.m, self.closed, self.min_uavs,
-                                     self.max_uavs, self.q, self.scales)
+        """The decoder's and the local search's view of the problem (made once)."""
+        return self._arrays
 
     def fitness(self, orders: np.ndarray, allocs: np.ndarray) -> np.ndarray:
         """F of every chromosome (rows), hold-free."""

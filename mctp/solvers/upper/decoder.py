@@ -107,7 +107,7 @@ def _nearest_vacant(time, node, vacant, m):
     return best_s
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _finish(a, s, flight, stops, n_stops, problem):
     """Fly drone ``a`` to its end station ``s``, through its nearest vacant station if the
     direct leg would break the endurance (a recharge stop)."""
@@ -124,7 +124,7 @@ def _finish(a, s, flight, stops, n_stops, problem):
         n_stops[a] += 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _final_leg(c, sortie, s, time, dist, vacant, endurance, swap, m):
     """Distance and time of the last leg from terminal ``c``, ``sortie`` into its sortie,
     to station ``s`` (through the nearest vacant station when the direct leg would break
@@ -135,14 +135,14 @@ def _final_leg(c, sortie, s, time, dist, vacant, endurance, swap, m):
     return dist[c, ns] + dist[ns, s], time[c, ns] + swap + time[ns, s]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _leg_of(flyer, station, flight, problem):
     """:func:`_final_leg` of drone ``flyer`` to ``station``."""
     return _final_leg(flight.cur[flyer], flight.sortie[flyer], station, problem.time,
                       problem.dist, flight.vacant, problem.endurance, problem.swap, problem.m)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _longest3(total, flyers, ft, k):
     """The three longest totals with the final legs ``ft`` and the flyer indices of the
     first two, so that the max over the drones but one or two is O(1)."""

@@ -45,7 +45,7 @@ def _new_links(m, n):
     return links
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _append(links, x, d):
     """Terminal ``x`` at the end of route ``d``."""
     links.prv[x] = links.last[d]
@@ -79,7 +79,7 @@ def _merge(parent_a, parent_b, take, m, links, wait):
     return n_wait
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _cheapest_place(x, legs, wd, wt, near, links):
     """The placed terminal after which task terminal ``x`` is cheapest: next to one of its
     neighbours ``near`` (a route's end priced as a return to its station), else first in
@@ -116,7 +116,7 @@ def _cheapest_place(x, legs, wd, wt, near, links):
     return bu
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _insert_after(links, x, u):
     """Terminal ``x`` right after the placed terminal ``u``, in ``u``'s route."""
     nxt, prv, rt = links.nxt, links.prv, links.route

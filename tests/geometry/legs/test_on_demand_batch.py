@@ -12,7 +12,7 @@ from scipy.sparse.csgraph import dijkstra
 from mctp.geometry.legs import sparse_legs as sparse
 from mctp.geometry.legs.flight_data import FlightData
 from mctp.geometry.routes import routing
-from mctp.geometry.routes.routing import RouteTable
+from mctp.geometry.routes.routing import OnDemandRoutes
 from mctp.pipeline.geometry import flight_data_for
 
 
@@ -27,7 +27,7 @@ def _fresh(data: FlightData, bound_scale: float = 1.0) -> FlightData:
     """``data`` with a new on-demand route table (the same limits, nothing kept) and no
     legs built."""
     old = data.routes
-    table = RouteTable.on_demand(old.network, old.source_limit_s.copy(),
+    table = OnDemandRoutes(old.network, old.source_limit_s.copy(),
                                  old.line_bound_s * bound_scale, old.target_limit_s.copy())
     return dataclasses.replace(data, routes=table, _legs={}, routes_xyz={})
 
@@ -50,7 +50,7 @@ def test_a_farther_search_masked_at_a_cut_is_the_search_cut_there(virtual_networ
     ``limit`` leaves them, a search has the times and predecessors of the search cut
     there, to the bit, on every link matrix: a probe's routes are those of the search at
     any limit that reaches them."""
-    table = RouteTable.on_demand(virtual_network, np.full(virtual_network.n_terminals,
+    table = OnDemandRoutes(virtual_network, np.full(virtual_network.n_terminals,
                                                           np.inf))
     matrix = table._matrix(name)
     sources = np.arange(0, virtual_network.n_terminals, 3)

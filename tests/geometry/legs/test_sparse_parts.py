@@ -8,11 +8,10 @@ import numpy as np
 import pytest
 from scipy.sparse.csgraph import dijkstra
 
-from mctp.errors import InputError
 from mctp.geometry.flight.kinematics import KinematicLimits
 from mctp.geometry.flight.trajectory import Trajectory
 from mctp.geometry.legs.leg_store import PackedLegs
-from mctp.geometry.routes.near_routes import check_connected, straight_time_s
+from mctp.geometry.routes.near_routes import disconnected_pair, straight_time_s
 from mctp.geometry.routes.routing import OnDemandRoutes, RouteTable
 
 
@@ -28,7 +27,7 @@ def test_routes_searched_backwards_are_shortest_and_flyable(virtual_scenario,
     assert (full >= line - 1e-9).all()  # the straight line bounds every route
     into = np.full(t, np.inf)
     into[:3] = 15.0  # routes into terminals 0-2 backwards, cut at 15 s (then the ladder)
-    table = RouteTable.on_demand(virtual_network, np.full(t, np.inf), line, into)
+    table = OnDemandRoutes(virtual_network, np.full(t, np.inf), line, into)
     assert table.backwards(1) and not table.backwards(3)
     matrix = virtual_network.matrix("time_s")
     pairs = [(k, j) for j in range(3) for k in range(t) if k != j]
@@ -40,7 +39,7 @@ def test_routes_searched_backwards_are_shortest_and_flyable(virtual_scenario,
         assert sum(matrix[a, b] for a, b in zip(path[:-1], path[1:], strict=True)) == \
             pytest.approx(full[k, j], rel=1e-9)
         paths[(k, j)] = path
-    again = RouteTable.on_demand(virtual_network, np.full(t, np.inf), line, into)
+    again = OnDemandRoutes(virtual_network, np.full(t, np.inf), line, into)
     for k, j in reversed(pairs):
         assert np.array_equal(again.node_path(k, j), paths[(k, j)])
         assert len(again.alternative_node_path(k, j)) >= 2
@@ -51,9 +50,9 @@ def test_on_demand_routes_do_not_depend_on_what_was_asked_before(virtual_network
     t = virtual_network.n_terminals
     pairs = [(0, 5), (0, t - 1), (3, 1), (3, t - 2), (0, 5)]
     limits = np.full(t, 20.0)
-    first = RouteTable.on_demand(virtual_network, limits)
+    first = OnDemandRoutes(virtual_network, limits)
     paths = [first.node_path(k, j) for k, j in pairs]
-    other = RouteTable.on_demand(virtual_network, limits)
+    other = OnDemandRoutes(virtual_network, limits)
     for (k, j), path in reversed(list(zip(pairs, paths, strict=True))):
         assert np.array_equal(other.node_path(k, j), path)
         assert other.time(k, j) == pytest.approx(RouteTable.compute(
@@ -61,7 +60,7 @@ def test_on_demand_routes_do_not_depend_on_what_was_asked_before(virtual_network
 
 
 def test_a_boxed_in_terminal_is_named(virtual_network):
-    """A terminal no route reaches gives one line naming it."""
+    """A terminal no route reaches is named as the pair's target."""
     matrix = virtual_network.matrix("time_s").tolil()
     matrix[:, 2] = 0.0  # nothing leads into terminal 2 any more
     csr = matrix.tocsr()
@@ -69,9 +68,8 @@ def test_a_boxed_in_terminal_is_named(virtual_network):
     cut = dataclasses.replace(virtual_network, indptr=csr.indptr.astype(np.int64),
                               indices=csr.indices.astype(np.int32), time_s=csr.data,
                               length_m=csr.data.copy())
-    with pytest.raises(InputError, match=f"to '{virtual_network.terminal_ids[2]}'"):
-        check_connected(cut, "x.toml")
-    check_connected(virtual_network, "x.toml")
+    assert disconnected_pair(cut)[1] == 2
+    assert disconnected_pair(virtual_network) is None
 
 
 def test_packed_legs_give_back_the_trajectories():
@@ -99,8 +97,8 @@ def test_cut_searches_keep_the_routes_they_reach(virtual_network):
     in full."""
     t = virtual_network.n_terminals
     terminals = [0, 3, t - 1]
-    full = RouteTable.on_demand(virtual_network, np.full(t, np.inf))
-    cut = RouteTable.on_demand(virtual_network, np.full(t, np.inf))
+    full = OnDemandRoutes(virtual_network, np.full(t, np.inf))
+    cut = OnDemandRoutes(virtual_network, np.full(t, np.inf))
     for back in (False, True):
         for alternative in (False, True):
             many = (OnDemandRoutes.search_many_to if back else OnDemandRoutes.search_many)
@@ -124,8 +122,8 @@ def test_cut_searches_keep_the_routes_they_reach(virtual_network):
                     assert np.array_equal(part[0][reached], times[reached])
     # a route beyond the alternative cut: searched again in full, the same route
     limits = np.full(t, 60.0)
-    near = RouteTable.on_demand(virtual_network, limits)
-    far = RouteTable.on_demand(virtual_network, limits)
+    near = OnDemandRoutes(virtual_network, limits)
+    far = OnDemandRoutes(virtual_network, limits)
     far.search_many([0], 60.0, alternative=True, cut=1.0)
     for j in range(1, t):
         if np.isfinite(near.time(0, j)) and near.within_source_limit(0, j):
@@ -136,7 +134,7 @@ def test_cut_searches_keep_the_routes_they_reach(virtual_network):
 def test_reversed_matrices_share_links_and_equal_transposes(virtual_network):
     """The reversed link matrices are the transposes of the forward ones, with one set
     of index arrays for both weights."""
-    table = RouteTable.on_demand(virtual_network, np.full(virtual_network.n_terminals, 1.0))
+    table = OnDemandRoutes(virtual_network, np.full(virtual_network.n_terminals, 1.0))
     for forward, backward in (("time_s", "to"), ("alternative", "alternative_to")):
         a, b = table._matrix(forward).T.tocsr(), table._matrix(backward)
         assert np.array_equal(a.indptr, b.indptr) and np.array_equal(a.indices, b.indices)
@@ -274,7 +272,7 @@ def test_jobs_searched_together_run_one_call_per_limit_and_keep_their_routes(
     assert any(job.backwards for job in jobs) and not all(job.backwards for job in jobs)
 
     def table():
-        return RouteTable.on_demand(virtual_network, np.full(t, np.inf), line,
+        return OnDemandRoutes(virtual_network, np.full(t, np.inf), line,
                                     np.r_[np.ones(n_s), np.full(t - n_s, np.inf)])
 
     calls = []

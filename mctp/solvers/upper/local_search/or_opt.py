@@ -53,7 +53,7 @@ SegmentOut = namedtuple("SegmentOut", [
  FROM_FIRST_T) = range(9)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _candidate_places(m, near, scratch, first):
     """The places (route, position after which to insert) tried for a segment starting
     with task terminal ``first``, into the scratch's ``place_route``/``place_pos``; their
@@ -88,7 +88,7 @@ def _candidate_places(m, near, scratch, first):
     return nc
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _all_unchanged(marks, m, first, r1, place_route, nc, longest):
     """Whether the marks let the segment start ``first`` of ``r1`` be skipped: its route
     and the places' routes unchanged since it was last tested, none the longest."""
@@ -100,7 +100,7 @@ def _all_unchanged(marks, m, first, r1, place_route, nc, longest):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _place_values(state, legs, scratch, shared, nc, r1, first, tv, tix):
     """Fill ``shared`` (columns :data:`OMAX` ...) for each of the ``nc`` places: what
     the moves to a place share whatever the segment's length, read once (the segment's
@@ -170,7 +170,7 @@ def _fleet_change(n_tasks, rules, fly, r1, r2, length):
     return True, dk
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _best_move(state, legs, pricing, rules, scratch, shared, nc, r1, i, fly, curmax):
     """The best improving Or-opt move of the segments starting at position ``i`` of
     ``r1``: its length, target route, position and reversal (length -1: none).

@@ -19,7 +19,7 @@ from mctp.solvers.upper.local_search.state import (
 )
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _all_unchanged(marks, m, x, r1, near, route_of, longest):
     """Whether the marks let anchor ``x`` of route ``r1`` be skipped: its route and its
     neighbours' routes unchanged since it was last tested, none of them the longest."""
@@ -34,7 +34,7 @@ def _all_unchanged(marks, m, x, r1, near, route_of, longest):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _best_partner(state, legs, pricing, near, scratch, r1, i, tv, tix):
     """The best improving swap of the task at position ``i`` of ``r1``: the partner's
     route and position, or -1, -1."""

@@ -23,7 +23,7 @@ from mctp.solvers.upper.local_search.state import (
 )
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _best_reversal(state, legs, pricing, r, i, omax, curmax):
     """The best improving reversal of ``r``'s positions ``i+1..j``: ``j``, or -1."""
     R, PF, TOT = state.stops, state.prefix, state.totals

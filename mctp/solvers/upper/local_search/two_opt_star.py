@@ -55,14 +55,7 @@ def apply_star(state, r1, i, r2, j, variant, scratch):
         for t in range(i + 1, k1 + 1):
             buf2[n2] = R[r1, t]
             n2 += 1
-        for t in range(n1):
-            R[r1, i + 1 + t] = buf1[t]
-        R[r1, i + 1 + n1] = end1
-        K[r1] = i + n1
-        for t in range(n2):
-            R[r2, j + 1 + t] = buf2[t]
-        R[r2, j + 1 + n2] = end2
-        K[r2] = j + n2
+        first2 = j + 1
     else:
         for t in range(j, 0, -1):
             buf1[n1] = R[r2, t]
@@ -73,14 +66,18 @@ def apply_star(state, r1, i, r2, j, variant, scratch):
         for t in range(j + 1, k2 + 1):
             buf2[n2] = R[r2, t]
             n2 += 1
-        for t in range(n1):
-            R[r1, i + 1 + t] = buf1[t]
-        R[r1, i + 1 + n1] = end1
-        K[r1] = i + n1
-        for t in range(n2):
-            R[r2, 1 + t] = buf2[t]
-        R[r2, 1 + n2] = end2
-        K[r2] = n2
+        first2 = 1
+    _write_tasks(R, K, r1, i + 1, buf1, n1, end1)
+    _write_tasks(R, K, r2, first2, buf2, n2, end2)
+
+
+@njit(cache=True, inline="always")
+def _write_tasks(R, K, r, first, buf, n, end):
+    """Route ``r`` from position ``first`` on: the ``n`` tasks of ``buf``, then ``end``."""
+    for t in range(n):
+        R[r, first + t] = buf[t]
+    R[r, first + n] = end
+    K[r] = first - 1 + n
 
 
 @njit(cache=True)
@@ -97,7 +94,7 @@ def _apply(state, legs, scratch, marks, r1, i, r2, j, variant):
 # ------------------------------------------------------------------------ every cut pair
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _tail_of_first(state, legs, r1, i, r2):
     """r1's tail after position ``i`` put into r2: forward after r2's head (its distance
     and time ``x0``, entered at ``tgt0``) or reversed before r2's tail (``y1``, left from
@@ -120,7 +117,7 @@ def _tail_of_first(state, legs, r1, i, r2):
     return 0.0, 0.0, 0.0, 0.0, end2, start2
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _best_cut_in(state, legs, pricing, r1, i, r2, tail, omax, curmax, best):
     """``best`` (objective and tie-break change, route, cut, variant) updated with the
     cuts of ``r2`` against r1's cut after ``i``; ``tail`` from :func:`_tail_of_first`,
@@ -291,7 +288,7 @@ def _star_valid(k1, i, k2, j, variant):
     return not (i == k1 and j == 0) and i + j > 0 and k1 - i + k2 - j > 0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _all_unchanged(state, m, near, scratch, marks, r1, i, longest):
     """Whether the marks let r1's cut after ``i`` be skipped: its route and the routes of
     the cut's nodes' neighbours unchanged since it was last tested, none the longest."""
@@ -313,7 +310,7 @@ def _all_unchanged(state, m, near, scratch, marks, r1, i, longest):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _best_granular_cut(state, legs, pricing, near, scratch, r1, i, tv, tix):
     """The best improving granular 2-opt* move cutting r1 after ``i``: the other route,
     its cut and the variant (route -1: none)."""
@@ -377,11 +374,7 @@ def two_opt_star_granular(state, legs, pricing, budget, near, scratch, marks):
                 tested(marks, m, TWO_OPT_STAR, state.stops[r1, i])
                 i += 1
                 continue
-            stamp(marks, r1)
-            stamp(marks, best_r2)
-            apply_star(state, r1, i, best_r2, best_j, best_variant, scratch)
-            update_route(state, legs, r1)
-            update_route(state, legs, best_r2)
+            _apply(state, legs, scratch, marks, r1, i, best_r2, best_j, best_variant)
             locate(state.stops, K, r1, scratch.route_of, scratch.position)
             locate(state.stops, K, best_r2, scratch.route_of, scratch.position)
             tv, tix = top3(TOT, m)
