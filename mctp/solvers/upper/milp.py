@@ -592,11 +592,20 @@ def _run_cbc(model, warm: bool, deadline: float, build_s: float, gap: float, see
     opt = pyo.SolverFactory("cbc", executable=exe)
     opt.options["ratioGap"] = gap
     opt.options["randomCbcSeed"] = int(seed) + 1
+    from pyomo.common.errors import ApplicationError
+
     try:
         res = opt.solve(model, timelimit=remaining, load_solutions=False, tee=progress,
                         warmstart=warm)
     except subprocess.TimeoutExpired:  # Pyomo kills CBC a second past its own limit
         raise _OutOfTimeError("while CBC ran (it did not stop at its own limit)") from None
+    except ApplicationError as error:
+        # CBC can crash (a segmentation fault) on a MIP start cut short by its time
+        # limit: run it once more without the start in the time left, else give up
+        if warm:
+            return _run_cbc(model, False, deadline, build_s, gap, seed, progress)
+        return _SolverRun(pyo.TerminationCondition.error, False, None, 0,
+                          f"CBC exited abnormally ({error})")
     cond = res.solver.termination_condition
     has_plan = len(res.solution) > 0 and pyomo_termination(cond) != "infeasible"
     if has_plan:

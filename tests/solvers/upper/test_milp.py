@@ -246,6 +246,28 @@ def test_milp_cbc_agrees_with_highs():
     assert res.objective == pytest.approx(expected, rel=1e-6)
 
 
+@pytest.mark.skipif(cbc_executable() is None, reason="no CBC executable")
+def test_a_cbc_crash_on_the_mip_start_is_run_again_without_it(monkeypatch):
+    """CBC can crash on a MIP start: the run is repeated once without the start, and its
+    plan is CBC's optimum as when it does not crash."""
+    from pyomo.common.errors import ApplicationError
+    from pyomo.solvers.plugins.solvers.CBCplugin import CBCSHELL
+
+    problem, f_opt, _ = solved_case(0)
+    real, calls = CBCSHELL.solve, []
+
+    def crash_once(self, *args, **kwds):
+        calls.append(kwds.get("warmstart"))
+        if len(calls) == 1:
+            raise ApplicationError("Solver (cbc) did not exit normally")
+        return real(self, *args, **kwds)
+
+    monkeypatch.setattr(CBCSHELL, "solve", crash_once)
+    res = get_upper("milp").solve(problem, params={"solver": "cbc"})
+    assert calls == [True, False]
+    assert res.status == "optimal" and math.isclose(res.objective, f_opt, rel_tol=1e-6)
+
+
 def test_milp_is_registered():
     """The registry's 'milp' backend is this module's solve."""
     assert get_upper("milp").entry() is milp.solve
